@@ -1,0 +1,1 @@
+"""wrinkletk_cli: the command-line front end (parses, calls the library, reports)."""

@@ -1,0 +1,1 @@
+"""wrinkletk.analysis (see DESIGN.md)."""

@@ -1,0 +1,1 @@
+"""wrinkletk.fe (see DESIGN.md)."""

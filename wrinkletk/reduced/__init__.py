@@ -1,0 +1,1 @@
+"""wrinkletk.reduced (see DESIGN.md)."""
