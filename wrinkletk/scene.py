@@ -109,8 +109,21 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "points_per_wavelength": Key("float", 16.0,
                                          "grid points per theory wavelength (FFT-friendly sizes are chosen "
                                          "at or above this)", lo=2.0, hi=256.0),
-            "rtol": Key("float", 1e-6, "steady-state tolerance on the relative residual", lo=0.0, lo_open=True, hi=1.0),
+            "rtol": Key("float", 1e-4, "steady-state tolerance: relative residual |G|/|A w| and relative energy change per step", lo=0.0, lo_open=True, hi=1.0),
             "max_steps": Key("int", 20000, "maximum number of time steps per load stage", lo=1, hi=10**9),
+            "cubic": Key("str", "auto",
+                         "symmetry-breaking cubic term: 'auto' (coefficient C3 from wrinkletk.reduced.cubic), "
+                         "'off', or 'value' (use reduced.C3)", choices=("auto", "off", "value")),
+            "C3": Key("float", 0.2, "cubic coefficient used when reduced.cubic = 'value' "
+                      "(E3 = C3 mu_s k_c^2 a1 a2 a3 for a triad; > 0 favours hexagonal dents)",
+                      lo=-10.0, hi=10.0),
+            "exact_onset": Key("bool", True,
+                               "make the linear part consistent with the exact finite-strain onset "
+                               "(false: plain FvK with the exact substrate kernel)"),
+            "stabilizer": Key("float", 0.05,
+                              "implicit stabiliser s of the time stepper (s Ebar_f h k^2)", lo=0.0, hi=100.0),
+            "release_steps": Key("int", 4, "sequential only: steps in which stretch_y is released", lo=1, hi=10**6),
+            "threads": Key("int", 0, "FFT threads (0 = all cores; small grids use 1)", lo=0, hi=1024),
         },
     ),
     "fe": (

@@ -1,0 +1,112 @@
+"""The cubic (symmetry-breaking) coefficient C3 of the reduced energy.
+
+E_3 = (2/3) C3 mu_s / k_c < (Lambda w)^3 >  (see :mod:`.energy`); on the critical circle a resonant
+triad w = sum_j a_j cos(k_j.x) gets E_3 = C3 mu_s k_c^2 a1 a2 a3 per unit area.  C3 > 0 favours
+hexagonal dents.
+
+``auto_C3`` (the default, ``reduced.cubic = "auto"``)::
+
+    C3(r, K/mu) = C3_thin(K/mu) * F(r),     F(r) = C3_inc(r) / C3_inc(inf),
+
+* C3_thin(K/mu): the thin-film (k_c h -> 0) value for the paper's compressible neo-Hookean
+  substrate, DERIVED here (:func:`thin_film_C3`): the cubic part of the substrate's strain energy
+  for the linear half-space field under a prescribed normal surface triad (zero tangential surface
+  displacement), computed by quadrature of W(I + s H) over a periodic triad cell and depth, with the
+  odd part in s extracted by Richardson extrapolation.  By the usual argument the second-order
+  correction of the displacement does not enter the cubic energy when the first-order field is in
+  linear equilibrium and the surface displacement is prescribed.  Result (test_reduced_cubic):
+  1/4 for an incompressible substrate (the known exact value, notes Sec. 4.2) and about 0.17 at
+  K/mu = 20.
+* F(r): the finite-thickness factor, taken from the exact incompressible calculation recorded in
+  notes/reduced_model.md Sec. 4.2 (table "C3, top-surface a": 0.346 at r = 5, 0.316 at 10, 0.293 at
+  20, 0.265 at 100, 0.253 at 1000; thin-film 1/4).  NOT re-derived here: it is a lead (a
+  compressible finite-r calculation or a calibration against FE unit-cell energies is the next
+  step, issue 3).  Interpolated in log r, held constant outside the table.
+
+So C3 is derived at leading order in k_c h and corrected at finite r by a recorded (not re-derived)
+incompressible factor; say so when quoting it.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+# notes/reduced_model.md Sec. 4.2, incompressible, top-surface amplitude (lead, not re-derived)
+_R_TABLE = np.array([2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 50.0, 100.0, 300.0, 1000.0])
+_C3_INC = np.array([0.391, 0.371, 0.346, 0.316, 0.293, 0.283, 0.274, 0.265, 0.257, 0.253])
+
+
+def finite_r_factor(mu_ratio: float) -> float:
+    lr = np.log(_R_TABLE)
+    c = float(np.interp(math.log(mu_ratio), lr, _C3_INC))
+    return c / 0.25
+
+
+@lru_cache(maxsize=32)
+def thin_film_C3(K_over_mu: float, nz: int = 48, ncell: int = 24) -> float:
+    """Thin-film C3 of the compressible neo-Hookean substrate (derivation in the module docstring)."""
+    from .kernel import lame_ratio
+
+    lam = lame_ratio(K_over_mu)
+    kap = (lam + 3.0) / (lam + 1.0)
+    # linear half-space field for u_z(top) = cos(k.x), u_t(top) = 0, k = 1 (z < 0):
+    # combination of m1 (U = e^z, W = -e^z) and m2 (U = z e^z, W = (kap - z) e^z):
+    # U(0) = c1 = 0, W(0) = c2 kap = 1  ->  U = z e^z / kap, W = (kap - z) e^z / kap
+    # 3D: u_a = U(z) k_a/k sin(k.x) ... for a sum of cosines w = sum cos(k_j.x):
+    #   u_a = sum_j U(z) khat_ja sin(k_j.x),  u_z = sum_j W(z) cos(k_j.x)
+    ks = np.array([[1.0, 0.0], [-0.5, math.sqrt(3) / 2], [-0.5, -math.sqrt(3) / 2]])
+    # periodic cell of the triad: x in [0, 4 pi/sqrt3), y in [0, 4 pi) ... use lattice vectors
+    a1 = np.array([2 * math.pi, 2 * math.pi / math.sqrt(3)])
+    a2 = np.array([0.0, 4 * math.pi / math.sqrt(3)])
+    s_ = (np.arange(ncell) + 0.5) / ncell
+    S1, S2 = np.meshgrid(s_, s_, indexing="ij")
+    X = S1 * a1[0] + S2 * a2[0]
+    Y = S1 * a1[1] + S2 * a2[1]
+    # Gauss-Laguerre in depth: int_{-inf}^0 f(z) dz = int_0^inf f(-t) dt, weight e^{-t}
+    t, wt = np.polynomial.laguerre.laggauss(nz)
+    W3 = 0.0
+    from .. import material
+
+    def energy_density(H, s):
+        F = np.eye(3) + s * H
+        J = np.linalg.det(F)
+        I1 = np.einsum("...ij,...ij->...", F, F)
+        return 0.5 * (J ** (-2 / 3) * I1 - 3) + 0.5 * K_over_mu * (J - 1) ** 2
+
+    _ = material  # same energy as material.energy (paper Eq. 1) with mu = 1, g = 1
+    tot = {}
+    for s in (0.02, 0.01, 0.005):
+        acc = 0.0
+        for ti, wi in zip(t, wt):
+            z = -ti
+            U, dU = z * math.exp(z) / kap, (1 + z) * math.exp(z) / kap
+            Wz, dW = (kap - z) * math.exp(z) / kap, (kap - z - 1) * math.exp(z) / kap
+            H = np.zeros(X.shape + (3, 3))
+            for k in ks:
+                ph = k[0] * X + k[1] * Y
+                sn, cs = np.sin(ph), np.cos(ph)
+                for a in range(2):
+                    H[..., a, 0] += U * k[a] * k[0] * cs
+                    H[..., a, 1] += U * k[a] * k[1] * cs
+                    H[..., a, 2] += dU * k[a] * sn
+                H[..., 2, 0] += -Wz * k[0] * sn
+                H[..., 2, 1] += -Wz * k[1] * sn
+                H[..., 2, 2] += dW * cs
+            odd = 0.5 * (energy_density(H, s) - energy_density(H, -s))
+            acc += wi * math.exp(ti) * float(odd.mean())
+        tot[s] = acc / s ** 3
+    # Richardson: odd part = s^3 W3 + s^5 W5 + ...
+    r1 = (4 * tot[0.01] - tot[0.02]) / 3
+    r2 = (4 * tot[0.005] - tot[0.01]) / 3
+    W3 = (16 * r2 - r1) / 15
+    # triad with a_j = 1: E3 = C3 k^2 a1 a2 a3 (k = 1)
+    W3_total = W3
+    return float(W3_total)
+
+
+def auto_C3(mat) -> float:
+    """C3 for a material (see module docstring); depth and energy convention do not enter."""
+    return thin_film_C3(float(mat.K_over_mu)) * finite_r_factor(float(mat.mu_ratio))

@@ -1,0 +1,117 @@
+"""Periodic grid, wave numbers and reusable pyFFTW real FFTs.
+
+Sizes: n = the smallest FFT-friendly integer (2^a 3^b 5^c 7^d, even) with n >= L / lambda * ppw,
+where lambda is the theory wavelength and ppw the requested points per wavelength.
+
+FFT normalisation: ``forward`` returns f^ = rfft2(f) / (nx ny), so f = sum_k f^_k e^{i k.x} and the
+domain mean of f g is sum_k conj(f^_k) g^_k (Parseval, counting the half-plane weights ``weight``:
+2 for columns that stand for a conjugate pair, 1 for the kx = 0 and Nyquist columns).
+
+Real-field projection: after updating f^ in Fourier space, ``project`` maps f^ -> rfft(irfft(f^)),
+which makes the Hermitian symmetry of the kx = 0 (and Nyquist) column exact.  Without it the
+anti-Hermitian part of that column, invisible to irfft2, can grow in the unstable band
+(notes/reduced_model.md, Sec. 2.5).  Nyquist modes are removed (``mask``) because their
+derivative multipliers i k are not those of a real field, and the 2/3 rule removes aliasing of
+the quadratic products.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pyfftw
+
+_THREADS = os.cpu_count() or 1
+
+
+def fft_friendly(n: int) -> int:
+    """Smallest even m >= n whose prime factors are 2, 3, 5, 7."""
+    m = max(int(math.ceil(n)), 4)
+    while True:
+        if m % 2 == 0:
+            r = m
+            for p in (2, 3, 5, 7):
+                while r % p == 0:
+                    r //= p
+            if r == 1:
+                return m
+        m += 1
+
+
+def size_for(L: float, wavelength: float, points_per_wavelength: float) -> int:
+    return fft_friendly(int(math.ceil(L / wavelength * points_per_wavelength - 1e-9)))
+
+
+class Grid:
+    """An nx x ny periodic grid of size Lx x Ly (units of h) with planned real FFTs.
+
+    Arrays in real space are (ny, nx); in Fourier space (ny, nx//2 + 1).  Plans are built once
+    (FFTW_MEASURE unless ``effort`` says otherwise) and reused; threads = cores.
+    """
+
+    def __init__(self, Lx: float, Ly: float, nx: int, ny: int, effort: str = "FFTW_ESTIMATE",
+                 threads: int | None = None, dealias: bool = True):
+        if nx % 2 or ny % 2:
+            raise ValueError("grid sizes must be even")
+        self.Lx, self.Ly, self.nx, self.ny = float(Lx), float(Ly), int(nx), int(ny)
+        self.dx, self.dy = self.Lx / nx, self.Ly / ny
+        self.x = np.arange(nx) * self.dx
+        self.y = np.arange(ny) * self.dy
+        kx = 2 * np.pi * np.fft.rfftfreq(nx, d=self.dx)
+        ky = 2 * np.pi * np.fft.fftfreq(ny, d=self.dy)
+        self.KX, self.KY = np.meshgrid(kx, ky)
+        self.K2 = self.KX ** 2 + self.KY ** 2
+        self.K = np.sqrt(self.K2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.KXh = np.where(self.K > 0, self.KX / np.where(self.K > 0, self.K, 1.0), 0.0)
+            self.KYh = np.where(self.K > 0, self.KY / np.where(self.K > 0, self.K, 1.0), 0.0)
+        ix = np.arange(nx // 2 + 1)
+        iy = np.abs(np.fft.fftfreq(ny, d=1.0 / ny)).astype(int)
+        IX, IY = np.meshgrid(ix, iy)
+        nyq = (IX == nx // 2) | (IY == ny // 2)
+        keep = ~nyq
+        if dealias:
+            keep &= (IX < nx / 3.0) & (IY < ny / 3.0)
+        keep[0, 0] = False  # the mean of w is pinned (no stiffness at k = 0)
+        self.mask = keep
+        w = np.full(self.K.shape, 2.0)
+        w[:, 0] = 1.0
+        w[:, -1] = 1.0  # Nyquist column (nx even)
+        self.weight = w
+        self.threads = threads or _THREADS
+        self._rin = pyfftw.empty_aligned((ny, nx), dtype="float64")
+        self._cin = pyfftw.empty_aligned((ny, nx // 2 + 1), dtype="complex128")
+        self._fwd = pyfftw.builders.rfft2(self._rin, planner_effort=effort, threads=self.threads,
+                                          avoid_copy=True)
+        self._bwd = pyfftw.builders.irfft2(self._cin, s=(ny, nx), planner_effort=effort,
+                                           threads=self.threads, avoid_copy=True)
+        self._scale = 1.0 / (nx * ny)
+        self.n_fft = 0
+
+    # -- transforms ---------------------------------------------------------
+    def forward(self, f: np.ndarray) -> np.ndarray:
+        """f^ = rfft2(f) / (nx ny) (a new array)."""
+        self._rin[...] = f
+        self.n_fft += 1
+        return self._fwd() * self._scale
+
+    def inverse(self, fh: np.ndarray) -> np.ndarray:
+        """f = irfft2(f^ * nx ny) (a new array); the input is not modified."""
+        self._cin[...] = fh
+        self._cin *= 1.0 / self._scale
+        self.n_fft += 1
+        return self._bwd().copy()
+
+    def project(self, fh: np.ndarray) -> np.ndarray:
+        """Re-project onto a real field: rfft(irfft(f^)) (exact Hermitian kx = 0 / Nyquist columns)."""
+        return self.forward(self.inverse(fh))
+
+    def mean_product(self, ah: np.ndarray, bh: np.ndarray) -> float:
+        """Domain mean of a b from their (masked or full) half-plane coefficients (Parseval)."""
+        return float(np.sum(self.weight * (ah.conj() * bh).real))
+
+    @property
+    def area(self) -> float:
+        return self.Lx * self.Ly

@@ -1,0 +1,101 @@
+"""Semi-implicit gradient flow dw/dt = -dE/dw with an adaptive, energy-monitored step.
+
+Scheme (stabilised semi-implicit, linear stiff part implicit in Fourier space; cf. the spectral
+wrinkling flows of Huang & Im, PRE 74 (2006) 026214, and notes/reduced_model.md Sec. 2.5)::
+
+    w^{n+1} = [w^n - dt (G^n - A w^n)] / (1 + dt A),     A(k) = L_stiff(k) + s Ebar h k^2
+
+with G the exact gradient (:mod:`.energy`), L_stiff = k^2 N_n(k) > 0 (bending + substrate + exact
+onset correction) and s Ebar h k^2 a stabiliser for the explicit membrane nonlinearity.  For the
+linear part the amplification is (1 + dt(A - L))/(1 + dt A), which has the right sign at every dt
+(> 1 exactly where L < 0), and the fixed points of the scheme are exactly the steady states G = 0.
+
+Adaptivity: a step is accepted only if the energy does not increase (beyond round-off); otherwise
+dt is halved and the step retried; after an accepted step dt grows by ``grow`` up to ``dt_max``.
+So the energy is non-increasing at fixed load by construction.  After every step w^ is re-projected
+onto a real field and the mean of w stays pinned (:meth:`Grid.project`, ``mask``).
+
+Stop: steady state when the relative residual ||G|| / ||A w|| < rtol and the relative energy change
+of the step < rtol; 'flat' when the RMS of w falls below ``flat_tol`` (h); 'max_steps' otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SolverError
+
+
+@dataclass
+class StepInfo:
+    steps: int = 0
+    rejected: int = 0
+    time: float = 0.0
+    reason: str = ""
+    residual: float = math.nan
+    energy: float = math.nan
+    dt: float = math.nan
+    history: list = field(default_factory=list)  # (step, time, energy, residual, rms)
+
+
+def rms(grid, wh) -> float:
+    return math.sqrt(max(grid.mean_product(wh, wh), 0.0))
+
+
+def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt: float | None = None,
+          dt_max: float | None = None, stab: float = 0.05, grow: float = 1.3, flat_tol: float = 1e-7,
+          t_max: float = math.inf, record_every: int = 0, callback=None) -> tuple[np.ndarray, StepInfo]:
+    """Relax w^ at the energy's current load to a steady state.  Returns (w^, StepInfo)."""
+    g = energy.grid
+    A = energy.L_stiff + stab * energy.Ebar * g.K2
+    A = np.where(g.mask, A, 0.0)
+    rate = max(energy.N0 * energy.k_c ** 2, 1e-12)
+    if dt is None:
+        dt = 0.5 / rate
+    if dt_max is None:
+        dt_max = 2000.0 / rate
+    info = StepInfo()
+    wh = np.where(g.mask, g.project(wh), 0.0)
+    E, G = energy.energy_gradient(wh)
+    tiny = 1e-12
+    while info.steps < max_steps:
+        amp = rms(g, wh)
+        if amp < flat_tol:
+            info.reason = "flat"
+            break
+        if info.time >= t_max:
+            info.reason = "t_max"
+            break
+        for _ in range(60):
+            new = (wh - dt * (G - A * wh)) / (1.0 + dt * A)
+            new = np.where(g.mask, g.project(new), 0.0)
+            E1, G1 = energy.energy_gradient(new)
+            if np.isfinite(E1) and E1 <= E + tiny * abs(E) + 1e-30:
+                break
+            dt *= 0.5
+            info.rejected += 1
+        else:
+            raise SolverError(f"time step collapsed (dt = {dt:.3g}) at eps_p = {energy.eps_p:g}: "
+                              "energy could not be decreased")
+        dE = E - E1
+        wh, E, G = new, E1, G1
+        info.steps += 1
+        info.time += dt
+        Aw = math.sqrt(max(g.mean_product(A * wh, A * wh), 1e-300))
+        res = math.sqrt(max(g.mean_product(G, G), 0.0)) / Aw
+        info.residual = res
+        if record_every and info.steps % record_every == 0:
+            info.history.append((info.steps, info.time, E, res, rms(g, wh)))
+        if callback is not None:
+            callback(info, E, res)
+        if res < rtol and abs(dE) <= rtol * max(abs(E), 1e-300):
+            info.reason = "steady"
+            break
+        dt = min(dt * grow, dt_max)
+    else:
+        info.reason = "max_steps"
+    info.energy, info.dt = E, dt
+    return wh, info

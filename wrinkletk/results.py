@@ -1,0 +1,184 @@
+"""Result containers shared by the models, and their writers (DESIGN.md "Field file", summary.json).
+
+- :class:`Snapshot`: one recorded load state (top-surface height w on the grid, load, energy and
+  the pattern descriptors of DESIGN.md).
+- :class:`Result`: model name, resolved scene, snapshots, run time, files written.
+- :func:`write_field`, :func:`write_json`, :func:`save_checkpoint`: atomic writes (a temporary file
+  in the same folder, then ``os.replace``), so a crash never leaves a half-written file.
+- :func:`describe`: pattern descriptors of a field.  Uses ``wrinkletk.analysis.analyze`` when it
+  is available; until then it fills the wavelength and amplitudes itself and leaves
+  pattern/counts/defects/psi6 as None (one call to swap).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return _json_safe(obj.item())
+    if isinstance(obj, np.ndarray):
+        return _json_safe(obj.tolist())
+    return obj
+
+
+def dumps(obj: Any) -> str:
+    return json.dumps(_json_safe(obj), indent=2, allow_nan=False)
+
+
+def _atomic(path: Path, write) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    _atomic(Path(path), lambda fh: fh.write((dumps(obj) + "\n").encode()))
+    return Path(path)
+
+
+def spectral_wavelength(w: np.ndarray, Lx: float, Ly: float) -> float:
+    """Dominant wavelength: 2 pi / (power-weighted mean |k|) of w - mean(w) (nan if flat)."""
+    ny, nx = w.shape
+    wh = np.fft.rfft2(w - w.mean())
+    P = np.abs(wh) ** 2
+    P[:, 1:-1] *= 2.0
+    kx = 2 * np.pi * np.fft.rfftfreq(nx, d=Lx / nx)
+    ky = 2 * np.pi * np.fft.fftfreq(ny, d=Ly / ny)
+    K = np.hypot(*np.meshgrid(kx, ky))
+    tot = P.sum()
+    if not tot > 0:
+        return math.nan
+    return float(2 * np.pi / ((P * K).sum() / tot))
+
+
+def _analysis_available():
+    try:
+        from .analysis import analyze  # noqa: F401
+        return analyze
+    except ImportError:
+        return None
+
+
+def describe(w: np.ndarray, x: np.ndarray, y: np.ndarray, periodic: bool = True) -> dict:
+    """Descriptors of a height field: amplitudes, wavelength, pattern, counts, defects, psi6."""
+    w = np.asarray(w, dtype=float)
+    dev = w - w.mean()
+    Lx = float(x[1] - x[0]) * len(x) if len(x) > 1 else 1.0
+    Ly = float(y[1] - y[0]) * len(y) if len(y) > 1 else 1.0
+    out = {
+        "amplitude_rms": float(np.sqrt(np.mean(dev ** 2))),
+        "amplitude_ptp": float(w.max() - w.min()),
+        "wavelength": spectral_wavelength(w, Lx, Ly),
+        "pattern": None, "counts": None, "defects": None, "psi6": None,
+    }
+    analyze = _analysis_available()
+    if analyze is not None:
+        try:
+            d = analyze(w, x, y, periodic=periodic).to_dict()
+        except Exception:  # noqa: BLE001 - analysis problems must not lose a model run
+            d = {}
+        for key in ("pattern", "wavelength", "counts", "defects", "psi6", "polarity"):
+            if key in d and d[key] is not None:
+                out[key] = d[key]
+    return out
+
+
+@dataclass
+class Snapshot:
+    """One recorded load state of a model (fields on the top surface, reference coordinates)."""
+
+    eps_p: float
+    stretch_y: float
+    x: np.ndarray
+    y: np.ndarray
+    w: np.ndarray  # (ny, nx)
+    energy: float
+    periodic: bool = True
+    von_mises: np.ndarray | None = None
+    info: dict = field(default_factory=dict)  # model-specific (steps, residual, ...)
+    descriptors: dict = field(default_factory=dict)
+    field_path: str | None = None
+
+    def analyse(self) -> dict:
+        self.descriptors = describe(self.w, self.x, self.y, self.periodic)
+        return self.descriptors
+
+    def to_dict(self) -> dict:
+        d = {"eps_p": self.eps_p, "stretch_y": self.stretch_y, "energy": self.energy}
+        d.update(self.descriptors or describe(self.w, self.x, self.y, self.periodic))
+        d["field"] = self.field_path
+        d.update({k: v for k, v in self.info.items() if k not in d})
+        return d
+
+
+@dataclass
+class Result:
+    model: str
+    scene: dict
+    snapshots: list[Snapshot] = field(default_factory=list)
+    runtime_s: float = 0.0
+    files: list[str] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        d = {"model": self.model, "scene": self.scene, "runtime_s": self.runtime_s,
+             "snapshots": [s.to_dict() for s in self.snapshots], "files": list(self.files)}
+        d.update({k: v for k, v in self.info.items() if k not in d})
+        return d
+
+
+def write_field(path: str | Path, snap: Snapshot, meta: dict) -> Path:
+    """Field npz per DESIGN.md: x, y, w (ny, nx), periodic, eps_p, [von_mises], meta (JSON)."""
+    arrays = {"x": snap.x, "y": snap.y, "w": snap.w, "periodic": np.bool_(snap.periodic),
+              "eps_p": np.float64(snap.eps_p), "stretch_y": np.float64(snap.stretch_y),
+              "meta": np.array(dumps(meta))}
+    if snap.von_mises is not None:
+        arrays["von_mises"] = snap.von_mises
+    _atomic(Path(path), lambda fh: np.savez_compressed(fh, **arrays))
+    return Path(path)
+
+
+def read_field(path: str | Path) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        d = {k: z[k] for k in z.files}
+    d["meta"] = json.loads(str(d["meta"]))
+    d["periodic"] = bool(d["periodic"])
+    d["eps_p"] = float(d["eps_p"])
+    return d
+
+
+def save_checkpoint(path: str | Path, **arrays) -> Path:
+    """Atomic npz checkpoint of arbitrary arrays (restart data)."""
+    _atomic(Path(path), lambda fh: np.savez(fh, **arrays))
+    return Path(path)
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
