@@ -75,10 +75,14 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "mu_ratio": Key("float", 10.0, "film/substrate shear modulus ratio mu_f/mu_s", lo=1.0, lo_open=True, hi=1e6),
             "K_over_mu": Key("float", 20.0, "bulk/shear modulus ratio K/mu of both layers (20 -> nu = 0.475)",
                              lo=0.0, lo_open=True, hi=1e6),
-            "energy_per": Key("str", "reference",
-                              "film energy per unit 'reference' volume (paper Eq. 1 as written) or per unit "
-                              "'expanded' volume (ABAQUS Expansion; film moduli x (1+eps_p)^3)",
-                              choices=("reference", "expanded")),
+            # Default "expanded": the paper's ABAQUS "Expansion" weights the film energy by
+            # (1+eps_p)^3; with "reference" the paper's eps_p = 0.13 (Fig. 4, mu_ratio 5) and
+            # 0.08 (Fig. 5, mu_ratio 10) would lie below the exact onset (0.160, 0.091).
+            "energy_per": Key("str", "expanded",
+                              "film energy per unit 'expanded' volume (ABAQUS Expansion, film moduli x "
+                              "(1+eps_p)^3; reproduces the paper) or per unit 'reference' volume (paper "
+                              "Eq. 1 as written)",
+                              choices=("expanded", "reference")),
         },
     ),
     "loading": (
@@ -145,7 +149,9 @@ def _all_keys() -> list[str]:
 
 
 def _suggest(name: str, candidates: Iterable[str]) -> str:
-    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
+    candidates = list(candidates)
+    same_case = [c for c in candidates if c.lower() == name.lower()]
+    close = same_case or difflib.get_close_matches(name, candidates, n=1, cutoff=0.5)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
@@ -416,3 +422,11 @@ def _apply_overrides(raw: dict, overrides: Iterable[str]) -> dict:
             raise SceneError(f"--set {text!r}: unknown key '{sec}.{key}'{_suggest(sec + '.' + key, _all_keys())}")
         raw.setdefault(sec, {})[key] = value
     return raw
+
+
+def check_key(dotted: str, value: Any) -> Any:
+    """Validate one value against the schema of ``section.key``; return it normalised."""
+    sec, _, key = dotted.partition(".")
+    if sec not in SCHEMA or key not in SCHEMA[sec][1]:
+        raise SceneError(f"unknown key '{dotted}'{_suggest(dotted, _all_keys())}")
+    return _check_value(dotted, value, SCHEMA[sec][1][key])
