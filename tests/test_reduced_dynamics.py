@@ -10,18 +10,18 @@ from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.scene import Scene
 
 
-def scene_at(mu_ratio, factor, n_lambda=8, ppw=10, extra=()):
-    eps_c, k_c, _ = onset_link.onset(float(mu_ratio), 20.0, math.inf, "reference")
+def scene_at(mu_ratio, factor, n_lambda=8, ppw=10, extra=(), energy_per="expanded"):
+    eps_c, k_c, _ = onset_link.onset(float(mu_ratio), 20.0, math.inf, energy_per)
     lam = 2 * math.pi / k_c
     L = n_lambda * lam
     s = Scene.default().with_overrides([
-        f"material.mu_ratio={mu_ratio}", f"geometry.Lx={L}", f"geometry.Ly={L}",
+        f"material.mu_ratio={mu_ratio}", f"material.energy_per='{energy_per}'", f"geometry.Lx={L}", f"geometry.Ly={L}",
         f"loading.eps_p=[{factor * eps_c}]", f"reduced.points_per_wavelength={ppw}",
         "reduced.cubic='off'", *extra])
     return s, eps_c, lam
 
 
-@pytest.mark.parametrize("mu_ratio", [10, 1000])
+@pytest.mark.parametrize("mu_ratio", [10, 1000, pytest.param(5, marks=pytest.mark.slow), pytest.param(100, marks=pytest.mark.slow)])
 def test_noise_decays_below_onset(mu_ratio):
     s, _, _ = scene_at(mu_ratio, 0.95)
     m = ReducedModel(s)
@@ -34,7 +34,7 @@ def test_noise_decays_below_onset(mu_ratio):
     assert np.all(np.diff(energies) <= 1e-12 * np.abs(energies[:-1]) + 1e-30)
 
 
-@pytest.mark.parametrize("mu_ratio", [10, 1000])
+@pytest.mark.parametrize("mu_ratio", [10, 1000, pytest.param(5, marks=pytest.mark.slow), pytest.param(100, marks=pytest.mark.slow)])
 def test_wrinkles_at_theory_wavelength_above_onset(mu_ratio):
     s, _, lam = scene_at(mu_ratio, 1.05)
     m = ReducedModel(s)

@@ -124,8 +124,8 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "exact_onset": Key("bool", True,
                                "make the linear part consistent with the exact finite-strain onset "
                                "(false: plain FvK with the exact substrate kernel)"),
-            "stabilizer": Key("float", 0.05,
-                              "implicit stabiliser s of the time stepper (s Ebar_f h k^2)", lo=0.0, hi=100.0),
+            "stabilizer": Key("float", 0.5,
+                              "implicit stabiliser s of the time stepper (s N0 k^2, N0 the film prestress)", lo=0.0, hi=100.0),
             "release_steps": Key("int", 4, "sequential only: steps in which stretch_y is released", lo=1, hi=10**6),
             "threads": Key("int", 0, "FFT threads (0 = all cores; small grids use 1)", lo=0, hi=1024),
         },

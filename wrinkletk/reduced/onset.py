@@ -68,24 +68,51 @@ def onset(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str) -> t
 
 @lru_cache(maxsize=64)
 def neutral_table(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str,
-                  n: int = 41, span: float = 3.0) -> tuple[np.ndarray, np.ndarray] | None:
-    """(k, N_n(k)) on a log grid k_c/span .. k_c span, from the exact neutral curve; None without theory.
+                  n: int = 31, span: float = 3.0) -> tuple[np.ndarray, np.ndarray] | None:
+    """(k, N_n(k)) on a log grid k_c/span .. k_c span from the exact neutral curve; None without theory.
 
-    Points where the theory has no finite neutral strain are dropped.
+    The neutral strain is followed by continuation outward from (k_c, eps_c): at each k the root of
+    ``theory.determinant`` is bracketed within a factor 1.25 of the neighbour's value (with D > 0 at
+    the lower end, the stable side) and refined by Brent's method; where that fails,
+    ``theory.neutral_curve`` (a full upward scan) is used.  Points without a finite neutral strain
+    are dropped.
     """
     if not _HAVE_THEORY:
         return None
-    _, k_c, _ = onset(mu_ratio, K_over_mu, depth, energy_per)
+    from scipy.optimize import brentq
+
+    eps_c, k_c, _ = onset(mu_ratio, K_over_mu, depth, energy_per)
     ks = k_c * np.exp(np.linspace(-math.log(span), math.log(span), n))
-    out_k, out_N = [], []
-    for k in ks:
+    ic = int(np.argmin(np.abs(ks - k_c)))
+    ks[ic] = k_c
+    eps = np.full(n, np.nan)
+    eps[ic] = eps_c
+
+    def solve(k, guess):
+        if guess is not None and math.isfinite(guess):
+            S = _theory.substrate_stiffness(k, K_over_mu, depth)
+
+            def D(e):
+                return _theory.determinant(e, k, mu_ratio, K_over_mu, depth, energy_per, S)
+
+            lo, hi = guess / 1.25, guess * 1.25
+            try:
+                if D(lo) > 0 and D(hi) <= 0:
+                    return brentq(D, lo, hi, xtol=1e-14, rtol=1e-12)
+            except Exception:  # noqa: BLE001 - fall back to the full scan
+                pass
         try:
-            e = float(_theory.neutral_curve(float(k), mu_ratio, K_over_mu, depth, energy_per=energy_per))
-        except Exception:  # noqa: BLE001 - a failed point is dropped, the table is interpolated
-            continue
-        if math.isfinite(e) and e > 0:
-            out_k.append(k)
-            out_N.append(prestress(e, mu_ratio, K_over_mu, energy_per))
-    if len(out_k) < 5:
+            return float(_theory.neutral_curve(float(k), mu_ratio, K_over_mu, depth, energy_per=energy_per))
+        except Exception:  # noqa: BLE001 - the point is dropped
+            return math.nan
+
+    for rng_ in (range(ic + 1, n), range(ic - 1, -1, -1)):
+        prev = eps_c
+        for i in rng_:
+            eps[i] = solve(float(ks[i]), prev)
+            prev = eps[i]
+    ok = np.isfinite(eps) & (eps > 0)
+    if ok.sum() < 5:
         return None
-    return np.array(out_k), np.array(out_N)
+    N = np.array([prestress(float(e), mu_ratio, K_over_mu, energy_per) for e in eps[ok]])
+    return ks[ok], N

@@ -3,10 +3,11 @@
 Scheme (stabilised semi-implicit, linear stiff part implicit in Fourier space; cf. the spectral
 wrinkling flows of Huang & Im, PRE 74 (2006) 026214, and notes/reduced_model.md Sec. 2.5)::
 
-    w^{n+1} = [w^n - dt (G^n - A w^n)] / (1 + dt A),     A(k) = L_stiff(k) + s Ebar h k^2
+    w^{n+1} = [w^n - dt (G^n - A w^n)] / (1 + dt A),     A(k) = L_stiff(k) + s N0 k^2
 
 with G the exact gradient (:mod:`.energy`), L_stiff = k^2 N_n(k) > 0 (bending + substrate + exact
-onset correction) and s Ebar h k^2 a stabiliser for the explicit membrane nonlinearity.  For the
+onset correction) and s N0 k^2 a stabiliser for the explicit membrane nonlinearity (scaled by
+the prestress N0, which sets the size of the membrane forces of the wrinkled state at any r).  For the
 linear part the amplification is (1 + dt(A - L))/(1 + dt A), which has the right sign at every dt
 (> 1 exactly where L < 0), and the fixed points of the scheme are exactly the steady states G = 0.
 
@@ -46,11 +47,11 @@ def rms(grid, wh) -> float:
 
 
 def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt: float | None = None,
-          dt_max: float | None = None, stab: float = 0.05, grow: float = 1.3, flat_tol: float = 1e-7,
+          dt_max: float | None = None, stab: float = 0.5, grow: float = 1.3, flat_tol: float = 1e-7,
           t_max: float = math.inf, record_every: int = 0, callback=None) -> tuple[np.ndarray, StepInfo]:
     """Relax w^ at the energy's current load to a steady state.  Returns (w^, StepInfo)."""
     g = energy.grid
-    A = energy.L_stiff + stab * energy.Ebar * g.K2
+    A = energy.L_stiff + stab * energy.N0 * g.K2
     A = np.where(g.mask, A, 0.0)
     rate = max(energy.N0 * energy.k_c ** 2, 1e-12)
     if dt is None:
