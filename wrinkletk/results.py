@@ -182,3 +182,45 @@ def save_checkpoint(path: str | Path, **arrays) -> Path:
 def load_checkpoint(path: str | Path) -> dict:
     with np.load(path, allow_pickle=False) as z:
         return {k: z[k] for k in z.files}
+
+
+def snapshot_stem(i: int, snap: Snapshot) -> str:
+    s = f"snap{i:03d}_eps{snap.eps_p:.5f}"
+    if snap.stretch_y:
+        s += f"_sy{snap.stretch_y:.4f}"
+    return s
+
+
+def write_result(result: Result, out: str | Path, fields: bool = True, plots: bool = True,
+                 meta: dict | None = None) -> Path:
+    """Write what is asked for into ``out``: field npz and PNG per snapshot, then summary.json.
+
+    Snapshot descriptors are computed once here (:meth:`Snapshot.analyse`).  Returns the path of
+    summary.json; ``result.files`` lists every file written.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = dict(meta or {})
+    meta.setdefault("model", result.model)
+    for i, snap in enumerate(result.snapshots):
+        if not snap.descriptors:
+            snap.analyse()
+        stem = snapshot_stem(i, snap)
+        if fields:
+            p = write_field(out / f"{stem}.npz", snap, {**meta, "scene": result.scene, **result.info})
+            snap.field_path = str(p)
+            result.files.append(str(p))
+        if plots:
+            from .plotting import height_map
+
+            d = snap.descriptors
+            title = (f"{result.model}: eps_p = {snap.eps_p:g}"
+                     + (f", stretch_y = {snap.stretch_y:g}" if snap.stretch_y else "")
+                     + f"  |  rms {d['amplitude_rms']:.3g} h, wavelength {d['wavelength']:.3g} h"
+                     + (f", {d['pattern']}" if d.get("pattern") else ""))
+            p = height_map(snap.w, snap.x, snap.y, out / f"{stem}.png", title=title)
+            result.files.append(str(p))
+    summary = out / "summary.json"
+    result.files.append(str(summary))
+    write_json(summary, result.summary())
+    return summary

@@ -57,6 +57,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, minimize_scalar
 
+from . import _nb
 from . import onset as onset_link
 from .grid import Grid
 from .kernel import SubstrateKernel, stiffness_nd
@@ -139,6 +140,8 @@ class ReducedEnergy:
         self.target = NeutralTarget(mat, exact=exact_onset)
         self._kpos = grid.K > 0
         self.umask = self._kpos & ~self._nyquist(grid)
+        self._ikx, self._iky = 1j * grid.KX, 1j * grid.KY
+        self._zero = np.zeros(grid.K.shape, complex)
         self.set_load(e_c)
 
     @staticmethod
@@ -178,10 +181,50 @@ class ReducedEnergy:
         # linear operator about the flat state (used by the stepper and the tests)
         self.L = np.where(self._kpos, base + self.Delta + kNk, 0.0)
         self.L_stiff = np.where(self._kpos, base + self.Delta, 0.0)  # without the (destabilising) prestress
+        self._linm = np.ascontiguousarray(self.D * g.K2 ** 2 + self.Delta)
 
     # -- energy and gradient -----------------------------------------------------
     def energy_gradient(self, wh: np.ndarray, want_grad: bool = True):
-        """(E, G^) for the masked coefficients w^; G^ such that dE = sum weight Re(conj(G^) dw^)."""
+        """(E, G^) for the masked coefficients w^; G^ such that dE = sum weight Re(conj(G^) dw^).
+
+        Fused Numba loops (:mod:`._nb`) of the expressions of :meth:`_energy_gradient_numpy`.
+        """
+        g, kern = self.grid, self.kern
+        Eh, nu = self.Ebar, self.nu
+        wh = np.ascontiguousarray(wh, dtype=complex)
+        wx = g.inverse(self._ikx * wh)
+        wy = g.inverse(self._iky * wh)
+        fxx = g.forward(0.5 * wx * wx)
+        fxy = g.forward(0.5 * wx * wy)
+        fyy = g.forward(0.5 * wy * wy)
+        shp = wh.shape
+        dxx, dyy, dxy, base = (np.empty(shp, complex) for _ in range(4))
+        E_lin_sub = _nb.fourier_u(fxx, fxy, fyy, wh, g.KX, g.KY, g.KXh, g.KYh, kern.Kxx, kern.Kxz, kern.KTT,
+                                  kern.Kzz, self.Au_L, self.Au_T, self.umask, self._linm, g.weight, Eh, nu,
+                                  dxx, dyy, dxy, base)
+        rx, ry, rxy = g.inverse(dxx), g.inverse(dyy), g.inverse(dxy)
+        N0 = self.N0ab
+        Qx = np.empty_like(rx)
+        Qy = np.empty_like(rx)
+        E_quad = _nb.real_membrane(rx, ry, rxy, wx, wy, Eh, nu, N0[0, 0], N0[0, 1], N0[1, 1], Qx, Qy)
+        E = (N0[0, 0] * fxx[0, 0].real + N0[1, 1] * fyy[0, 0].real + 2 * N0[0, 1] * fxy[0, 0].real
+             + E_quad + E_lin_sub)
+        L2h = self._zero
+        c3 = 0.0
+        if self.C3 != 0.0:
+            lw = g.inverse(g.K * wh)
+            E += (2.0 / 3.0) * self.C3 / self.k_c * float(np.mean(lw ** 3))
+            if want_grad:
+                L2h = g.forward(lw * lw)
+                c3 = 2.0 * self.C3 / self.k_c
+        if not want_grad:
+            return float(E), None
+        G = np.empty(shp, complex)
+        _nb.assemble_gradient(base, g.forward(Qx), g.forward(Qy), g.KX, g.KY, g.mask, c3, g.K, L2h, G)
+        return float(E), G
+
+    def _energy_gradient_numpy(self, wh: np.ndarray, want_grad: bool = True):
+        """Reference numpy implementation of :meth:`energy_gradient` (same result, slower)."""
         g, kern = self.grid, self.kern
         Eh, nu = self.Ebar, self.nu
         ikx, iky = 1j * g.KX, 1j * g.KY

@@ -110,7 +110,10 @@ class Grid:
 
     def mean_product(self, ah: np.ndarray, bh: np.ndarray) -> float:
         """Domain mean of a b from their (masked or full) half-plane coefficients (Parseval)."""
-        return float(np.sum(self.weight * (ah.conj() * bh).real))
+        from ._nb import mean_product
+
+        return float(mean_product(np.ascontiguousarray(ah, dtype=complex), np.ascontiguousarray(bh, dtype=complex),
+                                  self.weight))
 
     @property
     def area(self) -> float:

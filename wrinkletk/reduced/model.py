@@ -46,8 +46,11 @@ def grid_for(scene, wavelength: float) -> Grid:
     Lx, Ly = float(scene.geometry.Lx), float(scene.geometry.Ly)
     nx, ny = size_for(Lx, wavelength, ppw), size_for(Ly, wavelength, ppw)
     threads = int(r.threads) or None
-    if threads is None and nx * ny < 128 * 128:
-        threads = 1  # small transforms: thread start-up costs more than it saves
+    if threads is None and nx * ny < 400 * 400:
+        # measured on the shared 2-core machine (real FFT pair): 150^2: 0.11 ms with 1 thread,
+        # 6.9 ms with 2; 256^2: 0.29 vs 1.1 ms; 512^2: 1.32 vs 0.94 ms.  Threads pay only for
+        # large grids.
+        threads = 1
     return Grid(Lx, Ly, nx, ny, threads=threads)
 
 
@@ -99,7 +102,8 @@ class ReducedModel:
         w = g.inverse(wh)
         s = Snapshot(eps_p=float(eps), stretch_y=float(sy), x=g.x.copy(), y=g.y.copy(), w=w,
                      energy=float(info.energy), periodic=True,
-                     info={"steps": info.steps, "rejected_steps": info.rejected, "stop": info.reason,
+                     info={"w_min": float(w.min() - w.mean()), "w_max": float(w.max() - w.mean()),
+                           "steps": info.steps, "rejected_steps": info.rejected, "stop": info.reason,
                            "residual": info.residual, "time": info.time,
                            "wall_s": time.perf_counter() - t0})
         return s

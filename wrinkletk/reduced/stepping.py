@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SolverError
+from . import _nb
 
 
 @dataclass
@@ -52,7 +53,7 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
     """Relax w^ at the energy's current load to a steady state.  Returns (w^, StepInfo)."""
     g = energy.grid
     A = energy.L_stiff + stab * energy.N0 * g.K2
-    A = np.where(g.mask, A, 0.0)
+    A = np.ascontiguousarray(np.where(g.mask, A, 0.0))
     rate = max(energy.N0 * energy.k_c ** 2, 1e-12)
     if dt is None:
         dt = 0.5 / rate
@@ -61,6 +62,7 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
     info = StepInfo()
     wh = np.where(g.mask, g.project(wh), 0.0)
     E, G = energy.energy_gradient(wh)
+    buf = np.empty_like(wh)
     tiny = 1e-12
     while info.steps < max_steps:
         amp = rms(g, wh)
@@ -71,8 +73,9 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
             info.reason = "t_max"
             break
         for _ in range(60):
-            new = (wh - dt * (G - A * wh)) / (1.0 + dt * A)
-            new = np.where(g.mask, g.project(new), 0.0)
+            _nb.semi_implicit(wh, G, A, dt, g.mask, buf)
+            new = g.project(buf)
+            new[~g.mask] = 0.0
             E1, G1 = energy.energy_gradient(new)
             if np.isfinite(E1) and E1 <= E + tiny * abs(E) + 1e-30:
                 break
@@ -85,7 +88,7 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
         wh, E, G = new, E1, G1
         info.steps += 1
         info.time += dt
-        Aw = math.sqrt(max(g.mean_product(A * wh, A * wh), 1e-300))
+        Aw = math.sqrt(max(g.mean_product(A * wh, A * wh), 1e-300))  # noqa: one product per step
         res = math.sqrt(max(g.mean_product(G, G), 0.0)) / Aw
         info.residual = res
         if record_every and info.steps % record_every == 0:
