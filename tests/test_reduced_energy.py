@@ -92,3 +92,15 @@ def test_small_mode_energy_is_the_linear_operator(exact):
         a = 1e-4
         E = en.energy(wh)
         assert E == pytest.approx(en.L[iy, ix] * a * a / 4, rel=1e-6)
+
+
+@pytest.mark.parametrize("mat,C3,eps,Eyy", CASES[1:3])
+def test_fused_kernels_equal_the_numpy_reference(mat, C3, eps, Eyy):
+    g = Grid(41.0, 37.0, 48, 40)
+    en = ReducedEnergy(g, mat, C3=C3)
+    en.set_load(eps, 0.0, Eyy)
+    wh = real_random(g, np.random.default_rng(5), 0.4)
+    E1, G1 = en.energy_gradient(wh)
+    E2, G2 = en._energy_gradient_numpy(wh)
+    assert E1 == pytest.approx(E2, rel=1e-12)
+    assert np.allclose(G1, G2, rtol=1e-12, atol=1e-14 * np.abs(G2).max())

@@ -8,7 +8,10 @@ wavelength).  Imperfection: Gaussian white noise of standard deviation ``imperfe
 Loading protocols (quasi-static: the gradient flow is relaxed to a steady state at every load):
 
 * ``monotonic``: for each eps_p of ``loading.eps_p`` (increasing) relax under full confinement
-  (mean in-plane strain 0) and record a snapshot.  The noise is applied at the first eps_p.
+  (mean in-plane strain 0) and record a snapshot.  The noise is the initial condition at the first
+  eps_p; below onset it decays (the flow is stopped as 'flat').  Since the FE model's imperfection
+  is geometric and permanent, the same seeded noise is added again when a load starts from a flat
+  state.  (A permanent imperfection w0 in the energy is the faithful model; next step.)
 * ``sequential`` (paper Sec. 3, Fig. 5): stage 1 holds the mean strain E_yy = stretch_y while the
   expansion runs through ``loading.eps_p`` (a snapshot at each, stretch_y reported); stage 2
   releases E_yy back to 0 in ``reduced.release_steps`` equal steps at the final eps_p, relaxing
@@ -117,6 +120,8 @@ class ReducedModel:
         sy = float(lo.stretch_y) if lo.protocol == "sequential" else 0.0
         for i, eps in enumerate(eps_list):
             t0 = time.perf_counter()
+            if i > 0 and snaps[-1].info["stop"] == "flat":
+                wh = wh + self.initial_state()  # the imperfection is still there (see module docstring)
             self.energy.set_load(eps, 0.0, sy)
             wh, info = self._relax(wh, f"eps_p={eps:g}" + (f" stretch_y={sy:g}" if sy else ""))
             snaps.append(self._snapshot(wh, eps, sy, info, t0))

@@ -17,7 +17,8 @@ So the energy is non-increasing at fixed load by construction.  After every step
 onto a real field and the mean of w stays pinned (:meth:`Grid.project`, ``mask``).
 
 Stop: steady state when the relative residual ||G|| / ||A w|| < rtol and the relative energy change
-of the step < rtol; 'flat' when the RMS of w falls below ``flat_tol`` (h); 'max_steps' otherwise.
+of the step < rtol; 'flat' when the RMS of w falls below ``flat_tol`` (h) and every resolved mode is
+linearly stable (L > 0); 'max_steps' otherwise.
 """
 
 from __future__ import annotations
@@ -60,13 +61,15 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
     if dt_max is None:
         dt_max = 2000.0 / rate
     info = StepInfo()
+    # 'flat' is a valid stop only if the flat state is linearly stable at this load
+    flat_stable = bool(np.all(energy.L[g.mask] > 0))
     wh = np.where(g.mask, g.project(wh), 0.0)
     E, G = energy.energy_gradient(wh)
     buf = np.empty_like(wh)
     tiny = 1e-12
     while info.steps < max_steps:
         amp = rms(g, wh)
-        if amp < flat_tol:
+        if amp < flat_tol and flat_stable:
             info.reason = "flat"
             break
         if info.time >= t_max:

@@ -1,0 +1,72 @@
+"""wrinkletk screen / demo: exit codes, summary.json and field npz contracts (DESIGN.md), outputs on demand."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wrinkletk.results import read_field
+from wrinkletk_cli.main import main
+
+SMALL = ["--set", "geometry.Lx=45", "--set", "geometry.Ly=45", "--set", "reduced.points_per_wavelength=8",
+         "--set", "loading.eps_p=[0.075, 0.08]"]
+SNAP_KEYS = {"eps_p", "stretch_y", "energy", "amplitude_rms", "amplitude_ptp", "wavelength", "pattern", "counts",
+             "defects", "psi6", "field"}
+
+
+def test_screen_json_and_files(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["screen", *SMALL, "--out", str(out), "--json", "--quiet"]) == 0
+    cap = capsys.readouterr()
+    d = json.loads(cap.out)
+    assert {"model", "scene", "runtime_s", "snapshots", "files"} <= set(d)
+    assert d["model"] == "reduced" and d["scene"]["reduced"]["cubic"] == "auto"
+    assert [s["eps_p"] for s in d["snapshots"]] == [0.075, 0.08]
+    for s in d["snapshots"]:
+        assert SNAP_KEYS <= set(s)
+        f = read_field(s["field"])
+        assert f["w"].shape == (len(f["y"]), len(f["x"])) and f["periodic"] is True
+        assert f["eps_p"] == s["eps_p"] and f["meta"]["model"] == "reduced"
+        assert np.sqrt(np.mean((f["w"] - f["w"].mean()) ** 2)) == pytest.approx(s["amplitude_rms"], rel=1e-12)
+    # eps_p = 0.075 is below the exact onset 0.0766: flat; 0.08 wrinkles
+    assert d["snapshots"][0]["amplitude_rms"] < 1e-5 < 0.05 < d["snapshots"][1]["amplitude_rms"]
+    files = [Path(f) for f in d["files"]]
+    assert all(f.exists() for f in files)
+    assert sum(f.suffix == ".png" for f in files) == 2
+    assert json.loads((out / "summary.json").read_text()) == d
+
+
+def test_only_requested_outputs_are_written(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["screen", *SMALL, "--set", "output.fields=false", "--set", "output.plots=false", "--out", str(out),
+            "--quiet"]
+    assert main(args) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert "eps_p = 0.08" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("bad", ["reduced.cubic='cubic'", "output.von_mises=true", "reduced.stabilizer=-1"])
+def test_bad_input_exits_2(bad, capsys):
+    assert main(["screen", *SMALL, "--set", bad, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert bad.split("=")[0] in err and len(err.strip().splitlines()) == 1
+
+
+def test_sequential_protocol(tmp_path, capsys):
+    args = ["screen", *SMALL, "--set", "loading.protocol='sequential'", "--set", "loading.stretch_y=0.008",
+            "--set", "loading.eps_p=[0.08]", "--set", "reduced.release_steps=2", "--json", "--quiet"]
+    assert main(args) == 0
+    d = json.loads(capsys.readouterr().out)
+    s1, s2 = d["snapshots"]
+    assert (s1["stretch_y"], s2["stretch_y"]) == (0.008, 0.0)
+    assert s1["amplitude_rms"] > 0.05 and s2["amplitude_rms"] > 0.05
+    assert s2["field"] is None  # no --out: nothing written
+
+
+def test_demo_prints_summary_and_png(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--set", "geometry.Lx=45", "--set", "geometry.Ly=45", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    png = text.strip().splitlines()[-1].split("PNG: ")[1]
+    assert Path(png).exists() and "mu_f/mu_s = 10" in text
