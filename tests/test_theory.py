@@ -143,3 +143,43 @@ def test_bad_inputs_are_input_errors():
         theory.onset(10.0, energy_per="current")
     with pytest.raises(InputError, match="depth"):
         theory.onset(10.0, depth=0.0)
+
+
+def test_expm_small_matches_scipy():
+    from scipy.linalg import expm
+    rng = np.random.default_rng(0)
+    for scale in [1e-3, 0.3, 3.0, 30.0]:
+        A = scale * rng.standard_normal((4, 4))
+        ref = expm(A)
+        assert np.allclose(theory.expm_small(A), ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
+    # a film propagator (nearly degenerate eigenvalues) and a stiff-film contrast
+    for r, eps in [(10.0, 0.08), (1e4, 0.001)]:
+        st = theory.homogeneous_state(eps, r)
+        _, A = material.tangent(np.diag([1.0, 1.0, st.l]), st.mu_f, st.K_f, st.g)
+        M = theory.system_matrix(A)
+        d = np.array([1.0, 1.0, 1.0 / st.mu_f, 1.0 / st.mu_f])
+        Ms = d[:, None] * M / d[None, :] * 0.6
+        assert np.allclose(theory.expm_small(Ms), expm(Ms), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("mu_ratio,eps_c,wavelength", [(5.0, 0.1159, 9.79), (10.0, 0.0739, 11.22),
+                                                       (100.0, 0.0161, 21.05)])
+def test_incompressible_limit_matches_independent_biot_calculation(mu_ratio, eps_c, wavelength):
+    """K/mu -> inf in the expanded convention reproduces an independent incompressible calculation.
+
+    Reference: incremental Biot-type theory in the current configuration with
+    pressure and incompressible modes (shared/notes/reduced_model.md, table 3.2:
+    g_c and the reference-thickness wavelength L/h0), quoted to 3-4 digits.
+    """
+    o = theory.onset(mu_ratio, K_over_mu=1e5, energy_per="expanded")
+    assert o.eps_c == pytest.approx(eps_c, abs=6e-5)  # quoted to 4 decimals
+    assert o.wavelength == pytest.approx(wavelength, abs=0.006)  # quoted to 2 decimals
+
+
+def test_near_biot_limit_and_extreme_ratios():
+    """Down to mu_ratio -> 1 (Biot surface instability) and up to 1e6 the onset is found."""
+    near = theory.onset(1.01)
+    assert 0.25 < near.eps_c < 0.5
+    stiff = theory.onset(1e6)
+    assert stiff.eps_c == pytest.approx(stiff.eps_c_fvk, rel=0.01)
+    assert stiff.wavelength == pytest.approx(stiff.wavelength_fvk, rel=0.01)

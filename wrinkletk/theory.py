@@ -57,7 +57,8 @@ from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import expm, schur
+from numba import njit
+from scipy.linalg import schur
 from scipy.optimize import brentq, minimize_scalar
 
 from . import material
@@ -145,11 +146,42 @@ def system_matrix(A: np.ndarray) -> np.ndarray:
     ])
 
 
+@njit(cache=True)
+def expm_small(A):
+    """Matrix exponential of a small dense matrix: scaling and squaring with a Taylor series.
+
+    exp(A) = (T_18(A / 2^s))^(2^s), T_18 the degree-18 Taylor polynomial and s
+    chosen so that ||A / 2^s||_inf <= 1/4 (truncation error < 1e-24 relative).
+    Used for the 4x4 layer propagators, where it is ~100x faster than
+    scipy.linalg.expm's Python overhead (checked against it in the tests).
+    """
+    n = A.shape[0]
+    norm = 0.0
+    for i in range(n):
+        row = 0.0
+        for j in range(n):
+            row += abs(A[i, j])
+        norm = max(norm, row)
+    s = 0
+    while norm > 0.25:
+        norm *= 0.5
+        s += 1
+    B = A * (0.5 ** s)
+    E = np.eye(n)
+    T = np.eye(n)
+    for j in range(1, 19):
+        T = (T @ B) / j
+        E += T
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
 def _propagator(M: np.ndarray, length: float, scale: float) -> np.ndarray:
     """exp(M length), formed with tractions rescaled by ``scale`` for accuracy."""
     d = np.array([1.0, 1.0, 1.0 / scale, 1.0 / scale])
     Ms = (d[:, None] * M) / d[None, :]
-    return expm(Ms * length) * (1.0 / d[:, None]) * d[None, :]
+    return expm_small(Ms * length) * (1.0 / d[:, None]) * d[None, :]
 
 
 def _substrate_moduli(K_over_mu: float) -> np.ndarray:
@@ -218,7 +250,12 @@ def determinant(eps_p, k, mu_ratio, K_over_mu=20.0, depth=math.inf, energy_per="
 
 def neutral_curve(k: float, mu_ratio: float, K_over_mu: float = 20.0, depth: float = math.inf,
                   energy_per: str = "expanded") -> float:
-    """Smallest eps_p > 0 at which the mode of wave number k (1/h) is neutrally stable."""
+    """Smallest eps_p > 0 at which the mode of wave number k (1/h) is neutrally stable.
+
+    D is scanned upward in steps of 12 % from a stable starting point (half the
+    thin-film estimate, or eps_p = 1e-6 if that is not stable), then the first
+    sign change is refined by Brent's method.
+    """
     S = substrate_stiffness(k, K_over_mu, depth)
 
     def D(e):
@@ -226,8 +263,11 @@ def neutral_curve(k: float, mu_ratio: float, K_over_mu: float = 20.0, depth: flo
 
     if not D(_EPS_MIN) > 0.0:
         raise SolverError(f"neutral curve at k = {k:g}: D <= 0 at eps_p = {_EPS_MIN:g} (flat state not stable)")
-    e_lo = _EPS_MIN
     e = _EPS_MIN
+    guess = 0.5 * classical_onset(mu_ratio, K_over_mu, energy_per)[0]
+    if guess > e and D(guess) > 0.0:
+        e = guess
+    e_lo = e
     while e < _EPS_MAX:
         e_hi = min(e * 1.12, _EPS_MAX)
         if D(e_hi) <= 0.0:
