@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 from numpy.polynomial import legendre
+from scipy.linalg import eig_banded
 from scipy.optimize import brentq, minimize_scalar
 
 from . import material
@@ -99,7 +100,15 @@ def smallest_eigenvalue(eps_p, k, mu_ratio, K_over_mu=20.0, depth=math.inf, ener
     """Smallest eigenvalue of the stiffness with unit diagonal scaling (sign = stability)."""
     K = stiffness(eps_p, k, mu_ratio, K_over_mu, depth, energy_per, **mesh)
     d = 1.0 / np.sqrt(np.diag(K))
-    return float(np.linalg.eigvalsh(d[:, None] * K * d[None, :])[0])
+    Ks = d[:, None] * K * d[None, :]
+    # K is banded (nodes of one element couple): store its upper band for LAPACK
+    rows, cols = np.nonzero(Ks)
+    bw = int(np.max(cols - rows))
+    n = Ks.shape[0]
+    band = np.zeros((bw + 1, n))
+    for off in range(bw + 1):
+        band[bw - off, off:] = np.diagonal(Ks, off)
+    return float(eig_banded(band, eigvals_only=True, select="i", select_range=(0, 0))[0])
 
 
 def neutral_curve(k, mu_ratio, K_over_mu=20.0, depth=math.inf, energy_per="expanded", **mesh) -> float:
@@ -110,6 +119,9 @@ def neutral_curve(k, mu_ratio, K_over_mu=20.0, depth=math.inf, energy_per="expan
     e = 1e-6
     if not f(e) > 0:
         raise RuntimeError("flat state unstable at eps_p = 1e-6")
+    guess = 0.5 * classical_onset(mu_ratio, K_over_mu, energy_per)[0]
+    if f(guess) > 0:
+        e = guess
     while e < 2.0:
         e2 = e * 1.12
         if f(e2) <= 0:
