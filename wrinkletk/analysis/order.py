@@ -1,0 +1,105 @@
+"""Order parameters: bond orientational order psi_k, stripe (nematic) order, Euler characteristic.
+
+- ``psi_k(i) = (1/n_i) sum_j exp(i k phi_ij)`` over the Voronoi neighbours j of site i, with
+  phi_ij the angle of the bond to the x axis (Nelson & Halperin 1979; the freud
+  ``order.Hexatic`` definition, pattern_analysis.md Sec. 1.3).  Reported: the local mean
+  ``<|psi_k|>`` and the global ``|<psi_k>|`` (high local, low global = polycrystal).
+- Stripe order from the structure tensor ``J = G_sigma * (grad f grad f^T)`` (Bigun &
+  Granlund 1987): ``z = (Jxx - Jyy) + 2 i Jxy`` is ``|grad f|^2 e^{2 i theta}``; the global
+  order ``S = |sum z| / sum tr J`` (1 for straight stripes, ~0 for hexagons and squares)
+  and the local order ``s(x) = |z_sigma| / tr J_sigma`` with a window sigma = lambda / 2;
+  ``stripe_fraction`` is the tr J-weighted fraction of the area with s(x) > 0.6 (stripes,
+  herringbones and labyrinths are locally striped; spots are not).
+- Euler characteristic chi = V - E + F of the excursion set {z > nu} (z = the field
+  standardised, nu = -1, 0, +1), pixels taken as closed unit squares (so diagonal
+  neighbours touch: 8-connectivity), counted on the torus for periodic grids; reported per
+  lambda^2 (Mecke, Minkowski functionals; Mantz, Jacobs & Mecke, J. Stat. Mech. (2008)
+  P12015).  Isolated caps of a hexagonal lattice give chi(+1) lambda^2 / area ~ 0.87 (one
+  per site), a labyrinth ~0, straight stripes on a torus exactly 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from .field import Grid
+
+STRIPE_LOCAL = 0.6  # local order above which a place counts as striped
+
+
+def psi(k: int, n: int, src: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Complex psi_k of each of the n sites from the half-edges (src, bond vectors)."""
+    e = np.exp(1j * k * np.arctan2(vec[:, 1], vec[:, 0]))
+    num = np.bincount(src, e.real, n) + 1j * np.bincount(src, e.imag, n)
+    cnt = np.bincount(src, minlength=n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cnt > 0, num / np.maximum(cnt, 1), 0.0)
+
+
+def psi_summary(p: np.ndarray) -> tuple[float, float]:
+    """(global |<psi>|, local <|psi|>) over the given sites; NaN when empty."""
+    if p.size == 0:
+        return float("nan"), float("nan")
+    return float(abs(p.mean())), float(np.abs(p).mean())
+
+
+def _gradient(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+    if grid.periodic:
+        gx = (np.roll(f, -1, 1) - np.roll(f, 1, 1)) / (2 * grid.dx)
+        gy = (np.roll(f, -1, 0) - np.roll(f, 1, 0)) / (2 * grid.dy)
+        return gx, gy
+    gy, gx = np.gradient(f, grid.dy, grid.dx)
+    return gx, gy
+
+
+def stripe_order(f: np.ndarray, grid: Grid, wavelength: float) -> dict[str, float]:
+    """Global and local stripe order of ``f`` (see module docstring)."""
+    gx, gy = _gradient(f, grid)
+    mode = "wrap" if grid.periodic else "reflect"
+    sig = (0.5 * wavelength / grid.dy, 0.5 * wavelength / grid.dx)
+    a = ndi.gaussian_filter(gx * gx - gy * gy, sig, mode=mode)
+    b = ndi.gaussian_filter(2 * gx * gy, sig, mode=mode)
+    t = ndi.gaussian_filter(gx * gx + gy * gy, sig, mode=mode)
+    tot = float(t.sum())
+    if tot <= 0:
+        return {"S_global": 0.0, "S_local": 0.0, "stripe_fraction": 0.0, "director_deg": 0.0}
+    zabs = np.hypot(a, b)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(t > 0, zabs / t, 0.0)
+    za, zb = float(a.sum()), float(b.sum())
+    # director: the stripes run perpendicular to the mean gradient direction
+    theta = 0.5 * np.degrees(np.arctan2(zb, za)) + 90.0
+    return {"S_global": float(np.hypot(za, zb) / tot),
+            "S_local": float(zabs.sum() / tot),
+            "stripe_fraction": float(t[s > STRIPE_LOCAL].sum() / tot),
+            "director_deg": float(theta % 180.0)}
+
+
+def euler_characteristic(mask: np.ndarray, periodic: bool) -> int:
+    """chi = V - E + F of the union of closed pixel squares in ``mask`` (torus if periodic)."""
+    m = mask.astype(bool)
+    if not periodic:
+        m = np.pad(m, 1)
+    F = np.count_nonzero(m)
+    # a grid edge belongs to the set if either adjacent pixel does; a vertex if any of 4 does
+    r0 = np.roll(m, 1, 0)
+    r1 = np.roll(m, 1, 1)
+    E = np.count_nonzero(m | r0) + np.count_nonzero(m | r1)
+    V = np.count_nonzero(m | r0 | r1 | np.roll(r0, 1, 1))
+    return int(V - E + F)
+
+
+def euler_profile(f: np.ndarray, grid: Grid, wavelength: float,
+                  levels: tuple[float, ...] = (-1.0, 0.0, 1.0)) -> dict[str, float]:
+    """chi of {z > nu} per lambda^2 for the standardised field z, keys "chi(-1)", "chi(0)", "chi(+1)"."""
+    sd = f.std()
+    out = {}
+    for nu in levels:
+        key = f"chi({nu:+g})" if nu else "chi(0)"
+        if sd == 0:
+            out[key] = 0.0
+            continue
+        chi = euler_characteristic((f - f.mean()) / sd > nu, grid.periodic)
+        out[key] = float(chi * wavelength ** 2 / grid.area)
+    return out
