@@ -1,0 +1,114 @@
+"""Pattern classification, wavelength and order parameters on synthetic fields with known answers."""
+
+import numpy as np
+import pytest
+
+from wrinkletk.analysis import analyze, synthetic as S
+
+L, LAM = 240.0, 10.0
+
+
+@pytest.fixture(scope="module")
+def labyrinth():
+    return S.swift_hohenberg(n=192, r=0.3, g=0.0, steps=150, seed=4)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_stripes(noise):
+    w, x, y = S.stripes(L, LAM, angle_deg=30.0, noise=noise, seed=1)
+    a = analyze(w, x, y)
+    assert a.pattern == "stripes"
+    m, n = round(L / LAM * np.cos(np.radians(30))), round(L / LAM * np.sin(np.radians(30)))
+    # exact for the pure wave; noise in the peak shell biases the power-weighted mean a little
+    assert a.wavelength == pytest.approx(L / np.hypot(m, n), rel=1e-9 if noise == 0 else 1e-3)
+    assert a.metrics["S_global"] > 0.95
+    assert a.spectrum.peaks[0]["angle_deg"] == pytest.approx(np.degrees(np.arctan2(n, m)), abs=0.01)
+    assert a.metrics["director_deg"] == pytest.approx(np.degrees(np.arctan2(n, m)) + 90, abs=2)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_squares(noise):
+    w, x, y = S.squares(L, LAM, noise=noise, seed=2)
+    a = analyze(w, x, y)
+    assert a.pattern == "squares"
+    nsite = round(L / LAM) ** 2
+    assert a.n_sites == nsite
+    assert a.counts["4"] == nsite  # after the short-ridge filter
+    assert a.psi4 > 0.98 and a.psi6 < 0.1
+    assert a.wavelength == pytest.approx(LAM, rel=1e-6)
+    assert a.metrics["A4"] > 0.95 and a.metrics["A2"] < 0.05
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_herringbone(noise):
+    beta = 30.0
+    w, x, y = S.herringbone(L, LAM, beta_deg=beta, n_zigzag=6, noise=noise, seed=3)
+    a = analyze(w, x, y)
+    assert a.pattern == "herringbone"
+    # the arms are stripes of wavevector (k, +-k tan beta): local wavelength lambda cos beta;
+    # the zigzag discretises ky, so allow a few percent
+    assert a.wavelength == pytest.approx(LAM * np.cos(np.radians(beta)), rel=0.05)
+    assert 0.3 < a.metrics["S_global"] < 0.7  # two orientations at +-30 deg: cos 60 = 0.5
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_labyrinth(labyrinth, noise):
+    w, x, y = labyrinth
+    w = w + noise * w.std() * np.random.default_rng(9).standard_normal(w.shape)
+    a = analyze(w, x, y)
+    assert a.pattern == "labyrinth"
+    assert a.wavelength == pytest.approx(2 * np.pi, rel=0.05)  # SH critical wavelength
+    assert a.metrics["S_global"] < 0.5 < a.metrics["S_local"]
+    assert abs(a.metrics["chi(0)"]) < 0.15
+
+
+def test_hexagons_and_stripes_side_by_side_is_mixed():
+    w, x, y = S.hexagons(24, 14, LAM)
+    X, _ = np.meshgrid(x, y)
+    Lx = x[-1] + x[1]
+    ramp = 0.5 * (1 + np.tanh((X - Lx / 2) / 5))
+    st = 1.5 * np.cos(2 * np.pi * X / LAM)
+    a = analyze(w * (1 - ramp) + st * ramp, x, y)
+    assert a.pattern == "mixed"
+    assert a.euler_sum == 0
+
+
+@pytest.mark.parametrize("rms", [0.0, 0.01])
+def test_flat(rms):
+    w = rms * np.random.default_rng(0).standard_normal((128, 128))
+    a = analyze(w)
+    assert a.pattern == "flat"
+    assert a.n_cells == 0 and a.defects == 0
+    assert a.to_dict()["psi6"] is None
+
+
+def test_white_noise_is_flat_even_when_large():
+    a = analyze(np.random.default_rng(1).standard_normal((128, 128)))
+    assert a.pattern == "flat" and "contrast" in a.reason
+
+
+def test_flat_threshold_is_for_heights_only():
+    w, x, y = S.hexagons(12, 7, LAM)
+    small = 0.005 * w
+    assert analyze(small, x, y).pattern == "flat"
+    assert analyze(small, x, y, field="von_mises").pattern == "hexagons"
+    assert analyze(small, x, y, flat_rms=None).pattern == "hexagons"
+
+
+def test_bounded_stripes_wavelength():
+    """Hann window on a bounded grid: wavelength of an incommensurate crop within 2%."""
+    n = 300
+    x = np.arange(n) * 0.8
+    X, Y = np.meshgrid(x, x)
+    w = np.cos(2 * np.pi * (X * np.cos(0.4) + Y * np.sin(0.4)) / 11.3)
+    a = analyze(w, x, x, periodic=False)
+    assert a.pattern == "stripes"
+    assert a.wavelength == pytest.approx(11.3, rel=0.02)
+
+
+def test_polarity_override_picks_the_other_extrema():
+    """Dimples analysed as bumps: the maxima of -sum cos form a honeycomb, two per lattice site."""
+    w, x, y = S.hexagons(12, 7, LAM, sign=-1)
+    assert analyze(w, x, y).polarity == "dimples"
+    b = analyze(w, x, y, polarity="bumps")
+    assert b.polarity == "bumps" and b.n_sites == 2 * (2 * 12 * 7)
