@@ -49,6 +49,21 @@ def test_herringbone(noise):
     # the zigzag discretises ky, so allow a few percent
     assert a.wavelength == pytest.approx(LAM * np.cos(np.radians(beta)), rel=0.05)
     assert 0.3 < a.metrics["S_global"] < 0.7  # two orientations at +-30 deg: cos 60 = 0.5
+    assert a.metrics["two_orientations"] > 0.9
+
+
+@pytest.mark.parametrize("beta,n_zigzag", [(15.0, 3), (45.0, 4)])
+def test_herringbone_other_angles(beta, n_zigzag):
+    w, x, y = S.herringbone(L, LAM, beta_deg=beta, n_zigzag=n_zigzag, noise=0.2, seed=8)
+    assert analyze(w, x, y).pattern == "herringbone"
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_labyrinth_other_seeds(seed):
+    w, x, y = S.swift_hohenberg(n=192, r=0.3, g=0.0, steps=150, seed=seed)
+    a = analyze(w, x, y)
+    assert a.pattern == "labyrinth"
+    assert a.metrics["two_orientations"] < 0.7
 
 
 @pytest.mark.parametrize("noise", [0.0, 0.3])

@@ -9,9 +9,13 @@ the label, so a surprising label can be traced):
 2. Striped or spotty, from the local stripe order (structure tensor, order.py):
    ``stripe_fraction`` >= 0.7 -> striped, <= 0.3 -> spots, in between -> ``mixed``.
 3. Striped: ``S_global`` >= 0.9 -> ``stripes`` (one orientation);
-   else the spectrum decides between a periodic modulation of stripes (most power in a
-   few sharp peaks, ``peak_fraction`` >= 0.5: ``herringbone``) and a disordered maze
-   (power spread over the ring: ``labyrinth``).
+   else the local directors decide between straight arms of two orientations
+   (``two_orientations`` >= 0.8, the weight within +-15 deg of the two strongest director
+   modes: ``herringbone``) and continuously turning stripes (``labyrinth``; uniform
+   directors give 0.39, the Swift-Hohenberg labyrinths measured 0.48-0.62, zigzags of
+   15-45 deg arms 0.99-1.0).  Two grains of straight stripes also pass as herringbone.
+   (The spectral ``peak_fraction`` is not used: for a labyrinth in a box of 20 lambda
+   the 8 strongest peaks already hold ~0.5 of the power.)
 4. Spots: ``hexagons`` if the lattice is six-fold (``psi6_local`` >= 0.7 and at least half
    of the cells six-sided), ``squares`` if it is four-fold (``psi4_local`` >= 0.7 and at
    least half of the cells four-sided after the short-ridge filter), else ``mixed``.
@@ -34,7 +38,7 @@ CONTRAST_MIN = 10.0
 STRIPED = 0.7
 SPOTS = 0.3
 S_STRIPES = 0.9
-PEAKS_ORDERED = 0.5
+TWO_ORIENTATIONS = 0.8
 PSI_MIN = 0.7
 FRACTION_MIN = 0.5
 CHI_SPOTS = 0.3
@@ -64,11 +68,11 @@ def classify(m: dict, flat_rms: float | None) -> tuple[str, str]:
     if sf >= STRIPED:
         if m["S_global"] >= S_STRIPES:
             return "stripes", f"stripe_fraction {sf:.2f} >= {STRIPED}, S_global {m['S_global']:.2f} >= {S_STRIPES}"
-        if m["peak_fraction"] >= PEAKS_ORDERED:
-            return "herringbone", (f"stripe_fraction {sf:.2f} >= {STRIPED}, S_global {m['S_global']:.2f} < "
-                                   f"{S_STRIPES}, peak_fraction {m['peak_fraction']:.2f} >= {PEAKS_ORDERED}")
-        return "labyrinth", (f"stripe_fraction {sf:.2f} >= {STRIPED}, S_global {m['S_global']:.2f} < "
-                             f"{S_STRIPES}, peak_fraction {m['peak_fraction']:.2f} < {PEAKS_ORDERED}")
+        two = m["two_orientations"]
+        head = f"stripe_fraction {sf:.2f} >= {STRIPED}, S_global {m['S_global']:.2f} < {S_STRIPES}, "
+        if two >= TWO_ORIENTATIONS:
+            return "herringbone", head + f"two_orientations {two:.2f} >= {TWO_ORIENTATIONS}"
+        return "labyrinth", head + f"two_orientations {two:.2f} < {TWO_ORIENTATIONS}"
     if sf > SPOTS:
         return "mixed", f"stripe_fraction {sf:.2f} between {SPOTS} and {STRIPED}: stripes and spots"
     if not _ok(m.get("chi(+1)"), CHI_SPOTS):

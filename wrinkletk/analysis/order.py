@@ -53,27 +53,76 @@ def _gradient(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
     return gx, gy
 
 
+def _block_mean(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """Mean over dy x dy blocks (the last block of each axis may be smaller)."""
+    if dx == dy == 1:
+        return a
+    s = np.add.reduceat(np.add.reduceat(a, np.arange(0, a.shape[0], dy), 0), np.arange(0, a.shape[1], dx), 1)
+    cy = np.diff(np.r_[np.arange(0, a.shape[0], dy), a.shape[0]])
+    cx = np.diff(np.r_[np.arange(0, a.shape[1], dx), a.shape[1]])
+    return s / np.outer(cy, cx)
+
+
 def stripe_order(f: np.ndarray, grid: Grid, wavelength: float) -> dict[str, float]:
-    """Global and local stripe order of ``f`` (see module docstring)."""
+    """Global and local stripe order of ``f`` (see module docstring).
+
+    The gradient products are averaged over blocks of about lambda / 4 before the window
+    (sigma = lambda / 2) is applied: the window is four times wider than a block, and fine
+    grids cost no more than ~16 pixels per wavelength squared.
+    """
     gx, gy = _gradient(f, grid)
+    by = max(1, int(wavelength / grid.dy / 4))
+    bx = max(1, int(wavelength / grid.dx / 4))
+    jxx = _block_mean(gx * gx, by, bx)
+    jyy = _block_mean(gy * gy, by, bx)
+    jxy = _block_mean(gx * gy, by, bx)
+    del gx, gy
     mode = "wrap" if grid.periodic else "reflect"
-    sig = (0.5 * wavelength / grid.dy, 0.5 * wavelength / grid.dx)
-    a = ndi.gaussian_filter(gx * gx - gy * gy, sig, mode=mode)
-    b = ndi.gaussian_filter(2 * gx * gy, sig, mode=mode)
-    t = ndi.gaussian_filter(gx * gx + gy * gy, sig, mode=mode)
-    tot = float(t.sum())
+    sig = (0.5 * wavelength / (grid.dy * by), 0.5 * wavelength / (grid.dx * bx))
+    a = ndi.gaussian_filter(jxx - jyy, sig, mode=mode)
+    b = ndi.gaussian_filter(2 * jxy, sig, mode=mode)
+    t = ndi.gaussian_filter(jxx + jyy, sig, mode=mode)
+    # block weights: the last block of an axis may be smaller
+    wgt = np.outer(np.diff(np.r_[np.arange(0, f.shape[0], by), f.shape[0]]),
+                   np.diff(np.r_[np.arange(0, f.shape[1], bx), f.shape[1]])).astype(float)
+    tot = float((t * wgt).sum())
     if tot <= 0:
         return {"S_global": 0.0, "S_local": 0.0, "stripe_fraction": 0.0, "director_deg": 0.0}
     zabs = np.hypot(a, b)
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.where(t > 0, zabs / t, 0.0)
-    za, zb = float(a.sum()), float(b.sum())
+    za, zb = float((a * wgt).sum()), float((b * wgt).sum())
     # director: the stripes run perpendicular to the mean gradient direction
     theta = 0.5 * np.degrees(np.arctan2(zb, za)) + 90.0
+    # local directors, weighted by |z|: how much of the striped area has one of two orientations
+    hist = np.bincount((((0.5 * np.degrees(np.arctan2(b, a)) + 90.0) % 180.0) // 5).astype(int).ravel(),
+                       weights=(zabs * wgt).ravel(), minlength=36)[:36]
     return {"S_global": float(np.hypot(za, zb) / tot),
-            "S_local": float(zabs.sum() / tot),
-            "stripe_fraction": float(t[s > STRIPE_LOCAL].sum() / tot),
-            "director_deg": float(theta % 180.0)}
+            "S_local": float((zabs * wgt).sum() / tot),
+            "stripe_fraction": float((t * wgt)[s > STRIPE_LOCAL].sum() / tot),
+            "director_deg": float(theta % 180.0),
+            "two_orientations": two_mode_fraction(hist)}
+
+
+def two_mode_fraction(hist: np.ndarray, half_width: int = 3) -> float:
+    """Fraction of a circular histogram within +-half_width bins of its two strongest modes.
+
+    Greedy: the window of 2 half_width + 1 bins holding most weight, then the best window among
+    the remaining bins.  Uniform directors give (2 (2 half_width + 1)) / n_bins (0.39 for 5-deg
+    bins and +-15 deg windows); straight stripes or two families of straight arms give ~1.
+    """
+    h = np.asarray(hist, float).copy()
+    tot = h.sum()
+    if tot <= 0:
+        return 0.0
+    k = 2 * half_width + 1
+    got = 0.0
+    for _ in range(2):
+        win = np.convolve(np.r_[h[-half_width:], h, h[:half_width]], np.ones(k), "valid")
+        c = int(np.argmax(win))
+        got += win[c]
+        h[np.arange(c - half_width, c + half_width + 1) % h.size] = 0.0
+    return float(got / tot)
 
 
 def euler_characteristic(mask: np.ndarray, periodic: bool) -> int:
@@ -95,11 +144,9 @@ def euler_profile(f: np.ndarray, grid: Grid, wavelength: float,
     """chi of {z > nu} per lambda^2 for the standardised field z, keys "chi(-1)", "chi(0)", "chi(+1)"."""
     sd = f.std()
     out = {}
+    z = (f - f.mean()) / sd if sd > 0 else None
     for nu in levels:
         key = f"chi({nu:+g})" if nu else "chi(0)"
-        if sd == 0:
-            out[key] = 0.0
-            continue
-        chi = euler_characteristic((f - f.mean()) / sd > nu, grid.periodic)
-        out[key] = float(chi * wavelength ** 2 / grid.area)
+        out[key] = 0.0 if z is None else float(
+            euler_characteristic(z > nu, grid.periodic) * wavelength ** 2 / grid.area)
     return out
