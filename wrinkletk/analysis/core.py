@@ -7,8 +7,11 @@ Pipeline (PHYSICS.md Sec. 6; pattern_analysis.md Sec. 0):
 3. polarity: sites are the maxima of ``s w`` with ``s = +1`` ("bumps") or ``-1``
    ("dimples"); "auto" takes the sign of the skewness of w (isolated maxima make a long
    upper tail; a hexagonal lattice of dents has negative skewness);
-4. ``s w`` smoothed by a Gaussian of sigma = lambda / 8 (wrap on periodic grids), which
-   removes pixel noise and leaves the lattice peaks in place (the fundamental keeps 73%);
+4. ``s w`` smoothed by a Gaussian of sigma = lambda / 8, which removes pixel noise and
+   leaves the lattice peaks in place (the fundamental keeps 73%); on periodic grids this is
+   done in Fourier space with the spectrum's FFT, and grids finer than ``max_px`` = 8
+   pixels per wavelength are resampled spectrally to 8 (what follows costs the same for any
+   model resolution; band-limited fields lose nothing);
 5. sites = local maxima (peaks.py), Voronoi neighbours (voronoi.py), counts, defect
    clusters (defects.py), psi6/psi4, stripe order, Euler characteristic (order.py);
 6. classifier (classify.py).  For squares the counts use the short-ridge filter (ridges
@@ -23,6 +26,7 @@ The paper (seed, Fig. 5) takes the local maxima of the von Mises stress as parti
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field as dc_field
 from typing import Any
 
@@ -36,7 +40,7 @@ from .classify import classify, flat_reason
 from .field import FIELD_NAMES, Grid, check_grid
 from .order import euler_profile, psi, psi_summary, stripe_order
 from .peaks import find_sites
-from .spectrum import Spectrum, spectrum
+from .spectrum import Spectrum, smooth_resample, spectrum, transform
 from .voronoi import Tessellation, tessellate
 
 POLARITIES = ("auto", "dimples", "bumps")
@@ -44,6 +48,7 @@ RIDGE_TOL = 0.1  # short-ridge filter for square lattices (fraction of the media
 SMOOTH = 1 / 8  # Gaussian smoothing sigma in units of lambda
 RADIUS = 0.4  # half-width of the peak window in units of lambda
 FLAT_RMS = 0.02  # height RMS (units of h) below which a height field is flat
+MAX_PX = 8.0  # working resolution (pixels per wavelength) for periodic fields
 
 
 @dataclass
@@ -78,6 +83,7 @@ class Analysis:
     tessellation: Tessellation | None = dc_field(default=None, repr=False)
     grid: Grid | None = dc_field(default=None, repr=False)
     w: np.ndarray | None = dc_field(default=None, repr=False)  # the analysed field (not copied)
+    timings: dict[str, float] = dc_field(default_factory=dict, repr=False)  # seconds per stage
 
     @property
     def defect_sites(self) -> np.ndarray:
@@ -120,15 +126,30 @@ class Analysis:
         return d
 
 
-def _skewness(w: np.ndarray) -> float:
-    f = w - w.mean()
-    sd = f.std()
-    return float((f ** 3).mean() / sd ** 3) if sd > 0 else 0.0
+class _Clock:
+    """Seconds spent per stage: each call books the time since the previous one."""
+
+    def __init__(self):
+        self.t: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def __call__(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.t[stage] = self.t.get(stage, 0.0) + now - self._last
+        self._last = now
+
+
+def _skewness(f: np.ndarray) -> float:
+    """Skewness of a zero-mean field (f*f*f: a float power is several times slower)."""
+    f2 = f * f
+    var = f2.mean()
+    return float((f2 * f).mean() / var ** 1.5) if var > 0 else 0.0
 
 
 def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
             field: str = "height", wavelength: float | None = None,
-            threshold: float = 0.5, flat_rms: float | None = FLAT_RMS) -> Analysis:
+            threshold: float = 0.5, flat_rms: float | None = FLAT_RMS,
+            max_px: float | None = MAX_PX) -> Analysis:
     """Analyse a scalar field ``w`` (ny, nx) on the grid ``x`` (nx,), ``y`` (ny,).
 
     periodic: the grid is one period of a periodic field (period nx*dx by ny*dy), else a
@@ -137,7 +158,9 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
     "von_mises" (a label; the flat test on the RMS amplitude applies to heights only).
     wavelength: override the spectral estimate (units of x).  threshold: sites must exceed
     the mean by this many standard deviations.  flat_rms: RMS height at or below which a
-    height field is "flat" (None: never flat by amplitude).
+    height field is "flat" (None: never flat by amplitude).  max_px: periodic fields finer
+    than this many pixels per wavelength are analysed on a spectrally resampled grid of
+    max_px per wavelength (None: always the full grid); bounded fields keep their grid.
     """
     if polarity not in POLARITIES:
         raise InputError(f"polarity: {polarity!r} is not allowed; allowed: {', '.join(POLARITIES)}")
@@ -147,11 +170,14 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
     box = (grid.x0, grid.y0, grid.Lx, grid.Ly)
     f = w - w.mean()
     rms, ptp = float(np.sqrt((f ** 2).mean())), float(f.max() - f.min())
-    spec = spectrum(w, grid)
+    clock = _Clock()
+    F = transform(w, grid)
+    spec = spectrum(w, grid, F)
+    clock("spectrum")
     lam = spec.wavelength if wavelength is None else float(wavelength)
     if wavelength is not None and not (math.isfinite(lam) and lam > 0):
         raise InputError(f"wavelength: {wavelength!r} is not allowed; expected a positive number")
-    skew = _skewness(w)
+    skew = _skewness(f)
     pol = polarity if polarity != "auto" else ("bumps" if skew >= 0 else "dimples")
     metrics: dict[str, float] = {"amplitude_rms": rms, "contrast": spec.contrast, "skewness": skew,
                                  "peak_fraction": spec.peak_fraction, **spec.harmonics}
@@ -169,9 +195,18 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
                         psi6_site=np.zeros(0, complex), **res)
 
     s = 1.0 if pol == "bumps" else -1.0
-    sig = (SMOOTH * lam / grid.dy, SMOOTH * lam / grid.dx)
-    fs = ndi.gaussian_filter(s * f, sig, mode="wrap" if grid.periodic else "reflect")
-    pts, _ = find_sites(fs, grid, RADIUS * lam, threshold)
+    if grid.periodic:  # smoothing (and coarsening) in Fourier space, from the spectrum's FFT
+        nx, ny = grid.nx, grid.ny
+        if max_px is not None and min(lam / grid.dx, lam / grid.dy) > max_px:
+            nx = min(nx, 2 * math.ceil(grid.Lx / lam * max_px / 2))
+            ny = min(ny, 2 * math.ceil(grid.Ly / lam * max_px / 2))
+        fs, wgrid = smooth_resample(s * F, grid, SMOOTH * lam, nx, ny)
+    else:
+        wgrid = grid
+        fs = ndi.gaussian_filter(s * f, (SMOOTH * lam / grid.dy, SMOOTH * lam / grid.dx), mode="reflect")
+    del F
+    pts, _ = find_sites(fs, wgrid, RADIUS * lam, threshold)
+    clock("peaks")
     n = len(pts)
     tess = None
     if n >= 3:
@@ -196,19 +231,24 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
         counted = np.zeros(n, bool)
         p6 = p4 = np.zeros(n, complex)
         src = dst = empty
+    clock("voronoi")
     nc = int(counted.sum())
     psi6_g, psi6_l = psi_summary(p6[counted])
     _, psi4_l = psi_summary(p4[counted])
     metrics.update({"psi6_local": psi6_l, "psi6_global": psi6_g, "psi4_local": psi4_l,
                     "f6": float((raw[counted] == 6).mean()) if nc else float("nan"),
                     "f4": float((flt[counted] == 4).mean()) if nc else float("nan")})
-    metrics.update(stripe_order(fs, grid, lam))
-    metrics.update(euler_profile(fs, grid, lam))
+    metrics.update(stripe_order(fs, wgrid, lam))
+    metrics.update(euler_profile(fs, wgrid, lam))
+    metrics["working_grid"] = f"{wgrid.nx}x{wgrid.ny}"
+    clock("order")
     pattern, reason = classify(metrics, flat_tol)
     sides = flt if pattern == "squares" else raw
     cl = dfx.clusters(sides, counted, src, dst, tess.points if tess else pts, box, grid.periodic) \
         if tess is not None else []
     counts = dfx.counts(sides, counted)
+    clock("defects")
+    res["timings"] = clock.t
     return Analysis(pattern=pattern, reason=reason, wavelength=lam, counts=counts,
                     defects=int(np.count_nonzero(counted & (sides != 6))), psi6=psi6_g,
                     psi6_local=psi6_l, psi4=psi4_l, n_cells=nc, n_sites=n,

@@ -111,8 +111,8 @@ def check_grid(w: Any, x: Any = None, y: Any = None, periodic: bool = True,
     y = _axis("y", np.arange(ny) if y is None else y)
     if x.size != nx or y.size != ny:
         raise InputError(f"{name}: shape {w.shape} does not match (len(y), len(x)) = ({y.size}, {x.size})")
-    w = w.astype(float)
-    if not np.all(np.isfinite(w)):
+    w = np.asarray(w, dtype=float)
+    if not np.isfinite(w).all():
         bad = int(np.count_nonzero(~np.isfinite(w)))
         raise InputError(f"{name}: {bad} NaN or inf values; every value must be finite")
     if not isinstance(periodic, (bool, np.bool_)):

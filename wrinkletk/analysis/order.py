@@ -45,22 +45,46 @@ def psi_summary(p: np.ndarray) -> tuple[float, float]:
 
 
 def _gradient(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
-    if grid.periodic:
-        gx = (np.roll(f, -1, 1) - np.roll(f, 1, 1)) / (2 * grid.dx)
-        gy = (np.roll(f, -1, 0) - np.roll(f, 1, 0)) / (2 * grid.dy)
+    """Central differences (wrapped on periodic grids, one-sided at bounded edges)."""
+    if not grid.periodic:
+        gy, gx = np.gradient(f, grid.dy, grid.dx)
         return gx, gy
-    gy, gx = np.gradient(f, grid.dy, grid.dx)
+    gx = np.empty_like(f)
+    gy = np.empty_like(f)
+    np.subtract(f[:, 2:], f[:, :-2], out=gx[:, 1:-1])
+    gx[:, 0] = f[:, 1] - f[:, -1]
+    gx[:, -1] = f[:, 0] - f[:, -2]
+    gx *= 1 / (2 * grid.dx)
+    np.subtract(f[2:], f[:-2], out=gy[1:-1])
+    gy[0] = f[1] - f[-1]
+    gy[-1] = f[0] - f[-2]
+    gy *= 1 / (2 * grid.dy)
     return gx, gy
 
 
-def _block_mean(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
-    """Mean over dy x dy blocks (the last block of each axis may be smaller)."""
-    if dx == dy == 1:
+def _blocks(n: int, b: int) -> np.ndarray:
+    """Block sizes along an axis of n pixels cut into blocks of b (the last one takes the rest)."""
+    m = max(1, n // b)
+    sizes = np.full(m, b)
+    sizes[-1] += n - m * b
+    return sizes
+
+
+def _block_sum(a: np.ndarray, by: int, bx: int) -> np.ndarray:
+    """Sums over by x bx blocks; the remainder rows/columns join the last block of their axis."""
+    if by == bx == 1:
         return a
-    s = np.add.reduceat(np.add.reduceat(a, np.arange(0, a.shape[0], dy), 0), np.arange(0, a.shape[1], dx), 1)
-    cy = np.diff(np.r_[np.arange(0, a.shape[0], dy), a.shape[0]])
-    cx = np.diff(np.r_[np.arange(0, a.shape[1], dx), a.shape[1]])
-    return s / np.outer(cy, cx)
+    ny, nx = a.shape
+    my, mx = max(1, ny // by), max(1, nx // bx)
+    cy, cx = my * by, mx * bx
+    s = a[:cy, :cx].reshape(my, by, mx, bx).sum(axis=(1, 3))
+    if ny > cy:
+        s[-1] += a[cy:, :cx].reshape(ny - cy, mx, bx).sum(axis=(0, 2))
+    if nx > cx:
+        s[:, -1] += a[:cy, cx:].reshape(my, by, nx - cx).sum(axis=(1, 2))
+    if ny > cy and nx > cx:
+        s[-1, -1] += a[cy:, cx:].sum()
+    return s
 
 
 def stripe_order(f: np.ndarray, grid: Grid, wavelength: float) -> dict[str, float]:
@@ -73,18 +97,16 @@ def stripe_order(f: np.ndarray, grid: Grid, wavelength: float) -> dict[str, floa
     gx, gy = _gradient(f, grid)
     by = max(1, int(wavelength / grid.dy / 4))
     bx = max(1, int(wavelength / grid.dx / 4))
-    jxx = _block_mean(gx * gx, by, bx)
-    jyy = _block_mean(gy * gy, by, bx)
-    jxy = _block_mean(gx * gy, by, bx)
+    wgt = np.outer(_blocks(f.shape[0], by), _blocks(f.shape[1], bx)).astype(float)
+    jxx = _block_sum(gx * gx, by, bx) / wgt
+    jyy = _block_sum(gy * gy, by, bx) / wgt
+    jxy = _block_sum(gx * gy, by, bx) / wgt
     del gx, gy
     mode = "wrap" if grid.periodic else "reflect"
     sig = (0.5 * wavelength / (grid.dy * by), 0.5 * wavelength / (grid.dx * bx))
     a = ndi.gaussian_filter(jxx - jyy, sig, mode=mode)
     b = ndi.gaussian_filter(2 * jxy, sig, mode=mode)
     t = ndi.gaussian_filter(jxx + jyy, sig, mode=mode)
-    # block weights: the last block of an axis may be smaller
-    wgt = np.outer(np.diff(np.r_[np.arange(0, f.shape[0], by), f.shape[0]]),
-                   np.diff(np.r_[np.arange(0, f.shape[1], bx), f.shape[1]])).astype(float)
     tot = float((t * wgt).sum())
     if tot <= 0:
         return {"S_global": 0.0, "S_local": 0.0, "stripe_fraction": 0.0, "director_deg": 0.0}

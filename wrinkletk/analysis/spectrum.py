@@ -43,12 +43,39 @@ class Spectrum:
     p_radial: np.ndarray | None = None
 
 
-def power_spectrum(w: np.ndarray, grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Half-plane power spectrum: (P, kx, ky, weight) with weight 2 for columns standing for +-k."""
+def transform(w: np.ndarray, grid: Grid) -> np.ndarray:
+    """rfft2 of ``w - <w>`` (Hann-windowed on bounded grids)."""
     f = w - w.mean()
     if not grid.periodic:
         f = f * np.outer(np.hanning(grid.ny), np.hanning(grid.nx))
-    F = sfft.rfft2(f, workers=-1)
+    return sfft.rfft2(f, workers=-1)
+
+
+def smooth_resample(F: np.ndarray, grid: Grid, sigma: float, nx: int, ny: int
+                    ) -> tuple[np.ndarray, Grid]:
+    """Periodic field from its rfft2 ``F``: Gaussian-smoothed and resampled to ny x nx.
+
+    The Gaussian (``sigma`` in coordinate units) is applied as the factor
+    ``exp(-k^2 sigma^2 / 2)``, i.e. an exact periodic convolution; a coarser grid keeps the
+    modes below its Nyquist wavenumber (spectral interpolation, exact for band-limited
+    fields).  ``nx``, ``ny`` must be even and at most the old sizes, or equal to them.
+    """
+    if (ny, nx) != (grid.ny, grid.nx):
+        F = np.concatenate([F[: ny // 2, : nx // 2 + 1], F[grid.ny - ny // 2:, : nx // 2 + 1]])
+    g = Grid(grid.x0, grid.y0, grid.Lx / nx, grid.Ly / ny, nx, ny, True)
+    ky = 2 * np.pi * sfft.fftfreq(ny, g.dy)
+    kx = 2 * np.pi * sfft.rfftfreq(nx, g.dx)
+    G = np.exp(-0.5 * sigma ** 2 * ky[:, None] ** 2) * np.exp(-0.5 * sigma ** 2 * kx[None, :] ** 2)
+    f = sfft.irfft2(F * G, s=(ny, nx), workers=-1)
+    f *= (nx * ny) / (grid.nx * grid.ny)
+    return f, g
+
+
+def power_spectrum(w: np.ndarray, grid: Grid, F: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Half-plane power spectrum: (P, kx, ky, weight) with weight 2 for columns standing for +-k."""
+    if F is None:
+        F = transform(w, grid)
     P = F.real ** 2 + F.imag ** 2
     kx = 2 * np.pi * sfft.rfftfreq(grid.nx, grid.dx)
     ky = 2 * np.pi * sfft.fftfreq(grid.ny, grid.dy)
@@ -60,41 +87,49 @@ def power_spectrum(w: np.ndarray, grid: Grid) -> tuple[np.ndarray, np.ndarray, n
     return P, kx, ky, weight
 
 
-def spectrum(w: np.ndarray, grid: Grid) -> Spectrum:
-    """Dominant wavelength, peaks and ring harmonics of ``w`` (see module docstring)."""
-    P, kx, ky, weight = power_spectrum(w, grid)
+def spectrum(w: np.ndarray, grid: Grid, F: np.ndarray | None = None) -> Spectrum:
+    """Dominant wavelength, peaks and ring harmonics of ``w`` (see module docstring).
+
+    ``F``: the :func:`transform` of ``w`` if already computed.
+    """
+    P, kx, ky, weight = power_spectrum(w, grid, F)
     Pw = P * weight[None, :]
     total = float(Pw.sum())
-    KX, KY = np.meshgrid(kx, ky)
-    K = np.hypot(KX, KY)
+    K = np.hypot(ky[:, None], kx[None, :])
     if total <= 0.0:  # a constant field
         return Spectrum(k0=float("nan"), wavelength=float("nan"), contrast=0.0,
                         harmonics={"A2": 0.0, "A4": 0.0, "A6": 0.0}, peak_fraction=0.0)
     dk = 2 * np.pi / min(grid.nx * grid.dx, grid.ny * grid.dy)
-    shell = np.rint(K / dk).astype(np.int64)
+    shell = np.rint(K * (1 / dk)).astype(np.intp).ravel()
     nb = int(shell.max()) + 1
-    cnt = np.bincount(shell.ravel(), weights=np.broadcast_to(weight, P.shape).ravel(), minlength=nb)
-    psum = np.bincount(shell.ravel(), weights=Pw.ravel(), minlength=nb)
+    cnt = np.bincount(shell, weights=np.broadcast_to(weight, P.shape).ravel(), minlength=nb)
+    psum = np.bincount(shell, weights=Pw.ravel(), minlength=nb)
     with np.errstate(invalid="ignore", divide="ignore"):
         prad = np.where(cnt > 0, psum / np.maximum(cnt, 1e-300), 0.0)
     prad[0] = 0.0
     b = int(np.argmax(prad))
-    sel = (shell >= b - 1) & (shell <= b + 1) & (shell > 0)
-    k0 = float((Pw[sel] * K[sel]).sum() / Pw[sel].sum())
+    # pixels of shells b-1..b+1: |k| within (b - 1.5) dk .. (b + 1.5) dk
+    iy, ix = np.nonzero((K >= max(b - 1.5, 0.5) * dk) & (K < (b + 1.5) * dk))
+    k0 = float((Pw[iy, ix] * K[iy, ix]).sum() / Pw[iy, ix].sum())
     med = float(np.median(prad[1:][cnt[1:] > 0]))
     contrast = float(prad[b] / med) if med > 0 else float("inf")
 
-    ring = (K >= 0.8 * k0) & (K <= 1.2 * k0)
-    phi = np.arctan2(KY[ring], KX[ring])
-    pr = Pw[ring]
+    iy, ix = np.nonzero((K >= 0.8 * k0) & (K <= 1.2 * k0))
+    phi = np.arctan2(ky[iy], kx[ix])
+    pr = Pw[iy, ix]
     harmonics = {f"A{m}": float(abs((pr * np.exp(1j * m * phi)).sum()) / pr.sum()) for m in (2, 4, 6)}
 
     # local maxima of P on the half plane (wrap along ky, not along kx)
     mx = ndi.maximum_filter(P, size=3, mode=("wrap", "constant"), cval=0.0)
     pk = (P == mx) & (P > 0)
-    pk[(KX == 0) & (KY < 0)] = False  # (0, -ky) duplicates (0, ky)
+    pk[ky < 0, 0] = False  # (0, -ky) duplicates (0, ky)
     iy, ix = np.nonzero(pk)
-    p3 = ndi.uniform_filter(P, size=3, mode=("wrap", "constant"), cval=0.0)[iy, ix] * 9
+    p3 = np.zeros(iy.size)
+    for sy in (-1, 0, 1):  # power of the 3x3 neighbourhood of each peak (leakage)
+        for sx in (-1, 0, 1):
+            jx = ix + sx
+            ok = (jx >= 0) & (jx < P.shape[1])
+            p3[ok] += P[(iy[ok] + sy) % P.shape[0], jx[ok]]
     frac = 2 * p3 / total
     order = np.argsort(-frac)[:N_PEAKS]
     peak_fraction = float(min(1.0, frac[order].sum()))
