@@ -6,6 +6,10 @@ analyze() end to end (best of --repeat) and per stage, checks the counts against
 answer, prints a table and writes a CSV.
 
     python validation/bench_analysis.py [--out DIR] [--sites 1000,10000,100000] [--px 8,12] [--repeat 1]
+                                        [--cases]
+
+``--cases`` first analyses the synthetic cases of tests/test_analysis_*.py and prints their
+counts, psi6 and pattern (analysis_cases.csv).
 """
 
 from __future__ import annotations
@@ -39,15 +43,75 @@ def field(target_sites: int, px: float = 12.0, seed: int = 0):
     return w, x, y, 2 * n1 * n2
 
 
+def write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        wr.writeheader()
+        wr.writerows(rows)
+    print(f"# wrote {path}")
+
+
+def synthetic_cases():
+    """The synthetic fields of the tests with their known answers (name, (w, x, y), periodic, expected)."""
+    a = A
+    Lx, Ly = 24 * a, 14 * np.sqrt(3) * a
+    d1 = [(0.3 * Lx, 0.4 * Ly, (1, -1, 0)), (0.3 * Lx + 3 * a, 0.4 * Ly + a, (-1, 1, 0))]
+    d2 = d1 + [(0.6 * Lx, 0.75 * Ly, (0, 1, -1)), (0.6 * Lx + 3 * a, 0.75 * Ly, (0, -1, 1))]
+    yield "hexagons (bumps)", S.hexagons(), True, "hexagons, 672 x 6"
+    yield "hexagons (dimples) + noise 0.3", S.hexagons(sign=-1, noise=0.3, seed=3), True, "hexagons, 672 x 6"
+    yield "hexagons, 1 PHD dipole", S.hexagons(windings=d1), True, "5:2 7:2"
+    yield "hexagons, 1 PHD dipole + noise 0.3", S.hexagons(windings=d1, noise=0.3, seed=5), True, "5:2 7:2"
+    yield "hexagons, 2 PHD dipoles + noise 0.3", S.hexagons(windings=d2, noise=0.3, seed=7), True, "5:4 7:4"
+    yield "hexagons, bounded crop + noise 0.2", S.hexagons(box=(230.3, 201.7), noise=0.2, seed=1), False, \
+        "hexagons, interior all 6"
+    yield "hexagons, bounded, 1 PHD", S.hexagons(box=(230.3, 201.7), windings=[(115.0, 100.0, (1, -1, 0))]), \
+        False, "5:1 7:1"
+    yield "SH hexagon polycrystal", S.swift_hohenberg(n=192, r=0.1, g=1.0, steps=150, seed=2), True, \
+        "hexagons, sum(6-n) = 0"
+    yield "stripes 30 deg + noise 0.3", S.stripes(noise=0.3, seed=1), True, "stripes"
+    yield "squares + noise 0.3", S.squares(noise=0.3, seed=2), True, "squares, 576 x 4"
+    yield "herringbone 30 deg + noise 0.3", S.herringbone(noise=0.3, seed=3), True, "herringbone"
+    yield "herringbone 45 deg + noise 0.2", S.herringbone(beta_deg=45, n_zigzag=4, noise=0.2, seed=8), True, \
+        "herringbone"
+    yield "SH labyrinth", S.swift_hohenberg(n=192, r=0.3, g=0.0, steps=150, seed=4), True, "labyrinth"
+    w, x, y = S.hexagons()
+    X, _ = np.meshgrid(x, y)
+    ramp = 0.5 * (1 + np.tanh((X - (x[-1] + x[1]) / 2) / 5))
+    yield "hexagons | stripes", (w * (1 - ramp) + 1.5 * np.cos(2 * np.pi * X / LAM) * ramp, x, y), True, "mixed"
+    yield "white noise", (np.random.default_rng(1).standard_normal((128, 128)), None, None), True, "flat"
+
+
+def run_cases(out: Path) -> None:
+    rows = []
+    print(f"{'case':38} {'expected':26} {'pattern':11} {'lambda':>7} {'sites':>5} {'cells':>5} "
+          f"{'n4':>4} {'n5':>4} {'n6':>4} {'n7':>4} {'n8':>4} {'sum':>4} {'psi6':>6} {'psi6loc':>7} {'psi4':>6}")
+    for name, (w, x, y), periodic, expected in synthetic_cases():
+        a = analyze(w, x, y, periodic=periodic)
+        c = a.counts
+        r = {"case": name, "expected": expected, "pattern": a.pattern, "wavelength": round(a.wavelength, 4),
+             "n_sites": a.n_sites, "n_cells": a.n_cells, **{f"n{k}": v for k, v in c.items()},
+             "euler_sum": a.euler_sum, "psi6": round(a.psi6, 4), "psi6_local": round(a.psi6_local, 4),
+             "psi4": round(a.psi4, 4), "dislocations": a.dislocations}
+        rows.append(r)
+        print(f"{name:38} {expected:26} {a.pattern:11} {a.wavelength:7.3f} {a.n_sites:5d} {a.n_cells:5d} "
+              f"{c['4']:4d} {c['5']:4d} {c['6']:4d} {c['7']:4d} {c['8']:4d} {a.euler_sum:4d} "
+              f"{a.psi6:6.3f} {a.psi6_local:7.3f} {a.psi4:6.3f}")
+    write_csv(out / "analysis_cases.csv", rows)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="wrinkletk-out-bench-analysis", help="output folder for the CSV")
     ap.add_argument("--sites", default="1000,10000,100000", help="comma-separated target site counts")
     ap.add_argument("--px", default="8,12", help="comma-separated pixels per wavelength")
+    ap.add_argument("--cases", action="store_true",
+                    help="also analyse the synthetic test cases and print/write their counts")
     ap.add_argument("--repeat", type=int, default=1, help="repeats per size (the best time is kept)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.cases:
+        run_cases(out)
     rows = []
     print("# stage seconds from Analysis.timings of the last run; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cpus (other jobs inflate the times)")
@@ -76,12 +140,7 @@ def main() -> int:
               f"{st['peaks']:>8.3f} {st['voronoi']:>8.3f} {st['order']:>8.3f} {st['defects']:>8.3f} "
               f"{a.n_sites / best:>9.0f}  5:{a.counts['5']} 7:{a.counts['7']} sum={a.euler_sum} "
               f"{a.pattern} {'ok' if ok else 'MISMATCH'}")
-    path = out / "bench_analysis.csv"
-    with path.open("w", newline="") as fh:
-        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        wr.writeheader()
-        wr.writerows(rows)
-    print(f"# wrote {path}")
+    write_csv(out / "bench_analysis.csv", rows)
     return 0 if all(r["counts_ok"] for r in rows) else 1
 
 
