@@ -126,6 +126,10 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                                      "substrate depth in theory wavelengths when geometry.depth = inf",
                                      lo=0.5, hi=1000.0),
             "rtol": Key("float", 1e-8, "Newton tolerance on the relative residual", lo=0.0, lo_open=True, hi=1.0),
+            "grading": Key("float", 1.3, "growth ratio of the substrate layer thickness downwards "
+                           "(first layer = film layer thickness)", lo=1.0, hi=3.0),
+            "max_aspect": Key("float", 1.0, "largest substrate layer thickness in units of the in-plane "
+                              "element size", lo=0.01, hi=100.0),
         },
     ),
     "output": (

@@ -1,0 +1,298 @@
+"""Structured hexahedral mesh of the bilayer box (paper Sec. 2, Fig. 2b; PHYSICS.md Sec. 1, 7).
+
+Geometry (lengths in units of h): the box [0, Lx] x [0, Ly] x [-H, h]; the film is
+0 <= Z <= h (``film_layers`` equal layers), the substrate -H <= Z <= 0.  The
+substrate layers grow geometrically downwards from the film layer thickness,
+t_k = min(t_0 r^k, t_max), t_0 = h / film_layers (paper: "gradient mesh ... fine at the
+top ... coarse at the bottom"); the in-plane spacing is uniform,
+dx = Lx / ceil(Lx / (wavelength / elements_per_wavelength)), so that at least
+``elements_per_wavelength`` elements span one theory wavelength (paper: "more than ten
+elements per wrinkle").
+
+Elements:
+- ``hex8``: 8 corner nodes, VTK/ABAQUS C3D8 order.
+- ``hex20``: serendipity, 8 corners + 12 mid-edge nodes, VTK_QUADRATIC_HEXAHEDRON =
+  ABAQUS C3D20 order (corners 0-7, bottom-face edges 8-11, top-face edges 12-15,
+  vertical edges 16-19).
+
+Nodes live on a lattice: the plain (nx+1, ny+1, nz+1) lattice for hex8, the doubled
+(2nx+1, 2ny+1, 2nz+1) lattice for hex20 keeping points with at most one odd index
+(corners: none odd, mid-edge nodes: one odd; face and cell centres are not nodes).
+``Mesh.lattice`` stores these integer indices, numbering is lexicographic with the
+x index fastest.
+
+Imperfection (paper Sec. 2): Gaussian white noise of standard deviation ``amplitude``
+on the Z coordinate of the top-surface corner nodes (seeded); every mid-edge node is
+then put back at the midpoint of its edge, so element edges stay straight and the
+quadratic geometry carries no spurious curvature.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+ELEMENT_NODES = {"hex8": 8, "hex20": 20}
+
+# Local node -> lattice offset within the element (hex20 on the doubled lattice,
+# hex8 on the plain one).  Reference coordinates are offset - 1 (hex20) or 2 offset - 1 (hex8).
+HEX8_OFFSETS = np.array(
+    [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)], dtype=np.int64
+)
+HEX20_OFFSETS = np.array(
+    [(0, 0, 0), (2, 0, 0), (2, 2, 0), (0, 2, 0), (0, 0, 2), (2, 0, 2), (2, 2, 2), (0, 2, 2),
+     (1, 0, 0), (2, 1, 0), (1, 2, 0), (0, 1, 0),
+     (1, 0, 2), (2, 1, 2), (1, 2, 2), (0, 1, 2),
+     (0, 0, 1), (2, 0, 1), (2, 2, 1), (0, 2, 1)], dtype=np.int64
+)
+
+FILM, SUBSTRATE = 1, 0
+
+
+@dataclass
+class Mesh:
+    """A structured bilayer mesh.
+
+    X (nnode, 3) float64 reference coordinates; conn (nel, npe) int32; element "hex8"|"hex20";
+    layer (nel,) int8, FILM = 1 or SUBSTRATE = 0; cell (nel, 3) int32 element indices (i, j, k);
+    lattice (nnode, 3) int32 node lattice indices; shape = (nx, ny, nz) elements;
+    z_levels (nz+1,) element interface heights; n_sub substrate element layers;
+    sets: node sets "xmin", "xmax", "ymin", "ymax", "bottom", "top", "film" (int32 ids).
+    """
+
+    X: np.ndarray
+    conn: np.ndarray
+    element: str
+    layer: np.ndarray
+    cell: np.ndarray
+    lattice: np.ndarray
+    shape: tuple[int, int, int]
+    z_levels: np.ndarray
+    n_sub: int
+    Lx: float
+    Ly: float
+    h: float
+    depth: float
+    sets: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_nodes(self) -> int:
+        return self.X.shape[0]
+
+    @property
+    def n_elements(self) -> int:
+        return self.conn.shape[0]
+
+    @property
+    def n_dof(self) -> int:
+        return 3 * self.X.shape[0]
+
+    def top_grid(self) -> np.ndarray:
+        """Node ids of the top surface on its lattice, shape (ny_l, nx_l) (row = y index).
+
+        hex20: corners and mid-edge nodes of the top face, the face centres are -1.
+        """
+        top = self.sets["top"]
+        lat = self.lattice[top]
+        out = -np.ones((lat[:, 1].max() + 1, lat[:, 0].max() + 1), dtype=np.int64)
+        out[lat[:, 1], lat[:, 0]] = top
+        return out
+
+
+def substrate_levels(depth: float, t0: float, ratio: float = 1.3, t_max: float = math.inf) -> np.ndarray:
+    """Layer thicknesses of the substrate, from the interface downwards, summing to ``depth``.
+
+    t_k = min(t0 ratio^k, t_max); the last layer takes the remainder, and a remainder
+    smaller than half the previous layer is merged into it (so neighbouring layers never
+    differ by more than a factor max(ratio, 1.5)).
+    """
+    if not depth > 0 or not t0 > 0:
+        raise InputError(f"substrate depth = {depth!r} and first layer {t0!r} must be > 0")
+    if ratio < 1.0:
+        raise InputError(f"fe.grading = {ratio!r}: must be >= 1")
+    ts: list[float] = []
+    total = 0.0
+    t = t0
+    while total < depth * (1 - 1e-12):
+        t_k = min(t, t_max)
+        if total + t_k >= depth:
+            rest = depth - total
+            if ts and rest < 0.5 * ts[-1]:
+                ts[-1] += rest
+            else:
+                ts.append(rest)
+            total = depth
+            break
+        ts.append(t_k)
+        total += t_k
+        t *= ratio
+    return np.array(ts)
+
+
+def in_plane_divisions(L: float, wavelength: float, elements_per_wavelength: float) -> int:
+    """n = ceil(L / (wavelength / elements_per_wavelength)) elements along a side of length L."""
+    if not wavelength > 0:
+        raise InputError(f"wavelength = {wavelength!r}: must be > 0")
+    return max(1, int(math.ceil(L * elements_per_wavelength / wavelength - 1e-9)))
+
+
+def box_mesh(
+    Lx: float,
+    Ly: float,
+    depth: float,
+    nx: int,
+    ny: int,
+    element: str = "hex20",
+    film_layers: int = 3,
+    h: float = 1.0,
+    grading: float = 1.3,
+    max_aspect: float = 1.0,
+    noise: float = 0.0,
+    seed: int = 0,
+) -> Mesh:
+    """Structured bilayer mesh of [0, Lx] x [0, Ly] x [-depth, h] with nx x ny columns.
+
+    Substrate layers start at the film layer thickness h / film_layers and grow by
+    ``grading`` downwards up to ``max_aspect`` x the in-plane spacing min(dx, dy).
+    ``noise``: standard deviation of the Gaussian noise added to the Z coordinate of the
+    top-surface corner nodes (``numpy.random.default_rng(seed)``).
+    """
+    if element not in ELEMENT_NODES:
+        raise InputError(f"fe.element = {element!r}: must be one of 'hex20', 'hex8'")
+    if int(film_layers) < 1:
+        raise InputError(f"fe.film_layers = {film_layers!r}: must be >= 1")
+    if nx < 1 or ny < 1:
+        raise InputError(f"mesh divisions nx = {nx!r}, ny = {ny!r}: must be >= 1")
+    dx, dy = Lx / nx, Ly / ny
+    t_sub = substrate_levels(depth, h / film_layers, grading, max_aspect * min(dx, dy))
+    z_sub = -np.concatenate(([0.0], np.cumsum(t_sub)))[::-1]  # -depth ... 0
+    z_sub[0] = -depth
+    z_film = np.linspace(0.0, h, int(film_layers) + 1)
+    z_levels = np.concatenate((z_sub, z_film[1:]))
+    n_sub = len(t_sub)
+    nz = len(z_levels) - 1
+
+    quad = element == "hex20"
+    m = 2 if quad else 1
+    NI, NJ, NK = m * nx + 1, m * ny + 1, m * nz + 1
+    K, J, I = np.meshgrid(np.arange(NK), np.arange(NJ), np.arange(NI), indexing="ij")
+    I, J, K = I.ravel(), J.ravel(), K.ravel()
+    if quad:
+        keep = (I % 2 + J % 2 + K % 2) <= 1
+        I, J, K = I[keep], J[keep], K[keep]
+    nnode = I.size
+    lookup = -np.ones((NK, NJ, NI), dtype=np.int64)
+    lookup[K, J, I] = np.arange(nnode)
+
+    X = np.empty((nnode, 3))
+    X[:, 0] = I * (dx / m)
+    X[:, 1] = J * (dy / m)
+    if quad:
+        zl = np.empty(NK)
+        zl[0::2] = z_levels
+        zl[1::2] = 0.5 * (z_levels[:-1] + z_levels[1:])
+        X[:, 2] = zl[K]
+    else:
+        X[:, 2] = z_levels[K]
+    # exact side coordinates (no round-off on the walls)
+    X[I == NI - 1, 0] = Lx
+    X[J == NJ - 1, 1] = Ly
+
+    ck, cj, ci = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    cell = np.stack((ci.ravel(), cj.ravel(), ck.ravel()), axis=1)
+    off = HEX20_OFFSETS if quad else HEX8_OFFSETS
+    li = m * cell[:, None, 0] + off[None, :, 0]
+    lj = m * cell[:, None, 1] + off[None, :, 1]
+    lk = m * cell[:, None, 2] + off[None, :, 2]
+    conn = lookup[lk, lj, li]
+    assert conn.min() >= 0
+    layer = np.where(cell[:, 2] >= n_sub, FILM, SUBSTRATE).astype(np.int8)
+
+    lattice = np.stack((I, J, K), axis=1).astype(np.int32)
+    sets = {
+        "xmin": np.flatnonzero(I == 0),
+        "xmax": np.flatnonzero(I == NI - 1),
+        "ymin": np.flatnonzero(J == 0),
+        "ymax": np.flatnonzero(J == NJ - 1),
+        "bottom": np.flatnonzero(K == 0),
+        "top": np.flatnonzero(K == NK - 1),
+        "film": np.flatnonzero(K >= m * n_sub),
+    }
+    sets = {k: v.astype(np.int32) for k, v in sets.items()}
+    mesh = Mesh(X=X, conn=conn.astype(np.int32), element=element, layer=layer, cell=cell.astype(np.int32),
+                lattice=lattice, shape=(nx, ny, nz), z_levels=z_levels, n_sub=n_sub,
+                Lx=float(Lx), Ly=float(Ly), h=float(h), depth=float(depth), sets=sets)
+    if noise > 0:
+        perturb_top(mesh, noise, seed)
+    return mesh
+
+
+def perturb_top(mesh: Mesh, amplitude: float, seed: int = 0) -> np.ndarray:
+    """Add N(0, amplitude^2) noise to Z of the top-surface corner nodes; re-centre mid-edge nodes.
+
+    Returns the noise (one value per top corner node, in the order of the top corner ids).
+    """
+    lat = mesh.lattice
+    m = 2 if mesh.element == "hex20" else 1
+    top = mesh.sets["top"]
+    corners = top[(lat[top, 0] % m == 0) & (lat[top, 1] % m == 0)]
+    dz = np.random.default_rng(seed).standard_normal(corners.size) * amplitude
+    mesh.X[corners, 2] += dz
+    if m == 2:
+        recentre_midside(mesh)
+    return dz
+
+
+def recentre_midside(mesh: Mesh) -> None:
+    """Put every hex20 mid-edge node at the midpoint of its two edge end nodes (in place)."""
+    lat = mesh.lattice.astype(np.int64)
+    NI, NJ, NK = lat.max(axis=0) + 1
+    lookup = -np.ones((NK, NJ, NI), dtype=np.int64)
+    lookup[lat[:, 2], lat[:, 1], lat[:, 0]] = np.arange(lat.shape[0])
+    odd = lat % 2
+    for axis in range(3):
+        mid = np.flatnonzero(odd[:, axis] == 1)
+        lo = lat[mid].copy()
+        hi = lat[mid].copy()
+        lo[:, axis] -= 1
+        hi[:, axis] += 1
+        a = lookup[lo[:, 2], lo[:, 1], lo[:, 0]]
+        b = lookup[hi[:, 2], hi[:, 1], hi[:, 0]]
+        mesh.X[mid] = 0.5 * (mesh.X[a] + mesh.X[b])
+
+
+def bilayer_mesh(
+    Lx: float,
+    Ly: float,
+    depth: float,
+    wavelength: float,
+    element: str = "hex20",
+    film_layers: int = 3,
+    elements_per_wavelength: float = 10.0,
+    grading: float = 1.3,
+    max_aspect: float = 1.0,
+    noise: float = 0.0,
+    seed: int = 0,
+) -> Mesh:
+    """Mesh with in-plane divisions from the theory ``wavelength`` (see :func:`in_plane_divisions`)."""
+    nx = in_plane_divisions(Lx, wavelength, elements_per_wavelength)
+    ny = in_plane_divisions(Ly, wavelength, elements_per_wavelength)
+    return box_mesh(Lx, Ly, depth, nx, ny, element=element, film_layers=film_layers, grading=grading,
+                    max_aspect=max_aspect, noise=noise, seed=seed)
+
+
+def scene_mesh(scene, wavelength: float) -> Mesh:
+    """Mesh of a :class:`wrinkletk.scene.Scene` for a given theory wavelength (units of h).
+
+    Depth: ``geometry.depth`` if finite, else ``fe.depth_wavelengths * wavelength``.
+    """
+    g, fe, imp = scene.geometry, scene.fe, scene.imperfection
+    depth = g.depth if math.isfinite(g.depth) else fe.depth_wavelengths * wavelength
+    return bilayer_mesh(g.Lx, g.Ly, depth, wavelength, element=fe.element, film_layers=fe.film_layers,
+                        elements_per_wavelength=fe.elements_per_wavelength,
+                        grading=fe.grading, max_aspect=fe.max_aspect,
+                        noise=imp.amplitude, seed=imp.seed)
