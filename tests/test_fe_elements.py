@@ -126,7 +126,7 @@ def assemble_python(m, rule, u, mu, K, g):
     Re = np.empty((npe, 3))
     Ke = np.empty((npe, npe, 3, 3))
     for conn in m.conn:
-        el.element_kernel(m.X[conn], u[conn], rule.dN, rule.w, mu, K, g, rule.mean_dilatation, Re, Ke)
+        el.element_kernel(m.X[conn], u[conn], rule.dN, rule.w, mu, K, g, rule.mean_dilatation, False, Re, Ke)
         R[conn] += Re
     return R
 
@@ -161,9 +161,12 @@ def test_element_kernel_derivatives(name, params):
     ue = 0.08 * rng.standard_normal(Xe.shape)
     npe = rule.npe
     Re = np.empty((npe, 3)); Ke = np.empty((npe, npe, 3, 3))
-    E = el.element_kernel(Xe, ue, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, Re, Ke)
+    E = el.element_kernel(Xe, ue, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, True, Re, Ke)
     assert np.isclose(E, el.element_energy(Xe, ue, rule.dN, rule.w, mu, K, g, rule.mean_dilatation), rtol=1e-13)
     Km = Ke.transpose(0, 2, 1, 3).reshape(3 * npe, 3 * npe)
+    Ronly = np.empty_like(Re)
+    E2 = el.element_kernel(Xe, ue, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, False, Ronly, Ke[:1, :1])
+    assert E2 == E and np.array_equal(Ronly, Re)
     assert np.abs(Km - Km.T).max() <= 1e-13 * np.abs(Km).max()
     R2 = np.empty_like(Re); K2 = np.empty_like(Ke)
     for _ in range(3):
@@ -173,9 +176,9 @@ def test_element_kernel_derivatives(name, params):
         Em = el.element_energy(Xe, ue - h * d, rule.dN, rule.w, mu, K, g, rule.mean_dilatation)
         dE = (Ep - Em) / (2 * h)
         assert abs(dE - np.sum(Re * d)) <= 1e-7 * np.abs(Re).sum() * np.abs(d).max()
-        el.element_kernel(Xe, ue + h * d, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, R2, K2)
+        el.element_kernel(Xe, ue + h * d, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, True, R2, K2)
         Rp = R2.copy()
-        el.element_kernel(Xe, ue - h * d, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, R2, K2)
+        el.element_kernel(Xe, ue - h * d, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, True, R2, K2)
         dR = (Rp - R2).ravel() / (2 * h)
         Kd = Km @ d.ravel()
         assert np.linalg.norm(dR - Kd) <= 1e-7 * np.linalg.norm(Kd)
@@ -191,7 +194,7 @@ def test_mean_dilatation_equals_standard_for_homogeneous_deformation():
     out = []
     for rule in (full, fbar):
         Re = np.empty((8, 3)); Ke = np.empty((8, 8, 3, 3))
-        E = el.element_kernel(Xe, ue, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, Re, Ke)
+        E = el.element_kernel(Xe, ue, rule.dN, rule.w, mu, K, g, rule.mean_dilatation, True, Re, Ke)
         out.append((E, Re.copy()))
     assert np.isclose(out[0][0], out[1][0], rtol=1e-13)
     assert np.allclose(out[0][1], out[1][1], rtol=0, atol=1e-12 * np.abs(out[0][1]).max())
@@ -211,5 +214,5 @@ def test_rigid_rotation_is_stress_free(name):
     Q = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.array([[1, 0, 0], [0, c, s], [0, -s, c]])
     ue = Xe @ Q.T - Xe + 1.0
     Re = np.empty((rule.npe, 3)); Ke = np.empty((rule.npe, rule.npe, 3, 3))
-    E = el.element_kernel(Xe, ue, rule.dN, rule.w, 1.0, 20.0, 1.0, rule.mean_dilatation, Re, Ke)
+    E = el.element_kernel(Xe, ue, rule.dN, rule.w, 1.0, 20.0, 1.0, rule.mean_dilatation, True, Re, Ke)
     assert abs(E) < 1e-13 and np.abs(Re).max() < 1e-12

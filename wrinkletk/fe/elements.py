@@ -226,10 +226,11 @@ def element_energy(Xe, ue, dN, w, mu, K, g, mean_dil):
 
 
 @njit(cache=True)
-def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, Re, Ke):
-    """Residual Re (npe, 3) and tangent Ke (npe, npe, 3, 3) [a, b, i, k], filled; returns the energy.
+def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, want_K, Re, Ke):
+    """Residual Re (npe, 3) and, if want_K, tangent Ke (npe, npe, 3, 3) [a, b, i, k]; returns the energy.
 
     Equations in the module docstring.  Ke is symmetric: Ke[a, b, i, k] = Ke[b, a, k, i].
+    Without want_K, Ke is not touched (only the stress is evaluated).
     """
     npe = Xe.shape[0]
     nq = dN.shape[0]
@@ -241,7 +242,8 @@ def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, Re, Ke):
     T = np.empty((npe, 3, 3, 3))
     dv = np.zeros((npe, 3))
     Re[:] = 0.0
-    Ke[:] = 0.0
+    if want_K:
+        Ke[:] = 0.0
     Kq = 0.0 if mean_dil else K
     E = 0.0
     V = 0.0
@@ -249,7 +251,10 @@ def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, Re, Ke):
     for q in range(nq):
         wd = w[q] * _gradients(Xe, dN[q], dNdX)
         _deformation_gradient(ue, dNdX, F)
-        E += wd * material.stress_tangent(F, mu, Kq, g, P, A)
+        if want_K:
+            E += wd * material.stress_tangent(F, mu, Kq, g, P, A)
+        else:
+            E += wd * material.stress(F, mu, Kq, g, P)
         if mean_dil:
             J = material._det_inv_t(F, G)
             V += wd
@@ -267,6 +272,8 @@ def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, Re, Ke):
                 for Jj in range(3):
                     s += P[i, Jj] * dNdX[a, Jj]
                 Re[a, i] += wd * s
+        if not want_K:
+            continue
         # T[a, i, k, L] = sum_J dN_aJ A_iJkL
         for a in range(npe):
             d0 = dNdX[a, 0]
@@ -292,6 +299,8 @@ def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, Re, Ke):
         for a in range(npe):
             for i in range(3):
                 Re[a, i] += Up * dv[a, i]
+        if not want_K:
+            return E
         # geometric volume term U' sum_q w J (G_iJ G_kL - G_iL G_kJ) dN_aJ dN_bL needs a second pass
         for q in range(nq):
             wd = w[q] * _gradients(Xe, dN[q], dNdX)
@@ -313,6 +322,8 @@ def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, Re, Ke):
                 for i in range(3):
                     for k in range(3):
                         Ke[a, b, i, k] += Upp / V * dv[a, i] * dv[b, k]
+    if not want_K:
+        return E
     # mirror the upper block triangle
     for a in range(npe):
         for b in range(a + 1, npe):

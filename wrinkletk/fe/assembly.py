@@ -1,0 +1,253 @@
+"""Parallel Numba assembly of energy, residual and tangent into a fixed BSR(3) pattern.
+
+Global problem (total Lagrangian, nodal displacements u (nnode, 3)):
+
+    E(u) = sum_e E_e(u_e),   R = dE/du = sum_e R_e,   K = dR/du = sum_e K_e
+
+with the element terms of :mod:`wrinkletk.fe.elements` and per-element moduli
+(mu_e, K_e, g_e) from :func:`wrinkletk.material.layer_constants` (film: expansion
+g = (1 + eps_p)^3; substrate: g = 1).
+
+Data structures, built once per mesh (:class:`Assembler`):
+
+- the node graph as a block-CSR pattern (``indptr``, ``indices``, int32, sorted rows):
+  block (A, B) exists iff nodes A and B share an element; the tangent values live in
+  ``data`` (nnzb, 3, 3), so ``scipy.sparse.bsr_matrix((data, indices, indptr))`` shares them;
+- the scatter map ``scat[e, a, b]`` (int32) = position in ``data`` of the block of the
+  element's local nodes (a, b);
+- an element colouring (greedy, in element order; 8 colours on a structured hex mesh):
+  elements of one colour share no node, so the ``prange`` loop over one colour writes
+  to disjoint rows of R and disjoint blocks of ``data`` (no races, no atomics).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit, prange
+
+from .. import material
+from .elements import ElementRule, element_energy, element_kernel
+from .mesh import FILM, Mesh
+
+
+@njit(cache=True)
+def _node_elements(conn, nnode):
+    """Node -> element incidence as CSR (ptr (nnode+1), elems), int32."""
+    nel, npe = conn.shape
+    cnt = np.zeros(nnode + 1, np.int32)
+    for e in range(nel):
+        for a in range(npe):
+            cnt[conn[e, a] + 1] += 1
+    for n in range(nnode):
+        cnt[n + 1] += cnt[n]
+    pos = cnt[:-1].copy()
+    out = np.empty(nel * npe, np.int32)
+    for e in range(nel):
+        for a in range(npe):
+            n = conn[e, a]
+            out[pos[n]] = e
+            pos[n] += 1
+    return cnt, out
+
+
+@njit(cache=True, parallel=True)
+def _row_neighbours(conn, nptr, nelems, nnode, fill, indptr, indices):
+    """Pass 1 (fill=False): row lengths into indptr[1:]; pass 2: sorted column indices."""
+    npe = conn.shape[1]
+    for n in prange(nnode):
+        k = nptr[n + 1] - nptr[n]
+        buf = np.empty(k * npe, np.int32)
+        m = 0
+        for p in range(nptr[n], nptr[n + 1]):
+            e = nelems[p]
+            for a in range(npe):
+                buf[m] = conn[e, a]
+                m += 1
+        buf = np.sort(buf[:m])
+        cnt = 0
+        last = -1
+        for t in range(m):
+            if buf[t] != last:
+                if fill:
+                    indices[indptr[n] + cnt] = buf[t]
+                cnt += 1
+                last = buf[t]
+        if not fill:
+            indptr[n + 1] = cnt
+
+
+@njit(cache=True, parallel=True)
+def _scatter_map(conn, indptr, indices, scat):
+    nel, npe = conn.shape
+    for e in prange(nel):
+        for a in range(npe):
+            r = conn[e, a]
+            lo0 = indptr[r]
+            hi0 = indptr[r + 1]
+            for b in range(npe):
+                c = conn[e, b]
+                lo, hi = lo0, hi0
+                while lo < hi:  # binary search in the sorted row
+                    mid = (lo + hi) // 2
+                    if indices[mid] < c:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                scat[e, a, b] = lo
+
+
+@njit(cache=True)
+def _greedy_colours(conn, nptr, nelems):
+    """Smallest colour not used by an already coloured element sharing a node (element order)."""
+    nel, npe = conn.shape
+    colour = -np.ones(nel, np.int32)
+    used = np.full(64, -1, np.int64)  # used[c] == e: colour c taken by a neighbour of e
+    for e in range(nel):
+        for a in range(npe):
+            n = conn[e, a]
+            for p in range(nptr[n], nptr[n + 1]):
+                f = nelems[p]
+                if colour[f] >= 0:
+                    used[colour[f]] = e
+        c = 0
+        while used[c] == e:
+            c += 1
+        colour[e] = c
+    return colour
+
+
+def build_pattern(conn: np.ndarray, nnode: int):
+    """Block-CSR node graph (indptr, indices int32, sorted), scatter map (nel, npe, npe) int32, colours."""
+    conn = np.ascontiguousarray(conn, dtype=np.int32)
+    nptr, nelems = _node_elements(conn, nnode)
+    indptr = np.zeros(nnode + 1, np.int32)
+    dummy = np.empty(0, np.int32)
+    _row_neighbours(conn, nptr, nelems, nnode, False, indptr, dummy)
+    indptr[1:] = np.cumsum(indptr[1:], dtype=np.int64).astype(np.int32)
+    indices = np.empty(indptr[-1], np.int32)
+    _row_neighbours(conn, nptr, nelems, nnode, True, indptr, indices)
+    scat = np.empty(conn.shape + (conn.shape[1],), np.int32)
+    _scatter_map(conn, indptr, indices, scat)
+    colour = _greedy_colours(conn, nptr, nelems)
+    order = np.argsort(colour, kind="stable").astype(np.int32)
+    cptr = np.zeros(colour.max() + 2, np.int32)
+    cptr[1:] = np.cumsum(np.bincount(colour))
+    return indptr, indices, scat, cptr, order
+
+
+@njit(cache=True, parallel=True)
+def _assemble(X, u, conn, mu, K, g, dN, w, mean_dil, want_K, cptr, corder, scat, data, R):
+    """Energy; R (nnode, 3) and (if want_K) data (nnzb, 3, 3) overwritten by the sums over elements."""
+    nel, npe = conn.shape
+    if want_K:
+        for p in prange(data.shape[0]):
+            for i in range(3):
+                for k in range(3):
+                    data[p, i, k] = 0.0
+    for n in prange(R.shape[0]):
+        R[n, 0] = 0.0
+        R[n, 1] = 0.0
+        R[n, 2] = 0.0
+    E = 0.0
+    for c in range(cptr.shape[0] - 1):
+        for t in prange(cptr[c], cptr[c + 1]):
+            e = corder[t]
+            Xe = np.empty((npe, 3))
+            ue = np.empty((npe, 3))
+            for a in range(npe):
+                n = conn[e, a]
+                for i in range(3):
+                    Xe[a, i] = X[n, i]
+                    ue[a, i] = u[n, i]
+            Re = np.empty((npe, 3))
+            Ke = np.empty((npe, npe, 3, 3) if want_K else (1, 1, 3, 3))
+            E += element_kernel(Xe, ue, dN, w, mu[e], K[e], g[e], mean_dil, want_K, Re, Ke)
+            for a in range(npe):
+                n = conn[e, a]
+                for i in range(3):
+                    R[n, i] += Re[a, i]
+            if want_K:
+                for a in range(npe):
+                    for b in range(npe):
+                        p = scat[e, a, b]
+                        for i in range(3):
+                            for k in range(3):
+                                data[p, i, k] += Ke[a, b, i, k]
+    return E
+
+
+@njit(cache=True, parallel=True)
+def _energy(X, u, conn, mu, K, g, dN, w, mean_dil):
+    nel, npe = conn.shape
+    E = 0.0
+    for e in prange(nel):
+        Xe = np.empty((npe, 3))
+        ue = np.empty((npe, 3))
+        for a in range(npe):
+            n = conn[e, a]
+            for i in range(3):
+                Xe[a, i] = X[n, i]
+                ue[a, i] = u[n, i]
+        E += element_energy(Xe, ue, dN, w, mu[e], K[e], g[e], mean_dil)
+    return E
+
+
+class Assembler:
+    """Energy, residual and tangent of a mesh for one element rule, pattern built once.
+
+    >>> asm = Assembler(mesh, element_rule("hex20"))
+    >>> asm.set_layers(mu_f=10.0, K_over_mu=20.0, eps_p=0.05)
+    >>> E = asm.assemble(u)          # fills asm.R (nnode, 3) and asm.data (BSR values)
+    >>> A = asm.matrix()             # scipy BSR sharing asm.data
+    """
+
+    def __init__(self, mesh: Mesh, rule: ElementRule):
+        if rule.mesh_element != mesh.element:
+            raise ValueError(f"rule {rule.name} needs a {rule.mesh_element} mesh, got {mesh.element}")
+        self.mesh = mesh
+        self.rule = rule
+        self.X = np.ascontiguousarray(mesh.X, dtype=np.float64)
+        self.conn = np.ascontiguousarray(mesh.conn, dtype=np.int32)
+        self.indptr, self.indices, self.scat, self.cptr, self.corder = build_pattern(self.conn, mesh.n_nodes)
+        self.data = np.zeros((self.indices.size, 3, 3))
+        self.R = np.zeros((mesh.n_nodes, 3))
+        nel = mesh.n_elements
+        self.mu = np.ones(nel)
+        self.K = np.full(nel, 20.0)
+        self.g = np.ones(nel)
+
+    @property
+    def n_dof(self) -> int:
+        return 3 * self.mesh.n_nodes
+
+    @property
+    def n_colours(self) -> int:
+        return self.cptr.size - 1
+
+    def set_layers(self, mu_f: float, K_over_mu: float = 20.0, eps_p: float = 0.0,
+                   energy_per: str = "reference", mu_s: float = 1.0) -> None:
+        """Film elements: layer_constants(mu_f, K_over_mu mu_f, eps_p, energy_per); substrate: (mu_s, K_over_mu mu_s, 1)."""
+        film = self.mesh.layer == FILM
+        mf, Kf, gf = material.layer_constants(mu_f, K_over_mu * mu_f, eps_p, energy_per)
+        self.mu[:] = np.where(film, mf, mu_s)
+        self.K[:] = np.where(film, Kf, K_over_mu * mu_s)
+        self.g[:] = np.where(film, gf, 1.0)
+
+    def assemble(self, u: np.ndarray, tangent: bool = True) -> float:
+        """Energy E(u); fills self.R = dE/du and (tangent=True) self.data = d2E/du2."""
+        u = np.ascontiguousarray(u, dtype=np.float64).reshape(-1, 3)
+        r = self.rule
+        return _assemble(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation,
+                         tangent, self.cptr, self.corder, self.scat, self.data, self.R)
+
+    def energy(self, u: np.ndarray) -> float:
+        """E(u) only (no colouring needed, cheaper than :meth:`assemble`)."""
+        u = np.ascontiguousarray(u, dtype=np.float64).reshape(-1, 3)
+        r = self.rule
+        return _energy(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation)
+
+    def matrix(self) -> sp.bsr_matrix:
+        """The tangent as scipy BSR (3x3 blocks) sharing self.data (no copy)."""
+        n = self.n_dof
+        return sp.bsr_matrix((self.data, self.indices, self.indptr), shape=(n, n), copy=False)
