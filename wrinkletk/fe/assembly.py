@@ -27,7 +27,7 @@ import scipy.sparse as sp
 from numba import njit, prange
 
 from .. import material
-from .elements import ElementRule, element_energy, element_kernel
+from .elements import ElementRule, _gradients, element_energy, element_kernel
 from .mesh import FILM, Mesh
 
 
@@ -193,6 +193,23 @@ def _energy(X, u, conn, mu, K, g, dN, w, mean_dil):
     return E
 
 
+@njit(cache=True, parallel=True)
+def _volumes(X, conn, dN, w):
+    nel, npe = conn.shape
+    V = np.empty(nel)
+    for e in prange(nel):
+        Xe = np.empty((npe, 3))
+        for a in range(npe):
+            for i in range(3):
+                Xe[a, i] = X[conn[e, a], i]
+        dNdX = np.empty((npe, 3))
+        v = 0.0
+        for q in range(dN.shape[0]):
+            v += w[q] * _gradients(Xe, dN[q], dNdX)
+        V[e] = v
+    return V
+
+
 class Assembler:
     """Energy, residual and tangent of a mesh for one element rule, pattern built once.
 
@@ -216,6 +233,13 @@ class Assembler:
         self.mu = np.ones(nel)
         self.K = np.full(nel, 20.0)
         self.g = np.ones(nel)
+        self.volumes = _volumes(self.X, self.conn, rule.dN, rule.w)
+
+    @property
+    def energy_scale(self) -> float:
+        """sum_e (mu_e + K_e) V_e: the size of the terms summed in E, so that
+        ~ 1e-16 x energy_scale is the round-off floor of an energy evaluation."""
+        return float(np.sum((self.mu + self.K) * self.volumes))
 
     @property
     def n_dof(self) -> int:

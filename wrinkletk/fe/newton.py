@@ -1,0 +1,101 @@
+"""Newton's method for the static equilibrium R(u) = dE/du = 0 with Dirichlet constraints.
+
+Iteration k (Wriggers, *Nonlinear Finite Element Methods*, Sec. 5.1):
+
+    K(u_k) du = -R(u_k)   (constrained DOFs: du_c = target_c - u_c, see :mod:`.bcs`)
+    u_{k+1} = u_k + alpha du
+
+with a backtracking line search on the total energy E (Nocedal & Wright, Alg. 3.1):
+alpha = 1, 1/2, ... until E(u + alpha du) is finite (no inverted element) and satisfies the
+Armijo condition E(u + alpha du) <= E(u) + c1 alpha R.du, c1 = 1e-4.  When the change of E
+is below the round-off floor of its evaluation (|dE| <= 64 eps_mach sum_e (mu_e + K_e) V_e:
+W is a difference of O(mu) terms, so E carries an absolute error of that order), the full
+step is taken: near convergence the energy cannot discriminate, the quadratic rate of
+Newton does.  If du is
+not a descent direction (R.du >= 0: indefinite tangent, e.g. past a bifurcation) the full
+step is taken when E stays finite and this is reported in the history.
+
+Convergence: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf) on the free DOFs, with
+R_f(u_0) evaluated after the constraints are applied to u_0 (a first step that only
+imposes prescribed displacements is not counted as converged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SolverError
+from .assembly import Assembler
+from .bcs import apply_dirichlet, fixed_mask
+from .linsolve import LinearSolver
+
+
+@dataclass
+class NewtonResult:
+    u: np.ndarray
+    converged: bool
+    iterations: int
+    energy: float
+    residual: float  # ||R_f||_inf at the end
+    history: list = field(default_factory=list)  # per iteration: dict(res, energy, alpha, descent)
+    reactions: np.ndarray | None = None  # internal forces R at the constrained DOFs (= reactions)
+
+
+def newton(
+    asm: Assembler,
+    u0: np.ndarray,
+    fixed_dofs: np.ndarray,
+    solver: LinearSolver,
+    target: np.ndarray | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-14,
+    max_iter: int = 30,
+    max_cuts: int = 12,
+) -> NewtonResult:
+    """Solve R(u) = 0 with u = target on ``fixed_dofs`` (target: full-size array or None = 0)."""
+    n = asm.n_dof
+    u = np.array(u0, dtype=np.float64).reshape(n).copy()
+    fixed = fixed_mask(n, fixed_dofs)
+    tgt = np.zeros(n) if target is None else np.asarray(target, dtype=np.float64).reshape(n)
+    hist: list = []
+    r0 = None
+    E = np.nan
+    e_floor = 64.0 * np.finfo(float).eps * asm.energy_scale
+    for it in range(max_iter + 1):
+        E = asm.assemble(u, tangent=True)
+        if not np.isfinite(E):
+            raise SolverError(f"Newton: energy is not finite at iteration {it} (inverted element)")
+        R = asm.R.reshape(n)
+        d = np.where(fixed, tgt - u, 0.0)  # remaining prescribed displacement
+        res = float(np.abs(R[~fixed]).max()) if (~fixed).any() else 0.0
+        if r0 is None and not d.any():
+            r0 = res
+        if r0 is not None and not d.any() and res <= max(atol, rtol * r0):
+            hist.append({"res": res, "energy": E, "alpha": 0.0, "descent": True})
+            return NewtonResult(u.reshape(-1, 3), True, it, E, res, hist, R[fixed].copy())
+        if it == max_iter:
+            break
+        A = asm.matrix()
+        rhs = -R - (A @ d if d.any() else 0.0)
+        apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
+        rhs = np.where(fixed, d, rhs)
+        solver.setup(A)
+        du = solver.solve(rhs)
+        slope = float(R @ du)
+        descent = slope < 0.0
+        alpha = 1.0
+        for _ in range(max_cuts):
+            E1 = asm.energy(u + alpha * du)
+            if np.isfinite(E1):
+                if not descent or d.any():
+                    break
+                if E1 <= E + 1e-4 * alpha * slope or abs(E1 - E) <= e_floor:
+                    break
+            alpha *= 0.5
+        else:
+            raise SolverError(f"Newton: line search failed at iteration {it} (residual {res:.3e})")
+        hist.append({"res": res, "energy": E, "alpha": alpha, "descent": descent})
+        u += alpha * du
+    return NewtonResult(u.reshape(-1, 3), False, max_iter, E, res, hist, None)
