@@ -301,7 +301,9 @@ def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, want_K, Re, Ke):
                 Re[a, i] += Up * dv[a, i]
         if not want_K:
             return E
-        # geometric volume term U' sum_q w J (G_iJ G_kL - G_iL G_kJ) dN_aJ dN_bL needs a second pass
+        # geometric volume term U' sum_q w J (G_iJ G_kL - G_iL G_kJ) dN_aJ dN_bL
+        #   = U' sum_q w J (gd_ai gd_bk - gd_bi gd_ak),  gd_ai = G_iJ dN_aJ  (second pass)
+        gd = np.empty((npe, 3))
         for q in range(nq):
             wd = w[q] * _gradients(Xe, dN[q], dNdX)
             _deformation_gradient(ue, dNdX, F)
@@ -309,14 +311,12 @@ def element_kernel(Xe, ue, dN, w, mu, K, g, mean_dil, want_K, Re, Ke):
             c = Up * wd * J
             for a in range(npe):
                 for i in range(3):
-                    ga = G[i, 0] * dNdX[a, 0] + G[i, 1] * dNdX[a, 1] + G[i, 2] * dNdX[a, 2]
-                    for b in range(a, npe):
+                    gd[a, i] = G[i, 0] * dNdX[a, 0] + G[i, 1] * dNdX[a, 1] + G[i, 2] * dNdX[a, 2]
+            for a in range(npe):
+                for b in range(a, npe):
+                    for i in range(3):
                         for k in range(3):
-                            gb = G[k, 0] * dNdX[b, 0] + G[k, 1] * dNdX[b, 1] + G[k, 2] * dNdX[b, 2]
-                            # G_iL G_kJ dN_aJ dN_bL = (G_k . dN_a)(G_i . dN_b)
-                            gka = G[k, 0] * dNdX[a, 0] + G[k, 1] * dNdX[a, 1] + G[k, 2] * dNdX[a, 2]
-                            gib = G[i, 0] * dNdX[b, 0] + G[i, 1] * dNdX[b, 1] + G[i, 2] * dNdX[b, 2]
-                            Ke[a, b, i, k] += c * (ga * gb - gib * gka)
+                            Ke[a, b, i, k] += c * (gd[a, i] * gd[b, k] - gd[b, i] * gd[a, k])
         for a in range(npe):
             for b in range(a, npe):
                 for i in range(3):
