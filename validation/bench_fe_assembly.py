@@ -3,7 +3,7 @@
 Sweeps mesh sizes for every element rule (hex8, hex8fbar, hex20 = C3D20 27-point, hex20r),
 timing one energy + residual + tangent pass and one residual-only pass
 (wrinkletk.fe.benchmark.assembly_benchmark), and writes ``bench_fe_assembly.csv`` and
-``bench_fe_assembly.md`` to --out (default validation/out).  Run:
+``bench_fe_assembly.md`` to --out (default ./wrinkletk-out-bench, git-ignored).  Run:
 
     .venv/bin/python validation/bench_fe_assembly.py [--out DIR] [--sizes 2000,20000,80000]
 
@@ -24,7 +24,7 @@ from wrinkletk.fe.benchmark import assembly_benchmark
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent / "out"))
+    ap.add_argument("--out", default="wrinkletk-out-bench")
     ap.add_argument("--sizes", default="2000,20000,80000", help="approximate element counts (hex8)")
     ap.add_argument("--hex20-factor", type=float, default=0.25,
                     help="hex20 meshes get this fraction of the hex8 element count (similar DOF)")

@@ -22,6 +22,7 @@ Data structures, built once per mesh (:class:`Assembler`):
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 from numba import njit, prange
@@ -210,6 +211,21 @@ def _volumes(X, conn, dN, w):
     return V
 
 
+class _threads:
+    """Run the parallel kernels on ``n`` Numba threads (1 for small meshes: on a loaded machine
+    each of the ~10 parallel regions of one assembly otherwise waits for a descheduled thread)."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def __enter__(self):
+        self.old = numba.get_num_threads()
+        numba.set_num_threads(min(self.n, self.old))
+
+    def __exit__(self, *exc):
+        numba.set_num_threads(self.old)
+
+
 class Assembler:
     """Energy, residual and tangent of a mesh for one element rule, pattern built once.
 
@@ -218,6 +234,8 @@ class Assembler:
     >>> E = asm.assemble(u)          # fills asm.R (nnode, 3) and asm.data (BSR values)
     >>> A = asm.matrix()             # scipy BSR sharing asm.data
     """
+
+    serial_below = 4000  # meshes with fewer elements are assembled on one thread
 
     def __init__(self, mesh: Mesh, rule: ElementRule):
         if rule.mesh_element != mesh.element:
@@ -262,14 +280,16 @@ class Assembler:
         """Energy E(u); fills self.R = dE/du and (tangent=True) self.data = d2E/du2."""
         u = np.ascontiguousarray(u, dtype=np.float64).reshape(-1, 3)
         r = self.rule
-        return _assemble(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation,
-                         tangent, self.cptr, self.corder, self.scat, self.data, self.R)
+        with _threads(1 if self.mesh.n_elements < self.serial_below else numba.config.NUMBA_NUM_THREADS):
+            return _assemble(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation,
+                             tangent, self.cptr, self.corder, self.scat, self.data, self.R)
 
     def energy(self, u: np.ndarray) -> float:
         """E(u) only (no colouring needed, cheaper than :meth:`assemble`)."""
         u = np.ascontiguousarray(u, dtype=np.float64).reshape(-1, 3)
         r = self.rule
-        return _energy(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation)
+        with _threads(1 if self.mesh.n_elements < self.serial_below else numba.config.NUMBA_NUM_THREADS):
+            return _energy(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation)
 
     def matrix(self) -> sp.bsr_matrix:
         """The tangent as scipy BSR (3x3 blocks) sharing self.data (no copy)."""

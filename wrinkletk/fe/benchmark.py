@@ -43,6 +43,7 @@ def assembly_benchmark(rule_name: str, n_elements: int = 20000, repeats: int = 3
     """Figures for one element rule: elements, DOF, seconds and us per element, DOF/s, memory."""
     rule = element_rule(rule_name)
     mesh = bench_mesh(rule.mesh_element, n_elements)
+    nel, ndof = mesh.n_elements, mesh.n_dof
     t0 = time.perf_counter()
     asm = Assembler(mesh, rule)
     t_setup = time.perf_counter() - t0
@@ -56,13 +57,12 @@ def assembly_benchmark(rule_name: str, n_elements: int = 20000, repeats: int = 3
         t0 = time.perf_counter(); asm.assemble(u); tt.append(time.perf_counter() - t0)
         t0 = time.perf_counter(); asm.assemble(u, tangent=False); tr.append(time.perf_counter() - t0)
     t_tan, t_res = min(tt), min(tr)
-    nel, ndof = mesh.n_elements, mesh.n_dof
     return {
         "element": rule_name,
         "quadrature_points": rule.nq,
         "elements": nel,
         "dof": ndof,
-        "threads": numba.get_num_threads(),
+        "threads": 1 if nel < Assembler.serial_below else numba.get_num_threads(),
         "colours": asm.n_colours,
         "setup_s": t_setup,
         "tangent_s": t_tan,

@@ -83,6 +83,7 @@ def newton(
         rhs = np.where(fixed, d, rhs)
         solver.setup(A)
         du = solver.solve(rhs)
+        du[fixed] = d[fixed]  # exact on the constraints (an iterative solve leaves round-off there)
         slope = float(R @ du)
         descent = slope < 0.0
         alpha = 1.0
