@@ -1,0 +1,64 @@
+"""Adaptive eps_p increments: targets hit, homogeneous state at every snapshot, cut-back works."""
+
+import numpy as np
+import pytest
+
+from wrinkletk.errors import SolverError
+from wrinkletk.fe import assembly as fa
+from wrinkletk.fe import bcs
+from wrinkletk.fe import elements as el
+from wrinkletk.fe import mesh as fm
+from wrinkletk.fe.linsolve import AMGSolver, DirectSolver
+from wrinkletk.fe.loading import ramp
+from wrinkletk.fe.states import homogeneous_displacement
+
+from test_fe_homogeneous import homogeneous_state
+
+MU = 10.0
+
+
+def setup(n=3):
+    rule = el.element_rule("hex8fbar")
+    m = fm.box_mesh(float(n), float(n), 4.0, n, n, element="hex8", film_layers=3, grading=1.3, max_aspect=1.0)
+    return m, fa.Assembler(m, rule), bcs.roller_dofs(m)
+
+
+def layer(e):
+    return {"mu_f": MU, "K_over_mu": 20.0, "eps_p": e}
+
+
+def stretch(e):
+    return homogeneous_state(e, MU)[0]
+
+
+def check_snapshots(m, out, targets):
+    assert [s[0] for s in out.snapshots] == targets
+    for eps, u, res in out.snapshots:
+        assert res.converged
+        assert np.abs(u - homogeneous_displacement(m, stretch(eps))).max() < 1e-10
+
+
+def test_ramp_with_secant_predictor_and_direct_solver():
+    m, asm, fixed = setup()
+    targets = [0.02, 0.05]
+    out = ramp(asm, fixed, DirectSolver(), targets, layer, d0=0.01)
+    check_snapshots(m, out, targets)
+    steps = [h["eps_to"] - h["eps_from"] for h in out.history if h["ok"]]
+    assert max(steps) > 0.01  # easy increments grew
+
+
+def test_ramp_with_homogeneous_predictor_needs_no_correction():
+    m, asm, fixed = setup()
+    targets = [0.03, 0.06]
+    out = ramp(asm, fixed, AMGSolver(m.X, rtol=1e-12), targets, layer, stretch=stretch, d0=0.03)
+    check_snapshots(m, out, targets)
+    assert all(h["ok"] and h["iterations"] <= 1 for h in out.history)
+
+
+def test_cut_back_on_failure():
+    m, asm, fixed = setup()
+    out = ramp(asm, fixed, DirectSolver(), [0.06], layer, d0=0.06, newton_options={"max_iter": 2})
+    check_snapshots(m, out, [0.06])
+    assert not out.history[0]["ok"] and out.history[-1]["ok"]
+    with pytest.raises(SolverError, match="d_min"):
+        ramp(asm, fixed, DirectSolver(), [0.06], layer, d0=0.06, d_min=0.02, newton_options={"max_iter": 1})
