@@ -10,9 +10,8 @@ inside to round-off.
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
-from wrinkletk import material
+from wrinkletk import material, theory
 from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
@@ -22,16 +21,13 @@ from wrinkletk.fe.newton import newton
 
 
 def homogeneous_state(eps_p, mu_ratio, K_over_mu=20.0, energy_per="reference"):
-    """(l, P11) from PHYSICS.md Sec. 3, by bracketing root finding (independent of the FE code)."""
-    mu, K, g = material.layer_constants(mu_ratio, K_over_mu * mu_ratio, eps_p, energy_per)
-    f = lambda l: 2.0 / 3.0 * mu * l ** (-5.0 / 3.0) * (l * l - 1.0) + K / g * (l / g - 1.0)
-    l = brentq(f, 1.0, g * 1.5, xtol=1e-15, rtol=1e-15, maxiter=200)
-    P11 = mu * l ** (-2.0 / 3.0) * (1.0 - (2.0 + l * l) / 3.0) + K * (l / g - 1.0) * (l / g)
-    return l, P11, (mu, K, g)
+    """(l, P11, (mu_f, K_f, g)) from wrinkletk.theory.homogeneous_state (PHYSICS.md Sec. 3)."""
+    s = theory.homogeneous_state(eps_p, mu_ratio, K_over_mu=K_over_mu, energy_per=energy_per)
+    return s.l, s.P11, (s.mu_f, s.K_f, s.g)
 
 
 def test_reference_formula_against_material_kernel():
-    """The two formulas above agree with P = dW/dF of material.stress at F = diag(1, 1, l)."""
+    """theory's l and P11 agree with P = dW/dF of material.stress at F = diag(1, 1, l)."""
     for energy_per in ("reference", "expanded"):
         l, P11, (mu, K, g) = homogeneous_state(0.08, 10.0, energy_per=energy_per)
         P = np.empty((3, 3))
