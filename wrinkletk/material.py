@@ -87,6 +87,17 @@ def _det_inv_t(F, G):
 
 
 @njit(cache=True)
+def _invariants(F, G):
+    """(J, I1) of F, with G = F^-T filled in place."""
+    J = _det_inv_t(F, G)
+    I1 = 0.0
+    for i in range(3):
+        for j in range(3):
+            I1 += F[i, j] * F[i, j]
+    return J, I1
+
+
+@njit(cache=True)
 def energy(F, mu, K, g):
     """W(F) = mu/2 (J^(-2/3) I1 - 3) + K/2 (J/g - 1)^2 (paper Eq. 1-2); nan if J <= 0."""
     J = (F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
@@ -106,11 +117,7 @@ def energy(F, mu, K, g):
 def stress(F, mu, K, g, P):
     """First Piola stress P = dW/dF (filled in place); returns W."""
     G = np.empty((3, 3))
-    J = _det_inv_t(F, G)
-    I1 = 0.0
-    for i in range(3):
-        for j in range(3):
-            I1 += F[i, j] * F[i, j]
+    J, I1 = _invariants(F, G)
     Jm23 = J ** (-2.0 / 3.0)
     Je = J / g
     cv = K * (Je - 1.0) * Je
@@ -124,11 +131,7 @@ def stress(F, mu, K, g, P):
 def stress_tangent(F, mu, K, g, P, A):
     """P = dW/dF and A = dP/dF (A[i, J, k, L], filled in place); returns W."""
     G = np.empty((3, 3))
-    J = _det_inv_t(F, G)
-    I1 = 0.0
-    for i in range(3):
-        for j in range(3):
-            I1 += F[i, j] * F[i, j]
+    J, I1 = _invariants(F, G)
     Jm23 = J ** (-2.0 / 3.0)
     Je = J / g
     md = mu * Jm23
