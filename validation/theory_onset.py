@@ -5,7 +5,11 @@ against mu_f/mu_s; the paper's eps_p values marked) and ``neutral_curves.png`` i
 ``--out`` (default validation/report/theory).  Also times one onset computation and
 checks the spectral-element method at every ratio of the table.
 
-    python validation/theory_onset.py [--out DIR] [--no-sem]
+    python validation/theory_onset.py [--out DIR] [--no-sem] [--quick]
+
+Exits 1 if a check fails: the spectral-element method must agree to 1e-4 relative at
+every ratio, exact and thin-film results within 2 % at mu_f/mu_s = 1000, and the gap must
+grow as the ratio falls.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -34,6 +39,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(Path(__file__).parent / "report" / "theory"))
     ap.add_argument("--no-sem", action="store_true", help="skip the spectral-element cross-check")
+    ap.add_argument("--quick", action="store_true", help="accepted for the suite runner (the script is quick)")
+    ap.add_argument("--full", action="store_true", help="accepted for the suite runner")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -100,6 +107,25 @@ def main() -> None:
     fig.tight_layout()
     fig.savefig(out / "neutral_curves.png", dpi=110)
     print(f"# wrote {out}/onset_table.csv, onset_table.md, onset.png, neutral_curves.png")
+
+    failures = []
+    if not args.no_sem:
+        worst = max(abs(d["sem_rel_diff"]) for d in rows)
+        if not worst < 1e-4:
+            failures.append(f"spectral-element method differs by {worst:.2e} > 1e-4")
+    for conv in ("reference", "expanded"):
+        sel = [d for d in rows if d["energy_per"] == conv]
+        at1000 = next(d for d in sel if d["mu_ratio"] == 1000)
+        if not (abs(at1000["eps_ratio"] - 1) < 0.02 and abs(at1000["wavelength_ratio"] - 1) < 0.02):
+            failures.append(f"{conv}: exact vs thin film at 1000 differ by more than 2 %")
+        gaps = [abs(d["eps_ratio"] - 1) for d in sorted(sel, key=lambda d: -d["mu_ratio"])]
+        if any(b <= a for a, b in zip(gaps, gaps[1:])):
+            failures.append(f"{conv}: the exact/thin-film gap does not grow monotonically as the ratio falls")
+    for f in failures:
+        print(f"FAIL: {f}", file=sys.stderr)
+    if failures:
+        sys.exit(1)
+    print("# all checks passed")
 
 
 if __name__ == "__main__":
