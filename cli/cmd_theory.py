@@ -34,6 +34,9 @@ def register(sub) -> None:
     p.add_argument("--energy-per", default="expanded", choices=["expanded", "reference"],
                    help="film energy per unit expanded volume (ABAQUS Expansion, reproduces the paper; "
                    "default) or per unit reference volume (paper Eq. 1 as written)")
+    p.add_argument("--cubic", action="store_true",
+                   help="also compute the cubic (hexagon) coefficient C3 of the triad energy at onset "
+                   "(a few seconds; C3 > 0: hexagonal dents favoured)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -50,9 +53,15 @@ def run(args) -> int:
             msg = msg.replace(key + " =", opt)
         raise InputError(msg) from None
     d = o.to_dict()
+    keys = ["mu_ratio", "K_over_mu", "depth", "energy_per", "eps_c", "wavelength", "k_c", "eps_c_fvk",
+            "wavelength_fvk", "l_c", "P11_c"]
+    if args.cubic:
+        from wrinkletk.theory_cubic import cubic_coefficient
+
+        d["C3"] = cubic_coefficient(mu_ratio, K_over_mu, depth, args.energy_per)
+        keys.append("C3")
     if args.json:
-        print_json({k: d[k] for k in ("mu_ratio", "K_over_mu", "depth", "energy_per", "eps_c", "wavelength",
-                                      "k_c", "eps_c_fvk", "wavelength_fvk", "l_c", "P11_c")})
+        print_json({k: d[k] for k in keys})
         return 0
     depth_txt = "inf (half-space)" if math.isinf(o.depth) else f"{o.depth:g} h (roller bottom)"
     print(f"mu_f/mu_s = {o.mu_ratio:g}, K/mu = {o.K_over_mu:g}, depth = {depth_txt}, energy per {o.energy_per} volume")
@@ -60,4 +69,7 @@ def run(args) -> int:
     print(f"  thin-film (FvK)  eps_c = {o.eps_c_fvk:.6g}   wavelength = {o.wavelength_fvk:.6g} h   "
           f"(exact/FvK: {o.eps_c / o.eps_c_fvk:.4f}, {o.wavelength / o.wavelength_fvk:.4f})")
     print(f"  film at onset    thickness stretch l = {o.l_c:.6g}, in-plane stress P11 = {o.P11_c:.6g} mu_s")
+    if args.cubic:
+        kind = "hexagonal dents" if d["C3"] > 0 else "hexagonal bumps"
+        print(f"  triad energy     C3 = {d['C3']:.5g}  (Pi_3 = C3 mu_s k_c^2 A1 A2 A3: {kind} favoured)")
     return 0
