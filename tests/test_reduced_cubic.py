@@ -20,6 +20,20 @@ from wrinkletk.scene import Scene
 EP = "expanded"
 
 
+def test_auto_coefficient_is_the_exact_triad_coefficient():
+    from wrinkletk.theory_cubic import cubic_coefficient
+
+    mat = Material(10.0, 20.0, math.inf, EP)
+    assert cubic.auto_C3(mat) == cubic_coefficient(10.0, 20.0, math.inf, energy_per=EP)
+    assert cubic.auto_C3(mat) > cubic.auto_C3(Material(1000.0, 20.0, math.inf, EP)) > 0
+
+
+def test_thin_film_coefficient_matches_theory_cubic_for_incompressible_layers():
+    from wrinkletk.theory_cubic import cubic_coefficient
+
+    assert cubic.thin_film_C3(1e5) == pytest.approx(cubic_coefficient(1e5, 1e5, math.inf, energy_per=EP), abs=5e-4)
+
+
 def test_thin_film_coefficient():
     # incompressible substrate: the exact thin-film value 1/4 (notes Sec. 4.2, Cheewaruangroj & Biggins)
     assert cubic.thin_film_C3(1e6) == pytest.approx(0.25, abs=2e-4)

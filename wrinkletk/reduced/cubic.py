@@ -4,27 +4,26 @@ E_3 = (2/3) C3 mu_s / k_c < (Lambda w)^3 >  (see :mod:`.energy`); on the critica
 triad w = sum_j a_j cos(k_j.x) gets E_3 = C3 mu_s k_c^2 a1 a2 a3 per unit area.  C3 > 0 favours
 hexagonal dents.
 
-``auto_C3`` (the default, ``reduced.cubic = "auto"``)::
+``auto_C3`` (the default, ``reduced.cubic = "auto"``) is the EXACT weakly nonlinear triad
+coefficient of the compressible neo-Hookean bilayer at onset,
+``wrinkletk.theory_cubic.cubic_coefficient`` (on main: third variation of the total strain energy
+along the critical triad, exact in k_c h, any ratio, depth and energy convention).  Values
+(K/mu = 20, half-space, expanded): 0.295 (r = 5), 0.264 (10), 0.205 (100), 0.189 (1000); 0.2501 for
+an incompressible pair at r = 1e5 (thin-film limit 1/4).  Using it as the coefficient of the
+Lambda^3 form makes the reduced model's cubic energy of a critical triad exact; off the critical
+circle the Lambda^3 form is a model (translation invariant, right k -> 0 behaviour).
 
-    C3(r, K/mu) = C3_thin(K/mu) * F(r),     F(r) = C3_inc(r) / C3_inc(inf),
+Independent check (derived here, :func:`thin_film_C3`): the thin-film (k_c h -> 0) value of the
+substrate alone -- the cubic part of the substrate's strain energy for the linear half-space field
+under a prescribed normal surface triad with zero tangential surface displacement, by quadrature of
+W(I + s H) over the triad cell and depth, odd part in s by Richardson extrapolation.  It gives
+0.24998 for an incompressible substrate (theory_cubic: 0.2501 at r = 1e5) but 0.1736 at K/mu = 20,
+where theory_cubic tends to about 0.182 (r = 1e4: 0.1836, 1e5: 0.1819): a 5 % gap that does not
+close as r grows, so the compressible bilayer keeps an O(1) contribution that the substrate-only
+estimate misses (the film's or the interface's; not resolved yet).
 
-* C3_thin(K/mu): the thin-film (k_c h -> 0) value for the paper's compressible neo-Hookean
-  substrate, DERIVED here (:func:`thin_film_C3`): the cubic part of the substrate's strain energy
-  for the linear half-space field under a prescribed normal surface triad (zero tangential surface
-  displacement), computed by quadrature of W(I + s H) over a periodic triad cell and depth, with the
-  odd part in s extracted by Richardson extrapolation.  By the usual argument the second-order
-  correction of the displacement does not enter the cubic energy when the first-order field is in
-  linear equilibrium and the surface displacement is prescribed.  Result (test_reduced_cubic):
-  1/4 for an incompressible substrate (the known exact value, notes Sec. 4.2) and about 0.17 at
-  K/mu = 20.
-* F(r): the finite-thickness factor, taken from the exact incompressible calculation recorded in
-  notes/reduced_model.md Sec. 4.2 (table "C3, top-surface a": 0.346 at r = 5, 0.316 at 10, 0.293 at
-  20, 0.265 at 100, 0.253 at 1000; thin-film 1/4).  NOT re-derived here: it is a lead (a
-  compressible finite-r calculation or a calibration against FE unit-cell energies is the next
-  step, issue 3).  Interpolated in log r, held constant outside the table.
-
-So C3 is derived at leading order in k_c h and corrected at finite r by a recorded (not re-derived)
-incompressible factor; say so when quoting it.
+Fallback without ``theory_cubic``: thin_film_C3(K/mu) x F(r), F the incompressible finite-r factor
+recorded in notes/reduced_model.md Sec. 4.2 (a lead, not re-derived).
 """
 
 from __future__ import annotations
@@ -107,6 +106,18 @@ def thin_film_C3(K_over_mu: float, nz: int = 48, ncell: int = 24) -> float:
     return float(W3_total)
 
 
+@lru_cache(maxsize=64)
+def _exact_C3(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str) -> float | None:
+    try:
+        from ..theory_cubic import cubic_coefficient
+    except ImportError:  # pragma: no cover - main has it
+        return None
+    return float(cubic_coefficient(mu_ratio, K_over_mu, depth, energy_per=energy_per))
+
+
 def auto_C3(mat) -> float:
-    """C3 for a material (see module docstring); depth and energy convention do not enter."""
+    """C3 for a material (see module docstring): exact (theory_cubic), else the approximation."""
+    c = _exact_C3(float(mat.mu_ratio), float(mat.K_over_mu), float(mat.depth), mat.energy_per)
+    if c is not None:
+        return c
     return thin_film_C3(float(mat.K_over_mu)) * finite_r_factor(float(mat.mu_ratio))
