@@ -70,3 +70,25 @@ def test_demo_prints_summary_and_png(tmp_path, capsys):
     text = capsys.readouterr().out
     png = text.strip().splitlines()[-1].split("PNG: ")[1]
     assert Path(png).exists() and "mu_f/mu_s = 10" in text
+
+
+def test_sweep_csv_and_phase_diagram(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = ["sweep", "--vary", "material.mu_ratio=10,100", "--vary", "loading.eps_p=0.05,0.085",
+            "--set", "geometry.Lx=45", "--set", "geometry.Ly=45", "--set", "reduced.points_per_wavelength=8",
+            "--set", "output.fields=false", "--set", "output.plots=false", "--workers", "2", "--out", str(out),
+            "--json"]
+    assert main(args) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert Path(d["csv"]).exists() and Path(d["png"]).exists()
+    rows = d["points"]
+    assert [(r["material.mu_ratio"], r["loading.eps_p"]) for r in rows] == [(10, 0.05), (10, 0.085),
+                                                                            (100, 0.05), (100, 0.085)]
+    # mu_ratio 10: eps_p = 0.05 is below the exact onset (0.0766), 0.085 above; mu_ratio 100: both above
+    assert rows[0]["amplitude_rms"] < 1e-5 and rows[1]["amplitude_rms"] > 0.05 and rows[2]["amplitude_rms"] > 0.05
+    assert sorted(p.name for p in (out / "point_000").iterdir()) == ["summary.json"]
+
+
+def test_sweep_bad_vary_exits_2(capsys):
+    assert main(["sweep", "--vary", "material.mu_ratio=0.5,10"]) == 2
+    assert "material.mu_ratio" in capsys.readouterr().err

@@ -16,7 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-PATTERN_COLOURS = {"flat": "#d9d9d9", "stripes": "#1f77b4", "hexagons": "#d62728", "squares": "#2ca02c",
+PATTERN_COLOURS = {"flat": "#d9d9d9", "unclassified": "#7f7f7f", "stripes": "#1f77b4", "hexagons": "#d62728", "squares": "#2ca02c",
                    "labyrinth": "#9467bd", "herringbone": "#8c564b", "mixed": "#ff7f0e", None: "#ffffff"}
 
 

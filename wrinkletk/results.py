@@ -154,10 +154,10 @@ class Result:
 
 
 def write_field(path: str | Path, snap: Snapshot, meta: dict) -> Path:
-    """Field npz per DESIGN.md: x, y, w (ny, nx), periodic, eps_p, [von_mises], meta (JSON)."""
+    """Field npz per DESIGN.md: x, y, w (ny, nx), periodic, eps_p, [von_mises], meta (JSON; has stretch_y)."""
+    meta = {**meta, "stretch_y": snap.stretch_y}  # the npz keys are fixed by DESIGN.md
     arrays = {"x": snap.x, "y": snap.y, "w": snap.w, "periodic": np.bool_(snap.periodic),
-              "eps_p": np.float64(snap.eps_p), "stretch_y": np.float64(snap.stretch_y),
-              "meta": np.array(dumps(meta))}
+              "eps_p": np.float64(snap.eps_p), "meta": np.array(dumps(meta))}
     if snap.von_mises is not None:
         arrays["von_mises"] = snap.von_mises
     _atomic(Path(path), lambda fh: np.savez_compressed(fh, **arrays))
