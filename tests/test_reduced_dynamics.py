@@ -34,9 +34,10 @@ def test_noise_decays_below_onset(mu_ratio):
     assert np.all(np.diff(energies) <= 1e-12 * np.abs(energies[:-1]) + 1e-30)
 
 
+@pytest.mark.parametrize("accelerate", [True, False])
 @pytest.mark.parametrize("mu_ratio", [10, 1000, pytest.param(5, marks=pytest.mark.slow), pytest.param(100, marks=pytest.mark.slow)])
-def test_wrinkles_at_theory_wavelength_above_onset(mu_ratio):
-    s, _, lam = scene_at(mu_ratio, 1.05)
+def test_wrinkles_at_theory_wavelength_above_onset(mu_ratio, accelerate):
+    s, _, lam = scene_at(mu_ratio, 1.05, extra=[f"reduced.accelerate={str(accelerate).lower()}"])
     m = ReducedModel(s)
     energies = []
     m.progress = lambda label, info, E, res: energies.append(E)

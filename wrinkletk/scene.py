@@ -126,6 +126,9 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                                "(false: plain FvK with the exact substrate kernel)"),
             "stabilizer": Key("float", 0.5,
                               "implicit stabiliser s of the time stepper (s N0 k^2, N0 the film prestress)", lo=0.0, hi=100.0),
+            "accelerate": Key("bool", True,
+                              "heavy-ball momentum with adaptive restart (same steady states, energy still "
+                              "non-increasing, fewer steps; the path is no longer the gradient flow)"),
             "release_steps": Key("int", 4, "sequential only: steps in which stretch_y is released", lo=1, hi=10**6),
             "threads": Key("int", 0, "FFT threads (0 = auto: all cores for grids of 400^2 points or more, else 1)", lo=0, hi=1024),
         },

@@ -98,7 +98,7 @@ class ReducedModel:
             def cb(info, E, res, _label=label):
                 self.progress(_label, info, E, res)
         return relax(self.energy, wh, rtol=float(r.rtol), max_steps=int(r.max_steps),
-                     stab=float(r.stabilizer), callback=cb)
+                     stab=float(r.stabilizer), callback=cb, accelerate=bool(r.accelerate))
 
     def _snapshot(self, wh, eps, sy, info, t0) -> Snapshot:
         g = self.grid

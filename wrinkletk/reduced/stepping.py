@@ -50,8 +50,16 @@ def rms(grid, wh) -> float:
 
 def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt: float | None = None,
           dt_max: float | None = None, stab: float = 0.5, grow: float = 1.3, flat_tol: float = 1e-7,
-          t_max: float = math.inf, record_every: int = 0, callback=None) -> tuple[np.ndarray, StepInfo]:
-    """Relax w^ at the energy's current load to a steady state.  Returns (w^, StepInfo)."""
+          t_max: float = math.inf, record_every: int = 0, callback=None, accelerate: bool = False,
+          beta_max: float = 0.95) -> tuple[np.ndarray, StepInfo]:
+    """Relax w^ at the energy's current load to a steady state.  Returns (w^, StepInfo).
+
+    ``accelerate``: heavy-ball momentum on top of the semi-implicit step, w^{n+1} = S(w^n) +
+    beta_n (w^n - w^{n-1}), beta_n = min(beta_max, (m - 1)/(m + 2)) with m the steps since the last
+    restart; a step that would raise the energy restarts the momentum (m = 0) and is retried
+    without it (adaptive restart, O'Donoghue & Candes, Found. Comput. Math. 15 (2015) 715).  Same
+    steady states and the same energy monotonicity; the path is no longer the gradient flow.
+    """
     g = energy.grid
     A = energy.L_stiff + stab * energy.N0 * g.K2
     A = np.ascontiguousarray(np.where(g.mask, A, 0.0))
@@ -67,6 +75,8 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
     E, G = energy.energy_gradient(wh)
     buf = np.empty_like(wh)
     tiny = 1e-12
+    prev = wh.copy()
+    m = 0
     while info.steps < max_steps:
         amp = rms(g, wh)
         if amp < flat_tol and flat_stable:
@@ -77,18 +87,26 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
             break
         for _ in range(60):
             _nb.semi_implicit(wh, G, A, dt, g.mask, buf)
+            beta = min(beta_max, (m - 1.0) / (m + 2.0)) if (accelerate and m > 0) else 0.0
+            if beta > 0.0:
+                buf += beta * (wh - prev)
             new = g.project(buf)
             new[~g.mask] = 0.0
             E1, G1 = energy.energy_gradient(new)
             if np.isfinite(E1) and E1 <= E + tiny * abs(E) + 1e-30:
                 break
-            dt *= 0.5
+            if beta > 0.0:
+                m = 0  # restart the momentum, retry the plain step
+            else:
+                dt *= 0.5
             info.rejected += 1
         else:
             raise SolverError(f"time step collapsed (dt = {dt:.3g}) at eps_p = {energy.eps_p:g}: "
                               "energy could not be decreased")
         dE = E - E1
+        prev = wh
         wh, E, G = new, E1, G1
+        m += 1
         info.steps += 1
         info.time += dt
         Aw = math.sqrt(max(g.mean_product(A * wh, A * wh), 1e-300))  # noqa: one product per step
