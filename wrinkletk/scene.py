@@ -130,7 +130,7 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                               "heavy-ball momentum with adaptive restart (same steady states, energy still "
                               "non-increasing, fewer steps; the path is no longer the gradient flow)"),
             "release_steps": Key("int", 4, "sequential only: steps in which stretch_y is released", lo=1, hi=10**6),
-            "threads": Key("int", 0, "FFT threads (0 = auto: all cores for grids of 400^2 points or more, else 1)", lo=0, hi=1024),
+            "threads": Key("int", 0, "FFT threads (0 = auto: 1, fastest on the shared 2-core machine; set 2 on an idle one)", lo=0, hi=1024),
         },
     ),
     "fe": (

@@ -49,10 +49,10 @@ def grid_for(scene, wavelength: float) -> Grid:
     Lx, Ly = float(scene.geometry.Lx), float(scene.geometry.Ly)
     nx, ny = size_for(Lx, wavelength, ppw), size_for(Ly, wavelength, ppw)
     threads = int(r.threads) or None
-    if threads is None and nx * ny < 400 * 400:
-        # measured on the shared 2-core machine (real FFT pair): 150^2: 0.11 ms with 1 thread,
-        # 6.9 ms with 2; 256^2: 0.29 vs 1.1 ms; 512^2: 1.32 vs 0.94 ms.  Threads pay only for
-        # large grids.
+    if threads is None:
+        # measured on the shared 2-core machine (a real FFT pair, other jobs running): 150^2: 0.11 ms
+        # with 1 thread vs 6.9 ms with 2; 512^2: 1.3 vs 0.9 ms; 720^2: 8.5 vs 34 ms.  With the cores
+        # shared, FFTW threads mostly wait; 1 thread unless reduced.threads asks for more.
         threads = 1
     return Grid(Lx, Ly, nx, ny, threads=threads)
 

@@ -1,0 +1,82 @@
+"""Reduced model vs the paper's figures (Zhang 2021; issue 3 item 7), full size.
+
+Fig. 3: 800 x 800 h, mu_ratio 1000 / 100 / 10 just above onset (paper: labyrinth / mixed hexagons
+        and squares / hexagons with 5-7 defects).
+Fig. 4: mu_ratio 5, 240 x 240 h, a monotonic eps_p ramp (paper: hexagons at 0.13, segmented
+        labyrinth at 0.17); reports the pattern at every eps_p.
+Fig. 5: one-step vs sequential loading, same domain and noise (paper: 42 + 41 defects vs one 5-7
+        pair); mu_ratio 10, eps_p 0.08.  The y-stretch of stage 1 must leave the x-compression above
+        onset (in the model the stretch reduces it through the film's Poisson effect):
+        stretch_y < (1 + nu)(eps_m - eps_c)/nu, about 1 % at eps_p = 0.08, so 0.008 is used.
+
+Energy per expanded volume (the project default), K/mu = 20, half-space, seed 0, 1 % h noise.
+Writes PNGs and reduced_paper.json under --out and prints a table (stderr: progress).
+
+    .venv/bin/python validation/reduced_paper.py --figs 3,4,5 --out validation/out/reduced_paper
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from wrinkletk.reduced.model import ReducedModel
+from wrinkletk.results import write_json, write_result
+from wrinkletk.scene import Scene
+
+KEYS = ("eps_p", "stretch_y", "pattern", "defects", "psi6", "wavelength", "amplitude_rms", "polarity", "steps",
+        "stop", "counts")
+
+
+def run(name, overrides, out, ppw):
+    s = Scene.default().with_overrides([f"reduced.points_per_wavelength={ppw}", *overrides])
+    t = time.perf_counter()
+    m = ReducedModel(s)
+    r = m.run()
+    write_result(r, out / name, fields=True, plots=True)
+    snaps = [{k: d.get(k) for k in KEYS} for d in r.summary()["snapshots"]]
+    rec = {"name": name, "overrides": overrides, "grid": [m.grid.nx, m.grid.ny], "eps_c": m.eps_c,
+           "wavelength_theory": m.wavelength, "C3": m.C3, "wall_s": time.perf_counter() - t, "snapshots": snaps,
+           "pngs": [f for f in r.files if f.endswith(".png")]}
+    for sn in snaps:
+        print(f"{name:>14}: eps_p {sn['eps_p']:.4g} ({sn['eps_p'] / m.eps_c:.3f} eps_c) sy {sn['stretch_y']:g} "
+              f"-> {sn['pattern']}, defects {sn['defects']}, psi6 {sn['psi6'] if sn['psi6'] is None else round(sn['psi6'], 3)}, "
+              f"wavelength {sn['wavelength']:.3g} (theory {m.wavelength:.3g}), {sn['polarity']}, "
+              f"{sn['steps']} steps", file=sys.stderr, flush=True)
+    return rec
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--figs", default="3,4,5")
+    ap.add_argument("--out", default="validation/out/reduced_paper")
+    ap.add_argument("--ppw", type=float, default=10.0, help="points per wavelength (default 10)")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    figs = set(a.figs.split(","))
+    report = {}
+    if "3" in figs:
+        for mu, eps in ((1000, 0.004), (100, 0.0173), (10, 0.08)):
+            report[f"fig3_mu{mu}"] = run(f"fig3_mu{mu}", [f"material.mu_ratio={mu}", "geometry.Lx=800",
+                                                           "geometry.Ly=800", f"loading.eps_p=[{eps}]"], out, a.ppw)
+    if "4" in figs:
+        ramp = "[0.125, 0.13, 0.14, 0.15, 0.16, 0.17, 0.18]"
+        report["fig4"] = run("fig4", ["material.mu_ratio=5", "geometry.Lx=240", "geometry.Ly=240",
+                                      f"loading.eps_p={ramp}"], out, a.ppw)
+    if "5" in figs:
+        common = ["material.mu_ratio=10", "geometry.Lx=240", "geometry.Ly=240", "loading.eps_p=[0.08]"]
+        report["fig5_one_step"] = run("fig5_one_step", common, out, a.ppw)
+        report["fig5_sequential"] = run("fig5_sequential", common + ["loading.protocol='sequential'",
+                                                                     "loading.stretch_y=0.008"], out, a.ppw)
+        d1 = report["fig5_one_step"]["snapshots"][-1]["defects"]
+        d2 = report["fig5_sequential"]["snapshots"][-1]["defects"]
+        report["fig5_defects"] = {"one_step": d1, "sequential": d2,
+                                  "sequential_at_most_a_tenth": (d1 is not None and d2 is not None and d2 * 10 <= d1)}
+    write_json(out / "reduced_paper.json", report)
+    print(json.dumps({k: v for k, v in report.items() if k == "fig5_defects"}))
+    print(f"wrote {out / 'reduced_paper.json'}")
+
+
+if __name__ == "__main__":
+    main()
