@@ -48,3 +48,23 @@ def test_wrinkles_at_theory_wavelength_above_onset(mu_ratio, accelerate):
     assert d["energy"] < 0
     assert d["wavelength"] == pytest.approx(lam, rel=0.03)
     assert np.all(np.diff(energies) <= 1e-12 * np.abs(energies[:-1]) + 1e-30)
+
+
+def test_initial_noise_is_the_same_field_at_every_resolution():
+    fields = []
+    for ppw in (8, 12):
+        s, _, lam = scene_at(10, 1.05, ppw=ppw)
+        m = ReducedModel(s)
+        wh = m.initial_state()
+        w = m.grid.inverse(wh)
+        assert np.sqrt(np.mean(w ** 2)) == pytest.approx(0.01, rel=1e-12)
+        # the coarse grid's points are a subset only if the sizes divide; compare spectra instead
+        fields.append((m.grid, wh))
+    (g1, a), (g2, b) = fields
+    kx1, ky1 = g1.KX[g1.mask], g1.KY[g1.mask]
+    a1 = a[g1.mask]
+    lookup = {(round(x, 9), round(y, 9)): v for x, y, v in zip(g2.KX[g2.mask], g2.KY[g2.mask], b[g2.mask])}
+    common = [(v, lookup[(round(x, 9), round(y, 9))]) for x, y, v in zip(kx1, ky1, a1)
+              if (round(x, 9), round(y, 9)) in lookup and abs(v) > 0]
+    assert len(common) > 100
+    assert np.allclose([p for p, _ in common], [q for _, q in common], rtol=1e-12, atol=1e-16)

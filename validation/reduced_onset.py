@@ -65,7 +65,22 @@ def main(argv=None):
         w.writeheader()
         w.writerows(rows)
     print(f"wrote {out / 'reduced_onset.csv'}")
+    # acceptance (issue 3 items 2 and 7)
+    bad = []
+    for r in rows:
+        tag = f"{r['energy_per']} mu_ratio {r['mu_ratio']:g}"
+        if abs(r["eps_c_err_exact"]) > 0.02 or abs(r["wavelength_err_exact"]) > 0.02:
+            bad.append(f"{tag}: onset/wavelength error above 2 %")
+        if "stop_0.95" in r:
+            if r["stop_0.95"] != "flat":
+                bad.append(f"{tag}: noise did not decay at 0.95 eps_c")
+            if not (r["rms_1.05"] > 0.05 and abs(r["wavelength_err_1.05"]) <= 0.03):
+                bad.append(f"{tag}: no wrinkles at the theory wavelength (3 %) at 1.05 eps_c")
+    for b in bad:
+        print("FAILED: " + b)
+    print("all checks passed" if not bad else f"{len(bad)} checks failed")
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

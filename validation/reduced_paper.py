@@ -76,7 +76,17 @@ def main(argv=None):
     write_json(out / "reduced_paper.json", report)
     print(json.dumps({k: v for k, v in report.items() if k == "fig5_defects"}))
     print(f"wrote {out / 'reduced_paper.json'}")
+    bad = []
+    if "fig3_mu10" in report and report["fig3_mu10"]["snapshots"][-1]["pattern"] != "hexagons":
+        bad.append("Fig. 3c: mu_ratio 10 near onset is not hexagons")
+    if "fig3_mu1000" in report and report["fig3_mu1000"]["snapshots"][-1]["pattern"] == "hexagons":
+        bad.append("Fig. 3a: mu_ratio 1000 gives hexagons")
+    if "fig5_defects" in report and not report["fig5_defects"]["sequential_at_most_a_tenth"]:
+        bad.append("Fig. 5: the sequential run has more than a tenth of the one-step defects")
+    for b in bad:
+        print("FAILED: " + b)
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -2,8 +2,8 @@
 
 Resolution follows the physics: the grid spacing is set from the theory wavelength and
 ``reduced.points_per_wavelength`` (FFT-friendly sizes at or above it; a warning below 8 points per
-wavelength).  Imperfection: Gaussian white noise of standard deviation ``imperfection.amplitude``
-(seeded) on the grid, restricted to the resolved (dealiased) modes and rescaled to that RMS.
+wavelength).  Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
+to |k| < about 2 k_c and the same physical field at every resolution (:meth:`initial_state`).
 
 Loading protocols (quasi-static: the gradient flow is relaxed to a steady state at every load):
 
@@ -33,6 +33,8 @@ from . import onset as onset_link
 from .energy import Material, ReducedEnergy
 from .grid import Grid, size_for
 from .stepping import relax
+
+NOISE_PPW = 6.0  # resolution of the reference noise grid (points per theory wavelength)
 
 
 def material_of(scene) -> Material:
@@ -82,11 +84,28 @@ class ReducedModel:
         self.progress = progress  # callable(stage_text, info, E, res) or None
 
     def initial_state(self) -> np.ndarray:
+        """Seeded Gaussian noise, the same physical field at every resolution.
+
+        White noise is drawn on a reference grid of NOISE_PPW points per theory wavelength (seeded)
+        and carried to the model grid by its Fourier coefficients (spectral interpolation, modes
+        |k| below the reference grid's dealiasing limit, about 2 k_c), then scaled to the RMS
+        ``imperfection.amplitude``.  So runs at different ``points_per_wavelength`` start from the
+        same field and differ only by resolution.
+        """
         g = self.grid
         imp = self.scene.imperfection
         rng = np.random.default_rng(int(imp.seed))
-        w = rng.standard_normal((g.ny, g.nx))
-        wh = np.where(g.mask, g.forward(w), 0.0)
+        nxr = min(size_for(g.Lx, self.wavelength, NOISE_PPW), g.nx)
+        nyr = min(size_for(g.Ly, self.wavelength, NOISE_PPW), g.ny)
+        ref = np.fft.rfft2(rng.standard_normal((nyr, nxr)))
+        wh = np.zeros(g.K.shape, complex)
+        kx = np.arange(nxr // 2 + 1)
+        ky = np.fft.fftfreq(nyr, d=1.0 / nyr).astype(int)
+        keep_x = kx < nxr / 3.0
+        keep_y = np.abs(ky) < nyr / 3.0
+        rows = np.where(keep_y)[0]
+        wh[np.ix_(ky[rows] % g.ny, kx[keep_x])] = ref[np.ix_(rows, np.where(keep_x)[0])]
+        wh = np.where(g.mask, wh, 0.0)
         wh = np.where(g.mask, g.project(wh), 0.0)
         r = math.sqrt(max(g.mean_product(wh, wh), 1e-300))
         return wh * (float(imp.amplitude) / r)
