@@ -5,7 +5,7 @@ Fig. 3: 800 x 800 h, mu_ratio 1000 / 100 / 10 just above onset (paper: labyrinth
 Fig. 4: mu_ratio 5, 240 x 240 h, a monotonic eps_p ramp (paper: hexagons at 0.13, segmented
         labyrinth at 0.17); reports the pattern at every eps_p.
 Fig. 5: one-step vs sequential loading, same domain and noise (paper: 42 + 41 defects vs one 5-7
-        pair); mu_ratio 10, eps_p 0.08.  The y-stretch of stage 1 must leave the x-compression above
+        pair); mu_ratio 10, eps_p 0.08, a periodic box commensurate with the hexagonal lattice.  The y-stretch of stage 1 must leave the x-compression above
         onset (in the model the stretch reduces it through the film's Poisson effect):
         stretch_y < (1 + nu)(eps_m - eps_c)/nu, about 1 % at eps_p = 0.08, so 0.008 is used.
 
@@ -17,6 +17,7 @@ Writes PNGs and reduced_paper.json under --out and prints a table (stderr: progr
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -52,6 +53,7 @@ def main(argv=None):
     ap.add_argument("--figs", default="3,4,5")
     ap.add_argument("--out", default="validation/out/reduced_paper")
     ap.add_argument("--ppw", type=float, default=10.0, help="points per wavelength (default 10)")
+    ap.add_argument("--plain", action="store_true", help="Fig. 5 with the plain gradient flow (no momentum)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     figs = set(a.figs.split(","))
@@ -65,7 +67,16 @@ def main(argv=None):
         report["fig4"] = run("fig4", ["material.mu_ratio=5", "geometry.Lx=240", "geometry.Ly=240",
                                       f"loading.eps_p={ramp}"], out, a.ppw)
     if "5" in figs:
-        common = ["material.mu_ratio=10", "geometry.Lx=240", "geometry.Ly=240", "loading.eps_p=[0.08]"]
+        # a periodic box that holds a perfect hexagonal lattice with one wave vector along x (the
+        # stripes of stage 1): Lx = 22 lambda, Ly = 19 (2 lambda / sqrt 3), about 246 x 245 h.  In a
+        # non-commensurate periodic box (e.g. 240 x 240 h) some defects are forced by topology in
+        # both protocols (both gave 12 there).
+        from wrinkletk.reduced import onset as onset_link
+
+        _, k_c, _ = onset_link.onset(10.0, 20.0, float("inf"), "expanded")
+        lam = 2 * math.pi / k_c
+        common = ["material.mu_ratio=10", f"geometry.Lx={22 * lam}", f"geometry.Ly={19 * 2 * lam / math.sqrt(3)}",
+                  "loading.eps_p=[0.08]", f"reduced.accelerate={'false' if a.plain else 'true'}"]
         report["fig5_one_step"] = run("fig5_one_step", common, out, a.ppw)
         report["fig5_sequential"] = run("fig5_sequential", common + ["loading.protocol='sequential'",
                                                                      "loading.stretch_y=0.008"], out, a.ppw)

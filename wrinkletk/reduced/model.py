@@ -15,7 +15,9 @@ Loading protocols (quasi-static: the gradient flow is relaxed to a steady state 
 * ``sequential`` (paper Sec. 3, Fig. 5): stage 1 holds the mean strain E_yy = stretch_y while the
   expansion runs through ``loading.eps_p`` (a snapshot at each, stretch_y reported); stage 2
   releases E_yy back to 0 in ``reduced.release_steps`` equal steps at the final eps_p, relaxing
-  each, and records the final equibiaxial snapshot (stretch_y = 0).  The substrate is taken as
+  each, and records the final equibiaxial snapshot (stretch_y = 0).  The seeded imperfection is
+  added again when the release starts (it is permanent in the FE model; here the part transverse
+  to the stripes has decayed in stage 1, and perfect stripes can sit at a saddle).  The substrate is taken as
   linear about its stress-free state in both stages (its pre-stretch is neglected).
 """
 
@@ -149,6 +151,10 @@ class ReducedModel:
             eps = eps_list[-1]
             t0 = time.perf_counter()
             steps = 0
+            # The FE imperfection is permanent; here the noise transverse to the stripes has decayed
+            # in stage 1, and a perfect stripe state can sit at a saddle of the equibiaxial energy.
+            # Re-apply the seeded imperfection when the release starts.
+            wh = wh + self.initial_state()
             for j in range(1, n + 1):
                 s = sy * (1.0 - j / n)
                 self.energy.set_load(eps, 0.0, s)
