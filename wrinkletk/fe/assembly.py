@@ -15,6 +15,9 @@ Data structures, built once per mesh (:class:`Assembler`):
   ``data`` (nnzb, 3, 3), so ``scipy.sparse.bsr_matrix((data, indices, indptr))`` shares them;
 - the scatter map ``scat[e, a, b]`` (int32) = position in ``data`` of the block of the
   element's local nodes (a, b);
+- optionally a node map (mesh node -> unknown node), so that nodes can share their
+  unknowns (periodic images, :func:`wrinkletk.fe.bcs.periodic_node_map`): elements gather
+  coordinates through ``conn`` and displacements/scatter through ``dconn = node_map[conn]``;
 - an element colouring (greedy, in element order; 8 colours on a structured hex mesh):
   elements of one colour share no node, so the ``prange`` loop over one colour writes
   to disjoint rows of R and disjoint blocks of ``data`` (no races, no atomics).
@@ -138,8 +141,11 @@ def build_pattern(conn: np.ndarray, nnode: int):
 
 
 @njit(cache=True, parallel=True)
-def _assemble(X, u, conn, mu, K, g, dN, w, mean_dil, want_K, cptr, corder, scat, data, R):
-    """Energy; R (nnode, 3) and (if want_K) data (nnzb, 3, 3) overwritten by the sums over elements."""
+def _assemble(X, u, conn, dconn, mu, K, g, dN, w, mean_dil, want_K, cptr, corder, scat, data, R):
+    """Energy; R (nnode, 3) and (if want_K) data (nnzb, 3, 3) overwritten by the sums over elements.
+
+    ``conn`` indexes the geometry X, ``dconn`` the unknowns u, R (the same array unless
+    nodes are identified, e.g. periodic images: see :class:`Assembler`)."""
     nel, npe = conn.shape
     if want_K:
         for p in prange(data.shape[0]):
@@ -158,14 +164,15 @@ def _assemble(X, u, conn, mu, K, g, dN, w, mean_dil, want_K, cptr, corder, scat,
             ue = np.empty((npe, 3))
             for a in range(npe):
                 n = conn[e, a]
+                d = dconn[e, a]
                 for i in range(3):
                     Xe[a, i] = X[n, i]
-                    ue[a, i] = u[n, i]
+                    ue[a, i] = u[d, i]
             Re = np.empty((npe, 3))
             Ke = np.empty((npe, npe, 3, 3) if want_K else (1, 1, 3, 3))
             E += element_kernel(Xe, ue, dN, w, mu[e], K[e], g[e], mean_dil, want_K, Re, Ke)
             for a in range(npe):
-                n = conn[e, a]
+                n = dconn[e, a]
                 for i in range(3):
                     R[n, i] += Re[a, i]
             if want_K:
@@ -179,7 +186,7 @@ def _assemble(X, u, conn, mu, K, g, dN, w, mean_dil, want_K, cptr, corder, scat,
 
 
 @njit(cache=True, parallel=True)
-def _energy(X, u, conn, mu, K, g, dN, w, mean_dil):
+def _energy(X, u, conn, dconn, mu, K, g, dN, w, mean_dil):
     nel, npe = conn.shape
     E = 0.0
     for e in prange(nel):
@@ -187,9 +194,10 @@ def _energy(X, u, conn, mu, K, g, dN, w, mean_dil):
         ue = np.empty((npe, 3))
         for a in range(npe):
             n = conn[e, a]
+            d = dconn[e, a]
             for i in range(3):
                 Xe[a, i] = X[n, i]
-                ue[a, i] = u[n, i]
+                ue[a, i] = u[d, i]
         E += element_energy(Xe, ue, dN, w, mu[e], K[e], g[e], mean_dil)
     return E
 
@@ -237,16 +245,28 @@ class Assembler:
 
     serial_below = 4000  # meshes with fewer elements are assembled on one thread
 
-    def __init__(self, mesh: Mesh, rule: ElementRule):
+    def __init__(self, mesh: Mesh, rule: ElementRule, node_map: np.ndarray | None = None):
+        """``node_map`` (nnode,) int: mesh node -> unknown node (e.g. periodic images share one,
+        :func:`wrinkletk.fe.bcs.periodic_node_map`); default: one unknown node per mesh node.
+        Then u, R are (n_unknown_nodes, 3) and the tangent is over the unknown nodes, while
+        each element still uses the coordinates of its own mesh nodes."""
         if rule.mesh_element != mesh.element:
             raise ValueError(f"rule {rule.name} needs a {rule.mesh_element} mesh, got {mesh.element}")
         self.mesh = mesh
         self.rule = rule
         self.X = np.ascontiguousarray(mesh.X, dtype=np.float64)
         self.conn = np.ascontiguousarray(mesh.conn, dtype=np.int32)
-        self.indptr, self.indices, self.scat, self.cptr, self.corder = build_pattern(self.conn, mesh.n_nodes)
+        if node_map is None:
+            self.node_map = None
+            self.dconn = self.conn
+            self.n_nodes = mesh.n_nodes
+        else:
+            self.node_map = np.ascontiguousarray(node_map, dtype=np.int32)
+            self.dconn = np.ascontiguousarray(self.node_map[self.conn], dtype=np.int32)
+            self.n_nodes = int(self.node_map.max()) + 1
+        self.indptr, self.indices, self.scat, self.cptr, self.corder = build_pattern(self.dconn, self.n_nodes)
         self.data = np.zeros((self.indices.size, 3, 3))
-        self.R = np.zeros((mesh.n_nodes, 3))
+        self.R = np.zeros((self.n_nodes, 3))
         nel = mesh.n_elements
         self.mu = np.ones(nel)
         self.K = np.full(nel, 20.0)
@@ -261,7 +281,7 @@ class Assembler:
 
     @property
     def n_dof(self) -> int:
-        return 3 * self.mesh.n_nodes
+        return 3 * self.n_nodes
 
     @property
     def n_colours(self) -> int:
@@ -281,7 +301,7 @@ class Assembler:
         u = np.ascontiguousarray(u, dtype=np.float64).reshape(-1, 3)
         r = self.rule
         with _threads(1 if self.mesh.n_elements < self.serial_below else numba.config.NUMBA_NUM_THREADS):
-            return _assemble(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation,
+            return _assemble(self.X, u, self.conn, self.dconn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation,
                              tangent, self.cptr, self.corder, self.scat, self.data, self.R)
 
     def energy(self, u: np.ndarray) -> float:
@@ -289,7 +309,7 @@ class Assembler:
         u = np.ascontiguousarray(u, dtype=np.float64).reshape(-1, 3)
         r = self.rule
         with _threads(1 if self.mesh.n_elements < self.serial_below else numba.config.NUMBA_NUM_THREADS):
-            return _energy(self.X, u, self.conn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation)
+            return _energy(self.X, u, self.conn, self.dconn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation)
 
     def matrix(self) -> sp.bsr_matrix:
         """The tangent as scipy BSR (3x3 blocks) sharing self.data (no copy)."""

@@ -153,13 +153,15 @@ def box_mesh(
     max_aspect: float = 1.0,
     noise: float = 0.0,
     seed: int = 0,
+    periodic: tuple[int, ...] = (),
 ) -> Mesh:
     """Structured bilayer mesh of [0, Lx] x [0, Ly] x [-depth, h] with nx x ny columns.
 
     Substrate layers start at the film layer thickness h / film_layers and grow by
     ``grading`` downwards up to ``max_aspect`` x the in-plane spacing min(dx, dy).
     ``noise``: standard deviation of the Gaussian noise added to the Z coordinate of the
-    top-surface corner nodes (``numpy.random.default_rng(seed)``).
+    top-surface corner nodes (``numpy.random.default_rng(seed)``); ``periodic``: in-plane
+    axes (0 = x, 1 = y) along which the noise is made periodic (see :func:`perturb_top`).
     """
     if element not in ELEMENT_NODES:
         raise InputError(f"fe.element = {element!r}: must be one of 'hex20', 'hex8'")
@@ -227,13 +229,15 @@ def box_mesh(
                 lattice=lattice, shape=(nx, ny, nz), z_levels=z_levels, n_sub=n_sub,
                 Lx=float(Lx), Ly=float(Ly), h=float(h), depth=float(depth), sets=sets)
     if noise > 0:
-        perturb_top(mesh, noise, seed)
+        perturb_top(mesh, noise, seed, periodic=periodic)
     return mesh
 
 
-def perturb_top(mesh: Mesh, amplitude: float, seed: int = 0) -> np.ndarray:
+def perturb_top(mesh: Mesh, amplitude: float, seed: int = 0, periodic: tuple[int, ...] = ()) -> np.ndarray:
     """Add N(0, amplitude^2) noise to Z of the top-surface corner nodes; re-centre mid-edge nodes.
 
+    ``periodic`` axes: corners on the max face (x = Lx for axis 0, y = Ly for axis 1) take
+    the noise of their image on the min face, so the perturbed geometry is periodic.
     Returns the noise (one value per top corner node, in the order of the top corner ids).
     """
     lat = mesh.lattice
@@ -241,6 +245,15 @@ def perturb_top(mesh: Mesh, amplitude: float, seed: int = 0) -> np.ndarray:
     top = mesh.sets["top"]
     corners = top[(lat[top, 0] % m == 0) & (lat[top, 1] % m == 0)]
     dz = np.random.default_rng(seed).standard_normal(corners.size) * amplitude
+    if periodic:
+        tl = lat[corners].astype(np.int64)
+        hi = tl.max(axis=0)
+        img = tl.copy()
+        for a in periodic:
+            img[img[:, a] == hi[a], a] = 0
+        pos = -np.ones((hi[1] + 1, hi[0] + 1), dtype=np.int64)
+        pos[tl[:, 1], tl[:, 0]] = np.arange(corners.size)
+        dz = dz[pos[img[:, 1], img[:, 0]]]
     mesh.X[corners, 2] += dz
     if m == 2:
         recentre_midside(mesh)
