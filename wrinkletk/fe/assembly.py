@@ -219,6 +219,35 @@ def _volumes(X, conn, dN, w):
     return V
 
 
+@njit(cache=True, parallel=True)
+def _mass(X, conn, N, dN, w, cptr, corder, scat, data):
+    """Consistent unit-density mass M_ab = sum_q w_q det(dX/dxi) N_a N_b into data[p] = M_ab I_3."""
+    npe = conn.shape[1]
+    for p in prange(data.shape[0]):
+        for i in range(3):
+            for k in range(3):
+                data[p, i, k] = 0.0
+    for c in range(cptr.shape[0] - 1):
+        for t in prange(cptr[c], cptr[c + 1]):
+            e = corder[t]
+            Xe = np.empty((npe, 3))
+            for a in range(npe):
+                for i in range(3):
+                    Xe[a, i] = X[conn[e, a], i]
+            dNdX = np.empty((npe, 3))
+            Me = np.zeros((npe, npe))
+            for q in range(dN.shape[0]):
+                wq = w[q] * _gradients(Xe, dN[q], dNdX)
+                for a in range(npe):
+                    for b in range(npe):
+                        Me[a, b] += wq * N[q, a] * N[q, b]
+            for a in range(npe):
+                for b in range(npe):
+                    p = scat[e, a, b]
+                    for i in range(3):
+                        data[p, i, i] += Me[a, b]
+
+
 class _threads:
     """Run the parallel kernels on ``n`` Numba threads (1 for small meshes: on a loaded machine
     each of the ~10 parallel regions of one assembly otherwise waits for a descheduled thread)."""
@@ -310,6 +339,21 @@ class Assembler:
         r = self.rule
         with _threads(1 if self.mesh.n_elements < self.serial_below else numba.config.NUMBA_NUM_THREADS):
             return _energy(self.X, u, self.conn, self.dconn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation)
+
+    def mass_data(self) -> np.ndarray:
+        """BSR values (nnzb, 3, 3) of the consistent unit-density mass matrix M* (same pattern as
+        the tangent): M*_aibk = delta_ik int N_a N_b dV over the reference volume (ABAQUS's
+        artificial mass for viscous stabilisation).  Consistent, not lumped: the row-sum lumped
+        Hex20 mass has negative corner entries (Zienkiewicz, Taylor & Zhu, Vol. 1, Sec. 16.2.4)."""
+        r = self.rule
+        out = np.empty_like(self.data)
+        _mass(self.X, self.conn, r.N, r.dN, r.w, self.cptr, self.corder, self.scat, out)
+        return out
+
+    def bsr(self, data: np.ndarray) -> sp.bsr_matrix:
+        """scipy BSR on this pattern with the given values (no copy)."""
+        n = self.n_dof
+        return sp.bsr_matrix((data, self.indices, self.indptr), shape=(n, n), copy=False)
 
     def matrix(self) -> sp.bsr_matrix:
         """The tangent as scipy BSR (3x3 blocks) sharing self.data (no copy)."""

@@ -9,6 +9,13 @@ u_n + (u_n - u_{n-1}) d / d_{n-1}.  Step control (ABAQUS-like): a failed increme
 convergence in ``max_iter`` or a SolverError) is cut back by ``cut``; an increment that
 converges in at most ``easy_iterations`` grows the next one by ``grow``, up to ``d_max``;
 the targets in ``eps_targets`` are hit exactly (snapshots).
+
+:func:`march` is the general driver behind :func:`ramp`: a load path t -> (layer
+constants, prescribed displacements, homogeneous state) on a pseudo time t, with
+optional viscous stabilisation (:mod:`.stabilize`; ABAQUS automatic stabilization),
+curvature / inertia monitoring of the static tangent (negative curvature = past a
+bifurcation or on an unstable branch), relaxation at the snapshot targets and a callback
+after every converged increment (checkpoints, progress).
 """
 
 from __future__ import annotations
@@ -22,13 +29,225 @@ from ..errors import SolverError
 from .assembly import Assembler
 from .linsolve import LinearSolver
 from .newton import newton
+from .stabilize import Stabilization
 from .states import homogeneous_displacement
 
 
 @dataclass
 class RampResult:
-    snapshots: list = field(default_factory=list)  # (eps_p, u copy, NewtonResult) at each target
-    history: list = field(default_factory=list)  # per attempted increment: eps_from, eps_to, ok, iterations
+    snapshots: list = field(default_factory=list)  # (t, u copy, NewtonResult) at each target
+    history: list = field(default_factory=list)  # per attempted increment: t_from, t_to, ok, iterations, ...
+
+
+@dataclass
+class LoadPoint:
+    """The load at pseudo time t: ``layer`` kwargs of :meth:`Assembler.set_layers`; ``target``
+    (n_unknown_nodes, 3) values of the prescribed displacements (only the fixed DOFs are
+    used; None = 0); ``u_hom`` the homogeneous state (predictor; None = secant predictor)."""
+
+    layer: dict
+    target: np.ndarray | None = None
+    u_hom: np.ndarray | None = None
+
+
+def _factor_negative(A, free) -> int:
+    """Number of negative eigenvalues of the free-free block (symmetric LDL^T inertia)."""
+    from .onset import _Factor
+
+    Ac = A.tocsr()
+    return _Factor(Ac[free][:, free].tocsc()).n_negative
+
+
+def march(
+    asm: Assembler,
+    fixed_dofs: np.ndarray,
+    solver: LinearSolver,
+    load: Callable[[float], LoadPoint],
+    t_targets,
+    t0: float = 0.0,
+    u0: np.ndarray | None = None,
+    stab: Stabilization | None = None,
+    d0: float = 0.01,
+    d_min: float = 1e-6,
+    d_max: float = 0.05,
+    cut: float = 0.5,
+    grow: float = 1.5,
+    easy_iterations: int = 4,
+    newton_options: dict | None = None,
+    settle_steps: int = 30,
+    settle_factor: float = 10.0,
+    inertia: bool = False,
+    on_increment: Callable[[dict, np.ndarray, float], None] | None = None,
+    on_snapshot: Callable[[float, np.ndarray, dict], None] | None = None,
+) -> RampResult:
+    """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
+
+    Stabilised (``stab`` given): the first increment of the step is solved without viscous
+    terms and calibrates c (``stab.c`` None; ``stab.period`` = the pseudo-time length of
+    the step); then every increment solves R + (c/dt) M*(u - u_n) = 0.  At each target the
+    state is relaxed at fixed load by pseudo-transient continuation (:func:`_settle`, at
+    most ``settle_steps`` increments) and a final static Newton solve, so that snapshots are
+    equilibria (rows kind "settle"/"static"; a snapshot whose static solve failed keeps the
+    relaxed state and is flagged ``static = False`` in its last row).
+
+    History rows: t_from, t_to, ok, iterations, kind ("increment", "settle", "static"),
+    shift (c/dt), dissipated (ALLSD), strain_energy (E), ratio (ALLSD/E), viscous_residual
+    (||c/dt M* du||_inf on the free DOFs: how far from static equilibrium), curvature
+    (Rayleigh quotient w^T K w / w^T M w of the static tangent along the inhomogeneous part
+    w of the increment; < 0: negative curvature), negative (True if curvature < 0 or the
+    inertia, if requested, is non-zero), n_negative (inertia of K_ff; direct LDL^T, only with
+    ``inertia=True``), min_newton_curvature.
+    ``on_increment(row, u, t)`` is called after every converged increment.
+    """
+    n = asm.n_dof
+    opts = {"rtol": 1e-10, "atol": 1e-12, "max_iter": 12} | (newton_options or {})
+    targets = [float(x) for x in t_targets]
+    if any(b <= a for a, b in zip([t0] + targets, targets)):
+        raise ValueError("t_targets must be increasing and beyond t0")
+    fixed = np.zeros(n, dtype=bool)
+    fixed[fixed_dofs] = True
+    free = ~fixed
+    u = np.zeros((asm.n_nodes, 3)) if u0 is None else np.array(u0, dtype=np.float64).reshape(-1, 3)
+    Mv = asm.bsr(stab.M_data) if stab is not None else None
+    u_prev, d_prev = None, None
+    t, d = float(t0), float(d0)
+    lp_t = load(t)
+    out = RampResult()
+    last_shift = 0.0
+    res = None
+
+    def solve(lp, pred, shift, u_ref):
+        asm.set_layers(**lp.layer)
+        st = (shift, stab.M_data, u_ref) if shift > 0.0 else None
+        try:
+            r = newton(asm, pred, fixed_dofs, solver, target=lp.target, stab=st, **opts)
+            return r, r.converged
+        except SolverError:
+            return None, False
+
+    def account(kind, t_from, t_to, lp_from, lp_to, r, u_old, shift):
+        """Energies, dissipation, curvature of a converged increment; returns (row, accept)."""
+        du = (r.u - u_old).reshape(n)
+        row = {"kind": kind, "t_from": t_from, "t_to": t_to, "ok": True, "iterations": r.iterations,
+               "shift": shift, "min_newton_curvature": r.min_curvature}
+        qM = float(du @ (Mv @ du)) if Mv is not None else float(du @ du)
+        diss = shift * qM
+        E = r.energy - 0.5 * diss  # Pi = E + shift/2 du^T M du
+        row["strain_energy"] = E
+        row["viscous_residual"] = float(np.abs(shift * (Mv @ du))[free].max()) if shift > 0 else 0.0
+        if stab is not None:
+            row["dissipated"] = stab.dissipated + diss
+            row["ratio"] = row["dissipated"] / abs(E) if E else 0.0
+        # curvature of the static tangent (asm.data = K at r.u on return) along the inhomogeneous increment
+        w = du.copy()
+        if lp_from.u_hom is not None and lp_to.u_hom is not None:
+            w -= (lp_to.u_hom - lp_from.u_hom).reshape(n)
+        w[fixed] = 0.0
+        K = asm.matrix()
+        ww = float(w @ (Mv @ w)) if Mv is not None else float(w @ w)
+        row["curvature"] = float(w @ (K @ w)) / ww if ww > 1e-300 else np.nan
+        row["n_negative"] = _factor_negative(K, free) if inertia else -1
+        row["negative"] = bool((row["curvature"] < 0) or row["n_negative"] > 0)
+        return row, diss
+
+    for target in targets:
+        while t < target:
+            to = min(t + d, target)
+            if target - to < 0.25 * d:  # do not leave a sliver before a target
+                to = target
+            step = to - t
+            lp = load(to)
+            if lp.u_hom is not None and lp_t.u_hom is not None:
+                pred = u + (lp.u_hom - lp_t.u_hom)
+            elif u_prev is not None:
+                pred = u + (u - u_prev) * (step / d_prev)
+            else:
+                pred = u.copy()
+            calibrate = stab is not None and stab.c is None
+            shift = stab.shift(step) if (stab is not None and not calibrate) else 0.0
+            res, ok = solve(lp, pred, shift, u)
+            if ok:
+                row, diss = account("increment", t, to, lp_t, lp, res, u, shift)
+                if calibrate:
+                    stab.calibrate(row["strain_energy"], (res.u - u).reshape(n), Mv)
+                    row["c"] = stab.c
+                if stab is not None and row["ratio"] > stab.max_ratio:
+                    if len([h for h in stab.history if h == "reduced"]) < stab.max_reductions:
+                        stab.c *= 0.5
+                        stab.history.append("reduced")
+                        row["ok"] = False
+                        row["reason"] = "ALLSD/ALLIE above max_ratio: c halved"
+                        out.history.append(row)
+                        continue
+                    row["ratio_exceeded"] = True
+            else:
+                row = {"kind": "increment", "t_from": t, "t_to": to, "ok": False,
+                       "iterations": res.iterations if res is not None else -1}
+            if not ok:
+                out.history.append(row)
+                d = cut * step
+                if d < d_min:
+                    raise SolverError(f"load stepping: increment below d_min = {d_min:g} at t = {t:.6g}")
+                continue
+            if stab is not None:
+                stab.dissipated += diss
+            out.history.append(row)
+            u_prev, d_prev, u, t, lp_t = u, step, res.u, to, lp
+            last_shift = shift
+            d = min(grow * step, d_max) if res.iterations <= easy_iterations else step
+            if on_increment is not None:
+                on_increment(row, u, t)
+        if stab is not None and stab.c and settle_steps > 0:
+            res = _settle(solve, account, stab, lp_t, u, t, last_shift or stab.shift(d), settle_steps,
+                          settle_factor, out.history, res)
+            u = res.u
+        if res is None:  # target already reached (t0 == target is excluded above)
+            raise SolverError("load stepping: no increment was solved")
+        out.snapshots.append((t, u.copy(), res))
+        if on_snapshot is not None:
+            on_snapshot(t, u, out.history[-1])
+    return out
+
+
+def _settle(solve, account, stab, lp, u, t, shift, max_steps, max_factor, history, res):
+    """Relax at fixed load by switched evolution relaxation (Mulder & van Leer, J. Comput.
+    Phys. 59 (1985) 232; Kelley & Keyes, SIAM J. Numer. Anal. 35 (1998) 508): pseudo-time
+    increments of (1) with c/dt_{k+1} = c/dt_k * r_k / r_{k-1} (r = the static residual
+    ||(c/dt) M* du||_inf of the increment), the decrease capped at ``max_factor`` per
+    step, increased x4 after a failed solve; stop when r has dropped by 1e6 from the first
+    relaxation increment (or c/dt by 1e8), then a static Newton solve."""
+    r_first = r_prev = None
+    s0 = shift
+    for _ in range(max_steps):
+        r, ok = solve(lp, u.copy(), shift, u)
+        if not ok:
+            history.append({"kind": "settle", "t_from": t, "t_to": t, "ok": False, "shift": shift,
+                            "iterations": r.iterations if r is not None else -1})
+            shift *= 4.0
+            continue
+        row, diss = account("settle", t, t, lp, lp, r, u, shift)
+        stab.dissipated += diss
+        history.append(row)
+        u, res = r.u, r
+        rv = row["viscous_residual"]
+        if r_first is None:
+            r_first = rv
+        if rv <= 1e-6 * r_first or shift <= 1e-8 * s0:
+            break
+        factor = min(max_factor, r_prev / rv) if (r_prev and rv > 0) else 2.0
+        r_prev = rv
+        shift /= max(factor, 1.0 / max_factor)
+    r, ok = solve(lp, u.copy(), 0.0, u)
+    if ok:
+        row, _ = account("static", t, t, lp, lp, r, u, 0.0)
+        row["static"] = True
+        history.append(row)
+        return r
+    history.append({"kind": "static", "t_from": t, "t_to": t, "ok": False, "static": False,
+                    "iterations": r.iterations if r is not None else -1})
+    if res is None:
+        raise SolverError(f"no relaxed state at the snapshot t = {t:.6g}")
+    return res
 
 
 def ramp(
@@ -46,50 +265,32 @@ def ramp(
     grow: float = 1.5,
     easy_iterations: int = 4,
     newton_options: dict | None = None,
+    stab: Stabilization | None = None,
+    **march_options,
 ) -> RampResult:
     """Ramp eps_p from 0 through ``eps_targets`` (increasing) with adaptive increments.
 
     ``layer(eps)`` returns the keyword arguments of :meth:`Assembler.set_layers` at eps
-    (e.g. ``lambda e: dict(mu_f=10.0, eps_p=e)``).
+    (e.g. ``lambda e: dict(mu_f=10.0, eps_p=e)``); ``stretch(eps)`` the film stretch l of
+    the homogeneous state (predictor; :func:`.states.homogeneous_displacement`, reduced
+    to the unknown nodes of a periodic assembler).  Pseudo time t = eps_p.
     """
+    from .bcs import reduce_field
+
     mesh = asm.mesh
-    opts = {"rtol": 1e-10, "atol": 1e-12, "max_iter": 12} | (newton_options or {})
-    targets = [float(t) for t in eps_targets]
+    targets = [float(x) for x in eps_targets]
     if any(b <= a for a, b in zip([0.0] + targets, targets)):
         raise ValueError("eps_targets must be positive and increasing")
-    u = np.zeros((mesh.n_nodes, 3)) if u0 is None else np.array(u0, dtype=np.float64).reshape(-1, 3)
-    u_prev, d_prev = None, None
-    eps, d = 0.0, d0
-    out = RampResult()
-    for target in targets:
-        while eps < target:
-            to = min(eps + d, target)
-            if target - to < 0.25 * d:  # do not leave a sliver before a target
-                to = target
-            step = to - eps
-            if stretch is not None:
-                pred = u + homogeneous_displacement(mesh, stretch(to)) - homogeneous_displacement(mesh, stretch(eps))
-            elif u_prev is not None:
-                pred = u + (u - u_prev) * (step / d_prev)
-            else:
-                pred = u.copy()
-            asm.set_layers(**layer(to))
-            try:
-                res = newton(asm, pred, fixed_dofs, solver, **opts)
-                ok = res.converged
-            except SolverError:
-                res, ok = None, False
-            out.history.append({"eps_from": eps, "eps_to": to, "ok": ok,
-                                "iterations": res.iterations if res is not None else -1})
-            if not ok:
-                d = cut * step
-                if d < d_min:
-                    raise SolverError(f"load stepping: increment below d_min = {d_min:g} at eps_p = {eps:.6g}")
-                continue
-            u_prev, d_prev, u, eps = u, step, res.u, to
-            if res.iterations <= easy_iterations:
-                d = min(grow * step, d_max)
-            else:
-                d = step
-        out.snapshots.append((eps, u.copy(), res))
+
+    def load(t):
+        uh = reduce_field(asm.node_map, homogeneous_displacement(mesh, stretch(t))) if stretch is not None else None
+        return LoadPoint(layer(t), None, uh)
+
+    if stab is not None and stab.c is None:
+        stab.period = targets[-1]
+    out = march(asm, fixed_dofs, solver, load, targets, u0=u0, stab=stab, d0=d0, d_min=d_min, d_max=d_max,
+                cut=cut, grow=grow, easy_iterations=easy_iterations, newton_options=newton_options,
+                **march_options)
+    for h in out.history:
+        h["eps_from"], h["eps_to"] = h["t_from"], h["t_to"]
     return out

@@ -18,6 +18,18 @@ step is taken when E stays finite and this is reported in the history.
 Convergence: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf) on the free DOFs, with
 R_f(u_0) evaluated after the constraints are applied to u_0 (a first step that only
 imposes prescribed displacements is not counted as converged).
+
+Viscous stabilisation (``stab = (s, M, u_n)``, :mod:`.stabilize`; ABAQUS "automatic
+stabilization"): one implicit-Euler increment of the viscous regularisation
+R(u) + (c / dt) M* (u - u_n) = 0, s = c / dt, solved as the minimum of
+Pi(u) = E(u) + s/2 (u - u_n)^T M* (u - u_n) with Jacobian K + s M*, so the same Newton and
+line search apply to Pi.  On return ``asm.R`` and ``asm.data`` hold the static residual and
+tangent at the solution (without the viscous terms).
+
+Curvature: for every Newton direction (once the constraints hold) the Rayleigh quotient of
+the static tangent, q = du^T K du / du^T M du (M: ``curvature_metric``, default M* if
+stabilised, else the identity), is recorded; q < 0 is negative curvature of E (the
+tangent is indefinite: past a bifurcation or on an unstable branch).
 """
 
 from __future__ import annotations
@@ -39,8 +51,9 @@ class NewtonResult:
     iterations: int
     energy: float
     residual: float  # ||R_f||_inf at the end
-    history: list = field(default_factory=list)  # per iteration: dict(res, energy, alpha, descent)
+    history: list = field(default_factory=list)  # per iteration: dict(res, energy, alpha, descent, curvature)
     reactions: np.ndarray | None = None  # internal forces R at the constrained DOFs (= reactions)
+    min_curvature: float = np.inf  # smallest Rayleigh quotient du^T K du / du^T M du over the iterations
 
 
 def newton(
@@ -53,8 +66,14 @@ def newton(
     atol: float = 1e-14,
     max_iter: int = 30,
     max_cuts: int = 12,
+    stab: tuple | None = None,
+    curvature_metric=None,
 ) -> NewtonResult:
-    """Solve R(u) = 0 with u = target on ``fixed_dofs`` (target: full-size array or None = 0)."""
+    """Solve R(u) = 0 with u = target on ``fixed_dofs`` (target: full-size array or None = 0).
+
+    ``stab = (s, M_data, u_n)``: solve R(u) + s M*(u - u_n) = 0 instead (M_data: BSR values of
+    M* on the assembler's pattern, :meth:`Assembler.mass_data`).  ``energy`` is then E + viscous term.
+    """
     n = asm.n_dof
     u = np.array(u0, dtype=np.float64).reshape(n).copy()
     fixed = fixed_mask(n, fixed_dofs)
@@ -63,32 +82,62 @@ def newton(
     r0 = None
     E = np.nan
     e_floor = 64.0 * np.finfo(float).eps * asm.energy_scale
+    if stab is not None:
+        s_visc, M_data, u_ref = stab
+        Mv = asm.bsr(M_data)
+        u_ref = np.asarray(u_ref, dtype=np.float64).reshape(n)
+    else:
+        s_visc = 0.0
+    metric = curvature_metric if curvature_metric is not None else (Mv if stab is not None else None)
+    kmin = np.inf
+
+    def viscous(w):
+        v = w - u_ref
+        Mw = Mv @ v
+        return 0.5 * s_visc * float(v @ Mw), s_visc * Mw
+
     for it in range(max_iter + 1):
         E = asm.assemble(u, tangent=True)
         if not np.isfinite(E):
             raise SolverError(f"Newton: energy is not finite at iteration {it} (inverted element)")
         R = asm.R.reshape(n)
+        if s_visc:
+            Ev, Rv = viscous(u)
+            E, R = E + Ev, R + Rv
         d = np.where(fixed, tgt - u, 0.0)  # remaining prescribed displacement
         res = float(np.abs(R[~fixed]).max()) if (~fixed).any() else 0.0
         if r0 is None and not d.any():
             r0 = res
         if r0 is not None and not d.any() and res <= max(atol, rtol * r0):
             hist.append({"res": res, "energy": E, "alpha": 0.0, "descent": True})
-            return NewtonResult(u.reshape(-1, 3), True, it, E, res, hist, R[fixed].copy())
+            return NewtonResult(u.reshape(-1, 3), True, it, E, res, hist, R[fixed].copy(), kmin)
         if it == max_iter:
             break
         A = asm.matrix()
+        if s_visc:
+            asm.data += s_visc * M_data
         rhs = -R - (A @ d if d.any() else 0.0)
         apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
         rhs = np.where(fixed, d, rhs)
         solver.setup(A)
         du = solver.solve(rhs)
         du[fixed] = d[fixed]  # exact on the constraints (an iterative solve leaves round-off there)
+        curv = np.nan
+        if not d.any():  # du_c = 0: the free-free block of A is the (stabilised) tangent
+            dd = float(du @ du)
+            if dd > 0.0:
+                quad = float(du @ (A @ du))
+                if s_visc:
+                    quad -= s_visc * float(du @ (Mv @ du))
+                curv = quad / (float(du @ (metric @ du)) if metric is not None else dd)
+                kmin = min(kmin, curv)
         slope = float(R @ du)
         descent = slope < 0.0
         alpha = 1.0
         for _ in range(max_cuts):
             E1 = asm.energy(u + alpha * du)
+            if s_visc and np.isfinite(E1):
+                E1 += viscous(u + alpha * du)[0]
             if np.isfinite(E1):
                 if not descent or d.any():
                     break
@@ -97,6 +146,6 @@ def newton(
             alpha *= 0.5
         else:
             raise SolverError(f"Newton: line search failed at iteration {it} (residual {res:.3e})")
-        hist.append({"res": res, "energy": E, "alpha": alpha, "descent": descent})
+        hist.append({"res": res, "energy": E, "alpha": alpha, "descent": descent, "curvature": curv})
         u += alpha * du
-    return NewtonResult(u.reshape(-1, 3), False, max_iter, E, res, hist, None)
+    return NewtonResult(u.reshape(-1, 3), False, max_iter, E, res, hist, None, kmin)
