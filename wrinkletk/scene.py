@@ -134,6 +134,17 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                            "(first layer = film layer thickness)", lo=1.0, hi=3.0),
             "max_aspect": Key("float", 1.0, "largest substrate layer thickness in units of the in-plane "
                               "element size", lo=0.01, hi=100.0),
+            "solver": Key("str", "auto", "linear solver: 'direct' (sparse LU), 'amg' (CG + smoothed "
+                          "aggregation, rigid-body modes) or 'auto' (direct below 60000 DOF)",
+                          choices=("auto", "direct", "amg")),
+            "stabilize": Key("float", 2e-4, "viscous stabilisation: dissipated-energy fraction (ABAQUS "
+                             "default 2e-4); 0 = off", lo=0.0, hi=0.1),
+            "max_dissipation_ratio": Key("float", 0.05, "largest allowed dissipated/strain energy ratio "
+                                         "(c is halved above it)", lo=0.0, lo_open=True, hi=1.0),
+            "max_increment": Key("float", 0.1, "largest load increment as a fraction of the theory eps_c",
+                                 lo=1e-4, hi=10.0),
+            "inertia": Key("bool", False, "count negative eigenvalues of the tangent after every increment "
+                           "(direct solver only; reports unstable states exactly)"),
         },
     ),
     "output": (

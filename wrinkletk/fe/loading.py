@@ -102,8 +102,8 @@ def march(
     n = asm.n_dof
     opts = {"rtol": 1e-10, "atol": 1e-12, "max_iter": 12} | (newton_options or {})
     targets = [float(x) for x in t_targets]
-    if any(b <= a for a, b in zip([t0] + targets, targets)):
-        raise ValueError("t_targets must be increasing and beyond t0")
+    if targets[0] < t0 or any(b <= a for a, b in zip(targets, targets[1:])):
+        raise ValueError("t_targets must be increasing and not before t0")
     fixed = np.zeros(n, dtype=bool)
     fixed[fixed_dofs] = True
     free = ~fixed
@@ -195,14 +195,18 @@ def march(
             u_prev, d_prev, u, t, lp_t = u, step, res.u, to, lp
             last_shift = shift
             d = min(grow * step, d_max) if res.iterations <= easy_iterations else step
+            row["d_next"] = d
             if on_increment is not None:
                 on_increment(row, u, t)
         if stab is not None and stab.c and settle_steps > 0:
             res = _settle(solve, account, stab, lp_t, u, t, last_shift or stab.shift(d), settle_steps,
                           settle_factor, out.history, res)
             u = res.u
-        if res is None:  # target already reached (t0 == target is excluded above)
-            raise SolverError("load stepping: no increment was solved")
+        if res is None:  # started at the target (resumed run): equilibrium at the current load
+            res, ok = solve(lp_t, u.copy(), 0.0, u)
+            if not ok:
+                raise SolverError(f"no static equilibrium at t = {t:.6g}")
+            u = res.u
         out.snapshots.append((t, u.copy(), res))
         if on_snapshot is not None:
             on_snapshot(t, u, out.history[-1])

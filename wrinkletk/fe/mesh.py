@@ -290,12 +290,13 @@ def bilayer_mesh(
     max_aspect: float = 1.0,
     noise: float = 0.0,
     seed: int = 0,
+    periodic: tuple[int, ...] = (),
 ) -> Mesh:
     """Mesh with in-plane divisions from the theory ``wavelength`` (see :func:`in_plane_divisions`)."""
     nx = in_plane_divisions(Lx, wavelength, elements_per_wavelength)
     ny = in_plane_divisions(Ly, wavelength, elements_per_wavelength)
     return box_mesh(Lx, Ly, depth, nx, ny, element=element, film_layers=film_layers, grading=grading,
-                    max_aspect=max_aspect, noise=noise, seed=seed)
+                    max_aspect=max_aspect, noise=noise, seed=seed, periodic=periodic)
 
 
 def scene_mesh(scene, wavelength: float) -> Mesh:
@@ -308,4 +309,23 @@ def scene_mesh(scene, wavelength: float) -> Mesh:
     return bilayer_mesh(g.Lx, g.Ly, depth, wavelength, element=fe.element, film_layers=fe.film_layers,
                         elements_per_wavelength=fe.elements_per_wavelength,
                         grading=fe.grading, max_aspect=fe.max_aspect,
-                        noise=imp.amplitude, seed=imp.seed)
+                        noise=imp.amplitude, seed=imp.seed,
+                        periodic=(0, 1) if fe.boundary == "periodic" else ())
+
+
+def scene_mesh_size(scene, wavelength: float) -> dict:
+    """Element/node counts of :func:`scene_mesh` without building it (for the memory estimate)."""
+    g, fe = scene.geometry, scene.fe
+    depth = g.depth if math.isfinite(g.depth) else fe.depth_wavelengths * wavelength
+    nx = in_plane_divisions(g.Lx, wavelength, fe.elements_per_wavelength)
+    ny = in_plane_divisions(g.Ly, wavelength, fe.elements_per_wavelength)
+    t_sub = substrate_levels(depth, g.h / fe.film_layers, fe.grading, fe.max_aspect * min(g.Lx / nx, g.Ly / ny))
+    nz = len(t_sub) + int(fe.film_layers)
+    if fe.element == "hex20":
+        nodes = ((nx + 1) * (ny + 1) * (nz + 1) + nx * (ny + 1) * (nz + 1) + (nx + 1) * ny * (nz + 1)
+                 + (nx + 1) * (ny + 1) * nz)  # corners + mid-edge nodes
+        npe = 20
+    else:
+        nodes = (nx + 1) * (ny + 1) * (nz + 1)
+        npe = 8
+    return {"nx": nx, "ny": ny, "nz": nz, "elements": nx * ny * nz, "nodes": int(nodes), "npe": npe}

@@ -1,0 +1,55 @@
+"""``wrinkletk fe [SCENE.toml] [--out DIR] [--set key=value]... [--json] [--resume] [--from-reduced DIR]``.
+
+Runs the 3D finite-element model of a scene (:class:`wrinkletk.fe.model.FEModel`): prints a
+memory estimate first and refuses a scene that would not fit (exit 2), then writes into
+DIR the snapshot fields (npz, DESIGN.md contract), VTU/PNG if the scene asks for them,
+history.csv, a checkpoint after every converged increment and summary.json.  Progress on
+stderr; ``--json`` prints the summary as one JSON object on stdout.  A non-empty DIR is
+refused unless ``--resume`` (continue from DIR/checkpoint.npz with the same scene).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from wrinkletk.errors import InputError
+
+from .common import add_scene_arguments, print_json, scene_from_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser("fe", help="3D finite-element model (Hex20 neo-Hookean bilayer)",
+                       description="Full 3D FE model of the scene: stabilised incremental expansion, "
+                                   "snapshots, analysis.")
+    add_scene_arguments(p)
+    p.add_argument("--out", metavar="DIR", default="fe-out", help="output folder (default ./fe-out)")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    p.add_argument("--resume", action="store_true", help="continue a killed run from DIR/checkpoint.npz")
+    p.add_argument("--from-reduced", metavar="DIR", help="warm start from a reduced-model result (not yet)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    scene = scene_from_args(args)
+    if args.from_reduced:
+        raise InputError(f"--from-reduced = {args.from_reduced!r}: not implemented yet (issue 5, item 7)")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out = {str(out)!r}: exists and is not a folder")
+    if args.resume:
+        if not (out / "checkpoint.npz").is_file():
+            raise InputError(f"--resume: no checkpoint.npz in {str(out)!r}")
+    elif out.is_dir() and any(out.iterdir()):
+        raise InputError(f"--out = {str(out)!r}: folder is not empty (use a new folder, or --resume)")
+    from wrinkletk.fe.model import FEModel
+
+    model = FEModel(scene)
+    model.check_memory()  # before creating anything
+    out.mkdir(parents=True, exist_ok=True)
+    stop = os.environ.get("WRINKLETK_FE_STOP_AFTER")  # testing hook: simulate a killed run
+    summary = model.run(out, resume=args.resume, stop_after=int(stop) if stop else None)
+    summary["files"] = [str(out / f) for f in summary["files"]]
+    if args.json:
+        print_json(summary)
+    return 0

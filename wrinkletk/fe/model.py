@@ -1,0 +1,345 @@
+"""The FE model of a scene: Scene -> mesh, load path, stabilised incremental solution -> snapshots.
+
+Load protocols (paper Sec. 2-3; pseudo time t of :func:`.loading.march`):
+
+- ``monotonic``: t = eps_p from 0 to the last of ``loading.eps_p``, snapshots at every
+  listed eps_p; side walls and bottom on rollers (or periodic sides, ``fe.boundary``).
+- ``sequential`` (paper Fig. 5): step 1, t = eps_p in (0, eps_f]: the y walls move
+  outward with the expansion, u_y(Ly) = s(t) Ly with s = stretch_y t / eps_f (the y
+  confinement released, stripes normal to y form), snapshots at the listed eps_p;
+  step 2, t in (eps_f, eps_f + 1]: eps_p = eps_f held, the walls return,
+  s = stretch_y (eps_f + 1 - t), one more snapshot at s = 0 (equibiaxial again).
+  Rollers only (a periodic box with a y-stretch needs an imposed mean strain: not built).
+
+Every increment starts from the exact homogeneous state of the new load
+(:func:`.states.homogeneous_displacement_stretched`: film F = diag(1, 1+s, l_f), substrate
+diag(1, 1+s, l_s), P_33 = 0 in each layer), which also gives the prescribed wall
+displacements.  Viscous stabilisation (``fe.stabilize`` = dissipated-energy fraction,
+:mod:`.stabilize`), calibrated at the first increment of each step; snapshots are
+relaxed to static equilibrium (:func:`.loading.march`).  A checkpoint is written after
+every converged increment and every snapshot, so ``resume=True`` continues a killed run
+from its last increment with the same state (u, t, c, dissipated energy, next increment).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .. import material, theory
+from ..errors import InputError, SolverError
+from . import output as fo
+from .assembly import Assembler
+from .bcs import expand_field, periodic_dofs, periodic_node_map, reduce_field, roller_dofs
+from .elements import element_rule
+from .linsolve import make_solver
+from .loading import LoadPoint, march
+from .mesh import scene_mesh, scene_mesh_size
+from .stabilize import Stabilization
+from .states import homogeneous_displacement_stretched, layer_thickness_stretch
+
+DIRECT_BELOW = 60_000  # fe.solver = "auto": sparse LU below this many DOF
+RULE_OF = {"hex20": "hex20", "hex8": "hex8fbar"}
+CHECKPOINT = "checkpoint.npz"
+
+
+def available_memory() -> int:
+    """MemAvailable of /proc/meminfo in bytes (Linux); a large number if unknown."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 1 << 50
+
+
+def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool) -> dict:
+    """Peak memory in bytes, from the counts of the mesh (before building anything).
+
+    Blocks per row of the node graph: ~55 (hex20), ~27 (hex8) on structured meshes (notes:
+    164 and 77 nonzeros per scalar row).  Tangent values 72 B per 3x3 block, + the same for
+    M* if stabilised, 4 B per block index, the int32 scatter map 4 npe^2 B per element;
+    direct: CSC copy + LU fill (~25x the matrix in 3D with COLAMD/MMD, a rough bound);
+    AMG: hierarchy ~1.5x the matrix + CG/V-cycle vectors; ~0.5 kB per node for the mesh,
+    fields and snapshots.
+    """
+    bpr = 55 if npe == 20 else 27
+    nnzb = nodes * bpr
+    K = 72 * nnzb
+    parts = {"tangent": K + 4 * nnzb, "mass": K if stabilized else 0, "scatter": 4 * npe * npe * elements,
+             "mesh_fields": 512 * nodes}
+    if solver == "direct":
+        parts["solver"] = 12 * 9 * nnzb * 26
+    else:
+        parts["solver"] = int(1.5 * K) + 30 * 3 * nodes * 8
+    parts["total"] = int(sum(parts.values()))
+    return parts
+
+
+@dataclass
+class Snapshot:
+    eps_p: float
+    stretch_y: float
+    u: np.ndarray  # (nnode, 3) mesh-node displacement
+    energy: float
+    entry: dict = field(default_factory=dict)  # summary entry (DESIGN.md snapshot keys)
+
+
+class FEModel:
+    """``FEModel(scene).run(out_dir)`` -> summary dict (DESIGN.md keys); files in out_dir."""
+
+    def __init__(self, scene, progress: Callable[[str], None] | None = None):
+        self.scene = scene
+        self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        fe, ld, mat = scene.fe, scene.loading, scene.material
+        if ld.protocol == "sequential" and fe.boundary == "periodic":
+            raise InputError("loading.protocol = 'sequential' with fe.boundary = 'periodic': not supported "
+                             "(the y-stretch of a periodic box needs an imposed mean strain); use 'rollers'")
+        if ld.protocol == "sequential" and not ld.stretch_y > 0:
+            raise InputError(f"loading.stretch_y = {ld.stretch_y!r}: must be > 0 for protocol 'sequential'")
+        self.onset = theory.onset_for_scene(scene)
+        self.size = scene_mesh_size(scene, self.onset.wavelength)
+        n_dof = 3 * self.size["nodes"]
+        self.solver_kind = fe.solver if fe.solver != "auto" else ("direct" if n_dof < DIRECT_BELOW else "amg")
+        if fe.inertia and self.solver_kind != "direct":
+            raise InputError("fe.inertia = true needs the direct solver (fe.solver = 'direct' or a small scene)")
+        self.memory = memory_estimate(self.size["nodes"], self.size["elements"], self.size["npe"],
+                                      self.solver_kind, fe.stabilize > 0)
+        self.memory["available"] = available_memory()
+
+    # ------------------------------------------------------------------ checks and set-up
+    def check_memory(self) -> None:
+        if getattr(self, "_memory_checked", False):
+            return
+        self._memory_checked = True
+        need, have = self.memory["total"], self.memory["available"]
+        self.progress(f"fe: {self.size['elements']} {self.scene.fe.element} elements, {3 * self.size['nodes']} DOF, "
+                      f"solver {self.solver_kind}; memory estimate {need / 2**30:.2f} GiB "
+                      f"(available {have / 2**30:.1f} GiB)")
+        if need > 0.8 * have:
+            raise InputError(f"scene needs about {need / 2**30:.1f} GiB (mesh {self.size['nx']} x {self.size['ny']} x "
+                             f"{self.size['nz']} {self.scene.fe.element}, {3 * self.size['nodes']} DOF), more than 80 % "
+                             f"of the available {have / 2**30:.1f} GiB: reduce geometry.Lx/Ly/depth or "
+                             f"fe.elements_per_wavelength")
+
+    def build(self) -> None:
+        sc = self.scene
+        self.mesh = scene_mesh(sc, self.onset.wavelength)
+        self.rule = element_rule(RULE_OF[sc.fe.element])
+        self.periodic = sc.fe.boundary == "periodic"
+        self.node_map = periodic_node_map(self.mesh) if self.periodic else None
+        self.asm = Assembler(self.mesh, self.rule, node_map=self.node_map)
+        self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else self._roller_dofs()
+        opts = {"X": self.asm.X[np.unique(self.node_map, return_index=True)[1]] if self.periodic else self.asm.X,
+                "rtol": 1e-10} if self.solver_kind == "amg" else {}
+        self.solver = make_solver(self.solver_kind, **opts)
+
+    def _roller_dofs(self) -> np.ndarray:
+        return roller_dofs(self.mesh)
+
+    # ------------------------------------------------------------------ load path
+    def _stretch(self, t: float) -> tuple[float, float]:
+        """(eps_p, s) at pseudo time t."""
+        ld = self.scene.loading
+        eps_f = ld.eps_p[-1]
+        if ld.protocol == "monotonic":
+            return t, 0.0
+        if t <= eps_f:
+            return t, ld.stretch_y * t / eps_f
+        return eps_f, ld.stretch_y * max(0.0, eps_f + 1.0 - t)
+
+    def layer(self, eps: float) -> dict:
+        m = self.scene.material
+        return dict(mu_f=m.mu_ratio, K_over_mu=m.K_over_mu, eps_p=eps, energy_per=m.energy_per)
+
+    def homogeneous(self, t: float) -> np.ndarray:
+        eps, s = self._stretch(t)
+        m = self.scene.material
+        mu_f, K_f, g = material.layer_constants(m.mu_ratio, m.K_over_mu * m.mu_ratio, eps, m.energy_per)
+        l_f = layer_thickness_stretch(mu_f, K_f, g, 1.0 + s)
+        l_s = layer_thickness_stretch(1.0, m.K_over_mu, 1.0, 1.0 + s)
+        return homogeneous_displacement_stretched(self.mesh, l_f, l_s, s)
+
+    def load(self, t: float) -> LoadPoint:
+        eps, _ = self._stretch(t)
+        uh = reduce_field(self.node_map, self.homogeneous(t))
+        return LoadPoint(self.layer(eps), uh, uh)
+
+    def steps(self) -> list[dict]:
+        """Analysis steps: pseudo-time targets, period and increment limits."""
+        ld, eps_c = self.scene.loading, self.onset.eps_c
+        d = self.scene.fe.max_increment * eps_c
+        out = [{"targets": list(ld.eps_p), "t0": 0.0, "period": ld.eps_p[-1], "d_max": d}]
+        if ld.protocol == "sequential":
+            e = ld.eps_p[-1]
+            out.append({"targets": [e + 1.0], "t0": e, "period": 1.0, "d_max": 0.1})
+        return out
+
+    # ------------------------------------------------------------------ snapshots
+    def snapshot(self, out: Path, t: float, u: np.ndarray, index: int) -> dict:
+        from ..analysis import analyze, save_field
+
+        sc = self.scene
+        eps, s = self._stretch(t)
+        uf = expand_field(self.node_map, u)
+        self.asm.set_layers(**self.layer(eps))
+        energy = float(self.asm.energy(u))
+        moduli = (self.asm.mu, self.asm.K, self.asm.g) if sc.output.von_mises else None
+        x, y, w, vm = fo.surface_fields(self.mesh, uf, self.homogeneous(t), moduli, periodic=self.periodic)
+        a = analyze(w, x, y, periodic=self.periodic, polarity="auto", field="height")
+        ad = a.to_dict()
+        wd = w - w.mean()
+        entry = {"eps_p": eps, "stretch_y": s, "energy": energy, "amplitude_rms": float(np.sqrt(np.mean(wd**2))),
+                 "amplitude_ptp": float(w.max() - w.min()), "wavelength": ad["wavelength"],
+                 "pattern": ad["pattern"], "counts": ad["counts"], "defects": ad["defects"], "psi6": ad["psi6"],
+                 "field": None, "t": t}
+        files = []
+        stem = f"snapshot_{index:03d}"
+        if sc.output.fields:
+            p = out / f"{stem}.npz"
+            save_field(p, x, y, w, self.periodic, eps, von_mises=vm,
+                       meta={"model": "fe", "scene": sc.to_dict(), "stretch_y": s,
+                             "resolution": {"element": sc.fe.element, "shape": list(self.mesh.shape)}})
+            entry["field"] = p.name
+            files.append(p.name)
+        if sc.output.vtu:
+            p = out / f"{stem}.vtu"
+            fo.write_vtu(p, self.mesh, uf)
+            files.append(p.name)
+        if sc.output.plots:
+            from ..analysis.plot import plot_analysis
+
+            p = out / f"{stem}.png"
+            plot_analysis(a, p, title=f"FE eps_p = {eps:.4g}, stretch_y = {s:.3g}")
+            files.append(p.name)
+        entry["files"] = files
+        return entry
+
+    # ------------------------------------------------------------------ run
+    def run(self, out: str | Path, resume: bool = False, stop_after: int | None = None) -> dict:
+        """Solve the scene, write the outputs into ``out``; returns the summary dict.
+
+        ``stop_after``: raise SolverError after that many converged increments (simulates a
+        killed run, for the checkpoint tests).
+        """
+        t_start = time.perf_counter()
+        out = Path(out)
+        sc = self.scene
+        self.check_memory()
+        self.build()
+        state = self._load_checkpoint(out) if resume else None
+        history: list = state["history"] if state else []
+        snaps: list = state["snapshots"] if state else []
+        stab_state = state["stab"] if state else None
+        step0 = state["step"] if state else 0
+        t, u, d_next = (state["t"], state["u"], state["d_next"]) if state else (0.0, None, None)
+        runtime0 = state.get("runtime_s", 0.0) if state else 0.0
+        n_inc = [0]
+        steps = self.steps()
+        M_data = self.asm.mass_data() if sc.fe.stabilize > 0 else None
+        for k in range(step0, len(steps)):
+            st = steps[k]
+            stab = None
+            if M_data is not None:
+                stab = Stabilization(M_data, fraction=sc.fe.stabilize, max_ratio=sc.fe.max_dissipation_ratio,
+                                     period=st["period"])
+                if stab_state is not None:
+                    stab.c, stab.dissipated = stab_state["c"], stab_state["dissipated"]
+                    stab.period = stab_state["period"]
+                    stab.history = ["reduced"] * stab_state.get("reductions", 0)
+            if k > step0 or state is None:
+                t0 = st["t0"] if k > 0 else 0.0
+                t0 = max(t0, t)
+            else:
+                t0 = t
+            done_t = {s["t"] for s in snaps}
+            targets = [x for x in st["targets"] if x > t0 or (x == t0 and x not in done_t)]
+            if not targets:
+                stab_state = None
+                continue
+            d0 = d_next if (d_next and k == step0 and state) else st["d_max"]
+
+            def ckpt(row, uu, tt, k=k, stab=stab):
+                row = dict(row, step=k)
+                history.append(row)
+                d_next_box[0] = row.get("d_next", st["d_max"])
+                n_inc[0] += 1
+                self._save_checkpoint(out, k, tt, uu, stab, row.get("d_next", st["d_max"]), history, snaps,
+                                      runtime0 + time.perf_counter() - t_start)
+                it = row.get("iterations")
+                eps, s = self._stretch(tt)
+                msg = f"fe: step {k + 1} t {tt:.6g} eps_p {eps:.6g} stretch_y {s:.4g}: {it} Newton its"
+                if "ratio" in row:
+                    msg += f", ALLSD/ALLIE {row['ratio']:.2e}"
+                if row.get("negative"):
+                    msg += ", negative curvature"
+                self.progress(msg)
+                if stop_after is not None and n_inc[0] >= stop_after:
+                    raise SolverError(f"stopped after {stop_after} increments (stop_after)")
+
+            def snap(tt, uu, last_row, k=k, stab=stab):
+                entry = self.snapshot(out, tt, uu, len(snaps))
+                entry["static"] = bool(last_row.get("static", True))
+                snaps.append(entry)
+                self._save_checkpoint(out, k, tt, uu, stab, d_next_box[0], history, snaps,
+                                      runtime0 + time.perf_counter() - t_start)
+                self.progress(f"fe: snapshot {len(snaps)} at eps_p {entry['eps_p']:.6g}, stretch_y "
+                              f"{entry['stretch_y']:.4g}: {entry['pattern']}, amplitude_ptp {entry['amplitude_ptp']:.3g}")
+
+            d_next_box = [d0]
+            base = len(history)
+            res = march(self.asm, self.fixed, self.solver, self.load, targets, t0=t0, u0=u, stab=stab, d0=d0,
+                        d_max=st["d_max"], d_min=1e-6 * st["d_max"],
+                        newton_options={"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio, "max_iter": 15},
+                        inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap)
+            # the complete record of this step (failed attempts, relaxation) replaces the callback rows
+            history[base:] = [dict(h, step=k) for h in res.history]
+            t, u = res.snapshots[-1][0], res.snapshots[-1][1]
+            stab_state = None
+            state = None
+        runtime = runtime0 + time.perf_counter() - t_start
+        files = sorted({f for s in snaps for f in s.get("files", [])})
+        fo.write_csv(out / "history.csv", history)
+        files.append("history.csv")
+        summary = {"model": "fe", "scene": sc.to_dict(), "runtime_s": runtime,
+                   "snapshots": [{k: v for k, v in s.items() if k not in ("files", "t")} for s in snaps],
+                   "files": files + ["summary.json"],
+                   "onset": {"eps_c": self.onset.eps_c, "wavelength": self.onset.wavelength},
+                   "mesh": {**self.size, "dof": self.asm.n_dof, "solver": self.solver_kind},
+                   "memory_estimate_bytes": self.memory["total"],
+                   "increments": sum(1 for h in history if h.get("kind") == "increment" and h.get("ok")),
+                   "newton_iterations": int(sum(h.get("iterations", 0) for h in history if h.get("iterations", 0) > 0)),
+                   "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in history if h.get("ok")] or [0.0]),
+                   "negative_curvature": any(h.get("negative") for h in history)}
+        fo.atomic_write_text(out / "summary.json", fo.dumps(summary))
+        return summary
+
+    # ------------------------------------------------------------------ checkpoints
+    def _save_checkpoint(self, out, step, t, u, stab, d_next, history, snaps, runtime) -> None:
+        st = None if stab is None else {"c": stab.c, "dissipated": stab.dissipated, "period": stab.period,
+                                        "reductions": len(stab.history)}
+        meta = {"scene": self.scene.to_dict(), "step": step, "t": t, "d_next": d_next, "stab": st,
+                "history": history, "snapshots": snaps, "runtime_s": runtime}
+        fo.atomic_savez(out / CHECKPOINT, u=np.asarray(u, dtype=np.float64), meta=np.str_(fo.dumps(meta)))
+
+    def _load_checkpoint(self, out: Path) -> dict:
+        p = out / CHECKPOINT
+        if not p.is_file():
+            raise InputError(f"--resume: no {CHECKPOINT} in {str(out)!r}")
+        with np.load(p, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            u = z["u"].copy()
+        if json.loads(fo.dumps(self.scene.to_dict())) != meta["scene"]:
+            raise InputError(f"--resume: the scene differs from the one of the checkpoint in {str(out)!r}")
+        if u.shape != (self.asm.n_nodes, 3):
+            raise InputError(f"--resume: checkpoint field shape {u.shape} does not match the mesh")
+        meta["u"] = u
+        return meta

@@ -1,0 +1,153 @@
+"""FE outputs: top-surface fields on a regular grid, VTU, history CSV, atomic files, checkpoints.
+
+``wrinkletk/results.py`` (the shared Result/Snapshot writers of DESIGN.md) is not on main
+yet, so the FE model writes its own small set of files here; every write goes to a
+temporary file in the same folder and is renamed into place (``os.replace`` is atomic on
+POSIX), so a killed run never leaves a half-written file.
+
+Surface fields.  Every film element of the top layer is evaluated at the nodes of its top
+face (xi_3 = +1): hex20 at the 3 x 3 points (corners, mid-edges, face centre), hex8 at its
+4 corners, so the values fill the regular lattice of the top face with spacing dx/2
+(hex20) or dx (hex8) in the reference in-plane coordinates (DESIGN.md: wavelengths on
+the reference coordinates).  Values at points shared by neighbouring elements are
+averaged (the height is continuous, the stress is not).
+
+- height w(X, Y) = u_z(X, Y, top) - u_z^hom: the top-surface displacement relative to the
+  flat (homogeneous) state of the same load, plus the imposed noise of the mesh;
+- von Mises stress of the Cauchy stress sigma = P F^T / J, sqrt(3/2 s:s), s = dev sigma
+  (P from :func:`wrinkletk.material.stress` with the element's moduli).
+
+On a periodic mesh the last row and column (images of the first) are dropped, so the
+grid is one period (analysis/field.py convention).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .. import material
+from .elements import shape_hex8, shape_hex20
+from .mesh import FILM, Mesh
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_savez(path: str | Path, **arrays) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def write_csv(path: str | Path, rows: list[dict]) -> None:
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def _top_face_points(element: str):
+    """Local top-face evaluation points (xi, eta, +1) and their lattice offsets (0..m)."""
+    if element == "hex20":
+        offs = [(i, j) for j in range(3) for i in range(3)]
+        xi = np.array([(i - 1.0, j - 1.0, 1.0) for i, j in offs])
+        N, dN = shape_hex20(xi)
+        return np.array(offs), N, dN, 2
+    offs = [(i, j) for j in range(2) for i in range(2)]
+    xi = np.array([(2.0 * i - 1.0, 2.0 * j - 1.0, 1.0) for i, j in offs])
+    N, dN = shape_hex8(xi)
+    return np.array(offs), N, dN, 1
+
+
+def surface_fields(mesh: Mesh, u_full: np.ndarray, u_hom: np.ndarray | None = None,
+                   moduli: tuple | None = None, periodic: bool = False):
+    """(x, y, w, von_mises or None) on the regular top-face lattice (see module docstring).
+
+    u_full, u_hom: (nnode, 3) mesh-node fields; moduli = (mu, K, g) arrays per element
+    (von Mises computed only if given).
+    """
+    nx, ny, nz = mesh.shape
+    top = np.flatnonzero((mesh.cell[:, 2] == nz - 1) & (mesh.layer == FILM))
+    offs, N, dN, m = _top_face_points(mesh.element)
+    NX, NY = m * nx + 1, m * ny + 1
+    wsum = np.zeros((NY, NX))
+    vsum = np.zeros((NY, NX)) if moduli is not None else None
+    cnt = np.zeros((NY, NX))
+    du = u_full - (u_hom if u_hom is not None else 0.0)
+    I = m * mesh.cell[top, 0][:, None] + offs[None, :, 0]
+    J = m * mesh.cell[top, 1][:, None] + offs[None, :, 1]
+    np.add.at(wsum, (J, I), du[mesh.conn[top], 2] @ N.T)
+    np.add.at(cnt, (J, I), 1.0)
+    if vsum is not None:
+        P = np.empty((3, 3))
+        for t, e in enumerate(top):
+            nodes = mesh.conn[e]
+            Xe, ue = mesh.X[nodes], u_full[nodes]
+            for q in range(len(offs)):
+                dNdX = dN[q] @ np.linalg.inv(Xe.T @ dN[q])
+                F = np.eye(3) + ue.T @ dNdX
+                material.stress(F, moduli[0][e], moduli[1][e], moduli[2][e], P)
+                sig = P @ F.T / np.linalg.det(F)
+                sd = sig - np.trace(sig) / 3 * np.eye(3)
+                vsum[J[t, q], I[t, q]] += np.sqrt(1.5 * np.sum(sd * sd))
+    w = wsum / cnt
+    vm = vsum / cnt if vsum is not None else None
+    x = np.linspace(0.0, mesh.Lx, NX)
+    y = np.linspace(0.0, mesh.Ly, NY)
+    if periodic:
+        x, y, w = x[:-1], y[:-1], w[:-1, :-1]
+        vm = vm[:-1, :-1] if vm is not None else None
+    return x, y, w, vm
+
+
+def write_vtu(path: str | Path, mesh: Mesh, u_full: np.ndarray) -> None:
+    """Reference mesh with point data 'u' and cell data 'layer' (meshio; VTK node order = ours)."""
+    import meshio
+
+    kind = "hexahedron20" if mesh.element == "hex20" else "hexahedron"
+    mm = meshio.Mesh(mesh.X, [(kind, mesh.conn.astype(np.int64))], point_data={"u": u_full},
+                     cell_data={"layer": [mesh.layer.astype(np.int32)]})
+    tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}.vtu")
+    meshio.write(str(tmp), mm, file_format="vtu")
+    os.replace(tmp, path)
+
+
+def dumps(obj) -> str:
+    """Strict JSON (non-finite floats as strings, numpy scalars as Python numbers)."""
+
+    def fix(o):
+        if isinstance(o, dict):
+            return {str(k): fix(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [fix(v) for v in o]
+        if isinstance(o, (np.floating, float)):
+            o = float(o)
+            return o if np.isfinite(o) else ("nan" if np.isnan(o) else ("inf" if o > 0 else "-inf"))
+        if isinstance(o, (np.integer,)):
+            return int(o)
+        if isinstance(o, np.bool_):
+            return bool(o)
+        return o
+
+    return json.dumps(fix(obj), indent=2, allow_nan=False)
