@@ -15,13 +15,12 @@ wall clock on a shared 2-core machine (upper bounds).
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 import time
 from pathlib import Path
 
 from wrinkletk import theory
 from wrinkletk.fe.onset import fe_onset
+from wrinkletk.fe.output import write_csv
 
 FULL = (
     # (rule, film_layers, elements_per_wavelength, depth_wavelengths)
@@ -64,10 +63,7 @@ def main(argv=None) -> int:
             print(f"mu {mu:g} {rule:8s} film {fl} epw {epw:2d} H/lam {dw:g}: eps {row['eps_c_fe']:.6f} "
                   f"({row['eps_rel_err']:+.2e}), lambda {row['wavelength_fe']:.4f} "
                   f"({row['wavelength_rel_err']:+.2e}), {dt:.1f} s", flush=True)
-    with open(out / "fe_onset_convergence.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(out / "fe_onset_convergence.csv", rows)
     lines = ["# FE onset vs exact theory (periodic plane-strain strips, homogeneous-state tangent)", "",
              "Command: `.venv/bin/python validation/fe_onset_convergence.py`" + (" --quick" if args.quick else ""),
              "", "Theory at the same depth H and roller bottom; 'depth effect' = theory(H)/theory(inf) - 1.",
