@@ -3,7 +3,8 @@
 Runs the checks listed in the repository's ``validation/suite.toml`` (each a script that
 writes its own report and exits non-zero when an acceptance check fails), logs each
 run, and writes an index ``README.md`` plus ``summary.json`` into the report folder
-(default ``validation/report``).  Exit code 0 when every check passed, 1 otherwise.
+(default ``validation/report`` for --quick, the committed report; ``validation/report-full``
+for --full).  Exit code 0 when every check passed, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ def register(sub) -> None:
     mode = p.add_mutually_exclusive_group(required=True)
     mode.add_argument("--quick", action="store_true", help="the quick suite (about 15 minutes here)")
     mode.add_argument("--full", action="store_true", help="the paper-size suite (hours)")
-    p.add_argument("--out", metavar="DIR", help="report folder (default: SUITE/report)")
+    p.add_argument("--out", metavar="DIR", help="report folder (default: SUITE/report for --quick, "
+                   "SUITE/report-full for --full)")
     p.add_argument("--suite", metavar="DIR", help="folder with suite.toml (default: ./validation or the "
                    "repository's validation/ folder)")
     p.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this check (repeatable)")
@@ -68,7 +70,7 @@ def run(args) -> int:
             if n not in names:
                 raise InputError(f"--only {n!r}: no such check in {mode} mode (available: {', '.join(sorted(names))})")
         checks = [c for c in checks if c["name"] in args.only]
-    out = Path(args.out) if args.out else suite / "report"
+    out = Path(args.out) if args.out else suite / ("report" if mode == "quick" else "report-full")
     if out.exists() and any(out.iterdir()) and not (out / MARKER).exists():
         raise InputError(f"--out = '{out}': exists and was not written by 'wrinkletk validate'; "
                          "choose a new or empty folder")
@@ -92,6 +94,18 @@ def run(args) -> int:
         results.append(dict(name=c["name"], title=c["title"], status=status, seconds=round(dt, 1),
                             log=str((logs / f"{c['name']}.log").relative_to(out))))
 
+    if args.only and (out / "summary.json").exists():
+        # keep the other checks' last results in the index
+        try:
+            prev = json.loads((out / "summary.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            prev = {}
+        if prev.get("mode") == mode:
+            ran = {r["name"] for r in results}
+            order = [c["name"] for c in load_suite(suite) if mode in c]
+            merged = {r["name"]: r for r in prev.get("checks", []) if r["name"] not in ran}
+            merged.update({r["name"]: r for r in results})
+            results = [merged[n] for n in order if n in merged]
     lines = [f"# wrinkletk validation report ({mode})", "",
              "Written by `wrinkletk validate --" + mode + "`; each check's own report is in its folder, "
              "its output in `logs/`.", "", "| check | what | status | time (s) | log |", "|---|---|---|---|---|"]
@@ -99,7 +113,7 @@ def run(args) -> int:
         lines.append(f"| {r['name']} | {r['title']} | {r['status']} | {r['seconds']} | [{r['log']}]({r['log']}) |")
     (out / "README.md").write_text("\n".join(lines) + "\n")
     (out / "summary.json").write_text(json.dumps({"mode": mode, "checks": results}, indent=2) + "\n")
-    failed = [r for r in results if r["status"] != "passed"]
+    failed = [r for r in results if r["status"] != "passed" and (not args.only or r["name"] in args.only)]
     print(f"validate: {len(results) - len(failed)}/{len(results)} checks passed; report {out / 'README.md'}",
           file=sys.stderr)
     return 1 if failed else 0

@@ -51,3 +51,12 @@ def test_validate_refuses_foreign_folder_and_bad_suite(tmp_path, capsys):
     assert "was not written by 'wrinkletk validate'" in capsys.readouterr().err
     assert main(["validate", "--quick", "--suite", str(tmp_path / "nowhere")]) == 2
     assert main(["validate", "--quick", "--suite", str(tmp_path / "suite"), "--only", "nope"]) == 2
+
+
+def test_validate_only_keeps_other_results_in_index(tmp_path):
+    make_suite(tmp_path / "suite", fail=True)
+    out = tmp_path / "report"
+    assert main(["validate", "--quick", "--suite", str(tmp_path / "suite"), "--out", str(out)]) == 1
+    assert main(["validate", "--quick", "--suite", str(tmp_path / "suite"), "--out", str(out), "--only", "ok"]) == 0
+    names = [c["name"] for c in json.loads((out / "summary.json").read_text())["checks"]]
+    assert names == ["ok", "bad"]

@@ -8,7 +8,8 @@ eps_c and wavelength.  Also the depth study (theory at depth H vs H = inf).
 
     .venv/bin/python validation/fe_onset_convergence.py [--out DIR] [--quick]
 
-writes DIR/fe_onset_convergence.csv and .md (default DIR = validation/out).  Timings are
+writes DIR/fe_onset_convergence.csv and .md (default DIR = validation/report/fe).  Exits 1 if a
+Hex20 mesh with >= 10 elements per wavelength misses the theory onset or wavelength by >= 1 %.  Timings are
 wall clock on a shared 2-core machine (upper bounds).
 """
 
@@ -34,7 +35,8 @@ QUICK = [("hex20", 3, n, 3.0) for n in (8, 12)]
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent / "out"))
+    ap.add_argument("--out", default=str(Path(__file__).parent / "report" / "fe"))
+    ap.add_argument("--full", action="store_true", help="the full table (default unless --quick)")
     ap.add_argument("--quick", action="store_true", help="two meshes only")
     ap.add_argument("--mu-ratios", default="10,100")
     args = ap.parse_args(argv)
@@ -80,7 +82,12 @@ def main(argv=None) -> int:
             f"{r['seconds']:.1f} |")
     (out / "fe_onset_convergence.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {out / 'fe_onset_convergence.csv'} and .md")
-    return 0
+    bad = [r for r in rows if r["rule"] == "hex20" and r["elements_per_wavelength"] >= 10
+           and not (abs(r["eps_rel_err"]) < 0.01 and abs(r["wavelength_rel_err"]) < 0.01)]
+    for r in bad:
+        print(f"FAIL: mu {r['mu_ratio']:g} hex20 epw {r['elements_per_wavelength']}: eps err "
+              f"{r['eps_rel_err']:+.2e}, wavelength err {r['wavelength_rel_err']:+.2e} (>= 1 %)")
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
