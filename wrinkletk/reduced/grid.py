@@ -48,7 +48,8 @@ class Grid:
     """An nx x ny periodic grid of size Lx x Ly (units of h) with planned real FFTs.
 
     Arrays in real space are (ny, nx); in Fourier space (ny, nx//2 + 1).  Plans are built once
-    (FFTW_MEASURE unless ``effort`` says otherwise) and reused; threads = cores.
+    (planner ``effort``, default FFTW_ESTIMATE: planning is then instant) and reused; ``threads`` as given
+    (the model passes 1 by default, see :func:`wrinkletk.reduced.model.grid_for`).
     """
 
     def __init__(self, Lx: float, Ly: float, nx: int, ny: int, effort: str = "FFTW_ESTIMATE",
