@@ -98,6 +98,22 @@ def _run_point(args):
     return summary
 
 
+def _onset_curve(points) -> dict:
+    """The exact onset eps_c(mu_ratio) over the swept ratios, if the other material keys are fixed."""
+    import numpy as np
+
+    from wrinkletk import theory
+
+    scenes = [sc for _, sc in points]
+    fixed = {(sc.material.K_over_mu, sc.material.energy_per, sc.geometry.depth) for sc in scenes}
+    ratios = sorted({sc.material.mu_ratio for sc in scenes})
+    if len(fixed) != 1 or len(ratios) < 2:
+        return {}
+    kom, conv, depth = fixed.pop()
+    xs = np.geomspace(ratios[0], ratios[-1], 24)
+    return {"exact onset eps_c": (xs, [theory.onset(r, kom, depth, conv).eps_c for r in xs])}
+
+
 def run(args) -> int:
     if args.model != "reduced":
         raise InputError("--model fe: the FE model cannot be swept yet (not on this branch); use --model reduced")
@@ -109,6 +125,8 @@ def run(args) -> int:
         scene = base.with_overrides(overrides)  # validates every point before anything runs
         points.append((dict(zip([n for n, _ in vary], combo)), scene))
     out = Path(args.out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise InputError(f"--out = '{out}': exists and is not empty; choose a new folder (nothing is overwritten)")
     out.mkdir(parents=True, exist_ok=True)
     workers = args.workers or os.cpu_count() or 1
     if workers < 1:
@@ -148,7 +166,8 @@ def run(args) -> int:
     if len({p["mu_ratio"] for p in prow}) > 1 or len({p["eps_p"] for p in prow}) > 1:
         from wrinkletk.plotting import phase_diagram
 
-        png = str(phase_diagram(prow, out / "phase_diagram.png", title="reduced model sweep"))
+        png = str(phase_diagram(prow, out / "phase_diagram.png", title="reduced model sweep",
+                                curves=_onset_curve(points)))
     result = {"csv": str(csv_path), "png": png, "points": rows}
     if args.json:
         print_json(result)

@@ -92,3 +92,20 @@ def test_sweep_csv_and_phase_diagram(tmp_path, capsys):
 def test_sweep_bad_vary_exits_2(capsys):
     assert main(["sweep", "--vary", "material.mu_ratio=0.5,10"]) == 2
     assert "material.mu_ratio" in capsys.readouterr().err
+
+
+def test_sweep_refuses_non_empty_out_and_draws_onset(tmp_path):
+    from wrinkletk_cli.main import main
+
+    out = tmp_path / "sw"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    assert main(["sweep", "--vary", "material.mu_ratio=5,10", "--out", str(out)]) == 2
+    assert (out / "keep.txt").read_text() == "mine"
+    from wrinkletk_cli.cmd_sweep import _onset_curve
+    from wrinkletk.scene import Scene
+    from wrinkletk import theory
+
+    pts = [({}, Scene.default().with_overrides([f"material.mu_ratio={r}"])) for r in (5.0, 100.0)]
+    (label, (xs, ys)), = _onset_curve(pts).items()
+    assert ys[0] == theory.onset(5.0).eps_c and abs(ys[-1] - theory.onset(100.0).eps_c) < 1e-12

@@ -11,7 +11,7 @@ B. Run time vs error on a 16 x 16 wavelength box at mu_ratio 10, eps_p = 1.05 ep
 
 Writes reduced_bench_fig3c.csv, reduced_bench_error.csv and reduced_bench_error.png in --out.
 
-    .venv/bin/python validation/reduced_bench.py --out validation/out/bench
+    .venv/bin/python validation/reduced_bench.py --out validation/report-full/reduced/bench
 """
 
 import argparse
@@ -129,7 +129,7 @@ def part_b(out, ppws, rtols):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="validation/out/bench")
+    ap.add_argument("--out", default="validation/report-full/reduced/bench")
     ap.add_argument("--ppw", default="8,10", help="part A resolutions")
     ap.add_argument("--no-accelerate", action="store_true", help="part A with the plain gradient flow")
     ap.add_argument("--skip-a", action="store_true")

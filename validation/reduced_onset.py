@@ -6,7 +6,7 @@ with plain FvK, against ``wrinkletk.theory.onset``; then runs from noise on an 8
 box at 0.95 and 1.05 eps_c (noise decays / wrinkles at the theory wavelength, within 3 %).
 Writes reduced_onset.csv in --out and prints the table.
 
-    .venv/bin/python validation/reduced_onset.py --out validation/out
+    .venv/bin/python validation/reduced_onset.py --out validation/report/reduced
 """
 
 import argparse
@@ -33,7 +33,7 @@ def run_box(mu, ep, factor, eps_c, lam, ppw):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="validation/out")
+    ap.add_argument("--out", default="validation/report/reduced")
     ap.add_argument("--ppw", type=float, default=12.0)
     ap.add_argument("--no-runs", action="store_true", help="skip the runs from noise")
     a = ap.parse_args(argv)

@@ -12,7 +12,7 @@ Fig. 5: one-step vs sequential loading, same domain and noise (paper: 42 + 41 de
 Energy per expanded volume (the project default), K/mu = 20, half-space, seed 0, 1 % h noise.
 Writes PNGs and reduced_paper.json under --out and prints a table (stderr: progress).
 
-    .venv/bin/python validation/reduced_paper.py --figs 3,4,5 --out validation/out/reduced_paper
+    .venv/bin/python validation/reduced_paper.py --figs 3,4,5 --out validation/report-full/reduced/reduced_paper
 """
 
 import argparse
@@ -51,7 +51,7 @@ def run(name, overrides, out, ppw):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--figs", default="3,4,5")
-    ap.add_argument("--out", default="validation/out/reduced_paper")
+    ap.add_argument("--out", default="validation/report-full/reduced/reduced_paper")
     ap.add_argument("--ppw", type=float, default=10.0, help="points per wavelength (default 10)")
     ap.add_argument("--plain", action="store_true", help="Fig. 5 with the plain gradient flow (no momentum)")
     a = ap.parse_args(argv)

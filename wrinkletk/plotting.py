@@ -55,9 +55,14 @@ def height_map(w: np.ndarray, x: np.ndarray, y: np.ndarray, path: str | Path, ti
 
 
 def phase_diagram(rows: list[dict], path: str | Path, x: str = "mu_ratio", y: str = "eps_p",
-                  title: str = "", dpi: int = 110) -> Path:
-    """Scatter of sweep results in (x, y), coloured by ``pattern`` (log x axis when x > 0 spans a decade)."""
+                  title: str = "", dpi: int = 110, curves: dict | None = None) -> Path:
+    """Scatter of sweep results in (x, y), coloured by ``pattern`` (log x axis when x > 0 spans a decade).
+
+    ``curves``: optional {label: (xs, ys)} drawn as lines (e.g. the exact onset eps_c(mu_ratio)).
+    """
     fig, ax = plt.subplots(figsize=(6.0, 4.5))
+    for label, (cx, cy) in (curves or {}).items():
+        ax.plot(cx, cy, "k--", lw=1.0, label=label)
     seen = set()
     for r in rows:
         p = r.get("pattern")
@@ -72,6 +77,6 @@ def phase_diagram(rows: list[dict], path: str | Path, x: str = "mu_ratio", y: st
     ax.set_ylabel(y)
     if title:
         ax.set_title(title, fontsize=9)
-    if seen:
+    if seen or curves:
         ax.legend(fontsize=8, title="pattern")
     return _save(fig, path, dpi)

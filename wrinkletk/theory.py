@@ -300,9 +300,17 @@ def classical_onset(mu_ratio: float, K_over_mu: float = 20.0, energy_per: str = 
 
 def onset(mu_ratio: float, K_over_mu: float = 20.0, depth: float = math.inf,
           energy_per: str = "expanded") -> Onset:
-    """Exact finite-strain onset (eps_c, k_c): minimum of :func:`neutral_curve` over k."""
+    """Exact finite-strain onset (eps_c, k_c): minimum of :func:`neutral_curve` over k.
+
+    Results are cached per (mu_ratio, K_over_mu, depth, energy_per): callers (models,
+    analysis, CLI) may ask repeatedly without cost.
+    """
     _check_inputs(mu_ratio, K_over_mu, depth, energy_per)
-    mu_ratio, K_over_mu, depth = float(mu_ratio), float(K_over_mu), float(depth)
+    return _onset(float(mu_ratio), float(K_over_mu), float(depth), str(energy_per))
+
+
+@lru_cache(maxsize=256)
+def _onset(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str) -> Onset:
     eps_fvk, lam_fvk = classical_onset(mu_ratio, K_over_mu, energy_per)
     k0 = 2.0 * math.pi / lam_fvk
 
