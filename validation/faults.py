@@ -387,7 +387,7 @@ def screen_out_not_empty(o, w):
     (w / "r" / "summary.json").write_text('{"precious": true}\n')
     (w / "r" / "notes.txt").write_text("my notes\n")
     args = ["screen", *SCREEN, "--out", "r"]
-    o.command, o.expect = show(args), (2,)
+    o.command, o.expect = show(args) + "   # r/ holds summary.json, notes.txt", (2,)
     simple(o, w, args)
 
 
@@ -395,7 +395,7 @@ def screen_out_not_empty(o, w):
 def screen_out_is_file(o, w):
     (w / "r").write_text("a file\n")
     args = ["screen", *SCREEN, "--out", "r"]
-    o.command, o.expect = show(args), (2,)
+    o.command, o.expect = show(args) + "   # r is a file", (2,)
     simple(o, w, args)
 
 
@@ -550,7 +550,7 @@ def fe_stop_then_resume(o, w):
                     + (f"resume exit {r.returncode}; " if r.returncode else "") + note)
 
 
-@case("resume", full_only=True)
+@case("resume")
 def fe_sigkill_then_resume(o, w):
     """A real kill (SIGKILL) once the second checkpoint exists, then --resume."""
     ref = fe_reference(w)
@@ -685,7 +685,7 @@ def write_report(outs: list[Outcome], out: Path) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report/faults")
-    ap.add_argument("--full", action="store_true", help="also the slow cases (a real SIGKILL mid-run)")
+    ap.add_argument("--full", action="store_true", help="also the cases marked full_only (none at present)")
     ap.add_argument("--only", help="comma-separated case names")
     ap.add_argument("--strict", action="store_true", help="known failures fail the exit code too")
     a = ap.parse_args(argv)
