@@ -1,0 +1,297 @@
+"""Numerical stability under stress (issue 6 item 5): exact theory and the reduced model.
+
+Theory: ``wrinkletk.reduced.onset.onset`` (exact finite-strain onset) at mu_ratio 1.5..1e4, K/mu 5..1000,
+both energy conventions: finite, positive eps_c and wavelength; eps_c falls as the ratio grows.
+Reduced model, small periodic boxes (a few theory wavelengths, few points per wavelength in quick mode):
+mu_ratio 1.5..1e4, K/mu 5..1000, noise 1e-4..0.1 h, deep post-buckling (3 and 5 x eps_c), large sequential
+stretches, time-step controls (stabiliser 0 / 100, no acceleration, rtol 1e-8 / 0.1, max_steps 5).
+For every case the outcome is either a run that stopped for a stated reason (steady / flat, or max_steps
+where the case caps it) or a clean InputError/SolverError with a message; never NaN. Asserted per case:
+  * every field written to disk is finite (loaded through ``wrinkletk.analysis.load_field``, which rejects
+    NaN/inf), energies and descriptors finite;
+  * the energy is non-increasing within every load stage (every accepted step, recorded by the progress
+    callback; tolerance 1e-12 relative, the stepper's own acceptance test);
+  * the expected outcome: flat below the onset, wrinkled (rms > 0.05 h) above it, at the theory wavelength
+    within 10 % (box-quantised) up to 2 eps_c (deeper, the wavelength is reported, not asserted: period
+    doubling and localisation are expected there, paper Fig. 4), converged (steady) unless the case caps
+    the steps; a clean InputError where eps_p leaves the allowed range.
+Writes stress.md and stress.csv into --out.
+
+    .venv/bin/python validation/stress.py --out validation/report/stress [--full]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wrinkletk.analysis import load_field
+from wrinkletk.errors import InputError, SolverError
+from wrinkletk.reduced import onset as onset_link
+from wrinkletk.reduced.model import ReducedModel
+from wrinkletk.results import write_result
+from wrinkletk.scene import Scene
+
+
+def theory_rows(full: bool):
+    rows, bad = [], []
+    mus = (1.5, 2, 5, 10, 30, 100, 300, 1000, 3000, 1e4) if full else (1.5, 5, 10, 100, 1000, 1e4)
+    Ks = (5, 10, 20, 100, 1000) if full else (5, 20, 1000)
+    for ep in ("expanded", "reference"):
+        for K in Ks:
+            prev = None
+            for mu in mus:
+                t = time.perf_counter()
+                try:
+                    e, k, src = onset_link.onset(mu, K, math.inf, ep)
+                    lam = 2 * math.pi / k
+                    ok = math.isfinite(e) and math.isfinite(lam) and 0 < e < 1 and lam > 0
+                    note = "" if ok else "non-finite or out of range"
+                    if ok and prev is not None and not e < prev:
+                        ok, note = False, f"eps_c not decreasing with mu_ratio ({e:.4g} >= {prev:.4g})"
+                    prev = e
+                    out = "finite" if ok else "FAIL"
+                except (InputError, SolverError) as exc:
+                    e = lam = math.nan
+                    ok, out, note = False, "error", str(exc)
+                rows.append(dict(kind="theory", case=f"onset {ep} K/mu={K:g} mu={mu:g}", energy_per=ep, K_over_mu=K,
+                                 mu_ratio=mu, eps_c=e, wavelength=lam, outcome=out, ok=ok, note=note,
+                                 seconds=round(time.perf_counter() - t, 2)))
+                if not ok:
+                    bad.append(rows[-1]["case"] + ": " + note)
+    return rows, bad
+
+
+class Recorder:
+    """Progress callback: every accepted step's energy, per stage."""
+
+    def __init__(self):
+        self.stages: dict[str, list[float]] = {}
+
+    def __call__(self, label, info, E, res):
+        self.stages.setdefault(label, []).append(float(E))
+
+    def worst_rise(self) -> float:
+        worst = 0.0
+        for E in self.stages.values():
+            E = np.asarray(E)
+            if len(E) > 1:
+                rise = (E[1:] - E[:-1]) / np.maximum(np.abs(E[:-1]), 1e-300)
+                worst = max(worst, float(np.max(rise)))
+        return worst
+
+
+def reduced_case(name, mu, factor, *, K=20.0, ep="expanded", noise=0.01, n_lambda=4, ppw=8.0, extra=(),
+                 expect="wrinkled", steps_capped=False):
+    return dict(name=name, mu=mu, factor=factor, K=K, ep=ep, noise=noise, n_lambda=n_lambda, ppw=ppw,
+                extra=list(extra), expect=expect, steps_capped=steps_capped)
+
+
+def reduced_cases(full: bool):
+    ppw = 12.0 if full else 8.0
+    nl = 6 if full else 4
+    C = []
+    for mu in ((1.5, 2, 5, 10, 30, 100, 300, 1000, 3000, 1e4) if full else (1.5, 5, 10, 100, 1000, 1e4)):
+        C.append(reduced_case(f"mu_ratio {mu:g}", mu, 1.3, ppw=ppw, n_lambda=nl))
+    C.append(reduced_case("mu_ratio 1.5 reference", 1.5, 1.3, ep="reference", ppw=ppw, n_lambda=nl))
+    C.append(reduced_case("mu_ratio 1e4 reference", 1e4, 1.3, ep="reference", ppw=ppw, n_lambda=nl))
+    for K in ((5, 10, 100, 1000) if full else (5, 1000)):
+        for mu in ((10, 1000) if full else (10,)):
+            C.append(reduced_case(f"K/mu {K:g} mu {mu:g}", mu, 1.3, K=K, ppw=ppw, n_lambda=nl))
+    for a in ((1e-4, 1e-3, 0.1) if full else (1e-4, 0.1)):
+        C.append(reduced_case(f"noise {a:g} h above onset", 10, 1.3, noise=a, ppw=ppw, n_lambda=nl))
+    C.append(reduced_case("noise 0.1 h below onset", 10, 0.9, noise=0.1, ppw=ppw, n_lambda=nl, expect="flat"))
+    C.append(reduced_case("below onset mu 1000", 1000, 0.9, ppw=ppw, n_lambda=nl, expect="flat"))
+    for f in ((2, 3, 4, 5) if full else (3, 5)):
+        for mu in ((5, 10, 100, 1000) if full else (10, 1000)):
+            C.append(reduced_case(f"deep post-buckling {f} eps_c mu {mu:g}", mu, f, ppw=ppw, n_lambda=nl))
+    for sy in ((0.1, 0.2, 0.5, 1.0) if full else (0.2, 0.5)):
+        C.append(reduced_case(f"sequential stretch_y {sy:g}", 10, 2.0, ppw=ppw, n_lambda=nl,
+                              extra=["loading.protocol='sequential'", f"loading.stretch_y={sy}"]))
+    C.append(reduced_case("stabilizer 0", 10, 1.5, ppw=ppw, n_lambda=nl, extra=["reduced.stabilizer=0.0"]))
+    C.append(reduced_case("stabilizer 100", 10, 1.5, ppw=ppw, n_lambda=nl, extra=["reduced.stabilizer=100.0"]))
+    C.append(reduced_case("no acceleration", 10, 1.5, ppw=ppw, n_lambda=nl, extra=["reduced.accelerate=false"]))
+    C.append(reduced_case("rtol 1e-8", 10, 1.5, ppw=ppw, n_lambda=nl, extra=["reduced.rtol=1e-8"]))
+    C.append(reduced_case("rtol 0.1", 10, 1.5, ppw=ppw, n_lambda=nl, extra=["reduced.rtol=0.1"], expect="any"))
+    C.append(reduced_case("max_steps 5", 10, 1.5, ppw=ppw, n_lambda=nl, extra=["reduced.max_steps=5"],
+                          expect="any", steps_capped=True))
+    C.append(reduced_case("ppw 4 (coarse)", 10, 1.5, ppw=4.0, n_lambda=nl))
+    C.append(reduced_case("3 eps_c mu 1.5 reference (eps_p > 1)", 1.5, 3, ep="reference", ppw=ppw, n_lambda=nl,
+                          expect="error"))
+    if full:
+        C.append(reduced_case("ppw 32 (fine)", 10, 1.5, ppw=32.0, n_lambda=nl))
+    return C
+
+
+def run_reduced(c, tmp: Path):
+    t0 = time.perf_counter()
+    eps_c, k_c, _ = onset_link.onset(c["mu"], c["K"], math.inf, c["ep"])
+    lam = 2 * math.pi / k_c
+    L = c["n_lambda"] * lam
+    eps = c["factor"] * eps_c
+    row = dict(kind="reduced", case=c["name"], energy_per=c["ep"], K_over_mu=c["K"], mu_ratio=c["mu"],
+               eps_c=eps_c, wavelength=lam, eps_p=eps, noise=c["noise"], box=f"{c['n_lambda']}x{c['n_lambda']} lambda",
+               ppw=c["ppw"], extra=" ".join(c["extra"]))
+    notes, ok = [], True
+    rec = Recorder()
+    try:
+        sc = Scene.default().with_overrides([
+            f"material.mu_ratio={c['mu']}", f"material.K_over_mu={c['K']}", f"material.energy_per='{c['ep']}'",
+            f"geometry.Lx={L}", f"geometry.Ly={L}", f"loading.eps_p=[{eps}]", f"imperfection.amplitude={c['noise']}",
+            f"reduced.points_per_wavelength={c['ppw']}", "output.plots=false", *c["extra"]])
+        res = ReducedModel(sc, progress=rec).run()
+        write_result(res, tmp / "run", fields=True, plots=False)
+    except (InputError, SolverError) as exc:
+        row.update(outcome=f"clean {type(exc).__name__}", message=str(exc).splitlines()[0][:200],
+                   ok=c["expect"] in ("error", "any"),
+                   seconds=round(time.perf_counter() - t0, 1))
+        if not row["ok"]:
+            row["note"] = f"expected {c['expect']}, got {type(exc).__name__}"
+        else:
+            row["note"] = ""
+        return row
+    if c["expect"] == "error":
+        notes.append("expected a clean error, the run went through")
+        ok = False
+    s = res.summary()["snapshots"]
+    fin = s[-1]
+    # finiteness: fields on disk, energies, descriptors
+    for sn in s:
+        try:
+            f = load_field(sn["field"])
+            if not np.all(np.isfinite(f.w)):
+                raise InputError("non-finite w")
+        except InputError as exc:
+            ok = False
+            notes.append(f"field {Path(sn['field']).name}: {exc}")
+        if not math.isfinite(sn["energy"]):
+            ok = False
+            notes.append(f"energy {sn['energy']}")
+        for key in ("amplitude_rms", "amplitude_ptp"):
+            if not (isinstance(sn[key], (int, float)) and math.isfinite(sn[key])):
+                ok = False
+                notes.append(f"{key} {sn[key]}")
+    rise = rec.worst_rise()
+    if rise > 1e-12:
+        ok = False
+        notes.append(f"energy rose by {rise:.2e} (relative) within a stage")
+    stops = [sn.get("stop") for sn in s]
+    converged = all(x in ("steady", "flat") for x in stops)
+    if not converged and not c["steps_capped"]:
+        ok = False
+        notes.append(f"not converged: stop {stops}")
+    if c["steps_capped"] and stops[-1] != "max_steps":
+        ok = False
+        notes.append(f"max_steps cap not reported (stop {stops[-1]})")
+    pat, rms, wl = fin["pattern"], fin["amplitude_rms"], fin["wavelength"]
+    if c["expect"] == "flat" and not (fin.get("stop") == "flat" or rms < 1e-3):
+        ok = False
+        notes.append(f"expected flat, rms {rms:.3g}")
+    if c["expect"] == "wrinkled":
+        if not rms > 0.05:
+            ok = False
+            notes.append(f"expected wrinkles, rms {rms:.3g}")
+        elif c["factor"] <= 2.0 and not (isinstance(wl, float) and abs(wl / lam - 1) <= 0.10):
+            ok = False
+            notes.append(f"wavelength {wl} vs theory {lam:.4g} (10 %)")
+    outcome = ("converged" if converged else f"stopped ({stops[-1]})") + (f", {pat}" if pat else "")
+    row.update(outcome=outcome, message="", stop="/".join(map(str, stops)),
+               steps=sum(int(sn.get("steps", 0)) for sn in s), energy=fin["energy"], amplitude_rms=rms,
+               wavelength_run=wl, energy_max_rise=rise, ok=ok, note="; ".join(notes),
+               seconds=round(time.perf_counter() - t0, 1))
+    return row
+
+
+def fmt(v):
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="validation/report/stress")
+    ap.add_argument("--full", action="store_true", help="wider ranges, larger boxes, finer grids")
+    ap.add_argument("--only", help="substring of the reduced case names to run (debugging)")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_all = time.perf_counter()
+    trows, tbad = theory_rows(a.full)
+    print(f"theory: {sum(r['ok'] for r in trows)}/{len(trows)} finite and monotone", file=sys.stderr)
+    rrows = []
+    for c in reduced_cases(a.full):
+        if a.only and a.only not in c["name"]:
+            continue
+        with tempfile.TemporaryDirectory() as d:
+            r = run_reduced(c, Path(d))
+        rrows.append(r)
+        print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
+              f"({r['seconds']} s)", file=sys.stderr, flush=True)
+    keys = ["kind", "case", "energy_per", "K_over_mu", "mu_ratio", "eps_c", "wavelength", "eps_p", "noise", "box", "ppw",
+            "extra", "outcome", "message", "stop", "steps", "energy", "amplitude_rms", "wavelength_run",
+            "energy_max_rise", "ok", "note", "seconds"]
+    with open(out / "stress.csv", "w", newline="") as fh:
+        wr = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+        wr.writeheader()
+        for r in trows + rrows:
+            wr.writerow({k: r.get(k, "") for k in keys})
+    n_ok = sum(r["ok"] for r in rrows)
+    L = ["# Numerical stability under stress (issue 6 item 5)", "",
+         f"Mode: {'full' if a.full else 'quick'}; {time.perf_counter() - t_all:.0f} s. Written by `validation/stress.py`; "
+         "all rows in `stress.csv`.", "",
+         "## Exact onset theory", "",
+         f"{sum(r['ok'] for r in trows)}/{len(trows)} (convention, K/mu, mu_ratio) points give a finite eps_c in (0, 1) "
+         "and a finite wavelength, with eps_c strictly decreasing in mu_ratio at fixed K/mu.", ""]
+    L += ["| energy_per | K/mu | " + " | ".join(f"mu {m:g}" for m in sorted({r['mu_ratio'] for r in trows})) + " |",
+          "|---|---|" + "---|" * len({r['mu_ratio'] for r in trows})]
+    for ep in ("expanded", "reference"):
+        for K in sorted({r["K_over_mu"] for r in trows}):
+            cells = [f"{r['eps_c']:.4g} / {r['wavelength']:.3g}" + ("" if r["ok"] else " FAIL")
+                     for r in trows if r["energy_per"] == ep and r["K_over_mu"] == K]
+            L.append(f"| {ep} | {K:g} | " + " | ".join(cells) + " |")
+    L += ["", "(cells: eps_c / wavelength in h)", "", "## Reduced model", "",
+          f"**{n_ok}/{len(rrows)} cases pass.** Each: box of a few theory wavelengths, eps_p = factor x eps_c; "
+          "pass = every field file finite, energies finite and non-increasing within every stage, and the expected "
+          "outcome (wrinkled above onset, at the theory wavelength within 10 % up to 2 eps_c; deeper the wavelength "
+          "is reported, not asserted, as period doubling / localisation is expected there; flat below; converged "
+          "unless capped; or a clean error). Pattern labels are not asserted: a 4 x 4 wavelength box is too small "
+          "to classify (mostly 'mixed').", "",
+          "| case | mu | K/mu | eps_p/eps_c | noise (h) | grid | outcome | steps | rms (h) | wavelength / theory "
+          "| max dE/E rise | s | status |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rrows:
+        wl = r.get("wavelength_run")
+        ratio = f"{wl / r['wavelength']:.3f}" if isinstance(wl, float) and math.isfinite(wl) else "-"
+        st = "pass" if r["ok"] else "FAIL: " + r.get("note", "")
+        L.append(f"| {r['case']} | {r['mu_ratio']:g} | {r['K_over_mu']:g} | {r['eps_p'] / r['eps_c']:.2f} | "
+                 f"{r['noise']:g} | {r['box']}, {r['ppw']:g} ppw | {r['outcome']}"
+                 + (f": {r['message']}" if r.get("message") else "")
+                 + f" | {r.get('steps', '-')} | {fmt(r.get('amplitude_rms', '-'))} | {ratio} | "
+                 f"{fmt(r.get('energy_max_rise', '-'))} | {r['seconds']} | {st} |")
+    deep = [r for r in rrows if "deep" in r["case"] and isinstance(r.get("amplitude_rms"), float)]
+    if deep:
+        big = max(deep, key=lambda r: r["amplitude_rms"])
+        slope = 2 * math.pi * math.sqrt(2) * big["amplitude_rms"] / big["wavelength"]
+        L += ["", f"Caveat: finite and converged is not the same as physical. Deep in post-buckling the reduced "
+              f"(von Karman) model reaches rms {big['amplitude_rms']:.3g} h ({big['case']}), a slope of order "
+              f"{slope:.2g}, far beyond the small-slope assumption; its deep post-buckling amplitudes and "
+              "wavelengths need the FE model (issue 6 item 3) before they are trusted."]
+    (out / "stress.md").write_text("\n".join(L) + "\n")
+    bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows if not r["ok"]]
+    print(f"stress: theory {sum(r['ok'] for r in trows)}/{len(trows)}, reduced {n_ok}/{len(rrows)} pass; "
+          f"report {out / 'stress.md'}")
+    for b in bad:
+        print("FAILED: " + b)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
