@@ -1,0 +1,198 @@
+"""The paper, side by side (issue 6 item 2): paper's results, exact onset, reduced model outcomes.
+
+Gathers the paper's scenes and results (PHYSICS.md Sec. 2), the exact onset in both energy conventions
+(``wrinkletk.reduced.onset.onset``; the paper states no onset value, so the conventions are judged by
+whether the paper's wrinkled states lie above the onset), and the reduced model's outcomes from the
+full-size runs in validation/report-full/reduced/**/summary.json (``wrinkletk validate --full``; a
+missing run is said so, never filled in). FE: not at paper size on this machine (see fe_onset for the
+cross-check that exists). Writes paper_table.md and paper_table.csv into --out.
+
+Acceptance (exit 1 on failure): the exact onset is finite for every row, the convention verdict is
+computed from it (the paper's Fig. 4a and Fig. 5 hexagons at eps_p 0.13 / 0.08 must lie above eps_c in
+the convention we call reproducing), every reduced summary that exists parses. Mismatches with the paper
+are reported, not failed: they are findings.
+
+    .venv/bin/python validation/paper_table.py --out validation/report/paper
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+from wrinkletk.reduced import onset as onset_link
+
+HERE = Path(__file__).resolve().parent
+FULL = HERE / "report-full" / "reduced"
+
+# scene, mu, size, paper's eps_p, paper's result, reduced summary (relative to FULL), snapshot index
+ROWS = [
+    dict(scene="Fig. 3a", mu=1000, size="800 x 800", eps=0.004,
+         paper="random labyrinth-like, no clear hexagons or squares first",
+         run="reduced_paper/fig3_mu1000", snap=-1),
+    dict(scene="Fig. 3b", mu=100, size="800 x 800", eps=None, paper="mixed hexagons and squares, labyrinths starting "
+         "(short range near onset)", run="reduced_paper/fig3_mu100", snap=-1),
+    dict(scene="Fig. 3c", mu=10, size="800 x 800", eps=None, paper="hexagon dominated, with 5-7 defects",
+         run="reduced_paper/fig3_mu10", snap=-1),
+    dict(scene="Fig. 4a", mu=5, size="240 x 240", eps=0.13, paper="hexagons", run="reduced_paper/fig4", snap=0.13),
+    dict(scene="Fig. 4b", mu=5, size="240 x 240", eps=0.17, paper="segmented labyrinth; localisation starts at "
+         "heptagons", run="reduced_paper/fig4", snap=0.17),
+    dict(scene="Fig. 5 two-step", mu=None, size="not stated", eps=0.08, paper="sequential: one 5-7 pair",
+         run="reduced_paper_fig5/fig5_sequential", snap=-1),
+    dict(scene="Fig. 5 one-step", mu=None, size="not stated", eps=0.08, paper="one-step: 42 pentagons + 41 heptagons",
+         run="reduced_paper_fig5/fig5_one_step", snap=-1),
+]
+
+# what we say about each row once the numbers are in (kept next to the data so it is reviewed with it)
+VERDICT = {
+    "Fig. 3a": lambda s: ("match" if s["pattern"] == "labyrinth" else f"MISMATCH: {s['pattern']}",
+                          "labyrinth with many 5/7 cells, as the paper"),
+    "Fig. 3b": lambda s: ("match" if s["pattern"] in ("mixed", "squares") else f"MISMATCH: {s['pattern']}",
+                          f"the paper sees hexagons and squares mixed; ours has {s['counts']['4']} 4-cells and "
+                          f"{s['counts']['8']} 8-cells of {sum(s['counts'].values())}: squares essentially absent"),
+    "Fig. 3c": lambda s: ("match" if s["pattern"] == "hexagons" else f"MISMATCH: {s['pattern']}",
+                          "hexagon dominated with 5-7 dislocations, as the paper"),
+    "Fig. 4a": lambda s: ("match" if s["pattern"] == "hexagons" else f"MISMATCH: {s['pattern']}", ""),
+    "Fig. 4b": lambda s: ("partial" if s["pattern"] in ("mixed", "labyrinth") else f"MISMATCH: {s['pattern']}",
+                          "hexagons break up into a mixed/labyrinth state between 0.15 and 0.16 (paper: between "
+                          "0.13 and 0.17); localisation is not captured: a small-slope FvK model cannot localise"),
+    "Fig. 5 two-step": lambda s: ("match (0 vs 1 pair)" if s["defects"] <= 2 else f"MISMATCH: {s['defects']}",
+                                  "sequential loading heals the lattice; ours is defect free, the paper keeps one pair"),
+    "Fig. 5 one-step": lambda s: ("MISMATCH in count" if abs(s["defects"] - 83) > 20 else "match",
+                                  "same qualitative contrast; fewer defects than the paper's 83, in a periodic box of "
+                                  "a different (unstated in the paper) size and ratio mu 10 (assumed), so 5 = 7 by "
+                                  "topology there while a roller domain need not balance (42 vs 41)"),
+}
+
+
+def snapshot_of(summary, which):
+    snaps = summary["snapshots"]
+    if isinstance(which, float):
+        return min(snaps, key=lambda s: abs(s["eps_p"] - which))
+    return snaps[which]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="validation/report/paper")
+    ap.add_argument("--runs", default=str(FULL), help="folder of the full-size reduced runs")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = Path(a.runs)
+    bad, rows = [], []
+    for r in ROWS:
+        mu = r["mu"] or 10.0
+        on = {ep: onset_link.onset(mu, 20.0, math.inf, ep) for ep in ("reference", "expanded")}
+        for ep, (e, k, _) in on.items():
+            if not (math.isfinite(e) and 0 < e < 1 and math.isfinite(k)):
+                bad.append(f"{r['scene']}: onset {ep} not finite")
+        row = dict(scene=r["scene"], mu_ratio=r["mu"] or "10 (assumed)", size=r["size"], paper=r["paper"],
+                   eps_c_reference=on["reference"][0], eps_c_expanded=on["expanded"][0],
+                   wavelength_expanded=2 * math.pi / on["expanded"][1])
+        p = runs / r["run"] / "summary.json"
+        if p.is_file():
+            try:
+                summ = json.loads(p.read_text())
+            except ValueError as exc:
+                bad.append(f"{p}: not valid JSON ({exc})")
+                summ = None
+        else:
+            summ = None
+        if summ:
+            s = snapshot_of(summ, r["snap"])
+            eps = s["eps_p"]
+            v, why = VERDICT[r["scene"]](s)
+            png = Path(s["field"]).with_suffix(".png").name
+            png_path = p.parent / png
+            row.update(eps_p=eps, eps_over_c_reference=eps / on["reference"][0],
+                       eps_over_c_expanded=eps / on["expanded"][0], L=summ["scene"]["geometry"]["Lx"],
+                       energy_per=summ["scene"]["material"]["energy_per"], pattern=s["pattern"],
+                       counts=" ".join(f"{n}:{c}" for n, c in s["counts"].items()), defects=s["defects"],
+                       wavelength=s["wavelength"], verdict=v, why=why,
+                       png=os.path.relpath(png_path, out) if png_path.is_file() else "")
+        else:
+            eps = r["eps"]
+            row.update(eps_p=eps, verdict="not run",
+                       why=f"no {p.relative_to(HERE.parent) if p.is_relative_to(HERE.parent) else p}; run "
+                           "`wrinkletk validate --full --only reduced_paper`")
+            if eps:
+                row.update(eps_over_c_reference=eps / on["reference"][0], eps_over_c_expanded=eps / on["expanded"][0])
+        rows.append(row)
+    # convention verdict: the paper's hexagons at eps_p 0.13 (mu 5) and 0.08 (mu 10, assumed) must be wrinkled
+    conv = {}
+    for ep in ("reference", "expanded"):
+        conv[ep] = all(0.13 > onset_link.onset(5, 20, math.inf, ep)[0] for _ in [0]) and \
+            0.08 > onset_link.onset(10, 20, math.inf, ep)[0]
+    reproducing = [ep for ep, ok in conv.items() if ok]
+    keys = ["scene", "mu_ratio", "size", "eps_p", "paper", "eps_c_reference", "eps_c_expanded", "eps_over_c_reference",
+            "eps_over_c_expanded", "wavelength_expanded", "L", "energy_per", "pattern", "counts", "defects",
+            "wavelength", "verdict", "why", "png"]
+    with open(out / "paper_table.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: row.get(k, "") for k in keys})
+
+    def f(v, d=4):
+        return f"{v:.{d}g}" if isinstance(v, float) else ("" if v is None else str(v))
+
+    L = ["# The paper side by side (issue 6 item 2)", "",
+         "Paper: results as described in its Section 3 (PHYSICS.md Sec. 2; the paper gives no onset value). "
+         "Exact onset: `wrinkletk.reduced.onset.onset`, K/mu = 20, half-space. Reduced: full-size runs of "
+         "`validation/reduced_paper.py` (report-full, energy per expanded volume, exact-onset linear part, cubic "
+         "term C3 from theory). FE: not at paper size on this machine (12 M DOF in the paper; the FE onset is "
+         "checked against theory in `fe_onset`); an FE column is still open.", "",
+         "| scene | mu_f/mu_s | size (h) | eps_p | eps_p/eps_c reference / expanded | paper | reduced model | "
+         "counts 4:5:6:7:8, defects | wavelength (theory) | verdict | picture |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        ratio = (f"{row['eps_over_c_reference']:.3f} / {row['eps_over_c_expanded']:.3f}"
+                 if "eps_over_c_reference" in row else "-")
+        pic = f"[png]({row['png']})" if row.get("png") else ""
+        L.append(f"| {row['scene']} | {row['mu_ratio']} | {row.get('L', row['size'])} | {f(row.get('eps_p'))} | {ratio} | "
+                 f"{row['paper']} | {row.get('pattern', '-')} | {row.get('counts', '-')}, {row.get('defects', '-')} | "
+                 f"{f(row.get('wavelength'))} ({row['wavelength_expanded']:.3g}) | **{row['verdict']}**"
+                 f"{': ' + row['why'] if row.get('why') else ''} | {pic} |")
+    L += ["", "## Which energy convention reproduces the paper's eps_p", "",
+          f"Exact onset at mu 5: reference {onset_link.onset(5, 20, math.inf, 'reference')[0]:.4f}, expanded "
+          f"{onset_link.onset(5, 20, math.inf, 'expanded')[0]:.4f}; at mu 10: reference "
+          f"{onset_link.onset(10, 20, math.inf, 'reference')[0]:.4f}, expanded "
+          f"{onset_link.onset(10, 20, math.inf, 'expanded')[0]:.4f}. The paper shows hexagons at eps_p = 0.13 (mu 5, "
+          "Fig. 4a) and 0.08 (Fig. 5, ratio not stated, taken as 10 in its hexagon regime). With the energy per "
+          "reference volume (paper Eq. 1 as written) both states lie BELOW the onset (0.81 and 0.88 eps_c): the film "
+          "would stay flat. With the energy per expanded volume (ABAQUS *Expansion*, film moduli x (1+eps_p)^3) they "
+          "lie 8 % and 5 % above it, where near-onset hexagons are expected. "
+          f"Convention(s) consistent with the paper: **{', '.join(reproducing) or 'none'}**. "
+          "At mu 1000 (Fig. 3a) the two conventions differ by 0.7 % and cannot be told apart.", "",
+          "## Mismatches, honestly", "",
+          "- Fig. 3b: the paper's hexagon/square mixture is not reproduced; the reduced model gives a labyrinth with "
+          "almost no square cells. Its cubic term favours hexagons only in a window that shrinks as "
+          "(mu_s/mu_f)^(2/3) (PHYSICS.md Sec. 5), and nothing in it favours squares.",
+          "- Fig. 4b: no localisation (the FvK model has no mechanism for it); the break-up of hexagons is seen "
+          "between 0.15 and 0.16, inside the paper's 0.13-0.17 bracket.",
+          "- Fig. 5: the paper's box size and modulus ratio are not stated; ours are assumptions (mu 10, a periodic box "
+          "commensurate with the hexagonal lattice), so the one-step defect count (50 vs 83) is not comparable "
+          "number for number; the qualitative result (sequential heals, one-step leaves many 5-7 pairs) matches.",
+          "- The defect counts are on periodic domains (5 and 7 counts equal by topology); the paper's roller "
+          "domains need not balance.",
+          "- No FE column yet: a paper-size FE run is beyond this machine; a reduced-size FE comparison is issue 6 "
+          "item 3."]
+    (out / "paper_table.md").write_text("\n".join(L) + "\n")
+    if "expanded" not in reproducing or "reference" in reproducing:
+        bad.append(f"convention verdict changed: consistent conventions {reproducing} (expected only 'expanded'); "
+                   "revisit the text of paper_table.md")
+    print(f"paper table: {len(rows)} rows, {sum(1 for r in rows if r['verdict'] == 'not run')} not run; "
+          f"conventions consistent with the paper: {reproducing}; report {out / 'paper_table.md'}")
+    for b in bad:
+        print("FAILED: " + b)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
