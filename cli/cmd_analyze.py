@@ -19,6 +19,9 @@ from wrinkletk.errors import InputError
 from .common import print_json
 
 
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
 def register(sub) -> None:
     p = sub.add_parser("analyze", help="analyse a field file: wavelength, Voronoi defects, psi6, pattern",
                        description="Pattern analysis of a top-surface field (npz with x, y, w, periodic, "
@@ -42,6 +45,10 @@ def run(args) -> int:
     if args.polarity not in POLARITIES:
         raise InputError(f"--polarity: {args.polarity!r} is not allowed; allowed: {', '.join(POLARITIES)}")
     if args.plot:
+        if Path(args.plot).suffix.lower() not in PLOT_SUFFIXES:
+            raise InputError(f"--plot {args.plot!r}: the file name must end in one of {', '.join(PLOT_SUFFIXES)}")
+        if Path(args.plot).resolve() == Path(args.field_file).resolve():
+            raise InputError(f"--plot {args.plot!r}: is the input field file; choose another name")
         parent = Path(args.plot).resolve().parent
         if not parent.is_dir():
             raise InputError(f"--plot: folder {str(parent)!r} does not exist; give a PNG path in an existing folder")

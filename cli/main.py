@@ -3,7 +3,8 @@
 Each subcommand lives in its own module ``cmd_<name>.py`` exposing
 ``register(subparsers)``, which adds its parser and sets ``func`` to a function
 ``run(args) -> int``.  Exit codes: 0 success, 2 bad input (:class:`InputError`,
-argparse errors), 1 solver failure (:class:`SolverError`).
+argparse errors), 1 solver failure (:class:`SolverError`) or an operating-system error
+while reading or writing (disk full, file too large, permissions): one line, no traceback.
 """
 
 from __future__ import annotations
@@ -52,6 +53,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except SolverError as exc:
         print(f"wrinkletk {args.command}: solver failed: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # disk full, file too large, permissions: writers are atomic, say what failed
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"wrinkletk {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"wrinkletk {args.command}: interrupted", file=sys.stderr)

@@ -56,17 +56,8 @@ KNOWN = {
                             "(summary.json, npz, png replaced; exit 0)",
     "screen_out_is_file": "cli/cmd_screen.py: --out naming an existing file runs the whole model, then "
                           "Path.mkdir raises FileExistsError -> traceback, exit 1",
-    "screen_disk_full_rlimit": "cli/main.py maps only InputError/SolverError: an OSError while writing "
-                               "(EFBIG/ENOSPC) escapes as a traceback (files themselves are atomic)",
-    "screen_disk_full_enospc": "same as screen_disk_full_rlimit (OSError ENOSPC -> traceback)",
-    "npz_empty": "wrinkletk/analysis/field.py load_field catches BadZipFile/OSError/ValueError but not the "
-                 "EOFError numpy raises for an empty file -> traceback, exit 1",
-    "analyze_plot_over_input": "cli/cmd_analyze.py --plot does not check the suffix: a non-PNG name (here the "
-                               "input .npz) reaches matplotlib, ValueError traceback (the input stays intact)",
-    "analyze_plot_disk_full": "OSError ENOSPC while writing the plot escapes as a traceback (cli/main.py); "
-                              "the PNG itself is atomic, nothing is left",
-    "fe_disk_full_enospc": "OSError ENOSPC escapes as a traceback (cli/main.py), and "
-                           "wrinkletk/fe/output.py atomic_write_bytes leaves '.NAME.tmpPID' behind on a failed write",
+    "fe_disk_full_enospc": "wrinkletk/fe/output.py atomic_write_bytes leaves '.NAME.tmpPID' behind on a "
+                           "failed write (the exit is now a clean one-line exit 1)",
     "fe_resume_corrupt_checkpoint": "wrinkletk/fe/model.py resume: a corrupt checkpoint.npz raises an "
                                     "uncaught zipfile/pickle error -> traceback (should be exit 2, one line)",
 }

@@ -144,8 +144,8 @@ def load_field(path: str | Path) -> Field:
         raise InputError(f"FIELD.npz: {str(path)!r} does not exist or is not a file")
     try:
         data = np.load(path, allow_pickle=False)
-    except (zipfile.BadZipFile, OSError, ValueError) as exc:
-        raise InputError(f"FIELD.npz: {str(path)!r} is not a readable npz file ({exc})") from None
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise InputError(f"FIELD.npz: {str(path)!r} is not a readable npz file ({exc or 'empty file'})") from None
     if not isinstance(data, np.lib.npyio.NpzFile):
         raise InputError(f"FIELD.npz: {str(path)!r} holds a single array, not an npz archive of named arrays")
     with data:
