@@ -173,7 +173,9 @@ def main(argv=None) -> int:
           "## Mismatches, honestly", "",
           "- Fig. 3b: the paper's hexagon/square mixture is not reproduced; the reduced model gives a labyrinth with "
           "almost no square cells. Its cubic term favours hexagons only in a window that shrinks as "
-          "(mu_s/mu_f)^(2/3) (PHYSICS.md Sec. 5), and nothing in it favours squares.",
+          "(mu_s/mu_f)^(2/3) (PHYSICS.md Sec. 5). Its quartic (FvK) energy does rank relaxed squares below "
+          "stripes near threshold (and below hexagons at mu 1000), but runs from noise coarsen into labyrinths "
+          "instead of square domains at this overstress (1.047 eps_c).",
           "- Fig. 4b: no localisation (the FvK model has no mechanism for it); the break-up of hexagons is seen "
           "between 0.15 and 0.16, inside the paper's 0.13-0.17 bracket.",
           "- Fig. 5: the paper's box size and modulus ratio are not stated; ours are assumptions (mu 10, a periodic box "
