@@ -104,3 +104,29 @@ def test_fused_kernels_equal_the_numpy_reference(mat, C3, eps, Eyy):
     E2, G2 = en._energy_gradient_numpy(wh)
     assert E1 == pytest.approx(E2, rel=1e-12)
     assert np.allclose(G1, G2, rtol=1e-12, atol=1e-14 * np.abs(G2).max())
+
+
+def test_in_place_hermitian_projection_equals_fft_projection():
+    """Grid.hermitian (no FFT, used by the stepper) is exactly rfft(irfft(.)) (Grid.project)."""
+    for nx, ny in ((40, 24), (36, 30)):
+        g = Grid(30.0, 20.0, nx, ny)
+        rng = np.random.default_rng(5)
+        wh = rng.standard_normal(g.K.shape) + 1j * rng.standard_normal(g.K.shape)
+        ref = g.project(wh)
+        p = g.hermitian(wh.copy())
+        assert np.allclose(p, ref, atol=1e-14, rtol=0)
+
+
+def test_energy_gradient_fft_count():
+    """10 FFTs per energy/gradient evaluation, 12 with the cubic term (batched, fixed buffers)."""
+    g = Grid(41.0, 37.0, 48, 40)
+    rng = np.random.default_rng(1)
+    for C3, n in ((0.0, 10), (0.3, 12)):
+        en = ReducedEnergy(g, Material(), C3=C3)
+        wh = real_random(g, rng, 0.3)
+        en.energy_gradient(wh)
+        n0 = g.n_fft
+        E1, G1 = en.energy_gradient(wh)
+        assert g.n_fft - n0 == n
+        E2, G2 = en.energy_gradient(wh)  # buffers reused: same result, G not aliased
+        assert E1 == E2 and np.array_equal(G1, G2) and G1 is not G2

@@ -100,3 +100,104 @@ def semi_implicit(wh, G, A, dt, mask, out):
                 out[i, j] = (wh[i, j] - dt * (G[i, j] - A[i, j] * wh[i, j])) / (1.0 + dt * A[i, j])
             else:
                 out[i, j] = 0.0
+
+
+@njit(cache=True)
+def hermitian_columns(fh):
+    """In place: kx = 0 and Nyquist columns replaced by their Hermitian part (see Grid.hermitian)."""
+    ny, nk = fh.shape
+    for j in (0, nk - 1):
+        for i in range(ny // 2 + 1):
+            i2 = (ny - i) % ny
+            a = fh[i, j]
+            b = fh[i2, j]
+            v = 0.5 * (a + b.conjugate())
+            fh[i, j] = v
+            fh[i2, j] = v.conjugate()
+
+
+@njit(cache=True)
+def spectral_derivs(wh, KX, KY, K, with_lw, out):
+    """out[0] = i kx w^, out[1] = i ky w^, out[2] = |k| w^ (if with_lw): inputs of the inverse batch."""
+    ny, nk = wh.shape
+    for i in range(ny):
+        for j in range(nk):
+            w = wh[i, j]
+            out[0, i, j] = 1j * KX[i, j] * w
+            out[1, i, j] = 1j * KY[i, j] * w
+            if with_lw:
+                out[2, i, j] = K[i, j] * w
+
+
+@njit(cache=True)
+def real_products(r, with_lw, scale, out):
+    """out[0..2] = scale * (wx^2/2, wx wy/2, wy^2/2), out[3] = scale * lw^2 (if with_lw: r[2] = lw);
+    returns sum lw^3 (0 without)."""
+    ny, nx = r.shape[1], r.shape[2]
+    s3 = 0.0
+    for i in range(ny):
+        for j in range(nx):
+            a = r[0, i, j]
+            b = r[1, i, j]
+            out[0, i, j] = 0.5 * scale * a * a
+            out[1, i, j] = 0.5 * scale * a * b
+            out[2, i, j] = 0.5 * scale * b * b
+            if with_lw:
+                c = r[2, i, j]
+                out[3, i, j] = scale * c * c
+                s3 += c * c * c
+    return s3
+
+
+@njit(cache=True)
+def real_membrane_b(d, wx, wy, Eh, nu, N0xx, N0xy, N0yy, scale, Q):
+    """Batched :func:`real_membrane`: d = (dxx, dyy, dxy), Q[0..1] = scale * N grad w."""
+    ny, nx = wx.shape
+    s = 0.0
+    for i in range(ny):
+        for j in range(nx):
+            a, c, b = d[0, i, j], d[1, i, j], d[2, i, j]
+            tr = a + c
+            Mxx = Eh * ((1 - nu) * a + nu * tr)
+            Myy = Eh * ((1 - nu) * c + nu * tr)
+            Mxy = Eh * (1 - nu) * b
+            s += Mxx * a + Myy * c + 2 * Mxy * b
+            Nxx, Nyy, Nxy = Mxx + N0xx, Myy + N0yy, Mxy + N0xy
+            Q[0, i, j] = scale * (Nxx * wx[i, j] + Nxy * wy[i, j])
+            Q[1, i, j] = scale * (Nxy * wx[i, j] + Nyy * wy[i, j])
+    return 0.5 * s / (ny * nx)
+
+
+@njit(cache=True)
+def step_update(wh, G, A, dt, mask, prev, beta, out):
+    """Semi-implicit step plus momentum: out = S(w^) + beta (w^ - prev), masked (beta = 0: plain)."""
+    ny, nk = wh.shape
+    for i in range(ny):
+        for j in range(nk):
+            if mask[i, j]:
+                w = wh[i, j]
+                v = (w - dt * (G[i, j] - A[i, j] * w)) / (1.0 + dt * A[i, j])
+                if beta != 0.0:
+                    v += beta * (w - prev[i, j])
+                out[i, j] = v
+            else:
+                out[i, j] = 0.0
+
+
+@njit(cache=True)
+def step_norms(wh, G, A, weight):
+    """(<w^2>, <(A w)^2>, <G^2>) by Parseval (domain means)."""
+    ny, nk = wh.shape
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    for i in range(ny):
+        for j in range(nk):
+            w = wh[i, j]
+            aw = A[i, j] * w
+            g = G[i, j]
+            wt = weight[i, j]
+            s0 += wt * (w.real * w.real + w.imag * w.imag)
+            s1 += wt * (aw.real * aw.real + aw.imag * aw.imag)
+            s2 += wt * (g.real * g.real + g.imag * g.imag)
+    return s0, s1, s2

@@ -184,43 +184,54 @@ class ReducedEnergy:
         self._linm = np.ascontiguousarray(self.D * g.K2 ** 2 + self.Delta)
 
     # -- energy and gradient -----------------------------------------------------
+    def _buffers(self):
+        """Batched FFT buffers/plans (:meth:`Grid.batch`), built on first use and kept."""
+        c3 = self.C3 != 0.0
+        if getattr(self, "_bufs", None) is None or self._bufs_c3 != c3:
+            g = self.grid
+            self._bufs_c3 = c3
+            self._bufs = (g.batch(3 if c3 else 2, "inverse"), g.batch(4 if c3 else 3, "forward"),
+                          g.batch(3, "inverse"), g.batch(2, "forward"), np.empty(g.K.shape, complex))
+        return self._bufs
+
     def energy_gradient(self, wh: np.ndarray, want_grad: bool = True):
         """(E, G^) for the masked coefficients w^; G^ such that dE = sum weight Re(conj(G^) dw^).
 
-        Fused Numba loops (:mod:`._nb`) of the expressions of :meth:`_energy_gradient_numpy`.
+        Fused Numba loops (:mod:`._nb`) of the expressions of :meth:`_energy_gradient_numpy`, on
+        four batched FFTs with fixed buffers (no copies, 1/(nx ny) folded into the real-space
+        products).  FFTs per call: 2 inverse (grad w) + 3 forward (f = grad w grad w / 2) + 3 inverse
+        (strains) + 2 forward (N grad w), plus 1 inverse and 1 forward with the cubic term: 10 (12).
+        The returned G^ is a new array; the buffers are reused.
         """
         g, kern = self.grid, self.kern
         Eh, nu = self.Ebar, self.nu
         wh = np.ascontiguousarray(wh, dtype=complex)
-        wx = g.inverse(self._ikx * wh)
-        wy = g.inverse(self._iky * wh)
-        fxx = g.forward(0.5 * wx * wx)
-        fxy = g.forward(0.5 * wx * wy)
-        fyy = g.forward(0.5 * wy * wy)
-        shp = wh.shape
-        dxx, dyy, dxy, base = (np.empty(shp, complex) for _ in range(4))
-        E_lin_sub = _nb.fourier_u(fxx, fxy, fyy, wh, g.KX, g.KY, g.KXh, g.KYh, kern.Kxx, kern.Kxz, kern.KTT,
+        (ci1, r1, inv1), (rp, f, fwd1), (cd, rd, inv2), (rq, qh, fwd2), base = self._buffers()
+        c3on = self.C3 != 0.0
+        scale = 1.0 / (g.nx * g.ny)
+        _nb.spectral_derivs(wh, g.KX, g.KY, g.K, c3on, ci1)
+        inv1()
+        s3 = _nb.real_products(r1, c3on, scale, rp)
+        fwd1()
+        E_lin_sub = _nb.fourier_u(f[0], f[1], f[2], wh, g.KX, g.KY, g.KXh, g.KYh, kern.Kxx, kern.Kxz, kern.KTT,
                                   kern.Kzz, self.Au_L, self.Au_T, self.umask, self._linm, g.weight, Eh, nu,
-                                  dxx, dyy, dxy, base)
-        rx, ry, rxy = g.inverse(dxx), g.inverse(dyy), g.inverse(dxy)
+                                  cd[0], cd[1], cd[2], base)
+        inv2()
         N0 = self.N0ab
-        Qx = np.empty_like(rx)
-        Qy = np.empty_like(rx)
-        E_quad = _nb.real_membrane(rx, ry, rxy, wx, wy, Eh, nu, N0[0, 0], N0[0, 1], N0[1, 1], Qx, Qy)
-        E = (N0[0, 0] * fxx[0, 0].real + N0[1, 1] * fyy[0, 0].real + 2 * N0[0, 1] * fxy[0, 0].real
+        E_quad = _nb.real_membrane_b(rd, r1[0], r1[1], Eh, nu, N0[0, 0], N0[0, 1], N0[1, 1], scale, rq)
+        E = (N0[0, 0] * f[0, 0, 0].real + N0[1, 1] * f[2, 0, 0].real + 2 * N0[0, 1] * f[1, 0, 0].real
              + E_quad + E_lin_sub)
-        L2h = self._zero
         c3 = 0.0
-        if self.C3 != 0.0:
-            lw = g.inverse(g.K * wh)
-            E += (2.0 / 3.0) * self.C3 / self.k_c * float(np.mean(lw ** 3))
-            if want_grad:
-                L2h = g.forward(lw * lw)
-                c3 = 2.0 * self.C3 / self.k_c
+        L2h = self._zero
+        if c3on:
+            E += (2.0 / 3.0) * self.C3 / self.k_c * s3 * scale
+            L2h = f[3]
+            c3 = 2.0 * self.C3 / self.k_c
         if not want_grad:
             return float(E), None
-        G = np.empty(shp, complex)
-        _nb.assemble_gradient(base, g.forward(Qx), g.forward(Qy), g.KX, g.KY, g.mask, c3, g.K, L2h, G)
+        fwd2()
+        G = np.empty(wh.shape, complex)
+        _nb.assemble_gradient(base, qh[0], qh[1], g.KX, g.KY, g.mask, c3, g.K, L2h, G)
         return float(E), G
 
     def _energy_gradient_numpy(self, wh: np.ndarray, want_grad: bool = True):

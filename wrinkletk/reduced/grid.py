@@ -82,6 +82,7 @@ class Grid:
         w[:, -1] = 1.0  # Nyquist column (nx even)
         self.weight = w
         self.threads = threads or _THREADS
+        self.effort = effort
         self._rin = pyfftw.empty_aligned((ny, nx), dtype="float64")
         self._cin = pyfftw.empty_aligned((ny, nx // 2 + 1), dtype="complex128")
         self._fwd = pyfftw.builders.rfft2(self._rin, planner_effort=effort, threads=self.threads,
@@ -106,8 +107,54 @@ class Grid:
         return self._bwd().copy()
 
     def project(self, fh: np.ndarray) -> np.ndarray:
-        """Re-project onto a real field: rfft(irfft(f^)) (exact Hermitian kx = 0 / Nyquist columns)."""
+        """Re-project onto a real field: rfft(irfft(f^)) (exact Hermitian kx = 0 / Nyquist columns).
+
+        Reference version (2 FFTs); :meth:`hermitian` does the same in place without FFTs.
+        """
         return self.forward(self.inverse(fh))
+
+    def hermitian(self, fh: np.ndarray) -> np.ndarray:
+        """In place, no FFT: the projection of :meth:`project`.  irfft2 sees only the Hermitian part
+        (a_ky + conj(a_-ky)) / 2 of the kx = 0 and Nyquist columns (the other columns stand for their
+        conjugates), so rfft(irfft(f^)) replaces those two columns by it.  Returns fh."""
+        from ._nb import hermitian_columns
+
+        hermitian_columns(fh)
+        return fh
+
+    # -- batched raw transforms (no copies, no normalisation) ----------------
+    def batch(self, n: int, direction: str):
+        """A batch of n transforms on fixed aligned buffers: returns (inp, out, execute).
+
+        ``direction`` "inverse": inp (n, ny, nx//2+1) complex -> out (n, ny, nx) real, out = sum_k
+        inp_k e^{ik.x} (the unnormalised FFTW backward sum is exactly this module's f from f^; the
+        input is destroyed).  "forward": inp (n, ny, nx) real -> out (n, ny, nx//2+1) complex, out =
+        rfft2(inp) (not divided by nx ny: the caller folds 1/(nx ny) into the real-space product it
+        writes).  The energy writes its spectral/real products straight into ``inp`` from Numba
+        loops and reads ``out`` in place, so a transform costs no copy and no scaling pass.
+        """
+        c = (n, self.ny, self.nx // 2 + 1)
+        r = (n, self.ny, self.nx)
+        if direction == "inverse":
+            inp = pyfftw.empty_aligned(c, dtype="complex128")
+            out = pyfftw.empty_aligned(r, dtype="float64")
+            plan = pyfftw.FFTW(inp, out, axes=(-2, -1), direction="FFTW_BACKWARD",
+                               flags=(self.effort, "FFTW_DESTROY_INPUT"), threads=self.threads)
+        elif direction == "forward":
+            inp = pyfftw.empty_aligned(r, dtype="float64")
+            out = pyfftw.empty_aligned(c, dtype="complex128")
+            plan = pyfftw.FFTW(inp, out, axes=(-2, -1), direction="FFTW_FORWARD",
+                               flags=(self.effort,), threads=self.threads)
+        else:
+            raise ValueError(direction)
+        inp[...] = 0.0
+        out[...] = 0.0
+
+        def execute(_plan=plan, _n=n):
+            self.n_fft += _n
+            _plan.execute()
+
+        return inp, out, execute
 
     def mean_product(self, ah: np.ndarray, bh: np.ndarray) -> float:
         """Domain mean of a b from their (masked or full) half-plane coefficients (Parseval)."""

@@ -14,7 +14,9 @@ linear part the amplification is (1 + dt(A - L))/(1 + dt A), which has the right
 Adaptivity: a step is accepted only if the energy does not increase (beyond round-off); otherwise
 dt is halved and the step retried; after an accepted step dt grows by ``grow`` up to ``dt_max``.
 So the energy is non-increasing at fixed load by construction.  After every step w^ is re-projected
-onto a real field and the mean of w stays pinned (:meth:`Grid.project`, ``mask``).
+onto a real field and the mean of w stays pinned (:meth:`Grid.hermitian`: the projection
+rfft(irfft(.)) done in place without FFTs; ``mask``).  Per accepted step: one energy/gradient
+evaluation (10 FFTs, 12 with the cubic term) and fused Numba loops for the update and the norms.
 
 Stop: steady state when the relative residual ||G|| / ||A w|| < rtol and the relative energy change
 of the step < rtol; 'flat' when the RMS of w falls below ``flat_tol`` (h) and every resolved mode is
@@ -71,14 +73,14 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
     info = StepInfo()
     # 'flat' is a valid stop only if the flat state is linearly stable at this load
     flat_stable = bool(np.all(energy.L[g.mask] > 0))
-    wh = np.where(g.mask, g.project(wh), 0.0)
+    wh = g.hermitian(np.where(g.mask, wh, 0.0))
     E, G = energy.energy_gradient(wh)
-    buf = np.empty_like(wh)
     tiny = 1e-12
     prev = wh.copy()
     m = 0
+    w2, _, _ = _nb.step_norms(wh, G, A, g.weight)
     while info.steps < max_steps:
-        amp = rms(g, wh)
+        amp = math.sqrt(max(w2, 0.0))
         if amp < flat_tol and flat_stable:
             info.reason = "flat"
             break
@@ -86,12 +88,10 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
             info.reason = "t_max"
             break
         for _ in range(60):
-            _nb.semi_implicit(wh, G, A, dt, g.mask, buf)
             beta = min(beta_max, (m - 1.0) / (m + 2.0)) if (accelerate and m > 0) else 0.0
-            if beta > 0.0:
-                buf += beta * (wh - prev)
-            new = g.project(buf)
-            new[~g.mask] = 0.0
+            new = np.empty_like(wh)
+            _nb.step_update(wh, G, A, dt, g.mask, prev, beta, new)
+            g.hermitian(new)
             E1, G1 = energy.energy_gradient(new)
             if np.isfinite(E1) and E1 <= E + tiny * abs(E) + 1e-30:
                 break
@@ -109,11 +109,11 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
         m += 1
         info.steps += 1
         info.time += dt
-        Aw = math.sqrt(max(g.mean_product(A * wh, A * wh), 1e-300))  # noqa: one product per step
-        res = math.sqrt(max(g.mean_product(G, G), 0.0)) / Aw
+        w2, aw2, gg = _nb.step_norms(wh, G, A, g.weight)
+        res = math.sqrt(max(gg, 0.0)) / math.sqrt(max(aw2, 1e-300))
         info.residual = res
         if record_every and info.steps % record_every == 0:
-            info.history.append((info.steps, info.time, E, res, rms(g, wh)))
+            info.history.append((info.steps, info.time, E, res, math.sqrt(max(w2, 0.0))))
         if callback is not None:
             callback(info, E, res)
         if res < rtol and abs(dE) <= rtol * max(abs(E), 1e-300):

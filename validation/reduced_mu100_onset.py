@@ -1,0 +1,64 @@
+"""Fig. 3b closer to onset (issue 3 open point 2): mu_ratio 100, 800 x 800 h, eps_p = r eps_c.
+
+The paper sees mixed hexagons and squares for a short range of eps_p near onset at mu_ratio 100; at
+1.047 eps_c the reduced model gave a labyrinth with dots.  This script runs the same scene (seed 0,
+1 % h noise, energy per expanded volume, C3 'auto', not tuned) at 1.01 ... 1.03 eps_c (and 1.047 for
+reference) and reports the pattern, the coordination counts and the polarity of each run.  Also a
+run with the cubic term off at the lowest ratio, to show what C3 does there.
+
+    .venv/bin/python validation/reduced_mu100_onset.py --out validation/report-full/reduced/mu100_onset
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from wrinkletk.reduced import onset as onset_link
+from wrinkletk.reduced.model import ReducedModel
+from wrinkletk.results import write_json, write_result
+from wrinkletk.scene import Scene
+
+KEYS = ("eps_p", "pattern", "defects", "psi6", "wavelength", "amplitude_rms", "polarity", "counts", "steps", "stop")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="validation/report-full/reduced/mu100_onset")
+    ap.add_argument("--ratios", default="1.01,1.02,1.03,1.047")
+    ap.add_argument("--ppw", type=float, default=10.0)
+    ap.add_argument("--L", type=float, default=800.0)
+    ap.add_argument("--no-off", action="store_true", help="skip the cubic-off comparison run")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    eps_c, _, _ = onset_link.onset(100.0, 20.0, float("inf"), "expanded")
+    runs = [(float(r), "auto") for r in a.ratios.split(",")]
+    if not a.no_off:
+        runs.append((runs[0][0], "off"))
+    report = {"eps_c": eps_c, "runs": []}
+    for ratio, cub in runs:
+        name = f"r{ratio:.3f}_{cub}"
+        s = Scene.default().with_overrides([
+            "material.mu_ratio=100", f"geometry.Lx={a.L}", f"geometry.Ly={a.L}",
+            f"loading.eps_p=[{ratio * eps_c}]", f"reduced.points_per_wavelength={a.ppw}",
+            f"reduced.cubic='{cub}'"])
+        t = time.perf_counter()
+        m = ReducedModel(s)
+        r = m.run()
+        write_result(r, out / name, fields=False, plots=True)
+        sn = {k: r.summary()["snapshots"][-1].get(k) for k in KEYS}
+        rec = {"name": name, "ratio": ratio, "cubic": cub, "C3": m.C3, "grid": [m.grid.nx, m.grid.ny],
+               "wall_s": time.perf_counter() - t, **sn,
+               "pngs": [f for f in r.files if f.endswith(".png")]}
+        report["runs"].append(rec)
+        print(f"{name}: {ratio:.3f} eps_c (eps_p {sn['eps_p']:.5f}), C3 {m.C3:.3g} -> {sn['pattern']}, counts "
+              f"{sn['counts']}, defects {sn['defects']}, psi6 {sn['psi6']}, {sn['polarity']}, "
+              f"rms {sn['amplitude_rms']:.3g}, {sn['steps']} steps ({sn['stop']}), {rec['wall_s']:.0f} s",
+              file=sys.stderr, flush=True)
+        write_json(out / "mu100_onset.json", report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
