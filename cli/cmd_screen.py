@@ -10,8 +10,6 @@ from __future__ import annotations
 import sys
 import time
 
-from wrinkletk.errors import InputError
-
 from .common import add_scene_arguments, print_json, scene_from_args
 
 
@@ -50,27 +48,9 @@ class Progress:
 
 def run_scene(scene, out=None, progress: Progress | None = None):
     """Run the reduced model, write the requested outputs; returns (Result, summary dict)."""
-    from wrinkletk.reduced.model import ReducedModel
-    from wrinkletk.results import write_result
+    from wrinkletk.reduced.model import run_scene as _run
 
-    if scene.output.von_mises:
-        raise InputError("output.von_mises = true: the reduced model has no 3D stress field (use it with fe); "
-                         "set output.von_mises = false")
-    if scene.output.vtu:
-        raise InputError("output.vtu = true: VTU output is FE only; set output.vtu = false")
-    progress = progress or Progress(False)
-    model = ReducedModel(scene, progress=progress)
-    g, info = model.grid, model.meta()
-    progress.note(f"reduced model: {g.nx} x {g.ny} grid ({info['resolution']['points_per_wavelength']:.1f} points "
-                  f"per wavelength {model.wavelength:.3g} h), eps_c = {model.eps_c:.5g} ({model.onset_source}), "
-                  f"C3 = {model.C3:.3g}")
-    result = model.run()
-    if out is not None:
-        write_result(result, out, fields=bool(scene.output.fields), plots=bool(scene.output.plots))
-    else:
-        for s in result.snapshots:
-            s.analyse()
-    return result, result.summary()
+    return _run(scene, out, progress or Progress(False))
 
 
 def run(args) -> int:

@@ -7,28 +7,26 @@ Every combination of the --vary values is one point (its own scene; values parse
 point runs in a worker process and writes its outputs into DIR/point_NNN/ (what the scene's [output]
 asks for, plus summary.json); DIR/sweep.csv has one row per point (the varied keys, then the final
 snapshot's eps_p, stretch_y, energy, amplitude_rms, amplitude_ptp, wavelength, pattern, defects, psi6,
-stop, steps, runtime_s), and DIR/phase_diagram.png plots mu_ratio x eps_p coloured by pattern (when
-both vary or are present).  A progress bar goes to stderr.
+stop, steps, runtime_s, point, status), and DIR/phase_diagram.png plots mu_ratio x eps_p coloured by
+pattern (when either varies).  A progress bar goes to stderr.
+
+A point that raises does not stop the sweep: its row has ``status`` = the one-line error (else
+"ok") and empty values; the other points run, the CSV and the diagram are written, and the exit
+code is 1 (0 when every point ran).  The sweep logic lives in :mod:`wrinkletk.sweep`; this module
+only parses, calls and reports.
 """
 
 from __future__ import annotations
 
-import csv
-import itertools
-import json
-import multiprocessing
-import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from wrinkletk.errors import InputError
-from wrinkletk.scene import Scene, parse_override
+from wrinkletk.scene import parse_override
 
 from .common import add_scene_arguments, print_json, scene_from_args
 
-ROW_KEYS = ["eps_p", "stretch_y", "energy", "amplitude_rms", "amplitude_ptp", "wavelength", "pattern",
-            "defects", "psi6", "stop", "steps"]
+from wrinkletk.sweep import ROW_KEYS  # noqa: F401  (re-exported)
 
 
 def register(sub) -> None:
@@ -77,100 +75,45 @@ def _split(raw: str) -> list[str]:
     return items
 
 
-def _fmt_override(name, v) -> str:
-    if isinstance(v, str):
-        return f"{name}='{v}'"
-    if isinstance(v, bool):
-        return f"{name}={'true' if v else 'false'}"
-    if isinstance(v, list):
-        return f"{name}=[{', '.join(repr(float(x)) for x in v)}]"
-    return f"{name}={v!r}"
-
-
-def _run_point(args):
-    scene_dict, out = args
-    from wrinkletk.scene import Scene as _Scene
-
-    from .cmd_screen import run_scene
-
-    scene = _Scene.from_dict(scene_dict)
-    _, summary = run_scene(scene, out)
-    return summary
-
-
 def _onset_curve(points) -> dict:
-    """The exact onset eps_c(mu_ratio) over the swept ratios, if the other material keys are fixed."""
-    import numpy as np
+    """Kept for callers of the old name: :func:`wrinkletk.sweep.onset_curve` of (values, scene) pairs."""
+    from wrinkletk.sweep import Point, onset_curve
 
-    from wrinkletk import theory
-
-    scenes = [sc for _, sc in points]
-    fixed = {(sc.material.K_over_mu, sc.material.energy_per, sc.geometry.depth) for sc in scenes}
-    ratios = sorted({sc.material.mu_ratio for sc in scenes})
-    if len(fixed) != 1 or len(ratios) < 2:
-        return {}
-    kom, conv, depth = fixed.pop()
-    xs = np.geomspace(ratios[0], ratios[-1], 24)
-    return {"exact onset eps_c": (xs, [theory.onset(r, kom, depth, conv).eps_c for r in xs])}
+    return onset_curve([p if isinstance(p, Point) else Point(*p) for p in points])
 
 
 def run(args) -> int:
+    from wrinkletk import sweep
+
     if args.model != "reduced":
         raise InputError("--model fe: the FE model cannot be swept yet (not on this branch); use --model reduced")
     base = scene_from_args(args)
-    vary = parse_vary(args.vary)
-    points = []
-    for combo in itertools.product(*[vals for _, vals in vary]):
-        overrides = [_fmt_override(name, v) for (name, _), v in zip(vary, combo)]
-        scene = base.with_overrides(overrides)  # validates every point before anything runs
-        points.append((dict(zip([n for n, _ in vary], combo)), scene))
+    points = sweep.expand(base, parse_vary(args.vary))  # validates every point before anything runs
     out = Path(args.out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"--out = '{out}': exists and is not empty; choose a new folder (nothing is overwritten)")
+    if args.workers < 0:
+        raise InputError(f"--workers {args.workers}: must be >= 1 (0 = one per core)")
     out.mkdir(parents=True, exist_ok=True)
-    workers = args.workers or os.cpu_count() or 1
-    if workers < 1:
-        raise InputError(f"--workers {args.workers}: must be >= 1")
     from tqdm import tqdm
 
-    rows = [None] * len(points)
-    jobs = {}
-    # spawn, not fork: the parent may hold FFTW/Numba thread pools, which fork does not copy safely
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(points)), mp_context=ctx) as pool:
-        for i, (vals, scene) in enumerate(points):
-            jobs[pool.submit(_run_point, (scene.to_dict(), str(out / f"point_{i:03d}")))] = i
-        with tqdm(total=len(points), desc="sweep", unit="point", file=sys.stderr) as bar:
-            for fut in as_completed(jobs):
-                i = jobs[fut]
-                summary = fut.result()
-                s = summary["snapshots"][-1]
-                row = {k: (json.dumps(v) if isinstance(v, list) else v) for k, v in points[i][0].items()}
-                row.update({k: s.get(k) for k in ROW_KEYS})
-                row["runtime_s"] = summary["runtime_s"]
-                row["point"] = f"point_{i:03d}"
-                rows[i] = row
-                bar.update(1)
-    csv_path = out / "sweep.csv"
-    with open(csv_path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    png = None
-    prow = []
-    for (vals, scene), r in zip(points, rows):
-        pat = r["pattern"]
-        if pat is None:  # no analysis installed: flat vs wrinkled only
-            pat = "flat" if (r["amplitude_rms"] or 0.0) < 1e-3 else "unclassified"
-        prow.append({"mu_ratio": scene.material.mu_ratio, "eps_p": r["eps_p"], "pattern": pat})
-    if len({p["mu_ratio"] for p in prow}) > 1 or len({p["eps_p"] for p in prow}) > 1:
-        from wrinkletk.plotting import phase_diagram
+    with tqdm(total=len(points), desc="sweep", unit="point", file=sys.stderr) as bar:
+        def progress(i, row):
+            if row["status"] != "ok":
+                tqdm.write(f"point_{i:03d} {points[i].values}: {row['status']}", file=sys.stderr)
+            bar.update(1)
 
-        png = str(phase_diagram(prow, out / "phase_diagram.png", title="reduced model sweep",
-                                curves=_onset_curve(points)))
-    result = {"csv": str(csv_path), "png": png, "points": rows}
+        rows = sweep.run_sweep(points, out, workers=args.workers, model=args.model, progress=progress)
+    csv_path = sweep.write_csv(rows, out / "sweep.csv")
+    png = sweep.phase_diagram(points, rows, out / "phase_diagram.png")
+    png = str(png) if png else None
+    failed = [r for r in rows if r["status"] != "ok"]
+    result = {"csv": str(csv_path), "png": png, "points": rows, "failed": len(failed)}
     if args.json:
         print_json(result)
     else:
-        print(f"{len(rows)} points; wrote {csv_path}" + (f" and {png}" if png else ""))
+        print(f"{len(rows)} points ({len(failed)} failed); wrote {csv_path}" + (f" and {png}" if png else ""))
+    if failed:
+        print(f"sweep: {len(failed)} of {len(rows)} points failed (status column of {csv_path})", file=sys.stderr)
+        return 1
     return 0

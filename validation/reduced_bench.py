@@ -17,6 +17,7 @@ Writes reduced_bench_fig3c.csv, reduced_bench_error.csv and reduced_bench_error.
 import argparse
 import csv
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -29,10 +30,18 @@ from wrinkletk.scene import Scene
 
 
 def fft_time(grid, n=20):
-    wh = grid.forward(np.random.default_rng(0).standard_normal((grid.ny, grid.nx)))
+    """Time of one real transform of this size as the energy runs them (a batched raw plan on fixed
+    buffers, :meth:`Grid.batch`), mean of an inverse and a forward."""
+    n0 = grid.n_fft
+    ci, ro, inv = grid.batch(1, "inverse")
+    ri, co, fwd = grid.batch(1, "forward")
+    ri[...] = np.random.default_rng(0).standard_normal(ri.shape)
     t = time.perf_counter()
     for _ in range(n):
-        grid.forward(grid.inverse(wh))
+        ci[...] = 0.0
+        inv()
+        fwd()
+    grid.n_fft = n0
     return (time.perf_counter() - t) / (2 * n)
 
 
@@ -42,15 +51,18 @@ def timed_run(overrides):
     m = ReducedModel(s)
     t1 = time.perf_counter()
     n0 = m.grid.n_fft
+    la0 = os.getloadavg()[0]
     r = m.run()
     t2 = time.perf_counter()
+    la1 = os.getloadavg()[0]
     snap = r.snapshots[-1]
     d = describe(snap.w, snap.x, snap.y, True)
     tf = fft_time(m.grid)
     nfft = m.grid.n_fft - n0
     return m, snap, d, {"setup_s": t1 - t0, "relax_s": t2 - t1, "steps": snap.info["steps"],
                         "s_per_step": (t2 - t1) / max(snap.info["steps"], 1), "n_fft": nfft,
-                        "fft_share": nfft * tf / (t2 - t1)}
+                        "fft_share": nfft * tf / (t2 - t1), "ffts_per_step": nfft / max(snap.info["steps"], 1),
+                        "load_before": la0, "load_after": la1}
 
 
 def part_a(out, ppws, accelerate):
@@ -127,24 +139,62 @@ def part_b(out, ppws, rtols):
     return rows
 
 
+def write_markdown(out, rows_a, rows_b, command):
+    """reduced_bench.md: the tables of this run (a part not run keeps its previous file section)."""
+    parts = {}
+    for name in ("fig3c", "error"):
+        f = out / f"reduced_bench_{name}.md"
+        parts[name] = f.read_text() if f.exists() else ""
+    if rows_a:
+        lines = ["## A. Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08, noise -> settled)", "",
+                 f"`{command}`", "",
+                 "| ppw | grid | steps | FFTs/step | ms/step | FFT share | total s | pattern | defects | "
+                 "wavelength (theory) | load avg before/after |", "|" + "---|" * 11]
+        for r in rows_a:
+            lines.append(f"| {r['ppw']:.2f} | {r['nx']}x{r['ny']} | {r['steps']} | {r['ffts_per_step']:.1f} | "
+                         f"{r['s_per_step'] * 1e3:.1f} | {100 * r['fft_share']:.0f} % | {r['total_s']:.1f} | "
+                         f"{r['pattern']} | {r['defects']} | {r['wavelength']:.3f} ({r['wavelength_theory']:.3f}) | "
+                         f"{r['load_before']:.1f} / {r['load_after']:.1f} |")
+        parts["fig3c"] = "\n".join(lines) + "\n"
+        (out / "reduced_bench_fig3c.md").write_text(parts["fig3c"])
+    if rows_b:
+        lines = ["## B. Run time vs error (mu_ratio 10, 16 x 16 wavelengths, 1.05 eps_c)", "",
+                 f"`{command}`", "",
+                 "| ppw | rtol | grid | steps | run s | wavelength err | energy err vs finest | pattern | "
+                 "onset err (box) | load avg |", "|" + "---|" * 10]
+        for r in rows_b:
+            lines.append(f"| {r['ppw']:.2f} | {r['rtol']:g} | {r['nx']} | {r['steps']} | "
+                         f"{r['setup_s'] + r['relax_s']:.2f} | {r['wavelength_err']:+.4f} | {r['energy_rel_err']:+.2e} | "
+                         f"{r['pattern']} | {r['onset_err_box']:+.4f} | {r['load_after']:.1f} |")
+        parts["error"] = "\n".join(lines) + "\n"
+        (out / "reduced_bench_error.md").write_text(parts["error"])
+    text = ("# Reduced model benchmark (validation/reduced_bench.py)\n\nTimings are upper bounds: the 2 cores are "
+            "shared with other jobs (load averages in the tables).\n\n" + parts["fig3c"] + "\n" + parts["error"])
+    (out / "reduced_bench.md").write_text(text)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report-full/reduced/bench")
     ap.add_argument("--ppw", default="8,10", help="part A resolutions")
     ap.add_argument("--no-accelerate", action="store_true", help="part A with the plain gradient flow")
+    ap.add_argument("--ppw-b", default="6,8,10,12,16,24", help="part B resolutions (the finest is the reference)")
     ap.add_argument("--skip-a", action="store_true")
     ap.add_argument("--skip-b", action="store_true")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    rows_a = rows_b = None
     if not a.skip_a:
-        for r in part_a(out, [float(x) for x in a.ppw.split(",")], not a.no_accelerate):
+        rows_a = part_a(out, [float(x) for x in a.ppw.split(",")], not a.no_accelerate)
+        for r in rows_a:
             print(f"Fig. 3c 800x800 h: {r['nx']}x{r['ny']} grid, {r['ppw']:.1f} points/wavelength, {r['steps']} steps, "
                   f"{r['total_s']:.1f} s total ({r['s_per_step'] * 1e3:.1f} ms/step, FFT share "
                   f"{100 * r['fft_share']:.0f} %), {r['pattern']}, {r['defects']} defects")
     if not a.skip_b:
-        part_b(out, [6, 8, 12, 16], [1e-3, 1e-4])
+        rows_b = part_b(out, [float(x) for x in a.ppw_b.split(",")], [1e-3, 1e-4])
         print(f"wrote {out / 'reduced_bench_error.csv'} and {out / 'reduced_bench_error.png'}")
+    write_markdown(out, rows_a, rows_b, " ".join(sys.argv))
 
 
 if __name__ == "__main__":

@@ -174,3 +174,30 @@ class ReducedModel:
                 "resolution": {"nx": g.nx, "ny": g.ny, "dx": g.dx, "dy": g.dy,
                                "points_per_wavelength": self.wavelength / max(g.dx, g.dy)},
                 "C3": self.C3, "exact_onset": bool(self.energy.target.exact)}
+
+
+def run_scene(scene, out=None, progress=None):
+    """Run the reduced model on a scene, write what its [output] asks for in ``out`` (None: nothing
+    written); returns (Result, summary dict).  ``progress``: an object with ``__call__(label, info,
+    E, res)`` and ``note(text)`` (see wrinkletk_cli.cmd_screen.Progress) or None."""
+    from ..errors import InputError
+    from ..results import write_result
+
+    if scene.output.von_mises:
+        raise InputError("output.von_mises = true: the reduced model has no 3D stress field (use it with fe); "
+                         "set output.von_mises = false")
+    if scene.output.vtu:
+        raise InputError("output.vtu = true: VTU output is FE only; set output.vtu = false")
+    model = ReducedModel(scene, progress=progress)
+    if progress is not None and hasattr(progress, "note"):
+        g, info = model.grid, model.meta()
+        progress.note(f"reduced model: {g.nx} x {g.ny} grid ({info['resolution']['points_per_wavelength']:.1f} "
+                      f"points per wavelength {model.wavelength:.3g} h), eps_c = {model.eps_c:.5g} "
+                      f"({model.onset_source}), C3 = {model.C3:.3g}")
+    result = model.run()
+    if out is not None:
+        write_result(result, out, fields=bool(scene.output.fields), plots=bool(scene.output.plots))
+    else:
+        for s in result.snapshots:
+            s.analyse()
+    return result, result.summary()
