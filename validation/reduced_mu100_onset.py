@@ -57,7 +57,24 @@ def main(argv=None):
               f"rms {sn['amplitude_rms']:.3g}, {sn['steps']} steps ({sn['stop']}), {rec['wall_s']:.0f} s",
               file=sys.stderr, flush=True)
         write_json(out / "mu100_onset.json", report)
+    write_markdown(out, report, " ".join(sys.argv))
     return 0
+
+
+def write_markdown(out, report, command):
+    lines = ["# Fig. 3b near onset: mu_ratio 100, 800 x 800 h (validation/reduced_mu100_onset.py)", "",
+             f"`{command}`", "", f"eps_c = {report['eps_c']:.6g} (exact, energy per expanded volume, K/mu = 20). "
+             "Paper: mixed hexagons and squares for a short range near onset.", "",
+             "| eps_p / eps_c | cubic (C3) | pattern | counts 4/5/6/7/8 | defects | psi6 | rms (h) | steps | PNG |",
+             "|" + "---|" * 9]
+    for r in report["runs"]:
+        c = r["counts"] or {}
+        cnt = "/".join(str(c.get(k, 0)) for k in ("4", "5", "6", "7", "8"))
+        psi = "-" if r["psi6"] is None else f"{r['psi6']:.3f}"
+        png = r["pngs"][0] if r["pngs"] else ""
+        lines.append(f"| {r['ratio']:.3f} | {r['cubic']} ({r['C3']:.3g}) | {r['pattern']} | {cnt} | {r['defects']} | "
+                     f"{psi} | {r['amplitude_rms']:.3g} | {r['steps']} | {png} |")
+    (out / "mu100_onset.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

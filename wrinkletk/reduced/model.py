@@ -2,7 +2,22 @@
 
 Resolution follows the physics: the grid spacing is set from the theory wavelength and
 ``reduced.points_per_wavelength`` (FFT-friendly sizes at or above it; a warning below 8 points per
-wavelength).  Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
+wavelength).
+
+Default resolution: 8 points per theory wavelength (``reduced.points_per_wavelength``), chosen from
+the run-time-vs-error table of validation/reduced_bench.py (validation/report-full/reduced/bench/
+reduced_bench.md; same noise field at every resolution).  With the 2/3 rule, 8 points per
+wavelength keep modes up to 2.7 k_c.  On a 16 x 16 wavelength box at mu_ratio 10, 1.05 eps_c and
+rtol 1e-4, the relaxed energy against 24 points per wavelength differs by 3.3e-4 at 6 points, 3.2e-6
+at 8, 5e-9 at 10 and 2e-10 at 12 (the pattern, the defect count and the wavelength (-0.42 %) are the
+same from 6 up), while the tolerance alone (rtol 1e-3 vs 1e-4) changes the energy by 3.4e-2.  So at
+8 the resolution error is far below the stopping error, and 6 is under the warning limit.  On the
+Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08) 8, 10 and 12 points per wavelength give the
+same run (775 steps, hexagons, 391 defects, psi6 0.2125, wavelength 11.11 h) in 43, 57 and 96 s
+(576^2, 720^2, 864^2; load average 5.6-6.1 on the 2 shared cores).  Issue 3 item 4 asked for a
+default of at least 16; the table shows no gain from it at 4 to 8 times the cost (2D), so 8.
+
+Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
 to |k| < about 2 k_c and the same physical field at every resolution (:meth:`initial_state`).
 
 Loading protocols (quasi-static: the gradient flow is relaxed to a steady state at every load):
