@@ -3,13 +3,15 @@
 A. The Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08, from 1 % h noise to a settled pattern,
    reduced.rtol) at several points per wavelength: grid, steps, wall time, time per step, FFT share
    (number of FFTs x the time of one FFT of that size, measured separately), pattern and defects.
-B. Run time vs error on a 16 x 16 wavelength box at mu_ratio 10, eps_p = 1.05 eps_c, over
+B. Run time vs error on a 16 x 16 wavelength box at mu_ratio 10, eps_p = 1.05 and 1.5 eps_c, over
    resolution and tolerance: error of the relaxed wavelength against theory, energy relative to the
-   finest run, run time.  (The onset itself does not depend on the resolution: the linear operator
+   finest run at the tightest tolerance, run time.  The noise is the same physical field at every
+   resolution (model.initial_state), so the differences are those of resolution and tolerance.  (The onset itself does not depend on the resolution: the linear operator
    is exact for every resolved mode, see validation/reduced_onset.py; its error is that of the box's
    wave-number quantisation, reported as eps_grid/eps_c - 1.)
 
-Writes reduced_bench_fig3c.csv, reduced_bench_error.csv and reduced_bench_error.png in --out.
+Writes reduced_bench_fig3c.csv, reduced_bench_error.csv, reduced_bench_error.png and the tables in
+reduced_bench.md (with the command and the load averages) in --out.
 
     .venv/bin/python validation/reduced_bench.py --out validation/report-full/reduced/bench
 """
@@ -85,7 +87,7 @@ def part_a(out, ppws, accelerate):
     return rows
 
 
-def part_b(out, ppws, rtols):
+def part_b(out, ppws, rtols, factors=(1.05, 1.5)):
     from wrinkletk.reduced import onset as onset_link
     from wrinkletk.reduced.measure import neutral_eps
 
@@ -93,19 +95,22 @@ def part_b(out, ppws, rtols):
     lam = 2 * math.pi / k_c
     L = 16 * lam
     rows = []
-    for ppw in ppws:
-        for rtol in rtols:
+    for factor, ppw, rtol in [(f, p, r) for f in factors for p in ppws for r in rtols]:
+        if True:
             m, snap, d, t = timed_run(["material.mu_ratio=10", f"geometry.Lx={L}", f"geometry.Ly={L}",
-                                       f"loading.eps_p=[{1.05 * eps_c}]", f"reduced.points_per_wavelength={ppw}",
+                                       f"loading.eps_p=[{factor * eps_c}]", f"reduced.points_per_wavelength={ppw}",
                                        f"reduced.rtol={rtol}"])
-            rows.append({"ppw": m.wavelength / m.grid.dx, "rtol": rtol, "nx": m.grid.nx, **t,
+            rows.append({"eps_over_eps_c": factor, "ppw": m.wavelength / m.grid.dx, "rtol": rtol, "nx": m.grid.nx, **t,
                          "energy": snap.energy, "wavelength": d["wavelength"], "pattern": d["pattern"],
                          "defects": d["defects"], "wavelength_err": d["wavelength"] / lam - 1})
             print("B " + "  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                                    for k, v in rows[-1].items()), file=sys.stderr, flush=True)
-    Eref = min(r["energy"] for r in rows if r["ppw"] == max(x["ppw"] for x in rows))
-    for r in rows:
-        r["energy_rel_err"] = r["energy"] / Eref - 1
+    # reference: the finest resolution at the tightest tolerance, per strain
+    for f in factors:
+        rf = [r for r in rows if r["eps_over_eps_c"] == f]
+        ref = min((r for r in rf if r["ppw"] == max(x["ppw"] for x in rf)), key=lambda r: r["rtol"])
+        for r in rf:
+            r["energy_rel_err"] = r["energy"] / ref["energy"] - 1
     # onset of the box: the smallest neutral strain over its wave numbers (resolution independent)
     from wrinkletk.reduced.energy import Material
 
@@ -124,16 +129,16 @@ def part_b(out, ppws, rtols):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
-    for rtol in rtols:
-        rr = [r for r in rows if r["rtol"] == rtol]
+    for f, rtol in [(f, r) for f in factors for r in rtols]:
+        rr = [r for r in rows if r["rtol"] == rtol and r["eps_over_eps_c"] == f]
         tt = [r["setup_s"] + r["relax_s"] for r in rr]
-        ax[0].plot(tt, [abs(r["wavelength_err"]) for r in rr], "o-", label=f"rtol {rtol:g}")
-        ax[1].plot(tt, [abs(r["energy_rel_err"]) + 1e-6 for r in rr], "o-", label=f"rtol {rtol:g}")
+        ax[0].plot(tt, [abs(r["wavelength_err"]) for r in rr], "o-", label=f"{f:g} eps_c, rtol {rtol:g}")
+        ax[1].plot(tt, [abs(r["energy_rel_err"]) + 1e-12 for r in rr], "o-", label=f"{f:g} eps_c, rtol {rtol:g}")
         for r, x in zip(rr, tt):
             ax[0].annotate(f"{r['ppw']:.0f}", (x, abs(r["wavelength_err"])), fontsize=7)
     ax[0].set_xlabel("run time (s)"); ax[0].set_ylabel("|wavelength / theory - 1|"); ax[0].legend(fontsize=8)
     ax[1].set_xlabel("run time (s)"); ax[1].set_ylabel("|E / E_finest - 1|"); ax[1].set_yscale("log")
-    fig.suptitle("reduced model, mu_ratio 10, 16 x 16 wavelengths, 1.05 eps_c (labels: points per wavelength)",
+    fig.suptitle("reduced model, mu_ratio 10, 16 x 16 wavelengths (labels: points per wavelength)",
                  fontsize=9)
     fig.savefig(out / "reduced_bench_error.png", dpi=110, bbox_inches="tight")
     return rows
@@ -158,12 +163,12 @@ def write_markdown(out, rows_a, rows_b, command):
         parts["fig3c"] = "\n".join(lines) + "\n"
         (out / "reduced_bench_fig3c.md").write_text(parts["fig3c"])
     if rows_b:
-        lines = ["## B. Run time vs error (mu_ratio 10, 16 x 16 wavelengths, 1.05 eps_c)", "",
+        lines = ["## B. Run time vs error (mu_ratio 10, 16 x 16 wavelengths; reference: finest ppw, tightest rtol)", "",
                  f"`{command}`", "",
-                 "| ppw | rtol | grid | steps | run s | wavelength err | energy err vs finest | pattern | "
-                 "onset err (box) | load avg |", "|" + "---|" * 10]
+                 "| eps/eps_c | ppw | rtol | grid | steps | run s | wavelength err | energy err vs finest | pattern | "
+                 "onset err (box) | load avg |", "|" + "---|" * 11]
         for r in rows_b:
-            lines.append(f"| {r['ppw']:.2f} | {r['rtol']:g} | {r['nx']} | {r['steps']} | "
+            lines.append(f"| {r['eps_over_eps_c']:g} | {r['ppw']:.2f} | {r['rtol']:g} | {r['nx']} | {r['steps']} | "
                          f"{r['setup_s'] + r['relax_s']:.2f} | {r['wavelength_err']:+.4f} | {r['energy_rel_err']:+.2e} | "
                          f"{r['pattern']} | {r['onset_err_box']:+.4f} | {r['load_after']:.1f} |")
         parts["error"] = "\n".join(lines) + "\n"
@@ -192,7 +197,7 @@ def main(argv=None):
                   f"{r['total_s']:.1f} s total ({r['s_per_step'] * 1e3:.1f} ms/step, FFT share "
                   f"{100 * r['fft_share']:.0f} %), {r['pattern']}, {r['defects']} defects")
     if not a.skip_b:
-        rows_b = part_b(out, [float(x) for x in a.ppw_b.split(",")], [1e-3, 1e-4])
+        rows_b = part_b(out, [float(x) for x in a.ppw_b.split(",")], [1e-3, 1e-4, 1e-5])
         print(f"wrote {out / 'reduced_bench_error.csv'} and {out / 'reduced_bench_error.png'}")
     write_markdown(out, rows_a, rows_b, " ".join(sys.argv))
 

@@ -11,7 +11,11 @@ wavelength keep modes up to 2.7 k_c.  On a 16 x 16 wavelength box at mu_ratio 10
 rtol 1e-4, the relaxed energy against 24 points per wavelength differs by 3.3e-4 at 6 points, 3.2e-6
 at 8, 5e-9 at 10 and 2e-10 at 12 (the pattern, the defect count and the wavelength (-0.42 %) are the
 same from 6 up), while the tolerance alone (rtol 1e-3 vs 1e-4) changes the energy by 3.4e-2.  So at
-8 the resolution error is far below the stopping error, and 6 is under the warning limit.  On the
+8 the resolution error is far below the stopping error, and 6 is under the warning limit.  Far
+above onset (1.5 eps_c, a mixed pattern) 8 points are still 10 times inside the default tolerance
+(energy -1.84e-3 vs -1.68e-3 from 10 points up, against the rtol 1e-5 run at 24), but at rtol 1e-5
+the 8-point run relaxes to another metastable state (6.5e-4 in energy, 6229 vs 2934 steps) where 10
+points agree with 24 to 5e-6: deep in the post-buckling range with tight tolerances, use 10.  On the
 Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08) 8, 10 and 12 points per wavelength give the
 same run (775 steps, hexagons, 391 defects, psi6 0.2125, wavelength 11.11 h) in 43, 57 and 96 s
 (576^2, 720^2, 864^2; load average 5.6-6.1 on the 2 shared cores).  Issue 3 item 4 asked for a
