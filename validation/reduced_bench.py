@@ -31,20 +31,18 @@ from wrinkletk.results import describe
 from wrinkletk.scene import Scene
 
 
-def fft_time(grid, n=20):
-    """Time of one real transform of this size as the energy runs them (a batched raw plan on fixed
-    buffers, :meth:`Grid.batch`), mean of an inverse and a forward."""
-    n0 = grid.n_fft
-    ci, ro, inv = grid.batch(1, "inverse")
-    ri, co, fwd = grid.batch(1, "forward")
-    ri[...] = np.random.default_rng(0).standard_normal(ri.shape)
+def fft_time(model, n=10):
+    """Time of one real transform as the energy runs them: its own four batched plans (2|3 inverse,
+    3|4 forward, 3 inverse, 2 forward, :meth:`Grid.batch`) executed n times, per transform."""
+    g = model.grid
+    n0 = g.n_fft
+    (ci1, r1, inv1), (rp, f, fwd1), (cd, rd, inv2), (rq, qh, fwd2), _ = model.energy._buffers()
     t = time.perf_counter()
     for _ in range(n):
-        ci[...] = 0.0
-        inv()
-        fwd()
-    grid.n_fft = n0
-    return (time.perf_counter() - t) / (2 * n)
+        inv1(); fwd1(); inv2(); fwd2()  # noqa: E702
+    per = (time.perf_counter() - t) / (g.n_fft - n0)
+    g.n_fft = n0
+    return per
 
 
 def timed_run(overrides):
@@ -59,7 +57,7 @@ def timed_run(overrides):
     la1 = os.getloadavg()[0]
     snap = r.snapshots[-1]
     d = describe(snap.w, snap.x, snap.y, True)
-    tf = fft_time(m.grid)
+    tf = fft_time(m)
     nfft = m.grid.n_fft - n0
     return m, snap, d, {"setup_s": t1 - t0, "relax_s": t2 - t1, "steps": snap.info["steps"],
                         "s_per_step": (t2 - t1) / max(snap.info["steps"], 1), "n_fft": nfft,
@@ -144,6 +142,13 @@ def part_b(out, ppws, rtols, factors=(1.05, 1.5)):
     return rows
 
 
+def _section(title, command, header, rows, fmt):
+    """A markdown section: title, command, table (fmt(row) -> list of cells)."""
+    lines = [f"## {title}", "", f"`{command}`", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(r)) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
 def write_markdown(out, rows_a, rows_b, command):
     """reduced_bench.md: the tables of this run (a part not run keeps its previous file section)."""
     parts = {}
@@ -151,27 +156,24 @@ def write_markdown(out, rows_a, rows_b, command):
         f = out / f"reduced_bench_{name}.md"
         parts[name] = f.read_text() if f.exists() else ""
     if rows_a:
-        lines = ["## A. Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08, noise -> settled)", "",
-                 f"`{command}`", "",
-                 "| ppw | grid | steps | FFTs/step | ms/step | FFT share | total s | pattern | defects | "
-                 "wavelength (theory) | load avg before/after |", "|" + "---|" * 11]
-        for r in rows_a:
-            lines.append(f"| {r['ppw']:.2f} | {r['nx']}x{r['ny']} | {r['steps']} | {r['ffts_per_step']:.1f} | "
-                         f"{r['s_per_step'] * 1e3:.1f} | {100 * r['fft_share']:.0f} % | {r['total_s']:.1f} | "
-                         f"{r['pattern']} | {r['defects']} | {r['wavelength']:.3f} ({r['wavelength_theory']:.3f}) | "
-                         f"{r['load_before']:.1f} / {r['load_after']:.1f} |")
-        parts["fig3c"] = "\n".join(lines) + "\n"
+        parts["fig3c"] = _section(
+            "A. Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08, noise -> settled)", command,
+            ["ppw", "grid", "steps", "FFTs/step", "ms/step", "FFT share", "total s", "pattern", "defects",
+             "wavelength (theory)", "load avg before/after"], rows_a,
+            lambda r: [f"{r['ppw']:.2f}", f"{r['nx']}x{r['ny']}", f"{r['steps']}", f"{r['ffts_per_step']:.1f}",
+                       f"{r['s_per_step'] * 1e3:.1f}", f"{100 * r['fft_share']:.0f} %", f"{r['total_s']:.1f}",
+                       f"{r['pattern']}", f"{r['defects']}", f"{r['wavelength']:.3f} ({r['wavelength_theory']:.3f})",
+                       f"{r['load_before']:.1f} / {r['load_after']:.1f}"])
         (out / "reduced_bench_fig3c.md").write_text(parts["fig3c"])
     if rows_b:
-        lines = ["## B. Run time vs error (mu_ratio 10, 16 x 16 wavelengths; reference: finest ppw, tightest rtol)", "",
-                 f"`{command}`", "",
-                 "| eps/eps_c | ppw | rtol | grid | steps | run s | wavelength err | energy err vs finest | pattern | "
-                 "onset err (box) | load avg |", "|" + "---|" * 11]
-        for r in rows_b:
-            lines.append(f"| {r['eps_over_eps_c']:g} | {r['ppw']:.2f} | {r['rtol']:g} | {r['nx']} | {r['steps']} | "
-                         f"{r['setup_s'] + r['relax_s']:.2f} | {r['wavelength_err']:+.4f} | {r['energy_rel_err']:+.2e} | "
-                         f"{r['pattern']} | {r['onset_err_box']:+.4f} | {r['load_after']:.1f} |")
-        parts["error"] = "\n".join(lines) + "\n"
+        parts["error"] = _section(
+            "B. Run time vs error (mu_ratio 10, 16 x 16 wavelengths; reference: finest ppw, tightest rtol)", command,
+            ["eps/eps_c", "ppw", "rtol", "grid", "steps", "run s", "wavelength err", "energy err vs finest",
+             "pattern", "onset err (box)", "load avg"], rows_b,
+            lambda r: [f"{r['eps_over_eps_c']:g}", f"{r['ppw']:.2f}", f"{r['rtol']:g}", f"{r['nx']}", f"{r['steps']}",
+                       f"{r['setup_s'] + r['relax_s']:.2f}", f"{r['wavelength_err']:+.4f}",
+                       f"{r['energy_rel_err']:+.2e}", f"{r['pattern']}", f"{r['onset_err_box']:+.4f}",
+                       f"{r['load_after']:.1f}"])
         (out / "reduced_bench_error.md").write_text(parts["error"])
     text = ("# Reduced model benchmark (validation/reduced_bench.py)\n\nTimings are upper bounds: the 2 cores are "
             "shared with other jobs (load averages in the tables).\n\n" + parts["fig3c"] + "\n" + parts["error"])

@@ -2,6 +2,11 @@
 
 They evaluate exactly the expressions written in numpy in ``ReducedEnergy._energy_gradient_numpy``
 (kept as the readable reference and compared in the tests), without the temporaries.
+
+Serial on purpose: measured on the shared 2-core machine (576^2 Fig. 3c grid, load average 5.5),
+``parallel=True`` with prange over rows made fourier_u 8.1 ms instead of 5.6-6.1 ms and the membrane
+loop 7.7-8.1 ms instead of 1.0-1.1 ms (thread start-up and waiting for a busy core).  On an idle
+multi-core machine try it again (and reduced.threads for the FFTs).
 """
 
 import numpy as np
@@ -49,25 +54,6 @@ def fourier_u(fxx, fxy, fyy, wh, KX, KY, KXh, KYh, Kxx, Kxz, KTT, Kzz, AuL, AuT,
 
 
 @njit(cache=True)
-def real_membrane(dxx, dyy, dxy, wx, wy, Eh, nu, N0xx, N0xy, N0yy, Qx, Qy):
-    """Membrane forces N = N0 + C:d, fluxes Q = N grad w; returns <d:C:d>/2."""
-    ny, nx = dxx.shape
-    s = 0.0
-    for i in range(ny):
-        for j in range(nx):
-            a, c, b = dxx[i, j], dyy[i, j], dxy[i, j]
-            tr = a + c
-            Mxx = Eh * ((1 - nu) * a + nu * tr)
-            Myy = Eh * ((1 - nu) * c + nu * tr)
-            Mxy = Eh * (1 - nu) * b
-            s += Mxx * a + Myy * c + 2 * Mxy * b
-            Nxx, Nyy, Nxy = Mxx + N0xx, Myy + N0yy, Mxy + N0xy
-            Qx[i, j] = Nxx * wx[i, j] + Nxy * wy[i, j]
-            Qy[i, j] = Nxy * wx[i, j] + Nyy * wy[i, j]
-    return 0.5 * s / (ny * nx)
-
-
-@njit(cache=True)
 def assemble_gradient(base, Qxh, Qyh, KX, KY, mask, c3, K, L2h, G):
     ny, nk = base.shape
     for i in range(ny):
@@ -89,17 +75,6 @@ def mean_product(ah, bh, weight):
         for j in range(nk):
             s += weight[i, j] * (ah[i, j].conjugate() * bh[i, j]).real
     return s
-
-
-@njit(cache=True)
-def semi_implicit(wh, G, A, dt, mask, out):
-    ny, nk = wh.shape
-    for i in range(ny):
-        for j in range(nk):
-            if mask[i, j]:
-                out[i, j] = (wh[i, j] - dt * (G[i, j] - A[i, j] * wh[i, j])) / (1.0 + dt * A[i, j])
-            else:
-                out[i, j] = 0.0
 
 
 @njit(cache=True)
@@ -151,7 +126,8 @@ def real_products(r, with_lw, scale, out):
 
 @njit(cache=True)
 def real_membrane_b(d, wx, wy, Eh, nu, N0xx, N0xy, N0yy, scale, Q):
-    """Batched :func:`real_membrane`: d = (dxx, dyy, dxy), Q[0..1] = scale * N grad w."""
+    """Membrane forces N = N0 + C:d (d = (dxx, dyy, dxy)), fluxes Q[0..1] = scale * N grad w;
+    returns <d:C:d>/2."""
     ny, nx = wx.shape
     s = 0.0
     for i in range(ny):

@@ -18,7 +18,8 @@ the 8-point run relaxes to another metastable state (6.5e-4 in energy, 6229 vs 2
 points agree with 24 to 5e-6: deep in the post-buckling range with tight tolerances, use 10.  On the
 Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08) 8, 10 and 12 points per wavelength give the
 same run (775 steps, hexagons, 391 defects, psi6 0.2125, wavelength 11.11 h) in 43, 57 and 96 s
-(576^2, 720^2, 864^2; load average 5.6-6.1 on the 2 shared cores).  Issue 3 item 4 asked for a
+(576^2, 720^2, 864^2; load average 5.6-6.1 on the 2 shared cores); a later run: 8 points 30.9 s
+(38 ms/step, FFT share 69 %), 10 points 50.4 s (65 ms/step, 75 %), load 5.0-5.6.  Issue 3 item 4 asked for a
 default of at least 16; the table shows no gain from it at 4 to 8 times the cost (2D), so 8.
 
 Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
