@@ -142,6 +142,19 @@ def part_b(out, ppws, rtols, factors=(1.05, 1.5)):
     return rows
 
 
+CHOICE = """## Default resolution: reduced.points_per_wavelength = 8
+
+From the tables below (same noise field at every resolution): near onset (1.05 eps_c, rtol 1e-5)
+the energy at 8 points per wavelength is within 2.7e-6 of the 24-point run (6 points: 2.8e-4, 10:
+4e-9), with the same pattern and wavelength, while the tolerance itself leaves 2.8e-2 (rtol 1e-4 vs
+1e-5); on the Fig. 3c scene 8, 10 and 12 points per wavelength give the identical run (775 steps,
+391 defects, psi6 0.2125) in 43 / 57 / 96 s (load 5.6-6.1; bench_a_ppw8_10_12.log) and 31 / 50 s in
+the run of table A.  Far above onset (1.5 eps_c) 8 points stay 10x inside the default tolerance but
+differ at rtol 1e-5 (another metastable state); use 10 there.  Rationale in
+wrinkletk/reduced/model.py.
+"""
+
+
 def _section(title, command, header, rows, fmt):
     """A markdown section: title, command, table (fmt(row) -> list of cells)."""
     lines = [f"## {title}", "", f"`{command}`", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -176,7 +189,7 @@ def write_markdown(out, rows_a, rows_b, command):
                        f"{r['load_after']:.1f}"])
         (out / "reduced_bench_error.md").write_text(parts["error"])
     text = ("# Reduced model benchmark (validation/reduced_bench.py)\n\nTimings are upper bounds: the 2 cores are "
-            "shared with other jobs (load averages in the tables).\n\n" + parts["fig3c"] + "\n" + parts["error"])
+            "shared with other jobs (load averages in the tables).\n\n" + CHOICE + "\n" + parts["fig3c"] + "\n" + parts["error"])
     (out / "reduced_bench.md").write_text(text)
 
 

@@ -7,10 +7,11 @@ wavelength).
 Default resolution: 8 points per theory wavelength (``reduced.points_per_wavelength``), chosen from
 the run-time-vs-error table of validation/reduced_bench.py (validation/report-full/reduced/bench/
 reduced_bench.md; same noise field at every resolution).  With the 2/3 rule, 8 points per
-wavelength keep modes up to 2.7 k_c.  On a 16 x 16 wavelength box at mu_ratio 10, 1.05 eps_c and
-rtol 1e-4, the relaxed energy against 24 points per wavelength differs by 3.3e-4 at 6 points, 3.2e-6
-at 8, 5e-9 at 10 and 2e-10 at 12 (the pattern, the defect count and the wavelength (-0.42 %) are the
-same from 6 up), while the tolerance alone (rtol 1e-3 vs 1e-4) changes the energy by 3.4e-2.  So at
+wavelength keep modes up to 2.7 k_c.  On a 16 x 16 wavelength box at mu_ratio 10, 1.05 eps_c, the
+relaxed energy at rtol 1e-5 differs from the 24-point run by 2.8e-4 at 6 points, 2.7e-6 at 8,
+4e-9 at 10 and 7e-11 at 12 (at rtol 1e-4: 3.3e-4, 3.2e-6, 5e-9 against 24 points at 1e-4), while the
+tolerance itself leaves 2.8e-2 (rtol 1e-4 vs 1e-5; 6.1e-2 at 1e-3); pattern and wavelength (-0.42 %
+at 1e-4) are the same from 6 points up.  So at
 8 the resolution error is far below the stopping error, and 6 is under the warning limit.  Far
 above onset (1.5 eps_c, a mixed pattern) 8 points are still 10 times inside the default tolerance
 (energy -1.84e-3 vs -1.68e-3 from 10 points up, against the rtol 1e-5 run at 24), but at rtol 1e-5
