@@ -2,7 +2,28 @@
 
 Resolution follows the physics: the grid spacing is set from the theory wavelength and
 ``reduced.points_per_wavelength`` (FFT-friendly sizes at or above it; a warning below 8 points per
-wavelength).  Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
+wavelength).
+
+Default resolution: 8 points per theory wavelength (``reduced.points_per_wavelength``), chosen from
+the run-time-vs-error table of validation/reduced_bench.py (validation/report-full/reduced/bench/
+reduced_bench.md; same noise field at every resolution).  With the 2/3 rule, 8 points per
+wavelength keep modes up to 2.7 k_c.  On a 16 x 16 wavelength box at mu_ratio 10, 1.05 eps_c, the
+relaxed energy at rtol 1e-5 differs from the 24-point run by 2.8e-4 at 6 points, 2.7e-6 at 8,
+4e-9 at 10 and 7e-11 at 12 (at rtol 1e-4: 3.3e-4, 3.2e-6, 5e-9 against 24 points at 1e-4), while the
+tolerance itself leaves 2.8e-2 (rtol 1e-4 vs 1e-5; 6.1e-2 at 1e-3); pattern and wavelength (-0.42 %
+at 1e-4) are the same from 6 points up.  So at
+8 the resolution error is far below the stopping error, and 6 is under the warning limit.  Far
+above onset (1.5 eps_c, a mixed pattern) 8 points are still 10 times inside the default tolerance
+(energy -1.84e-3 vs -1.68e-3 from 10 points up, against the rtol 1e-5 run at 24), but at rtol 1e-5
+the 8-point run relaxes to another metastable state (6.5e-4 in energy, 6229 vs 2934 steps) where 10
+points agree with 24 to 5e-6: deep in the post-buckling range with tight tolerances, use 10.  On the
+Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08) 8, 10 and 12 points per wavelength give the
+same run (775 steps, hexagons, 391 defects, psi6 0.2125, wavelength 11.11 h) in 43, 57 and 96 s
+(576^2, 720^2, 864^2; load average 5.6-6.1 on the 2 shared cores); a later run: 8 points 30.9 s
+(38 ms/step, FFT share 69 %), 10 points 50.4 s (65 ms/step, 75 %), load 5.0-5.6.  Issue 3 item 4 asked for a
+default of at least 16; the table shows no gain from it at 4 to 8 times the cost (2D), so 8.
+
+Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
 to |k| < about 2 k_c and the same physical field at every resolution (:meth:`initial_state`).
 
 Loading protocols (quasi-static: the gradient flow is relaxed to a steady state at every load):
@@ -174,3 +195,30 @@ class ReducedModel:
                 "resolution": {"nx": g.nx, "ny": g.ny, "dx": g.dx, "dy": g.dy,
                                "points_per_wavelength": self.wavelength / max(g.dx, g.dy)},
                 "C3": self.C3, "exact_onset": bool(self.energy.target.exact)}
+
+
+def run_scene(scene, out=None, progress=None):
+    """Run the reduced model on a scene, write what its [output] asks for in ``out`` (None: nothing
+    written); returns (Result, summary dict).  ``progress``: an object with ``__call__(label, info,
+    E, res)`` and ``note(text)`` (see wrinkletk_cli.cmd_screen.Progress) or None."""
+    from ..errors import InputError
+    from ..results import write_result
+
+    if scene.output.von_mises:
+        raise InputError("output.von_mises = true: the reduced model has no 3D stress field (use it with fe); "
+                         "set output.von_mises = false")
+    if scene.output.vtu:
+        raise InputError("output.vtu = true: VTU output is FE only; set output.vtu = false")
+    model = ReducedModel(scene, progress=progress)
+    if progress is not None and hasattr(progress, "note"):
+        g, info = model.grid, model.meta()
+        progress.note(f"reduced model: {g.nx} x {g.ny} grid ({info['resolution']['points_per_wavelength']:.1f} "
+                      f"points per wavelength {model.wavelength:.3g} h), eps_c = {model.eps_c:.5g} "
+                      f"({model.onset_source}), C3 = {model.C3:.3g}")
+    result = model.run()
+    if out is not None:
+        write_result(result, out, fields=bool(scene.output.fields), plots=bool(scene.output.plots))
+    else:
+        for s in result.snapshots:
+            s.analyse()
+    return result, result.summary()
