@@ -55,6 +55,10 @@ def run_scene(scene, out=None, progress: Progress | None = None):
 
 def run(args) -> int:
     scene = scene_from_args(args)
+    if args.out:
+        from wrinkletk.results import require_new_folder
+
+        require_new_folder(args.out)
     progress = Progress(not args.quiet)
     result, summary = run_scene(scene, args.out, progress)
     if args.json:

@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 from wrinkletk.errors import InputError
+from wrinkletk.results import require_new_folder
 from wrinkletk.scene import parse_override
 
 from .common import add_scene_arguments, print_json, scene_from_args
@@ -89,9 +90,7 @@ def run(args) -> int:
         raise InputError("--model fe: the FE model cannot be swept yet (not on this branch); use --model reduced")
     base = scene_from_args(args)
     points = sweep.expand(base, parse_vary(args.vary))  # validates every point before anything runs
-    out = Path(args.out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise InputError(f"--out = '{out}': exists and is not empty; choose a new folder (nothing is overwritten)")
+    out = require_new_folder(args.out)
     if args.workers < 0:
         raise InputError(f"--workers {args.workers}: must be >= 1 (0 = one per core)")
     out.mkdir(parents=True, exist_ok=True)

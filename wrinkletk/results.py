@@ -57,6 +57,18 @@ def _atomic(path: Path, write) -> None:
         raise
 
 
+def require_new_folder(path: str | Path, option: str = "--out") -> Path:
+    """Refuse an output folder that exists and is not empty (or is a file): nothing on disk is overwritten."""
+    from .errors import InputError
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{option} = '{path}': is an existing file; give a new folder name")
+    if path.is_dir() and any(path.iterdir()):
+        raise InputError(f"{option} = '{path}': exists and is not empty; choose a new folder (nothing is overwritten)")
+    return path
+
+
 def write_json(path: str | Path, obj: Any) -> Path:
     _atomic(Path(path), lambda fh: fh.write((dumps(obj) + "\n").encode()))
     return Path(path)
