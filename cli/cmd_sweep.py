@@ -19,7 +19,6 @@ only parses, calls and reports.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from wrinkletk.errors import InputError
 from wrinkletk.results import require_new_folder
