@@ -135,8 +135,10 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "max_aspect": Key("float", 1.0, "largest substrate layer thickness in units of the in-plane "
                               "element size", lo=0.01, hi=100.0),
             "solver": Key("str", "auto", "linear solver: 'direct' (sparse LU), 'amg' (CG + smoothed "
-                          "aggregation, rigid-body modes) or 'auto' (direct below 60000 DOF)",
-                          choices=("auto", "direct", "amg")),
+                          "aggregation, rigid-body modes), 'pmg' (CG + p-multigrid Hex20 -> Hex8 + smoothed "
+                          "aggregation; hex20 only) or 'auto' (direct below 60000 DOF, else pmg for hex20, "
+                          "amg for hex8)",
+                          choices=("auto", "direct", "amg", "pmg")),
             "stabilize": Key("float", 2e-4, "viscous stabilisation: dissipated-energy fraction (ABAQUS "
                              "default 2e-4); 0 = off", lo=0.0, hi=0.1),
             "max_dissipation_ratio": Key("float", 0.05, "largest allowed dissipated/strain energy ratio "

@@ -2,14 +2,28 @@
 
 A solver has ``setup(A)`` (A: scipy sparse, usually the BSR(3) tangent with the Dirichlet
 rows/columns already set to the identity) and ``solve(b) -> x``; ``info`` holds the last
-solve's diagnostics (iterations, residual).  Implemented: :class:`DirectSolver`
-(SuperLU through scipy, for small problems and tests) and :class:`AMGSolver` (CG
-preconditioned by pyamg smoothed aggregation with the six rigid-body modes as
-near-nullspace, BSR 3x3 blocks; Vanek, Mandel & Brezina, Computing 56 (1996) 179).
+solve's diagnostics (iterations, residual, and for the iterative solvers
+``negative_curvature`` / ``min_curvature``: a CG search direction with p^T A p <= 0 proves
+the matrix indefinite, :func:`.krylov.pcg`).  Implemented:
+
+- :class:`DirectSolver` (SuperLU through scipy, for small problems and tests);
+- :class:`AMGSolver`: Krylov + pyamg smoothed aggregation with the six rigid-body modes
+  as near-nullspace, BSR 3x3 blocks (Vanek, Mandel & Brezina, Computing 56 (1996) 179);
+  good for Hex8, poor for Hex20 (notes: 359 vs 170 iterations at mu_ratio 100);
+- :class:`PMGSolver`: Krylov + two-level p-multigrid Hex20 -> Hex8 (Galerkin coarse
+  operator) with SA-AMG below and Chebyshev / block-Jacobi smoothing on the Hex20 level
+  (:class:`.krylov.PMultigrid`).
+
+Krylov method (``krylov``): "cg", "minres", "gmres" or "auto" (CG, switching to GMRES from
+the CG iterate when a direction of non-positive curvature shows the matrix indefinite;
+:func:`.krylov.krylov_solve`).  Hierarchy reuse across Newton iterations: the (expensive)
+AMG hierarchy is kept while solves need at most ``rebuild_iterations`` iterations and
+converge; otherwise it is rebuilt from the current matrix and the solve repeated.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Protocol
 
 import numpy as np
@@ -65,8 +79,71 @@ def rigid_body_modes(X: np.ndarray) -> np.ndarray:
     return B
 
 
-class AMGSolver:
-    """CG + pyamg smoothed-aggregation AMG (BSR 3x3, rigid-body modes, symmetric strength theta).
+class _IterativeSolver:
+    """Shared Krylov driver: subclasses define ``_build()`` (hierarchy from self.A) and
+    ``_refresh()`` (cheap per-matrix update) and set ``self.prec``."""
+
+    name = "iterative"
+
+    def __init__(self, rtol: float = 1e-8, maxiter: int = 2000, rebuild_iterations: int = 200,
+                 reuse: bool = True, krylov: str = "auto"):
+        if krylov not in KRYLOV:
+            raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
+        self.rtol, self.maxiter, self.rebuild_iterations, self.reuse = rtol, maxiter, rebuild_iterations, reuse
+        self.krylov = krylov
+        self.built = False
+        self.A = None
+        self.info: dict = {"setups": 0, "solves": 0, "krylov_iterations": 0}
+
+    def setup(self, A: sp.spmatrix) -> None:
+        from .krylov import BSROperator
+
+        t0 = time.perf_counter()
+        self.A = BSROperator(A)
+        self._refresh()
+        self._fresh = False
+        if not self.built or not self.reuse:
+            self._build()
+            self.built = True
+            self._fresh = True
+            self.info["setups"] += 1
+        self.info["setup_time"] = time.perf_counter() - t0
+
+    def _run(self, b):
+        from .krylov import krylov_solve
+
+        return krylov_solve(self.A, b, self.prec, method=self.krylov, rtol=self.rtol, maxiter=self.maxiter)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter()
+        b = np.asarray(b, dtype=np.float64)
+        x, ki = self._run(b)
+        its = ki["iterations"]
+        rebuilt = False
+        if self.reuse and not self._fresh and (not ki["converged"] or its > self.rebuild_iterations):
+            ts = time.perf_counter()
+            self._build()
+            self.info["setups"] += 1
+            self.info["setup_time"] = self.info.get("setup_time", 0.0) + time.perf_counter() - ts
+            rebuilt = self._fresh = True
+            x, ki2 = self._run(b)
+            ki2["negative_curvature"] = ki["negative_curvature"] or ki2["negative_curvature"]
+            ki2["min_curvature"] = min(ki["min_curvature"], ki2["min_curvature"])
+            ki2["direction"] = ki2["direction"] if ki2["direction"] is not None else ki["direction"]
+            ki2["iterations"] += its
+            ki = ki2
+        self.direction = ki.pop("direction")
+        self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0)
+        self.info["solves"] += 1
+        self.info["krylov_iterations"] += ki["iterations"]
+        if not ki["converged"] or not np.all(np.isfinite(x)):
+            raise SolverError(f"{self.name}-{ki['method']}: no convergence to rtol {self.rtol:g} in "
+                              f"{self.maxiter} iterations (relative residual {ki['residual']:.2e})")
+        return x
+
+
+class AMGSolver(_IterativeSolver):
+    """Krylov + pyamg smoothed-aggregation AMG (BSR 3x3, rigid-body modes, symmetric strength theta).
 
     The hierarchy is built at the first ``setup`` and then reused as preconditioner for new
     matrices (Newton iterations) until a solve needs more than ``rebuild_iterations``
@@ -76,53 +153,57 @@ class AMGSolver:
     name = "amg"
 
     def __init__(self, X: np.ndarray, rtol: float = 1e-8, maxiter: int = 2000, theta: float = 0.05,
-                 max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True):
+                 max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True, krylov: str = "auto"):
+        super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov)
         self.B = rigid_body_modes(np.asarray(X, dtype=np.float64))
-        self.rtol, self.maxiter, self.theta = rtol, maxiter, theta
-        self.max_coarse, self.rebuild_iterations, self.reuse = max_coarse, rebuild_iterations, reuse
+        self.theta, self.max_coarse = theta, max_coarse
         self.ml = None
-        self.A = None
-        self.info: dict = {"setups": 0}
+
+    def _refresh(self) -> None:
+        pass
 
     def _build(self) -> None:
         import pyamg
 
         self.ml = pyamg.smoothed_aggregation_solver(
-            self.A, B=self.B, strength=("symmetric", {"theta": self.theta}), max_coarse=self.max_coarse)
-        self.info["setups"] += 1
+            self.A.A, B=self.B, strength=("symmetric", {"theta": self.theta}), max_coarse=self.max_coarse)
+        self.prec = self.ml.aspreconditioner(cycle="V")
         self.info["levels"] = len(self.ml.levels)
         self.info["operator_complexity"] = float(self.ml.operator_complexity())
 
-    def setup(self, A: sp.spmatrix) -> None:
-        self.A = A.tobsr(blocksize=(3, 3)) if not (sp.issparse(A) and A.format == "bsr"
-                                                   and A.blocksize == (3, 3)) else A
-        if self.ml is None or not self.reuse:
-            self._build()
 
-    def _cg(self, b):
-        import pyamg.krylov
+class PMGSolver(_IterativeSolver):
+    """Krylov + p-multigrid Hex20 -> Hex8 (Galerkin) + SA-AMG on the Hex8 level (:class:`.krylov.PMultigrid`).
 
-        res: list = []
-        x, flag = pyamg.krylov.cg(self.A, b, M=self.ml.aspreconditioner(cycle="V"), tol=self.rtol,
-                                  maxiter=self.maxiter, residuals=res)
-        return x, flag, res
+    Per ``setup`` (every Newton iteration) the Chebyshev smoother is refreshed for the new
+    matrix (diagonal blocks, Lanczos lambda_max: ~12 products); the coarse Galerkin operator
+    and its SA hierarchy are rebuilt only when the reuse rule asks for it.
+    """
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        b = np.asarray(b, dtype=np.float64)
-        x, flag, res = self._cg(b)
-        its = len(res) - 1
-        if flag != 0 or its > self.rebuild_iterations:
-            self._build()
-            x, flag, res = self._cg(b)
-            its = len(res) - 1
-        self.info.update(iterations=its, residual=float(res[-1] / res[0]) if res and res[0] else 0.0)
-        if flag != 0 or not np.all(np.isfinite(x)):
-            raise SolverError(f"AMG-CG: no convergence to rtol {self.rtol:g} in {self.maxiter} iterations "
-                              f"(relative residual {self.info['residual']:.2e})")
-        return x
+    name = "pmg"
+
+    def __init__(self, mesh, node_map=None, rtol: float = 1e-8, maxiter: int = 2000, degree: int = 3,
+                 theta: float = 0.05, max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True,
+                 krylov: str = "auto", coarse_direct_below: int = 0):
+        from .krylov import PMultigrid
+
+        super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov)
+        self.pmg = PMultigrid(mesh, node_map, degree=degree, theta=theta, max_coarse=max_coarse,
+                              coarse_direct_below=coarse_direct_below)
+        self.prec = self.pmg
+
+    def _refresh(self) -> None:
+        self.pmg.update(self.A)
+
+    def _build(self) -> None:
+        self.pmg.build_coarse()
+        self.info.update(self.pmg.info)
 
 
-SOLVERS = {"direct": DirectSolver, "amg": AMGSolver}
+KRYLOV = ("auto", "cg", "minres", "gmres")
+
+
+SOLVERS = {"direct": DirectSolver, "amg": AMGSolver, "pmg": PMGSolver}
 
 
 def make_solver(kind: str = "direct", **options) -> LinearSolver:

@@ -96,7 +96,9 @@ def march(
     (Rayleigh quotient w^T K w / w^T M w of the static tangent along the inhomogeneous part
     w of the increment; < 0: negative curvature), negative (True if curvature < 0 or the
     inertia, if requested, is non-zero), n_negative (inertia of K_ff; direct LDL^T, only with
-    ``inertia=True``), min_newton_curvature.
+    ``inertia=True``), min_newton_curvature, krylov_iterations / krylov_negative (iterative
+    linear solvers: Krylov iterations of the increment; a Krylov direction with p^T A p <= 0
+    on the (stabilised) tangent, which then also sets ``negative``).
     ``on_increment(row, u, t)`` is called after every converged increment.
     """
     n = asm.n_dof
@@ -129,7 +131,8 @@ def march(
         """Energies, dissipation, curvature of a converged increment; returns (row, accept)."""
         du = (r.u - u_old).reshape(n)
         row = {"kind": kind, "t_from": t_from, "t_to": t_to, "ok": True, "iterations": r.iterations,
-               "shift": shift, "min_newton_curvature": r.min_curvature}
+               "shift": shift, "min_newton_curvature": r.min_curvature,
+               "krylov_iterations": r.krylov_iterations, "krylov_negative": r.krylov_negative}
         qM = float(du @ (Mv @ du)) if Mv is not None else float(du @ du)
         diss = shift * qM
         E = r.energy - 0.5 * diss  # Pi = E + shift/2 du^T M du
@@ -147,7 +150,7 @@ def march(
         ww = float(w @ (Mv @ w)) if Mv is not None else float(w @ w)
         row["curvature"] = float(w @ (K @ w)) / ww if ww > 1e-300 else np.nan
         row["n_negative"] = _factor_negative(K, free) if inertia else -1
-        row["negative"] = bool((row["curvature"] < 0) or row["n_negative"] > 0)
+        row["negative"] = bool((row["curvature"] < 0) or row["n_negative"] > 0 or r.krylov_negative)
         return row, diss
 
     for target in targets:

@@ -45,7 +45,8 @@ from .mesh import scene_mesh, scene_mesh_size
 from .stabilize import Stabilization
 from .states import homogeneous_displacement_stretched, layer_thickness_stretch
 
-DIRECT_BELOW = 60_000  # fe.solver = "auto": sparse LU below this many DOF
+DIRECT_BELOW = 60_000  # fe.solver = "auto": sparse LU below this many DOF (else pmg for hex20, amg for hex8)
+PMG_COARSE_DIRECT_BELOW = 30_000  # pmg: sparse LU of the Hex8 coarse operator below this many coarse DOF
 RULE_OF = {"hex20": "hex20", "hex8": "hex8fbar"}
 CHECKPOINT = "checkpoint.npz"
 
@@ -108,7 +109,11 @@ class FEModel:
         self.onset = theory.onset_for_scene(scene)
         self.size = scene_mesh_size(scene, self.onset.wavelength)
         n_dof = 3 * self.size["nodes"]
-        self.solver_kind = fe.solver if fe.solver != "auto" else ("direct" if n_dof < DIRECT_BELOW else "amg")
+        iterative = "pmg" if fe.element == "hex20" else "amg"
+        self.solver_kind = fe.solver if fe.solver != "auto" else ("direct" if n_dof < DIRECT_BELOW else iterative)
+        if self.solver_kind == "pmg" and fe.element != "hex20":
+            raise InputError(f"fe.solver = 'pmg' with fe.element = {fe.element!r}: p-multigrid needs 'hex20' "
+                             "(allowed for hex8: 'auto', 'direct', 'amg')")
         if fe.inertia and self.solver_kind != "direct":
             raise InputError("fe.inertia = true needs the direct solver (fe.solver = 'direct' or a small scene)")
         self.memory = memory_estimate(self.size["nodes"], self.size["elements"], self.size["npe"],
@@ -138,8 +143,13 @@ class FEModel:
         self.node_map = periodic_node_map(self.mesh) if self.periodic else None
         self.asm = Assembler(self.mesh, self.rule, node_map=self.node_map)
         self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else self._roller_dofs()
-        opts = {"X": self.asm.X[np.unique(self.node_map, return_index=True)[1]] if self.periodic else self.asm.X,
-                "rtol": 1e-10} if self.solver_kind == "amg" else {}
+        opts = {}
+        if self.solver_kind == "amg":
+            opts = {"X": self.asm.X[np.unique(self.node_map, return_index=True)[1]] if self.periodic else self.asm.X,
+                    "rtol": 1e-10}
+        elif self.solver_kind == "pmg":
+            opts = {"mesh": self.mesh, "node_map": self.node_map, "rtol": 1e-10,
+                    "coarse_direct_below": PMG_COARSE_DIRECT_BELOW}
         self.solver = make_solver(self.solver_kind, **opts)
 
     def _roller_dofs(self) -> np.ndarray:
@@ -317,6 +327,8 @@ class FEModel:
                    "memory_estimate_bytes": self.memory["total"],
                    "increments": sum(1 for h in history if h.get("kind") == "increment" and h.get("ok")),
                    "newton_iterations": int(sum(h.get("iterations", 0) for h in history if h.get("iterations", 0) > 0)),
+                   "krylov_iterations": int(sum(h.get("krylov_iterations", 0) or 0 for h in history)),
+                   "solver_setups": int(getattr(self.solver, "info", {}).get("setups", 0)),
                    "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in history if h.get("ok")] or [0.0]),
                    "negative_curvature": any(h.get("negative") for h in history)}
         fo.atomic_write_text(out / "summary.json", fo.dumps(summary))

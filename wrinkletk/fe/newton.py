@@ -26,6 +26,10 @@ Pi(u) = E(u) + s/2 (u - u_n)^T M* (u - u_n) with Jacobian K + s M*, so the same 
 line search apply to Pi.  On return ``asm.R`` and ``asm.data`` hold the static residual and
 tangent at the solution (without the viscous terms).
 
+Krylov solvers (:mod:`.linsolve`): the Krylov iteration count of every linear solve and
+whether it met a direction of non-positive curvature (p^T A p <= 0, a proof that the
+(stabilised) tangent is indefinite) are recorded per iteration and summed in the result.
+
 Curvature: for every Newton direction (once the constraints hold) the Rayleigh quotient of
 the static tangent, q = du^T K du / du^T M du (M: ``curvature_metric``, default M* if
 stabilised, else the identity), is recorded; q < 0 is negative curvature of E (the
@@ -54,6 +58,8 @@ class NewtonResult:
     history: list = field(default_factory=list)  # per iteration: dict(res, energy, alpha, descent, curvature)
     reactions: np.ndarray | None = None  # internal forces R at the constrained DOFs (= reactions)
     min_curvature: float = np.inf  # smallest Rayleigh quotient du^T K du / du^T M du over the iterations
+    krylov_iterations: int = 0  # iterative linear solvers: total Krylov iterations
+    krylov_negative: bool = False  # a Krylov direction had p^T A p <= 0 (indefinite (stabilised) tangent)
 
 
 def newton(
@@ -90,6 +96,7 @@ def newton(
         s_visc = 0.0
     metric = curvature_metric if curvature_metric is not None else (Mv if stab is not None else None)
     kmin = np.inf
+    kits, kneg = 0, False
 
     def viscous(w):
         v = w - u_ref
@@ -110,7 +117,7 @@ def newton(
             r0 = res
         if r0 is not None and not d.any() and res <= max(atol, rtol * r0):
             hist.append({"res": res, "energy": E, "alpha": 0.0, "descent": True})
-            return NewtonResult(u.reshape(-1, 3), True, it, E, res, hist, R[fixed].copy(), kmin)
+            return NewtonResult(u.reshape(-1, 3), True, it, E, res, hist, R[fixed].copy(), kmin, kits, kneg)
         if it == max_iter:
             break
         A = asm.matrix()
@@ -121,6 +128,8 @@ def newton(
         rhs = np.where(fixed, d, rhs)
         solver.setup(A)
         du = solver.solve(rhs)
+        kits += int(solver.info.get("iterations", 0) or 0)
+        kneg = kneg or bool(solver.info.get("negative_curvature", False))
         du[fixed] = d[fixed]  # exact on the constraints (an iterative solve leaves round-off there)
         curv = np.nan
         if not d.any():  # du_c = 0: the free-free block of A is the (stabilised) tangent
@@ -146,6 +155,8 @@ def newton(
             alpha *= 0.5
         else:
             raise SolverError(f"Newton: line search failed at iteration {it} (residual {res:.3e})")
-        hist.append({"res": res, "energy": E, "alpha": alpha, "descent": descent, "curvature": curv})
+        hist.append({"res": res, "energy": E, "alpha": alpha, "descent": descent, "curvature": curv,
+                     "krylov": solver.info.get("iterations"),
+                     "krylov_negative": bool(solver.info.get("negative_curvature", False))})
         u += alpha * du
-    return NewtonResult(u.reshape(-1, 3), False, max_iter, E, res, hist, None, kmin)
+    return NewtonResult(u.reshape(-1, 3), False, max_iter, E, res, hist, None, kmin, kits, kneg)
