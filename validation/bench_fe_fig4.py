@@ -1,0 +1,129 @@
+"""Fig. 4-like FE benchmark (issue 5, item 9): mu_ratio 5, rollers, 1 % noise, flat -> hexagons.
+
+Scene (paper Fig. 4 at reduced size): mu_f/mu_s = 5, K/mu = 20, energy per expanded volume
+(the scene default that reproduces the paper), box L x L h (default 60 x 60), rollers on the
+sides and bottom, Gaussian noise 0.01 h on the top surface, monotonic expansion with
+snapshots at eps_p = 0.13, 0.15, 0.17 (paper: hexagons at 0.13, segmented labyrinth by 0.17).
+
+Mesh from the physics (wrinkletk.theory.onset(5)): eps_c = 0.1205, lambda_c = 9.73 h.
+- in-plane: ``--epw`` elements per theory wavelength (paper: > 10 per wrinkle; default 10,
+  dx = 0.97 h);
+- through the film: 3 Hex20 layers (paper: >= 3);
+- depth: ``--depth-wavelengths`` x lambda_c (default 1.5 = 14.6 h).  The exact onset with a
+  substrate of depth H (theory.onset(5, depth=H)) differs from the half-space value by
+  1.5e-6 relative at H = 10 h and by < 1e-10 at 15 h: the wrinkle field decays as
+  exp(-k z), k = 2 pi / lambda, i.e. by exp(-2 pi 1.5) = 8e-5 at 1.5 lambda;
+- substrate layers x1.3 downwards up to ``--max-aspect`` x dx (default 2).
+
+Reports (stdout, CSV + markdown under --report): wall time, DOF, elements, increments, Newton
+and Krylov iterations, linear-solver set-ups, peak RSS (resource.getrusage), memory estimate,
+and per snapshot the pattern from wrinkletk.analysis (counts, psi6); the PNG of the last
+snapshot is copied to the report folder.  ``--dry-run`` prints the mesh size and memory
+estimate only (for the scaling table).  Timings: 2 shared cores, upper bounds; the load
+average is recorded.
+
+    .venv/bin/python validation/bench_fe_fig4.py [--L 60] [--epw 10] [--out DIR] [--report validation/report/fe]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from wrinkletk import theory
+from wrinkletk.fe.model import FEModel
+from wrinkletk.fe.output import atomic_write_text, write_csv
+from wrinkletk.scene import Scene
+
+
+def scene_for(a) -> Scene:
+    lam = theory.onset(5.0).wavelength
+    return Scene.from_dict({
+        "geometry": {"Lx": a.L, "Ly": a.L, "depth": round(a.depth_wavelengths * lam, 6)},
+        "material": {"mu_ratio": 5.0},
+        "loading": {"protocol": "monotonic", "eps_p": a.eps},
+        "imperfection": {"amplitude": 0.01, "seed": a.seed},
+        "fe": {"element": "hex20", "boundary": "rollers", "elements_per_wavelength": a.epw, "film_layers": 3,
+               "max_aspect": a.max_aspect, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol},
+        "output": {"fields": True, "plots": True, "von_mises": a.von_mises, "vtu": False},
+    }, source="bench_fe_fig4")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--L", type=float, default=60.0)
+    ap.add_argument("--epw", type=float, default=10.0)
+    ap.add_argument("--depth-wavelengths", type=float, default=1.5)
+    ap.add_argument("--max-aspect", type=float, default=2.0)
+    ap.add_argument("--eps", type=float, nargs="+", default=[0.13, 0.15, 0.17])
+    ap.add_argument("--solver", default="pmg")
+    ap.add_argument("--max-increment", type=float, default=0.1)
+    ap.add_argument("--rtol", type=float, default=1e-8)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--von-mises", action="store_true")
+    ap.add_argument("--out", default="wrinkletk-out-bench/fig4")
+    ap.add_argument("--report", default="validation/report/fe")
+    ap.add_argument("--tag", default="")
+    ap.add_argument("--dry-run", action="store_true")
+    a = ap.parse_args(argv)
+    sc = scene_for(a)
+    model = FEModel(sc)
+    size, mem = model.size, model.memory
+    print(f"scene L = {a.L} h, epw {a.epw}, depth {sc.geometry.depth} h: mesh {size['nx']} x {size['ny']} x "
+          f"{size['nz']} hex20 = {size['elements']} elements, {3 * size['nodes']} DOF, memory estimate "
+          f"{mem['total'] / 2**30:.2f} GiB, onset eps_c {model.onset.eps_c:.4f}, lambda {model.onset.wavelength:.3f} h",
+          flush=True)
+    if a.dry_run:
+        return 0
+    out = Path(a.out)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    load0 = os.getloadavg()
+    t0 = time.perf_counter()
+    summary = model.run(out)
+    wall = time.perf_counter() - t0
+    load1 = os.getloadavg()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    row = {"L": a.L, "epw": a.epw, "depth": sc.geometry.depth, "mesh": f"{size['nx']}x{size['ny']}x{size['nz']}",
+           "elements": size["elements"], "dof": summary["mesh"]["dof"], "solver": summary["mesh"]["solver"],
+           "wall_s": round(wall, 1), "increments": summary["increments"],
+           "newton_iterations": summary["newton_iterations"], "krylov_iterations": summary["krylov_iterations"],
+           "solver_setups": summary["solver_setups"], "peak_rss_GiB": round(peak / 2**30, 2),
+           "memory_estimate_GiB": round(mem["total"] / 2**30, 2),
+           "max_ALLSD_ALLIE": f"{summary['max_dissipation_ratio']:.2e}",
+           "negative_curvature": summary["negative_curvature"],
+           "load_avg_start": round(load0[0], 2), "load_avg_end": round(load1[0], 2)}
+    snaps = []
+    for s in summary["snapshots"]:
+        snaps.append({"eps_p": s["eps_p"], "pattern": s["pattern"], "counts": json.dumps(s["counts"]),
+                      "psi6": s["psi6"], "wavelength": s["wavelength"], "amplitude_ptp": s["amplitude_ptp"]})
+    print(json.dumps(row), flush=True)
+    for s in snaps:
+        print(json.dumps(s), flush=True)
+    rep = Path(a.report)
+    rep.mkdir(parents=True, exist_ok=True)
+    tag = a.tag or f"L{int(a.L)}"
+    write_csv(rep / f"bench_fe_fig4_{tag}.csv", [row])
+    write_csv(rep / f"bench_fe_fig4_{tag}_snapshots.csv", snaps)
+    pngs = sorted(out.glob("snapshot_*.png"))
+    if pngs:
+        shutil.copy(pngs[-1], rep / f"bench_fe_fig4_{tag}.png")
+    md = [f"# Fig. 4-like FE benchmark ({tag})", "",
+          f"Command: `.venv/bin/python validation/bench_fe_fig4.py {' '.join(argv if argv is not None else sys.argv[1:])}`",
+          "2 shared cores: times are upper bounds; load averages at start/end given.", "",
+          "| " + " | ".join(row) + " |", "|" + "---|" * len(row), "| " + " | ".join(str(v) for v in row.values()) + " |",
+          "", "| " + " | ".join(snaps[0]) + " |" if snaps else "", "|" + "---|" * (len(snaps[0]) if snaps else 0)]
+    md += ["| " + " | ".join(str(v) for v in s.values()) + " |" for s in snaps]
+    atomic_write_text(rep / f"bench_fe_fig4_{tag}.md", "\n".join(md) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
