@@ -211,3 +211,19 @@ def test_pmg_rejects_hex8_and_unknown_krylov():
         PMGSolver(m)
     with pytest.raises(InputError, match="krylov"):
         AMGSolver(m.X, krylov="bicg")
+
+
+def test_bsr_matvec_kernels_match_scipy():
+    import scipy.sparse as sp
+
+    from wrinkletk.fe.krylov import _bsr_matvec, _bsr_matvec_par
+
+    A = sp.random(60, 60, 0.2, format="csr", random_state=0).tobsr(blocksize=(3, 3))
+    A.sort_indices()
+    x = np.random.default_rng(0).standard_normal(60)
+    op = BSROperator(A)
+    assert np.allclose(op @ x, A @ x, rtol=0, atol=1e-14) and op.n_matvec == 1
+    for k in (_bsr_matvec, _bsr_matvec_par):
+        y = np.empty(60)
+        k(A.indptr, A.indices, A.data, x, y)
+        assert np.allclose(y, A @ x, rtol=0, atol=1e-14)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -50,6 +51,19 @@ def tangent(n: int, mu_ratio: float, dx: float = 2.0, depth: float = 12.0):
     return m, asm.matrix(), fixed
 
 
+def write_report(rows: list[dict], out: Path, argv) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "fe_linear_solvers.csv", rows)
+    keys = list(rows[0])
+    md = ["# Linear solvers on Hex20 bilayer tangents", "",
+          "Homogeneous state at 0.9 eps_c, graded Hex20 bilayer, dx = 2 h, depth 12 h, rollers, CG rtol 1e-8.",
+          "Command: `.venv/bin/python validation/fe_linear_solvers.py " + " ".join(argv or []) + "`.",
+          "Wall-clock on 2 shared cores (upper bounds); 1-min load average per row.", "",
+          "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+    atomic_write_text(out / "fe_linear_solvers.md", "\n".join(md) + "\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[6, 10, 14])
@@ -57,6 +71,7 @@ def main(argv=None) -> int:
     ap.add_argument("--direct-max-dof", type=int, default=80_000)
     ap.add_argument("--out", default="validation/report/fe")
     a = ap.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
     rows = []
     for mu in a.mu:
         for n in a.sizes:
@@ -87,17 +102,7 @@ def main(argv=None) -> int:
                        "error_vs_direct": f"{err:.1e}", "load_avg_1min": round(os.getloadavg()[0], 2)}
                 rows.append(row)
                 print(row, flush=True)
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "fe_linear_solvers.csv", rows)
-    keys = list(rows[0])
-    md = ["# Linear solvers on Hex20 bilayer tangents", "",
-          "Homogeneous state at 0.9 eps_c, graded Hex20 bilayer, dx = 2 h, depth 12 h, rollers, CG rtol 1e-8.",
-          "Command: `.venv/bin/python validation/fe_linear_solvers.py " + " ".join(argv or []) + "`.",
-          "Wall-clock on 2 shared cores (upper bounds); 1-min load average per row.", "",
-          "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    atomic_write_text(out / "fe_linear_solvers.md", "\n".join(md) + "\n")
+                write_report(rows, Path(a.out), argv)  # after every row: a killed run keeps its table
     return 0
 
 
