@@ -50,8 +50,8 @@ from numba import njit, prange
 
 # ---------------------------------------------------------------------------- BSR kernels
 PARALLEL_MATVEC_DOF = 2_000_000  # measured: serial is faster up to 1e5 DOF with the 2 cores shared
-@njit(cache=True, parallel=True)
-def _bsr_matvec_par(indptr, indices, data, x, y):
+def _bsr_matvec_kernel(indptr, indices, data, x, y):
+    """y = A x on BSR(3) arrays, one block row per (p)range iteration."""
     nb = indptr.shape[0] - 1
     for i in prange(nb):
         s0 = 0.0
@@ -69,23 +69,8 @@ def _bsr_matvec_par(indptr, indices, data, x, y):
         y[3 * i + 2] = s2
 
 
-@njit(cache=True)
-def _bsr_matvec(indptr, indices, data, x, y):
-    nb = indptr.shape[0] - 1
-    for i in range(nb):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = 3 * indices[p]
-            x0, x1, x2 = x[j], x[j + 1], x[j + 2]
-            b = data[p]
-            s0 += b[0, 0] * x0 + b[0, 1] * x1 + b[0, 2] * x2
-            s1 += b[1, 0] * x0 + b[1, 1] * x1 + b[1, 2] * x2
-            s2 += b[2, 0] * x0 + b[2, 1] * x1 + b[2, 2] * x2
-        y[3 * i] = s0
-        y[3 * i + 1] = s1
-        y[3 * i + 2] = s2
+_bsr_matvec = njit(cache=True)(_bsr_matvec_kernel)  # prange = range without parallel=True
+_bsr_matvec_par = njit(parallel=True)(_bsr_matvec_kernel)
 
 
 @njit(cache=True)
