@@ -227,3 +227,18 @@ def test_bsr_matvec_kernels_match_scipy():
         y = np.empty(60)
         k(A.indptr, A.indices, A.data, x, y)
         assert np.allclose(y, A @ x, rtol=0, atol=1e-14)
+
+
+def test_maxiter_bounds_the_total_krylov_iterations_after_the_switch_to_gmres():
+    """scipy's gmres counts restart cycles; krylov_solve caps the inner iterations (a 2000-cycle
+    GMRES past the onset stalled the Fig. 4 benchmark for > 15 min)."""
+    from wrinkletk.fe.krylov import krylov_solve
+
+    m, asm, fixed, mask, A = indefinite_case()
+    b = np.random.default_rng(4).standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    s = PMGSolver(m)
+    s.setup(A)
+    x, info = krylov_solve(s.A, b, s.pmg, method="auto", rtol=1e-14, maxiter=40)
+    assert info["negative_curvature"] and info["method"] == "cg+gmres"
+    assert not info["converged"] and info["iterations"] <= 40

@@ -179,6 +179,7 @@ def pcg(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000, stop_on_negative=True):
 def krylov_solve(A, b, M, method="auto", rtol=1e-8, maxiter=2000, x0=None):
     """Solve A x = b with ``method`` in {"cg", "minres", "gmres", "auto"}.
 
+    ``maxiter`` bounds the total number of Krylov iterations of all methods together.
     "auto": CG; if a search direction has p^T A p <= 0 (the tangent is indefinite, e.g.
     past a bifurcation without stabilisation) the solve continues from the CG iterate with
     GMRES (restart 100; Saad & Schultz 1986), which needs no definiteness; the negative
@@ -210,6 +211,14 @@ def krylov_solve(A, b, M, method="auto", rtol=1e-8, maxiter=2000, x0=None):
         count[0] += 1
 
     bn = float(np.linalg.norm(b)) or 1.0
+    restart = 100
+
+    def gmres():
+        # scipy's gmres counts restart cycles in maxiter: cap the inner iterations at what is left
+        left = max(1, maxiter - total - count[0])
+        return spla.gmres(op, b, x0=x0, M=Mop, rtol=rtol, atol=0.0, restart=min(restart, left),
+                          maxiter=max(1, -(-left // restart)), callback=cb, callback_type="pr_norm")
+
     if method == "minres":
         try:
             x, flag = spla.minres(op, b, x0=x0, M=Mop, rtol=rtol, maxiter=maxiter, callback=cb)
@@ -217,11 +226,9 @@ def krylov_solve(A, b, M, method="auto", rtol=1e-8, maxiter=2000, x0=None):
             method = "minres->gmres"
             total += count[0]
             count[0] = 0
-            x, flag = spla.gmres(op, b, x0=x0, M=Mop, rtol=rtol, atol=0.0, restart=100, maxiter=maxiter,
-                                 callback=cb, callback_type="pr_norm")
+            x, flag = gmres()
     elif method == "gmres":
-        x, flag = spla.gmres(op, b, x0=x0, M=Mop, rtol=rtol, atol=0.0, restart=100, maxiter=maxiter,
-                             callback=cb, callback_type="pr_norm")
+        x, flag = gmres()
     else:
         raise ValueError(f"unknown Krylov method {method!r}")
     resid = float(np.linalg.norm(b - A @ x)) / bn
