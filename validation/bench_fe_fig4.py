@@ -71,6 +71,7 @@ def main(argv=None) -> int:
     ap.add_argument("--report", default="validation/report/fe")
     ap.add_argument("--tag", default="")
     ap.add_argument("--dry-run", action="store_true")
+    ap.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.npz (same scene)")
     a = ap.parse_args(argv)
     sc = scene_for(a)
     model = FEModel(sc)
@@ -82,14 +83,16 @@ def main(argv=None) -> int:
     if a.dry_run:
         return 0
     out = Path(a.out)
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
+    if not a.resume:
+        if out.exists():
+            shutil.rmtree(out)
+        out.mkdir(parents=True)
     load0 = os.getloadavg()
     t0 = time.perf_counter()
-    summary = model.run(out)
+    summary = model.run(out, resume=a.resume)
     wall = time.perf_counter() - t0
     load1 = os.getloadavg()
+    wall = summary["runtime_s"]  # includes the time before a resume
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     row = {"L": a.L, "epw": a.epw, "depth": sc.geometry.depth, "mesh": f"{size['nx']}x{size['ny']}x{size['nz']}",
            "elements": size["elements"], "dof": summary["mesh"]["dof"], "solver": summary["mesh"]["solver"],
