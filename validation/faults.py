@@ -52,10 +52,6 @@ FE = ["--set", "geometry.Lx=12.0", "--set", "geometry.Ly=3.0", "--set", "geometr
 
 # case name -> the bug (kept honest: these are failures, shown as such in the table)
 KNOWN = {
-    "fe_disk_full_enospc": "wrinkletk/fe/output.py atomic_write_bytes leaves '.NAME.tmpPID' behind on a "
-                           "failed write (the exit is now a clean one-line exit 1)",
-    "fe_resume_corrupt_checkpoint": "wrinkletk/fe/model.py resume: a corrupt checkpoint.npz raises an "
-                                    "uncaught zipfile/pickle error -> traceback (should be exit 2, one line)",
 }
 
 

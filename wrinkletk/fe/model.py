@@ -27,6 +27,7 @@ import json
 import math
 import sys
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -346,9 +347,14 @@ class FEModel:
         p = out / CHECKPOINT
         if not p.is_file():
             raise InputError(f"--resume: no {CHECKPOINT} in {str(out)!r}")
-        with np.load(p, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            u = z["u"].copy()
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                u = z["u"].copy()
+            meta["scene"]
+        except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError, TypeError) as exc:
+            raise InputError(f"--resume: checkpoint {str(p)!r} is unreadable ({type(exc).__name__}: {exc}); "
+                             "start the run again in a new folder") from None
         if json.loads(fo.dumps(self.scene.to_dict())) != meta["scene"]:
             raise InputError(f"--resume: the scene differs from the one of the checkpoint in {str(out)!r}")
         if u.shape != (self.asm.n_nodes, 3):
