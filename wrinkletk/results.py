@@ -41,13 +41,16 @@ def dumps(obj: Any) -> str:
     return json.dumps(_json_safe(obj), indent=2, allow_nan=False)
 
 
-def _atomic(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
+    """Call ``write(fh)`` on a temporary file beside ``path``, fsync, rename; remove it on failure."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -70,7 +73,7 @@ def require_new_folder(path: str | Path, option: str = "--out") -> Path:
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
-    _atomic(Path(path), lambda fh: fh.write((dumps(obj) + "\n").encode()))
+    atomic_write(Path(path), lambda fh: fh.write((dumps(obj) + "\n").encode()))
     return Path(path)
 
 
@@ -172,7 +175,7 @@ def write_field(path: str | Path, snap: Snapshot, meta: dict) -> Path:
               "eps_p": np.float64(snap.eps_p), "meta": np.array(dumps(meta))}
     if snap.von_mises is not None:
         arrays["von_mises"] = snap.von_mises
-    _atomic(Path(path), lambda fh: np.savez_compressed(fh, **arrays))
+    atomic_write(Path(path), lambda fh: np.savez_compressed(fh, **arrays))
     return Path(path)
 
 
@@ -187,7 +190,7 @@ def read_field(path: str | Path) -> dict:
 
 def save_checkpoint(path: str | Path, **arrays) -> Path:
     """Atomic npz checkpoint of arbitrary arrays (restart data)."""
-    _atomic(Path(path), lambda fh: np.savez(fh, **arrays))
+    atomic_write(Path(path), lambda fh: np.savez(fh, **arrays))
     return Path(path)
 
 

@@ -140,6 +140,21 @@ def build_pattern(conn: np.ndarray, nnode: int):
     return indptr, indices, scat, cptr, order
 
 
+@njit(cache=True, inline="always")
+def _gather(X, u, conn, dconn, e):
+    """Reference coordinates and displacements of element e's nodes."""
+    npe = conn.shape[1]
+    Xe = np.empty((npe, 3))
+    ue = np.empty((npe, 3))
+    for a in range(npe):
+        n = conn[e, a]
+        d = dconn[e, a]
+        for i in range(3):
+            Xe[a, i] = X[n, i]
+            ue[a, i] = u[d, i]
+    return Xe, ue
+
+
 @njit(cache=True, parallel=True)
 def _assemble(X, u, conn, dconn, mu, K, g, dN, w, mean_dil, want_K, cptr, corder, scat, data, R):
     """Energy; R (nnode, 3) and (if want_K) data (nnzb, 3, 3) overwritten by the sums over elements.
@@ -160,14 +175,7 @@ def _assemble(X, u, conn, dconn, mu, K, g, dN, w, mean_dil, want_K, cptr, corder
     for c in range(cptr.shape[0] - 1):
         for t in prange(cptr[c], cptr[c + 1]):
             e = corder[t]
-            Xe = np.empty((npe, 3))
-            ue = np.empty((npe, 3))
-            for a in range(npe):
-                n = conn[e, a]
-                d = dconn[e, a]
-                for i in range(3):
-                    Xe[a, i] = X[n, i]
-                    ue[a, i] = u[d, i]
+            Xe, ue = _gather(X, u, conn, dconn, e)
             Re = np.empty((npe, 3))
             Ke = np.empty((npe, npe, 3, 3) if want_K else (1, 1, 3, 3))
             E += element_kernel(Xe, ue, dN, w, mu[e], K[e], g[e], mean_dil, want_K, Re, Ke)
@@ -190,14 +198,7 @@ def _energy(X, u, conn, dconn, mu, K, g, dN, w, mean_dil):
     nel, npe = conn.shape
     E = 0.0
     for e in prange(nel):
-        Xe = np.empty((npe, 3))
-        ue = np.empty((npe, 3))
-        for a in range(npe):
-            n = conn[e, a]
-            d = dconn[e, a]
-            for i in range(3):
-                Xe[a, i] = X[n, i]
-                ue[a, i] = u[d, i]
+        Xe, ue = _gather(X, u, conn, dconn, e)
         E += element_energy(Xe, ue, dN, w, mu[e], K[e], g[e], mean_dil)
     return E
 

@@ -32,23 +32,14 @@ from pathlib import Path
 import numpy as np
 
 from .. import material
+from ..results import atomic_write
 from .elements import shape_hex8, shape_hex20
 from .mesh import FILM, Mesh
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write via a temporary file and rename; the temporary file is removed if the write fails."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write via a temporary file and rename (:func:`wrinkletk.results.atomic_write`)."""
+    atomic_write(Path(path), lambda fh: fh.write(data))
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
