@@ -105,6 +105,11 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
         {
             "amplitude": Key("float", 0.01, "standard deviation of the noise (units of h)", lo=0.0, hi=1.0),
             "seed": Key("int", 0, "random seed of the noise", lo=0, hi=2**32 - 1),
+            "kind": Key("str", "initial",
+                        "reduced model: 'initial' (the noise is the initial deflection only) or 'permanent' "
+                        "(a stress-free initial shape w0 in the energy, as the FE mesh's geometric "
+                        "imperfection; see wrinkletk.reduced.energy)",
+                        choices=("initial", "permanent")),
         },
     ),
     "reduced": (

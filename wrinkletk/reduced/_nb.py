@@ -92,8 +92,10 @@ def hermitian_columns(fh):
 
 
 @njit(cache=True)
-def spectral_derivs(wh, KX, KY, K, with_lw, out):
-    """out[0] = i kx w^, out[1] = i ky w^, out[2] = |k| w^ (if with_lw): inputs of the inverse batch."""
+def spectral_derivs(wh, vh, KX, KY, K, with_lw, out):
+    """out[0] = i kx w^, out[1] = i ky w^, out[2] = |k| v^ (if with_lw): inputs of the inverse batch.
+
+    v = w - w0 is the substrate deflection (v = w without a permanent imperfection)."""
     ny, nk = wh.shape
     for i in range(ny):
         for j in range(nk):
@@ -101,22 +103,28 @@ def spectral_derivs(wh, KX, KY, K, with_lw, out):
             out[0, i, j] = 1j * KX[i, j] * w
             out[1, i, j] = 1j * KY[i, j] * w
             if with_lw:
-                out[2, i, j] = K[i, j] * w
+                out[2, i, j] = K[i, j] * vh[i, j]
 
 
 @njit(cache=True)
-def real_products(r, with_lw, scale, out):
-    """out[0..2] = scale * (wx^2/2, wx wy/2, wy^2/2), out[3] = scale * lw^2 (if with_lw: r[2] = lw);
-    returns sum lw^3 (0 without)."""
+def real_products(r, with_lw, scale, with_f0, f0, out):
+    """out[0..2] = scale * (wx^2/2, wx wy/2, wy^2/2) - f0[0..2] (if with_f0; f0 = scale * grad w0 grad w0
+    / 2 of a permanent imperfection), out[3] = scale * lw^2 (if with_lw: r[2] = lw); returns sum lw^3
+    (0 without)."""
     ny, nx = r.shape[1], r.shape[2]
     s3 = 0.0
     for i in range(ny):
         for j in range(nx):
             a = r[0, i, j]
             b = r[1, i, j]
-            out[0, i, j] = 0.5 * scale * a * a
-            out[1, i, j] = 0.5 * scale * a * b
-            out[2, i, j] = 0.5 * scale * b * b
+            if with_f0:
+                out[0, i, j] = 0.5 * scale * a * a - f0[0, i, j]
+                out[1, i, j] = 0.5 * scale * a * b - f0[1, i, j]
+                out[2, i, j] = 0.5 * scale * b * b - f0[2, i, j]
+            else:
+                out[0, i, j] = 0.5 * scale * a * a
+                out[1, i, j] = 0.5 * scale * a * b
+                out[2, i, j] = 0.5 * scale * b * b
             if with_lw:
                 c = r[2, i, j]
                 out[3, i, j] = scale * c * c

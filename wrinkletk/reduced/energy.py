@@ -44,6 +44,34 @@ On the critical circle, for a triad w = sum_j a_j cos(k_j.x), E_3 = C3 mu_s k_c^
 lowers the energy of hexagonal dents (a1 a2 a3 < 0).  The value of C3 is documented in
 :mod:`.cubic`.
 
+Permanent imperfection (``imperfection.kind = "permanent"``): a stress-free initial shape w0 of the
+film, as the geometric imperfection of the FE mesh (and the paper's ABAQUS model).  Marguerre's
+equations of the initially deflected plate (Marguerre, Proc. 5th Int. Congr. Appl. Mech. 1938;
+Timoshenko & Woinowsky-Krieger, Theory of Plates and Shells, 2nd ed. 1959, Sec. 97 "initially bent
+plates"; Koiter's imperfection sensitivity, Hutchinson & Koiter, Appl. Mech. Rev. 23 (1970) 1353)
+measure every strain from the imperfect shape.  With v = w - w0 the displacement from it::
+
+    e_ab = E_ab - eps_m delta_ab + (u_a,b + u_b,a)/2 + (w,a w,b - w0,a w0,b)/2,
+    bending D/2 (lap v)^2,   substrate E_s[u, v],   Delta and E_3 on v,
+
+i.e. the film's mid-plane stretch is that of the deflected minus that of the initial shape (the
+exact Green strain of z = w(x) minus that of z = w0(x), to the FvK order), the curvature change is
+lap(w - w0), and the substrate, stress-free in the imperfect shape, is loaded by the interface
+displacement (u, v).  So E[w0] = 0 (stress-free: the flat-state energy), and the gradient is
+
+    G = D lap^2 v + Delta v + t_z(u, v) + f_3(v) - div(N grad w),    N = N0 + C:(sym grad u + f),
+
+with f = (grad w grad w - grad w0 grad w0)/2.  Without w0 (v = w) this is the energy above.
+Linear response below onset: per mode, with L(k) = L_stiff(k) + k.N0.k (L_stiff = k^2 N_n(k) the
+stiff part, exact-onset corrected), the stationarity of the quadratic part
+1/2 L_stiff |v|^2 + 1/2 k.N0.k (|w|^2 - |w0|^2) gives L_stiff v + k.N0.k w = 0, so
+
+    w^(k) = L_stiff(k) / L(k) w0^(k) = w0^(k) / (1 - N0 / N_n(k))      (equibiaxial, N0 = -N0 delta)
+
+the classical amplification 1 / (1 - P/P_cr(k)) of an imperfect column/plate (Timoshenko & Gere,
+Theory of Elastic Stability, 1961, Sec. 1.12), per mode, with each mode's own neutral prestress
+N_n(k) (near k_c: 1 / (1 - eps_p/eps_c) to first order).  Tested in tests/test_reduced_imperfection.py.
+
 Discretisation: spectral derivatives (Nyquist modes removed, 2/3 dealiasing of w), the energy is a
 grid sum, and the gradient is its exact derivative (tested against finite differences).
 """
@@ -142,7 +170,26 @@ class ReducedEnergy:
         self.umask = self._kpos & ~self._nyquist(grid)
         self._ikx, self._iky = 1j * grid.KX, 1j * grid.KY
         self._zero = np.zeros(grid.K.shape, complex)
+        self.w0h = None  # permanent imperfection (set_imperfection)
+        self._f0 = np.zeros((1, 1, 1))
         self.set_load(e_c)
+
+    def set_imperfection(self, w0h: np.ndarray | None) -> None:
+        """Permanent (stress-free) imperfection w0 from its masked half-plane coefficients (None: none).
+
+        Precomputes f0 = grad w0 grad w0 / 2 in real space (scaled by 1/(nx ny) as the products of
+        :meth:`energy_gradient`), computed with the same transforms as the products of w, so that
+        E[w0] = 0 to round-off."""
+        g = self.grid
+        if w0h is None:
+            self.w0h, self._f0 = None, np.zeros((1, 1, 1))
+            return
+        w0h = np.ascontiguousarray(np.where(g.mask, w0h, 0.0), dtype=complex)
+        w0x, w0y = g.inverse(1j * g.KX * w0h), g.inverse(1j * g.KY * w0h)
+        scale = 1.0 / (g.nx * g.ny)
+        self.w0h = w0h
+        self._f0 = np.ascontiguousarray(np.stack([0.5 * scale * w0x * w0x, 0.5 * scale * w0x * w0y,
+                                                  0.5 * scale * w0y * w0y]))
 
     @staticmethod
     def _nyquist(g: Grid) -> np.ndarray:
@@ -209,11 +256,13 @@ class ReducedEnergy:
         (ci1, r1, inv1), (rp, f, fwd1), (cd, rd, inv2), (rq, qh, fwd2), base = self._buffers()
         c3on = self.C3 != 0.0
         scale = 1.0 / (g.nx * g.ny)
-        _nb.spectral_derivs(wh, g.KX, g.KY, g.K, c3on, ci1)
+        has_w0 = self.w0h is not None
+        vh = wh - self.w0h if has_w0 else wh  # substrate / bending deflection v = w - w0
+        _nb.spectral_derivs(wh, vh, g.KX, g.KY, g.K, c3on, ci1)
         inv1()
-        s3 = _nb.real_products(r1, c3on, scale, rp)
+        s3 = _nb.real_products(r1, c3on, scale, has_w0, self._f0, rp)
         fwd1()
-        E_lin_sub = _nb.fourier_u(f[0], f[1], f[2], wh, g.KX, g.KY, g.KXh, g.KYh, kern.Kxx, kern.Kxz, kern.KTT,
+        E_lin_sub = _nb.fourier_u(f[0], f[1], f[2], vh, g.KX, g.KY, g.KXh, g.KYh, kern.Kxx, kern.Kxz, kern.KTT,
                                   kern.Kzz, self.Au_L, self.Au_T, self.umask, self._linm, g.weight, Eh, nu,
                                   cd[0], cd[1], cd[2], base)
         inv2()
@@ -241,16 +290,19 @@ class ReducedEnergy:
         ikx, iky = 1j * g.KX, 1j * g.KY
         wx = g.inverse(ikx * wh)
         wy = g.inverse(iky * wh)
-        fxx = g.forward(0.5 * wx * wx)
-        fxy = g.forward(0.5 * wx * wy)
-        fyy = g.forward(0.5 * wy * wy)
+        w0 = self.w0h if self.w0h is not None else self._zero
+        w0x, w0y = g.inverse(ikx * w0), g.inverse(iky * w0)
+        fxx = g.forward(0.5 * (wx * wx - w0x * w0x))
+        fxy = g.forward(0.5 * (wx * wy - w0x * w0y))
+        fyy = g.forward(0.5 * (wy * wy - w0y * w0y))
+        vh = wh - w0  # the substrate, bending and cubic terms act on v = w - w0
         # b = -i Eh [(1-nu) f k + nu tr f k]
         tr = fxx + fyy
         bx = -1j * Eh * ((1 - nu) * (fxx * g.KX + fxy * g.KY) + nu * tr * g.KX)
         by = -1j * Eh * ((1 - nu) * (fxy * g.KX + fyy * g.KY) + nu * tr * g.KY)
         bL = bx * g.KXh + by * g.KYh
         bT = -bx * g.KYh + by * g.KXh
-        uL = np.where(self.umask, (-bL + 1j * kern.Kxz * wh) / self.Au_L, 0.0)
+        uL = np.where(self.umask, (-bL + 1j * kern.Kxz * vh) / self.Au_L, 0.0)
         uT = np.where(self.umask, -bT / self.Au_T, 0.0)
         ux = uL * g.KXh - uT * g.KYh
         uy = uL * g.KYh + uT * g.KXh
@@ -271,16 +323,16 @@ class ReducedEnergy:
         Nyy = Myy + N0[1, 1]
         Nxy = Mxy + N0[0, 1]
         # substrate t^ and the linear w terms
-        tL = kern.Kxx * uL - 1j * kern.Kxz * wh
+        tL = kern.Kxx * uL - 1j * kern.Kxz * vh
         tT = kern.KTT * uT
-        tz = kern.Kzz * wh + 1j * kern.Kxz * uL
-        E_sub = 0.5 * (g.mean_product(uL, tL) + g.mean_product(uT, tT) + g.mean_product(wh, tz))
-        lin = self.D * g.K2 ** 2 * wh + self.Delta * wh
-        E_lin = 0.5 * g.mean_product(wh, lin)
+        tz = kern.Kzz * vh + 1j * kern.Kxz * uL
+        E_sub = 0.5 * (g.mean_product(uL, tL) + g.mean_product(uT, tT) + g.mean_product(vh, tz))
+        lin = self.D * g.K2 ** 2 * vh + self.Delta * vh
+        E_lin = 0.5 * g.mean_product(vh, lin)
         E = E_mem + E_sub + E_lin
         lw = None
         if self.C3 != 0.0:
-            lw = g.inverse(g.K * wh)
+            lw = g.inverse(g.K * vh)
             E += (2.0 / 3.0) * self.C3 / self.k_c * float(np.mean(lw ** 3))
         if not want_grad:
             return E, None

@@ -24,21 +24,30 @@ same run (775 steps, hexagons, 391 defects, psi6 0.2125, wavelength 11.11 h) in 
 default of at least 16; the table shows no gain from it at 4 to 8 times the cost (2D), so 8.
 
 Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
-to |k| < about 2 k_c and the same physical field at every resolution (:meth:`initial_state`).
+to |k| < about 2 k_c and the same physical field at every resolution (:meth:`initial_state`), or a
+field given by the caller (``ReducedModel(scene, imperfection=w0)``, an (ny, nx) real array on the
+model grid, :func:`grid_shape`; its mean and the modes removed by the grid's mask (Nyquist, 2/3
+rule) are dropped, the amplitude is used as given).  ``imperfection.kind``:
+
+* ``initial``: the field is the initial deflection only (the energy has no memory of it);
+* ``permanent``: the field is the stress-free initial shape w0 of the film (:mod:`.energy`,
+  "Permanent imperfection"), as the FE mesh's geometric imperfection; the run starts from w = w0
+  (zero energy) and the snapshots report the total deflection w.  Below onset w settles at the
+  amplified imperfection w^(k) = w0^(k) / (1 - N0/N_n(k)) instead of decaying; nothing is re-added.
 
 Loading protocols (quasi-static: the gradient flow is relaxed to a steady state at every load):
 
 * ``monotonic``: for each eps_p of ``loading.eps_p`` (increasing) relax under full confinement
   (mean in-plane strain 0) and record a snapshot.  The noise is the initial condition at the first
-  eps_p; below onset it decays (the flow is stopped as 'flat').  Since the FE model's imperfection
-  is geometric and permanent, the same seeded noise is added again when a load starts from a flat
-  state.  (A permanent imperfection w0 in the energy is the faithful model; next step.)
+  eps_p; below onset it decays (the flow is stopped as 'flat').  With ``kind = "initial"`` the
+  same imperfection is added again when a load starts from a flat state (the FE model's is
+  permanent); ``kind = "permanent"`` models that directly.
 * ``sequential`` (paper Sec. 3, Fig. 5): stage 1 holds the mean strain E_yy = stretch_y while the
   expansion runs through ``loading.eps_p`` (a snapshot at each, stretch_y reported); stage 2
   releases E_yy back to 0 in ``reduced.release_steps`` equal steps at the final eps_p, relaxing
-  each, and records the final equibiaxial snapshot (stretch_y = 0).  The seeded imperfection is
-  added again when the release starts (it is permanent in the FE model; here the part transverse
-  to the stripes has decayed in stage 1, and perfect stripes can sit at a saddle).  The substrate is taken as
+  each, and records the final equibiaxial snapshot (stretch_y = 0).  With ``kind = "initial"`` the
+  imperfection is added again when the release starts (it is permanent in the FE model; here the
+  part transverse to the stripes has decayed in stage 1, and perfect stripes can sit at a saddle).  The substrate is taken as
   linear about its stress-free state in both stages (its pre-stretch is neglected).
 """
 
@@ -82,6 +91,16 @@ def grid_for(scene, wavelength: float) -> Grid:
     return Grid(Lx, Ly, nx, ny, threads=threads)
 
 
+def grid_shape(scene) -> tuple[int, int]:
+    """(ny, nx) of the model grid of a scene (the shape of ``ReducedModel(imperfection=...)``)."""
+    mat = material_of(scene)
+    _, k_c, _ = onset_link.onset(mat.mu_ratio, mat.K_over_mu, mat.depth, mat.energy_per)
+    r = scene.reduced
+    lam = 2 * math.pi / k_c
+    ppw = float(r.points_per_wavelength)
+    return (size_for(float(scene.geometry.Ly), lam, ppw), size_for(float(scene.geometry.Lx), lam, ppw))
+
+
 def C3_of(scene, mat: Material) -> float:
     r = scene.reduced
     if r.cubic == "off":
@@ -94,7 +113,10 @@ def C3_of(scene, mat: Material) -> float:
 class ReducedModel:
     """Spectral FvK screening model for one scene."""
 
-    def __init__(self, scene, progress=None):
+    def __init__(self, scene, progress=None, imperfection=None):
+        """``imperfection``: None (seeded noise from the scene's [imperfection]) or an (ny, nx) real
+        array on the model grid (:func:`grid_shape`) that replaces the noise; used as the initial
+        condition or the permanent shape according to ``imperfection.kind``."""
         self.scene = scene
         self.mat = material_of(scene)
         self.eps_c, self.k_c, self.onset_source = onset_link.onset(
@@ -105,9 +127,29 @@ class ReducedModel:
         self.energy = ReducedEnergy(self.grid, self.mat, C3=self.C3, k_c=self.k_c,
                                     exact_onset=bool(scene.reduced.exact_onset))
         self.progress = progress  # callable(stage_text, info, E, res) or None
+        self.permanent = scene.imperfection.kind == "permanent"
+        self._given = None if imperfection is None else self._check_field(imperfection)
+        self.w0h = self.initial_state()
+        if self.permanent:
+            self.energy.set_imperfection(self.w0h)
+
+    def _check_field(self, w0) -> np.ndarray:
+        from ..errors import InputError
+
+        g = self.grid
+        a = np.asarray(w0)
+        if a.shape != (g.ny, g.nx) or not np.isrealobj(a) or a.dtype.kind not in "fiu":
+            raise InputError(f"imperfection = array of shape {a.shape}, dtype {a.dtype}: expected a real "
+                             f"(ny, nx) = ({g.ny}, {g.nx}) array on the model grid (grid_shape(scene))")
+        if not np.all(np.isfinite(a)):
+            raise InputError("imperfection = array with non-finite values: expected finite heights (units of h)")
+        g_h = np.where(g.mask, g.forward(a.astype(float)), 0.0)
+        return np.where(g.mask, g.project(g_h), 0.0)
 
     def initial_state(self) -> np.ndarray:
-        """Seeded Gaussian noise, the same physical field at every resolution.
+        """The imperfection field w^: the caller's array if one was given, else seeded noise.
+
+        Seeded Gaussian noise is the same physical field at every resolution.
 
         White noise is drawn on a reference grid of NOISE_PPW points per theory wavelength (seeded)
         and carried to the model grid by its Fourier coefficients (spectral interpolation, modes
@@ -115,6 +157,8 @@ class ReducedModel:
         ``imperfection.amplitude``.  So runs at different ``points_per_wavelength`` start from the
         same field and differ only by resolution.
         """
+        if getattr(self, "_given", None) is not None:
+            return self._given.copy()
         g = self.grid
         imp = self.scene.imperfection
         rng = np.random.default_rng(int(imp.seed))
@@ -156,14 +200,14 @@ class ReducedModel:
     def run(self) -> Result:
         t_start = time.perf_counter()
         lo = self.scene.loading
-        wh = self.initial_state()
+        wh = self.w0h.copy()
         snaps = []
         eps_list = [float(e) for e in lo.eps_p]
         sy = float(lo.stretch_y) if lo.protocol == "sequential" else 0.0
         for i, eps in enumerate(eps_list):
             t0 = time.perf_counter()
-            if i > 0 and snaps[-1].info["stop"] == "flat":
-                wh = wh + self.initial_state()  # the imperfection is still there (see module docstring)
+            if i > 0 and snaps[-1].info["stop"] == "flat" and not self.permanent:
+                wh = wh + self.w0h  # the imperfection is still there (see module docstring)
             self.energy.set_load(eps, 0.0, sy)
             wh, info = self._relax(wh, f"eps_p={eps:g}" + (f" stretch_y={sy:g}" if sy else ""))
             snaps.append(self._snapshot(wh, eps, sy, info, t0))
@@ -175,7 +219,8 @@ class ReducedModel:
             # The FE imperfection is permanent; here the noise transverse to the stripes has decayed
             # in stage 1, and a perfect stripe state can sit at a saddle of the equibiaxial energy.
             # Re-apply the seeded imperfection when the release starts.
-            wh = wh + self.initial_state()
+            if not self.permanent:
+                wh = wh + self.w0h
             for j in range(1, n + 1):
                 s = sy * (1.0 - j / n)
                 self.energy.set_load(eps, 0.0, s)
@@ -194,7 +239,10 @@ class ReducedModel:
                           "source": self.onset_source},
                 "resolution": {"nx": g.nx, "ny": g.ny, "dx": g.dx, "dy": g.dy,
                                "points_per_wavelength": self.wavelength / max(g.dx, g.dy)},
-                "C3": self.C3, "exact_onset": bool(self.energy.target.exact)}
+                "C3": self.C3, "exact_onset": bool(self.energy.target.exact),
+                "imperfection": {"kind": self.scene.imperfection.kind,
+                                 "given": self._given is not None,
+                                 "rms": math.sqrt(max(self.grid.mean_product(self.w0h, self.w0h), 0.0))}}
 
 
 def run_scene(scene, out=None, progress=None):

@@ -20,7 +20,7 @@ evaluation (10 FFTs, 12 with the cubic term) and fused Numba loops for the updat
 
 Stop: steady state when the relative residual ||G|| / ||A w|| < rtol and the relative energy change
 of the step < rtol; 'flat' when the RMS of w falls below ``flat_tol`` (h) and every resolved mode is
-linearly stable (L > 0); 'max_steps' otherwise.
+linearly stable (L > 0) (not with a permanent imperfection); 'max_steps' otherwise.
 """
 
 from __future__ import annotations
@@ -72,7 +72,8 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
         dt_max = 2000.0 / rate
     info = StepInfo()
     # 'flat' is a valid stop only if the flat state is linearly stable at this load
-    flat_stable = bool(np.all(energy.L[g.mask] > 0))
+    # (never with a permanent imperfection w0: then w -> 0 is not a steady state)
+    flat_stable = bool(np.all(energy.L[g.mask] > 0)) and getattr(energy, "w0h", None) is None
     wh = g.hermitian(np.where(g.mask, wh, 0.0))
     E, G = energy.energy_gradient(wh)
     tiny = 1e-12
