@@ -25,29 +25,37 @@ def scene_at(mu_ratio, factor, n_lambda=8, ppw=10, extra=(), energy_per="expande
 def test_noise_decays_below_onset(mu_ratio):
     s, _, _ = scene_at(mu_ratio, 0.95)
     m = ReducedModel(s)
-    energies = []
-    m.progress = lambda label, info, E, res: energies.append(E)
+    energies = {}
+    m.progress = lambda label, info, E, res: energies.setdefault(label, []).append(E)
     r = m.run()
     snap = r.snapshots[0]
     assert snap.info["stop"] == "flat"
     assert np.sqrt(np.mean((snap.w - snap.w.mean()) ** 2)) < 1e-6
-    assert np.all(np.diff(energies) <= 1e-12 * np.abs(energies[:-1]) + 1e-30)
+    assert_non_increasing(energies)
 
 
-@pytest.mark.parametrize("accelerate", [True, False])
+def assert_non_increasing(energies):
+    """Energy non-increasing in every relaxation (coarse start and fine grid are separate energies)."""
+    assert energies
+    for e in energies.values():
+        assert np.all(np.diff(e) <= 1e-12 * np.abs(e[:-1]) + 1e-30)
+
+
+@pytest.mark.parametrize("accelerate,coarse", [(True, 8), (False, 0)])
 @pytest.mark.parametrize("mu_ratio", [10, 1000, pytest.param(5, marks=pytest.mark.slow), pytest.param(100, marks=pytest.mark.slow)])
-def test_wrinkles_at_theory_wavelength_above_onset(mu_ratio, accelerate):
-    s, _, lam = scene_at(mu_ratio, 1.05, extra=[f"reduced.accelerate={str(accelerate).lower()}"])
+def test_wrinkles_at_theory_wavelength_above_onset(mu_ratio, accelerate, coarse):
+    s, _, lam = scene_at(mu_ratio, 1.05, extra=[f"reduced.accelerate={str(accelerate).lower()}",
+                                                f"reduced.coarse_ppw={coarse}"])
     m = ReducedModel(s)
-    energies = []
-    m.progress = lambda label, info, E, res: energies.append(E)
+    energies = {}
+    m.progress = lambda label, info, E, res: energies.setdefault(label, []).append(E)
     r = m.run()
     d = r.summary()["snapshots"][0]
     assert d["stop"] == "steady"
     assert d["amplitude_rms"] > 0.05
     assert d["energy"] < 0
     assert d["wavelength"] == pytest.approx(lam, rel=0.03)
-    assert np.all(np.diff(energies) <= 1e-12 * np.abs(energies[:-1]) + 1e-30)
+    assert_non_increasing(energies)
 
 
 def test_initial_noise_is_the_same_field_at_every_resolution():

@@ -1,19 +1,25 @@
 """Benchmark of the reduced model (issue 3 item 8).  Timings are upper bounds: the 2 cores are shared.
 
 A. The Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08, from 1 % h noise to a settled pattern,
-   reduced.rtol) at several points per wavelength: grid, steps, wall time, time per step, FFT share
-   (number of FFTs x the time of one FFT of that size, measured separately), pattern and defects.
+   reduced.rtol) at the default resolution (16 points per wavelength, coarse-to-fine start from 8):
+   grid, steps and time per step on the coarse and the model grid, setup, total wall time, FFT share
+   (number of FFTs x the time of one FFT of that size, measured separately, per grid), pattern and
+   defects.  Exit status 1 when the default-resolution run takes longer than --limit (60 s).
 B. Run time vs error on a 16 x 16 wavelength box at mu_ratio 10, eps_p = 1.05 and 1.5 eps_c, over
-   resolution and tolerance: error of the relaxed wavelength against theory, energy relative to the
-   finest run at the tightest tolerance, run time.  The noise is the same physical field at every
-   resolution (model.initial_state), so the differences are those of resolution and tolerance.  (The onset itself does not depend on the resolution: the linear operator
-   is exact for every resolved mode, see validation/reduced_onset.py; its error is that of the box's
-   wave-number quantisation, reported as eps_grid/eps_c - 1.)
+   resolution and tolerance (direct runs, reduced.coarse_ppw = 0): error of the relaxed wavelength
+   against theory, energy relative to the finest run at the tightest tolerance, run time.  The noise
+   is the same physical field at every resolution (model.initial_state), so the differences are
+   those of resolution and tolerance.  (The onset itself does not depend on the resolution: the
+   linear operator is exact for every resolved mode, see validation/reduced_onset.py; its error is
+   that of the box's wave-number quantisation, reported as eps_grid/eps_c - 1.)
+C. (--compare) the coarse-to-fine run vs the direct run on the same 16-point grid: energy, largest
+   pointwise difference of w, pattern and defects.
 
 Writes reduced_bench_fig3c.csv, reduced_bench_error.csv, reduced_bench_error.png and the tables in
 reduced_bench.md (with the command and the load averages) in --out.
 
-    .venv/bin/python validation/reduced_bench.py --out validation/report-full/reduced/bench
+    .venv/bin/python validation/reduced_bench.py --skip-b --out validation/report-full/reduced/bench
+    .venv/bin/python validation/reduced_bench.py --skip-a --skip-b --compare --out validation/report-full/reduced/bench
 """
 
 import argparse
@@ -31,12 +37,12 @@ from wrinkletk.results import describe
 from wrinkletk.scene import Scene
 
 
-def fft_time(model, n=10):
+def fft_time(energy, n=10):
     """Time of one real transform as the energy runs them: its own four batched plans (2|3 inverse,
     3|4 forward, 3 inverse, 2 forward, :meth:`Grid.batch`) executed n times, per transform."""
-    g = model.grid
+    g = energy.grid
     n0 = g.n_fft
-    (ci1, r1, inv1), (rp, f, fwd1), (cd, rd, inv2), (rq, qh, fwd2), _ = model.energy._buffers()
+    (ci1, r1, inv1), (rp, f, fwd1), (cd, rd, inv2), (rq, qh, fwd2), _ = energy._buffers()
     t = time.perf_counter()
     for _ in range(n):
         inv1(); fwd1(); inv2(); fwd2()  # noqa: E702
@@ -46,36 +52,48 @@ def fft_time(model, n=10):
 
 
 def timed_run(overrides):
+    """One run; steps, time per step and FFT count on the model grid and (coarse-to-fine start) on the
+    coarse grid separately; FFT share = sum over grids of FFTs x time of one FFT / relaxation time."""
     s = Scene.default().with_overrides(overrides)
     t0 = time.perf_counter()
     m = ReducedModel(s)
     t1 = time.perf_counter()
-    n0 = m.grid.n_fft
+    grids = [m.grid] + ([m.coarse[0]] if m.coarse else [])
+    n0 = [g.n_fft for g in grids]
     la0 = os.getloadavg()[0]
     r = m.run()
     t2 = time.perf_counter()
     la1 = os.getloadavg()[0]
     snap = r.snapshots[-1]
     d = describe(snap.w, snap.x, snap.y, True)
-    tf = fft_time(m)
-    nfft = m.grid.n_fft - n0
-    return m, snap, d, {"setup_s": t1 - t0, "relax_s": t2 - t1, "steps": snap.info["steps"],
-                        "s_per_step": (t2 - t1) / max(snap.info["steps"], 1), "n_fft": nfft,
-                        "fft_share": nfft * tf / (t2 - t1), "ffts_per_step": nfft / max(snap.info["steps"], 1),
-                        "load_before": la0, "load_after": la1}
+    energies = [m.energy] + ([m.coarse[1]] if m.coarse else [])
+    nfft = [g.n_fft - a for g, a in zip(grids, n0)]
+    tf = [fft_time(e) for e in energies]
+    c = snap.info.get("coarse") or {"steps": 0, "wall_s": 0.0, "grid": [0, 0]}
+    fine_s = (t2 - t1) - c["wall_s"]
+    steps = snap.info["steps"]
+    return m, snap, d, {"setup_s": t1 - t0, "relax_s": t2 - t1, "steps": steps,
+                        "s_per_step": fine_s / max(steps, 1), "coarse_nx": c["grid"][0], "coarse_steps": c["steps"],
+                        "coarse_s": c["wall_s"], "coarse_s_per_step": c["wall_s"] / max(c["steps"], 1),
+                        "n_fft": sum(nfft), "fft_share": sum(n * t for n, t in zip(nfft, tf)) / (t2 - t1),
+                        "ffts_per_step": nfft[0] / max(steps, 1), "load_before": la0, "load_after": la1}
 
 
-def part_a(out, ppws, accelerate):
+FIG3C = ["material.mu_ratio=10", "geometry.Lx=800", "geometry.Ly=800", "loading.eps_p=[0.08]"]
+
+
+def part_a(out, ppws, accelerate, coarse=None):
     rows = []
     for ppw in ppws:
-        m, snap, d, t = timed_run(["material.mu_ratio=10", "geometry.Lx=800", "geometry.Ly=800",
-                                   "loading.eps_p=[0.08]", f"reduced.points_per_wavelength={ppw}",
-                                   f"reduced.accelerate={'true' if accelerate else 'false'}"])
+        m, snap, d, t = timed_run(FIG3C + [f"reduced.points_per_wavelength={ppw}",
+                                           f"reduced.accelerate={'true' if accelerate else 'false'}"]
+                                  + ([f"reduced.coarse_ppw={coarse}"] if coarse is not None else []))
         row = {"ppw_requested": ppw, "ppw": m.wavelength / m.grid.dx, "nx": m.grid.nx, "ny": m.grid.ny,
                "accelerate": accelerate, **t, "total_s": t["setup_s"] + t["relax_s"], "stop": snap.info["stop"],
                "pattern": d["pattern"], "defects": d["defects"], "psi6": d["psi6"],
-               "wavelength": d["wavelength"], "wavelength_theory": m.wavelength}
+               "wavelength": d["wavelength"], "wavelength_theory": m.wavelength, "energy": snap.energy}
         rows.append(row)
+        np.save(out / f"fig3c_w_ppw{ppw:g}_coarse{t['coarse_nx']}.npy", snap.w)
         print("A " + "  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
               file=sys.stderr, flush=True)
     with open(out / "reduced_bench_fig3c.csv", "w", newline="") as fh:
@@ -83,6 +101,32 @@ def part_a(out, ppws, accelerate):
         w.writeheader()
         w.writerows(rows)
     return rows
+
+
+def part_c(out, ppw):
+    """Coarse-to-fine start vs the direct run on the same grid (same noise): same steady state?"""
+    res = {}
+    for cp in (0.0, None):
+        m, snap, d, t = timed_run(FIG3C + [f"reduced.points_per_wavelength={ppw}"]
+                                  + ([f"reduced.coarse_ppw={cp}"] if cp is not None else []))
+        res["direct" if cp is not None else "coarse_to_fine"] = (m, snap, d, t)
+        print(f"C {'direct' if cp is not None else 'coarse-to-fine'}: {t['coarse_steps']} coarse + {t['steps']} "
+              f"steps, {t['setup_s'] + t['relax_s']:.1f} s, E {snap.energy:.9g}, {d['pattern']}, {d['defects']} defects",
+              file=sys.stderr, flush=True)
+    (_, a, da, ta), (_, b, db, tb) = res["direct"], res["coarse_to_fine"]
+    amp = float(np.sqrt(np.mean((a.w - a.w.mean()) ** 2)))
+    row = {"ppw": ppw, "E_direct": a.energy, "E_c2f": b.energy, "E_rel_diff": b.energy / a.energy - 1,
+           "max_abs_w_diff": float(np.abs(a.w - b.w).max()), "rms_w": amp,
+           "defects_direct": da["defects"], "defects_c2f": db["defects"], "pattern_direct": da["pattern"],
+           "pattern_c2f": db["pattern"], "psi6_direct": da["psi6"], "psi6_c2f": db["psi6"],
+           "steps_direct": ta["steps"], "steps_c2f": f"{tb['coarse_steps']} + {tb['steps']}",
+           "s_direct": ta["setup_s"] + ta["relax_s"], "s_c2f": tb["setup_s"] + tb["relax_s"],
+           "load": ta["load_after"]}
+    lines = ["## C. Coarse-to-fine start vs the direct run (Fig. 3c scene, same noise)", "",
+             f"`{' '.join(sys.argv)}`", "", "| quantity | value |", "|---|---|"]
+    lines += [f"| {k} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {v} |" for k, v in row.items()]
+    (out / "reduced_bench_c2f.md").write_text("\n".join(lines) + "\n")
+    return row
 
 
 def part_b(out, ppws, rtols, factors=(1.05, 1.5)):
@@ -97,7 +141,7 @@ def part_b(out, ppws, rtols, factors=(1.05, 1.5)):
         if True:
             m, snap, d, t = timed_run(["material.mu_ratio=10", f"geometry.Lx={L}", f"geometry.Ly={L}",
                                        f"loading.eps_p=[{factor * eps_c}]", f"reduced.points_per_wavelength={ppw}",
-                                       f"reduced.rtol={rtol}"])
+                                       f"reduced.rtol={rtol}", "reduced.coarse_ppw=0"])
             rows.append({"eps_over_eps_c": factor, "ppw": m.wavelength / m.grid.dx, "rtol": rtol, "nx": m.grid.nx, **t,
                          "energy": snap.energy, "wavelength": d["wavelength"], "pattern": d["pattern"],
                          "defects": d["defects"], "wavelength_err": d["wavelength"] / lam - 1})
@@ -142,16 +186,16 @@ def part_b(out, ppws, rtols, factors=(1.05, 1.5)):
     return rows
 
 
-CHOICE = """## Default resolution: reduced.points_per_wavelength = 8
+CHOICE = """## Default resolution: reduced.points_per_wavelength = 16, coarse-to-fine start from 8
 
-From the tables below (same noise field at every resolution): near onset (1.05 eps_c, rtol 1e-5)
-the energy at 8 points per wavelength is within 2.7e-6 of the 24-point run (6 points: 2.8e-4, 10:
-4e-9), with the same pattern and wavelength, while the tolerance itself leaves 2.8e-2 (rtol 1e-4 vs
-1e-5); on the Fig. 3c scene 8, 10 and 12 points per wavelength give the identical run (775 steps,
-391 defects, psi6 0.2125) in 43 / 57 / 96 s (load 5.6-6.1; bench_a_ppw8_10_12.log) and 31 / 50 s in
-the run of table A.  Far above onset (1.5 eps_c) 8 points stay 10x inside the default tolerance but
-differ at rtol 1e-5 (another metastable state); use 10 there.  Rationale in
-wrinkletk/reduced/model.py.
+The issue asks for >= 16 points per wavelength.  Table B (direct runs, same noise at every
+resolution) shows that the energy error at 8 points is already far below the stopping tolerance
+(2.7e-6 vs 2.8e-2 at 1.05 eps_c), so the slow part of a run -- growth from noise, coarsening, defect
+motion: hundreds of steps -- can run on the 8-point grid and only the last steps on the 16-point
+grid (reduced.coarse_ppw = 8: restrict, relax, prolong spectrally, finish).  Table C compares that
+with the direct 16-point run on the Fig. 3c scene (same steady state?), table A gives the run time
+(limit 60 s; the script exits 1 when the default-resolution run exceeds it).  A 6-point coarse grid
+relaxed to a different metastable state (376 vs 391 defects), so 8 is the coarse level.
 """
 
 
@@ -165,15 +209,18 @@ def _section(title, command, header, rows, fmt):
 def write_markdown(out, rows_a, rows_b, command):
     """reduced_bench.md: the tables of this run (a part not run keeps its previous file section)."""
     parts = {}
-    for name in ("fig3c", "error"):
+    for name in ("fig3c", "error", "c2f"):
         f = out / f"reduced_bench_{name}.md"
         parts[name] = f.read_text() if f.exists() else ""
     if rows_a:
         parts["fig3c"] = _section(
             "A. Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08, noise -> settled)", command,
-            ["ppw", "grid", "steps", "FFTs/step", "ms/step", "FFT share", "total s", "pattern", "defects",
-             "wavelength (theory)", "load avg before/after"], rows_a,
-            lambda r: [f"{r['ppw']:.2f}", f"{r['nx']}x{r['ny']}", f"{r['steps']}", f"{r['ffts_per_step']:.1f}",
+            ["ppw", "grid", "coarse grid: steps, ms/step", "steps", "FFTs/step", "ms/step", "FFT share", "total s",
+             "pattern", "defects", "wavelength (theory)", "load avg before/after"], rows_a,
+            lambda r: [f"{r['ppw']:.2f}", f"{r['nx']}x{r['ny']}",
+                       (f"{r['coarse_nx']}^2: {r['coarse_steps']}, {r['coarse_s_per_step'] * 1e3:.1f}"
+                        if r["coarse_steps"] else "-"),
+                       f"{r['steps']}", f"{r['ffts_per_step']:.1f}",
                        f"{r['s_per_step'] * 1e3:.1f}", f"{100 * r['fft_share']:.0f} %", f"{r['total_s']:.1f}",
                        f"{r['pattern']}", f"{r['defects']}", f"{r['wavelength']:.3f} ({r['wavelength_theory']:.3f})",
                        f"{r['load_before']:.1f} / {r['load_after']:.1f}"])
@@ -189,33 +236,52 @@ def write_markdown(out, rows_a, rows_b, command):
                        f"{r['load_after']:.1f}"])
         (out / "reduced_bench_error.md").write_text(parts["error"])
     text = ("# Reduced model benchmark (validation/reduced_bench.py)\n\nTimings are upper bounds: the 2 cores are "
-            "shared with other jobs (load averages in the tables).\n\n" + CHOICE + "\n" + parts["fig3c"] + "\n" + parts["error"])
+            "shared with other jobs (load averages in the tables).\n\n" + CHOICE + "\n" + parts["fig3c"] + "\n" + parts["c2f"]
+            + "\n" + parts["error"])
     (out / "reduced_bench.md").write_text(text)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report-full/reduced/bench")
-    ap.add_argument("--ppw", default="8,10", help="part A resolutions")
+    ap.add_argument("--ppw", default="16", help="part A resolutions (default: the scene default, 16)")
+    ap.add_argument("--coarse", type=float, default=None, help="part A reduced.coarse_ppw (default: the scene's, 8)")
     ap.add_argument("--no-accelerate", action="store_true", help="part A with the plain gradient flow")
+    ap.add_argument("--limit", type=float, default=60.0, help="run-time limit of the default-resolution Fig. 3c run (s)")
     ap.add_argument("--ppw-b", default="6,8,10,12,16,24", help="part B resolutions (the finest is the reference)")
     ap.add_argument("--skip-a", action="store_true")
     ap.add_argument("--skip-b", action="store_true")
+    ap.add_argument("--compare", action="store_true", help="part C: coarse-to-fine vs direct at the default ppw (slow)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     rows_a = rows_b = None
+    status = 0
+    default_ppw = float(Scene.default().reduced.points_per_wavelength)
+    print(f"load average {os.getloadavg()} on {os.cpu_count()} cores", file=sys.stderr, flush=True)
     if not a.skip_a:
-        rows_a = part_a(out, [float(x) for x in a.ppw.split(",")], not a.no_accelerate)
+        rows_a = part_a(out, [float(x) for x in a.ppw.split(",")], not a.no_accelerate, a.coarse)
         for r in rows_a:
-            print(f"Fig. 3c 800x800 h: {r['nx']}x{r['ny']} grid, {r['ppw']:.1f} points/wavelength, {r['steps']} steps, "
-                  f"{r['total_s']:.1f} s total ({r['s_per_step'] * 1e3:.1f} ms/step, FFT share "
-                  f"{100 * r['fft_share']:.0f} %), {r['pattern']}, {r['defects']} defects")
+            c = (f"coarse start {r['coarse_nx']}^2: {r['coarse_steps']} steps ({r['coarse_s_per_step'] * 1e3:.1f} ms/step), "
+                 if r["coarse_steps"] else "")
+            print(f"Fig. 3c 800x800 h: {r['nx']}x{r['ny']} grid, {r['ppw']:.1f} points/wavelength, {c}{r['steps']} steps "
+                  f"({r['s_per_step'] * 1e3:.1f} ms/step) on the model grid, {r['total_s']:.1f} s total (setup "
+                  f"{r['setup_s']:.1f} s), FFT share {100 * r['fft_share']:.0f} %, {r['pattern']}, {r['defects']} defects, "
+                  f"load {r['load_before']:.1f}/{r['load_after']:.1f}")
+            if r["ppw_requested"] == default_ppw and a.coarse is None and r["total_s"] > a.limit:
+                print(f"FAIL: the default-resolution Fig. 3c run took {r['total_s']:.1f} s > {a.limit:g} s")
+                status = 1
+    if a.compare:
+        row = part_c(out, default_ppw)
+        print(f"coarse-to-fine vs direct at {default_ppw:g} ppw: energy {row['E_rel_diff']:+.2e}, max |dw| "
+              f"{row['max_abs_w_diff']:.2e} h (rms w {row['rms_w']:.3g} h), defects {row['defects_c2f']} vs "
+              f"{row['defects_direct']}, {row['s_c2f']:.1f} s vs {row['s_direct']:.1f} s")
     if not a.skip_b:
         rows_b = part_b(out, [float(x) for x in a.ppw_b.split(",")], [1e-3, 1e-4, 1e-5])
         print(f"wrote {out / 'reduced_bench_error.csv'} and {out / 'reduced_bench_error.png'}")
     write_markdown(out, rows_a, rows_b, " ".join(sys.argv))
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -4,9 +4,13 @@ The paper sees mixed hexagons and squares for a short range of eps_p near onset 
 1.047 eps_c the reduced model gave a labyrinth with dots.  This script runs the same scene (seed 0,
 1 % h noise, energy per expanded volume, C3 'auto', not tuned) at 1.01 ... 1.03 eps_c (and 1.047 for
 reference) and reports the pattern, the coordination counts and the polarity of each run.  Also a
-run with the cubic term off at the lowest ratio, to show what C3 does there.
+run with the cubic term off at the lowest ratio, to show what C3 does there.  ``--kind permanent``:
+the noise is a permanent (stress-free) imperfection w0 of the film, as in the paper's ABAQUS model
+(wrinkletk.reduced.energy), instead of an initial condition only.
 
     .venv/bin/python validation/reduced_mu100_onset.py --out validation/report-full/reduced/mu100_onset
+    .venv/bin/python validation/reduced_mu100_onset.py --kind permanent --ppw 8 --no-off \
+        --out validation/report-full/reduced/mu100_onset_permanent
 """
 
 import argparse
@@ -30,19 +34,21 @@ def main(argv=None):
     ap.add_argument("--ppw", type=float, default=10.0)
     ap.add_argument("--L", type=float, default=800.0)
     ap.add_argument("--no-off", action="store_true", help="skip the cubic-off comparison run")
+    ap.add_argument("--kind", default="initial", choices=("initial", "permanent"), help="imperfection.kind")
+    ap.add_argument("--amplitude", type=float, default=0.01, help="imperfection.amplitude (h)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     eps_c, _, _ = onset_link.onset(100.0, 20.0, float("inf"), "expanded")
     runs = [(float(r), "auto") for r in a.ratios.split(",")]
     if not a.no_off:
         runs.append((runs[0][0], "off"))
-    report = {"eps_c": eps_c, "runs": []}
+    report = {"eps_c": eps_c, "kind": a.kind, "amplitude": a.amplitude, "runs": []}
     for ratio, cub in runs:
-        name = f"r{ratio:.3f}_{cub}"
+        name = f"r{ratio:.3f}_{cub}" + ("_permanent" if a.kind == "permanent" else "")
         s = Scene.default().with_overrides([
             "material.mu_ratio=100", f"geometry.Lx={a.L}", f"geometry.Ly={a.L}",
             f"loading.eps_p=[{ratio * eps_c}]", f"reduced.points_per_wavelength={a.ppw}",
-            f"reduced.cubic='{cub}'"])
+            f"reduced.cubic='{cub}'", f"imperfection.kind='{a.kind}'", f"imperfection.amplitude={a.amplitude}"])
         t = time.perf_counter()
         m = ReducedModel(s)
         r = m.run()
@@ -65,6 +71,7 @@ def write_markdown(out, report, command):
     lines = ["# Fig. 3b near onset: mu_ratio 100, 800 x 800 h (validation/reduced_mu100_onset.py)", "",
              f"`{command}`", "", f"eps_c = {report['eps_c']:.6g} (exact, energy per expanded volume, K/mu = 20). "
              "Paper: mixed hexagons and squares for a short range near onset.", "",
+             f"Imperfection: {report['kind']}, RMS {report['amplitude']:g} h (seed 0).", "",
              "| eps_p / eps_c | cubic (C3) | pattern | counts 4/5/6/7/8 | defects | psi6 | rms (h) | steps | PNG |",
              "|" + "---|" * 9]
     for r in report["runs"]:

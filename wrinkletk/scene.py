@@ -115,10 +115,15 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
     "reduced": (
         "Spectral FvK reduced model: resolution and time stepping.",
         {
-            "points_per_wavelength": Key("float", 8.0,
+            "points_per_wavelength": Key("float", 16.0,
                                          "grid points per theory wavelength (FFT-friendly sizes are chosen "
-                                         "at or above this; default 8 from the run-time-vs-error table, "
-                                         "see wrinkletk.reduced.model)", lo=2.0, hi=256.0),
+                                         "at or above this; default 16 (issue 3), reached fast by the coarse-to-fine "
+                                         "start of reduced.coarse_ppw; see wrinkletk.reduced.model)", lo=2.0, hi=256.0),
+            "coarse_ppw": Key("float", 8.0,
+                              "coarse-to-fine start: every load stage is first relaxed on a grid of this many "
+                              "points per wavelength, prolonged spectrally and finished on the model grid "
+                              "(0 or >= points_per_wavelength: off; see wrinkletk.reduced.model)",
+                              lo=0.0, hi=256.0),
             "rtol": Key("float", 1e-4, "steady-state tolerance: relative residual |G|/|A w| and relative energy change per step", lo=0.0, lo_open=True, hi=1.0),
             "max_steps": Key("int", 20000, "maximum number of time steps per load stage", lo=1, hi=10**9),
             "cubic": Key("str", "auto",

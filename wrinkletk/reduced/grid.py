@@ -166,3 +166,22 @@ class Grid:
     @property
     def area(self) -> float:
         return self.Lx * self.Ly
+
+
+def resample(fh: np.ndarray, src: "Grid", dst: "Grid") -> np.ndarray:
+    """Spectral transfer of half-plane coefficients between two grids of the same box.
+
+    The coefficients are the physical Fourier amplitudes (``forward`` divides by nx ny), so a mode
+    e^{i k.x} keeps its coefficient: modes present on both grids are copied, modes only on ``dst``
+    are zero (prolongation = exact trigonometric interpolation), modes only on ``src`` are dropped
+    (restriction = truncation); the result is masked with ``dst.mask`` and made Hermitian.
+    """
+    if abs(src.Lx - dst.Lx) > 1e-12 * src.Lx or abs(src.Ly - dst.Ly) > 1e-12 * src.Ly:
+        raise ValueError("resample: grids of different boxes")
+    out = np.zeros(dst.K.shape, complex)
+    mx = min(src.nx, dst.nx) // 2  # kx indices 0 .. mx - 1 (Nyquist of the smaller grid excluded)
+    my = min(src.ny, dst.ny) // 2  # ky indices -(my - 1) .. my - 1
+    out[:my, :mx] = fh[:my, :mx]
+    out[dst.ny - my + 1:, :mx] = fh[src.ny - my + 1:, :mx]
+    out = np.where(dst.mask, out, 0.0)
+    return dst.hermitian(out)

@@ -4,24 +4,25 @@ Resolution follows the physics: the grid spacing is set from the theory waveleng
 ``reduced.points_per_wavelength`` (FFT-friendly sizes at or above it; a warning below 8 points per
 wavelength).
 
-Default resolution: 8 points per theory wavelength (``reduced.points_per_wavelength``), chosen from
-the run-time-vs-error table of validation/reduced_bench.py (validation/report-full/reduced/bench/
-reduced_bench.md; same noise field at every resolution).  With the 2/3 rule, 8 points per
-wavelength keep modes up to 2.7 k_c.  On a 16 x 16 wavelength box at mu_ratio 10, 1.05 eps_c, the
+Default resolution: 16 points per theory wavelength (``reduced.points_per_wavelength``, issue 3:
+">= 16"), reached with a coarse-to-fine start (``reduced.coarse_ppw`` = 8, :meth:`ReducedModel._relax`):
+every load stage is relaxed on the 8-point grid, prolonged spectrally (zero padding) and finished on
+the 16-point grid.  Why this is sound (validation/reduced_bench.py, validation/report-full/reduced/
+bench/reduced_bench.md; same noise field at every resolution): with the 2/3 rule, 8 points per
+wavelength keep modes up to 2.7 k_c; on a 16 x 16 wavelength box at mu_ratio 10, 1.05 eps_c, the
 relaxed energy at rtol 1e-5 differs from the 24-point run by 2.8e-4 at 6 points, 2.7e-6 at 8,
-4e-9 at 10 and 7e-11 at 12 (at rtol 1e-4: 3.3e-4, 3.2e-6, 5e-9 against 24 points at 1e-4), while the
-tolerance itself leaves 2.8e-2 (rtol 1e-4 vs 1e-5; 6.1e-2 at 1e-3); pattern and wavelength (-0.42 %
-at 1e-4) are the same from 6 points up.  So at
-8 the resolution error is far below the stopping error, and 6 is under the warning limit.  Far
-above onset (1.5 eps_c, a mixed pattern) 8 points are still 10 times inside the default tolerance
-(energy -1.84e-3 vs -1.68e-3 from 10 points up, against the rtol 1e-5 run at 24), but at rtol 1e-5
-the 8-point run relaxes to another metastable state (6.5e-4 in energy, 6229 vs 2934 steps) where 10
-points agree with 24 to 5e-6: deep in the post-buckling range with tight tolerances, use 10.  On the
-Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08) 8, 10 and 12 points per wavelength give the
-same run (775 steps, hexagons, 391 defects, psi6 0.2125, wavelength 11.11 h) in 43, 57 and 96 s
-(576^2, 720^2, 864^2; load average 5.6-6.1 on the 2 shared cores); a later run: 8 points 30.9 s
-(38 ms/step, FFT share 69 %), 10 points 50.4 s (65 ms/step, 75 %), load 5.0-5.6.  Issue 3 item 4 asked for a
-default of at least 16; the table shows no gain from it at 4 to 8 times the cost (2D), so 8.
+4e-9 at 10 and 7e-11 at 12, while the tolerance itself leaves 2.8e-2 (rtol 1e-4 vs 1e-5); so the
+hundreds of steps of growth, coarsening and defect motion run on the cheap grid, and the modes only
+the fine grid carries (harmonics above 2.7 k_c, stiff) settle in a few steps.  On the Fig. 3c scene
+(800 x 800 h, mu_ratio 10, eps_p 0.08) the 16-point run is 775 steps on 576^2 plus 6 on 1152^2, with
+the pattern of the direct 8/10/12/16-point runs (hexagons, 391 defects, psi6 0.2125, wavelength
+11.11 h; table C compares with the direct 16-point run); a 6-point coarse grid relaxed to a
+different metastable state (376 defects), so the coarse level is 8.  Direct 16-point runs cost 4x an
+8-point step (1152^2: 12 FFTs 363 ms + 190 ms loops per step niced at load 9) for 775 steps.
+Earlier (direct) figures: 8, 10, 12 points 43, 57, 96 s at load 5.6-6.1; 8 points 30.9 s (38
+ms/step, FFT share 69 %), 10 points 50.4 s at load 5.0-5.6.  Far above onset (1.5 eps_c) with
+rtol 1e-5 the direct 8-point run relaxed to another metastable state than 10 and 24 points; there
+set ``reduced.coarse_ppw = 10`` (or 0: no coarse start) if the stage is long.
 
 Imperfection: seeded Gaussian noise of RMS ``imperfection.amplitude``, band-limited
 to |k| < about 2 k_c and the same physical field at every resolution (:meth:`initial_state`), or a
@@ -63,7 +64,7 @@ from ..results import Result, Snapshot
 from . import cubic
 from . import onset as onset_link
 from .energy import Material, ReducedEnergy
-from .grid import Grid, size_for
+from .grid import Grid, resample, size_for
 from .stepping import relax
 
 NOISE_PPW = 6.0  # resolution of the reference noise grid (points per theory wavelength)
@@ -74,10 +75,11 @@ def material_of(scene) -> Material:
     return Material(float(m.mu_ratio), float(m.K_over_mu), float(scene.geometry.depth), m.energy_per)
 
 
-def grid_for(scene, wavelength: float) -> Grid:
+def grid_for(scene, wavelength: float, ppw: float | None = None) -> Grid:
     r = scene.reduced
-    ppw = float(r.points_per_wavelength)
-    if ppw < 8.0:
+    coarse = ppw is not None
+    ppw = float(r.points_per_wavelength) if ppw is None else float(ppw)
+    if ppw < 8.0 and not coarse:
         warnings.warn(f"reduced.points_per_wavelength = {ppw:g} < 8: the wavelength is under-resolved",
                       stacklevel=2)
     Lx, Ly = float(scene.geometry.Lx), float(scene.geometry.Ly)
@@ -132,6 +134,16 @@ class ReducedModel:
         self.w0h = self.initial_state()
         if self.permanent:
             self.energy.set_imperfection(self.w0h)
+        self.coarse = None  # (Grid, ReducedEnergy) of the coarse-to-fine start
+        cp = float(scene.reduced.coarse_ppw)
+        if cp > 0:
+            gc = grid_for(scene, self.wavelength, ppw=cp)
+            if gc.nx < self.grid.nx or gc.ny < self.grid.ny:
+                ec = ReducedEnergy(gc, self.mat, C3=self.C3, k_c=self.k_c,
+                                   exact_onset=bool(scene.reduced.exact_onset))
+                if self.permanent:
+                    ec.set_imperfection(resample(self.w0h, self.grid, gc))
+                self.coarse = (gc, ec)
 
     def _check_field(self, w0) -> np.ndarray:
         from ..errors import InputError
@@ -178,13 +190,36 @@ class ReducedModel:
         return wh * (float(imp.amplitude) / r)
 
     def _relax(self, wh, label):
+        """Relax w^ at the current load; with the coarse-to-fine start first on the coarse grid.
+
+        Coarse-to-fine: restrict w^ (truncate to the coarse grid's modes), relax there to the same
+        tolerance, prolong (zero-pad: exact trigonometric interpolation) and finish on the model
+        grid.  The modes only the fine grid carries (|k| above about 2.7 k_c at 8 points per
+        wavelength) are stiff and settle in a few steps; the slow dynamics of the pattern (growth,
+        coarsening, defect motion) runs on the cheap grid.  The steady state is one of the fine
+        grid's energy (its residual and energy change pass rtol there); that it is the same state
+        as the direct run is shown in validation/reduced_bench.py (part C)."""
         r = self.scene.reduced
-        cb = None
-        if self.progress is not None:
-            def cb(info, E, res, _label=label):
-                self.progress(_label, info, E, res)
-        return relax(self.energy, wh, rtol=float(r.rtol), max_steps=int(r.max_steps),
-                     stab=float(r.stabilizer), callback=cb, accelerate=bool(r.accelerate))
+        kw = dict(rtol=float(r.rtol), max_steps=int(r.max_steps), stab=float(r.stabilizer),
+                  accelerate=bool(r.accelerate))
+
+        def cb_for(lab):
+            if self.progress is None:
+                return None
+            return lambda info, E, res: self.progress(lab, info, E, res)
+
+        coarse = None
+        if self.coarse is not None:
+            gc, ec = self.coarse
+            ec.set_load(self.energy.eps_p, self.energy.Exx, self.energy.Eyy)
+            t0 = time.perf_counter()
+            whc, ic = relax(ec, resample(wh, self.grid, gc), callback=cb_for("coarse " + label), **kw)
+            coarse = {"steps": ic.steps, "wall_s": time.perf_counter() - t0, "stop": ic.reason,
+                      "grid": [gc.nx, gc.ny]}
+            wh = resample(whc, gc, self.grid)
+        wh, info = relax(self.energy, wh, callback=cb_for(label), **kw)
+        info.coarse = coarse
+        return wh, info
 
     def _snapshot(self, wh, eps, sy, info, t0) -> Snapshot:
         g = self.grid
@@ -194,6 +229,7 @@ class ReducedModel:
                      info={"w_min": float(w.min() - w.mean()), "w_max": float(w.max() - w.mean()),
                            "steps": info.steps, "rejected_steps": info.rejected, "stop": info.reason,
                            "residual": info.residual, "time": info.time,
+                           "coarse": getattr(info, "coarse", None),
                            "wall_s": time.perf_counter() - t0})
         return s
 
