@@ -11,10 +11,10 @@ from scipy.spatial import Delaunay
 
 from wrinkletk.reduced import cubic
 from wrinkletk.reduced import onset as onset_link
+from wrinkletk.reduced.cells import lattice_energies, lattice_energy
 from wrinkletk.reduced.energy import Material, ReducedEnergy
 from wrinkletk.reduced.grid import Grid
 from wrinkletk.reduced.model import ReducedModel
-from wrinkletk.reduced.stepping import relax
 from wrinkletk.scene import Scene
 
 EP = "expanded"
@@ -61,28 +61,11 @@ def test_cubic_energy_of_a_triad_on_the_critical_circle():
 
 
 def relaxed_energy(mu, factor, kind, C3):
-    mat = Material(mu, 20.0, math.inf, EP)
-    eps_c, kc, _ = onset_link.onset(mu, 20.0, math.inf, EP)
-    lam = 2 * math.pi / kc
-    if kind == "squares":
-        g = Grid(lam, lam, 16, 16)
-    else:  # hexagons and stripes in the same rectangular cell
-        g = Grid(2 * lam, 2 * lam / math.sqrt(3), 32, 20)
-    X, Y = np.meshgrid(g.x, g.y)
-    w = {"stripes": 0.3 * np.cos(kc * X),
-         "squares": 0.2 * (np.cos(kc * X) + np.cos(kc * Y)),
-         "dents": -0.15 * (np.cos(kc * X) + np.cos(kc * (-X / 2 + math.sqrt(3) / 2 * Y))
-                           + np.cos(kc * (-X / 2 - math.sqrt(3) / 2 * Y)))}
-    w["bumps"] = -w["dents"]
-    en = ReducedEnergy(g, mat, C3=C3, k_c=kc)
-    en.set_load(factor * eps_c)
-    wh, info = relax(en, np.where(g.mask, g.forward(w[kind]), 0.0), rtol=1e-7, max_steps=20000)
-    assert info.reason == "steady"
-    return info.energy
+    return lattice_energy(Material(mu, 20.0, math.inf, EP), factor, kind, C3)
 
 
 def energies(mu, factor, C3):
-    return {k: relaxed_energy(mu, factor, k, C3) for k in ("stripes", "squares", "dents", "bumps")}
+    return lattice_energies(Material(mu, 20.0, math.inf, EP), factor, C3)
 
 
 def test_hexagonal_dents_have_the_lowest_energy_at_ratio_10_just_above_onset():

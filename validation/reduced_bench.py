@@ -93,7 +93,6 @@ def part_a(out, ppws, accelerate, coarse=None):
                "pattern": d["pattern"], "defects": d["defects"], "psi6": d["psi6"],
                "wavelength": d["wavelength"], "wavelength_theory": m.wavelength, "energy": snap.energy}
         rows.append(row)
-        np.save(out / f"fig3c_w_ppw{ppw:g}_coarse{t['coarse_nx']}.npy", snap.w)
         print("A " + "  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
               file=sys.stderr, flush=True)
     with open(out / "reduced_bench_fig3c.csv", "w", newline="") as fh:

@@ -34,10 +34,13 @@ def main(argv=None):
     ap.add_argument("--ppw", type=float, default=10.0)
     ap.add_argument("--L", type=float, default=800.0)
     ap.add_argument("--no-off", action="store_true", help="skip the cubic-off comparison run")
+    ap.add_argument("--ranking", default="", help="ideal-lattice energies at these eps_p/eps_c (no runs)")
     ap.add_argument("--kind", default="initial", choices=("initial", "permanent"), help="imperfection.kind")
     ap.add_argument("--amplitude", type=float, default=0.01, help="imperfection.amplitude (h)")
     a = ap.parse_args(argv)
     out = Path(a.out)
+    if a.ranking:
+        return ranking(out, [float(x) for x in a.ranking.split(",")], " ".join(sys.argv))
     eps_c, _, _ = onset_link.onset(100.0, 20.0, float("inf"), "expanded")
     runs = [(float(r), "auto") for r in a.ratios.split(",")]
     if not a.no_off:
@@ -64,6 +67,29 @@ def main(argv=None):
               file=sys.stderr, flush=True)
         write_json(out / "mu100_onset.json", report)
     write_markdown(out, report, " ".join(sys.argv))
+    return 0
+
+
+def ranking(out, ratios, command):
+    from wrinkletk.reduced import cubic
+    from wrinkletk.reduced.cells import KINDS, lattice_energies
+    from wrinkletk.reduced.energy import Material
+
+    mat = Material(100.0, 20.0, float("inf"), "expanded")
+    C3 = cubic.auto_C3(mat)
+    rows = []
+    for r in ratios:
+        E = lattice_energies(mat, r, C3)
+        best = min(E, key=E.get)
+        rows.append({"ratio": r, **E, "lowest": best})
+        print(f"{r:.3f} eps_c: " + ", ".join(f"{k} {E[k]:.4e}" for k in KINDS) + f" -> {best}", file=sys.stderr, flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "ranking.json", {"C3": C3, "rows": rows})
+    lines = ["# Ideal-lattice energies, mu_ratio 100 (validation/reduced_mu100_onset.py --ranking)", "", f"`{command}`", "",
+             f"C3 = {C3:.4g} (auto).  Relaxed unit cells at k_c (wrinkletk.reduced.cells), energy per area (mu_s h).", "",
+             "| eps_p / eps_c | " + " | ".join(KINDS) + " | lowest |", "|" + "---|" * (len(KINDS) + 2)]
+    lines += [f"| {r['ratio']:.3f} | " + " | ".join(f"{r[k]:.4e}" for k in KINDS) + f" | {r['lowest']} |" for r in rows]
+    (out / "ranking.md").write_text("\n".join(lines) + "\n")
     return 0
 
 

@@ -70,7 +70,10 @@ stiff part, exact-onset corrected), the stationarity of the quadratic part
 
 the classical amplification 1 / (1 - P/P_cr(k)) of an imperfect column/plate (Timoshenko & Gere,
 Theory of Elastic Stability, 1961, Sec. 1.12), per mode, with each mode's own neutral prestress
-N_n(k) (near k_c: 1 / (1 - eps_p/eps_c) to first order).  Tested in tests/test_reduced_imperfection.py.
+N_n(k).  At k_c near onset it is 1 / (alpha (1 - eps_p/eps_c)), alpha = d ln(N0/N_n)/d ln eps_p at
+eps_c: N0 is not linear in eps_p and the moduli are g-scaled (measured: 8.18 at 0.9 eps_c and 80.2
+at 0.99 eps_c for mu_ratio 10, alpha = 1.25; 9.53 and 94.8 at 100, alpha = 1.055; expanded
+convention).  Tested in tests/test_reduced_imperfection.py.
 
 Discretisation: spectral derivatives (Nyquist modes removed, 2/3 dealiasing of w), the energy is a
 grid sum, and the gradient is its exact derivative (tested against finite differences).
