@@ -34,6 +34,7 @@ def main(argv=None):
     ap.add_argument("--ppw", type=float, default=10.0)
     ap.add_argument("--L", type=float, default=800.0)
     ap.add_argument("--no-off", action="store_true", help="skip the cubic-off comparison run")
+    ap.add_argument("--seeded", default="", help="seeded runs on a 16 x 16 wavelength box at these eps_p/eps_c")
     ap.add_argument("--ranking", default="", help="ideal-lattice energies at these eps_p/eps_c (no runs)")
     ap.add_argument("--kind", default="initial", choices=("initial", "permanent"), help="imperfection.kind")
     ap.add_argument("--amplitude", type=float, default=0.01, help="imperfection.amplitude (h)")
@@ -41,6 +42,8 @@ def main(argv=None):
     out = Path(a.out)
     if a.ranking:
         return ranking(out, [float(x) for x in a.ranking.split(",")], " ".join(sys.argv))
+    if a.seeded:
+        return seeded(out, [float(x) for x in a.seeded.split(",")], " ".join(sys.argv))
     eps_c, _, _ = onset_link.onset(100.0, 20.0, float("inf"), "expanded")
     runs = [(float(r), "auto") for r in a.ratios.split(",")]
     if not a.no_off:
@@ -90,6 +93,46 @@ def ranking(out, ratios, command):
              "| eps_p / eps_c | " + " | ".join(KINDS) + " | lowest |", "|" + "---|" * (len(KINDS) + 2)]
     lines += [f"| {r['ratio']:.3f} | " + " | ".join(f"{r[k]:.4e}" for k in KINDS) + f" | {r['lowest']} |" for r in rows]
     (out / "ranking.md").write_text("\n".join(lines) + "\n")
+    return 0
+
+
+def seeded(out, ratios, command):
+    import math
+
+    import numpy as np
+
+    from wrinkletk.reduced.model import grid_shape
+    from wrinkletk.results import describe
+
+    eps_c, k_c, _ = onset_link.onset(100.0, 20.0, float("inf"), "expanded")
+    L = 16 * 2 * math.pi / k_c
+    rows = []
+    for r in ratios:
+        s = Scene.default().with_overrides(["material.mu_ratio=100", f"geometry.Lx={L}", f"geometry.Ly={L}",
+                                            f"loading.eps_p=[{r * eps_c}]", "reduced.points_per_wavelength=8"])
+        ny, nx = grid_shape(s)
+        X, Y = np.meshgrid(np.arange(nx) * L / nx, np.arange(ny) * L / ny)
+        k = 2 * math.pi * 16 / L
+        m0 = ReducedModel(s)
+        noise = m0.grid.inverse(m0.initial_state())
+        starts = {"noise": 0.0 * X, "squares + noise": 0.2 * (np.cos(k * X) + np.cos(k * Y)),
+                  "dents + noise": -0.15 * (np.cos(k * X) + np.cos(k * (-X / 2 + math.sqrt(3) / 2 * Y))
+                                            + np.cos(k * (-X / 2 - math.sqrt(3) / 2 * Y)))}
+        for name, base in starts.items():
+            res = ReducedModel(s, imperfection=base + noise).run()
+            sn = res.snapshots[0]
+            d = describe(sn.w, sn.x, sn.y, True)
+            rows.append({"ratio": r, "start": name, "pattern": d["pattern"], "counts": d["counts"],
+                         "defects": d["defects"], "energy": sn.energy, "steps": sn.info["steps"]})
+            print(f"{r:.3f} eps_c from {name}: {d['pattern']}, counts {d['counts']}, E {sn.energy:.5e}, "
+                  f"{sn.info['steps']} steps", file=sys.stderr, flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "seeded.json", {"eps_c": eps_c, "rows": rows})
+    lines = ["# Seeded runs, mu_ratio 100, 16 x 16 wavelengths (validation/reduced_mu100_onset.py --seeded)", "",
+             f"`{command}`", "", "| eps_p / eps_c | start | pattern | counts | energy (mu_s h) | steps |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r['ratio']:.3f} | {r['start']} | {r['pattern']} | {r['counts']} | {r['energy']:.5e} | {r['steps']} |"
+              for r in rows]
+    (out / "seeded.md").write_text("\n".join(lines) + "\n")
     return 0
 
 

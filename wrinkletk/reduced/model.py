@@ -274,7 +274,8 @@ class ReducedModel:
         return {"onset": {"eps_c": self.eps_c, "k_c": self.k_c, "wavelength": self.wavelength,
                           "source": self.onset_source},
                 "resolution": {"nx": g.nx, "ny": g.ny, "dx": g.dx, "dy": g.dy,
-                               "points_per_wavelength": self.wavelength / max(g.dx, g.dy)},
+                               "points_per_wavelength": self.wavelength / max(g.dx, g.dy),
+                               "coarse": [self.coarse[0].nx, self.coarse[0].ny] if self.coarse else None},
                 "C3": self.C3, "exact_onset": bool(self.energy.target.exact),
                 "imperfection": {"kind": self.scene.imperfection.kind,
                                  "given": self._given is not None,
@@ -298,7 +299,9 @@ def run_scene(scene, out=None, progress=None):
         g, info = model.grid, model.meta()
         progress.note(f"reduced model: {g.nx} x {g.ny} grid ({info['resolution']['points_per_wavelength']:.1f} "
                       f"points per wavelength {model.wavelength:.3g} h), eps_c = {model.eps_c:.5g} "
-                      f"({model.onset_source}), C3 = {model.C3:.3g}")
+                      f"({model.onset_source}), C3 = {model.C3:.3g}"
+                      + (f", coarse start on {model.coarse[0].nx} x {model.coarse[0].ny}" if model.coarse else "")
+                      + (", permanent imperfection" if model.permanent else ""))
     result = model.run()
     if out is not None:
         write_result(result, out, fields=bool(scene.output.fields), plots=bool(scene.output.plots))
