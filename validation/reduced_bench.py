@@ -56,6 +56,7 @@ def timed_run(overrides):
     coarse grid separately; FFT share = sum over grids of FFTs x time of one FFT / relaxation time."""
     s = Scene.default().with_overrides(overrides)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     m = ReducedModel(s)
     t1 = time.perf_counter()
     grids = [m.grid] + ([m.coarse[0]] if m.coarse else [])
@@ -63,6 +64,7 @@ def timed_run(overrides):
     la0 = os.getloadavg()[0]
     r = m.run()
     t2 = time.perf_counter()
+    cpu = time.process_time() - c0
     la1 = os.getloadavg()[0]
     snap = r.snapshots[-1]
     d = describe(snap.w, snap.x, snap.y, True)
@@ -72,7 +74,7 @@ def timed_run(overrides):
     c = snap.info.get("coarse") or {"steps": 0, "wall_s": 0.0, "grid": [0, 0]}
     fine_s = (t2 - t1) - c["wall_s"]
     steps = snap.info["steps"]
-    return m, snap, d, {"setup_s": t1 - t0, "relax_s": t2 - t1, "steps": steps,
+    return m, snap, d, {"setup_s": t1 - t0, "relax_s": t2 - t1, "cpu_s": cpu, "steps": steps,
                         "s_per_step": fine_s / max(steps, 1), "coarse_nx": c["grid"][0], "coarse_steps": c["steps"],
                         "coarse_s": c["wall_s"], "coarse_s_per_step": c["wall_s"] / max(c["steps"], 1),
                         "n_fft": sum(nfft), "fft_share": sum(n * t for n, t in zip(nfft, tf)) / (t2 - t1),
@@ -214,13 +216,14 @@ def write_markdown(out, rows_a, rows_b, command):
     if rows_a:
         parts["fig3c"] = _section(
             "A. Fig. 3c scene (800 x 800 h, mu_ratio 10, eps_p 0.08, noise -> settled)", command,
-            ["ppw", "grid", "coarse grid: steps, ms/step", "steps", "FFTs/step", "ms/step", "FFT share", "total s",
+            ["ppw", "grid", "coarse grid: steps, ms/step", "steps", "FFTs/step", "ms/step", "FFT share", "total s (CPU s)",
              "pattern", "defects", "wavelength (theory)", "load avg before/after"], rows_a,
             lambda r: [f"{r['ppw']:.2f}", f"{r['nx']}x{r['ny']}",
                        (f"{r['coarse_nx']}^2: {r['coarse_steps']}, {r['coarse_s_per_step'] * 1e3:.1f}"
                         if r["coarse_steps"] else "-"),
                        f"{r['steps']}", f"{r['ffts_per_step']:.1f}",
-                       f"{r['s_per_step'] * 1e3:.1f}", f"{100 * r['fft_share']:.0f} %", f"{r['total_s']:.1f}",
+                       f"{r['s_per_step'] * 1e3:.1f}", f"{100 * r['fft_share']:.0f} %",
+                       f"{r['total_s']:.1f} ({r['cpu_s']:.1f})",
                        f"{r['pattern']}", f"{r['defects']}", f"{r['wavelength']:.3f} ({r['wavelength_theory']:.3f})",
                        f"{r['load_before']:.1f} / {r['load_after']:.1f}"])
         (out / "reduced_bench_fig3c.md").write_text(parts["fig3c"])
@@ -265,7 +268,7 @@ def main(argv=None):
                  if r["coarse_steps"] else "")
             print(f"Fig. 3c 800x800 h: {r['nx']}x{r['ny']} grid, {r['ppw']:.1f} points/wavelength, {c}{r['steps']} steps "
                   f"({r['s_per_step'] * 1e3:.1f} ms/step) on the model grid, {r['total_s']:.1f} s total (setup "
-                  f"{r['setup_s']:.1f} s), FFT share {100 * r['fft_share']:.0f} %, {r['pattern']}, {r['defects']} defects, "
+                  f"{r['setup_s']:.1f} s; process CPU time {r['cpu_s']:.1f} s), FFT share {100 * r['fft_share']:.0f} %, {r['pattern']}, {r['defects']} defects, "
                   f"load {r['load_before']:.1f}/{r['load_after']:.1f}")
             if r["ppw_requested"] == default_ppw and a.coarse is None and r["total_s"] > a.limit:
                 print(f"FAIL: the default-resolution Fig. 3c run took {r['total_s']:.1f} s > {a.limit:g} s")
