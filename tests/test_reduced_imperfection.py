@@ -160,3 +160,16 @@ def test_imperfection_kind_is_a_checked_scene_key():
     assert Scene.default().imperfection.kind == "initial"
     with pytest.raises(InputError, match="permanent"):
         Scene.default().with_overrides(["imperfection.kind='permanant'"])
+
+
+def test_sequential_protocol_with_permanent_imperfection():
+    """Both stages settle with w0 in the energy (coarse start on, steps summed over the release)."""
+    s = Scene.default().with_overrides(["geometry.Lx=60", "geometry.Ly=60", "loading.protocol='sequential'",
+                                        "loading.eps_p=[0.08]", "loading.stretch_y=0.008",
+                                        "imperfection.kind='permanent'"])
+    m = ReducedModel(s)
+    assert m.coarse is not None and m.energy.w0h is not None and m.coarse[1].w0h is not None
+    snaps = m.run().summary()["snapshots"]
+    assert [d["stretch_y"] for d in snaps] == [0.008, 0.0]
+    assert all(d["stop"] == "steady" and d["amplitude_rms"] > 0.05 for d in snaps)
+    assert snaps[1]["coarse"]["steps"] >= int(s.reduced.release_steps)

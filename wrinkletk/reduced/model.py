@@ -251,7 +251,8 @@ class ReducedModel:
             n = int(self.scene.reduced.release_steps)
             eps = eps_list[-1]
             t0 = time.perf_counter()
-            steps = 0
+            steps = csteps = 0
+            cwall = 0.0
             # The FE imperfection is permanent; here the noise transverse to the stripes has decayed
             # in stage 1, and a perfect stripe state can sit at a saddle of the equibiaxial energy.
             # Re-apply the seeded imperfection when the release starts.
@@ -262,7 +263,12 @@ class ReducedModel:
                 self.energy.set_load(eps, 0.0, s)
                 wh, info = self._relax(wh, f"release stretch_y={s:g}")
                 steps += info.steps
+                if info.coarse is not None:
+                    csteps += info.coarse["steps"]
+                    cwall += info.coarse["wall_s"]
             info.steps = steps
+            if info.coarse is not None:  # totals over the release steps
+                info.coarse = {**info.coarse, "steps": csteps, "wall_s": cwall}
             snaps.append(self._snapshot(wh, eps, 0.0, info, t0))
         res = Result(model="reduced", scene=self.scene.to_dict(), snapshots=snaps,
                      runtime_s=time.perf_counter() - t_start)
