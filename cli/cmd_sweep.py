@@ -1,24 +1,33 @@
-"""``wrinkletk sweep``: run a scene over a grid of key values with parallel worker processes.
+"""``wrinkletk sweep``: run a scene over a grid of key values, on local worker processes or a Dask cluster.
 
     wrinkletk sweep [SCENE.toml] --vary material.mu_ratio=10,100,1000 --vary loading.eps_p=... \\
-        [--set key=value]... [--model reduced] [--workers N] [--out DIR] [--json]
+        [--set key=value]... [--model reduced|fe] [--workers N] [--scheduler ADDRESS|local]
+        [--retries N] [--resume] [--out DIR] [--json]
 
 Every combination of the --vary values is one point (its own scene; values parsed as TOML).  Each
-point runs in a worker process and writes its outputs into DIR/point_NNN/ (what the scene's [output]
-asks for, plus summary.json); DIR/sweep.csv has one row per point (the varied keys, then the final
-snapshot's eps_p, stretch_y, energy, amplitude_rms, amplitude_ptp, wavelength, pattern, defects, psi6,
-stop, steps, runtime_s, point, status), and DIR/phase_diagram.png plots mu_ratio x eps_p coloured by
-pattern (when either varies).  A progress bar goes to stderr.
+point runs in a worker (a spawn process pool by default; ``--scheduler tcp://HOST:PORT`` a running
+dask.distributed scheduler, ``--scheduler local`` a LocalCluster of --workers processes started for
+the sweep; Dask is optional: pip install 'dask[distributed]') and writes its outputs into
+DIR/point_NNN/ (what the scene's [output] asks for, plus summary.json; on a cluster DIR must be a
+folder the workers share).  ``--model fe`` runs the FE model per point (memory checked first).
+DIR/sweep.csv has one row per point (the varied keys, then the final snapshot's eps_p, stretch_y,
+energy, amplitude_rms, amplitude_ptp, wavelength, pattern, defects, psi6, stop, steps, runtime_s,
+point, status, attempts), and DIR/phase_diagram.png plots mu_ratio x eps_p coloured by pattern
+(when either varies).  A progress bar goes to stderr.
 
-A point that raises does not stop the sweep: its row has ``status`` = the one-line error (else
-"ok") and empty values; the other points run, the CSV and the diagram are written, and the exit
-code is 1 (0 when every point ran).  The sweep logic lives in :mod:`wrinkletk.sweep`; this module
-only parses, calls and reports.
+A point that raises does not stop the sweep: it is retried (--retries, default 1; an input error
+is not retried), then its row has ``status`` = the one-line error (else "ok") and empty values; a
+worker that dies is rerun the same way.  As points finish, DIR/journal.jsonl gets one line each
+(fsync'ed) and DIR/sweep.csv is rewritten atomically, so a killed sweep loses nothing finished:
+``--resume`` with the same arguments runs only its missing points (without --resume a non-empty DIR
+is refused).  Exit code 1 when a point failed, 0 when every point ran.  The sweep logic lives in
+:mod:`wrinkletk.sweep`; this module only parses, calls and reports.
 """
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from wrinkletk.errors import InputError
 from wrinkletk.results import require_new_folder
@@ -32,13 +41,24 @@ from wrinkletk.sweep import ROW_KEYS  # noqa: F401  (re-exported)
 def register(sub) -> None:
     p = sub.add_parser("sweep", help="run a scene over a grid of key values (parallel), CSV + phase diagram",
                        description="Sweep scene keys: every combination of the --vary values is run "
-                       "by the reduced model in a pool of worker processes.")
+                       "by the reduced or FE model in a pool of worker processes, or on a Dask cluster "
+                       "(--scheduler). Rows are journalled as points finish; --resume completes a killed sweep.")
     add_scene_arguments(p)
     p.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2,...", required=True,
                    help="a scene key and its values (repeatable; the grid is their product)")
     p.add_argument("--model", default="reduced", choices=["reduced", "fe"], help="model (default reduced)")
-    p.add_argument("--workers", type=int, default=0, metavar="N", help="worker processes (default: cores)")
-    p.add_argument("--out", default="wrinkletk-sweep", metavar="DIR", help="output folder")
+    p.add_argument("--workers", type=int, default=0, metavar="N",
+                   help="worker processes of the local pool or of --scheduler local (default: cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run on a dask.distributed cluster: a scheduler address (tcp://HOST:PORT), or 'local' "
+                        "to start a LocalCluster of --workers processes for this sweep (needs "
+                        "pip install 'dask[distributed]'; default: the local process pool)")
+    p.add_argument("--retries", type=int, default=1, metavar="N",
+                   help="reruns of a failed point or one whose worker died (default 1; input errors: none)")
+    p.add_argument("--resume", action="store_true",
+                   help="complete a killed sweep in --out (same arguments): run only its missing points")
+    p.add_argument("--out", default="wrinkletk-sweep", metavar="DIR", help="output folder (must be new "
+                   "or empty unless --resume)")
     p.add_argument("--json", action="store_true", help="print {csv, png, points} as one JSON object")
     p.set_defaults(func=run)
 
@@ -83,27 +103,44 @@ def _onset_curve(points) -> dict:
 
 
 def run(args) -> int:
+    import contextlib
+
     from wrinkletk import sweep
 
-    if args.model != "reduced":
-        raise InputError("--model fe: the FE model cannot be swept yet (not on this branch); use --model reduced")
-    base = scene_from_args(args)
-    points = sweep.expand(base, parse_vary(args.vary))  # validates every point before anything runs
-    out = require_new_folder(args.out)
     if args.workers < 0:
         raise InputError(f"--workers {args.workers}: must be >= 1 (0 = one per core)")
-    out.mkdir(parents=True, exist_ok=True)
+    if args.retries < 0:
+        raise InputError(f"--retries {args.retries}: must be >= 0")
+    base = scene_from_args(args)
+    points = sweep.expand(base, parse_vary(args.vary))  # validates every point before anything runs
+    if args.resume:
+        out = Path(args.out)
+        sweep.check_resume(out, points, args.model)
+    else:
+        out = require_new_folder(args.out)
+    if args.model == "fe":
+        from wrinkletk.fe.model import FEModel
+
+        for p in points:  # refuse a point that would not fit before anything runs
+            FEModel(p.scene, progress=lambda msg: None).check_memory()
     from tqdm import tqdm
 
-    with tqdm(total=len(points), desc="sweep", unit="point", file=sys.stderr) as bar:
+    executor = (sweep.dask_executor(args.scheduler, args.workers) if args.scheduler
+                else contextlib.nullcontext(None))
+    with executor as ex, tqdm(total=len(points), desc="sweep", unit="point", file=sys.stderr) as bar:
         def progress(i, row):
             if row["status"] != "ok":
                 tqdm.write(f"point_{i:03d} {points[i].values}: {row['status']}", file=sys.stderr)
             bar.update(1)
 
-        rows = sweep.run_sweep(points, out, workers=args.workers, model=args.model, progress=progress)
-    csv_path = sweep.write_csv(rows, out / "sweep.csv")
-    png = sweep.phase_diagram(points, rows, out / "phase_diagram.png")
+        def notify(text):
+            tqdm.write(text, file=sys.stderr)
+
+        rows = sweep.run_sweep(points, out, workers=args.workers, model=args.model, executor=ex,
+                               progress=progress, retries=args.retries, resume=args.resume, notify=notify)
+        bar.update(len(points) - bar.n)  # points taken from the journal on --resume
+    csv_path = sweep.write_csv(rows, out / sweep.CSV_NAME)
+    png = sweep.phase_diagram(points, rows, out / "phase_diagram.png", model=args.model)
     png = str(png) if png else None
     failed = [r for r in rows if r["status"] != "ok"]
     result = {"csv": str(csv_path), "png": png, "points": rows, "failed": len(failed)}

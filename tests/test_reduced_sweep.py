@@ -54,3 +54,123 @@ def test_cli_sweep_reports_failed_point_in_csv_and_exits_1(tmp_path, capsys):
     with open(out / "sweep.csv") as fh:
         got = list(csv.DictReader(fh))
     assert got[0]["status"] == "ok" and got[1]["status"].startswith("error: InputError")
+
+
+# ---------------------------------------------------------------------------- retries, journal, resume
+def test_pool_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_present(tmp_path, monkeypatch):
+    """Own spawn pool, 2 workers: point_001's worker dies once (ok on attempt 2), point_002's every
+    time (reported after 1 + retries attempts); the broken pool is rebuilt and nothing else is lost."""
+    monkeypatch.setenv(sweep.TEST_EXIT_ENV, "point_001:once,point_002")
+    pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0, 11.0, 12.0, 13.0])])
+    notes = []
+    rows = sweep.run_sweep(pts, tmp_path / "kill", workers=2, retries=1, notify=notes.append)
+    assert [r["status"] for r in rows][::3] == ["ok", "ok"] and rows[1]["status"] == "ok"
+    assert rows[1]["attempts"] == 2
+    assert rows[2]["status"].startswith("error: worker died (BrokenProcessPool") and rows[2]["attempts"] in (2, 3)
+    assert rows[2]["amplitude_rms"] is None and rows[0]["amplitude_rms"] > 0.01
+    # a point that ran beside a dying one is rerun (alone, uncharged): 1 or 2 runs, never an error
+    assert rows[0]["attempts"] in (1, 2) and rows[3]["attempts"] in (1, 2)
+    lines = (tmp_path / "kill" / "journal.jsonl").read_text().splitlines()
+    assert sorted(json.loads(x)["point"] for x in lines) == [f"point_{i:03d}" for i in range(4)]
+    assert not list((tmp_path / "kill").glob("point_*/.started-*"))  # markers cleaned up
+
+
+def test_retries_zero_reports_a_dead_worker_at_once(tmp_path, monkeypatch):
+    monkeypatch.setenv(sweep.TEST_EXIT_ENV, "point_000")
+    pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0])])
+    rows = sweep.run_sweep(pts, tmp_path / "k0", workers=1, retries=0)
+    assert rows[0]["status"].startswith("error: worker died") and rows[0]["attempts"] == 1
+
+
+def test_a_finished_point_folder_is_reused_not_rerun(tmp_path):
+    """Killed between the run and its journal line: the point's summary.json (same scene) is taken."""
+    s = Scene.default().with_overrides(SMALL)
+    a = sweep.run_point(s.to_dict(), str(tmp_path / "p"))
+    b = sweep.run_point(s.to_dict(), str(tmp_path / "p"))
+    assert a["status"] == b["status"] == "ok"
+    assert b["summary"]["runtime_s"] == a["summary"]["runtime_s"]  # read back, not run again
+    other = s.with_overrides(["material.mu_ratio=11.0"])
+    c = sweep.run_point(other.to_dict(), str(tmp_path / "p"))
+    assert c["status"] == "ok" and c["summary"]["scene"]["material"]["mu_ratio"] == 11.0
+
+
+def _cli(*extra):
+    import sys
+
+    args = [sys.executable, "-m", "wrinkletk_cli.main", "sweep", "--vary", "material.mu_ratio=10,11,12,13,14",
+            "--workers", "1", *extra]
+    for kv in SMALL:
+        args += ["--set", kv]
+    return args
+
+
+def test_resume_after_sigkill_runs_only_the_missing_points(tmp_path):
+    """A CLI sweep killed (SIGKILL of its process group) after 2 points; --resume runs the others
+    only: every point is once in the journal, the finished ones keep their rows and folders."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    out = tmp_path / "sw"
+    proc = subprocess.Popen(_cli("--out", str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    journal = out / "journal.jsonl"
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 120:
+        if journal.is_file() and len(journal.read_text().splitlines()) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = {json.loads(x)["point"]: json.loads(x) for x in journal.read_text().splitlines()}
+    assert 2 <= len(before) < 5, "the sweep finished before it could be killed"
+    stamps = {p: (out / p / "summary.json").stat().st_mtime_ns for p in before}
+    # the folder of a killed sweep is refused without --resume (nothing overwritten)
+    r = subprocess.run(_cli("--out", str(out)), capture_output=True, text=True)
+    assert r.returncode == 2 and "not empty" in r.stderr
+    # --resume with other points is refused too
+    r = subprocess.run(_cli("--out", str(out), "--resume", "--set", "material.K_over_mu=30"),
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "differ" in r.stderr and r.stderr.count("\n") == 1
+    r = subprocess.run(_cli("--out", str(out), "--resume", "--json"), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    lines = [json.loads(x) for x in journal.read_text().splitlines()]
+    assert sorted(x["point"] for x in lines) == [f"point_{i:03d}" for i in range(5)]  # each point once
+    assert lines[:len(before)] == list(before.values())
+    assert {p: (out / p / "summary.json").stat().st_mtime_ns for p in before} == stamps
+    with open(out / "sweep.csv") as fh:
+        got = list(csv.DictReader(fh))
+    assert [g["status"] for g in got] == ["ok"] * 5 and [g["point"] for g in got] == [f"point_{i:03d}" for i in range(5)]
+    assert [float(g["material.mu_ratio"]) for g in got] == [10, 11, 12, 13, 14]
+
+
+def test_resume_needs_a_sweep_folder(tmp_path, capsys):
+    args = ["sweep", "--vary", "material.mu_ratio=10", "--resume", "--out", str(tmp_path)]
+    assert main(args) == 2
+    assert "--resume: no readable sweep.json" in capsys.readouterr().err
+
+
+def test_fe_sweep_tiny_hex8(tmp_path, capsys):
+    """--model fe: one FEModel run per point, the same CSV columns; below vs above the onset
+    (eps_c = 0.0766 at mu_ratio 10) the amplitude grows by orders of magnitude."""
+    fe_small = ["geometry.Lx=12.0", "geometry.Ly=6.0", "geometry.depth=6.0", "fe.element='hex8'",
+                "fe.elements_per_wavelength=4", "output.plots=false", "output.fields=false"]
+    out = tmp_path / "fe"
+    args = ["sweep", "--model", "fe", "--vary", "loading.eps_p=[0.05],[0.1]", "--workers", "2", "--out", str(out),
+            "--json"]
+    for kv in fe_small:
+        args += ["--set", kv]
+    assert main(args) == 0
+    d = json.loads(capsys.readouterr().out)
+    with open(out / "sweep.csv") as fh:
+        got = list(csv.DictReader(fh))
+    assert [g["status"] for g in got] == ["ok", "ok"]
+    assert list(got[0]) == ["loading.eps_p", *sweep.ROW_KEYS, "runtime_s", "point", "status", "attempts"]
+    assert [float(g["eps_p"]) for g in got] == [0.05, 0.1]
+    a0, a1 = float(got[0]["amplitude_rms"]), float(got[1]["amplitude_rms"])
+    assert a0 < 0.01 < 0.1 < a1
+    assert got[0]["steps"] == "" and got[0]["pattern"]  # FE has no reduced 'steps'; pattern present
+    summary = json.loads((out / "point_001" / "summary.json").read_text())
+    assert summary["model"] == "fe" and summary["mesh"]["solver"]
+    assert d["png"] and (out / "phase_diagram.png").is_file()

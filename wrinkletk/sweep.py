@@ -1,14 +1,37 @@
 """Parameter sweeps: a scene over the product grid of key values, one model run per point.
 
 The library half of ``wrinkletk sweep`` (the CLI only parses, calls :func:`run_sweep`, reports).
-Kept free of argv and printing so that another scheduler can reuse it: :func:`run_sweep` takes any
-``concurrent.futures``-style executor (``submit`` returning futures); the default is a spawn
-``ProcessPoolExecutor``.  A Dask ``distributed.Client(...).get_executor()`` is such an executor.
+Kept free of argv and printing.  :func:`run_sweep` takes any ``concurrent.futures``-style executor
+(``submit`` returning futures); the default is a spawn ``ProcessPoolExecutor`` of its own;
+:func:`dask_executor` gives a ``dask.distributed`` one (an existing scheduler's address, or
+``"local"`` for a LocalCluster of worker processes started here).  Dask is optional: only
+:func:`dask_executor` imports it.
 
-Failure handling: a point that raises does not stop the sweep.  :func:`run_point` catches the
-exception in the worker and returns ``status = "error: <Type>: <message>"`` (one line); a worker
-that dies (the future itself raises, e.g. a broken pool) is recorded the same way.  Every row has a
-``status`` column ("ok" or the one-line error), and the values of a failed point are left empty.
+Models: ``"reduced"`` (:func:`wrinkletk.reduced.model.run_scene`) or ``"fe"``
+(:class:`wrinkletk.fe.model.FEModel`, memory checked first); the CSV columns are the same
+(:data:`ROW_KEYS` of the last snapshot; FE has no ``stop``/``steps``: left empty).
+
+Failure handling (nothing is lost, nothing is retried blindly):
+
+- a point that raises does not stop the sweep: :func:`run_point` catches the exception in the
+  worker and returns ``status = "error: <Type>: <message>"`` (one line).  An ``InputError`` is final
+  (the scene is wrong, a rerun cannot help); any other error is retried up to ``retries`` times.
+- a worker that dies mid-point (segfault, OOM kill, ``os._exit``): on a Dask cluster the futures
+  of the tasks it held raise ``KilledWorker``; the point that had started (its start marker
+  ``point_NNN/.started-<token>``, written by the worker when it begins, exists) is charged one
+  attempt, the others are resubmitted free.  The own process pool breaks as a whole
+  (``BrokenProcessPool`` on every queued future); it is rebuilt and the points are sorted by
+  their start markers:
+  queued points are resubmitted free; if one point was running it is charged; if several were,
+  each is rerun alone ("quarantine") so that the one that kills its worker is identified and only
+  it is charged.  After ``retries`` charged failures the row keeps the last error.
+- journal: ``out/sweep.json`` (the points and model, written atomically before anything runs),
+  ``out/journal.jsonl`` (one JSON line per finished point, appended and fsync'ed as it finishes)
+  and ``out/sweep.csv`` (rewritten atomically as points finish, unfinished points with
+  status ``pending``).  ``resume=True`` reads the journal of a killed sweep of the same points and
+  runs only the points without an ``ok`` row.  A point whose folder already holds a finished
+  ``summary.json`` of the same scene (killed between the run and the journal line) is taken from it;
+  an FE point with a ``checkpoint.npz`` continues from it (:meth:`FEModel.run` ``resume``).
 
 >>> from wrinkletk.scene import Scene
 >>> pts = expand(Scene.default(), [("material.mu_ratio", [10.0, 100.0])])
@@ -18,18 +41,30 @@ that dies (the future itself raises, e.g. a broken pool) is recorded the same wa
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import itertools
 import json
 import multiprocessing
 import os
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+import time
+import uuid
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
 ROW_KEYS = ["eps_p", "stretch_y", "energy", "amplitude_rms", "amplitude_ptp", "wavelength", "pattern",
             "defects", "psi6", "stop", "steps"]
+MODELS = ("reduced", "fe")
+DEFINITION = "sweep.json"
+JOURNAL = "journal.jsonl"
+CSV_NAME = "sweep.csv"
+FREE_RESUBMITS = 3  # a point lost by a dead worker before it started is resubmitted free this often
+TEST_EXIT_ENV = "WRINKLETK_SWEEP_TEST_EXIT"  # test-only hook: "point_NNN" or "point_NNN:once"
 
 
 @dataclass
@@ -60,25 +95,97 @@ def expand(base, vary: list[tuple[str, list]]) -> list[Point]:
     return points
 
 
+def point_names(n: int) -> list[str]:
+    return [f"point_{i:03d}" for i in range(n)]
+
+
 def one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return f"error: {type(exc).__name__}" + (f": {text}" if text else "")
 
 
-def run_point(scene_dict: dict, out: str | None, model: str = "reduced") -> dict:
-    """Run one point (in a worker).  Never raises: returns {"status", "summary"}."""
+def _plain(obj):
+    """JSON round trip (inf -> "inf"), the form in which scenes are stored and compared."""
+    from .results import dumps
+
+    return json.loads(dumps(obj))
+
+
+def _finished_summary(folder: Path, scene_dict: dict) -> dict | None:
+    """summary.json of a finished run of this scene in ``folder`` (written last, atomically), else None."""
+    p = folder / "summary.json"
     try:
+        s = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+    if s.get("scene") != _plain(scene_dict) or not s.get("snapshots"):
+        return None
+    return s
+
+
+def _test_exit(folder: Path) -> None:
+    """Test-only hook: env ``WRINKLETK_SWEEP_TEST_EXIT`` = comma-separated ``SUFFIX[:once]``; the worker
+    running a point whose folder path ends with ``/SUFFIX`` (e.g. ``point_002`` or ``kill/point_002``)
+    dies with ``os._exit`` (``:once``: only the first time, a flag file in the point folder)."""
+    for spec in filter(None, os.environ.get(TEST_EXIT_ENV, "").split(",")):
+        suffix, _, mode = spec.strip().partition(":")
+        if not ("/" + str(folder).replace(os.sep, "/")).endswith("/" + suffix.strip("/")):
+            continue
+        flag = folder / ".test-exit-done"
+        if mode == "once" and flag.exists():
+            return
+        flag.touch()
+        os._exit(17)
+
+
+def _run_fe(scene, folder: Path | None) -> dict:
+    import tempfile
+
+    from .fe.model import FEModel
+
+    model = FEModel(scene, progress=lambda msg: None)
+    model.check_memory()
+    if folder is None:
+        with tempfile.TemporaryDirectory() as d:
+            return model.run(Path(d))
+    folder.mkdir(parents=True, exist_ok=True)
+    resume = (folder / "checkpoint.npz").is_file()
+    return model.run(folder, resume=resume)
+
+
+def run_point(scene_dict: dict, out: str | None, model: str = "reduced", token: str | None = None) -> dict:
+    """Run one point (in a worker).  Never raises: returns {"status", "summary", "retry"}.
+
+    ``token`` (one per submission) names the start marker ``out/.started-<token>`` written first,
+    which tells the parent which points were running when a process pool broke.  ``retry`` is
+    False for an InputError (a wrong scene fails again).
+    """
+    folder = Path(out) if out is not None else None
+    try:
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+            if token:
+                (folder / f".started-{token}").touch()
+            _test_exit(folder)
+        if model not in MODELS:
+            raise ValueError(f"model {model!r}: allowed {', '.join(MODELS)}")
         from .scene import Scene
 
         scene = Scene.from_dict(scene_dict)
-        if model != "reduced":
-            raise ValueError(f"model {model!r} cannot be swept yet")
-        from .reduced.model import run_scene
+        done = _finished_summary(folder, scene_dict) if folder is not None else None
+        if done is not None:
+            return {"status": "ok", "summary": done, "retry": False}
+        if model == "fe":
+            summary = _run_fe(scene, folder)
+        else:
+            from .reduced.model import run_scene
 
-        _, summary = run_scene(scene, out)
-        return {"status": "ok", "summary": summary}
+            _, summary = run_scene(scene, None if folder is None else str(folder))
+        return {"status": "ok", "summary": summary, "retry": False}
     except Exception as exc:  # noqa: BLE001 - the point fails, the sweep goes on
-        return {"status": one_line(exc), "summary": None}
+        from .errors import InputError
+
+        return {"status": one_line(exc), "summary": None, "retry": not isinstance(exc, InputError)}
 
 
 def row_of(point: Point, res: dict, name: str) -> dict:
@@ -89,51 +196,296 @@ def row_of(point: Point, res: dict, name: str) -> dict:
     row["runtime_s"] = summary["runtime_s"] if summary else None
     row["point"] = name
     row["status"] = res["status"]
+    row["attempts"] = res.get("attempts", 1)
     return row
 
 
-def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str = "reduced",
-              executor: Executor | None = None, progress: Callable[[int, dict], None] | None = None) -> list[dict]:
-    """Run every point (outputs in out/point_NNN/); returns the rows in point order.
+def pending_row(point: Point, name: str) -> dict:
+    return dict(row_of(point, {"status": "pending", "summary": None, "attempts": 0}, name))
 
-    ``progress(i, row)`` is called as each point finishes (in completion order).  ``executor``: any
-    concurrent.futures-style executor; default a spawn process pool of ``workers`` (0: cores).
-    """
-    out = Path(out)
-    names = [f"point_{i:03d}" for i in range(len(points))]
-    rows: list[dict | None] = [None] * len(points)
-    own = executor is None
-    if own:
-        n = max(1, min(workers or os.cpu_count() or 1, len(points)))
-        # spawn, not fork: the parent may hold FFTW/Numba thread pools, which fork does not copy safely
-        executor = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+
+# ---------------------------------------------------------------------------- journal
+def definition(points: list[Point], model: str) -> dict:
+    """What identifies a sweep (for --resume): the model and every point's values and scene."""
+    return _plain({"model": model, "points": [{"point": nm, "values": p.values, "scene": p.scene.to_dict()}
+                                              for nm, p in zip(point_names(len(points)), points)]})
+
+
+def check_resume(out: Path, points: list[Point], model: str) -> None:
+    """InputError unless ``out`` holds a sweep (out/sweep.json) of exactly these points and model."""
+    from .errors import InputError
+
+    dpath = Path(out) / DEFINITION
     try:
-        jobs = {executor.submit(run_point, p.scene.to_dict(), str(out / nm), model): i
-                for i, (p, nm) in enumerate(zip(points, names))}
-        for fut in as_completed(jobs):
-            i = jobs[fut]
-            try:
-                res = fut.result()
-            except Exception as exc:  # noqa: BLE001 - the worker itself died
-                res = {"status": one_line(exc), "summary": None}
-            rows[i] = row_of(points[i], res, names[i])
-            if progress is not None:
-                progress(i, rows[i])
-    finally:
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
+        have = json.loads(dpath.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"--resume: no readable {DEFINITION} in '{out}' ({type(exc).__name__}); "
+                         "it is not a sweep folder") from None
+    want = definition(points, model)
+    if have != want:
+        why = "model" if have.get("model") != want["model"] else "points (--vary values or scene keys)"
+        raise InputError(f"--resume: the {why} differ from the sweep in '{out}'; give the same scene, "
+                         "--set, --vary and --model")
+
+
+def start_journal(out: Path, points: list[Point], model: str, resume: bool) -> dict[str, dict]:
+    """Write out/sweep.json (new sweep) or check it and read the finished ``ok`` rows (resume)."""
+    from .errors import InputError
+    from .results import atomic_write, dumps
+
+    if resume:
+        check_resume(out, points, model)
+        return {nm: r for nm, r in read_journal(out).items() if r.get("status") == "ok"}
+    dpath = out / DEFINITION
+    if dpath.exists():
+        raise InputError(f"out = '{out}': holds a sweep already ({DEFINITION}); use a new folder or resume")
+    out.mkdir(parents=True, exist_ok=True)
+    want = definition(points, model)
+    atomic_write(dpath, lambda fh: fh.write((dumps(want) + "\n").encode()))
+    return {}
+
+
+def read_journal(out: Path) -> dict[str, dict]:
+    """point name -> its last journal row; a torn last line (killed mid-write) is ignored."""
+    rows: dict[str, dict] = {}
+    try:
+        text = (out / JOURNAL).read_text()
+    except FileNotFoundError:
+        return rows
+    for line in text.splitlines():
+        try:
+            d = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(d, dict) and "point" in d:
+            rows[d["point"]] = d
     return rows
 
 
+def append_journal(out: Path, row: dict) -> None:
+    """One line per finished point, flushed and fsync'ed before the sweep goes on."""
+    from .results import dumps
+
+    line = json.dumps(json.loads(dumps(row))) + "\n"
+    with open(out / JOURNAL, "a") as fh:
+        fh.write(line)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+# ---------------------------------------------------------------------------- scheduling
+def _charge_or_quarantine(broken: list[tuple[int, str]], started: Callable[[int, str], bool]):
+    """Sort the points of a broken pool: (resubmit free, charge, quarantine) lists of indices."""
+    running = [i for i, tok in broken if started(i, tok)]
+    queued = [i for i, tok in broken if not started(i, tok)]
+    if len(running) == 1:
+        return queued, running, []
+    return queued, [], running
+
+
+def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str = "reduced",
+              executor: Executor | None = None, progress: Callable[[int, dict], None] | None = None,
+              retries: int = 1, resume: bool = False, notify: Callable[[str], None] | None = None,
+              csv_every_s: float = 1.0) -> list[dict]:
+    """Run every point (outputs in out/point_NNN/); returns the rows in point order.
+
+    ``progress(i, row)`` is called as each point finishes (in completion order; not for points
+    taken from the journal on resume).  ``notify(text)``: one line on each retry / worker death.
+    ``executor``: any concurrent.futures-style executor (e.g. :func:`dask_executor`); default a spawn
+    process pool of ``workers`` (0: cores), rebuilt if a worker dies.  ``retries``: charged failures
+    allowed per point before its error is final (InputError: never retried).  Column ``attempts``:
+    runs started (a run lost in an ambiguous pool break counts, without a charge).
+    """
+    from .errors import InputError
+
+    if model not in MODELS:
+        raise InputError(f"model = {model!r}: allowed {', '.join(MODELS)}")
+    if retries < 0:
+        raise InputError(f"retries = {retries}: must be >= 0")
+    out = Path(out).resolve()
+    names = point_names(len(points))
+    done = start_journal(out, points, model, resume)
+    rows: list[dict] = [dict(done[nm]) if nm in done else pending_row(p, nm) for p, nm in zip(points, names)]
+    todo = deque(i for i, nm in enumerate(names) if nm not in done)
+    failures = [0] * len(points)
+    free = [0] * len(points)
+    runs = [0] * len(points)  # runs started (the attempts column), charged or not
+    quarantine: deque = deque()  # own pool: points to rerun one at a time (nothing else running)
+    say = notify or (lambda text: None)
+    own = executor is None
+    n_workers = max(1, min(workers or os.cpu_count() or 1, max(1, len(todo))))
+
+    def new_pool():
+        # spawn, not fork: the parent may hold FFTW/Numba thread pools, which fork does not copy safely
+        return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def marker(i, tok):
+        return out / names[i] / f".started-{tok}"
+
+    last_csv = [0.0]
+
+    def save_csv(force=False):
+        now = time.monotonic()
+        if force or now - last_csv[0] >= csv_every_s:
+            write_csv(rows, out / CSV_NAME)
+            last_csv[0] = now
+
+    def record(i, res, attempts):
+        """A point's final row: journal line (fsync'ed), CSV, progress."""
+        rows[i] = row_of(points[i], dict(res, attempts=attempts), names[i])
+        append_journal(out, rows[i])
+        for m in (out / names[i]).glob(".started-*"):
+            with contextlib.suppress(OSError):
+                m.unlink()
+        save_csv()
+        if progress is not None:
+            progress(i, rows[i])
+
+    def finish(i, res):
+        runs[i] += 1
+        if res["status"] == "ok":
+            record(i, res, runs[i])
+            return
+        failures[i] += 1  # a charged failed attempt: resubmit if allowed, else final
+        if res.get("retry", True) and failures[i] <= retries:
+            say(f"{names[i]} {points[i].values}: {res['status']}; retry {failures[i]} of {retries}")
+            # after a death in the own pool: rerun alone, so that a second death is surely its own
+            (quarantine if res.get("died") and own else todo).append(i)
+        else:
+            record(i, res, runs[i])
+
+    def lost(i, tok, exc):
+        """A foreign executor's worker died holding point i: charged if the point had started (its
+        marker exists), else resubmitted free (at most FREE_RESUBMITS times: a cluster without a shared
+        folder shows no markers)."""
+        if marker(i, tok).exists() or free[i] >= FREE_RESUBMITS:
+            finish(i, died(exc))
+        else:
+            free[i] += 1
+            todo.append(i)
+
+    def died(exc):
+        return {"status": f"error: worker died ({one_line(exc)[7:]})", "summary": None, "retry": True,
+                "died": True}
+
+    if own:
+        executor = new_pool() if todo else None
+    pending: dict = {}
+
+    def submit(i):
+        tok = uuid.uuid4().hex[:12]
+        fut = executor.submit(run_point, points[i].scene.to_dict(), str(out / names[i]), model, tok)
+        pending[fut] = (i, tok)
+
+    save_csv(force=True)
+    try:
+        while todo or pending or quarantine:
+            if quarantine:
+                if not pending:
+                    submit(quarantine.popleft())  # alone: a death is its own
+            else:
+                while todo:
+                    submit(todo.popleft())
+            if not pending:
+                continue
+            ready, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            broken = []
+            for fut in ready:
+                i, tok = pending.pop(fut)
+                try:
+                    res = fut.result()
+                except BrokenProcessPool as exc:
+                    if own:  # rebuilt below; others (a caller's pool) are charged as any dead worker
+                        broken.append((i, tok, exc))
+                        continue
+                    lost(i, tok, exc)
+                    continue
+                except Exception as exc:  # noqa: BLE001 - the worker died (e.g. dask KilledWorker)
+                    lost(i, tok, exc)
+                    continue
+                finish(i, res)
+            if broken:
+                # the whole pool is gone: every other pending future fails the same way
+                wait(list(pending))
+                for fut in list(pending):
+                    i, tok = pending.pop(fut)
+                    try:
+                        res = fut.result()
+                    except Exception as exc:  # noqa: BLE001
+                        broken.append((i, tok, exc))
+                        continue
+                    finish(i, res)
+                executor.shutdown(wait=True, cancel_futures=True)
+                executor = new_pool()
+                exc_of = {i: e for i, _, e in broken}
+                queued, charge, suspects = _charge_or_quarantine([(i, t) for i, t, _ in broken],
+                                                               lambda i, t: marker(i, t).exists())
+                for i in suspects:
+                    runs[i] += 1  # it ran, and is rerun alone without a charge
+                todo.extendleft(reversed(queued))
+                for i in charge:
+                    finish(i, died(exc_of[i]))
+                if suspects:
+                    say(f"a worker died running {', '.join(names[i] for i in suspects)}: each rerun alone")
+                    quarantine.extend(suspects)
+    finally:
+        if own and executor is not None:
+            executor.shutdown(wait=True, cancel_futures=True)
+    save_csv(force=True)
+    return rows
+
+
+@contextlib.contextmanager
+def dask_executor(address: str, workers: int = 0):
+    """A concurrent.futures executor on a dask.distributed cluster (needs ``dask[distributed]``).
+
+    ``address``: a scheduler address (``tcp://host:8786``) or ``"local"``: a LocalCluster of
+    ``workers`` single-threaded worker processes (0: cores) started here and closed on exit.  For
+    the local cluster the scheduler's own retry on worker death is switched off
+    (``allowed-failures = 0``): every task the dead worker held fails with ``KilledWorker`` at once
+    and :func:`run_sweep` sorts them by their start markers (the running point is charged one of its
+    ``retries``, the queued ones go back free); a remote scheduler applies its own
+    ``allowed-failures`` first.
+    Futures are ``pure=False`` (a resubmitted point is a new task, not the cached failure).
+    """
+    from .errors import InputError
+
+    try:
+        import dask
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError(f"--scheduler {address!r}: dask.distributed is not installed "
+                         "(pip install 'dask[distributed]')") from None
+    with contextlib.ExitStack() as stack:
+        if address == "local":
+            stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": 0}))
+            cluster = stack.enter_context(LocalCluster(n_workers=max(1, workers or os.cpu_count() or 1),
+                                                       threads_per_worker=1, processes=True,
+                                                       dashboard_address=None))
+            client = stack.enter_context(Client(cluster))
+        else:
+            try:
+                client = stack.enter_context(Client(address, timeout="20s"))
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError(f"--scheduler {address!r}: cannot connect ({type(exc).__name__}: "
+                                 f"{' '.join(str(exc).split())}); give tcp://HOST:PORT of a running "
+                                 "dask scheduler, or 'local'") from None
+        yield client.get_executor(pure=False)
+
+
 def write_csv(rows: list[dict], path: str | Path) -> Path:
+    """The rows as CSV (union of their keys, first-seen order), written atomically."""
+    from .results import atomic_write
+
     path = Path(path)
     fields: list[str] = []
     for r in rows:
         fields += [k for k in r if k not in fields]
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write(path, lambda fh: fh.write(buf.getvalue().encode()))
     return path
 
 
@@ -166,11 +518,11 @@ def phase_rows(points: list[Point], rows: list[dict]) -> list[dict]:
     return prow
 
 
-def phase_diagram(points: list[Point], rows: list[dict], path: str | Path) -> Path | None:
+def phase_diagram(points: list[Point], rows: list[dict], path: str | Path, model: str = "reduced") -> Path | None:
     """mu_ratio x eps_p coloured by pattern (with the exact onset curve), if either varies."""
     prow = phase_rows(points, rows)
     if len({p["mu_ratio"] for p in prow}) > 1 or len({p["eps_p"] for p in prow}) > 1:
         from .plotting import phase_diagram as _pd
 
-        return Path(_pd(prow, path, title="reduced model sweep", curves=onset_curve(points)))
+        return Path(_pd(prow, path, title=f"{model} model sweep", curves=onset_curve(points)))
     return None
