@@ -113,9 +113,11 @@ def run(args) -> int:
         raise InputError(f"--retries {args.retries}: must be >= 0")
     base = scene_from_args(args)
     points = sweep.expand(base, parse_vary(args.vary))  # validates every point before anything runs
+    done = 0
     if args.resume:
         out = Path(args.out)
         sweep.check_resume(out, points, args.model)
+        done = sum(r.get("status") == "ok" for r in sweep.read_journal(out).values())
     else:
         out = require_new_folder(args.out)
     if args.model == "fe":
@@ -127,7 +129,8 @@ def run(args) -> int:
 
     executor = (sweep.dask_executor(args.scheduler, args.workers) if args.scheduler
                 else contextlib.nullcontext(None))
-    with executor as ex, tqdm(total=len(points), desc="sweep", unit="point", file=sys.stderr) as bar:
+    with executor as ex, tqdm(total=len(points), initial=done, desc="sweep", unit="point",
+                                 file=sys.stderr) as bar:
         def progress(i, row):
             if row["status"] != "ok":
                 tqdm.write(f"point_{i:03d} {points[i].values}: {row['status']}", file=sys.stderr)
@@ -138,7 +141,6 @@ def run(args) -> int:
 
         rows = sweep.run_sweep(points, out, workers=args.workers, model=args.model, executor=ex,
                                progress=progress, retries=args.retries, resume=args.resume, notify=notify)
-        bar.update(len(points) - bar.n)  # points taken from the journal on --resume
     csv_path = sweep.write_csv(rows, out / sweep.CSV_NAME)
     png = sweep.phase_diagram(points, rows, out / "phase_diagram.png", model=args.model)
     png = str(png) if png else None

@@ -75,6 +75,31 @@ def test_pool_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_
     assert not list((tmp_path / "kill").glob("point_*/.started-*"))  # markers cleaned up
 
 
+def test_an_error_is_retried_but_an_input_error_is_not(tmp_path, monkeypatch):
+    """Threads (in-process, so run_point can be replaced): a point raising once succeeds on its
+    retry; one raising every time is reported after 1 + retries runs; an InputError runs once."""
+    calls = {}
+    real = sweep.run_point
+
+    def flaky(scene_dict, out, model="reduced", token=None):
+        name = out.rsplit("/", 1)[-1]
+        calls[name] = calls.get(name, 0) + 1
+        if name == "point_000" and calls[name] == 1 or name == "point_001":
+            return {"status": "error: SolverError: no convergence", "summary": None, "retry": True}
+        return real(scene_dict, out, model, token)
+
+    monkeypatch.setattr(sweep, "run_point", flaky)
+    pts = sweep.expand(Scene.default().with_overrides(SMALL), [("output.vtu", [False, False, True])])
+    notes = []
+    with ThreadPoolExecutor(2) as ex:
+        rows = sweep.run_sweep(pts, tmp_path, executor=ex, retries=2, notify=notes.append)
+    assert calls == {"point_000": 2, "point_001": 3, "point_002": 1}
+    assert rows[0]["status"] == "ok" and rows[0]["attempts"] == 2
+    assert rows[1]["status"] == "error: SolverError: no convergence" and rows[1]["attempts"] == 3
+    assert rows[2]["status"].startswith("error: InputError: output.vtu") and rows[2]["attempts"] == 1
+    assert len(notes) == 3 and "retry 2 of 2" in notes[-1]
+
+
 def test_retries_zero_reports_a_dead_worker_at_once(tmp_path, monkeypatch):
     monkeypatch.setenv(sweep.TEST_EXIT_ENV, "point_000")
     pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0])])
@@ -174,3 +199,14 @@ def test_fe_sweep_tiny_hex8(tmp_path, capsys):
     summary = json.loads((out / "point_001" / "summary.json").read_text())
     assert summary["model"] == "fe" and summary["mesh"]["solver"]
     assert d["png"] and (out / "phase_diagram.png").is_file()
+
+
+def test_scheduler_without_dask_is_an_input_error(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if dask.distributed were not installed
+    out = tmp_path / "x"
+    assert main(["sweep", "--vary", "material.mu_ratio=10", "--scheduler", "local", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler 'local': dask.distributed is not installed" in err and err.count("\n") == 1
+    assert not out.exists()

@@ -11,6 +11,7 @@ distributed = pytest.importorskip("distributed", reason="dask.distributed not in
                                   "(pip install 'dask[distributed]'): Dask sweeps not tested")
 
 from wrinkletk import sweep  # noqa: E402
+from wrinkletk.errors import InputError  # noqa: E402
 from wrinkletk.scene import Scene  # noqa: E402
 from wrinkletk_cli.main import main  # noqa: E402
 
@@ -72,7 +73,15 @@ def test_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_prese
     assert sorted(r["point"] for r in journal) == [f"point_{i:03d}" for i in range(4)]
 
 
-def test_cli_scheduler_local_and_bad_address(tmp_path, capsys):
+def test_unreachable_scheduler_is_an_input_error():
+    with pytest.raises(InputError, match=r"--scheduler 'tcp://127.0.0.1:9': cannot connect .*'local'"):
+        with sweep.dask_executor("tcp://127.0.0.1:9", timeout=1):
+            pass
+
+
+@pytest.mark.slow
+def test_cli_scheduler_local(tmp_path, capsys):
+    """End to end: `wrinkletk sweep --scheduler local` starts its own LocalCluster (a few seconds)."""
     out = tmp_path / "cli"
     args = ["sweep", "--vary", "material.mu_ratio=10,12", "--scheduler", "local", "--workers", "2",
             "--out", str(out), "--json"]
@@ -81,8 +90,4 @@ def test_cli_scheduler_local_and_bad_address(tmp_path, capsys):
     assert main(args) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["failed"] == 0 and [r["status"] for r in d["points"]] == ["ok", "ok"]
-    assert (out / "phase_diagram.png").is_file()
-    assert main(["sweep", "--vary", "material.mu_ratio=10", "--scheduler", "tcp://127.0.0.1:9",
-                 "--out", str(tmp_path / "bad")]) == 2
-    err = capsys.readouterr().err
-    assert "--scheduler 'tcp://127.0.0.1:9': cannot connect" in err
+    assert (out / "phase_diagram.png").is_file() and (out / "journal.jsonl").is_file()

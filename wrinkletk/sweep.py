@@ -156,16 +156,17 @@ def _run_fe(scene, folder: Path | None) -> dict:
 def run_point(scene_dict: dict, out: str | None, model: str = "reduced", token: str | None = None) -> dict:
     """Run one point (in a worker).  Never raises: returns {"status", "summary", "retry"}.
 
-    ``token`` (one per submission) names the start marker ``out/.started-<token>`` written first,
-    which tells the parent which points were running when a process pool broke.  ``retry`` is
+    ``token`` (one per submission) names the start marker ``out/.started-<token>``, present only while
+    the point runs; it tells the parent which points were running when their worker died.  ``retry`` is
     False for an InputError (a wrong scene fails again).
     """
     folder = Path(out) if out is not None else None
+    started = folder / f".started-{token}" if (folder is not None and token) else None
     try:
         if folder is not None:
             folder.mkdir(parents=True, exist_ok=True)
-            if token:
-                (folder / f".started-{token}").touch()
+            if started is not None:
+                started.touch()
             _test_exit(folder)
         if model not in MODELS:
             raise ValueError(f"model {model!r}: allowed {', '.join(MODELS)}")
@@ -186,6 +187,10 @@ def run_point(scene_dict: dict, out: str | None, model: str = "reduced", token: 
         from .errors import InputError
 
         return {"status": one_line(exc), "summary": None, "retry": not isinstance(exc, InputError)}
+    finally:  # the marker outlives only a run whose worker died (a result lost later is not charged)
+        if started is not None:
+            with contextlib.suppress(OSError):
+                started.unlink()
 
 
 def row_of(point: Point, res: dict, name: str) -> dict:
@@ -365,7 +370,9 @@ def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str
             todo.append(i)
 
     def died(exc):
-        return {"status": f"error: worker died ({one_line(exc)[7:]})", "summary": None, "retry": True,
+        why = one_line(exc)[7:]
+        why = why if len(why) <= 160 else why[:157] + "..."
+        return {"status": f"error: worker died ({why})", "summary": None, "retry": True,
                 "died": True}
 
     if own:
@@ -436,7 +443,7 @@ def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str
 
 
 @contextlib.contextmanager
-def dask_executor(address: str, workers: int = 0):
+def dask_executor(address: str, workers: int = 0, timeout: float = 20.0):
     """A concurrent.futures executor on a dask.distributed cluster (needs ``dask[distributed]``).
 
     ``address``: a scheduler address (``tcp://host:8786``) or ``"local"``: a LocalCluster of
@@ -447,6 +454,7 @@ def dask_executor(address: str, workers: int = 0):
     ``retries``, the queued ones go back free); a remote scheduler applies its own
     ``allowed-failures`` first.
     Futures are ``pure=False`` (a resubmitted point is a new task, not the cached failure).
+    ``timeout``: seconds to wait for a remote scheduler before an InputError.
     """
     from .errors import InputError
 
@@ -465,7 +473,7 @@ def dask_executor(address: str, workers: int = 0):
             client = stack.enter_context(Client(cluster))
         else:
             try:
-                client = stack.enter_context(Client(address, timeout="20s"))
+                client = stack.enter_context(Client(address, timeout=f"{timeout}s"))
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError(f"--scheduler {address!r}: cannot connect ({type(exc).__name__}: "
                                  f"{' '.join(str(exc).split())}); give tcp://HOST:PORT of a running "
