@@ -4,6 +4,8 @@ import csv
 import json
 from concurrent.futures import ThreadPoolExecutor
 
+import pytest
+
 from wrinkletk import sweep
 from wrinkletk.scene import Scene
 from wrinkletk_cli.main import main
@@ -57,6 +59,19 @@ def test_cli_sweep_reports_failed_point_in_csv_and_exits_1(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------------- retries, journal, resume
+def test_pool_worker_killed_every_time_is_reported_and_the_others_are_present(tmp_path, monkeypatch):
+    """Own spawn pool, 2 workers, retries 0: point_001's worker dies every time; it is charged once
+    (alone: at once; beside another point: after an uncharged rerun alone), the others are ok."""
+    monkeypatch.setenv(sweep.TEST_EXIT_ENV, "point_001")
+    pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0, 11.0, 12.0])])
+    rows = sweep.run_sweep(pts, tmp_path / "kill", workers=2, retries=0)
+    assert [rows[0]["status"], rows[2]["status"]] == ["ok", "ok"]
+    assert rows[1]["status"].startswith("error: worker died (BrokenProcessPool") and rows[1]["attempts"] in (1, 2)
+    lines = (tmp_path / "kill" / "journal.jsonl").read_text().splitlines()
+    assert sorted(json.loads(x)["point"] for x in lines) == ["point_000", "point_001", "point_002"]
+
+
+@pytest.mark.slow
 def test_pool_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_present(tmp_path, monkeypatch):
     """Own spawn pool, 2 workers: point_001's worker dies once (ok on attempt 2), point_002's every
     time (reported after 1 + retries attempts); the broken pool is rebuilt and nothing else is lost."""
@@ -129,37 +144,43 @@ def _cli(*extra):
     return args
 
 
-def test_resume_after_sigkill_runs_only_the_missing_points(tmp_path):
-    """A CLI sweep killed (SIGKILL of its process group) after 2 points; --resume runs the others
-    only: every point is once in the journal, the finished ones keep their rows and folders."""
+def test_resume_after_sigkill_runs_only_the_missing_points(tmp_path, capsys):
+    """A CLI sweep killed (SIGKILL of its process group) while point_003 runs; --resume runs the
+    others only: every point is once in the journal, the finished ones keep their rows and folders."""
     import os
     import signal
     import subprocess
     import time
 
     out = tmp_path / "sw"
+    env = dict(os.environ, **{sweep.TEST_EXIT_ENV: "point_003:hang"})  # the kill lands while 003 runs
     proc = subprocess.Popen(_cli("--out", str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+                            start_new_session=True, env=env)
     journal = out / "journal.jsonl"
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 120:
-        if journal.is_file() and len(journal.read_text().splitlines()) >= 2:
+    while time.monotonic() - t0 < 120 and proc.poll() is None:
+        if journal.is_file() and len(journal.read_text().splitlines()) >= 3:
             break
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = {json.loads(x)["point"]: json.loads(x) for x in journal.read_text().splitlines()}
-    assert 2 <= len(before) < 5, "the sweep finished before it could be killed"
+    assert list(before) == ["point_000", "point_001", "point_002"]
+    assert (out / "point_003").is_dir() and not (out / "point_003" / "summary.json").exists()
+    with open(out / "sweep.csv") as fh:  # the partial CSV (rewritten at most every second): ok, then pending
+        st = [g["status"] for g in csv.DictReader(fh)]
+    k = st.count("ok")
+    assert k <= 3 and st == ["ok"] * k + ["pending"] * (5 - k)
     stamps = {p: (out / p / "summary.json").stat().st_mtime_ns for p in before}
     # the folder of a killed sweep is refused without --resume (nothing overwritten)
-    r = subprocess.run(_cli("--out", str(out)), capture_output=True, text=True)
-    assert r.returncode == 2 and "not empty" in r.stderr
-    # --resume with other points is refused too
-    r = subprocess.run(_cli("--out", str(out), "--resume", "--set", "material.K_over_mu=30"),
-                       capture_output=True, text=True)
-    assert r.returncode == 2 and "differ" in r.stderr and r.stderr.count("\n") == 1
-    r = subprocess.run(_cli("--out", str(out), "--resume", "--json"), capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    assert main(_cli("--out", str(out))[3:]) == 2
+    assert "not empty" in capsys.readouterr().err
+    # --resume with other points is refused too (one line, before anything runs)
+    assert main(_cli("--out", str(out), "--resume", "--set", "material.K_over_mu=30")[3:]) == 2
+    err = capsys.readouterr().err
+    assert "--resume: the points (--vary values or scene keys) differ" in err and err.count("\n") == 1
+    assert main(_cli("--out", str(out), "--resume", "--json")[3:]) == 0
+    assert json.loads(capsys.readouterr().out)["failed"] == 0
     lines = [json.loads(x) for x in journal.read_text().splitlines()]
     assert sorted(x["point"] for x in lines) == [f"point_{i:03d}" for i in range(5)]  # each point once
     assert lines[:len(before)] == list(before.values())
@@ -182,7 +203,7 @@ def test_fe_sweep_tiny_hex8(tmp_path, capsys):
     fe_small = ["geometry.Lx=12.0", "geometry.Ly=6.0", "geometry.depth=6.0", "fe.element='hex8'",
                 "fe.elements_per_wavelength=4", "output.plots=false", "output.fields=false"]
     out = tmp_path / "fe"
-    args = ["sweep", "--model", "fe", "--vary", "loading.eps_p=[0.05],[0.1]", "--workers", "2", "--out", str(out),
+    args = ["sweep", "--model", "fe", "--vary", "loading.eps_p=[0.05],[0.1]", "--workers", "1", "--out", str(out),
             "--json"]
     for kv in fe_small:
         args += ["--set", kv]

@@ -57,18 +57,24 @@ def test_local_cluster_gives_the_same_rows_as_the_process_pool(tmp_path, cluster
         assert [r["status"][:6] for r in got] == ["ok", "error:"] * 2
 
 
-def test_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_present(tmp_path, cluster_executor):
-    """point_001's worker dies once (retried: ok on attempt 2); point_002's worker dies every time
-    (reported after 1 + retries attempts); the other points are untouched."""
+@pytest.mark.parametrize("retries", [0, pytest.param(1, marks=pytest.mark.slow)])
+def test_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_present(tmp_path, cluster_executor,
+                                                                                   retries):
+    """point_001's worker dies once (retried: ok on attempt 2, or reported with retries 0); point_002's
+    worker dies every time (reported after 1 + retries attempts); the other points are untouched
+    (also those the dead worker held queued or had finished: resubmitted without a charge)."""
     pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0, 11.0, 12.0, 13.0])])
     notes = []
-    rows = sweep.run_sweep(pts, tmp_path / "kill", executor=cluster_executor, retries=1, notify=notes.append)
+    rows = sweep.run_sweep(pts, tmp_path / "kill", executor=cluster_executor, retries=retries, notify=notes.append)
     assert [r["status"] for r in rows][::3] == ["ok", "ok"]
-    assert rows[1]["status"] == "ok" and rows[1]["attempts"] == 2
-    assert rows[2]["status"].startswith("error: worker died (KilledWorker") and rows[2]["attempts"] == 2
-    assert rows[2]["amplitude_rms"] is None
+    if retries:
+        assert rows[1]["status"] == "ok" and rows[1]["attempts"] == 2
+    else:
+        assert rows[1]["status"].startswith("error: worker died (KilledWorker") and rows[1]["attempts"] == 1
+    assert rows[2]["status"].startswith("error: worker died (KilledWorker") and rows[2]["attempts"] == 1 + retries
+    assert rows[2]["amplitude_rms"] is None and rows[0]["amplitude_rms"] > 0.01
     assert [rows[0]["attempts"], rows[3]["attempts"]] == [1, 1]
-    assert sum("retry 1 of 1" in n for n in notes) == 2
+    assert sum(f"retry 1 of {retries}" in n for n in notes) == 2 * retries
     journal = [json.loads(x) for x in (tmp_path / "kill" / "journal.jsonl").read_text().splitlines()]
     assert sorted(r["point"] for r in journal) == [f"point_{i:03d}" for i in range(4)]
 

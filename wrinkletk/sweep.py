@@ -124,13 +124,17 @@ def _finished_summary(folder: Path, scene_dict: dict) -> dict | None:
 
 
 def _test_exit(folder: Path) -> None:
-    """Test-only hook: env ``WRINKLETK_SWEEP_TEST_EXIT`` = comma-separated ``SUFFIX[:once]``; the worker
-    running a point whose folder path ends with ``/SUFFIX`` (e.g. ``point_002`` or ``kill/point_002``)
-    dies with ``os._exit`` (``:once``: only the first time, a flag file in the point folder)."""
+    """Test-only hook: env ``WRINKLETK_SWEEP_TEST_EXIT`` = comma-separated ``SUFFIX[:once|:hang]``; the
+    worker running a point whose folder path ends with ``/SUFFIX`` (e.g. ``point_002`` or
+    ``kill/point_002``) dies with ``os._exit`` (``:once``: only the first time, a flag file in the
+    point folder; ``:hang``: sleeps instead, for a test that kills the whole sweep there)."""
     for spec in filter(None, os.environ.get(TEST_EXIT_ENV, "").split(",")):
         suffix, _, mode = spec.strip().partition(":")
         if not ("/" + str(folder).replace(os.sep, "/")).endswith("/" + suffix.strip("/")):
             continue
+        if mode == "hang":
+            time.sleep(600)
+            return
         flag = folder / ".test-exit-done"
         if mode == "once" and flag.exists():
             return
