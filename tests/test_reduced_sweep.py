@@ -200,12 +200,10 @@ def test_resume_needs_a_sweep_folder(tmp_path, capsys):
 def test_fe_sweep_tiny_hex8(tmp_path, capsys):
     """--model fe: one FEModel run per point, the same CSV columns; below vs above the onset
     (eps_c = 0.0766 at mu_ratio 10) the amplitude grows by orders of magnitude."""
-    fe_small = ["geometry.Lx=12.0", "geometry.Ly=6.0", "geometry.depth=6.0", "fe.element='hex8'",
-                "fe.elements_per_wavelength=4", "output.plots=false", "output.fields=false"]
     out = tmp_path / "fe"
     args = ["sweep", "--model", "fe", "--vary", "loading.eps_p=[0.05],[0.1]", "--workers", "1", "--out", str(out),
             "--json"]
-    for kv in fe_small:
+    for kv in FE_SMALL:
         args += ["--set", kv]
     assert main(args) == 0
     d = json.loads(capsys.readouterr().out)
@@ -231,3 +229,30 @@ def test_scheduler_without_dask_is_an_input_error(tmp_path, capsys, monkeypatch)
     err = capsys.readouterr().err
     assert "--scheduler 'local': dask.distributed is not installed" in err and err.count("\n") == 1
     assert not out.exists()
+
+
+FE_SMALL = ["geometry.Lx=12.0", "geometry.Ly=6.0", "geometry.depth=6.0", "fe.element='hex8'",
+            "fe.elements_per_wavelength=4", "output.plots=false", "output.fields=false"]
+
+
+@pytest.mark.slow
+def test_fe_point_continues_from_its_checkpoint(tmp_path):
+    """An FE point whose run was cut (checkpoint.npz left, no summary.json) continues from the
+    checkpoint when the sweep reruns it, and ends as the uncut run does."""
+    import numpy as np
+
+    from wrinkletk.errors import SolverError
+    from wrinkletk.fe.model import FEModel
+
+    sc = Scene.default().with_overrides(FE_SMALL + ["loading.eps_p=[0.03, 0.1]"])
+    ref = sweep.run_point(sc.to_dict(), str(tmp_path / "ref"), "fe")
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    with pytest.raises(SolverError, match="stopped after 2"):
+        FEModel(sc, progress=lambda m: None).run(cut, stop_after=2)
+    assert (cut / "checkpoint.npz").is_file() and not (cut / "summary.json").exists()
+    res = sweep.run_point(sc.to_dict(), str(cut), "fe")
+    assert ref["status"] == res["status"] == "ok"
+    a, b = ref["summary"], res["summary"]
+    assert a["increments"] == b["increments"]
+    assert np.isclose(a["snapshots"][-1]["energy"], b["snapshots"][-1]["energy"], rtol=1e-10)
