@@ -1,6 +1,6 @@
 """Demo / benchmark of ``wrinkletk sweep`` on the local process pool and on a Dask LocalCluster (issue 7 item 3).
 
-The same reduced-model sweep (default 2 modulus ratios x 3 loads = 6 points, a 40 x 40 h box at
+The same reduced-model sweep (default 2 modulus ratios x 3 loads = 6 points, a 160 x 160 h box at
 8 points per wavelength) is run
 
 1. on the default spawn process pool (``--workers`` processes),
@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--mu-ratios", default="10,30")
     ap.add_argument("--eps", default="0.085,0.1,0.12", help="final eps_p of each point (one load each)")
-    ap.add_argument("--box", type=float, default=40.0, help="Lx = Ly in h")
+    ap.add_argument("--box", type=float, default=160.0, help="Lx = Ly in h")
     ap.add_argument("--no-inject-death", dest="inject", action="store_false")
     args = ap.parse_args(argv)
     out = Path(args.out)
