@@ -256,3 +256,12 @@ def test_fe_point_continues_from_its_checkpoint(tmp_path):
     a, b = ref["summary"], res["summary"]
     assert a["increments"] == b["increments"]
     assert np.isclose(a["snapshots"][-1]["energy"], b["snapshots"][-1]["energy"], rtol=1e-10)
+
+
+def test_journal_survives_a_torn_last_line(tmp_path):
+    sweep.append_journal(tmp_path, {"point": "point_000", "status": "ok", "x": float("nan")})
+    with open(tmp_path / sweep.JOURNAL, "a") as fh:
+        fh.write('{"point": "point_001", "sta')  # killed mid-write
+    sweep.append_journal(tmp_path, {"point": "point_002", "status": "ok"})
+    rows = sweep.read_journal(tmp_path)
+    assert sorted(rows) == ["point_000", "point_002"] and rows["point_000"]["x"] == "nan"

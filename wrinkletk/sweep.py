@@ -272,11 +272,16 @@ def read_journal(out: Path) -> dict[str, dict]:
 
 
 def append_journal(out: Path, row: dict) -> None:
-    """One line per finished point, flushed and fsync'ed before the sweep goes on."""
+    """One line per finished point, flushed and fsync'ed before the sweep goes on (after a torn last
+    line of a killed sweep, a newline first, so that the new line stays whole)."""
     from .results import dumps
 
     line = json.dumps(json.loads(dumps(row))) + "\n"
-    with open(out / JOURNAL, "a") as fh:
+    path = out / JOURNAL
+    with contextlib.suppress(FileNotFoundError), open(path, "rb") as fh:
+        if fh.seek(0, 2) and (fh.seek(-1, 2), fh.read(1))[1] != b"\n":
+            line = "\n" + line
+    with open(path, "a") as fh:
         fh.write(line)
         fh.flush()
         os.fsync(fh.fileno())
