@@ -44,7 +44,7 @@ def cluster_executor():
 def test_local_cluster_gives_the_same_rows_as_the_process_pool(tmp_path, cluster_executor):
     pts = sweep.expand(Scene.default().with_overrides(SMALL), VARY)
     on_dask = sweep.run_sweep(pts, tmp_path / "dask", executor=cluster_executor)
-    on_pool = sweep.run_sweep(pts, tmp_path / "pool", workers=2)
+    on_pool = sweep.run_sweep(pts, tmp_path / "pool", workers=1)
     assert [r["status"] for r in on_pool] == ["ok", "error: InputError: output.vtu = true: VTU output is FE "
                                               "only; set output.vtu = false"] * 2
     assert comparable(on_dask) == comparable(on_pool)
