@@ -478,7 +478,7 @@ def dask_executor(address: str, workers: int = 0, timeout: float = 20.0):
             stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": 0}))
             cluster = stack.enter_context(LocalCluster(n_workers=max(1, workers or os.cpu_count() or 1),
                                                        threads_per_worker=1, processes=True,
-                                                       dashboard_address=None))
+                                                       dashboard_address=":0"))  # any free port
             client = stack.enter_context(Client(cluster))
         else:
             try:
