@@ -6,6 +6,8 @@ DIR the snapshot fields (npz, DESIGN.md contract), VTU/PNG if the scene asks for
 history.csv, a checkpoint after every converged increment and summary.json.  Progress on
 stderr; ``--json`` prints the summary as one JSON object on stdout.  A non-empty DIR is
 refused unless ``--resume`` (continue from DIR/checkpoint.npz with the same scene).
+``--from-reduced RDIR`` warm-starts from the reduced result in RDIR (:mod:`wrinkletk.fe.warmstart`:
+same mu_ratio, K_over_mu, energy_per, Lx, Ly; the snapshot at or below the first loading.eps_p).
 """
 
 from __future__ import annotations
@@ -26,14 +28,18 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", default="fe-out", help="output folder (default ./fe-out)")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument("--resume", action="store_true", help="continue a killed run from DIR/checkpoint.npz")
-    p.add_argument("--from-reduced", metavar="DIR", help="warm start from a reduced-model result (not yet)")
+    p.add_argument("--from-reduced", metavar="DIR",
+                   help="warm start from a reduced-model result of the same scene (the --out folder of "
+                        "`wrinkletk screen`): its snapshot at or below the first loading.eps_p is mapped onto "
+                        "the mesh and the FE march starts at that load")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     scene = scene_from_args(args)
-    if args.from_reduced:
-        raise InputError(f"--from-reduced = {args.from_reduced!r}: not implemented yet (issue 5, item 7)")
+    if args.from_reduced and args.resume:
+        raise InputError(f"--from-reduced = {args.from_reduced!r} with --resume: a resumed run continues from its "
+                         "checkpoint; give one of the two")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out = {str(out)!r}: exists and is not a folder")
@@ -44,7 +50,7 @@ def run(args) -> int:
         raise InputError(f"--out = {str(out)!r}: folder is not empty (use a new folder, or --resume)")
     from wrinkletk.fe.model import FEModel
 
-    model = FEModel(scene)
+    model = FEModel(scene, from_reduced=args.from_reduced)
     model.check_memory()  # before creating anything
     out.mkdir(parents=True, exist_ok=True)
     stop = os.environ.get("WRINKLETK_FE_STOP_AFTER")  # testing hook: simulate a killed run

@@ -75,10 +75,28 @@ def test_refuses_a_scene_that_does_not_fit(tmp_path):
     assert not (tmp_path / "big").exists()
 
 
-def test_sequential_rejects_periodic(tmp_path):
-    r = fe([*SMALL, "--set", "loading.protocol='sequential'", "--set", "loading.stretch_y=0.05",
-            "--set", "fe.boundary='periodic'", "--out", str(tmp_path / "x")])
-    assert r.returncode == 2 and "sequential" in r.stderr
+def test_sequential_on_a_periodic_box_is_the_mean_strain_state():
+    """Periodic box, sequential: the y-stretch is the imposed mean strain (periodic jump).  Below the
+    onset and without noise every snapshot is the stretched homogeneous state: the same energies as
+    the roller box with the y walls displaced, stretch out and back."""
+    import tempfile
+    from pathlib import Path
+
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    base = [a for a in SMALL[1::2]] + ["loading.protocol='sequential'", "loading.stretch_y=0.1",
+                                       "imperfection.amplitude=0.0"]
+    out = {}
+    for bc in ("periodic", "rollers"):
+        sc = Scene.default().with_overrides(base + [f"fe.boundary='{bc}'"])
+        with tempfile.TemporaryDirectory() as d:
+            out[bc] = FEModel(sc, progress=lambda s: None).run(Path(d))
+    p, r = out["periodic"]["snapshots"], out["rollers"]["snapshots"]
+    assert np.allclose([x["stretch_y"] for x in p], [0.1 * 0.03 / 0.05, 0.1, 0.0])
+    assert np.allclose([x["energy"] for x in p], [x["energy"] for x in r], rtol=1e-9)
+    assert max(x["amplitude_ptp"] for x in p) < 1e-9
+    assert abs(p[1]["energy"] - p[2]["energy"]) > 1e-3 * abs(p[2]["energy"])  # the stretch did something
 
 
 def test_sequential_protocol_walls_out_and_back():

@@ -88,3 +88,49 @@ def test_displacement_patch_test(name):
     res = newton(asm, np.zeros_like(m.X), fixed, DirectSolver(), target=u_aff, rtol=1e-13, atol=1e-13)
     assert res.converged
     assert np.abs(res.u - u_aff).max() < 1e-12
+
+
+@pytest.mark.parametrize("name,stretch", [("hex8fbar", 0.1), ("hex20", 0.05), ("hex20", 0.0)])
+def test_periodic_mean_strain_homogeneous_state(name, stretch):
+    """Periodic box with the y-stretch s through the periodic jump u(X, Ly) = u(X, 0) + s Ly e_y
+    (bcs.make_jump_assembler): Newton from the unstretched confined state finds the stretched
+    homogeneous state (film F = diag(1, 1+s, l_f), substrate diag(1, 1+s, l_s), P_33 = 0) to 1e-10,
+    with the same energy as the roller box whose y wall is displaced by s Ly."""
+    from wrinkletk.fe.states import homogeneous_displacement_stretched, layer_thickness_stretch
+
+    rule = el.element_rule(name)
+    mu, eps = 10.0, 0.05
+    m = fm.box_mesh(2.0, 1.5, 3.0, 2, 2, element=rule.mesh_element, film_layers=3)
+    nmap = bcs.periodic_node_map(m)
+    asm = bcs.make_jump_assembler(m, rule, nmap)
+    asm.set_layers(mu_f=mu, K_over_mu=20.0, eps_p=eps, energy_per="expanded", stretch_y=stretch)
+    fixed = bcs.periodic_dofs(m, nmap)
+    l0, _, _ = homogeneous_state(eps, mu, energy_per="expanded")
+    u0 = bcs.reduce_field(nmap, homogeneous_displacement_stretched(m, l0, 1.0, 0.0))
+    res = newton(asm, u0, fixed, DirectSolver(), rtol=1e-13, atol=1e-13, max_iter=20)
+    assert res.converged, res.history
+    mf, Kf, g = material.layer_constants(mu, 20.0 * mu, eps, "expanded")
+    l_f = layer_thickness_stretch(mf, Kf, g, 1.0 + stretch)
+    l_s = layer_thickness_stretch(1.0, 20.0, 1.0, 1.0 + stretch)
+    u_ex = homogeneous_displacement_stretched(m, l_f, l_s, stretch)
+    uf = asm.mesh_field(res.u)
+    # the periodic pin fixes u_x, u_y of the origin only: compare up to the (zero-energy) x/y translation
+    assert np.abs(uf - u_ex).max() < 1e-10
+    if stretch > 0:
+        assert abs(l_s - 1.0) > 1e-3 and np.abs(uf[:, 1]).max() > 0.9 * stretch * 1.5
+    # the same state on rollers (y wall displaced) has the same energy
+    rol = fa.Assembler(m, rule)
+    rol.set_layers(mu_f=mu, K_over_mu=20.0, eps_p=eps, energy_per="expanded")
+    assert np.isclose(rol.energy(u_ex), asm.energy(res.u), rtol=1e-12)
+    # folded residual and tangent = P^T R, P^T K P of the mesh-level system (finite-difference check
+    # of the tangent on a random direction)
+    rng = np.random.default_rng(0)
+    du = 1e-6 * rng.standard_normal(res.u.shape)
+    du.reshape(-1)[fixed] = 0.0
+    asm.assemble(res.u + du, tangent=False)
+    Rp = asm.R.copy()
+    asm.assemble(res.u - du, tangent=False)
+    Rm = asm.R.copy()
+    asm.assemble(res.u, tangent=True)
+    Kdu = asm.matrix() @ du.reshape(-1)
+    assert np.abs((Rp - Rm).reshape(-1) / 2 - Kdu).max() < 1e-6 * np.abs(Kdu).max()

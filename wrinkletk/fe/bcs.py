@@ -107,3 +107,84 @@ def expand_field(node_map: np.ndarray | None, u: np.ndarray) -> np.ndarray:
     """An unknown-node field as a mesh-node field (nnode, 3)."""
     u = np.asarray(u, dtype=np.float64).reshape(-1, 3)
     return u.copy() if node_map is None else u[node_map]
+
+
+# --- periodic box with an imposed mean y-strain (sequential loading) ----------------------
+#
+# The y-stretch s of the sequential protocol on a periodic box is applied through the
+# periodic jump, not through walls:
+#
+#     u(X, Ly, Z) = u(X, 0, Z) + s Ly e_y,    u(Lx, Y, Z) = u(0, Y, Z),
+#
+# i.e. u = v + s Y e_y with v periodic: the mean strain <du_y/dY> = s is imposed and the
+# box stays periodic (a uniform state u_y = s Y is reproduced exactly).  The unknowns are
+# the displacements of the master (first-image) nodes as in :func:`periodic_node_map`; every
+# element gathers the displacement of its own mesh nodes, u_mesh = u[node_map] + s Ly e_y
+# on the y = Ly images, and the residual and tangent are folded back onto the masters,
+# R_red = P^T R, K_red = P^T K P (P the 0/1 node map; the jump is a constant, so it does
+# not enter P).  Energies are those of the jumped field.  The pattern and numbering of the
+# reduced system are those of the plain periodic assembler (so pmg/amg/direct solvers and
+# the constrained DOFs of :func:`periodic_dofs` are unchanged); the mesh-level tangent is
+# an extra copy (memory: one more tangent).
+
+
+def y_image_nodes(mesh: Mesh) -> np.ndarray:
+    """Mesh nodes on the y = Ly face (lattice index at its maximum)."""
+    lat = mesh.lattice
+    return np.flatnonzero(lat[:, 1] == lat[:, 1].max()).astype(np.int32)
+
+
+def _fold_matrices(node_map, n_red, mesh_indptr, mesh_indices, red_indptr, red_indices):
+    """Sparse 0/1 folds: nodes (n_red x n_mesh) and BSR blocks (nnzb_red x nnzb_mesh)."""
+    import scipy.sparse as sp
+
+    n_mesh = node_map.size
+    Fn = sp.csr_matrix((np.ones(n_mesh), (node_map.astype(np.int64), np.arange(n_mesh))), shape=(n_red, n_mesh))
+    rows_m = np.repeat(np.arange(n_mesh, dtype=np.int64), np.diff(mesh_indptr))
+    ra = node_map[rows_m].astype(np.int64)
+    cb = node_map[mesh_indices].astype(np.int64)
+    rows_r = np.repeat(np.arange(n_red, dtype=np.int64), np.diff(red_indptr))
+    key_r = rows_r * n_red + red_indices.astype(np.int64)  # ascending (CSR, sorted rows)
+    pos = np.searchsorted(key_r, ra * n_red + cb)
+    if np.any(key_r[np.minimum(pos, key_r.size - 1)] != ra * n_red + cb):
+        raise AssertionError("periodic fold: a block of the mesh pattern is missing in the reduced pattern")
+    Fb = sp.csr_matrix((np.ones(pos.size), (pos, np.arange(pos.size))), shape=(key_r.size, pos.size))
+    return Fn, Fb
+
+
+def make_jump_assembler(mesh: Mesh, rule, node_map: np.ndarray):
+    """An :class:`~wrinkletk.fe.assembly.Assembler` on the periodic unknowns whose y images carry
+    the jump s Ly e_y (``set_layers(..., stretch_y=s)``); see the section comment above."""
+    from .assembly import Assembler
+
+    class PeriodicJumpAssembler(Assembler):
+        def __init__(self):
+            super().__init__(mesh, rule, node_map=node_map)
+            self.inner = Assembler(mesh, rule)
+            self.images = y_image_nodes(mesh)
+            self.stretch_y = 0.0
+            self.Fn, self.Fb = _fold_matrices(self.node_map, self.n_nodes, self.inner.indptr, self.inner.indices,
+                                              self.indptr, self.indices)
+
+        def set_layers(self, mu_f, K_over_mu=20.0, eps_p=0.0, energy_per="reference", mu_s=1.0, stretch_y=0.0):
+            super().set_layers(mu_f, K_over_mu, eps_p, energy_per, mu_s)
+            self.inner.set_layers(mu_f, K_over_mu, eps_p, energy_per, mu_s)
+            self.stretch_y = float(stretch_y)
+
+        def mesh_field(self, u: np.ndarray) -> np.ndarray:
+            """(nnode, 3) displacement of every mesh node: u[node_map] + s Ly e_y on the y images."""
+            uf = np.asarray(u, dtype=np.float64).reshape(-1, 3)[self.node_map]
+            uf[self.images, 1] += self.stretch_y * mesh.Ly
+            return uf
+
+        def assemble(self, u, tangent=True):
+            E = self.inner.assemble(self.mesh_field(u), tangent)
+            self.R[:] = self.Fn @ self.inner.R
+            if tangent:
+                self.data[:] = (self.Fb @ self.inner.data.reshape(-1, 9)).reshape(-1, 3, 3)
+            return E
+
+        def energy(self, u):
+            return self.inner.energy(self.mesh_field(u))
+
+    return PeriodicJumpAssembler()

@@ -9,7 +9,15 @@ Load protocols (paper Sec. 2-3; pseudo time t of :func:`.loading.march`):
   confinement released, stripes normal to y form), snapshots at the listed eps_p;
   step 2, t in (eps_f, eps_f + 1]: eps_p = eps_f held, the walls return,
   s = stretch_y (eps_f + 1 - t), one more snapshot at s = 0 (equibiaxial again).
-  Rollers only (a periodic box with a y-stretch needs an imposed mean strain: not built).
+  On a periodic box (``fe.boundary = "periodic"``) the stretch is the imposed mean strain
+  <du_y/dY> = s, applied through the periodic jump u(X, Ly, Z) = u(X, 0, Z) + s Ly e_y
+  (:func:`.bcs.make_jump_assembler`), not through walls.
+
+Warm start (``from_reduced``, issue 5 item 7; :mod:`.warmstart`): the run starts at the
+eps_p of the reduced snapshot at or below the first of ``loading.eps_p`` with the reduced
+surface field mapped onto the mesh (decaying into the substrate with the exact half-space
+profile of each Fourier mode) on top of the homogeneous state of that load; the march then
+continues from there (a static solve at the start load if it is a snapshot target).
 
 Every increment starts from the exact homogeneous state of the new load
 (:func:`.states.homogeneous_displacement_stretched`: film F = diag(1, 1+s, l_f), substrate
@@ -38,7 +46,7 @@ from .. import material, theory
 from ..errors import InputError, SolverError
 from . import output as fo
 from .assembly import Assembler
-from .bcs import expand_field, periodic_dofs, periodic_node_map, reduce_field, roller_dofs
+from .bcs import expand_field, make_jump_assembler, periodic_dofs, periodic_node_map, reduce_field, roller_dofs
 from .elements import element_rule
 from .linsolve import make_solver
 from .loading import LoadPoint, march
@@ -63,7 +71,7 @@ def available_memory() -> int:
     return 1 << 50
 
 
-def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool) -> dict:
+def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False) -> dict:
     """Peak memory in bytes, from the counts of the mesh (before building anything).
 
     Blocks per row of the node graph: ~55 (hex20), ~27 (hex8) on structured meshes (notes:
@@ -78,6 +86,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     K = 72 * nnzb
     parts = {"tangent": K + 4 * nnzb, "mass": K if stabilized else 0, "scatter": 4 * npe * npe * elements,
              "mesh_fields": 512 * nodes}
+    if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
+        parts["jump"] = K + 4 * nnzb + 4 * npe * npe * elements
     if solver == "direct":
         parts["solver"] = 12 * 9 * nnzb * 26
     else:
@@ -98,13 +108,12 @@ class Snapshot:
 class FEModel:
     """``FEModel(scene).run(out_dir)`` -> summary dict (DESIGN.md keys); files in out_dir."""
 
-    def __init__(self, scene, progress: Callable[[str], None] | None = None):
+    def __init__(self, scene, progress: Callable[[str], None] | None = None, from_reduced: str | Path | None = None):
         self.scene = scene
         self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
         fe, ld, mat = scene.fe, scene.loading, scene.material
-        if ld.protocol == "sequential" and fe.boundary == "periodic":
-            raise InputError("loading.protocol = 'sequential' with fe.boundary = 'periodic': not supported "
-                             "(the y-stretch of a periodic box needs an imposed mean strain); use 'rollers'")
+        # periodic + sequential: the y-stretch is the imposed mean strain (periodic jump)
+        self.jump = ld.protocol == "sequential" and fe.boundary == "periodic"
         if ld.protocol == "sequential" and not ld.stretch_y > 0:
             raise InputError(f"loading.stretch_y = {ld.stretch_y!r}: must be > 0 for protocol 'sequential'")
         self.onset = theory.onset_for_scene(scene)
@@ -118,8 +127,19 @@ class FEModel:
         if fe.inertia and self.solver_kind != "direct":
             raise InputError("fe.inertia = true needs the direct solver (fe.solver = 'direct' or a small scene)")
         self.memory = memory_estimate(self.size["nodes"], self.size["elements"], self.size["npe"],
-                                      self.solver_kind, fe.stabilize > 0)
+                                      self.solver_kind, fe.stabilize > 0, jump=self.jump)
         self.memory["available"] = available_memory()
+        self.warm = None
+        if from_reduced is not None:
+            from .warmstart import load_reduced
+
+            self.warm = load_reduced(from_reduced, scene, float(ld.eps_p[0]))
+            s_fe = self._stretch(self.warm.eps_p)[1]
+            if abs(self.warm.stretch_y - s_fe) > 1e-9 * max(1.0, abs(s_fe)):
+                raise InputError(f"--from-reduced: the reduced snapshot at eps_p {self.warm.eps_p:g} has stretch_y "
+                                 f"{self.warm.stretch_y:g} but the FE load path has stretch_y {s_fe:g} there "
+                                 "(sequential FE runs ramp the stretch with eps_p); allowed: a snapshot with the "
+                                 "same stretch_y (e.g. protocol 'monotonic')")
 
     # ------------------------------------------------------------------ checks and set-up
     def check_memory(self) -> None:
@@ -142,7 +162,8 @@ class FEModel:
         self.rule = element_rule(RULE_OF[sc.fe.element])
         self.periodic = sc.fe.boundary == "periodic"
         self.node_map = periodic_node_map(self.mesh) if self.periodic else None
-        self.asm = Assembler(self.mesh, self.rule, node_map=self.node_map)
+        self.asm = (make_jump_assembler(self.mesh, self.rule, self.node_map) if self.jump
+                    else Assembler(self.mesh, self.rule, node_map=self.node_map))
         self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else self._roller_dofs()
         opts = {}
         if self.solver_kind == "amg":
@@ -167,9 +188,16 @@ class FEModel:
             return t, ld.stretch_y * t / eps_f
         return eps_f, ld.stretch_y * max(0.0, eps_f + 1.0 - t)
 
-    def layer(self, eps: float) -> dict:
+    def layer(self, eps: float, s: float = 0.0) -> dict:
         m = self.scene.material
-        return dict(mu_f=m.mu_ratio, K_over_mu=m.K_over_mu, eps_p=eps, energy_per=m.energy_per)
+        d = dict(mu_f=m.mu_ratio, K_over_mu=m.K_over_mu, eps_p=eps, energy_per=m.energy_per)
+        if self.jump:
+            d["stretch_y"] = s
+        return d
+
+    def full_field(self, u: np.ndarray) -> np.ndarray:
+        """(nnode, 3) mesh-node displacement of the unknown field u (periodic images, jump)."""
+        return self.asm.mesh_field(u) if self.jump else expand_field(self.node_map, u)
 
     def homogeneous(self, t: float) -> np.ndarray:
         eps, s = self._stretch(t)
@@ -180,9 +208,22 @@ class FEModel:
         return homogeneous_displacement_stretched(self.mesh, l_f, l_s, s)
 
     def load(self, t: float) -> LoadPoint:
-        eps, _ = self._stretch(t)
+        eps, s = self._stretch(t)
         uh = reduce_field(self.node_map, self.homogeneous(t))
-        return LoadPoint(self.layer(eps), uh, uh)
+        return LoadPoint(self.layer(eps, s), uh, uh)
+
+    def warm_field(self) -> np.ndarray:
+        """Unknown-node start field of a warm start: homogeneous state at the reduced snapshot's eps_p
+        + the mapped reduced surface field (:func:`.warmstart.mapped_displacement`), constrained DOFs
+        at their prescribed values."""
+        from .warmstart import apply_constraints, mapped_displacement
+
+        t = self.warm.eps_p
+        uh = self.homogeneous(t)
+        m = self.scene.material
+        membrane = {"mu_ratio": m.mu_ratio, "K_over_mu": m.K_over_mu, "eps_p": t, "energy_per": m.energy_per}
+        uw = mapped_displacement(self.mesh, self.warm.w, m.K_over_mu, self.periodic, membrane=membrane)
+        return apply_constraints(reduce_field(self.node_map, uh + uw), self.fixed, reduce_field(self.node_map, uh))
 
     def steps(self) -> list[dict]:
         """Analysis steps: pseudo-time targets, period and increment limits."""
@@ -194,14 +235,76 @@ class FEModel:
             out.append({"targets": [e + 1.0], "t0": e, "period": 1.0, "d_max": 0.1})
         return out
 
+    def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 40) -> np.ndarray:
+        """Bring the mapped field to the neighbourhood of an equilibrium at the fixed load t.
+
+        A static Newton solve from the mapped field is tried first.  If it fails (the mapped
+        state is not in Newton's basin: the tangent there can be indefinite), pseudo-transient
+        continuation (Kelley & Keyes, SIAM J. Numer. Anal. 35 (1998) 508; the same relaxation as
+        :func:`.loading._settle`): solve R(u) + s M* (u - u_k) = 0 (M* the unit-density mass of
+        the stabilisation) with s from 1e-2 x the median of diag(K)/diag(M*) at the mapped
+        state, s divided by the residual drop (at most 10x) after a converged step and x4 after
+        a failed one, until the viscous force ||s M* du||_inf has dropped by 1e6 (or s by 1e10).
+        The march then solves the static problem at t.  History rows: kind "warm"."""
+        from .newton import newton
+
+        sc = self.scene
+        lp = self.load(t)
+        opts = {"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio, "max_iter": 15}
+        self.asm.set_layers(**lp.layer)
+
+        def attempt(shift, u_ref):
+            st = (shift, M_data, u_ref) if shift > 0 else None
+            try:
+                r = newton(self.asm, u_ref.copy(), self.fixed, self.solver, target=lp.target, stab=st, **opts)
+                return r, bool(r.converged)
+            except SolverError:
+                return None, False
+
+        M_data = None
+        r, ok = attempt(0.0, u)
+        history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0,
+                        "iterations": r.iterations if r is not None else -1})
+        if ok:
+            return r.u
+        M_data = self.asm.mass_data()
+        free = np.ones(self.asm.n_dof, dtype=bool)
+        free[self.fixed] = False
+        self.asm.assemble(u, tangent=True)
+        dK = self.asm.matrix().diagonal()
+        dM = self.asm.bsr(M_data).diagonal()
+        s0 = shift = 1e-2 * float(np.median(dK[free] / dM[free]))
+        Mv = self.asm.bsr(M_data)
+        v_first = v_prev = None
+        for _ in range(max_steps):
+            r, ok = attempt(shift, u)
+            row = {"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": shift,
+                   "iterations": r.iterations if r is not None else -1}
+            history.append(row)
+            if not ok:
+                shift *= 4.0
+                continue
+            du = (r.u - u).reshape(-1)
+            u = r.u
+            v = float(np.abs(shift * (Mv @ du))[free].max())
+            row["viscous_residual"] = v
+            v_first = v if v_first is None else v_first
+            self.progress(f"fe: warm-start relaxation s = {shift:.3g}: {r.iterations} Newton its, "
+                          f"viscous force {v:.3g}")
+            if v <= 1e-6 * v_first or shift <= 1e-10 * s0:
+                break
+            shift /= min(10.0, max(v_prev / v, 1.5)) if v_prev else 2.0
+            v_prev = v
+        return u
+
     # ------------------------------------------------------------------ snapshots
     def snapshot(self, out: Path, t: float, u: np.ndarray, index: int) -> dict:
         from ..analysis import analyze, save_field
 
         sc = self.scene
         eps, s = self._stretch(t)
-        uf = expand_field(self.node_map, u)
-        self.asm.set_layers(**self.layer(eps))
+        self.asm.set_layers(**self.layer(eps, s))
+        uf = self.full_field(u)
         energy = float(self.asm.energy(u))
         moduli = (self.asm.mu, self.asm.K, self.asm.g) if sc.output.von_mises else None
         x, y, w, vm = fo.surface_fields(self.mesh, uf, self.homogeneous(t), moduli, periodic=self.periodic)
@@ -252,6 +355,11 @@ class FEModel:
         stab_state = state["stab"] if state else None
         step0 = state["step"] if state else 0
         t, u, d_next = (state["t"], state["u"], state["d_next"]) if state else (0.0, None, None)
+        if state is None and self.warm is not None:
+            t = self.warm.eps_p
+            self.progress(f"fe: warm start from the reduced snapshot at eps_p {t:.6g} ({self.warm.pattern}, "
+                          f"{Path(self.warm.field).name})")
+            u = self.relax_warm_start(self.warm_field(), t, history)
         runtime0 = state.get("runtime_s", 0.0) if state else 0.0
         n_inc = [0]
         steps = self.steps()
@@ -331,7 +439,8 @@ class FEModel:
                    "krylov_iterations": int(sum(h.get("krylov_iterations", 0) or 0 for h in history)),
                    "solver_setups": int(getattr(self.solver, "info", {}).get("setups", 0)),
                    "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in history if h.get("ok")] or [0.0]),
-                   "negative_curvature": any(h.get("negative") for h in history)}
+                   "negative_curvature": any(h.get("negative") for h in history),
+                   "warm_start": self.warm.info() if self.warm is not None else None}
         fo.atomic_write_text(out / "summary.json", fo.dumps(summary))
         return summary
 
