@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from wrinkletk.analysis import load_field
+from wrinkletk.errors import InputError
 
 SMALL = ["--set", "geometry.Lx=12.0", "--set", "geometry.Ly=3.0", "--set", "geometry.depth=6.0",
          "--set", "fe.elements_per_wavelength=4", "--set", "loading.eps_p=[0.03, 0.05]",
@@ -118,3 +119,71 @@ def test_sequential_protocol_walls_out_and_back():
     assert [x["eps_p"] for x in s["snapshots"]] == [0.03, 0.05, 0.05]
     # flat, noise-free, below onset: height relative to the homogeneous state is round-off
     assert max(x["amplitude_ptp"] for x in s["snapshots"]) < 1e-9
+
+
+WARM = ["--set", "geometry.Lx=11.181", "--set", "geometry.Ly=11.181", "--set", "material.mu_ratio=10.0",
+        "--set", "loading.eps_p=[0.084]", "--set", "fe.element='hex8'", "--set", "fe.elements_per_wavelength=8",
+        "--set", "fe.boundary='periodic'", "--set", "fe.depth_wavelengths=1.0", "--set", "fe.solver='direct'",
+        "--set", "output.plots=false"]
+
+
+def fake_reduced(folder, scene_overrides, eps_list=(0.05, 0.084)):
+    """A reduced-model result folder (summary.json + field npz) written by wrinkletk.results, one mode."""
+    from wrinkletk.results import Result, Snapshot, write_result
+    from wrinkletk.scene import Scene
+
+    sc = Scene.default().with_overrides(scene_overrides)
+    n = 16
+    x = np.arange(n) * sc.geometry.Lx / n
+    X, Y = np.meshgrid(x, x)
+    snaps = [Snapshot(eps_p=e, stretch_y=0.0, x=x, y=x.copy(), w=0.3 * np.cos(2 * np.pi * X / sc.geometry.Lx),
+                      energy=0.0) for e in eps_list]
+    write_result(Result(model="reduced", scene=sc.to_dict(), snapshots=snaps), folder, plots=False)
+    return sc
+
+
+def test_from_reduced_refusals(tmp_path):
+    """--from-reduced: another physics, a folder without a reduced result, no snapshot at or below the
+    FE start load: InputError naming the problem (model layer); on the command line exit 2 with one
+    line and nothing created, also for --resume together with it."""
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    red = tmp_path / "red"
+    fake_reduced(red, WARM[1::2])
+    cases = [(["material.mu_ratio=20.0"], red, "material.mu_ratio"),
+             (["geometry.Ly=12.0"], red, "geometry.Ly"),
+             (["material.energy_per='reference'"], red, "material.energy_per"),
+             (["material.K_over_mu=100.0"], red, "material.K_over_mu"),
+             (["loading.eps_p=[0.04]"], red, "at or below the FE start load eps_p = 0.04"),
+             ([], tmp_path, "summary.json")]
+    for extra, src, msg in cases:
+        sc = Scene.default().with_overrides(WARM[1::2] + extra)
+        with pytest.raises(InputError, match=msg.replace(".", "[.]")):
+            FEModel(sc, progress=lambda m: None, from_reduced=src)
+    m = FEModel(Scene.default().with_overrides(WARM[1::2]), progress=lambda m: None, from_reduced=red)
+    assert m.warm.eps_p == 0.084 and m.warm.w.shape == (16, 16)
+    out = tmp_path / "o"
+    r = fe([*WARM, "--set", "material.mu_ratio=20.0", "--from-reduced", str(red), "--out", str(out)])
+    assert r.returncode == 2 and "material.mu_ratio" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
+    r = fe([*WARM, "--from-reduced", str(red), "--resume", "--out", str(out)])
+    assert r.returncode == 2 and "--resume" in r.stderr and not out.exists()
+
+
+@pytest.mark.slow
+def test_from_reduced_warm_start(tmp_path):
+    """`screen` then `fe --from-reduced` (1 wavelength periodic box, Hex8): the FE run starts at the
+    reduced snapshot's load (no ramp increments) and ends wrinkled."""
+    red = tmp_path / "red"
+    r = subprocess.run([sys.executable, "-m", "wrinkletk_cli.main", "screen", *WARM, "--set",
+                        "reduced.points_per_wavelength=16", "--out", str(red)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rs = json.loads((red / "summary.json").read_text())["snapshots"][-1]
+    assert rs["amplitude_ptp"] > 0.3  # wrinkled: the warm start has something to map
+    r = fe([*WARM, "--from-reduced", str(red), "--out", str(tmp_path / "w"), "--json"])
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["warm_start"]["eps_p"] == 0.084 and s["increments"] == 0
+    last = s["snapshots"][-1]
+    assert last["eps_p"] == 0.084 and last["pattern"] != "flat" and last["amplitude_ptp"] > 0.1

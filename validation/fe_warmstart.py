@@ -6,7 +6,7 @@ The scene (defaults below, overridable with --set) is a small periodic box: mu_r
 2 x 2 theory wavelengths, eps_p = 0.084 = 1.097 eps_c, Hex8 (F-bar), 8 elements per wavelength, depth
 1.5 wavelengths, direct solver.  Runs (1) the reduced model (``wrinkletk screen``), (2) the FE
 model from the flat state (or reads an earlier run of the same scene: ``--flat FE_DIR``, its
-scene is checked), (3) the FE model with ``--from-reduced`` on the reduced result.  Reports
+scene is checked; if it is still running, the script waits for its summary.json), (3) the FE model with ``--from-reduced`` on the reduced result.  Reports
 increments, Newton and Krylov iterations, wall time, the final patterns and the final-field
 difference (raw, and after the best periodic translation: the pattern may sit elsewhere in
 the box), in REPORT/fe_warmstart.md and .csv (default validation/report/fe).
@@ -87,8 +87,17 @@ def main(argv=None) -> int:
                  "wavelength": last["wavelength"], "energy": last["energy"]})
     log(f"reduced: {t_red:.1f} s, {last['pattern']}")
 
+    warm_dir = out / "fe_warm"
+    t0 = time.perf_counter()
+    s_warm = FEModel(scene, progress=log, from_reduced=out / "reduced").run(warm_dir)
+    t_warm = time.perf_counter() - t0
+    warm_row = row_of("fe_warm", s_warm, t_warm)
+    log(f"fe warm: {t_warm:.0f} s")
+
     if a.flat:
         flat_dir = Path(a.flat)
+        while not (flat_dir / "summary.json").is_file():  # an earlier run still going: wait for it
+            time.sleep(30)
         s_flat = json.loads((flat_dir / "summary.json").read_text())
         if s_flat["scene"] != json.loads(json.dumps(scene.to_dict())):
             print(f"--flat {flat_dir}: its scene differs from this one", file=sys.stderr)
@@ -103,12 +112,7 @@ def main(argv=None) -> int:
         flat_note = "run here"
     rows.append(row_of("fe_flat", s_flat, t_flat))
 
-    warm_dir = out / "fe_warm"
-    t0 = time.perf_counter()
-    s_warm = FEModel(scene, progress=log, from_reduced=out / "reduced").run(warm_dir)
-    t_warm = time.perf_counter() - t0
-    rows.append(row_of("fe_warm", s_warm, t_warm))
-
+    rows.append(warm_row)
     wf, ww = load_w(flat_dir, s_flat).w, load_w(warm_dir, s_warm).w
     scale = float(np.sqrt(np.mean((wf - wf.mean()) ** 2)))
     raw = float(np.sqrt(np.mean(((wf - wf.mean()) - (ww - ww.mean())) ** 2)))

@@ -245,7 +245,8 @@ class FEModel:
         the stabilisation) with s from 1e-2 x the median of diag(K)/diag(M*) at the mapped
         state, s divided by the residual drop (at most 10x) after a converged step and x4 after
         a failed one, until the viscous force ||s M* du||_inf has dropped by 1e6 (or s by 1e10).
-        The march then solves the static problem at t.  History rows: kind "warm"."""
+        Ends with a static Newton solve (SolverError if it fails): the returned field is an
+        equilibrium at t.  History rows: kind "warm" (step 0)."""
         from .newton import newton
 
         sc = self.scene
@@ -263,8 +264,8 @@ class FEModel:
 
         M_data = None
         r, ok = attempt(0.0, u)
-        history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0,
-                        "iterations": r.iterations if r is not None else -1})
+        history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0, "step": 0,
+                        "iterations": r.iterations if r is not None else -1, "static": ok})
         if ok:
             return r.u
         M_data = self.asm.mass_data()
@@ -278,7 +279,7 @@ class FEModel:
         v_first = v_prev = None
         for _ in range(max_steps):
             r, ok = attempt(shift, u)
-            row = {"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": shift,
+            row = {"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": shift, "step": 0,
                    "iterations": r.iterations if r is not None else -1}
             history.append(row)
             if not ok:
@@ -295,7 +296,12 @@ class FEModel:
                 break
             shift /= min(10.0, max(v_prev / v, 1.5)) if v_prev else 2.0
             v_prev = v
-        return u
+        r, ok = attempt(0.0, u)
+        history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0, "step": 0,
+                        "iterations": r.iterations if r is not None else -1, "static": ok})
+        if not ok:
+            raise SolverError(f"warm start: no static equilibrium at eps_p = {t:.6g} after the relaxation")
+        return r.u
 
     # ------------------------------------------------------------------ snapshots
     def snapshot(self, out: Path, t: float, u: np.ndarray, index: int) -> dict:
@@ -355,8 +361,9 @@ class FEModel:
         stab_state = state["stab"] if state else None
         step0 = state["step"] if state else 0
         t, u, d_next = (state["t"], state["u"], state["d_next"]) if state else (0.0, None, None)
+        warm_t = None
         if state is None and self.warm is not None:
-            t = self.warm.eps_p
+            t = warm_t = self.warm.eps_p
             self.progress(f"fe: warm start from the reduced snapshot at eps_p {t:.6g} ({self.warm.pattern}, "
                           f"{Path(self.warm.field).name})")
             u = self.relax_warm_start(self.warm_field(), t, history)
@@ -414,6 +421,12 @@ class FEModel:
                               f"{entry['stretch_y']:.4g}: {entry['pattern']}, amplitude_ptp {entry['amplitude_ptp']:.3g}")
 
             d_next_box = [d0]
+            if warm_t is not None and k == 0 and targets[0] == warm_t:  # warm start at a snapshot load
+                snap(warm_t, u, {"static": True})  # relax_warm_start ended with a static solve
+                targets = targets[1:]
+                if not targets:
+                    stab_state, state = None, None
+                    continue
             base = len(history)
             res = march(self.asm, self.fixed, self.solver, self.load, targets, t0=t0, u0=u, stab=stab, d0=d0,
                         d_max=st["d_max"], d_min=1e-6 * st["d_max"],
