@@ -187,3 +187,17 @@ def test_from_reduced_warm_start(tmp_path):
     assert s["warm_start"]["eps_p"] == 0.084 and s["increments"] == 0
     last = s["snapshots"][-1]
     assert last["eps_p"] == 0.084 and last["pattern"] != "flat" and last["amplitude_ptp"] > 0.1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["direct:7", "pmg:10"])
+def test_memory_estimate_within_a_factor_of_the_measured_peak(case):
+    """memory_estimate vs the peak RSS of a fresh process that builds, assembles, sets up the solver and
+    solves once (validation/fe_memory.py): within a factor 1.5 either way."""
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "validation" / "fe_memory.py"
+    r = subprocess.run([sys.executable, str(script), "--case", case], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    assert 1 / 1.5 < d["estimate"] / d["peak"] < 1.5, d

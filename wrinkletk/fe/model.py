@@ -71,27 +71,64 @@ def available_memory() -> int:
     return 1 << 50
 
 
-def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False) -> dict:
+# Memory model (bytes), fitted to the resident set size measured by validation/fe_memory.py
+# (validation/report/fe/fe_memory.md; Hex20, mu_ratio 5, L x L x 1.5 wavelengths, rollers).
+BASE_BYTES = 200e6  # interpreter, numpy/scipy/numba/pyamg and the compiled kernels (measured 190 MB)
+LU_BYTES_PER_NNZ = 25.0  # SuperLU (scipy splu), per nonzero of L + U (measured 24.2 - 24.9)
+LU_FILL = (0.0319, 2.07)  # nnz(L + U) = c n^p for a box mesh on rollers, n = DOF (Hex20: 39.8e6 at
+#                          24.8k DOF, 120.8e6 at 42.4k; COLAMD on a 3D graph: ~ n^2)
+LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
+#                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the roller law)
+
+
+def lu_fill(n_dof: float, periodic: bool = False) -> float:
+    """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns."""
+    c, p = LU_FILL
+    return c * float(n_dof) ** p * (LU_FILL_PERIODIC if periodic else 1.0)
+
+
+def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
+                    corner_nodes: int | None = None, periodic: bool = False) -> dict:
     """Peak memory in bytes, from the counts of the mesh (before building anything).
 
-    Blocks per row of the node graph: ~55 (hex20), ~27 (hex8) on structured meshes (notes:
-    164 and 77 nonzeros per scalar row).  Tangent values 72 B per 3x3 block, + the same for
-    M* if stabilised, 4 B per block index, the int32 scatter map 4 npe^2 B per element;
-    direct: CSC copy + LU fill (~25x the matrix in 3D with COLAMD/MMD, a rough bound);
-    AMG: hierarchy ~1.5x the matrix + CG/V-cycle vectors; ~0.5 kB per node for the mesh,
-    fields and snapshots.
+    Components (n = 3 nodes DOF, nnzb = BSR blocks ~ 51 per node for Hex20 (measured: 419920
+    blocks for 8260 nodes), 27 for Hex8):
+
+    - base: BASE_BYTES (the Python process with its libraries and compiled kernels);
+    - tangent: 72 B values + 4 B index per block; mass (stabilised): the same again; the int32
+      scatter map 4 npe^2 B per element; mesh, fields, snapshots ~ 0.5 kB per node; a periodic
+      box with a mean strain (``jump``) has one more mesh-level tangent;
+    - direct: the LU factors, LU_BYTES_PER_NNZ x :func:`lu_fill` (n) — it grows like n^2 and
+      dominates above ~10k DOF (24.8k DOF: 1.0 GB of 1.25 GB);
+    - pmg (Hex20 -> Hex8): the CSR copy of the fine tangent made for the Galerkin product
+      (9 x 12 B per block), the prolongation, the coarse Hex8 operator (27 blocks of 72 B per
+      corner node) and either its LU (coarse DOF below PMG_COARSE_DIRECT_BELOW: the coarse LU
+      fill, which the previous model missed: 0.43 GiB estimated vs 0.89 GB measured at 89k DOF)
+      or an SA hierarchy (1.5 x the coarse operator), plus ~40 Krylov/smoother vectors of n;
+    - amg: the SA hierarchy ~1.5 x the tangent + the CSR copy + the vectors.
+
+    The fit is for roller boxes; periodic boxes multiply the LU fill by LU_FILL_PERIODIC.  Within
+    a factor 1.5 of the measured peak RSS on the cases of validation/report/fe/fe_memory.md.
     """
-    bpr = 55 if npe == 20 else 27
+    bpr = 51 if npe == 20 else 27
     nnzb = nodes * bpr
+    n = 3 * nodes
     K = 72 * nnzb
-    parts = {"tangent": K + 4 * nnzb, "mass": K if stabilized else 0, "scatter": 4 * npe * npe * elements,
-             "mesh_fields": 512 * nodes}
+    parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": K if stabilized else 0,
+             "scatter": 4 * npe * npe * elements, "mesh_fields": 512 * nodes}
     if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
         parts["jump"] = K + 4 * nnzb + 4 * npe * npe * elements
+    vectors = 40 * n * 8
     if solver == "direct":
-        parts["solver"] = 12 * 9 * nnzb * 26
+        parts["solver"] = LU_BYTES_PER_NNZ * lu_fill(n, periodic) + vectors
+    elif solver == "pmg":
+        nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
+        Kc = 72 * 27 * nc // 3
+        coarse = LU_BYTES_PER_NNZ * lu_fill(nc, periodic) if nc < PMG_COARSE_DIRECT_BELOW else 1.5 * Kc
+        parts["solver"] = 108 * nnzb + 12 * 2 * 8 * nodes + Kc + coarse + vectors
     else:
-        parts["solver"] = int(1.5 * K) + 30 * 3 * nodes * 8
+        parts["solver"] = 1.5 * K + 108 * nnzb + vectors
+    parts = {k: int(v) for k, v in parts.items()}
     parts["total"] = int(sum(parts.values()))
     return parts
 
@@ -126,8 +163,10 @@ class FEModel:
                              "(allowed for hex8: 'auto', 'direct', 'amg')")
         if fe.inertia and self.solver_kind != "direct":
             raise InputError("fe.inertia = true needs the direct solver (fe.solver = 'direct' or a small scene)")
-        self.memory = memory_estimate(self.size["nodes"], self.size["elements"], self.size["npe"],
-                                      self.solver_kind, fe.stabilize > 0, jump=self.jump)
+        sz = self.size
+        self.memory = memory_estimate(sz["nodes"], sz["elements"], sz["npe"], self.solver_kind, fe.stabilize > 0,
+                                      jump=self.jump, corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
+                                      periodic=fe.boundary == "periodic")
         self.memory["available"] = available_memory()
         self.warm = None
         if from_reduced is not None:
