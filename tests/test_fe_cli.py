@@ -190,7 +190,7 @@ def test_from_reduced_warm_start(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["direct:7", "pmg:10"])
+@pytest.mark.parametrize("case", ["direct:6", "pmg:9"])
 def test_memory_estimate_within_a_factor_of_the_measured_peak(case):
     """memory_estimate vs the peak RSS of a fresh process that builds, assembles, sets up the solver and
     solves once (validation/fe_memory.py): within a factor 1.5 either way."""

@@ -9,7 +9,8 @@ nonzeros of the LU factors L + U).
 
     nice -n 10 python validation/fe_memory.py [--cases direct:10,direct:14,pmg:14,pmg:20] [--out DIR]
 
-writes DIR/fe_memory.csv and DIR/fe_memory.md (default validation/report/fe) and prints the table.
+writes DIR/fe_memory.csv and DIR/fe_memory.md (default validation/report/fe) and prints the table;
+``--from-csv CSV`` rebuilds the table from earlier measurements with the current estimate.
 A case "kind:L" is the scene mu_ratio 5, L x L h, rollers, Hex20, 10 elements per wavelength,
 depth 1.5 wavelengths, solver kind.
 """
@@ -96,21 +97,31 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", default="direct:8,direct:12,pmg:12,pmg:16,pmg:20")
     ap.add_argument("--out", default=str(HERE / "report" / "fe"))
     ap.add_argument("--case", help=argparse.SUPPRESS)
+    ap.add_argument("--from-csv", help="rebuild the table (with the current estimate) from an earlier fe_memory.csv")
     a = ap.parse_args(argv)
     if a.case:
         kind, L = a.case.split(":")
         print(json.dumps(run_case(kind, float(L))))
         return 0
     rows = []
-    for c in a.cases.split(","):
-        r = subprocess.run([sys.executable, __file__, "--case", c], capture_output=True, text=True)
-        if r.returncode != 0:
-            print(f"case {c} failed:\n{r.stderr[-2000:]}", file=sys.stderr)
-            continue
-        d = json.loads(r.stdout.strip().splitlines()[-1])
-        d.pop("estimate_parts")
-        rows.append(d)
-        print(json.dumps(d), flush=True)
+    if a.from_csv:
+        with open(a.from_csv) as fh:
+            rows = [{k: (float(v) if k == "L" else (int(v) if v.lstrip("-").isdigit() else v)) for k, v in r.items()
+                     if v != ""} for r in csv.DictReader(fh)]
+    else:
+        for c in a.cases.split(","):
+            r = subprocess.run([sys.executable, __file__, "--case", c], capture_output=True, text=True)
+            if r.returncode != 0:
+                print(f"case {c} failed:\n{r.stderr[-2000:]}", file=sys.stderr)
+                continue
+            d = json.loads(r.stdout.strip().splitlines()[-1])
+            d.pop("estimate_parts")
+            rows.append(d)
+            print(json.dumps(d), flush=True)
+    from wrinkletk.fe.model import FEModel
+
+    for d in rows:  # the estimate of the current model (a measured row may predate a change of the model)
+        d["estimate"] = FEModel(scene_for(d["kind"], d["L"]), progress=lambda s: None).memory["total"]
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     keys = list(rows[0].keys()) if rows else []
@@ -120,6 +131,23 @@ def main(argv=None) -> int:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
+    MB = 1e6
+    lines = ["# FE memory: measured resident set size by stage vs memory_estimate", "",
+             "Command: `nice -n 10 python validation/fe_memory.py --cases " + a.cases + "`"
+             + (f" (table rebuilt with `--from-csv {a.from_csv}`)" if a.from_csv else ""), "",
+             "Scene per case kind:L: mu_ratio 5, L x L h, rollers, Hex20 (27 points), 10 el./wavelength, depth 1.5 "
+             "wavelengths, fe.solver = kind.  Fresh process per case; RSS (MB) after: imports + Numba warm-up (base), "
+             "FEModel.build, one assembly + mass, solver set-up, one solve; peak = VmHWM.  LU nnz = L + U of the "
+             "direct factorisation or of the p-multigrid coarse (Hex8) operator.", "",
+             "| case | DOF | coarse DOF | LU nnz | base | build | assembled | set-up | peak | estimate | estimate/peak |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for d in rows:
+        lines.append(f"| {d['kind']}:{d['L']:g} | {d['dof']} | {d.get('coarse_dof', '-')} | {d['lu_nnz'] / 1e6:.1f}M | "
+                     f"{d['rss_base'] / MB:.0f} | {d['rss_build'] / MB:.0f} | {d['rss_assembled'] / MB:.0f} | "
+                     f"{d['rss_setup'] / MB:.0f} | {d['peak'] / MB:.0f} | {d['estimate'] / MB:.0f} | "
+                     f"{d['estimate'] / d['peak']:.2f} |")
+    (out / "fe_memory.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
     return 0
 
 

@@ -74,9 +74,11 @@ def available_memory() -> int:
 # Memory model (bytes), fitted to the resident set size measured by validation/fe_memory.py
 # (validation/report/fe/fe_memory.md; Hex20, mu_ratio 5, L x L x 1.5 wavelengths, rollers).
 BASE_BYTES = 200e6  # interpreter, numpy/scipy/numba/pyamg and the compiled kernels (measured 190 MB)
-LU_BYTES_PER_NNZ = 25.0  # SuperLU (scipy splu), per nonzero of L + U (measured 24.2 - 24.9)
+LU_BYTES_PER_NNZ = 25.0  # SuperLU (scipy splu) of the Hex20 tangent, per nonzero of L + U (24.2 - 24.9)
+LU_BYTES_PER_NNZ_COARSE = 15.0  # the same for the Hex8 coarse operator of pmg (14.9 at 20k coarse DOF)
 LU_FILL = (0.0319, 2.07)  # nnz(L + U) = c n^p for a box mesh on rollers, n = DOF (Hex20: 39.8e6 at
-#                          24.8k DOF, 120.8e6 at 42.4k; COLAMD on a 3D graph: ~ n^2)
+#                          24.8k DOF, 120.8e6 at 42.4k; COLAMD on a 3D graph: ~ n^2; the Hex8 coarse
+#                          operators follow the same law within 15 %: 10.7e6 at 12.9k, 23.1e6 at 20.4k)
 LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
 #                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the roller law)
 
@@ -100,15 +102,16 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       box with a mean strain (``jump``) has one more mesh-level tangent;
     - direct: the LU factors, LU_BYTES_PER_NNZ x :func:`lu_fill` (n) — it grows like n^2 and
       dominates above ~10k DOF (24.8k DOF: 1.0 GB of 1.25 GB);
-    - pmg (Hex20 -> Hex8): the CSR copy of the fine tangent made for the Galerkin product
-      (9 x 12 B per block), the prolongation, the coarse Hex8 operator (27 blocks of 72 B per
-      corner node) and either its LU (coarse DOF below PMG_COARSE_DIRECT_BELOW: the coarse LU
-      fill, which the previous model missed: 0.43 GiB estimated vs 0.89 GB measured at 89k DOF)
-      or an SA hierarchy (1.5 x the coarse operator), plus ~40 Krylov/smoother vectors of n;
+    - pmg (Hex20 -> Hex8): the prolongation, the coarse Hex8 operator (27 blocks of 72 B per
+      corner node) and either its LU (coarse DOF below PMG_COARSE_DIRECT_BELOW:
+      LU_BYTES_PER_NNZ_COARSE x :func:`lu_fill` (coarse DOF) — the coarse LU fill, which the
+      previous model missed: 0.43 GiB estimated vs 0.89 GB measured at 89k DOF) or an SA
+      hierarchy (1.5 x the coarse operator), plus ~40 Krylov/smoother vectors of n;
     - amg: the SA hierarchy ~1.5 x the tangent + the CSR copy + the vectors.
 
     The fit is for roller boxes; periodic boxes multiply the LU fill by LU_FILL_PERIODIC.  Within
-    a factor 1.5 of the measured peak RSS on the cases of validation/report/fe/fe_memory.md.
+    a factor 1.5 of the measured peak RSS on the cases of validation/report/fe/fe_memory.md
+    (0.94 - 1.12 there; tested by a slow test).
     """
     bpr = 51 if npe == 20 else 27
     nnzb = nodes * bpr
@@ -124,8 +127,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     elif solver == "pmg":
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
-        coarse = LU_BYTES_PER_NNZ * lu_fill(nc, periodic) if nc < PMG_COARSE_DIRECT_BELOW else 1.5 * Kc
-        parts["solver"] = 108 * nnzb + 12 * 2 * 8 * nodes + Kc + coarse + vectors
+        coarse = LU_BYTES_PER_NNZ_COARSE * lu_fill(nc, periodic) if nc < PMG_COARSE_DIRECT_BELOW else 1.5 * Kc
+        parts["solver"] = 12 * 2 * 8 * nodes + Kc + coarse + vectors
     else:
         parts["solver"] = 1.5 * K + 108 * nnzb + vectors
     parts = {k: int(v) for k, v in parts.items()}
@@ -344,7 +347,8 @@ class FEModel:
 
     # ------------------------------------------------------------------ snapshots
     def snapshot(self, out: Path, t: float, u: np.ndarray, index: int) -> dict:
-        from ..analysis import analyze, save_field
+        from ..analysis import analyze
+        from ..results import Snapshot as ResultSnapshot, write_field
 
         sc = self.scene
         eps, s = self._stretch(t)
@@ -364,9 +368,10 @@ class FEModel:
         stem = f"snapshot_{index:03d}"
         if sc.output.fields:
             p = out / f"{stem}.npz"
-            save_field(p, x, y, w, self.periodic, eps, von_mises=vm,
-                       meta={"model": "fe", "scene": sc.to_dict(), "stretch_y": s,
-                             "resolution": {"element": sc.fe.element, "shape": list(self.mesh.shape)}})
+            snap = ResultSnapshot(eps_p=eps, stretch_y=s, x=x, y=y, w=w, energy=energy, periodic=self.periodic,
+                                  von_mises=vm)
+            write_field(p, snap, {"model": "fe", "scene": sc.to_dict(),  # atomic, DESIGN.md contract
+                                  "resolution": {"element": sc.fe.element, "shape": list(self.mesh.shape)}})
             entry["field"] = p.name
             files.append(p.name)
         if sc.output.vtu:

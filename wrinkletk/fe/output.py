@@ -1,9 +1,10 @@
 """FE outputs: top-surface fields on a regular grid, VTU, history CSV, atomic files, checkpoints.
 
-``wrinkletk/results.py`` (the shared Result/Snapshot writers of DESIGN.md) is not on main
-yet, so the FE model writes its own small set of files here; every write goes to a
-temporary file in the same folder and is renamed into place (``os.replace`` is atomic on
-POSIX), so a killed run never leaves a half-written file.
+The snapshot field npz files are written by ``wrinkletk/results.py`` (``write_field``, the
+shared DESIGN.md writer) and JSON goes through ``results.dumps``; the FE-only files (VTU,
+history CSV, checkpoint) are written here, every write to a temporary file in the same
+folder renamed into place (``results.atomic_write``), so a killed run never leaves a
+half-written file.
 
 Surface fields.  Every film element of the top layer is evaluated at the nodes of its top
 face (xi_3 = +1): hex20 at the 3 x 3 points (corners, mid-edges, face centre), hex8 at its
@@ -25,14 +26,13 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 
 from .. import material
-from ..results import atomic_write
+from ..results import atomic_write, dumps  # noqa: F401  (dumps: strict JSON, shared with results.py)
 from .elements import shape_hex8, shape_hex20
 from .mesh import FILM, Mesh
 
@@ -127,23 +127,3 @@ def write_vtu(path: str | Path, mesh: Mesh, u_full: np.ndarray) -> None:
     tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}.vtu")
     meshio.write(str(tmp), mm, file_format="vtu")
     os.replace(tmp, path)
-
-
-def dumps(obj) -> str:
-    """Strict JSON (non-finite floats as strings, numpy scalars as Python numbers)."""
-
-    def fix(o):
-        if isinstance(o, dict):
-            return {str(k): fix(v) for k, v in o.items()}
-        if isinstance(o, (list, tuple)):
-            return [fix(v) for v in o]
-        if isinstance(o, (np.floating, float)):
-            o = float(o)
-            return o if np.isfinite(o) else ("nan" if np.isnan(o) else ("inf" if o > 0 else "-inf"))
-        if isinstance(o, (np.integer,)):
-            return int(o)
-        if isinstance(o, np.bool_):
-            return bool(o)
-        return o
-
-    return json.dumps(fix(obj), indent=2, allow_nan=False)
