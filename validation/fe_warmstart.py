@@ -3,8 +3,8 @@
     nice -n 10 python validation/fe_warmstart.py [--out DIR] [--report DIR] [--flat FE_DIR] [--set key=value]...
 
 The scene (defaults below, overridable with --set) is a small periodic box: mu_ratio 10,
-2 x 2 theory wavelengths, eps_p = 0.084 = 1.097 eps_c, Hex8 (F-bar), 8 elements per wavelength, depth
-1.5 wavelengths, direct solver.  Runs (1) the reduced model (``wrinkletk screen``), (2) the FE
+2 x 2 theory wavelengths, eps_p = 0.09 = 1.175 eps_c, Hex8 (F-bar), 6 elements per wavelength, depth
+1 wavelength, direct solver (small enough for the shared 2-core machine).  Runs (1) the reduced model (``wrinkletk screen``), (2) the FE
 model from the flat state (or reads an earlier run of the same scene: ``--flat FE_DIR``, its
 scene is checked; if it is still running, the script waits for its summary.json), (3) the FE model with ``--from-reduced`` on the reduced result.  Reports
 increments, Newton and Krylov iterations, wall time, the final patterns and the final-field
@@ -27,11 +27,11 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 LAMBDA_C_MU10 = 11.181  # exact theory wavelength at mu_ratio 10, K/mu 20, expanded (wrinkletk theory)
-EPS_C_MU10 = 0.07659  # eps_p = 0.084 below is 1.097 eps_c
+EPS_C_MU10 = 0.07659  # eps_p = 0.09 below is 1.175 eps_c
 
 DEFAULTS = [f"geometry.Lx={2 * LAMBDA_C_MU10}", f"geometry.Ly={2 * LAMBDA_C_MU10}", "material.mu_ratio=10.0",
-            "loading.eps_p=[0.084]", "fe.element='hex8'", "fe.elements_per_wavelength=8",
-            "fe.boundary='periodic'", "fe.depth_wavelengths=1.5", "fe.solver='direct'", "output.plots=false"]
+            "loading.eps_p=[0.09]", "fe.element='hex8'", "fe.elements_per_wavelength=6",
+            "fe.boundary='periodic'", "fe.depth_wavelengths=1.0", "fe.solver='direct'", "output.plots=false"]
 
 
 def load_w(folder: Path, summary: dict) -> np.ndarray:
