@@ -1,0 +1,310 @@
+"""PETSc backend: PETScSolver against the direct solver, and the MPI prototype (1 and 2 ranks).
+
+Skipped, with the reason printed, when petsc4py/mpi4py do not import (the default venv:
+see docs/petsc.md for the apt + venv route) or when mpirun is absent (2-rank tests).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wrinkletk.fe import assembly as fa
+from wrinkletk.fe import bcs
+from wrinkletk.fe import elements as el
+from wrinkletk.fe import mesh as fm
+from wrinkletk.fe.linsolve import DirectSolver
+from wrinkletk.fe.newton import newton
+from wrinkletk.fe.petsc_solver import petsc_available
+from wrinkletk.fe.states import homogeneous_displacement
+
+OK, WHY = petsc_available()
+if not OK:
+    print(f"\ntests/test_fe_petsc.py skipped: {WHY}", file=sys.stderr)
+pytestmark = pytest.mark.skipif(not OK, reason=WHY)
+
+MPIRUN = shutil.which("mpirun")
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1",
+           "OMP_NUM_THREADS": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1"}
+needs_mpirun = pytest.mark.skipif(MPIRUN is None, reason="mpirun not found (Debian: openmpi-bin)")
+
+# the small scene of tests/test_fe_cli.py, Hex8 with 4 elements per wavelength (ny = 4)
+SCENE = ["geometry.Lx=12.0", "geometry.Ly=6.0", "geometry.depth=4.0", "fe.elements_per_wavelength=4",
+         "fe.element='hex8'", "loading.eps_p=[0.03]", "output.plots=false"]
+
+
+def bilayer(name="hex8fbar", mu_f=100.0, eps_p=0.01, n=6):
+    rule = el.element_rule(name)
+    m = fm.box_mesh(float(n), float(n), 6.0, n, n, element=rule.mesh_element, film_layers=3, grading=1.3,
+                    max_aspect=1.0)
+    asm = fa.Assembler(m, rule)
+    asm.set_layers(mu_f=mu_f, eps_p=eps_p)
+    return m, asm
+
+
+def constrained_tangent(name="hex8fbar", n=6, shift=0.0):
+    from test_fe_homogeneous import homogeneous_state
+
+    m, asm = bilayer(name, n=n)
+    rng = np.random.default_rng(3)
+    asm.assemble(homogeneous_displacement(m, homogeneous_state(0.01, 100.0)[0]))  # below onset: SPD
+    fixed = bcs.roller_dofs(m)
+    bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
+    A = asm.matrix()
+    if shift:
+        import scipy.sparse as sp
+
+        A = sp.bsr_matrix(A - shift * sp.identity(asm.n_dof), blocksize=(3, 3))
+    b = rng.standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    return m, asm, A, b
+
+
+@pytest.mark.parametrize("mat_type", ["aij", "baij"])
+@pytest.mark.parametrize("krylov", ["cg", "gmres"])
+def test_petsc_gamg_matches_direct(mat_type, krylov):
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    m, asm, A, b = constrained_tangent()
+    d = DirectSolver(); d.setup(A); x_ref = d.solve(b)
+    s = PETScSolver(m.X, rtol=1e-10, krylov=krylov, mat_type=mat_type)
+    s.setup(A)
+    x = s.solve(b)
+    assert s.info["converged"] and s.info["residual"] <= 1e-10
+    assert 0 < s.info["iterations"] < 500
+    assert np.linalg.norm(x - x_ref) <= 1e-8 * np.linalg.norm(x_ref)
+    h = s.hierarchy_info()
+    assert h["levels"] >= 2
+    # values refilled in place, same pattern, same matrix object; hierarchy reused
+    mat = s.mat
+    s.setup(2.0 * A)
+    x2 = s.solve(b)
+    assert s.mat is mat and s.info["setups"] == 1
+    assert np.linalg.norm(2.0 * x2 - x_ref) <= 1e-8 * np.linalg.norm(x_ref)
+
+
+def test_petsc_auto_switches_to_gmres_on_an_indefinite_matrix():
+    """K - sigma I with sigma inside the spectrum: PETSc's CG reports an indefinite matrix,
+    'auto' continues with GMRES and flags the negative curvature; answer as the direct solve."""
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    m, asm, A0, _ = constrained_tangent()
+    free = ~bcs.fixed_mask(asm.n_dof, bcs.roller_dofs(m))
+    Af = A0.tocsr()[free][:, free].toarray()
+    sigma = float(np.sort(np.linalg.eigvalsh(Af))[2]) * 1.5  # two eigenvalues below: indefinite
+    m, asm, A, b = constrained_tangent(shift=sigma)
+    d = DirectSolver(); d.setup(A); x_ref = d.solve(b)
+    s = PETScSolver(m.X, rtol=1e-10, krylov="auto")
+    s.setup(A)
+    x = s.solve(b)
+    assert s.info["negative_curvature"] and s.info["method"] == "cg->gmres"
+    assert np.linalg.norm(x - x_ref) <= 1e-7 * np.linalg.norm(x_ref)
+
+
+def test_petsc_rejects_bad_options():
+    from wrinkletk.errors import InputError
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    with pytest.raises(InputError, match="krylov = 'bicg'"):
+        PETScSolver(krylov="bicg")
+    with pytest.raises(InputError, match="mat_type = 'dense'"):
+        PETScSolver(mat_type="dense")
+
+
+def test_newton_with_petsc_equals_direct():
+    """A Newton solve of the rollered bilayer at eps_p = 0.02 (mu_f/mu_s = 100) from a perturbed
+    homogeneous state: the same converged state with either linear solver."""
+    from test_fe_homogeneous import homogeneous_state
+    from wrinkletk.fe.petsc_solver import make_petsc_solver
+
+    m, asm = bilayer(eps_p=0.02, n=6)
+    fixed = bcs.roller_dofs(m)
+    u0 = homogeneous_displacement(m, homogeneous_state(0.02, 100.0)[0])
+    u0 += 1e-3 * np.random.default_rng(0).standard_normal(u0.shape) * (m.X[:, 2:3] > 0)
+    u0.reshape(-1)[fixed] = 0.0
+    r_ref = newton(asm, u0, fixed, DirectSolver(), rtol=1e-10)
+    r = newton(asm, u0, fixed, make_petsc_solver(X=m.X, rtol=1e-12), rtol=1e-10)
+    assert r_ref.converged and r.converged
+    assert np.abs(r.u - r_ref.u).max() <= 1e-8 * np.abs(r_ref.u).max()
+
+
+def test_partition_numbering_and_preallocation():
+    """Slab partition, owners, contiguous PETSc ranges and the exact owned-row block counts
+    (sum over parts of d + o = the serial pattern's row lengths), periodic node map included."""
+    from wrinkletk.fe import distributed as fd
+
+    m = fm.box_mesh(8.0, 4.0, 4.0, 8, 4, element="hex20", film_layers=2, grading=1.3, max_aspect=1.0,
+                    periodic=(0, 1))
+    nmap = bcs.periodic_node_map(m)
+    dconn = nmap[m.conn]
+    n = int(nmap.max()) + 1
+    part = fd.partition_elements(m, 3)
+    assert np.bincount(part).tolist() == [m.n_elements // 3 + (1 if i < m.n_elements % 3 else 0)
+                                          for i in range(3)] or abs(np.ptp(np.bincount(part))) <= 1
+    owner = fd.node_owners(dconn, part, n)
+    p2s, s2p, counts = fd.petsc_numbering(owner, 3)
+    assert np.array_equal(np.sort(p2s), np.arange(n)) and counts.sum() == n
+    assert np.all(np.diff(owner[p2s]) >= 0)  # each part owns a contiguous PETSc range
+    indptr, _, _, _, _ = fa.build_pattern(dconn, n)
+    nptr, nel = fa._node_elements(np.ascontiguousarray(dconn, dtype=np.int32), n)
+    total = np.zeros(n, np.int64)
+    rs = 0
+    for r in range(3):
+        rows = p2s[rs:rs + counts[r]]
+        d, o = fd.owned_row_counts(np.ascontiguousarray(dconn, dtype=np.int32), nptr, nel, rows, s2p, rs,
+                                   rs + counts[r])
+        total[rows] = d + o
+        rs += counts[r]
+    assert np.array_equal(total, np.diff(indptr))
+
+
+def test_distributed_assembler_one_rank_equals_serial():
+    """In-process (1 rank): energy, residual, tangent products and the PETSc solve equal the serial ones."""
+    from wrinkletk.fe.distributed import DistributedAssembler
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    m, asm = bilayer("hex8fbar", n=6)
+    fixed = bcs.roller_dofs(m)
+    dist = DistributedAssembler(m, el.element_rule("hex8fbar"), None, fixed)
+    dist.set_layers(mu_f=100.0, eps_p=0.01)
+    u = 0.01 * np.random.default_rng(5).standard_normal((m.n_nodes, 3))
+    E, Ed = asm.assemble(u), dist.assemble(u)
+    assert abs(Ed - E) <= 1e-12 * abs(E)
+    assert np.allclose(dist.R, asm.R, rtol=0, atol=1e-12 * np.abs(asm.R).max())
+    v = np.random.default_rng(6).standard_normal(asm.n_dof)
+    assert np.allclose(dist.matrix() @ v, asm.matrix() @ v, rtol=1e-12, atol=1e-12)
+    mask = bcs.fixed_mask(asm.n_dof, fixed)
+    for a in (asm, dist):
+        bcs.apply_dirichlet(a.indptr, a.indices, a.data, mask)
+    b = v.copy(); b[fixed] = 0.0
+    dsol = DirectSolver(); dsol.setup(asm.matrix()); x_ref = dsol.solve(b)
+    s = PETScSolver(rtol=1e-10); s.setup(dist.matrix()); x = s.solve(b)
+    assert np.linalg.norm(x - x_ref) <= 1e-8 * np.linalg.norm(x_ref)
+
+
+CHECK = textwrap.dedent('''
+    import json, sys
+    import numpy as np
+    from mpi4py import MPI
+    from wrinkletk.fe import assembly as fa, bcs, elements as el, mesh as fm
+    from wrinkletk.fe.distributed import DistributedAssembler
+    from wrinkletk.fe.linsolve import DirectSolver
+    from wrinkletk.fe.petsc_solver import PETScSolver
+    periodic = sys.argv[1] == "periodic"
+    rule = el.element_rule("hex20")
+    m = fm.box_mesh(6.0, 4.0, 4.0, 6, 4, element="hex20", film_layers=2, grading=1.3, max_aspect=1.0,
+                    periodic=(0, 1) if periodic else ())
+    nmap = bcs.periodic_node_map(m) if periodic else None
+    fixed = bcs.periodic_dofs(m, nmap) if periodic else bcs.roller_dofs(m)
+    asm = fa.Assembler(m, rule, node_map=nmap)
+    dist = DistributedAssembler(m, rule, nmap, fixed)
+    for a in (asm, dist):
+        a.set_layers(mu_f=20.0, eps_p=0.02)
+    u = 0.01 * np.random.default_rng(5).standard_normal((asm.n_nodes, 3))
+    E, Ed = asm.assemble(u), dist.assemble(u)
+    v = np.random.default_rng(6).standard_normal(asm.n_dof)
+    Mv = asm.bsr(asm.mass_data()) @ v
+    Mvd = dist.bsr(dist.mass_data()) @ v
+    Av, Avd = asm.matrix() @ v, dist.matrix() @ v
+    mask = bcs.fixed_mask(asm.n_dof, fixed)
+    for a in (asm, dist):
+        bcs.apply_dirichlet(a.indptr, a.indices, a.data, mask)
+    b = v.copy(); b[fixed] = 0.0
+    d = DirectSolver(); d.setup(asm.matrix()); x_ref = d.solve(b)
+    s = PETScSolver(rtol=1e-10); s.setup(dist.matrix()); x = s.solve(b)
+    rel = lambda p, q: float(np.linalg.norm(p - q) / np.linalg.norm(q))
+    out = {"ranks": MPI.COMM_WORLD.Get_size(), "owned": int(dist.layout.n_owned), "n": int(asm.n_nodes),
+           "E": abs(Ed - E) / abs(E), "R": rel(dist.R, asm.R), "Av": rel(Avd, Av), "Mv": rel(Mvd, Mv),
+           "x": rel(x, x_ref), "its": s.info["iterations"]}
+    allout = MPI.COMM_WORLD.gather(out, root=0)
+    if MPI.COMM_WORLD.Get_rank() == 0:
+        print(json.dumps(allout))
+''')
+
+
+def mpirun(n, args, timeout=300, cwd=None):
+    env = dict(os.environ, **MPI_ENV)
+    return subprocess.run([MPIRUN, "-n", str(n), sys.executable, *args], capture_output=True, text=True,
+                          timeout=timeout, env=env, cwd=cwd)
+
+
+@needs_mpirun
+@pytest.mark.parametrize("boundary", ["rollers", "periodic"])
+def test_two_ranks_assemble_and_solve_as_serial(tmp_path, boundary):
+    """mpirun -n 2: each rank assembles half of the Hex20 elements; energy, ghosted residual,
+    tangent and mass products and the GAMG solve equal the serial assembler / direct solve."""
+    script = tmp_path / "check.py"
+    script.write_text(CHECK)
+    r = mpirun(2, [str(script), boundary])
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    assert [x["ranks"] for x in res] == [2, 2]
+    assert 0 < res[0]["owned"] < res[0]["n"] and res[0]["owned"] + res[1]["owned"] == res[0]["n"]
+    for x in res:
+        assert x["E"] < 1e-13 and x["R"] < 1e-12 and x["Av"] < 1e-12 and x["Mv"] < 1e-12
+        assert x["x"] < 1e-8
+
+
+def _serial_run(tmp_path, extra=()):
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    sc = Scene.default().with_overrides(SCENE + list(extra) + ["fe.solver='direct'"])
+    out = tmp_path / "serial"
+    out.mkdir()
+    return FEModel(sc, progress=lambda m: None).run(out), out
+
+
+def _compare_runs(s_ref, out_ref, s, out):
+    assert s["increments"] == s_ref["increments"]
+    for a, b in zip(s["snapshots"], s_ref["snapshots"]):
+        assert a["pattern"] == b["pattern"]
+        assert abs(a["energy"] - b["energy"]) <= 1e-9 * abs(b["energy"])
+        assert abs(a["amplitude_ptp"] - b["amplitude_ptp"]) <= 1e-6 * b["amplitude_ptp"]
+        with np.load(out / a["field"]) as z, np.load(out_ref / b["field"]) as zr:
+            assert np.abs(z["w"] - zr["w"]).max() <= 1e-7 * np.abs(zr["w"]).max()
+    with np.load(out / "checkpoint.npz") as z, np.load(out_ref / "checkpoint.npz") as zr:
+        assert np.abs(z["u"] - zr["u"]).max() <= 1e-7 * np.abs(zr["u"]).max()
+
+
+def test_distributed_model_one_rank_equals_serial_direct(tmp_path):
+    """The MPI model in-process (1 rank, PETSc GAMG) against FEModel with the direct solver."""
+    from wrinkletk.fe.distributed import DistributedFEModel
+    from wrinkletk.scene import Scene
+
+    s_ref, out_ref = _serial_run(tmp_path)
+    out = tmp_path / "mpi1"
+    out.mkdir()
+    s = DistributedFEModel(Scene.default().with_overrides(SCENE), progress=lambda m: None).run(out)
+    assert s["mpi_ranks"] == 1 and s["mesh"]["solver"] == "petsc"
+    _compare_runs(s_ref, out_ref, s, out)
+
+
+@needs_mpirun
+def test_driver_two_ranks_equals_serial_run(tmp_path):
+    """``mpirun -n 2 python -m wrinkletk.fe.distributed --out DIR``: same snapshots and final
+    displacement as the single-process direct run; only rank 0 writes (DIR holds one set of files)."""
+    s_ref, out_ref = _serial_run(tmp_path)
+    out = tmp_path / "mpi2"
+    args = ["-m", "wrinkletk.fe.distributed", "--out", str(out), "--json"]
+    for kv in SCENE:
+        args += ["--set", kv]
+    r = mpirun(2, args, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads(r.stdout.strip().splitlines()[-1])
+    assert s["mpi_ranks"] == 2
+    assert sorted(p.name for p in out.iterdir()) == sorted(s["files"] + ["checkpoint.npz"])
+    _compare_runs(s_ref, out_ref, s, out)
+    # a non-empty output folder is refused with one line and exit 2, nothing overwritten
+    before = (out / "summary.json").read_bytes()
+    r = mpirun(2, args, cwd=tmp_path)
+    assert r.returncode == 2 and "folder is not empty" in r.stderr
+    assert (out / "summary.json").read_bytes() == before

@@ -1,0 +1,359 @@
+"""PETSc linear-solver backend: KSP (CG / GMRES / MINRES) + GAMG with the rigid-body near-nullspace.
+
+Implements the :class:`.linsolve.LinearSolver` protocol (``setup(A)``, ``solve(b)``, ``info``)
+on PETSc (petsc4py; Balay et al., *PETSc/TAO Users Manual*, ANL-21/39, Rev. 3.18):
+
+- the assembled tangent (scipy sparse, any format; BSR 3x3 from :class:`.assembly.Assembler`
+  is used as is, others are converted) is copied into a PETSc ``aij`` matrix (the default;
+  block size 3 set, so that GAMG aggregates nodes) or ``baij`` (block size 3; GAMG in PETSc
+  3.18 cannot build its graph from BAIJ, so the preconditioner then works on an AIJ copy made
+  by ``MatConvert`` at every setup: faster products, twice the matrix memory), preallocated
+  exactly from the block pattern; later ``setup`` calls with the same pattern refill the
+  values in place (``MatZeroEntries`` + ``MatSetValuesBlockedLocal`` from the block CSR, no
+  new allocation);
+- preconditioner: PCGAMG (smoothed aggregation; Adams, Bayraktar, Brown & Gerlach, SC 2004)
+  with the six rigid-body modes as near-nullspace (``MatNullSpaceCreateRigidBody`` from the
+  node coordinates), the PETSc analogue of :class:`.linsolve.AMGSolver`;
+- Krylov method ``krylov``: "cg", "gmres" (restart 100, right preconditioning), "minres" or
+  "auto" (CG; when PETSc's CG meets p^T A p <= 0 or an indefinite preconditioner,
+  ``KSP_DIVERGED_INDEFINITE_MAT/PC``, the solve continues from the CG iterate with GMRES and
+  ``negative_curvature`` is reported, as :func:`.krylov.krylov_solve` does);
+- tolerance as our iterative solvers: the true (unpreconditioned) residual
+  ||b - A x||_2 <= rtol ||b||_2 (CG and right-preconditioned GMRES monitor it directly; the
+  final true residual is recomputed and reported in ``info["residual"]``);
+- hierarchy reuse as :class:`.linsolve._IterativeSolver`: the GAMG hierarchy of the first
+  matrix is kept (``KSPSetReusePreconditioner``) while solves converge in at most
+  ``rebuild_iterations`` iterations; otherwise it is rebuilt from the current matrix and the
+  solve repeated.
+
+Distributed matrices: ``setup`` also accepts an operator with a ``layout``
+(:class:`Layout`) and block values ``data`` (:class:`.distributed.DistributedOperator`):
+each rank then adds its local element blocks (``ADD_VALUES``; PETSc sends the blocks of
+rows owned by other ranks at assembly) and right-hand sides / solutions are exchanged as
+replicated numpy vectors in the serial node numbering (``Layout.p2s``).
+
+Extra PETSc options: ``options`` (dict, e.g. ``{"pc_gamg_threshold": 0.02}``) are set under
+this solver's prefix ``wtk_<n>_``; command-line / ``PETSC_OPTIONS`` options with that prefix
+also apply (``ksp_view``, ``ksp_monitor``, ...).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError, SolverError
+
+KRYLOV = ("auto", "cg", "minres", "gmres")
+MAT_TYPES = ("aij", "baij")
+_ids = itertools.count()
+
+
+def petsc_available() -> tuple[bool, str]:
+    """(True, version) if petsc4py and mpi4py import, else (False, reason)."""
+    try:
+        from mpi4py import MPI  # noqa: F401
+        from petsc4py import PETSc
+    except Exception as exc:  # ImportError, or a binary mismatch (numpy ABI) raising something else
+        return False, f"petsc4py/mpi4py not importable ({type(exc).__name__}: {exc}); see docs/petsc.md"
+    return True, ".".join(map(str, PETSc.Sys.getVersion()))
+
+
+@dataclass
+class Layout:
+    """How the rows of a (possibly distributed) block matrix map to PETSc.
+
+    ``indptr``, ``indices``: this rank's block-CSR pattern in *local* block numbering;
+    ``l2p`` (n_local,): local block -> PETSc global block; ``n_owned``: blocks owned by this
+    rank (PETSc rows rstart .. rstart + n_owned - 1); ``n_global``: all blocks;
+    ``d_nnz``/``o_nnz`` (n_owned,): blocks per owned row inside / outside the owned column
+    range (exact preallocation); ``coords`` (n_owned, 3): coordinates of the owned nodes
+    (rigid-body modes); ``p2s`` (n_global,): PETSc block -> serial (replicated-vector) block,
+    None = identity; ``zero_positions``: flat positions of ``data.ravel()`` that are sent as 0
+    (identity diagonals of constrained DOFs on ranks that do not own the row, so that the
+    sum over ranks is 1); ``comm``: mpi4py communicator (None = serial).
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    l2p: np.ndarray
+    n_owned: int
+    n_global: int
+    d_nnz: np.ndarray
+    o_nnz: np.ndarray
+    coords: np.ndarray
+    p2s: np.ndarray | None = None
+    zero_positions: np.ndarray | None = None
+    comm: object = None
+
+    @classmethod
+    def serial(cls, A: sp.bsr_matrix, X: np.ndarray) -> "Layout":
+        nb = A.shape[0] // 3
+        indptr = np.asarray(A.indptr, dtype=np.int32)
+        indices = np.asarray(A.indices, dtype=np.int32)
+        counts = np.diff(indptr).astype(np.int32)
+        return cls(indptr, indices, np.arange(nb, dtype=np.int32), nb, nb, counts, np.zeros(nb, np.int32),
+                   np.ascontiguousarray(X, dtype=np.float64).reshape(nb, 3))
+
+
+def _as_bsr3(A) -> sp.bsr_matrix:
+    if sp.isspmatrix_bsr(A) and A.blocksize == (3, 3):
+        if not A.has_sorted_indices:
+            A = A.sorted_indices()
+        return A
+    if A.shape[0] % 3:
+        raise InputError(f"PETSc solver: matrix size {A.shape[0]} is not a multiple of 3 (3 DOF per node)")
+    return sp.bsr_matrix(A, blocksize=(3, 3)).sorted_indices()
+
+
+class PETScSolver:
+    """KSP + GAMG (rigid-body near-nullspace) on a PETSc AIJ/BAIJ copy of the tangent.
+
+    ``X``: (n_nodes, 3) coordinates of the unknown nodes (serial use; a distributed operator
+    brings its own in its layout).  ``mat_type``: "aij" (block size 3) or "baij" (+ AIJ copy for GAMG).
+    """
+
+    name = "petsc"
+
+    def __init__(self, X: np.ndarray | None = None, rtol: float = 1e-8, maxiter: int = 2000,
+                 krylov: str = "auto", mat_type: str = "aij", rebuild_iterations: int = 200,
+                 reuse: bool = True, options: dict | None = None):
+        if krylov not in KRYLOV:
+            raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
+        if mat_type not in MAT_TYPES:
+            raise InputError(f"mat_type = {mat_type!r}: must be one of {', '.join(MAT_TYPES)}")
+        ok, why = petsc_available()
+        if not ok:
+            raise InputError(f"fe.backend = 'petsc': {why}")
+        from petsc4py import PETSc
+
+        self.PETSc = PETSc
+        self.X = None if X is None else np.ascontiguousarray(X, dtype=np.float64)
+        self.rtol, self.maxiter, self.krylov, self.mat_type = rtol, maxiter, krylov, mat_type
+        self.rebuild_iterations, self.reuse = rebuild_iterations, reuse
+        self.prefix = f"wtk_{next(_ids)}_"
+        self.options = dict(options or {})
+        self.mat = self.ksp = None
+        self.layout: Layout | None = None
+        self._key = None
+        self._fresh = False
+        self.direction = None
+        self.info: dict = {"setups": 0, "solves": 0, "krylov_iterations": 0}
+
+    # ------------------------------------------------------------------ matrix
+    def _create(self, lay: Layout) -> None:
+        PETSc = self.PETSc
+        comm = PETSc.COMM_WORLD if lay.comm is not None else PETSc.COMM_SELF
+        n, N = 3 * lay.n_owned, 3 * lay.n_global
+        M = PETSc.Mat().create(comm=comm)
+        M.setSizes(((n, N), (n, N)), bsize=3)
+        M.setType(self.mat_type)
+        if self.mat_type == "baij":
+            M.setPreallocationNNZ((lay.d_nnz.astype(PETSc.IntType), lay.o_nnz.astype(PETSc.IntType)))
+        else:  # scalar rows: 3 per block row, 3 columns per block
+            M.setPreallocationNNZ((np.repeat(3 * lay.d_nnz, 3).astype(PETSc.IntType),
+                                   np.repeat(3 * lay.o_nnz, 3).astype(PETSc.IntType)))
+        M.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)  # the preallocation is exact
+        M.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        if lay.comm is not None:
+            M.setOption(PETSc.Mat.Option.SUBSET_OFF_PROC_ENTRIES, True)  # same communication every refill
+        lg = PETSc.LGMap().create(lay.l2p.astype(PETSc.IntType), bsize=3, comm=comm)
+        M.setLGMap(lg, lg)
+        self.mat = M
+        self.pmat = None
+        self.layout = lay
+        self._lgmap = lg
+        # near-nullspace: rigid-body modes of the owned nodes
+        xv = PETSc.Vec().createMPI((n, N), bsize=3, comm=comm) if lay.comm is not None else \
+            PETSc.Vec().createSeq(N, bsize=3, comm=comm)
+        xv.setArray(np.ascontiguousarray(lay.coords, dtype=np.float64).ravel())
+        self._nullspace = PETSc.NullSpace().createRigidBody(xv)
+        self._b, self._x = M.createVecs()
+        self._r = self._b.duplicate()
+
+    def _fill(self, data: np.ndarray) -> None:
+        PETSc = self.PETSc
+        lay = self.layout
+        v = np.asarray(data, dtype=np.float64).reshape(-1)
+        if lay.zero_positions is not None and lay.zero_positions.size:
+            v = v.copy()
+            v[lay.zero_positions] = 0.0
+        self.mat.zeroEntries()
+        self.mat.setValuesBlockedLocalCSR(lay.indptr.astype(PETSc.IntType), lay.indices.astype(PETSc.IntType), v,
+                                          addv=PETSc.InsertMode.ADD_VALUES)
+        self.mat.assemble()
+        if self.mat_type == "baij":  # GAMG (PETSc 3.18) builds its graph from AIJ only: an AIJ copy for the PC
+            self.pmat = self.mat.convert("aij", out=self.pmat)
+        else:
+            self.pmat = self.mat
+        self.pmat.setNearNullSpace(self._nullspace)
+
+    def _make_ksp(self) -> None:
+        PETSc = self.PETSc
+        ksp = PETSc.KSP().create(comm=self.mat.getComm())
+        ksp.setOptionsPrefix(self.prefix)
+        opts = PETSc.Options(self.prefix)
+        for k, val in self.options.items():
+            opts[k] = val
+        ksp.setOperators(self.mat, self.pmat)
+        pc = ksp.getPC()
+        pc.setType("gamg")
+        ksp.setInitialGuessNonzero(False)
+        self.ksp = ksp
+        self._set_method("gmres" if self.krylov == "gmres" else ("minres" if self.krylov == "minres" else "cg"))
+        ksp.setFromOptions()
+
+    def _set_method(self, method: str) -> None:
+        PETSc = self.PETSc
+        ksp = self.ksp
+        ksp.setType(method)
+        if method == "gmres":
+            ksp.setGMRESRestart(100)
+            ksp.setPCSide(PETSc.PC.Side.RIGHT)
+            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+        elif method == "cg":
+            ksp.setPCSide(PETSc.PC.Side.LEFT)
+            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+        else:  # MINRES monitors the preconditioned residual (the only norm PETSc 3.18 offers for it)
+            ksp.setPCSide(PETSc.PC.Side.LEFT)
+            ksp.setNormType(PETSc.KSP.NormType.PRECONDITIONED)
+        self._method = method
+
+    def setup(self, A) -> None:
+        """Copy A's values into the PETSc matrix (created at the first call or when the pattern changes)."""
+        t0 = time.perf_counter()
+        if hasattr(A, "layout"):  # distributed operator (.distributed.DistributedOperator)
+            lay, data = A.layout, A.data
+        else:
+            A = _as_bsr3(A)
+            data = A.data
+            if self.X is None:
+                raise InputError("PETSc solver: node coordinates X are needed for the rigid-body modes")
+            key = (A.shape, A.indptr.size, A.indices.size)
+            lay = self.layout if (self.layout is not None and key == self._key
+                                  and np.array_equal(self.layout.indices, A.indices)) else None
+            if lay is None:
+                lay = Layout.serial(A, self.X)
+                self._key = key
+        if self.mat is None or lay is not self.layout:
+            self._create(lay)
+            self.ksp = None
+        self._fill(data)
+        self._fresh = False
+        if self.ksp is None or not self.reuse:
+            if self.ksp is None:
+                self._make_ksp()
+            self._rebuild()
+        else:
+            self.ksp.setOperators(self.mat, self.pmat)
+            self.ksp.getPC().setReusePreconditioner(True)
+        self.info["setup_time"] = time.perf_counter() - t0
+
+    def _rebuild(self) -> None:
+        t0 = time.perf_counter()
+        self.ksp.getPC().setReusePreconditioner(False)
+        self.ksp.setOperators(self.mat, self.pmat)
+        self.ksp.setUp()
+        self.ksp.getPC().setReusePreconditioner(True)
+        self._fresh = True
+        self.info["setups"] += 1
+        self.info["pc_setup_time"] = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ solve
+    def _scatter_in(self, b: np.ndarray) -> None:
+        lay = self.layout
+        rs = self.mat.getOwnershipRange()[0] // 3
+        own = np.arange(rs, rs + lay.n_owned)
+        idx = own if lay.p2s is None else lay.p2s[own]
+        self._b.setArray(np.ascontiguousarray(b.reshape(-1, 3)[idx]).ravel())
+
+    def _gather_out(self) -> np.ndarray:
+        lay = self.layout
+        xo = self._x.getArray(readonly=True)
+        if lay.comm is None:
+            return np.array(xo, dtype=np.float64)
+        parts = lay.comm.allgather(np.array(xo))
+        xp = np.concatenate(parts).reshape(-1, 3)
+        x = np.empty_like(xp)
+        x[lay.p2s] = xp
+        return x.ravel()
+
+    def _ksp_run(self, bnorm: float, left: int, x0: bool) -> tuple[int, int]:
+        ksp = self.ksp
+        ksp.setInitialGuessNonzero(x0)
+        ksp.setTolerances(rtol=0.0, atol=self.rtol * bnorm, max_it=max(1, left))
+        ksp.solve(self._b, self._x)
+        return int(ksp.getIterationNumber()), int(ksp.getConvergedReason())
+
+    def _run(self, bnorm: float) -> dict:
+        KSPR = self.PETSc.KSP.ConvergedReason
+        indefinite = (KSPR.DIVERGED_INDEFINITE_MAT, KSPR.DIVERGED_INDEFINITE_PC)
+        total, negative, method = 0, False, self.krylov if self.krylov != "auto" else "cg"
+        self._set_method(method if method != "auto" else "cg")
+        self._x.set(0.0)
+        its, reason = self._ksp_run(bnorm, self.maxiter, False)
+        total += its
+        if self._method == "cg" and reason in indefinite:
+            negative = True
+        if self.krylov == "auto" and reason in indefinite:
+            self._set_method("gmres")
+            its, reason = self._ksp_run(bnorm, self.maxiter - total, True)
+            total += its
+            method = "cg->gmres"
+            self._set_method("cg")
+        elif self.krylov == "minres" and reason in indefinite:  # indefinite PC: MINRES needs an SPD one
+            self._set_method("gmres")
+            self._x.set(0.0)
+            its, reason = self._ksp_run(bnorm, self.maxiter - total, False)
+            total += its
+            method = "minres->gmres"
+            self._set_method("minres")
+        self.mat.mult(self._x, self._r)
+        self._r.aypx(-1.0, self._b)  # r = b - A x
+        res = self._r.norm() / (bnorm or 1.0)
+        return {"method": method, "iterations": total, "residual": float(res), "converged": bool(reason > 0),
+                "reason": reason, "negative_curvature": negative, "min_curvature": np.nan}
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter()
+        b = np.asarray(b, dtype=np.float64).ravel()
+        self._scatter_in(b)
+        bnorm = self._b.norm()
+        if bnorm == 0.0:
+            self.info.update(method=self.krylov, iterations=0, residual=0.0, converged=True, rebuilt=False,
+                             negative_curvature=False, min_curvature=np.nan, solve_time=0.0)
+            self.info["solves"] += 1
+            return np.zeros_like(b)
+        ki = self._run(bnorm)
+        rebuilt = False
+        if self.reuse and not self._fresh and (not ki["converged"] or ki["iterations"] > self.rebuild_iterations):
+            its0, neg0 = ki["iterations"], ki["negative_curvature"]
+            self._rebuild()
+            ki = self._run(bnorm)
+            ki["iterations"] += its0
+            ki["negative_curvature"] = ki["negative_curvature"] or neg0
+            rebuilt = True
+        self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0)
+        self.info["solves"] += 1
+        self.info["krylov_iterations"] += ki["iterations"]
+        x = self._gather_out()
+        if not ki["converged"] or not np.all(np.isfinite(x)):
+            raise SolverError(f"petsc-{ki['method']}: no convergence to rtol {self.rtol:g} in {self.maxiter} "
+                              f"iterations (reason {ki['reason']}, relative residual {ki['residual']:.2e})")
+        return x
+
+    def hierarchy_info(self) -> dict:
+        """Levels and operator complexity of the current GAMG hierarchy (after a setup)."""
+        pc = self.ksp.getPC()
+        levels = pc.getMGLevels()
+        nnz = [pc.getMGSmoother(k).getOperators()[0].getInfo()["nz_used"] for k in range(levels)]
+        return {"levels": levels, "operator_complexity": float(sum(nnz) / nnz[-1]) if nnz[-1] else np.nan}
+
+
+def make_petsc_solver(X: np.ndarray | None = None, rtol: float = 1e-10, **options) -> PETScSolver:
+    """Factory the model uses for ``fe.backend = "petsc"`` (same rtol as its pyamg solvers)."""
+    return PETScSolver(X=X, rtol=rtol, **options)
