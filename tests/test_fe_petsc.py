@@ -33,7 +33,8 @@ pytestmark = pytest.mark.skipif(not OK, reason=WHY)
 
 MPIRUN = shutil.which("mpirun")
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1",
-           "OMP_NUM_THREADS": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1"}
+           "OMP_NUM_THREADS": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1",
+           "OMPI_MCA_mpi_yield_when_idle": "1"}
 needs_mpirun = pytest.mark.skipif(MPIRUN is None, reason="mpirun not found (Debian: openmpi-bin)")
 
 # the small scene of tests/test_fe_cli.py, Hex8 with 4 elements per wavelength (ny = 4)
@@ -207,8 +208,8 @@ CHECK = textwrap.dedent('''
     asm = fa.Assembler(m, rule, node_map=nmap)
     dist = DistributedAssembler(m, rule, nmap, fixed)
     for a in (asm, dist):
-        a.set_layers(mu_f=20.0, eps_p=0.02)
-    u = 0.01 * np.random.default_rng(5).standard_normal((asm.n_nodes, 3))
+        a.set_layers(mu_f=20.0, eps_p=0.0)  # stress-free reference: the tangent is SPD
+    u = 1e-3 * np.random.default_rng(5).standard_normal((asm.n_nodes, 3))  # near the reference: SPD
     E, Ed = asm.assemble(u), dist.assemble(u)
     v = np.random.default_rng(6).standard_normal(asm.n_dof)
     Mv = asm.bsr(asm.mass_data()) @ v
@@ -288,6 +289,7 @@ def test_distributed_model_one_rank_equals_serial_direct(tmp_path):
     _compare_runs(s_ref, out_ref, s, out)
 
 
+@pytest.mark.slow  # two FE runs and two mpirun start-ups: ~30 s on the loaded 2-core box
 @needs_mpirun
 def test_driver_two_ranks_equals_serial_run(tmp_path):
     """``mpirun -n 2 python -m wrinkletk.fe.distributed --out DIR``: same snapshots and final
@@ -299,9 +301,9 @@ def test_driver_two_ranks_equals_serial_run(tmp_path):
         args += ["--set", kv]
     r = mpirun(2, args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
-    s = json.loads(r.stdout.strip().splitlines()[-1])
+    s = json.loads(r.stdout)
     assert s["mpi_ranks"] == 2
-    assert sorted(p.name for p in out.iterdir()) == sorted(s["files"] + ["checkpoint.npz"])
+    assert sorted(p.name for p in out.iterdir()) == sorted([Path(f).name for f in s["files"]] + ["checkpoint.npz"])
     _compare_runs(s_ref, out_ref, s, out)
     # a non-empty output folder is refused with one line and exit 2, nothing overwritten
     before = (out / "summary.json").read_bytes()

@@ -47,7 +47,6 @@ vector and the layout are already in place for it).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 from pathlib import Path
@@ -410,6 +409,7 @@ def main(argv=None) -> int:
         if root:
             print(f"solver error: {exc}", file=sys.stderr)
         return 1
+    summary["files"] = [str(out / f) for f in summary["files"]]
     if root and args.json:
         from . import output as fo
 
