@@ -1,0 +1,314 @@
+"""FE on PETSc under MPI: strong / weak scaling, memory per DOF, estimate of the paper's 12 M DOF run.
+
+Benchmark, not a test.  One case = one Newton-iteration's worth of work on the tangent of
+the homogeneous confined state at 0.9 x the theory eps_c (prestressed, still positive
+definite; as validation/fe_linear_solvers.py) of a graded bilayer box (3 film layers,
+substrate layers x1.3 downwards up to the in-plane spacing dx = 2 h, depth 12 h, rollers,
+mu_ratio 100), n x n columns, run under ``mpirun -n P`` with the MPI prototype
+(wrinkletk.fe.distributed: slab partition, each rank assembles its own elements with the
+Numba kernels on 1 thread, ghosted residual, distributed PETSc AIJ bs 3):
+
+    assembly (energy + residual + tangent of the rank's elements) -> Dirichlet ->
+    PETSc fill (MatSetValuesBlockedLocal ADD + assembly) -> GAMG set-up -> CG solve
+    (rtol 1e-8, rigid-body near-nullspace)
+
+Per case: phase times (max over ranks), CG iterations, the resident set size after each
+phase (VmRSS, summed over ranks; the increments give bytes per DOF of the mesh/assembler,
+the matrix, the GAMG hierarchy and the Krylov vectors) and PETSc's own count of the
+matrix memory (MatGetInfo).  The worked estimate of the paper's 12 M DOF run
+(validation/report-full/fe/scaling.md) is computed from these per-DOF figures.
+
+    .venv-petsc/bin/python validation/fe_scaling.py [--strong 48] [--weak 16 23] [--element hex8]
+        [--hex20 6] [--extra FILE.jsonl] [--out validation/report-full/fe]
+
+(the driver launches ``nice -n 10 mpirun -n P python validation/fe_scaling.py --worker ...``
+for every case; timings are wall-clock on 2 cores shared with other jobs: upper bounds, the
+load average is recorded per case).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1",
+           "OMP_NUM_THREADS": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMPI_MCA_mpi_yield_when_idle": "1"}
+
+
+def rss() -> int:
+    """Resident set size of this process in bytes (/proc/self/status VmRSS)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) * 1024
+    return 0
+
+
+# ---------------------------------------------------------------------------- worker (under mpirun)
+def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: float = 0.9,
+           warm: bool = True) -> dict:
+    """One case on all ranks (rank 0 returns the row).  ``warm``: first run the whole sequence on
+    a 2 x 2 mesh, so that Numba's JIT/cache loading and PETSc's first-use allocations are not
+    counted in the RSS increments and times of the case."""
+    if warm:
+        worker(2, element, mu_ratio, rtol, eps_fraction, warm=False)
+    from mpi4py import MPI
+
+    from wrinkletk import theory
+    from wrinkletk.fe import bcs
+    from wrinkletk.fe import elements as el
+    from wrinkletk.fe import mesh as fm
+    from wrinkletk.fe.distributed import DistributedAssembler
+    from wrinkletk.fe.model import RULE_OF
+    from wrinkletk.fe.petsc_solver import PETScSolver
+    from wrinkletk.fe.states import homogeneous_displacement
+
+    comm = MPI.COMM_WORLD
+    mem = {"start": rss()}
+    t = {}
+
+    def mark(key, t0):
+        comm.Barrier()
+        t[key] = time.perf_counter() - t0
+        mem[key] = rss()
+        return time.perf_counter()
+
+    t0 = time.perf_counter()
+    rule = el.element_rule(RULE_OF[element])
+    m = fm.box_mesh(2.0 * n, 2.0 * n, 12.0, n, n, element=element, film_layers=3, grading=1.3, max_aspect=1.0,
+                    noise=0.01, seed=0)
+    fixed = bcs.roller_dofs(m)
+    eps = eps_fraction * theory.onset(mu_ratio).eps_c
+    u = homogeneous_displacement(m, theory.homogeneous_state(eps, mu_ratio).l)
+    t0 = mark("mesh", t0)
+    asm = DistributedAssembler(m, rule, None, fixed, comm=comm)
+    asm.set_layers(mu_f=mu_ratio, eps_p=eps)
+    t0 = mark("partition", t0)
+    asm.assemble(u)
+    t0 = mark("assembly", t0)
+    bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
+    A = asm.matrix()
+    t0 = mark("dirichlet", t0)
+    s = PETScSolver(rtol=rtol, krylov="cg")
+    s.setup(A)  # fill + GAMG set-up
+    fill = s.info["setup_time"] - s.info["pc_setup_time"]
+    t["fill"], t["gamg_setup"] = fill, s.info["pc_setup_time"]
+    info = s.mat.getInfo()
+    mat_bytes = 12.0 * info["nz_allocated"] + 8.0 * 3 * asm.layout.n_owned  # values + column ids + row pointers
+    t0 = mark("setup", t0)
+    # a second fill with the same pattern: the per-Newton-iteration cost of the refill
+    ts = time.perf_counter()
+    s._fill(A.data)
+    comm.Barrier()
+    t["refill"] = time.perf_counter() - ts
+    b = np.random.default_rng(1).standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    t0 = time.perf_counter()
+    x = s.solve(b)
+    t0 = mark("solve", t0)
+    r = A @ x - b
+    h = s.hierarchy_info()
+    local = {"t": t, "mem": mem, "mat_bytes": mat_bytes, "owned_dof": 3 * asm.layout.n_owned,
+             "local_elements": int(asm.elements.size)}
+    allr = comm.gather(local, root=0)
+    if comm.Get_rank() != 0:
+        return {}
+    keys = list(t)
+    out = {"element": element, "n": n, "ranks": comm.Get_size(), "dof": asm.n_dof, "elements": m.n_elements,
+           "iterations": s.info["iterations"], "residual": float(np.linalg.norm(r) / np.linalg.norm(b)),
+           "levels": h["levels"], "operator_complexity": round(h["operator_complexity"], 3),
+           "load": round(os.getloadavg()[0], 1)}
+    for k in keys:
+        out[f"t_{k}"] = round(max(a["t"][k] for a in allr), 3)
+    out["t_solve_per_it"] = round(out["t_solve"] / max(1, out["iterations"]), 4)
+    stages = ["start", "mesh", "partition", "assembly", "dirichlet", "setup", "solve"]
+    for k in stages:
+        out[f"rss_{k}"] = int(sum(a["mem"][k] for a in allr))
+    out["mat_bytes"] = int(sum(a["mat_bytes"] for a in allr))
+    out["owned_dof"] = [a["owned_dof"] for a in allr]
+    out["local_elements"] = [a["local_elements"] for a in allr]
+    return out
+
+
+# ---------------------------------------------------------------------------- driver
+def run_case(python: str, n: int, ranks: int, element: str, mu: float, rtol: float, eps_fraction: float,
+             timeout: float) -> dict:
+    mpirun = shutil.which("mpirun")
+    cmd = ["nice", "-n", "10", mpirun, "-n", str(ranks), python, str(Path(__file__).resolve()), "--worker",
+           "--n", str(n), "--element", element, "--mu", str(mu), "--rtol", str(rtol), "--eps-fraction", str(eps_fraction)]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, **MPI_ENV), timeout=timeout)
+    if r.returncode != 0:
+        raise RuntimeError(f"case n={n} ranks={ranks} failed:\n{r.stderr[-3000:]}")
+    row = json.loads(r.stdout.strip().splitlines()[-1])
+    row["t_wall"] = round(time.perf_counter() - t0, 1)
+    return row
+
+
+def per_dof(row: dict) -> dict:
+    """Bytes per DOF of each phase from the RSS increments (summed over ranks)."""
+    d = row["dof"]
+    return {"mesh": (row["rss_mesh"] - row["rss_start"]) / d,
+            "assembler": (row["rss_assembly"] - row["rss_mesh"]) / d,
+            "matrix+gamg": (row["rss_setup"] - row["rss_dirichlet"]) / d,
+            "matrix_petsc": row["mat_bytes"] / d,
+            "krylov": (row["rss_solve"] - row["rss_setup"]) / d,
+            "total": (row["rss_solve"] - row["rss_start"]) / d}
+
+
+REPLICATED_VECTOR_BYTES = 20 * 8  # Newton / load-stepping vectors of the prototype, replicated: ~20 x n_dof doubles
+
+
+def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 * 2**30,
+             newton_iterations: int = 400) -> list[str]:
+    """Worked estimate of a run at ``target_dof`` from the measured per-DOF costs (largest 1-rank case).
+
+    Memory per rank = distributed bytes/DOF (assembler + matrix + GAMG + Krylov) x dof / ranks
+    + replicated bytes/DOF (mesh increment + REPLICATED_VECTOR_BYTES) x dof; nodes of
+    ``node_bytes`` at 80 % use.  CG iterations extrapolated as its ~ dof^a (log-log fit of the
+    1-rank cases); one Newton iteration = (assembly + refill + GAMG set-up) + its x (time per CG
+    iteration), all per DOF x dof / ranks (perfect strong scaling: an optimistic bound)."""
+    out = []
+    for element in sorted({r["element"] for r in rows}):
+        rs = [r for r in rows if r["element"] == element and r["ranks"] == 1]
+        if not rs:
+            continue
+        big = max(rs, key=lambda r: r["dof"])
+        pdof = per_dof(big)
+        pts = sorted({(r["dof"], r["iterations"]) for r in rs})
+        a = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) if len(pts) >= 2 else 0.0
+        its = big["iterations"] * (target_dof / big["dof"]) ** a
+        dist_b = max(pdof["assembler"], 0) + max(pdof["matrix+gamg"], 0) + max(pdof["krylov"], 0)
+        repl_b = max(pdof["mesh"], 0) + REPLICATED_VECTOR_BYTES
+        t_it = big["t_solve_per_it"] / big["dof"]
+        t_fix = (big["t_assembly"] + big["t_refill"] + big["t_gamg_setup"]) / big["dof"]
+        for ranks in (16, 64, 256, 1024):
+            per_rank = dist_b * target_dof / ranks + repl_b * target_dof
+            total = per_rank * ranks
+            nodes = int(np.ceil(total / (0.8 * node_bytes)))
+            newton_s = (t_fix + its * t_it) * target_dof / ranks
+            out.append(f"| {element} | {ranks} | {nodes} | {total / 2**30:.0f} | {per_rank / 2**30:.2f} | "
+                       f"{its:.0f} | {newton_s:.0f} | {newton_s * newton_iterations / 3600:.1f} |")
+        out.append(f"| {element} | from {big['dof']} DOF, 1 rank: distributed {dist_b:.0f} B/DOF, replicated "
+                   f"{repl_b:.0f} B/DOF, its ~ dof^{a:.2f}, {t_it * 1e9:.0f} ns per CG iteration and DOF | | | | | | |")
+    return out
+
+
+def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
+    from wrinkletk.fe.output import atomic_write_text, write_csv
+
+    out.mkdir(parents=True, exist_ok=True)
+    flat = [{k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()} for r in rows]
+    write_csv(out / "scaling.csv", flat)
+    cols = ["element", "n", "ranks", "dof", "iterations", "t_assembly", "t_refill", "t_gamg_setup", "t_solve",
+            "t_solve_per_it", "levels", "operator_complexity", "load"]
+    md = ["# FE on PETSc under MPI: scaling and memory", "",
+          "Tangent of the homogeneous confined state at 0.9 eps_c, mu_ratio 100, graded bilayer (3 film layers,",
+          "dx = 2 h, depth 12 h, rollers); MPI prototype `wrinkletk.fe.distributed` (slab partition, per-rank",
+          "Numba assembly on 1 thread, ghosted residual, PETSc 3.18 AIJ bs 3, CG + GAMG with rigid-body modes,",
+          "rtol 1e-8). Times in s, max over ranks, wall-clock on a 2-core machine shared with other sessions",
+          "(`load` = 1-min load average at the end of the case): upper bounds, and at load > 2 the 2-rank",
+          "times are not a measure of parallel efficiency.",
+          "Command: `/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`.", "",
+          "## Cases", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    md += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows]
+    md += ["", "## Strong scaling (same mesh, 1 -> 2 ranks)", "",
+           "| element | dof | phase | 1 rank | 2 ranks | speed-up |", "|---|---|---|---|---|---|"]
+    for r1 in rows:
+        r2 = [r for r in rows if r["element"] == r1["element"] and r["n"] == r1["n"] and r["ranks"] == 2]
+        if r1["ranks"] != 1 or not r2:
+            continue
+        r2 = r2[0]
+        for ph in ("assembly", "refill", "gamg_setup", "solve", "solve_per_it"):
+            a, b = r1[f"t_{ph}"], r2[f"t_{ph}"]
+            md.append(f"| {r1['element']} | {r1['dof']} | {ph} | {a} | {b} | {a / b if b else float('nan'):.2f} |")
+        md.append(f"| {r1['element']} | {r1['dof']} | CG iterations | {r1['iterations']} | {r2['iterations']} | |")
+    md += ["", "## Weak scaling (CG iterations vs size and ranks)", "",
+           "| element | dof | ranks | dof per rank | iterations |", "|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["element"], r["dof"], r["ranks"])):
+        md.append(f"| {r['element']} | {r['dof']} | {r['ranks']} | {r['dof'] // r['ranks']} | {r['iterations']} |")
+    md += ["", "## Memory per DOF (RSS increments, summed over ranks)", "",
+           "| element | dof | ranks | mesh + replicated fields | assembler (elements, pattern, scatter) | "
+           "PETSc matrix + GAMG | of which matrix (MatGetInfo nz x 12 B) | Krylov vectors + solve | total |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        p = per_dof(r)
+        md.append(f"| {r['element']} | {r['dof']} | {r['ranks']} | {p['mesh']:.0f} | {p['assembler']:.0f} | "
+                  f"{p['matrix+gamg']:.0f} | {p['matrix_petsc']:.0f} | {p['krylov']:.0f} | {p['total']:.0f} |")
+    md += ["", "## Estimate of the paper's run (12 M DOF)", "",
+           "From the largest 1-rank case of each element: distributed bytes/DOF (assembler + matrix + GAMG +",
+           "Krylov) divided over the ranks, plus the replicated part (mesh RSS increment + 20 Newton vectors",
+           "of 8 B/DOF: every rank holds all of it in this prototype); CG iterations extrapolated with the",
+           "measured growth its ~ dof^a;",
+           "time of one Newton iteration = (assembly + refill + GAMG set-up + its x time per iteration) per DOF",
+           "x 12 M / ranks, assuming perfect strong scaling (an optimistic bound: the 2-rank figures above",
+           "say how far from it this machine is); run = 400 Newton iterations (~60 increments x ~6, the",
+           "order of our Fig. 4 runs). Node = 24 GiB, 80 % usable.", "",
+           "| element | ranks | 24 GiB nodes | memory in all (GiB) | per rank (GiB) | CG its | "
+           "Newton iteration (s) | run (h) |", "|---|---|---|---|---|---|---|---|"]
+    md += estimate(rows)
+    atomic_write_text(out / "scaling.md", "\n".join(md) + "\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--n", type=int, default=8, help=argparse.SUPPRESS)
+    ap.add_argument("--element", default="hex8", choices=["hex8", "hex20"])
+    ap.add_argument("--mu", type=float, default=100.0)
+    ap.add_argument("--rtol", type=float, default=1e-8)
+    ap.add_argument("--eps-fraction", type=float, default=0.9, help="load as a fraction of the theory eps_c")
+    ap.add_argument("--strong", type=int, nargs="*", default=[48], help="n of the strong-scaling meshes (1 and 2 ranks)")
+    ap.add_argument("--weak", type=int, nargs="*", default=[16, 23], help="n of the weak-scaling pair (1 rank, 2 ranks)")
+    ap.add_argument("--sizes", type=int, nargs="*", default=[8, 16, 32], help="1-rank sizes for the iteration growth")
+    ap.add_argument("--hex20", type=int, nargs="*", default=[6, 10], help="hex20 1-rank sizes (and 2 ranks on the last)")
+    ap.add_argument("--timeout", type=float, default=1800.0)
+    ap.add_argument("--extra", help="JSON lines of cases run before (the --worker output, one per line) to include")
+    ap.add_argument("--report-only", action="store_true", help="rebuild the report from --rows (JSON lines)")
+    ap.add_argument("--rows", help="with --report-only: JSON lines of all cases")
+    ap.add_argument("--out", default=str(HERE / "report-full" / "fe"))
+    a = ap.parse_args(argv)
+    if a.worker:
+        res = worker(a.n, a.element, a.mu, a.rtol, a.eps_fraction)
+        if res:
+            print(json.dumps(res))
+        return 0
+    argv = sys.argv[1:] if argv is None else argv
+    py = sys.executable
+    cases = [(n, 1, a.element) for n in a.sizes]
+    if len(a.weak) == 2:
+        cases += [(a.weak[0], 1, a.element), (a.weak[1], 2, a.element)]
+    for n in a.strong:
+        cases += [(n, 1, a.element), (n, 2, a.element)]
+    cases += [(n, 1, "hex20") for n in a.hex20]
+    if a.hex20:
+        cases.append((a.hex20[-1], 2, "hex20"))
+    rows, seen = [], set()
+    if a.report_only:
+        rows = [json.loads(x) for x in Path(a.rows).read_text().splitlines() if x.strip()]
+        cases = []
+    if a.extra:
+        rows += [json.loads(x) for x in Path(a.extra).read_text().splitlines() if x.strip()]
+    if a.report_only:
+        write_report(rows, Path(a.out), argv)
+    for n, p, e in cases:
+        if (n, p, e) in seen:
+            continue
+        seen.add((n, p, e))
+        row = run_case(py, n, p, e, a.mu, a.rtol, a.eps_fraction, a.timeout)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        write_report(rows, Path(a.out), argv)  # partial report after every case
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
