@@ -310,3 +310,28 @@ def test_driver_two_ranks_equals_serial_run(tmp_path):
     r = mpirun(2, args, cwd=tmp_path)
     assert r.returncode == 2 and "folder is not empty" in r.stderr
     assert (out / "summary.json").read_bytes() == before
+
+
+def test_distributed_memory_estimate_splits_the_matrix_not_the_vectors():
+    from wrinkletk.fe.distributed import REPLICATED_VECTOR_BYTES, distributed_memory_estimate
+    from wrinkletk.fe.model import memory_estimate
+
+    serial = memory_estimate(100_000, 20_000, 20, "petsc", True)
+    one = distributed_memory_estimate(serial, 300_000, 1, 1)
+    four = distributed_memory_estimate(serial, 300_000, 4, 4)
+    assert one["per_rank"] == serial["tangent"] + serial["mass"] + serial["scatter"] + serial["solver"] \
+        + serial["mesh_fields"] + REPLICATED_VECTOR_BYTES * 300_000
+    assert four["replicated_per_rank"] == one["replicated_per_rank"]
+    assert four["per_rank"] - four["replicated_per_rank"] == pytest.approx(one["distributed"] / 4, abs=1)
+    assert four["total"] == 4 * four["per_rank"] > one["total"]  # 4 ranks on one host need more in all
+
+
+def test_distributed_model_refuses_a_scene_that_does_not_fit():
+    from wrinkletk.errors import InputError
+    from wrinkletk.fe.distributed import DistributedFEModel
+    from wrinkletk.scene import Scene
+
+    m = DistributedFEModel(Scene.default().with_overrides(["geometry.Lx=4000.0", "geometry.Ly=4000.0"]),
+                           progress=lambda msg: None)
+    with pytest.raises(InputError, match="GiB"):
+        m.check_memory()

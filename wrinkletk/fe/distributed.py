@@ -284,6 +284,22 @@ class DistributedOperator:
         return a.allreduce(A @ np.asarray(x, dtype=np.float64))
 
 
+# ---------------------------------------------------------------------------- memory
+REPLICATED_VECTOR_BYTES = 20 * 8  # per DOF: ~20 Newton / load-stepping vectors of n_dof doubles on every rank
+
+
+def distributed_memory_estimate(serial: dict, n_dof: int, ranks: int, ranks_here: int) -> dict:
+    """Peak bytes of one rank and of the ranks sharing this host, from the serial estimate
+    (:func:`.model.memory_estimate`, same parts): tangent, mass, scatter map and solver are
+    divided over the ranks; the mesh and fields, plus the replicated Newton vectors
+    (REPLICATED_VECTOR_BYTES per DOF), are held by every rank."""
+    dist = sum(serial.get(k, 0) for k in ("tangent", "mass", "scatter", "solver"))
+    repl = serial.get("mesh_fields", 0) + REPLICATED_VECTOR_BYTES * n_dof
+    per_rank = int(dist / ranks + repl)
+    return {"distributed": int(dist), "replicated_per_rank": int(repl), "per_rank": per_rank,
+            "ranks": ranks, "ranks_here": ranks_here, "total": per_rank * ranks_here}
+
+
 # ---------------------------------------------------------------------------- model
 def _fe_model_class():
     from .model import FEModel, memory_estimate
@@ -305,10 +321,14 @@ def _fe_model_class():
                 raise InputError("fe.inertia = true needs the direct solver: not available under MPI")
             self.solver_kind = "petsc"
             self.solver_options = dict(solver_options or {})
-            self.memory = memory_estimate(self.size["nodes"], self.size["elements"], self.size["npe"],
-                                          "petsc", scene.fe.stabilize > 0)
             from .model import available_memory
 
+            serial = memory_estimate(self.size["nodes"], self.size["elements"], self.size["npe"], "petsc",
+                                     scene.fe.stabilize > 0)
+            here = self.comm.Split_type(MPI.COMM_TYPE_SHARED)  # the ranks on this host share its memory
+            self.memory = distributed_memory_estimate(serial, 3 * self.size["nodes"], self.comm.Get_size(),
+                                                      here.Get_size())
+            here.Free()
             self.memory["available"] = available_memory()
 
         def build(self) -> None:
