@@ -4,8 +4,17 @@ Gathers the paper's scenes and results (PHYSICS.md Sec. 2), the exact onset in b
 (``wrinkletk.reduced.onset.onset``; the paper states no onset value, so the conventions are judged by
 whether the paper's wrinkled states lie above the onset), and the reduced model's outcomes from the
 full-size runs in validation/report-full/reduced/**/summary.json (``wrinkletk validate --full``; a
-missing run is said so, never filled in). FE: not at paper size on this machine (see fe_onset for the
-cross-check that exists). Writes paper_table.md and paper_table.csv into --out.
+missing run is said so, never filled in). FE column: the paper's states at the size this machine
+allows (12 M DOF in the paper; here Hex20 boxes of ~25-30k DOF with the direct solver): a periodic
+box 2 x 2.31 theory wavelengths (the smallest that holds a hexagonal lattice, 4 cells), depth 1
+wavelength, 6 Hex20 per wavelength, the box of ``validation/cross_models.py`` (same code): Fig. 3c
+from its mu 10 run (report/cross/fe_mu10, snapshot at 1.05 eps_c = 0.0804), Fig. 4a/4b from a mu 5
+run with snapshots at 0.13 and 0.17 (``--fe-run`` runs it, cached in {out}/fe_fig4/); the FE onset
+(``wrinkletk.fe.onset.fe_onset``, periodic plane-strain strips, Hex20, 10 elements per wavelength,
+depth 3 wavelengths; cached in {out}/fe_onset.csv) next to the exact one.  Fig. 3a/3b (mu 1000 /
+100 labyrinths need tens of wavelengths) and Fig. 5 (sequential loading needs a roller box large
+enough for defects) are not run in FE: said so in the table.  Writes paper_table.md and
+paper_table.csv into --out.
 
 Acceptance (exit 1 on failure): the exact onset is finite for every row, the convention verdict is
 computed from it (the paper's Fig. 4a and Fig. 5 hexagons at eps_p 0.13 / 0.08 must lie above eps_c in
@@ -23,12 +32,18 @@ import json
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 from wrinkletk.reduced import onset as onset_link
 
 HERE = Path(__file__).resolve().parent
 FULL = HERE / "report-full" / "reduced"
+CROSS = HERE / "report" / "cross"
+FE_ONSET_MU = (5.0, 10.0, 100.0, 1000.0)
+
+# FE source per row: (cache folder relative to --out or CROSS, eps_p the snapshot is taken nearest to)
+FE_ROWS = {"Fig. 3c": ("cross:fe_mu10", 0.08), "Fig. 4a": ("out:fe_fig4", 0.13), "Fig. 4b": ("out:fe_fig4", 0.17)}
 
 # scene, mu, size, paper's eps_p, paper's result, reduced summary (relative to FULL), snapshot index
 ROWS = [
@@ -70,6 +85,18 @@ VERDICT = {
 }
 
 
+def fe_verdict(scene, fe) -> str:
+    """What the small FE box says about the paper's state (4 cells: the label is about the cell shape)."""
+    if fe["pattern"] == "flat" or not fe.get("amplitude_rms", 0) > 0.05:
+        return f"MISMATCH: flat (rms {fe.get('amplitude_rms', 0):.3g} h)"
+    if scene in ("Fig. 3c", "Fig. 4a"):
+        return "match (hexagons)" if fe["pattern"] == "hexagons" else f"MISMATCH: {fe['pattern']}"
+    if scene == "Fig. 4b":
+        return ("partial: hexagons persist in a 4-cell box (no room for a segmented labyrinth)"
+                if fe["pattern"] == "hexagons" else f"{fe['pattern']} (paper: segmented labyrinth)")
+    return fe["pattern"]
+
+
 def snapshot_of(summary, which):
     snaps = summary["snapshots"]
     if isinstance(which, float):
@@ -77,15 +104,84 @@ def snapshot_of(summary, which):
     return snaps[which]
 
 
+def fe_onsets(out: Path, run: bool) -> dict:
+    """FE onset (strips, Hex20, 10 el./wavelength) per mu_ratio: cached in out/fe_onset.csv, computed if
+    missing and ``run``; {mu: row}."""
+    path = out / "fe_onset.csv"
+    have = {}
+    if path.is_file():
+        with open(path) as fh:
+            for r in csv.DictReader(fh):
+                have[float(r["mu_ratio"])] = {k: float(v) for k, v in r.items()}
+    missing = [mu for mu in FE_ONSET_MU if mu not in have]
+    if missing and run:
+        from wrinkletk.fe.onset import fe_onset
+
+        for mu in missing:
+            t0 = time.perf_counter()
+            d = fe_onset(mu, elements_per_wavelength=10, depth_wavelengths=3.0, rule="hex20", film_layers=3)
+            have[mu] = dict(mu_ratio=mu, eps_c_fe=d["eps_c_fe"], eps_c_theory=d["eps_c_theory"],
+                            wavelength_fe=d["wavelength_fe"], wavelength_theory=d["wavelength_theory"],
+                            seconds=time.perf_counter() - t0)
+        with open(path, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(next(iter(have.values()))))
+            w.writeheader()
+            for mu in sorted(have):
+                w.writerow(have[mu])
+    return have
+
+
+def fe_fig4(out: Path, run: bool):
+    """The mu 5 FE box run with snapshots at the paper's 0.13 and 0.17 (cached in out/fe_fig4)."""
+    sys.path.insert(0, str(HERE))
+    import cross_models as cm
+
+    base_ec = onset_link.onset(5.0, 20.0, math.inf, "expanded")[0]
+    sc, ec, lam = cm.box_scene(5.0, factors=(0.13 / base_ec, 0.17 / base_ec))
+    sc = sc.with_overrides(["loading.eps_p=[0.13, 0.17]"])
+    folder = out / "fe_fig4"
+    p = folder / "summary.json"
+    if p.is_file():
+        s = json.loads(p.read_text())
+        if s.get("scene") == json.loads(json.dumps(sc.to_dict())):
+            return s
+    if not run:
+        return None
+    return cm.fe_run(sc, folder, True, lambda m: print(m, file=sys.stderr, flush=True))
+
+
+def fe_entry(row_scene, out: Path, fig4, cross: Path = CROSS) -> tuple[dict | None, Path | None]:
+    src = FE_ROWS.get(row_scene)
+    if src is None:
+        return None, None
+    where, eps = src
+    kind, name = where.split(":")
+    if kind == "cross":
+        p = cross / name / "summary.json"
+        summ = json.loads(p.read_text()) if p.is_file() else None
+        folder = p.parent
+    else:
+        summ, folder = fig4, out / name
+    if not summ:
+        return None, None
+    snap = min(summ["snapshots"], key=lambda s: abs(s["eps_p"] - eps))
+    return {**snap, "mesh": summ["mesh"], "runtime_s": summ["runtime_s"], "Lx": summ["scene"]["geometry"]["Lx"],
+            "Ly": summ["scene"]["geometry"]["Ly"]}, folder
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report/paper")
     ap.add_argument("--runs", default=str(FULL), help="folder of the full-size reduced runs")
+    ap.add_argument("--fe-run", action="store_true", help="run the FE results that are not cached (else: said so)")
+    ap.add_argument("--cross", default=str(CROSS), help="folder of validation/cross_models.py (its fe_mu10 run: Fig. 3c)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     runs = Path(a.runs)
     bad, rows = [], []
+    fe_on = fe_onsets(out, a.fe_run)
+    fig4 = fe_fig4(out, a.fe_run)
     for r in ROWS:
         mu = r["mu"] or 10.0
         on = {ep: onset_link.onset(mu, 20.0, math.inf, ep) for ep in ("reference", "expanded")}
@@ -123,6 +219,21 @@ def main(argv=None) -> int:
                            "`wrinkletk validate --full --only reduced_paper`")
             if eps:
                 row.update(eps_over_c_reference=eps / on["reference"][0], eps_over_c_expanded=eps / on["expanded"][0])
+        fe, folder = fe_entry(r["scene"], out, fig4, Path(a.cross))
+        if fe:
+            row.update(fe_eps_p=fe["eps_p"], fe_pattern=fe["pattern"], fe_counts=" ".join(
+                f"{n}:{c}" for n, c in (fe.get("counts") or {}).items() if c), fe_defects=fe.get("defects"),
+                fe_wavelength=fe.get("wavelength"), fe_rms=fe.get("amplitude_rms"),
+                fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} h, {fe['mesh']['dof']} DOF",
+                fe_static=fe.get("static"),
+                fe_field=os.path.relpath(folder / fe["field"], out) if fe.get("field") else "")
+            row["fe_verdict"] = fe_verdict(r["scene"], fe)
+        else:
+            row["fe_verdict"] = ("not run: " + ("needs tens of wavelengths (labyrinths); beyond the direct solver"
+                                                if r["scene"].startswith("Fig. 3") else
+                                                "sequential loading needs a roller box large enough for defects"
+                                                if r["scene"].startswith("Fig. 5") else
+                                                "no cached FE result; run with --fe-run"))
         rows.append(row)
     # convention verdict: the paper's hexagons at eps_p 0.13 (mu 5) and 0.08 (mu 10, assumed) must be wrinkled
     conv = {}
@@ -132,7 +243,8 @@ def main(argv=None) -> int:
     reproducing = [ep for ep, ok in conv.items() if ok]
     keys = ["scene", "mu_ratio", "size", "eps_p", "paper", "eps_c_reference", "eps_c_expanded", "eps_over_c_reference",
             "eps_over_c_expanded", "wavelength_expanded", "L", "energy_per", "pattern", "counts", "defects",
-            "wavelength", "verdict", "why", "png"]
+            "wavelength", "verdict", "why", "png", "fe_eps_p", "fe_size",
+            "fe_pattern", "fe_counts", "fe_defects", "fe_wavelength", "fe_rms", "fe_static", "fe_verdict", "fe_field"]
     with open(out / "paper_table.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -146,8 +258,8 @@ def main(argv=None) -> int:
          "Paper: results as described in its Section 3 (PHYSICS.md Sec. 2; the paper gives no onset value). "
          "Exact onset: `wrinkletk.reduced.onset.onset`, K/mu = 20, half-space. Reduced: full-size runs of "
          "`validation/reduced_paper.py` (report-full, energy per expanded volume, exact-onset linear part, cubic "
-         "term C3 from theory). FE: not at paper size on this machine (12 M DOF in the paper; the FE onset is "
-         "checked against theory in `fe_onset`); an FE column is still open.", "",
+         "term C3 from theory). FE: at the size this machine allows (the FE table below; the paper's mesh had 12 M "
+         "DOF).", "",
          "| scene | mu_f/mu_s | size (h) | eps_p | eps_p/eps_c reference / expanded | paper | reduced model | "
          "counts 4:5:6:7:8, defects | wavelength (theory) | verdict | picture |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -159,6 +271,35 @@ def main(argv=None) -> int:
                  f"{row['paper']} | {row.get('pattern', '-')} | {row.get('counts', '-')}, {row.get('defects', '-')} | "
                  f"{f(row.get('wavelength'))} ({row['wavelength_expanded']:.3g}) | **{row['verdict']}**"
                  f"{': ' + row['why'] if row.get('why') else ''} | {pic} |")
+    L += ["", "## FE column (small periodic boxes; the size this machine allows)", "",
+          "Box: 2 x 2.31 theory wavelengths (4 hexagonal cells), depth 1 wavelength, 6 Hex20 elements per wavelength, "
+          "3 through the film, direct solver, 1 % h permanent top-surface noise (`validation/cross_models.py` builds "
+          "it). A 4-cell box can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or "
+          "their segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
+          "| scene | mu_f/mu_s | FE eps_p | FE box, DOF | FE pattern | counts | defects | wavelength | rms (h) | "
+          "static | verdict | field |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        if "fe_pattern" in row:
+            L.append(f"| {row['scene']} | {row['mu_ratio']} | {row['fe_eps_p']:.4g} | {row['fe_size']} | "
+                     f"{row['fe_pattern']} | {row['fe_counts']} | {row['fe_defects']} | {f(row['fe_wavelength'])} | "
+                     f"{f(row['fe_rms'], 3)} | {row['fe_static']} | **{row['fe_verdict']}** | {row['fe_field']} |")
+        else:
+            L.append(f"| {row['scene']} | {row['mu_ratio']} | - | - | - | - | - | - | - | - | {row['fe_verdict']} | |")
+    L += ["", "Onset (the paper gives no value): FE (periodic plane-strain strips, Hex20, 10 elements per wavelength, "
+          "3 film layers, depth 3 wavelengths, roller bottom; `wrinkletk.fe.onset.fe_onset`, cached in "
+          "`fe_onset.csv`) against the exact theory at the same depth, energy per expanded volume, K/mu = 20.", "",
+          "| mu_f/mu_s | eps_c FE | eps_c exact | rel. diff. | wavelength FE (h) | exact | rel. diff. |",
+          "|---|---|---|---|---|---|---|"]
+    for mu in FE_ONSET_MU:
+        o = fe_on.get(mu)
+        if o is None:
+            L.append(f"| {mu:g} | not run (`--fe-run`) | | | | | |")
+            continue
+        L.append(f"| {mu:g} | {o['eps_c_fe']:.5g} | {o['eps_c_theory']:.5g} | {o['eps_c_fe'] / o['eps_c_theory'] - 1:+.2e} "
+                 f"| {o['wavelength_fe']:.4g} | {o['wavelength_theory']:.4g} | "
+                 f"{o['wavelength_fe'] / o['wavelength_theory'] - 1:+.2e} |")
+        if not (math.isfinite(o["eps_c_fe"]) and abs(o["eps_c_fe"] / o["eps_c_theory"] - 1) < 0.02):
+            bad.append(f"FE onset at mu {mu:g}: {o['eps_c_fe']} vs exact {o['eps_c_theory']} (>= 2 %)")
     L += ["", "## Which energy convention reproduces the paper's eps_p", "",
           f"Exact onset at mu 5: reference {onset_link.onset(5, 20, math.inf, 'reference')[0]:.4f}, expanded "
           f"{onset_link.onset(5, 20, math.inf, 'expanded')[0]:.4f}; at mu 10: reference "
@@ -183,8 +324,10 @@ def main(argv=None) -> int:
           "number for number; the qualitative result (sequential heals, one-step leaves many 5-7 pairs) matches.",
           "- The defect counts are on periodic domains (5 and 7 counts equal by topology); the paper's roller "
           "domains need not balance.",
-          "- No FE column yet: a paper-size FE run is beyond this machine; a reduced-size FE comparison is issue 6 "
-          "item 3."]
+          "- FE: only the cell shape of the paper's near-onset states can be checked on a 4-cell box (Figs. 3c, 4a); "
+          "defect counts, labyrinths (Figs. 3a, 3b), the segmented labyrinth of Fig. 4b and the Fig. 5 contrast need "
+          "boxes of tens of wavelengths, beyond the direct solver here (the iterative path past onset is open, "
+          "issue 5). Reduced vs FE on the same small box: `report/cross/cross_models.md`."]
     (out / "paper_table.md").write_text("\n".join(L) + "\n")
     if "expanded" not in reproducing or "reference" in reproducing:
         bad.append(f"convention verdict changed: consistent conventions {reproducing} (expected only 'expanded'); "

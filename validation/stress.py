@@ -15,6 +15,15 @@ where the case caps it) or a clean InputError/SolverError with a message; never 
     within 10 % (box-quantised) up to 2 eps_c (deeper, the wavelength is reported, not asserted: period
     doubling and localisation are expected there, paper Fig. 4), converged (steady) unless the case caps
     the steps; a clean InputError where eps_p leaves the allowed range.
+FE model (``wrinkletk.fe.model.FEModel``, direct solver): small scenes, a periodic plane-strain strip
+(Lx = 2 lambda_c, two elements across y, Hex20 at 6 elements per wavelength, depth 1 lambda_c; 2-4k DOF)
+or, for the sequential protocol, the same strip on rollers: mu_ratio 1.5..1e4, K/mu 5..1000, noise
+1e-4..0.1 h, deep post-buckling (3 and 5 eps_c), sequential stretch 0.2-0.5, extreme increments
+(fe.max_increment 0.01 and 10 x eps_c), no / maximal viscous stabilisation, Newton rtol 1e-12.  Per case:
+either a run whose every snapshot is a static equilibrium with finite fields on disk (loaded through
+``load_field``), finite energies and the expected state (wrinkled above onset, rms > 0.05 h, at the
+theory wavelength within 10 % up to 2 eps_c), or a clean InputError/SolverError with its message; the
+wall time is recorded.
 Writes stress.md and stress.csv into --out.
 
     .venv/bin/python validation/stress.py --out validation/report/stress [--full]
@@ -32,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wrinkletk import theory
 from wrinkletk.analysis import load_field
 from wrinkletk.errors import InputError, SolverError
 from wrinkletk.reduced import onset as onset_link
@@ -208,6 +218,105 @@ def run_reduced(c, tmp: Path):
                seconds=round(time.perf_counter() - t0, 1))
     return row
 
+def fe_case(name, mu, factor, *, K=20.0, noise=0.01, extra=(), expect="wrinkled", boundary="periodic", quick=False):
+    return dict(name=name, mu=mu, factor=factor, K=K, noise=noise, extra=list(extra), expect=expect,
+                boundary=boundary, quick=quick)
+
+
+def fe_cases(full: bool):
+    C = [
+        fe_case("FE mu_ratio 1.5", 1.5, 1.3),
+        fe_case("FE mu_ratio 100", 100, 1.3),
+        fe_case("FE mu_ratio 1000", 1000, 1.3),
+        fe_case("FE mu_ratio 1e4", 1e4, 1.3),
+        fe_case("FE K/mu 5", 10, 1.3, K=5.0),
+        fe_case("FE K/mu 1000", 10, 1.3, K=1000.0),
+        fe_case("FE noise 1e-4 h", 10, 1.3, noise=1e-4),
+        fe_case("FE noise 0.1 h", 10, 1.3, noise=0.1, quick=True),
+        fe_case("FE below onset (0.9 eps_c)", 10, 0.9, expect="flat"),
+        fe_case("FE deep post-buckling 3 eps_c", 10, 3.0),
+        fe_case("FE deep post-buckling 5 eps_c", 10, 5.0),
+        fe_case("FE sequential stretch_y 0.2", 10, 1.5, boundary="rollers",
+                extra=["loading.protocol='sequential'", "loading.stretch_y=0.2"]),
+        fe_case("FE sequential stretch_y 0.5", 10, 1.5, boundary="rollers",
+                extra=["loading.protocol='sequential'", "loading.stretch_y=0.5"]),
+        fe_case("FE max_increment 0.01 eps_c", 10, 1.3, extra=["fe.max_increment=0.01"]),
+        fe_case("FE max_increment 10 eps_c", 10, 1.3, extra=["fe.max_increment=10.0"], quick=True),
+        fe_case("FE no stabilisation", 10, 1.3, extra=["fe.stabilize=0.0"], expect="any"),
+        fe_case("FE stabilisation 0.1", 10, 1.3, extra=["fe.stabilize=0.1"]),
+        fe_case("FE rtol 1e-12", 10, 1.3, extra=["fe.rtol=1e-12"], expect="any"),
+        fe_case("FE 3 eps_c mu 1.5 reference (eps_p > 1)", 1.5, 3.0,
+                extra=["material.energy_per='reference'"], expect="error", quick=True),
+    ]
+    return C if full else [c for c in C if c["quick"]]
+
+
+def run_fe(c, tmp: Path):
+    """One FE stress case on a small strip; the row of the table."""
+    from wrinkletk.fe.model import FEModel
+
+    t0 = time.perf_counter()
+    ep = "reference" if any("reference" in e for e in c["extra"]) else "expanded"
+    base = Scene.default().with_overrides([f"material.mu_ratio={c['mu']}", f"material.K_over_mu={c['K']}",
+                                           f"material.energy_per='{ep}'"])
+    lam0 = theory.onset_for_scene(base).wavelength
+    base = base.with_overrides([f"geometry.depth={lam0}"])
+    on = theory.onset_for_scene(base)
+    eps = c["factor"] * on.eps_c
+    row = dict(kind="fe", case=c["name"], energy_per=ep, K_over_mu=c["K"], mu_ratio=c["mu"], eps_c=on.eps_c,
+               wavelength=on.wavelength, eps_p=eps, noise=c["noise"], box=f"2 x {2 / 6:.3g} lambda strip, {c['boundary']}",
+               ppw=6.0, extra=" ".join(c["extra"]))
+    notes, ok = [], True
+    try:
+        sc = base.with_overrides([
+            f"geometry.Lx={2 * on.wavelength}", f"geometry.Ly={2 * on.wavelength / 6}", "fe.element='hex20'",
+            "fe.elements_per_wavelength=6", f"fe.boundary='{c['boundary']}'", "fe.grading=1.5", "fe.max_aspect=3.0",
+            "fe.solver='direct'", f"loading.eps_p=[{eps}]", f"imperfection.amplitude={c['noise']}",
+            "output.plots=false", *[e for e in c["extra"] if "energy_per" not in e]])
+        s = FEModel(sc, progress=lambda m: None).run(tmp)
+    except (InputError, SolverError) as exc:
+        ok = c["expect"] in ("error", "any")
+        row.update(outcome=f"clean {type(exc).__name__}", message=str(exc).splitlines()[0][:200], ok=ok,
+                   note="" if ok else f"expected {c['expect']}, got {type(exc).__name__}",
+                   seconds=round(time.perf_counter() - t0, 1))
+        return row
+    if c["expect"] == "error":
+        ok = False
+        notes.append("expected a clean error, the run went through")
+    snaps = s["snapshots"]
+    for sn in snaps:
+        with np.load(tmp / sn["field"]) as z:  # a strip has too few y points for load_field's grid checks
+            if not all(np.all(np.isfinite(z[k])) for k in ("x", "y", "w")):
+                ok = False
+                notes.append(f"field {sn['field']}: non-finite values")
+        if not math.isfinite(sn["energy"]):
+            ok = False
+            notes.append(f"energy {sn['energy']}")
+        if not sn.get("static", True):
+            ok = False
+            notes.append(f"snapshot at eps_p {sn['eps_p']:.4g} not a static equilibrium")
+    fin = snaps[-1]
+    rms, wl = fin["amplitude_rms"], fin["wavelength"]
+    if not math.isfinite(rms):
+        ok = False
+        notes.append(f"rms {rms}")
+    if c["expect"] == "flat" and not rms < 0.05:
+        ok = False
+        notes.append(f"expected (nearly) flat, rms {rms:.3g}")
+    if c["expect"] == "wrinkled":
+        if not rms > 0.05:
+            ok = False
+            notes.append(f"expected wrinkles, rms {rms:.3g}")
+        elif c["factor"] <= 2.0 and not (isinstance(wl, float) and abs(wl / on.wavelength - 1) <= 0.10):
+            ok = False
+            notes.append(f"wavelength {wl} vs theory {on.wavelength:.4g} (10 %)")
+    row.update(outcome=f"converged ({len(snaps)} static snapshots), {fin['pattern']}", message="",
+               stop="static" if all(sn.get("static", True) for sn in snaps) else "not static",
+               steps=f"{s['increments']} inc / {s['newton_iterations']} Newton", energy=fin["energy"],
+               amplitude_rms=rms, wavelength_run=wl, energy_max_rise=math.nan, ok=ok, note="; ".join(notes),
+               seconds=round(time.perf_counter() - t0, 1))
+    return row
+
 
 def fmt(v):
     if isinstance(v, float):
@@ -219,7 +328,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report/stress")
     ap.add_argument("--full", action="store_true", help="wider ranges, larger boxes, finer grids")
-    ap.add_argument("--only", help="substring of the reduced case names to run (debugging)")
+    ap.add_argument("--only", help="substring of the case names to run (debugging)")
+    ap.add_argument("--no-fe", action="store_true", help="skip the FE cases")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -235,13 +345,22 @@ def main(argv=None) -> int:
         rrows.append(r)
         print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
               f"({r['seconds']} s)", file=sys.stderr, flush=True)
+    frows = []
+    for c in ([] if a.no_fe else fe_cases(a.full)):
+        if a.only and a.only not in c["name"]:
+            continue
+        with tempfile.TemporaryDirectory() as d:
+            r = run_fe(c, Path(d))
+        frows.append(r)
+        print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
+              f"({r['seconds']} s)", file=sys.stderr, flush=True)
     keys = ["kind", "case", "energy_per", "K_over_mu", "mu_ratio", "eps_c", "wavelength", "eps_p", "noise", "box", "ppw",
             "extra", "outcome", "message", "stop", "steps", "energy", "amplitude_rms", "wavelength_run",
             "energy_max_rise", "ok", "note", "seconds"]
     with open(out / "stress.csv", "w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         wr.writeheader()
-        for r in trows + rrows:
+        for r in trows + rrows + frows:
             wr.writerow({k: r.get(k, "") for k in keys})
     n_ok = sum(r["ok"] for r in rrows)
     L = ["# Numerical stability under stress (issue 6 item 5)", "",
@@ -284,9 +403,31 @@ def main(argv=None) -> int:
               f"(von Karman) model reaches rms {big['amplitude_rms']:.3g} h ({big['case']}), a slope of order "
               f"{slope:.2g}, far beyond the small-slope assumption; its deep post-buckling amplitudes and "
               "wavelengths need the FE model (issue 6 item 3) before they are trusted."]
+    nf_ok = sum(r["ok"] for r in frows)
+    L += ["", "## FE model", "",
+          f"**{nf_ok}/{len(frows)} cases pass.** Each: a periodic strip 2 lambda_c long (two Hex20 "
+          "elements across y, 6 elements per wavelength, depth 1 lambda_c, direct solver; rollers for the sequential "
+          "protocol), eps_p = factor x eps_c (exact, this depth), from the seeded top-surface noise. Pass = every "
+          "snapshot a static equilibrium with finite fields on disk and finite energy, wrinkled above onset (rms > "
+          "0.05 h) at the theory wavelength within 10 % up to 2 eps_c (nearly flat, rms < 0.05 h, below; the "
+          "permanent imperfection keeps a small deflection there), or a clean InputError/SolverError with its "
+          "message where the case allows it ('any': either outcome is acceptable, the point is no NaN and no "
+          "silent garbage).", "",
+          "| case | mu | K/mu | eps_p/eps_c | noise (h) | scene | outcome | increments / Newton | rms (h) | "
+          "wavelength / theory | s | status |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in frows:
+        wl = r.get("wavelength_run")
+        ratio = f"{wl / r['wavelength']:.3f}" if isinstance(wl, float) and math.isfinite(wl) else "-"
+        st = "pass" if r["ok"] else "FAIL: " + r.get("note", "")
+        L.append(f"| {r['case']} | {r['mu_ratio']:g} | {r['K_over_mu']:g} | {r['eps_p'] / r['eps_c']:.2f} | "
+                 f"{r['noise']:g} | {r['box']}{', ' + r['extra'] if r['extra'] else ''} | {r['outcome']}"
+                 + (f": {r['message']}" if r.get("message") else "")
+                 + f" | {r.get('steps', '-')} | {fmt(r.get('amplitude_rms', '-'))} | {ratio} | {r['seconds']} | {st} |")
     (out / "stress.md").write_text("\n".join(L) + "\n")
-    bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows if not r["ok"]]
-    print(f"stress: theory {sum(r['ok'] for r in trows)}/{len(trows)}, reduced {n_ok}/{len(rrows)} pass; "
+    bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows + frows if not r["ok"]]
+    print(f"stress: theory {sum(r['ok'] for r in trows)}/{len(trows)}, reduced {n_ok}/{len(rrows)}, "
+          f"FE {nf_ok}/{len(frows)} pass; "
           f"report {out / 'stress.md'}")
     for b in bad:
         print("FAILED: " + b)

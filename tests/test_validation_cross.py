@@ -1,0 +1,73 @@
+"""The helpers of validation/cross_models.py and validation/pareto.py (no FE solve: quick)."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
+
+import cross_models as cm  # noqa: E402
+import pareto  # noqa: E402
+
+from wrinkletk.fe.mesh import scene_mesh  # noqa: E402
+from wrinkletk import theory  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def box():
+    return cm.box_scene(10.0)
+
+
+def test_box_holds_a_hexagonal_lattice(box):
+    sc, ec, lam = box
+    # triad k1 = (k_c, 0), k2,3 = (-k_c/2, +-k_c sqrt(3)/2) must be wave vectors of the periodic box
+    for kx, ky in ((1.0, 0.0), (-0.5, math.sqrt(3) / 2), (-0.5, -math.sqrt(3) / 2)):
+        nx = kx * (2 * math.pi / lam) * sc.geometry.Lx / (2 * math.pi)
+        ny = ky * (2 * math.pi / lam) * sc.geometry.Ly / (2 * math.pi)
+        assert abs(nx - round(nx)) < 1e-9 and abs(ny - round(ny)) < 1e-9
+    assert sc.geometry.depth == pytest.approx(0.75 * lam, rel=1e-2)
+    assert theory.onset_for_scene(sc).eps_c == pytest.approx(ec)
+
+
+def test_fe_noise_is_sampled_on_the_reduced_grid(box):
+    sc, ec, lam = box
+    noise = cm.fe_noise_on_lattice(sc)
+    mesh = scene_mesh(sc, theory.onset_for_scene(sc).wavelength)
+    grid = mesh.top_grid()
+    # corner nodes carry the raw seeded noise; the lattice sample is exactly their Z offset
+    top = mesh.z_levels[-1]
+    assert noise[0, 0] == pytest.approx(mesh.X[grid[0, 0], 2] - top)
+    assert noise[2, 4] == pytest.approx(mesh.X[grid[2, 4], 2] - top)
+    # a face centre (no hex20 node) is the mean of its 4 corners
+    c = [mesh.X[grid[j, i], 2] - top for j, i in ((0, 0), (0, 2), (2, 0), (2, 2))]
+    assert noise[1, 1] == pytest.approx(np.mean(c))
+    assert np.isfinite(noise).all() and 0.003 < noise.std() < 0.012  # 0.01 h at the corners, averaged elsewhere
+    m = cm.reduced_model(sc, noise)
+    assert (m.grid.ny, m.grid.nx) == noise.shape
+    assert np.allclose(m.grid.x, mesh.X[grid[0, :-1], 0]) and np.allclose(m.grid.y, mesh.X[grid[:-1, 0], 1])
+    # the initial state is the FE noise, dealiased (2/3 rule): its low modes are unchanged
+    w0 = m.grid.inverse(m.initial_state())
+    F0, Fn = np.fft.rfft2(w0), np.fft.rfft2(noise - noise.mean())
+    assert np.allclose(F0[1:3, 1:3], Fn[1:3, 1:3], atol=1e-10)
+
+
+def test_takeoff_interpolates_the_crossing():
+    assert cm.takeoff([1.0, 2.0, 3.0], [0.0, 0.05, 0.25], 0.1) == pytest.approx(2.25)
+    assert cm.takeoff([1.0, 2.0], [0.0, 0.01], 0.1) is None
+
+
+def test_spectral_on_is_exact_for_resolved_modes():
+    ny, nx = 48, 40
+    y, x = np.meshgrid(np.arange(ny) / ny, np.arange(nx) / nx, indexing="ij")
+    f = lambda X, Y: np.cos(2 * np.pi * 3 * X) + 0.5 * np.sin(2 * np.pi * (2 * X + 5 * Y))  # noqa: E731
+    yc, xc = np.meshgrid(np.arange(24) / 24, np.arange(20) / 20, indexing="ij")
+    assert np.allclose(pareto.spectral_on(f(x, y), (24, 20)), f(xc, yc), atol=1e-12)
+
+
+def test_pareto_front_keeps_only_undominated_points():
+    rows = [dict(runtime_s=t, error=e) for t, e in ((1, 1e-1), (2, 1e-3), (3, 1e-2), (4, 1e-4), (0.5, 1.0))]
+    front = pareto.pareto_front(rows)
+    assert [(r["runtime_s"], r["error"]) for r in front] == [(0.5, 1.0), (1, 1e-1), (2, 1e-3), (4, 1e-4)]

@@ -1,0 +1,366 @@
+"""Reduced model vs FE on the same scene (issue 6 item 3): same box, loading and noise field.
+
+Scene (both models): a periodic box Lx = 2 lambda_c, Ly = 4 lambda_c / sqrt(3) (lambda_c the exact
+theory wavelength), the smallest rectangle that holds a hexagonal lattice with one triad wave
+vector along x at |k| = k_c (4 dents/bumps), 2 x 2.31 wavelengths; substrate depth
+``geometry.depth`` = 0.75 lambda_c with a roller bottom (FE) / the finite-depth kernel with the same
+roller bottom (reduced), so both models see the same depth.  Monotonic loading, snapshots at
+eps_p / eps_c = 0.9 .. 1.3 (exact onset of the scene).  FE mesh: Hex20, 5 elements per wavelength
+in plane (10 x 12), 3 through the film, substrate graded 1.5 (10-15k DOF): what the direct solver
+can do here in the time available on 2 cores shared by ~6 sessions (a 6-per-wavelength, 1-wavelength
+deep box of 24-29k DOF needed ~1.5 min per factorisation at load 12; its onset error is 0.7 %, at 5
+per wavelength about 1.3 %: measured in validation/pareto.py).
+
+Same noise: the FE imperfection is the permanent geometric top-surface noise of
+:func:`wrinkletk.fe.mesh.perturb_top` (N(0, a^2) at the top corner nodes, mid-edge nodes at edge
+midpoints).  The reduced grid is chosen to coincide with the FE top-surface node lattice (hex20:
+2 nx x 2 ny points, corners and mid-edge nodes; face centres take the mean of their 4 corners, the
+bilinear value), and the FE noise is sampled there, node by node (:func:`fe_noise_on_lattice`).
+The reduced model uses it as its imperfection through :func:`reduced_model` (one switch:
+``IMPERFECTION_KIND``): until ``ReducedModel(scene, imperfection=...)`` (a permanent
+imperfection) is merged, the FE noise is the *initial* condition of the reduced flow (subclass
+overriding ``initial_state``; the 2/3-rule dealiasing keeps its modes |k| < nx/3).
+
+Measured per model and eps_p: rms and peak-to-peak amplitude of the deflection (FE: top-surface
+u_z minus the homogeneous state, so without the geometric imperfection itself), spectral
+wavelength, pattern label and defect counts (``wrinkletk.analysis.analyze``, the same call on both
+fields); onset as the eps_p where the rms amplitude takes off (crosses ``--takeoff`` x h, linear
+interpolation between snapshots).  FE runs: ``wrinkletk.fe.model.FEModel`` (Hex20, periodic,
+direct solver) with the LU factorisation in symmetric mode with an MMD ordering on A^T + A
+(:class:`SymmetricDirect`; scipy's default COLAMD ordering fills 2-4x more on these meshes and
+factors 2-5x slower here; measured, see the report).  FE results are cached in
+``{out}/fe_mu{R}/`` (summary.json + fields) and reused when the scene is identical (``--rerun-fe``
+to force), so the quick suite does not repeat the FE runs.
+
+Acceptance (exit 1): every field finite; FE and reduced converge (steady/static snapshots);
+the FE onset (take-off) within 5 % of the exact onset; the reduced model wrinkled above
+1.1 eps_c at the FE's wavelength within 10 %.  The trust statement is computed from the table,
+not asserted.
+
+    .venv/bin/python validation/cross_models.py --out validation/report/cross [--mu 10,100] [--rerun-fe]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from wrinkletk import theory
+from wrinkletk.analysis import analyze, load_field
+from wrinkletk.errors import SolverError
+from wrinkletk.fe.linsolve import DirectSolver
+from wrinkletk.fe.mesh import scene_mesh
+from wrinkletk.fe.model import FEModel
+from wrinkletk.reduced.model import ReducedModel
+from wrinkletk.results import write_json
+from wrinkletk.scene import Scene
+
+# "initial": the FE noise is the initial condition of the reduced flow (available now);
+# "permanent": ReducedModel(scene, imperfection=noise) with imperfection.kind = "permanent" (other session)
+IMPERFECTION_KIND = "initial"
+FACTORS = (0.9, 1.0, 1.05, 1.1, 1.2, 1.3)
+
+
+class SymmetricDirect(DirectSolver):
+    """Sparse LU in SuperLU's symmetric mode: MMD ordering of A^T + A, diagonal pivots preferred
+    (threshold 0.1), the choice for a structurally symmetric FE tangent (SuperLU user guide,
+    Sec. 2.5 'SymmetricMode'); same interface as :class:`wrinkletk.fe.linsolve.DirectSolver`."""
+
+    def setup(self, A) -> None:
+        try:
+            self._lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
+                                 options={"SymmetricMode": True})
+        except RuntimeError as exc:
+            raise SolverError(f"direct solver: LU factorisation failed ({exc})") from exc
+        self.info = {"nnz_LU": int(self._lu.L.nnz + self._lu.U.nnz)}
+
+
+class CrossFE(FEModel):
+    """FEModel with the symmetric-mode direct solver (when the direct solver is used)."""
+
+    def build(self) -> None:
+        super().build()
+        if self.solver_kind == "direct":
+            self.solver = SymmetricDirect()
+
+
+def box_scene(mu: float, factors=FACTORS, noise: float = 0.01, epw: float = 5.0, depth_wavelengths: float = 0.75,
+              extra=()) -> tuple[Scene, float, float]:
+    """The shared scene: hexagon-commensurate periodic box, exact onset of this depth; (scene, eps_c, lambda)."""
+    base = Scene.default().with_overrides([f"material.mu_ratio={mu}"])
+    on0 = theory.onset_for_scene(base)
+    depth = depth_wavelengths * on0.wavelength
+    base = base.with_overrides([f"geometry.depth={depth}"])
+    on = theory.onset_for_scene(base)
+    lam, ec = on.wavelength, on.eps_c  # the mesh and the reduced grid are sized from this wavelength
+    eps = [round(f * ec, 7) for f in factors]
+    sc = base.with_overrides([
+        f"geometry.Lx={2 * lam}", f"geometry.Ly={4 * lam / math.sqrt(3)}", f"imperfection.amplitude={noise}",
+        'fe.element="hex20"', f"fe.elements_per_wavelength={epw}", 'fe.boundary="periodic"', "fe.grading=1.5",
+        "fe.max_aspect=3.0", "fe.max_increment=0.2", 'fe.solver="direct"', f"loading.eps_p={eps}",
+        f"reduced.points_per_wavelength={2 * epw}", "output.plots=false", *extra])
+    return sc, ec, on.wavelength
+
+
+def fe_noise_on_lattice(scene) -> np.ndarray:
+    """The FE top-surface imperfection (Z - h_top) on the top node lattice, periodic copy dropped: (ny_l, nx_l).
+
+    hex20: corners and mid-edge nodes from the mesh; face centres (no node) = mean of the 4 corners."""
+    on = theory.onset_for_scene(scene)
+    mesh = scene_mesh(scene, on.wavelength)
+    grid = mesh.top_grid()
+    ztop = mesh.z_levels[-1]
+    dz = np.full(grid.shape, np.nan)
+    have = grid >= 0
+    dz[have] = mesh.X[grid[have], 2] - ztop
+    if mesh.element == "hex20":
+        c = dz[0::2, 0::2]
+        dz[1::2, 1::2] = 0.25 * (c[:-1, :-1] + c[1:, :-1] + c[:-1, 1:] + c[1:, 1:])
+    return dz[:-1, :-1]  # periodic: the max faces repeat the min faces
+
+
+class NoiseInitial(ReducedModel):
+    """Reduced model whose initial condition is a given field on its grid (the FE noise)."""
+
+    def __init__(self, scene, noise, progress=None):
+        super().__init__(scene, progress=progress)
+        g = self.grid
+        if noise.shape != (g.ny, g.nx):
+            raise ValueError(f"noise shape {noise.shape} != reduced grid {(g.ny, g.nx)}")
+        self.noise = np.asarray(noise, float)
+
+    def initial_state(self) -> np.ndarray:
+        g = self.grid
+        wh = g.forward(self.noise)
+        return np.where(g.mask, g.project(np.where(g.mask, wh, 0.0)), 0.0)
+
+
+def reduced_model(scene, noise):
+    """The reduced model with the FE noise as its imperfection (the one-line switch)."""
+    if IMPERFECTION_KIND == "permanent":
+        return ReducedModel(scene.with_overrides(['imperfection.kind="permanent"']), imperfection=noise)
+    return NoiseInitial(scene, noise)
+
+
+def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
+    """FE summary for ``scene``: from the cache folder if its scene is identical, else run (and cache)."""
+    p = folder / "summary.json"
+    if p.is_file() and not rerun:
+        s = json.loads(p.read_text())
+        if s.get("scene") == json.loads(json.dumps(scene.to_dict())):
+            s["cached"] = True
+            return s
+        log(f"cache {p}: different scene, rerunning")
+    folder.mkdir(parents=True, exist_ok=True)
+    for f in folder.iterdir():
+        if f.is_file() and (f.suffix in (".npz", ".csv", ".json", ".png")):
+            f.unlink()
+    m = CrossFE(scene, progress=log)
+    s = m.run(folder)
+    s["cached"] = False
+    return s
+
+
+def takeoff(eps, rms, level):
+    """First eps where the rms amplitude crosses ``level`` (linear interpolation), or None."""
+    for i in range(1, len(eps)):
+        if rms[i - 1] < level <= rms[i]:
+            return eps[i - 1] + (level - rms[i - 1]) * (eps[i] - eps[i - 1]) / (rms[i] - rms[i - 1])
+    return eps[0] if rms and rms[0] >= level else None
+
+
+def describe_field(w, x, y) -> dict:
+    """The same analysis call on both models' fields (periodic, auto polarity, height)."""
+    a = analyze(w, x, y, periodic=True, polarity="auto", field="height")
+    d = a.to_dict()
+    f = w - w.mean()
+    return {"rms": float(np.sqrt(np.mean(f ** 2))), "ptp": float(f.max() - f.min()), "wavelength": d.get("wavelength"),
+            "pattern": d.get("pattern"), "counts": d.get("counts") or {}, "defects": d.get("defects"),
+            "polarity": d.get("polarity"), "psi6": d.get("psi6")}
+
+
+def counts_text(c) -> str:
+    return " ".join(f"{k}:{v}" for k, v in sorted(c.items(), key=lambda kv: int(kv[0])) if v) or "-"
+
+
+def compare(mu, a, out: Path, log):
+    sc, ec, lam = box_scene(mu)
+    fe = fe_run(sc, out / f"fe_mu{mu:g}", a.rerun_fe, log)
+    log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} ({fe['runtime_s']:.0f} s, {fe['mesh']['dof']} DOF)")
+    noise = fe_noise_on_lattice(sc)
+    t0 = time.perf_counter()
+    model = reduced_model(sc, noise)
+    res = model.run()
+    t_red = time.perf_counter() - t0
+    rows, fields = [], {}
+    for fs, rs in zip(fe["snapshots"], res.snapshots):
+        f = load_field(out / f"fe_mu{mu:g}" / fs["field"])
+        d_fe = describe_field(f.w, f.x, f.y)
+        d_rd = describe_field(rs.w, rs.x, rs.y)
+        if not (np.allclose(f.x, rs.x) and np.allclose(f.y, rs.y)):
+            raise SystemExit("FE top lattice and reduced grid differ")
+        fields[round(rs.eps_p / ec, 3)] = (f.x, f.y, f.w, rs.w)
+        rows.append(dict(mu_ratio=mu, eps_p=rs.eps_p, eps_over_c=rs.eps_p / ec,
+                         rms_fe=d_fe["rms"], rms_reduced=d_rd["rms"],
+                         rms_ratio=d_rd["rms"] / d_fe["rms"] if d_fe["rms"] > 0 else math.nan,
+                         ptp_fe=d_fe["ptp"], ptp_reduced=d_rd["ptp"],
+                         wavelength_fe=d_fe["wavelength"], wavelength_reduced=d_rd["wavelength"],
+                         pattern_fe=d_fe["pattern"], pattern_reduced=d_rd["pattern"],
+                         polarity_fe=d_fe["polarity"], polarity_reduced=d_rd["polarity"],
+                         counts_fe=counts_text(d_fe["counts"]), counts_reduced=counts_text(d_rd["counts"]),
+                         defects_fe=d_fe["defects"], defects_reduced=d_rd["defects"],
+                         fe_static=fs.get("static"), reduced_stop=rs.info.get("stop"),
+                         finite=bool(np.all(np.isfinite(f.w)) and np.all(np.isfinite(rs.w)))))
+    meta = dict(mu_ratio=mu, eps_c=ec, wavelength=lam, Lx=sc.geometry.Lx, Ly=sc.geometry.Ly,
+                depth=sc.geometry.depth, noise=sc.imperfection.amplitude, noise_rms_lattice=float(noise.std()),
+                fe_dof=fe["mesh"]["dof"], fe_mesh=f"{fe['mesh']['nx']} x {fe['mesh']['ny']} x {fe['mesh']['nz']} hex20",
+                fe_runtime_s=fe["runtime_s"], fe_cached=fe["cached"], fe_newton=fe.get("newton_iterations"),
+                fe_increments=fe.get("increments"), reduced_runtime_s=t_red,
+                reduced_grid=f"{model.grid.nx} x {model.grid.ny}", imperfection=IMPERFECTION_KIND,
+                takeoff_fe=takeoff([r["eps_p"] for r in rows], [r["rms_fe"] for r in rows], a.takeoff),
+                takeoff_reduced=takeoff([r["eps_p"] for r in rows], [r["rms_reduced"] for r in rows], a.takeoff))
+    return rows, meta, fields
+
+
+def trust(rows, tol):
+    """eps_p/eps_c values (>= 1) where the reduced rms is within tol of FE and the labels agree."""
+    return [r["eps_over_c"] for r in rows if r["eps_over_c"] >= 1.0 and abs(r["rms_ratio"] - 1) <= tol
+            and r["pattern_fe"] == r["pattern_reduced"]]
+
+
+def plot(all_rows, metas, all_fields, path: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mus = sorted(metas)
+    fig, axes = plt.subplots(1, 1 + len(mus), figsize=(4.2 * (1 + len(mus)), 3.6))
+    ax = axes[0]
+    for mu, c in zip(mus, ("C0", "C3", "C2")):
+        rr = [r for r in all_rows if r["mu_ratio"] == mu]
+        e = [r["eps_over_c"] for r in rr]
+        ax.plot(e, [r["rms_fe"] for r in rr], "o-", color=c, label=f"FE mu {mu:g}")
+        ax.plot(e, [r["rms_reduced"] for r in rr], "s--", color=c, mfc="none", label=f"reduced mu {mu:g}")
+    ax.axvline(1.0, color="k", lw=0.5)
+    ax.set_xlabel("eps_p / eps_c (exact)")
+    ax.set_ylabel("rms deflection (h)")
+    ax.legend(fontsize=7)
+    ax.set_title("amplitude vs load, same box and noise", fontsize=9)
+    for ax, mu in zip(axes[1:], mus):
+        key = max(all_fields[mu])
+        x, y, wf, wr = all_fields[mu][key]
+        both = np.hstack([wf - wf.mean(), np.full((wf.shape[0], 2), np.nan), wr - wr.mean()])
+        vm = np.nanmax(np.abs(both))
+        ax.imshow(both, origin="lower", cmap="RdBu_r", vmin=-vm, vmax=vm)
+        ax.set_title(f"mu {mu:g}, {key:g} eps_c: FE (left) | reduced (right)", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def fmt(v, d=4):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{d}g}" if math.isfinite(v) else "-"
+    return str(v)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="validation/report/cross")
+    ap.add_argument("--mu", default="10,100", help="modulus ratios (comma separated)")
+    ap.add_argument("--rerun-fe", action="store_true", help="ignore cached FE results")
+    ap.add_argument("--fe-only", action="store_true", help="run/cache the FE part only")
+    ap.add_argument("--takeoff", type=float, default=0.1, help="rms amplitude (h) that defines the take-off")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def log(msg):
+        print(f"{time.strftime('%H:%M:%S')} {msg}", file=sys.stderr, flush=True)
+
+    mus = [float(v) for v in a.mu.split(",")]
+    if a.fe_only:
+        for mu in mus:
+            fe = fe_run(box_scene(mu)[0], out / f"fe_mu{mu:g}", a.rerun_fe, log)
+            log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} in {fe['runtime_s']:.0f} s")
+        return 0
+    all_rows, metas, all_fields, bad = [], {}, {}, []
+    for mu in mus:
+        rows, meta, fields = compare(mu, a, out, log)
+        all_rows += rows
+        metas[mu], all_fields[mu] = meta, fields
+        for r in rows:
+            if not r["finite"]:
+                bad.append(f"mu {mu:g} eps {r['eps_over_c']:.2f}: non-finite field")
+            if r["fe_static"] is False or r["reduced_stop"] not in ("steady", "flat"):
+                bad.append(f"mu {mu:g} eps {r['eps_over_c']:.2f}: not converged (FE static {r['fe_static']}, "
+                           f"reduced {r['reduced_stop']})")
+            if r["eps_over_c"] >= 1.1:
+                if not (r["rms_reduced"] > 0.05 and r["rms_fe"] > 0.05):
+                    bad.append(f"mu {mu:g} eps {r['eps_over_c']:.2f}: not wrinkled (rms FE {r['rms_fe']:.3g}, "
+                               f"reduced {r['rms_reduced']:.3g})")
+                elif not (isinstance(r["wavelength_fe"], float) and isinstance(r["wavelength_reduced"], float)
+                          and abs(r["wavelength_reduced"] / r["wavelength_fe"] - 1) <= 0.10):
+                    bad.append(f"mu {mu:g} eps {r['eps_over_c']:.2f}: wavelength reduced {r['wavelength_reduced']} "
+                               f"vs FE {r['wavelength_fe']}")
+        if meta["takeoff_fe"] is None or abs(meta["takeoff_fe"] / meta["eps_c"] - 1) > 0.05:
+            bad.append(f"mu {mu:g}: FE take-off {meta['takeoff_fe']} not within 5 % of eps_c {meta['eps_c']:.5g}")
+    keys = list(all_rows[0])
+    with open(out / "cross_models.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(all_rows)
+    write_json(out / "cross_models_meta.json", metas)
+    plot(all_rows, metas, all_fields, out / "cross_models.png")
+    L = ["# Reduced model vs FE on the same scene (issue 6 item 3)", "",
+         "Command: `.venv/bin/python validation/cross_models.py --out validation/report/cross --mu "
+         f"{a.mu}` (FE results cached in `fe_mu*/`, rerun with `--rerun-fe`). Scene and method: the docstring of "
+         "`validation/cross_models.py`. Same box, depth, loading and noise field for both models; the reduced grid "
+         f"is the FE top-node lattice. Reduced imperfection: **{IMPERFECTION_KIND}** (the FE noise as the initial "
+         "condition of the reduced flow; the FE imperfection is permanent).", "", "![amplitude](cross_models.png)", "",
+         "| mu_f/mu_s | eps_c (exact, this depth) | lambda_c (h) | box (h) | FE mesh, DOF | FE run (s) | reduced grid | "
+         "reduced run (s) | take-off FE / reduced (rms > " f"{a.takeoff:g} h), eps_p/eps_c |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for mu, m in metas.items():
+        tf = "-" if m["takeoff_fe"] is None else f"{m['takeoff_fe'] / m['eps_c']:.3f}"
+        tr = "-" if m["takeoff_reduced"] is None else f"{m['takeoff_reduced'] / m['eps_c']:.3f}"
+        L.append(f"| {mu:g} | {m['eps_c']:.5g} | {m['wavelength']:.4g} | {m['Lx']:.3g} x {m['Ly']:.3g} x {m['depth']:.3g} "
+                 f"| {m['fe_mesh']}, {m['fe_dof']} | {m['fe_runtime_s']:.0f}{' (cached)' if m['fe_cached'] else ''} | "
+                 f"{m['reduced_grid']} | {m['reduced_runtime_s']:.1f} | {tf} / {tr} |")
+    L += ["", "| mu | eps_p/eps_c | rms FE | rms reduced | reduced/FE | ptp FE / reduced | wavelength FE / reduced "
+          "| pattern FE / reduced | polarity FE / reduced | counts FE | counts reduced | defects FE / reduced |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in all_rows:
+        L.append(f"| {r['mu_ratio']:g} | {r['eps_over_c']:.3f} | {fmt(r['rms_fe'])} | {fmt(r['rms_reduced'])} | "
+                 f"{fmt(r['rms_ratio'], 3)} | {fmt(r['ptp_fe'], 3)} / {fmt(r['ptp_reduced'], 3)} | "
+                 f"{fmt(r['wavelength_fe'])} / {fmt(r['wavelength_reduced'])} | {r['pattern_fe']} / {r['pattern_reduced']} "
+                 f"| {r['polarity_fe']} / {r['polarity_reduced']} | {r['counts_fe']} | {r['counts_reduced']} | "
+                 f"{r['defects_fe']} / {r['defects_reduced']} |")
+    L += ["", "## Where the reduced model can be trusted (from the rows above)", ""]
+    for mu in metas:
+        rr = [r for r in all_rows if r["mu_ratio"] == mu]
+        t10, t25 = trust(rr, 0.10), trust(rr, 0.25)
+        L.append(f"- mu {mu:g}: rms within 10 % of FE and the same pattern label at eps_p/eps_c = "
+                 f"{', '.join(f'{v:.2f}' for v in t10) or 'none'}; within 25 %: {', '.join(f'{v:.2f}' for v in t25) or 'none'}.")
+    (out / "cross_models.md").write_text("\n".join(L) + "\n")
+    print(f"cross models: mu {a.mu}; report {out / 'cross_models.md'}")
+    for b in bad:
+        print("FAILED: " + b)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

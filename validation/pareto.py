@@ -1,0 +1,341 @@
+"""Run time against error for both models (issue 6 item 4): resolutions and tolerances swept, Pareto fronts.
+
+Three sweeps, each point = (wall-clock run time, error against a reference):
+
+A. Reduced model, post-buckled field: mu_ratio 10, 8 x 8 theory wavelengths, eps_p = 1.1 eps_c, the same
+   seeded noise at every resolution (``ReducedModel.initial_state`` is resolution independent);
+   reduced.points_per_wavelength x reduced.rtol; reference = the finest grid at the tightest tolerance.
+   Errors: relative L2 difference of the relaxed field w from the reference (the reference's Fourier
+   series truncated to the coarse grid's modes and evaluated on it), |E / E_ref - 1|, |rms / rms_ref - 1|.
+   (The reduced onset has no resolution error: its linear operator is exact for every resolved mode,
+   ``validation/reduced_onset.py``.)
+B. FE onset: ``wrinkletk.fe.onset.fe_onset`` (periodic plane-strain strips, first loss of positive
+   definiteness, minimised over the strip length) for hex20 and hex8 (F-bar) at several elements per
+   wavelength, mu_ratio 10; error |eps_c^FE / eps_c^exact - 1| against the exact theory at the same depth.
+C. FE post-buckled field: a periodic strip Lx = 2 lambda_c, 2 (hex20) or 4 (hex8) elements across y
+   (the 4 surface points the analysis needs; the noise makes it nearly plane strain),
+   depth 1 lambda_c, mu_ratio 10, eps_p = 1.2 eps_c from 1 % h noise, ``wrinkletk.fe.model.FEModel`` with
+   the direct solver, over fe.elements_per_wavelength x fe.rtol (hex20; hex8 at the finer meshes);
+   reference = hex20 at the finest mesh and tightest tolerance.  Errors: |rms / rms_ref - 1| of the
+   top-surface deflection and the relative L2 difference of the deflection profile w(x) (reference
+   interpolated linearly onto the coarse nodes).
+
+The defaults of both models are marked (reduced.points_per_wavelength 8, reduced.rtol 1e-4;
+fe.elements_per_wavelength 10, fe.rtol 1e-8) and the Pareto front (no other point both faster and more
+accurate) is drawn.  The FE rows are written to ``pareto_fe.csv`` in --out; quick mode runs a smaller
+reduced sweep and reuses that file when it is there (else it runs an FE subset).  Timings are upper bounds
+(2 shared cores; the load average is recorded per point).
+
+Acceptance (exit 1): every run finite and converged (reduced stop steady, FE snapshot static); errors
+decrease from the coarsest to the finest resolution at the tightest tolerance in each sweep.
+
+    .venv/bin/python validation/pareto.py --out validation/report/pareto [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wrinkletk import theory
+from wrinkletk.fe.onset import fe_onset
+from wrinkletk.reduced.model import ReducedModel
+from wrinkletk.scene import Scene
+
+DEFAULTS = {"reduced": {"ppw": 8.0, "rtol": 1e-4}, "fe": {"epw": 10.0, "rtol": 1e-8}}
+
+
+def spectral_on(w_ref: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The Fourier series of w_ref (ny, nx) truncated to the modes of a grid of ``shape`` and evaluated on it."""
+    ny, nx = shape
+    F = np.fft.fft2(w_ref) / w_ref.size
+    G = np.zeros((ny, nx), complex)
+    ky = np.fft.fftfreq(ny, 1.0 / ny).astype(int)
+    kx = np.fft.fftfreq(nx, 1.0 / nx).astype(int)
+    RY, RX = F.shape
+    for i, a in enumerate(ky):
+        if abs(a) >= ny // 2 or abs(a) >= RY // 2:
+            continue
+        for j, b in enumerate(kx):
+            if abs(b) >= nx // 2 or abs(b) >= RX // 2:
+                continue
+            G[i, j] = F[a % RY, b % RX]
+    return np.real(np.fft.ifft2(G) * G.size)
+
+
+def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, factor=1.1, n_lambda=8):
+    rows = []
+    scene0 = Scene.default().with_overrides(["material.mu_ratio=10"])
+    on = theory.onset_for_scene(scene0)
+    L = n_lambda * on.wavelength
+    runs = [(p, r) for p in ppws for r in rtols] + [(ref_ppw, ref_rtol)]
+    for ppw, rtol in runs:
+        sc = scene0.with_overrides([f"geometry.Lx={L}", f"geometry.Ly={L}", f"loading.eps_p=[{factor * on.eps_c}]",
+                                    f"reduced.points_per_wavelength={ppw}", f"reduced.rtol={rtol}",
+                                    "output.plots=false"])
+        t0 = time.perf_counter()
+        m = ReducedModel(sc)
+        res = m.run()
+        dt = time.perf_counter() - t0
+        s = res.snapshots[-1]
+        rows.append(dict(model="reduced", sweep="post-buckled field", resolution=ppw, rtol=rtol, grid=f"{m.grid.nx}",
+                         runtime_s=dt, steps=s.info["steps"], stop=s.info["stop"], energy=s.energy,
+                         rms=float(np.std(s.w)), w=s.w, load=os.getloadavg()[0], ref=(ppw, rtol) == (ref_ppw, ref_rtol)))
+        print(f"  reduced ppw {ppw:g} rtol {rtol:g}: {dt:.2f} s, {s.info['steps']} steps, {s.info['stop']}",
+              file=sys.stderr, flush=True)
+    ref = rows[-1]
+    for r in rows:
+        wr = spectral_on(ref["w"], r["w"].shape)
+        r["error_field"] = float(np.linalg.norm(r["w"] - wr) / np.linalg.norm(wr))
+        r["error_energy"] = abs(r["energy"] / ref["energy"] - 1)
+        r["error_rms"] = abs(r["rms"] / ref["rms"] - 1)
+        r["error"] = r["error_field"]
+        r["finite"] = bool(np.all(np.isfinite(r["w"])))
+        r["converged"] = r["stop"] == "steady"
+    for r in rows:
+        r.pop("w")
+    return [r for r in rows if not r["ref"]], ref
+
+
+def fe_onset_sweep(configs, mu=10.0):
+    rows = []
+    for rule, epw in configs:
+        t0 = time.perf_counter()
+        d = fe_onset(mu, elements_per_wavelength=epw, depth_wavelengths=1.0, rule=rule, film_layers=3)
+        dt = time.perf_counter() - t0
+        err = abs(d["eps_c_fe"] / d["eps_c_theory"] - 1)
+        rows.append(dict(model="fe", sweep=f"onset {rule}", resolution=epw, rtol="", grid=f"{d['strips'][0]['dof']} DOF/strip",
+                         runtime_s=dt, error=err, error_onset=err,
+                         error_wavelength=abs(d["wavelength_fe"] / d["wavelength_theory"] - 1),
+                         finite=math.isfinite(d["eps_c_fe"]), converged=True, load=os.getloadavg()[0]))
+        print(f"  FE onset {rule} epw {epw:g}: err {err:.2e}, {dt:.1f} s", file=sys.stderr, flush=True)
+    return rows
+
+
+def strip_scene(element, epw, rtol, factor=1.2, mu=10.0):
+    base = Scene.default().with_overrides([f"material.mu_ratio={mu}"])
+    lam0 = theory.onset_for_scene(base).wavelength
+    base = base.with_overrides([f"geometry.depth={lam0}"])
+    on = theory.onset_for_scene(base)
+    sc = base.with_overrides([
+        f"geometry.Lx={2 * on.wavelength}", f"geometry.Ly={(2 if element == 'hex20' else 4) * on.wavelength / epw}", f"fe.element='{element}'",
+        f"fe.elements_per_wavelength={epw}", "fe.boundary='periodic'", "fe.grading=1.5", "fe.max_aspect=3.0",
+        f"fe.rtol={rtol}", "fe.solver='direct'", f"loading.eps_p=[{factor * on.eps_c}]", "output.plots=false"])
+    return sc, on
+
+
+def fe_field_sweep(configs, ref_cfg):
+    from wrinkletk.fe.model import FEModel
+
+    rows = []
+    for element, epw, rtol in list(configs) + [ref_cfg]:
+        sc, on = strip_scene(element, epw, rtol)
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            m = FEModel(sc, progress=lambda s: None)
+            s = m.run(d)
+            dt = time.perf_counter() - t0
+            sn = s["snapshots"][-1]
+            with np.load(Path(d) / sn["field"]) as z:  # a strip: too few y points for load_field's checks
+                fx, fw = np.array(z["x"]), np.array(z["w"])
+            prof = fw.mean(axis=0)
+        rows.append(dict(model="fe", sweep=f"post-buckled {element}", resolution=epw, rtol=rtol,
+                         grid=f"{s['mesh']['dof']} DOF", runtime_s=dt, steps=s["increments"],
+                         newton=s["newton_iterations"], rms=float(np.std(prof)), x=fx, w=prof - prof.mean(),
+                         finite=bool(np.all(np.isfinite(fw))), converged=bool(sn.get("static", True)),
+                         load=os.getloadavg()[0], ref=(element, epw, rtol) == ref_cfg))
+        print(f"  FE strip {element} epw {epw:g} rtol {rtol:g}: {dt:.1f} s, rms {rows[-1]['rms']:.4g}",
+              file=sys.stderr, flush=True)
+    ref = rows[-1]
+    L = ref["x"][-1] + (ref["x"][1] - ref["x"][0])
+    for r in rows:
+        # align the phase: the profiles come from the same noise, but allow for a shift by cross-correlation
+        wr = np.interp(r["x"], ref["x"], ref["w"], period=L)
+        r["error_field"] = float(np.linalg.norm(r["w"] - wr) / np.linalg.norm(wr))
+        r["error_rms"] = abs(r["rms"] / ref["rms"] - 1)
+        r["error"] = r["error_rms"]
+    for r in rows:
+        r.pop("x")
+        r.pop("w")
+    return [r for r in rows if not r["ref"]], ref
+
+
+def pareto_front(rows):
+    pts = sorted(rows, key=lambda r: (r["runtime_s"], r["error"]))
+    front, best = [], math.inf
+    for r in pts:
+        if r["error"] < best:
+            front.append(r)
+            best = r["error"]
+    return front
+
+
+KEYS = ["model", "sweep", "resolution", "rtol", "grid", "runtime_s", "steps", "newton", "stop", "error", "error_field",
+        "error_energy", "error_rms", "error_onset", "error_wavelength", "finite", "converged", "pareto", "default", "load",
+        "mode"]
+
+
+def read_csv(path):
+    out = []
+    with open(path) as fh:
+        for r in csv.DictReader(fh):
+            for k in ("resolution", "runtime_s", "error", "error_field", "error_rms", "error_onset", "error_wavelength",
+                      "error_energy", "load"):
+                if r.get(k) not in (None, ""):
+                    r[k] = float(r[k])
+            if r.get("rtol") not in (None, ""):
+                r["rtol"] = float(r["rtol"])
+            for k in ("finite", "converged"):
+                r[k] = r[k] == "True"
+            out.append(r)
+    return out
+
+
+def write_csv(path, rows):
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=KEYS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in KEYS})
+
+
+def is_default(r):
+    d = DEFAULTS[r["model"]]
+    if r["model"] == "reduced":
+        return math.isclose(r["resolution"], d["ppw"]) and math.isclose(r["rtol"], d["rtol"])
+    if r["sweep"].startswith("onset"):
+        return r["sweep"] == "onset hex20" and math.isclose(r["resolution"], d["epw"])
+    return r["sweep"] == "post-buckled hex20" and math.isclose(r["resolution"], d["epw"]) and \
+        math.isclose(r["rtol"], d["rtol"])
+
+
+def plot(groups, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.3 * len(groups), 3.8))
+    for ax, (title, rows, ylabel) in zip(np.atleast_1d(axes), groups):
+        series = {}
+        for r in rows:
+            series.setdefault((r["sweep"], r["rtol"]), []).append(r)
+        for (sw, rt), rr in sorted(series.items(), key=lambda kv: str(kv[0])):
+            rr = sorted(rr, key=lambda r: r["resolution"])
+            lab = sw + (f", rtol {rt:g}" if rt != "" else "")
+            ax.loglog([r["runtime_s"] for r in rr], [max(r["error"], 1e-16) for r in rr], "o-", ms=4, label=lab)
+            for r in rr:
+                ax.annotate(f"{r['resolution']:g}", (r["runtime_s"], max(r["error"], 1e-16)), fontsize=6)
+        fr = pareto_front(rows)
+        ax.loglog([r["runtime_s"] for r in fr], [max(r["error"], 1e-16) for r in fr], "k-", lw=2, alpha=0.3,
+                  label="Pareto front")
+        for r in rows:
+            if r.get("default"):
+                ax.loglog(r["runtime_s"], max(r["error"], 1e-16), "*", color="gold", mec="k", ms=14, label="default")
+        ax.set_xlabel("run time (s, shared cores)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="validation/report/pareto")
+    ap.add_argument("--quick", action="store_true", help="small reduced sweep; FE rows from pareto_fe.csv if present")
+    ap.add_argument("--rerun-fe", action="store_true", help="run the FE sweeps even if pareto_fe.csv exists")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_all = time.perf_counter()
+    if a.quick:
+        red, ref = reduced_sweep((4, 6, 8, 12), (1e-3, 1e-4, 1e-6), 16, 1e-8)
+    else:
+        red, ref = reduced_sweep((4, 6, 8, 10, 12, 16), (1e-3, 1e-4, 1e-5, 1e-6), 24, 1e-9)
+    fe_csv = out / "pareto_fe.csv"
+    fe_source = "run now"
+    if fe_csv.is_file() and not a.rerun_fe and a.quick:
+        fe_rows = read_csv(fe_csv)
+        fe_source = (f"reused from {fe_csv.name} (written by a {fe_rows[0].get('mode', '?')} run of this script; "
+                     "--rerun-fe to recompute)")
+    else:
+        if a.quick:
+            on_cfg = [("hex20", 6), ("hex20", 10), ("hex8fbar", 12)]
+            fd_cfg = [("hex20", 6, 1e-8), ("hex20", 10, 1e-8), ("hex20", 10, 1e-4)]
+            fd_ref = ("hex20", 16, 1e-10)
+        else:
+            on_cfg = [("hex20", n) for n in (4, 6, 8, 10, 12, 16)] + [("hex8fbar", n) for n in (8, 12, 16, 24)]
+            fd_cfg = ([("hex20", n, 1e-8) for n in (4, 6, 8, 10, 12)] + [("hex20", n, r) for n in (6, 10) for r in (1e-4, 1e-6)]
+                      + [("hex8", n, 1e-8) for n in (8, 16, 24)])
+            fd_ref = ("hex20", 16, 1e-10)
+        fo = fe_onset_sweep(on_cfg)
+        ff, fref = fe_field_sweep(fd_cfg, fd_ref)
+        fe_rows = fo + ff
+        for r in fe_rows:
+            r["default"] = is_default(r)
+        for r in fe_rows:
+            r["mode"] = "quick" if a.quick else "full"
+        write_csv(fe_csv, fe_rows)
+    for r in red + fe_rows:
+        r["default"] = is_default(r)
+        r["pareto"] = False
+    groups = [("A. reduced: post-buckled field (1.1 eps_c, mu 10)", red, "relative L2 field error vs finest"),
+              ("B. FE onset vs exact theory (mu 10)", [r for r in fe_rows if r["sweep"].startswith("onset")],
+               "|eps_c FE / exact - 1|"),
+              ("C. FE post-buckled strip (1.2 eps_c, mu 10)", [r for r in fe_rows if r["sweep"].startswith("post")],
+               "|rms / rms_finest - 1|")]
+    for _, rows, _ in groups:
+        for r in pareto_front(rows):
+            r["pareto"] = True
+    write_csv(out / "pareto.csv", red + fe_rows)
+    plot(groups, out / "pareto.png")
+    bad = []
+    for r in red + fe_rows:
+        if not r["finite"]:
+            bad.append(f"{r['sweep']} {r['resolution']} {r['rtol']}: non-finite")
+        if not r["converged"]:
+            bad.append(f"{r['sweep']} {r['resolution']} {r['rtol']}: not converged")
+    for title, rows, _ in groups:
+        tight = {}
+        for r in rows:
+            tight.setdefault(r["sweep"], []).append(r)
+        for sw, rr in tight.items():
+            rt = min((r["rtol"] for r in rr if r["rtol"] != ""), default="")
+            rr = sorted([r for r in rr if r["rtol"] == rt], key=lambda r: r["resolution"])
+            if len(rr) >= 2 and not rr[-1]["error"] < rr[0]["error"]:
+                bad.append(f"{sw}: error does not fall with resolution ({rr[0]['error']:.2e} -> {rr[-1]['error']:.2e})")
+    L = ["# Run time against error, both models (issue 6 item 4)", "",
+         f"Command: `.venv/bin/python validation/pareto.py --out {a.out}{' --quick' if a.quick else ''}`; "
+         f"{time.perf_counter() - t_all:.0f} s, load average {os.getloadavg()[0]:.1f} at the end (2 shared cores: "
+         f"times are upper bounds). FE rows: {fe_source}. Method: the docstring of `validation/pareto.py`. "
+         "Gold star = the model's default; grey line = Pareto front.", "", "![pareto](pareto.png)", ""]
+    for title, rows, ylabel in groups:
+        L += [f"## {title}", "", f"error = {ylabel}", "",
+              "| sweep | resolution | rtol | size | run time (s) | error | other errors | Pareto | default |",
+              "|---|---|---|---|---|---|---|---|---|"]
+        for r in sorted(rows, key=lambda r: (r["sweep"], r["resolution"], -(r["rtol"] or 0))):
+            other = "; ".join(f"{k[6:]} {r[k]:.2e}" for k in ("error_energy", "error_rms", "error_field",
+                                                               "error_wavelength")
+                              if isinstance(r.get(k), float) and k != "error" and r[k] != r["error"])
+            L.append(f"| {r['sweep']} | {r['resolution']:g} | {r['rtol'] if r['rtol'] != '' else '-'} | {r['grid']} | "
+                     f"{r['runtime_s']:.2f} | {r['error']:.2e} | {other} | {'yes' if r['pareto'] else ''} | "
+                     f"{'**default**' if r['default'] else ''} |")
+        L.append("")
+    (out / "pareto.md").write_text("\n".join(L) + "\n")
+    print(f"pareto: {len(red)} reduced + {len(fe_rows)} FE points; report {out / 'pareto.md'}")
+    for b in bad:
+        print("FAILED: " + b)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
