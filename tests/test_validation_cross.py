@@ -24,7 +24,7 @@ def box():
 def test_box_holds_a_hexagonal_lattice(box):
     sc, ec, lam = box
     # triad k1 = (k_c, 0), k2,3 = (-k_c/2, +-k_c sqrt(3)/2) must be wave vectors of the periodic box
-    for kx, ky in ((1.0, 0.0), (-0.5, math.sqrt(3) / 2), (-0.5, -math.sqrt(3) / 2)):
+    for ky, kx in ((1.0, 0.0), (-0.5, math.sqrt(3) / 2), (-0.5, -math.sqrt(3) / 2)):
         nx = kx * (2 * math.pi / lam) * sc.geometry.Lx / (2 * math.pi)
         ny = ky * (2 * math.pi / lam) * sc.geometry.Ly / (2 * math.pi)
         assert abs(nx - round(nx)) < 1e-9 and abs(ny - round(ny)) < 1e-9

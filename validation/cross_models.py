@@ -1,15 +1,16 @@
 """Reduced model vs FE on the same scene (issue 6 item 3): same box, loading and noise field.
 
-Scene (both models): a periodic box Lx = 2 lambda_c, Ly = 4 lambda_c / sqrt(3) (lambda_c the exact
+Scene (both models): a periodic box Lx = 2 lambda_c / sqrt(3), Ly = 2 lambda_c (lambda_c the exact
 theory wavelength), the smallest rectangle that holds a hexagonal lattice with one triad wave
-vector along x at |k| = k_c (4 dents/bumps), 2 x 2.31 wavelengths; substrate depth
+vector along y at |k| = k_c (2 dents/bumps), 1.15 x 2 wavelengths (``cells=4``: 2 x 2.31); substrate depth
 ``geometry.depth`` = 0.75 lambda_c with a roller bottom (FE) / the finite-depth kernel with the same
 roller bottom (reduced), so both models see the same depth.  Monotonic loading, snapshots at
-eps_p / eps_c = 0.9 .. 1.3 (exact onset of the scene).  FE mesh: Hex20, 5 elements per wavelength
-in plane (10 x 12), 3 through the film, substrate graded 1.5 (10-15k DOF): what the direct solver
-can do here in the time available on 2 cores shared by ~6 sessions (a 6-per-wavelength, 1-wavelength
-deep box of 24-29k DOF needed ~1.5 min per factorisation at load 12; its onset error is 0.7 %, at 5
-per wavelength about 1.3 %: measured in validation/pareto.py).
+eps_p / eps_c = 0.9, 1.05, 1.15, 1.3 (exact onset of the scene).  FE mesh: Hex20, 5 elements per
+wavelength in plane (6 x 10), 3 through the film, substrate graded 1.5 (about 9k DOF): what the
+direct solver can do here in the time available on 2 cores shared by ~6 sessions (the 4-cell box
+at 6 per wavelength, 1 wavelength deep, 24-29k DOF, needed ~1.5 min per factorisation at load 12,
+and its snapshots ~1 hour each; the Hex20 onset error on strips is 0.69 % at 6 and 3.3 % at 4
+elements per wavelength, validation/pareto.py, so about 1.5 % at 5).
 
 Same noise: the FE imperfection is the permanent geometric top-surface noise of
 :func:`wrinkletk.fe.mesh.perturb_top` (N(0, a^2) at the top corner nodes, mid-edge nodes at edge
@@ -67,7 +68,7 @@ from wrinkletk.scene import Scene
 # "initial": the FE noise is the initial condition of the reduced flow (available now);
 # "permanent": ReducedModel(scene, imperfection=noise) with imperfection.kind = "permanent" (other session)
 IMPERFECTION_KIND = "initial"
-FACTORS = (0.9, 1.0, 1.05, 1.1, 1.2, 1.3)
+FACTORS = (0.9, 1.05, 1.15, 1.3)
 
 
 class SymmetricDirect(DirectSolver):
@@ -84,18 +85,42 @@ class SymmetricDirect(DirectSolver):
         self.info = {"nnz_LU": int(self._lu.L.nnz + self._lu.U.nnz)}
 
 
+SETTLE_STEPS = 6  # pseudo-transient relaxation increments at a snapshot (library default 30)
+
+
 class CrossFE(FEModel):
-    """FEModel with the symmetric-mode direct solver (when the direct solver is used)."""
+    """FEModel with the symmetric-mode direct solver and at most SETTLE_STEPS relaxation increments per
+    snapshot (then the static Newton solve, as in the library; the snapshot says whether it converged).
+
+    The library's march() relaxes every snapshot by up to 30 pseudo-time increments (a 1e6 drop of the
+    viscous residual); on these boxes at load 12-18 that was ~1 hour per snapshot below onset (a 5k DOF
+    test box: 10 min).  The cap is applied by binding march's ``settle_steps`` for this model's run only
+    (there is no scene key for it; reported to the lead)."""
 
     def build(self) -> None:
         super().build()
         if self.solver_kind == "direct":
             self.solver = SymmetricDirect()
 
+    def run(self, out, resume=False, stop_after=None):
+        import functools
+
+        import wrinkletk.fe.model as fm
+
+        orig = fm.march
+        fm.march = functools.partial(orig, settle_steps=SETTLE_STEPS)
+        try:
+            return super().run(out, resume=resume, stop_after=stop_after)
+        finally:
+            fm.march = orig
+
 
 def box_scene(mu: float, factors=FACTORS, noise: float = 0.01, epw: float = 5.0, depth_wavelengths: float = 0.75,
-              extra=()) -> tuple[Scene, float, float]:
-    """The shared scene: hexagon-commensurate periodic box, exact onset of this depth; (scene, eps_c, lambda)."""
+              cells: int = 2, extra=()) -> tuple[Scene, float, float]:
+    """The shared scene: hexagon-commensurate periodic box, exact onset of this depth; (scene, eps_c, lambda).
+
+    cells = 2: Lx = 2 lambda / sqrt(3), Ly = 2 lambda (triad k1 along y); cells = 4: Lx = 2 lambda,
+    Ly = 4 lambda / sqrt(3) (k1 along x)."""
     base = Scene.default().with_overrides([f"material.mu_ratio={mu}"])
     on0 = theory.onset_for_scene(base)
     depth = depth_wavelengths * on0.wavelength
@@ -103,8 +128,9 @@ def box_scene(mu: float, factors=FACTORS, noise: float = 0.01, epw: float = 5.0,
     on = theory.onset_for_scene(base)
     lam, ec = on.wavelength, on.eps_c  # the mesh and the reduced grid are sized from this wavelength
     eps = [round(f * ec, 7) for f in factors]
+    Lx, Ly = (2 * lam / math.sqrt(3), 2 * lam) if cells == 2 else (2 * lam, 4 * lam / math.sqrt(3))
     sc = base.with_overrides([
-        f"geometry.Lx={2 * lam}", f"geometry.Ly={4 * lam / math.sqrt(3)}", f"imperfection.amplitude={noise}",
+        f"geometry.Lx={Lx}", f"geometry.Ly={Ly}", f"imperfection.amplitude={noise}",
         'fe.element="hex20"', f"fe.elements_per_wavelength={epw}", 'fe.boundary="periodic"', "fe.grading=1.5",
         "fe.max_aspect=3.0", "fe.max_increment=0.2", 'fe.solver="direct"', f"loading.eps_p={eps}",
         f"reduced.points_per_wavelength={2 * epw}", "output.plots=false", *extra])
@@ -192,8 +218,14 @@ def counts_text(c) -> str:
     return " ".join(f"{k}:{v}" for k, v in sorted(c.items(), key=lambda kv: int(kv[0])) if v) or "-"
 
 
+def scene_of(mu, a):
+    return box_scene(mu, factors=[float(v) for v in a.factors.split(",")], epw=a.epw)[0]
+
+
 def compare(mu, a, out: Path, log):
-    sc, ec, lam = box_scene(mu)
+    sc = scene_of(mu, a)
+    on = theory.onset_for_scene(sc)
+    ec, lam = on.eps_c, on.wavelength
     fe = fe_run(sc, out / f"fe_mu{mu:g}", a.rerun_fe, log)
     log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} ({fe['runtime_s']:.0f} s, {fe['mesh']['dof']} DOF)")
     noise = fe_noise_on_lattice(sc)
@@ -284,6 +316,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rerun-fe", action="store_true", help="ignore cached FE results")
     ap.add_argument("--fe-only", action="store_true", help="run/cache the FE part only")
     ap.add_argument("--takeoff", type=float, default=0.1, help="rms amplitude (h) that defines the take-off")
+    ap.add_argument("--epw", type=float, default=5.0, help="FE elements per wavelength (reduced grid: 2x that)")
+    ap.add_argument("--factors", default=",".join(map(str, FACTORS)), help="eps_p / eps_c of the snapshots")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -294,7 +328,7 @@ def main(argv=None) -> int:
     mus = [float(v) for v in a.mu.split(",")]
     if a.fe_only:
         for mu in mus:
-            fe = fe_run(box_scene(mu)[0], out / f"fe_mu{mu:g}", a.rerun_fe, log)
+            fe = fe_run(scene_of(mu, a), out / f"fe_mu{mu:g}", a.rerun_fe, log)
             log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} in {fe['runtime_s']:.0f} s")
         return 0
     all_rows, metas, all_fields, bad = [], {}, {}, []
@@ -355,6 +389,43 @@ def main(argv=None) -> int:
         t10, t25 = trust(rr, 0.10), trust(rr, 0.25)
         L.append(f"- mu {mu:g}: rms within 10 % of FE and the same pattern label at eps_p/eps_c = "
                  f"{', '.join(f'{v:.2f}' for v in t10) or 'none'}; within 25 %: {', '.join(f'{v:.2f}' for v in t25) or 'none'}.")
+    L += ["", "## Discrepancies and their explanations", ""]
+    for mu, m in metas.items():
+        rr = [r for r in all_rows if r["mu_ratio"] == mu]
+        below = [r for r in rr if r["eps_over_c"] < 1.0]
+        above = [r for r in rr if r["eps_over_c"] > 1.0]
+        for r in below:
+            L.append(f"- mu {mu:g}, {r['eps_over_c']:.2f} eps_c (below onset): FE rms {fmt(r['rms_fe'], 3)} h, reduced "
+                     f"{fmt(r['rms_reduced'], 3)} h. The FE imperfection is permanent (a geometric offset of the top "
+                     "surface), so the FE deflection is the imperfection amplified by the approach to the onset "
+                     f"(~ a / (1 - eps/eps_c) = {m['noise_rms_lattice'] / (1 - r['eps_over_c']):.3g} h for the lattice "
+                     f"noise rms {m['noise_rms_lattice']:.3g} h); the reduced model with an *{IMPERFECTION_KIND}* "
+                     "imperfection relaxes it away. A permanent imperfection in the reduced energy removes this "
+                     "difference (pending: `ReducedModel(scene, imperfection=...)`).")
+        if above:
+            ratios = [r["rms_ratio"] for r in above if math.isfinite(r["rms_ratio"])]
+            if ratios:
+                L.append(f"- mu {mu:g}, above onset: reduced/FE rms from {min(ratios):.3f} to {max(ratios):.3f} "
+                         "(" + ", ".join(f"{r['eps_over_c']:.2f}: {r['rms_ratio']:.3f}" for r in above) + "). Contributions: (i) "
+                         "the FE mesh (Hex20 at 5 elements per wavelength) is stiff by about 1.5 % in eps_c (strip "
+                         "onset error 0.69 % at 6, 3.3 % at 4 per wavelength, validation/pareto.py), which lowers the FE "
+                         "amplitude near onset, where the amplitude is most sensitive to the distance from eps_c; "
+                         "(ii) the reduced model is a small-slope FvK plate on a linear substrate with the exact onset "
+                         "and a cubic (hexagon) term fitted at onset: its amplitude error grows with the amplitude "
+                         "(substrate and film nonlinearity beyond cubic order, finite rotations); (iii) the FE "
+                         f"snapshots are relaxed by at most {SETTLE_STEPS} pseudo-time increments before the static "
+                         "solve (`SETTLE_STEPS`), the reduced ones to rtol.")
+            pats = [(r["eps_over_c"], r["pattern_fe"], r["pattern_reduced"]) for r in above
+                    if r["pattern_fe"] != r["pattern_reduced"]]
+            if pats:
+                L.append(f"- mu {mu:g}: pattern labels differ at " + ", ".join(f"{e:.2f} (FE {a}, reduced {b})"
+                                                                          for e, a, b in pats)
+                         + ". On a 2-cell box the label rests on two sites; a different polarity or a stripe-like "
+                         "intermediate state is enough to change it.")
+        if m["takeoff_fe"] is not None and m["takeoff_reduced"] is not None:
+            L.append(f"- mu {mu:g}: take-off (rms > {a.takeoff:g} h) FE {m['takeoff_fe'] / m['eps_c']:.3f} eps_c, reduced "
+                     f"{m['takeoff_reduced'] / m['eps_c']:.3f} eps_c: the permanent FE imperfection makes the FE take "
+                     "off earlier (imperfect bifurcation), its stiffer mesh later.")
     (out / "cross_models.md").write_text("\n".join(L) + "\n")
     print(f"cross models: mu {a.mu}; report {out / 'cross_models.md'}")
     for b in bad:

@@ -5,10 +5,10 @@ Gathers the paper's scenes and results (PHYSICS.md Sec. 2), the exact onset in b
 whether the paper's wrinkled states lie above the onset), and the reduced model's outcomes from the
 full-size runs in validation/report-full/reduced/**/summary.json (``wrinkletk validate --full``; a
 missing run is said so, never filled in). FE column: the paper's states at the size this machine
-allows (12 M DOF in the paper; here Hex20 boxes of ~25-30k DOF with the direct solver): a periodic
-box 2 x 2.31 theory wavelengths (the smallest that holds a hexagonal lattice, 4 cells), depth 1
-wavelength, 6 Hex20 per wavelength, the box of ``validation/cross_models.py`` (same code): Fig. 3c
-from its mu 10 run (report/cross/fe_mu10, snapshot at 1.05 eps_c = 0.0804), Fig. 4a/4b from a mu 5
+allows (12 M DOF in the paper; here Hex20 boxes of ~9k DOF with the direct solver): a periodic
+box 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice, 2 cells), depth 0.75
+wavelength, 5 Hex20 per wavelength, the box of ``validation/cross_models.py`` (same code): Fig. 3c
+from its mu 10 run (report/cross/fe_mu10, snapshot at 1.05 eps_c = 0.0805), Fig. 4a/4b from a mu 5
 run with snapshots at 0.13 and 0.17 (``--fe-run`` runs it, cached in {out}/fe_fig4/); the FE onset
 (``wrinkletk.fe.onset.fe_onset``, periodic plane-strain strips, Hex20, 10 elements per wavelength,
 depth 3 wavelengths; cached in {out}/fe_onset.csv) next to the exact one.  Fig. 3a/3b (mu 1000 /
@@ -86,13 +86,13 @@ VERDICT = {
 
 
 def fe_verdict(scene, fe) -> str:
-    """What the small FE box says about the paper's state (4 cells: the label is about the cell shape)."""
+    """What the small FE box says about the paper's state (2 cells: the label is about the cell shape)."""
     if fe["pattern"] == "flat" or not fe.get("amplitude_rms", 0) > 0.05:
         return f"MISMATCH: flat (rms {fe.get('amplitude_rms', 0):.3g} h)"
     if scene in ("Fig. 3c", "Fig. 4a"):
         return "match (hexagons)" if fe["pattern"] == "hexagons" else f"MISMATCH: {fe['pattern']}"
     if scene == "Fig. 4b":
-        return ("partial: hexagons persist in a 4-cell box (no room for a segmented labyrinth)"
+        return ("partial: hexagons persist in a 2-cell box (no room for a segmented labyrinth)"
                 if fe["pattern"] == "hexagons" else f"{fe['pattern']} (paper: segmented labyrinth)")
     return fe["pattern"]
 
@@ -272,9 +272,9 @@ def main(argv=None) -> int:
                  f"{f(row.get('wavelength'))} ({row['wavelength_expanded']:.3g}) | **{row['verdict']}**"
                  f"{': ' + row['why'] if row.get('why') else ''} | {pic} |")
     L += ["", "## FE column (small periodic boxes; the size this machine allows)", "",
-          "Box: 2 x 2.31 theory wavelengths (4 hexagonal cells), depth 1 wavelength, 6 Hex20 elements per wavelength, "
+          "Box: 1.15 x 2 theory wavelengths (2 hexagonal cells), depth 0.75 wavelength, 5 Hex20 elements per wavelength, "
           "3 through the film, direct solver, 1 % h permanent top-surface noise (`validation/cross_models.py` builds "
-          "it). A 4-cell box can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or "
+          "it). A 2-cell box can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or "
           "their segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
           "| scene | mu_f/mu_s | FE eps_p | FE box, DOF | FE pattern | counts | defects | wavelength | rms (h) | "
           "static | verdict | field |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -324,7 +324,7 @@ def main(argv=None) -> int:
           "number for number; the qualitative result (sequential heals, one-step leaves many 5-7 pairs) matches.",
           "- The defect counts are on periodic domains (5 and 7 counts equal by topology); the paper's roller "
           "domains need not balance.",
-          "- FE: only the cell shape of the paper's near-onset states can be checked on a 4-cell box (Figs. 3c, 4a); "
+          "- FE: only the cell shape of the paper's near-onset states can be checked on a 2-cell box (Figs. 3c, 4a); "
           "defect counts, labyrinths (Figs. 3a, 3b), the segmented labyrinth of Fig. 4b and the Fig. 5 contrast need "
           "boxes of tens of wavelengths, beyond the direct solver here (the iterative path past onset is open, "
           "issue 5). Reduced vs FE on the same small box: `report/cross/cross_models.md`."]

@@ -12,9 +12,9 @@ A. Reduced model, post-buckled field: mu_ratio 10, 8 x 8 theory wavelengths, eps
 B. FE onset: ``wrinkletk.fe.onset.fe_onset`` (periodic plane-strain strips, first loss of positive
    definiteness, minimised over the strip length) for hex20 and hex8 (F-bar) at several elements per
    wavelength, mu_ratio 10; error |eps_c^FE / eps_c^exact - 1| against the exact theory at the same depth.
-C. FE post-buckled field: a periodic strip Lx = 2 lambda_c, 2 (hex20) or 4 (hex8) elements across y
+C. FE post-buckled field: a periodic strip Lx = lambda_c, 2 (hex20) or 4 (hex8) elements across y
    (the 4 surface points the analysis needs; the noise makes it nearly plane strain),
-   depth 1 lambda_c, mu_ratio 10, eps_p = 1.2 eps_c from 1 % h noise, ``wrinkletk.fe.model.FEModel`` with
+   depth 0.75 lambda_c, mu_ratio 10, eps_p = 1.2 eps_c from 1 % h noise, ``wrinkletk.fe.model.FEModel`` with
    the direct solver, over fe.elements_per_wavelength x fe.rtol (hex20; hex8 at the finer meshes);
    reference = hex20 at the finest mesh and tightest tolerance.  Errors: |rms / rms_ref - 1| of the
    top-surface deflection and the relative L2 difference of the deflection profile w(x) (reference
@@ -105,7 +105,7 @@ def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, factor=1.1, n_lambda=8):
     return [r for r in rows if not r["ref"]], ref
 
 
-def fe_onset_sweep(configs, mu=10.0):
+def fe_onset_sweep(configs, mu=10.0, sink=None):
     rows = []
     for rule, epw in configs:
         t0 = time.perf_counter()
@@ -117,26 +117,29 @@ def fe_onset_sweep(configs, mu=10.0):
                          error_wavelength=abs(d["wavelength_fe"] / d["wavelength_theory"] - 1),
                          finite=math.isfinite(d["eps_c_fe"]), converged=True, load=os.getloadavg()[0]))
         print(f"  FE onset {rule} epw {epw:g}: err {err:.2e}, {dt:.1f} s", file=sys.stderr, flush=True)
+        if sink:
+            sink(rows)
     return rows
 
 
 def strip_scene(element, epw, rtol, factor=1.2, mu=10.0):
     base = Scene.default().with_overrides([f"material.mu_ratio={mu}"])
     lam0 = theory.onset_for_scene(base).wavelength
-    base = base.with_overrides([f"geometry.depth={lam0}"])
+    base = base.with_overrides([f"geometry.depth={0.75 * lam0}"])
     on = theory.onset_for_scene(base)
     sc = base.with_overrides([
-        f"geometry.Lx={2 * on.wavelength}", f"geometry.Ly={(2 if element == 'hex20' else 4) * on.wavelength / epw}", f"fe.element='{element}'",
+        f"geometry.Lx={on.wavelength}", f"geometry.Ly={(2 if element == 'hex20' else 4) * on.wavelength / epw}", f"fe.element='{element}'",
         f"fe.elements_per_wavelength={epw}", "fe.boundary='periodic'", "fe.grading=1.5", "fe.max_aspect=3.0",
         f"fe.rtol={rtol}", "fe.solver='direct'", f"loading.eps_p=[{factor * on.eps_c}]", "output.plots=false"])
     return sc, on
 
 
-def fe_field_sweep(configs, ref_cfg):
+def fe_field_sweep(configs, ref_cfg, sink=None):
+    """The reference first, then each configuration with its errors (so a killed sweep keeps its rows)."""
     from wrinkletk.fe.model import FEModel
 
-    rows = []
-    for element, epw, rtol in list(configs) + [ref_cfg]:
+    rows, ref = [], None
+    for element, epw, rtol in [ref_cfg] + list(configs):
         sc, on = strip_scene(element, epw, rtol)
         with tempfile.TemporaryDirectory() as d:
             t0 = time.perf_counter()
@@ -147,25 +150,28 @@ def fe_field_sweep(configs, ref_cfg):
             with np.load(Path(d) / sn["field"]) as z:  # a strip: too few y points for load_field's checks
                 fx, fw = np.array(z["x"]), np.array(z["w"])
             prof = fw.mean(axis=0)
-        rows.append(dict(model="fe", sweep=f"post-buckled {element}", resolution=epw, rtol=rtol,
-                         grid=f"{s['mesh']['dof']} DOF", runtime_s=dt, steps=s["increments"],
-                         newton=s["newton_iterations"], rms=float(np.std(prof)), x=fx, w=prof - prof.mean(),
-                         finite=bool(np.all(np.isfinite(fw))), converged=bool(sn.get("static", True)),
-                         load=os.getloadavg()[0], ref=(element, epw, rtol) == ref_cfg))
-        print(f"  FE strip {element} epw {epw:g} rtol {rtol:g}: {dt:.1f} s, rms {rows[-1]['rms']:.4g}",
+        r = dict(model="fe", sweep=f"post-buckled {element}", resolution=epw, rtol=rtol,
+                 grid=f"{s['mesh']['dof']} DOF", runtime_s=dt, steps=s["increments"],
+                 newton=s["newton_iterations"], rms=float(np.std(prof)), x=fx, w=prof - prof.mean(),
+                 finite=bool(np.all(np.isfinite(fw))), converged=bool(sn.get("static", True)),
+                 load=os.getloadavg()[0])
+        print(f"  FE strip {element} epw {epw:g} rtol {rtol:g}: {dt:.1f} s, rms {r['rms']:.4g}",
               file=sys.stderr, flush=True)
-    ref = rows[-1]
-    L = ref["x"][-1] + (ref["x"][1] - ref["x"][0])
-    for r in rows:
-        # align the phase: the profiles come from the same noise, but allow for a shift by cross-correlation
+        if ref is None:
+            ref = r
+            continue
+        L = ref["x"][-1] + (ref["x"][1] - ref["x"][0])
         wr = np.interp(r["x"], ref["x"], ref["w"], period=L)
         r["error_field"] = float(np.linalg.norm(r["w"] - wr) / np.linalg.norm(wr))
         r["error_rms"] = abs(r["rms"] / ref["rms"] - 1)
         r["error"] = r["error_rms"]
+        rows.append(r)
+        if sink:
+            sink([{k: v for k, v in q.items() if k not in ("x", "w")} for q in rows])
     for r in rows:
         r.pop("x")
         r.pop("w")
-    return [r for r in rows if not r["ref"]], ref
+    return rows, ref
 
 
 def pareto_front(rows):
@@ -264,7 +270,7 @@ def main(argv=None) -> int:
     fe_csv = out / "pareto_fe.csv"
     fe_source = "run now"
     if fe_csv.is_file() and not a.rerun_fe and a.quick:
-        fe_rows = read_csv(fe_csv)
+        fe_rows = [r for r in read_csv(fe_csv) if isinstance(r.get("error"), float)]
         fe_source = (f"reused from {fe_csv.name} (written by a {fe_rows[0].get('mode', '?')} run of this script; "
                      "--rerun-fe to recompute)")
     else:
@@ -273,12 +279,18 @@ def main(argv=None) -> int:
             fd_cfg = [("hex20", 6, 1e-8), ("hex20", 10, 1e-8), ("hex20", 10, 1e-4)]
             fd_ref = ("hex20", 16, 1e-10)
         else:
-            on_cfg = [("hex20", n) for n in (4, 6, 8, 10, 12, 16)] + [("hex8fbar", n) for n in (8, 12, 16, 24)]
-            fd_cfg = ([("hex20", n, 1e-8) for n in (4, 6, 8, 10, 12)] + [("hex20", n, r) for n in (6, 10) for r in (1e-4, 1e-6)]
-                      + [("hex8", n, 1e-8) for n in (8, 16, 24)])
-            fd_ref = ("hex20", 16, 1e-10)
-        fo = fe_onset_sweep(on_cfg)
-        ff, fref = fe_field_sweep(fd_cfg, fd_ref)
+            on_cfg = [("hex20", n) for n in (4, 6, 8, 10, 12)] + [("hex8fbar", n) for n in (8, 12, 16, 24)]
+            fd_cfg = ([("hex20", n, 1e-8) for n in (4, 6, 8, 10)] + [("hex20", 6, r) for r in (1e-4, 1e-6)]
+                      + [("hex8", n, 1e-8) for n in (8, 16)])
+            fd_ref = ("hex20", 12, 1e-10)
+        done = []
+
+        def sink(rows, _done=done):  # partial results survive a killed run (mode 'partial')
+            write_csv(fe_csv, [dict(r, mode="partial") for r in _done + rows])
+
+        fo = fe_onset_sweep(on_cfg, sink=sink)
+        done += fo
+        ff, fref = fe_field_sweep(fd_cfg, fd_ref, sink=sink)
         fe_rows = fo + ff
         for r in fe_rows:
             r["default"] = is_default(r)
@@ -330,6 +342,22 @@ def main(argv=None) -> int:
                      f"{r['runtime_s']:.2f} | {r['error']:.2e} | {other} | {'yes' if r['pareto'] else ''} | "
                      f"{'**default**' if r['default'] else ''} |")
         L.append("")
+    L += ["## The defaults against these curves", ""]
+    for title, rows, ylabel in groups:
+        d = [r for r in rows if r["default"]]
+        fr = pareto_front(rows)
+        if not d:
+            L.append(f"- {title}: the default is not in this sweep.")
+            continue
+        d = d[0]
+        on_front = any(r is d for r in fr)
+        cheaper = [r for r in rows if r["runtime_s"] < d["runtime_s"] and r["error"] <= 2 * d["error"] and r is not d]
+        L.append(f"- {title}: default ({d['sweep']}, resolution {d['resolution']:g}, rtol {d['rtol'] or '-'}) error "
+                 f"{d['error']:.2e} in {d['runtime_s']:.2f} s; {'on' if on_front else 'NOT on'} the Pareto front"
+                 + (f"; within 2x its error and faster: " + ", ".join(f"{r['sweep']} {r['resolution']:g}/"
+                                                                      f"{r['rtol'] or '-'} ({r['error']:.1e}, "
+                                                                      f"{r['runtime_s']:.2f} s)" for r in cheaper[:4])
+                    if cheaper else "") + ".")
     (out / "pareto.md").write_text("\n".join(L) + "\n")
     print(f"pareto: {len(red)} reduced + {len(fe_rows)} FE points; report {out / 'pareto.md'}")
     for b in bad:

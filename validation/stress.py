@@ -21,9 +21,11 @@ or, for the sequential protocol, the same strip on rollers: mu_ratio 1.5..1e4, K
 1e-4..0.1 h, deep post-buckling (3 and 5 eps_c), sequential stretch 0.2-0.5, extreme increments
 (fe.max_increment 0.01 and 10 x eps_c), no / maximal viscous stabilisation, Newton rtol 1e-12.  Per case:
 either a run whose every snapshot is a static equilibrium with finite fields on disk (loaded through
-``load_field``), finite energies and the expected state (wrinkled above onset, rms > 0.05 h, at the
-theory wavelength within 10 % up to 2 eps_c), or a clean InputError/SolverError with its message; the
-wall time is recorded.
+np.load; the strips are too narrow for ``load_field``'s grid checks), finite energies and the expected
+state (wrinkled above onset, rms > 0.05 h, in a strip mode k = 2 pi n / Lx that the flat state is
+unstable to at that eps_p by the exact neutral curve, up to 2 eps_c: a 2-wavelength strip can and
+does pick n = 3, k = 1.5 k_c, far above onset or from large noise; the mode is reported), or a clean
+InputError/SolverError with its message; the wall time is recorded.
 Writes stress.md and stress.csv into --out.
 
     .venv/bin/python validation/stress.py --out validation/report/stress [--full]
@@ -303,13 +305,25 @@ def run_fe(c, tmp: Path):
     if c["expect"] == "flat" and not rms < 0.05:
         ok = False
         notes.append(f"expected (nearly) flat, rms {rms:.3g}")
+    mode = ""
     if c["expect"] == "wrinkled":
         if not rms > 0.05:
             ok = False
             notes.append(f"expected wrinkles, rms {rms:.3g}")
-        elif c["factor"] <= 2.0 and not (isinstance(wl, float) and abs(wl / on.wavelength - 1) <= 0.10):
+        elif not isinstance(wl, float) or not math.isfinite(wl):
             ok = False
-            notes.append(f"wavelength {wl} vs theory {on.wavelength:.4g} (10 %)")
+            notes.append(f"no wavelength ({wl})")
+        else:
+            # the strip quantises k = 2 pi n / Lx; the run's mode must be one the flat state is unstable to at
+            # this eps_p (exact neutral curve at the same depth), else it is not a wrinkle of this problem
+            n = max(1, round(sc.geometry.Lx / wl))
+            k = 2 * math.pi * n / sc.geometry.Lx
+            e_n = theory.neutral_curve(k, c["mu"], c["K"], sc.geometry.depth, ep)
+            mode = f"n = {n} (k/k_c {k * on.wavelength / (2 * math.pi):.2f}, neutral {e_n / on.eps_c:.3f} eps_c)"
+            if c["factor"] <= 2.0 and not e_n < eps:
+                ok = False
+                notes.append(f"wavelength {wl:.4g}: mode {mode} is stable at {c['factor']:g} eps_c")
+    row["mode"] = mode
     row.update(outcome=f"converged ({len(snaps)} static snapshots), {fin['pattern']}", message="",
                stop="static" if all(sn.get("static", True) for sn in snaps) else "not static",
                steps=f"{s['increments']} inc / {s['newton_iterations']} Newton", energy=fin["energy"],
@@ -355,7 +369,7 @@ def main(argv=None) -> int:
         print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
               f"({r['seconds']} s)", file=sys.stderr, flush=True)
     keys = ["kind", "case", "energy_per", "K_over_mu", "mu_ratio", "eps_c", "wavelength", "eps_p", "noise", "box", "ppw",
-            "extra", "outcome", "message", "stop", "steps", "energy", "amplitude_rms", "wavelength_run",
+            "extra", "outcome", "message", "stop", "steps", "energy", "amplitude_rms", "wavelength_run", "mode",
             "energy_max_rise", "ok", "note", "seconds"]
     with open(out / "stress.csv", "w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
@@ -409,13 +423,15 @@ def main(argv=None) -> int:
           "elements across y, 6 elements per wavelength, depth 1 lambda_c, direct solver; rollers for the sequential "
           "protocol), eps_p = factor x eps_c (exact, this depth), from the seeded top-surface noise. Pass = every "
           "snapshot a static equilibrium with finite fields on disk and finite energy, wrinkled above onset (rms > "
-          "0.05 h) at the theory wavelength within 10 % up to 2 eps_c (nearly flat, rms < 0.05 h, below; the "
+          "0.05 h) in a mode of the strip (k = 2 pi n / Lx) that the flat state is unstable to at that eps_p (exact "
+          "neutral curve at the same depth; up to 2 eps_c), so a wavelength away from lambda_c is reported, not "
+          "failed, when the strip picked another unstable mode (nearly flat, rms < 0.05 h, below; the "
           "permanent imperfection keeps a small deflection there), or a clean InputError/SolverError with its "
           "message where the case allows it ('any': either outcome is acceptable, the point is no NaN and no "
           "silent garbage).", "",
           "| case | mu | K/mu | eps_p/eps_c | noise (h) | scene | outcome | increments / Newton | rms (h) | "
-          "wavelength / theory | s | status |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "wavelength / theory | strip mode | s | status |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in frows:
         wl = r.get("wavelength_run")
         ratio = f"{wl / r['wavelength']:.3f}" if isinstance(wl, float) and math.isfinite(wl) else "-"
@@ -423,7 +439,8 @@ def main(argv=None) -> int:
         L.append(f"| {r['case']} | {r['mu_ratio']:g} | {r['K_over_mu']:g} | {r['eps_p'] / r['eps_c']:.2f} | "
                  f"{r['noise']:g} | {r['box']}{', ' + r['extra'] if r['extra'] else ''} | {r['outcome']}"
                  + (f": {r['message']}" if r.get("message") else "")
-                 + f" | {r.get('steps', '-')} | {fmt(r.get('amplitude_rms', '-'))} | {ratio} | {r['seconds']} | {st} |")
+                 + f" | {r.get('steps', '-')} | {fmt(r.get('amplitude_rms', '-'))} | {ratio} | {r.get('mode', '')} | "
+                 f"{r['seconds']} | {st} |")
     (out / "stress.md").write_text("\n".join(L) + "\n")
     bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows + frows if not r["ok"]]
     print(f"stress: theory {sum(r['ok'] for r in trows)}/{len(trows)}, reduced {n_ok}/{len(rrows)}, "
