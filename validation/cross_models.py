@@ -154,27 +154,11 @@ def fe_noise_on_lattice(scene) -> np.ndarray:
     return dz[:-1, :-1]  # periodic: the max faces repeat the min faces
 
 
-class NoiseInitial(ReducedModel):
-    """Reduced model whose initial condition is a given field on its grid (the FE noise)."""
-
-    def __init__(self, scene, noise, progress=None):
-        super().__init__(scene, progress=progress)
-        g = self.grid
-        if noise.shape != (g.ny, g.nx):
-            raise ValueError(f"noise shape {noise.shape} != reduced grid {(g.ny, g.nx)}")
-        self.noise = np.asarray(noise, float)
-
-    def initial_state(self) -> np.ndarray:
-        g = self.grid
-        wh = g.forward(self.noise)
-        return np.where(g.mask, g.project(np.where(g.mask, wh, 0.0)), 0.0)
-
-
 def reduced_model(scene, noise):
     """The reduced model with the FE noise as its imperfection (the one-line switch)."""
     if IMPERFECTION_KIND == "permanent":
         return ReducedModel(scene.with_overrides(['imperfection.kind="permanent"']), imperfection=noise)
-    return NoiseInitial(scene, noise)
+    return ReducedModel(scene, imperfection=noise)  # initial condition = the FE noise (dealiased)
 
 
 def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
