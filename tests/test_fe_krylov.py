@@ -115,7 +115,9 @@ def indefinite_case():
     return hex20_bilayer(mu_f=10.0, eps_p=0.05, n=2)
 
 
-def test_cg_reports_negative_curvature_and_auto_switches_to_gmres():
+def test_cg_reports_negative_curvature_and_auto_switches_to_shifted_minres():
+    """auto: CG stops at p^T A p <= 0; MINRES with the p-MG of A + sigma I (SPD) solves the
+    indefinite system (GMRES with the p-MG of A itself did not converge past the onset)."""
     m, asm, fixed, mask, A = indefinite_case()
     free = ~mask
     lam_min = np.linalg.eigvalsh(A.toarray()[np.ix_(free, free)])[0]
@@ -127,7 +129,7 @@ def test_cg_reports_negative_curvature_and_auto_switches_to_gmres():
     s.setup(A)
     x = s.solve(b)
     assert s.info["negative_curvature"] and s.info["min_curvature"] <= 0.0
-    assert s.info["method"] == "cg+gmres"
+    assert s.info["method"] == "cg+minres-shifted" and s.info["sigma"] > 0
     assert s.direction is not None and float(s.direction @ (A @ s.direction)) <= 0.0
     assert np.linalg.norm(x - x_ref) <= 1e-6 * np.linalg.norm(x_ref)
     # on the definite stress-free tangent the same solver stays with CG

@@ -55,6 +55,44 @@ def scene_for(a) -> Scene:
     }, source="bench_fe_fig4")
 
 
+def log_solves(solver) -> None:
+    """Wrap solver.solve to print one line per linear solve (diagnostics of the Krylov path)."""
+    inner = solver.solve
+
+    def solve(b):
+        t = time.perf_counter()
+        try:
+            return inner(b)
+        finally:
+            i = solver.info
+            print(f"  solve: {i.get('method')} its {i.get('iterations')} res {i.get('residual', float('nan')):.1e} "
+                  f"neg {i.get('negative_curvature')} sigma {i.get('sigma', 0.0):.3g} "
+                  f"lam_min~ {i.get('lambda_min_estimate', float('nan')):.3g} setups {i.get('setups')} "
+                  f"{time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+
+    solver.solve = solve
+
+
+def summary_from_checkpoint(out: Path) -> dict:
+    """The summary fields of FEModel.run from a run's checkpoint (converged increments and the
+    snapshots written so far; failed attempts and relaxation rows of an unfinished step are
+    not in it)."""
+    import numpy as np
+
+    with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        dof = int(z["u"].size)
+    hist = meta["history"]
+    return {"runtime_s": meta["runtime_s"], "t": meta["t"], "snapshots": meta["snapshots"],
+            "mesh": {"dof": dof, "solver": meta["scene"]["fe"]["solver"]},
+            "increments": sum(1 for h in hist if h.get("kind") == "increment" and h.get("ok")),
+            "newton_iterations": int(sum(h.get("iterations", 0) for h in hist if h.get("iterations", 0) > 0)),
+            "krylov_iterations": int(sum(h.get("krylov_iterations", 0) or 0 for h in hist)),
+            "solver_setups": -1,
+            "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in hist if h.get("ok")] or [0.0]),
+            "negative_curvature": any(h.get("negative") for h in hist)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--L", type=float, default=60.0)
@@ -71,6 +109,10 @@ def main(argv=None) -> int:
     ap.add_argument("--report", default="validation/report/fe")
     ap.add_argument("--tag", default="")
     ap.add_argument("--dry-run", action="store_true")
+    ap.add_argument("--from-checkpoint", action="store_true",
+                    help="report a killed / unfinished run from --out/checkpoint.npz (marked partial)")
+    ap.add_argument("--log-solves", action="store_true",
+                    help="print every linear solve (method, iterations, sigma, time) to stderr")
     ap.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.npz (same scene)")
     a = ap.parse_args(argv)
     sc = scene_for(a)
@@ -82,20 +124,27 @@ def main(argv=None) -> int:
           flush=True)
     if a.dry_run:
         return 0
+    if a.log_solves:  # the solver is made in model.build() (called by run())
+        build = model.build
+        model.build = lambda: (build(), log_solves(model.solver))[0]
     out = Path(a.out)
-    if not a.resume:
-        if out.exists():
-            shutil.rmtree(out)
-        out.mkdir(parents=True)
     load0 = os.getloadavg()
-    t0 = time.perf_counter()
-    summary = model.run(out, resume=a.resume)
-    wall = time.perf_counter() - t0
+    if a.from_checkpoint:
+        summary, peak, partial = summary_from_checkpoint(out), float("nan"), True
+    else:
+        if not a.resume:
+            if out.exists():
+                shutil.rmtree(out)
+            out.mkdir(parents=True)
+        summary = model.run(out, resume=a.resume)
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+        partial = False
     load1 = os.getloadavg()
     wall = summary["runtime_s"]  # includes the time before a resume
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     row = {"L": a.L, "epw": a.epw, "depth": sc.geometry.depth, "mesh": f"{size['nx']}x{size['ny']}x{size['nz']}",
            "elements": size["elements"], "dof": summary["mesh"]["dof"], "solver": summary["mesh"]["solver"],
+           "complete": not partial, "eps_p_reached": round(summary.get("t", summary["snapshots"][-1]["eps_p"]
+                                                               if summary["snapshots"] else float("nan")), 5),
            "wall_s": round(wall, 1), "increments": summary["increments"],
            "newton_iterations": summary["newton_iterations"], "krylov_iterations": summary["krylov_iterations"],
            "solver_setups": summary["solver_setups"], "peak_rss_GiB": round(peak / 2**30, 2),
@@ -106,7 +155,7 @@ def main(argv=None) -> int:
     snaps = []
     for s in summary["snapshots"]:
         snaps.append({"eps_p": s["eps_p"], "pattern": s["pattern"], "counts": json.dumps(s["counts"]),
-                      "psi6": s["psi6"], "wavelength": s["wavelength"], "amplitude_ptp": s["amplitude_ptp"]})
+                      "defects": json.dumps(s.get("defects")), "psi6": s["psi6"], "static": s.get("static"), "wavelength": s["wavelength"], "amplitude_ptp": s["amplitude_ptp"]})
     print(json.dumps(row), flush=True)
     for s in snaps:
         print(json.dumps(s), flush=True)
@@ -118,7 +167,7 @@ def main(argv=None) -> int:
     pngs = sorted(out.glob("snapshot_*.png"))
     if pngs:
         shutil.copy(pngs[-1], rep / f"bench_fe_fig4_{tag}.png")
-    md = [f"# Fig. 4-like FE benchmark ({tag})", "",
+    md = [f"# Fig. 4-like FE benchmark ({tag}{', PARTIAL: from the checkpoint' if partial else ''})", "",
           f"Command: `.venv/bin/python validation/bench_fe_fig4.py {' '.join(argv if argv is not None else sys.argv[1:])}`",
           "2 shared cores: times are upper bounds; load averages at start/end given.", "",
           "| " + " | ".join(row) + " |", "|" + "---|" * len(row), "| " + " | ".join(str(v) for v in row.values()) + " |",

@@ -237,6 +237,106 @@ def krylov_solve(A, b, M, method="auto", rtol=1e-8, maxiter=2000, x0=None):
     return x, info
 
 
+# ---------------------------------------------------------------------------- MINRES
+def pminres(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000):
+    """Preconditioned MINRES (Paige & Saunders, SIAM J. Numer. Anal. 12 (1975) 617) for a
+    symmetric, possibly indefinite A with an SPD preconditioner M ~ A^-1; returns (x, info).
+
+    Recurrences as in Elman, Silvester & Wathen, *Finite Elements and Fast Iterative
+    Solvers*, Alg. 2.4 (the Lanczos process for M A in the M^-1 inner product, QR of the
+    tridiagonal T_k by Givens rotations): x_k minimises ||b - A x||_M over x0 + K_k(M A, M r0).
+    Stop: the recurred residual ||r_k||_M falls below rtol ||b||_2 ||r0||_M / ||r0||_2 (the
+    M-norm measured against the 2-norm on r0); then the true residual ||b - A x||_2 /
+    ||b||_2 is checked and, if above rtol, the iteration restarts from x (counted in
+    ``maxiter``).  r^T M r < 0 proves M indefinite: the solve stops with
+    ``indefinite_preconditioner`` (the caller must build M from a definite matrix).  A
+    restart that does not halve the true residual ends the solve with ``stagnated``: the
+    attainable accuracy of the recurrences (~ eps ||A|| ||x|| / ||b||, large for a nearly
+    singular A near a bifurcation) is above rtol.
+
+    Inertia: the Ritz values of T_k (Lanczos matrix of M^1/2 A M^1/2, congruent to A for M
+    SPD) lie in its spectrum, and by Sylvester's law of inertia M^1/2 A M^1/2 has as many
+    negative eigenvalues as A: a negative Ritz value proves A indefinite.  ``min_ritz`` is
+    the smallest Ritz value of the last Lanczos run (an upper bound of lambda_min(M A)).
+    info: iterations, residual (true, relative), converged, min_ritz, negative_curvature
+    (min_ritz < 0), indefinite_preconditioner, stagnated, restarts.
+    """
+    from scipy.linalg import eigvalsh_tridiagonal
+
+    n = b.shape[0]
+    x = np.zeros(n) if x0 is None else np.array(x0, dtype=np.float64)
+    bn = float(np.linalg.norm(b)) or 1.0
+    apply_m = (lambda r: M(r)) if M is not None else (lambda r: r.copy())
+    info = {"iterations": 0, "restarts": -1, "indefinite_preconditioner": False, "min_ritz": np.nan}
+    total = 0
+    res = float(np.linalg.norm(b - A @ x)) / bn
+    res_prev = np.inf
+    info["stagnated"] = False
+    while res > rtol and total < maxiter and not info["indefinite_preconditioner"]:
+        if res > 0.5 * res_prev:  # a restart gained less than x2: the attainable accuracy is reached
+            info["stagnated"] = True
+            break
+        res_prev = res
+        info["restarts"] += 1
+        r1 = b - A @ x
+        y = apply_m(r1)
+        beta1 = float(r1 @ y)
+        if beta1 < 0.0:
+            info["indefinite_preconditioner"] = True
+            break
+        beta1 = np.sqrt(beta1)
+        if beta1 == 0.0:
+            break
+        stop = rtol * bn * beta1 / float(np.linalg.norm(r1))
+        oldb, beta, dbar, epsln, phibar = 0.0, beta1, 0.0, 0.0, beta1
+        cs, sn = -1.0, 0.0
+        w = np.zeros(n)
+        w2 = np.zeros(n)
+        r2 = r1.copy()
+        alphas, betas = [], []
+        k = 0
+        while total < maxiter:
+            v = y / beta
+            y = A @ v
+            if k > 0:
+                y -= (beta / oldb) * r1
+            alfa = float(v @ y)
+            y -= (alfa / beta) * r2
+            r1, r2 = r2, y
+            y = apply_m(r2)
+            oldb = beta
+            beta2 = float(r2 @ y)
+            if beta2 < 0.0:
+                info["indefinite_preconditioner"] = True
+                break
+            beta = np.sqrt(beta2)
+            alphas.append(alfa)
+            betas.append(beta)
+            oldeps = epsln
+            delta = cs * dbar + sn * alfa
+            gbar = sn * dbar - cs * alfa
+            epsln = sn * beta
+            dbar = -cs * beta
+            gamma = max(np.hypot(gbar, beta), np.finfo(float).eps)
+            cs, sn = gbar / gamma, beta / gamma
+            phi = cs * phibar
+            phibar = sn * phibar
+            w1, w2 = w2, w
+            w = (v - oldeps * w1 - delta * w2) / gamma
+            x += phi * w
+            k += 1
+            total += 1
+            if phibar <= stop or beta == 0.0:
+                break
+        if alphas:
+            ev = eigvalsh_tridiagonal(np.array(alphas), np.array(betas[:-1]), select="i", select_range=(0, 0))
+            info["min_ritz"] = float(ev[0]) if np.isnan(info["min_ritz"]) else min(info["min_ritz"], float(ev[0]))
+        res = float(np.linalg.norm(b - A @ x)) / bn
+    info.update(iterations=total, residual=res, converged=res <= rtol,
+                negative_curvature=bool(info["min_ritz"] < 0.0), restarts=max(info["restarts"], 0))
+    return x, info
+
+
 # ---------------------------------------------------------------------------- smoothers
 def lanczos_lambda_max(A, Dinv_apply, n, steps=12, seed=0) -> float:
     """Largest eigenvalue of D^-1 A (A, D SPD) from the Lanczos tridiagonal of block-Jacobi PCG."""

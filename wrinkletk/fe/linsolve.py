@@ -17,8 +17,9 @@ the matrix indefinite, :func:`.krylov.pcg`).  Implemented:
 Krylov method (``krylov``): "cg", "minres", "gmres" or "auto" (CG, switching to GMRES from
 the CG iterate when a direction of non-positive curvature shows the matrix indefinite;
 :func:`.krylov.krylov_solve`).  Hierarchy reuse across Newton iterations: the (expensive)
-AMG hierarchy is kept while solves need at most ``rebuild_iterations`` iterations and
-converge; otherwise it is rebuilt from the current matrix and the solve repeated.
+AMG hierarchy is kept while solves converge within ``rebuild_iterations`` iterations;
+otherwise it is rebuilt from the current matrix and the solve continued from the iterate
+(the total stays within ``maxiter``).
 """
 
 from __future__ import annotations
@@ -80,62 +81,268 @@ def rigid_body_modes(X: np.ndarray) -> np.ndarray:
 
 
 class _IterativeSolver:
-    """Shared Krylov driver: subclasses define ``_build()`` (hierarchy from self.A) and
-    ``_refresh()`` (cheap per-matrix update) and set ``self.prec``."""
+    """Shared Krylov driver: subclasses define ``_build()`` (hierarchy from ``self.P_op``) and
+    ``_refresh()`` (cheap per-matrix update) and set ``self.prec``.
+
+    Indefinite matrices (``krylov = "auto"``; past a bifurcation the stabilised tangent
+    A = K + (c/dt) M* has eigenvalues below zero).  A multigrid cycle built from an
+    indefinite A is not SPD and neither CG nor GMRES converge with it (Fig. 4 benchmark:
+    GMRES + p-MG of A stalled > 6 min in one increment).  Instead the preconditioner is
+    built from the shifted operator
+
+        B_sigma = A + sigma M_f,  sigma > -lambda_min(A, M_f)  =>  B_sigma SPD,
+
+    (M_f: ``shift_metric``, the consistent mass M* with the constrained rows/columns
+    removed, or the identity on the free DOFs when none is given) and the system A x = b
+    itself is solved by preconditioned MINRES (:func:`.krylov.pminres`), which needs a
+    symmetric A and an SPD preconditioner only.  With Q ~ B_sigma^-1 the preconditioned
+    spectrum is mu = lambda / (lambda + sigma), lambda the eigenvalues of the pencil
+    (A, M_f): the bulk (lambda >> sigma) clusters at 1 and the few negative lambda map to
+    [lambda_min / (lambda_min + sigma), 0), i.e. to [-1, 0) for sigma = 2 |lambda_min| --
+    a handful of outliers that cost MINRES a few iterations each.
+
+    sigma: on the first CG direction p with p^T A p <= 0 (proof of indefiniteness),
+    sigma_0 = 2 max(-q, sigma_floor), q = p^T A p / p^T M_f p >= lambda_min (Rayleigh
+    quotient), sigma_floor = ``shift_floor`` x the mean diagonal ratio of A to M_f (so that a
+    barely negative q still gives a useful shift); the hierarchy is built from B_sigma and
+    MINRES started from the CG iterate.  If MINRES meets r^T Q r < 0 (Q not SPD: sigma too
+    small) or does not converge, sigma is multiplied by ``shift_growth`` and the hierarchy
+    rebuilt (at most ``shift_attempts`` times).  sigma is kept for the next matrices (Newton
+    iterations, increments: the spectrum moves slowly) and set to 0 at the next hierarchy
+    rebuild (back to CG with the hierarchy of A) when the last MINRES showed no negative
+    Ritz value.  The smallest Ritz value mu_min gives ``lambda_min_estimate`` = sigma mu_min /
+    (1 - mu_min), only indicative: Ritz values lie inside the spectrum and the multigrid
+    cycle is not exactly B_sigma^-1 on the smooth wrinkling modes (measured: -0.0023 for
+    lambda_min = -0.038 on a 10 h bilayer at 1.3 eps_c), so it is not used to lower sigma.
+    Negative curvature is reported either way: a CG direction with p^T A p <= 0 or a
+    negative Ritz value of MINRES (both prove A indefinite).
+
+    Budget: the shifted MINRES of one solve gets at most ``shift_maxiter`` iterations (all
+    sigma attempts together).  Past the onset it either converges in ~150 iterations
+    (measured, Fig. 4 scene at L = 20 h) or stalls on the cluster of nearly singular
+    wrinkling modes around zero; a failed solve then fails the Newton increment quickly and
+    the load stepping cuts it, which doubles the viscous shift c/dt (ABAQUS: more damping
+    where the structure is unstable) until K + (c/dt) M* is definite again.
+
+    Attainable accuracy: near a bifurcation A is nearly singular and the MINRES residual
+    stagnates at ~ eps ||A|| ||x|| / ||b|| (restarts no longer halve it).  A stagnated solve
+    with a relative residual <= ``stagnation_rtol`` is accepted (``info["stagnated"]``): for
+    Newton it is an inexact step with forcing term eta = that residual < 1, which keeps the
+    local convergence (Dembo, Eisenstat & Steihaug, SIAM J. Numer. Anal. 19 (1982) 400);
+    Newton's own test on the nonlinear residual decides convergence.
+    """
 
     name = "iterative"
 
     def __init__(self, rtol: float = 1e-8, maxiter: int = 2000, rebuild_iterations: int = 200,
-                 reuse: bool = True, krylov: str = "auto"):
+                 reuse: bool = True, krylov: str = "auto", shift_floor: float = 1e-4, shift_growth: float = 4.0,
+                 shift_attempts: int = 6, stagnation_rtol: float = 1e-6, shift_maxiter: int = 500):
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
         self.rtol, self.maxiter, self.rebuild_iterations, self.reuse = rtol, maxiter, rebuild_iterations, reuse
         self.krylov = krylov
+        self.shift_floor, self.shift_growth, self.shift_attempts = shift_floor, shift_growth, int(shift_attempts)
+        self.stagnation_rtol = float(stagnation_rtol)
+        self.shift_maxiter = int(shift_maxiter)
         self.built = False
         self.A = None
+        self.P_op = None
+        self.sigma = 0.0  # shift of the operator the preconditioner is built from (0: A itself)
+        self._built_sigma = None
+        self._next_sigma = None
+        self.shift_metric = None  # optional SPD matrix M (e.g. M*) on the pattern of A; None = identity
+        self._metric_free = None
+        self.direction = None
         self.info: dict = {"setups": 0, "solves": 0, "krylov_iterations": 0}
 
+    # ------------------------------------------------------------ shifted operator
+    def _metric_data(self) -> np.ndarray:
+        """BSR values of M_f (M with the constrained rows/columns zeroed) on the pattern of A."""
+        from .krylov import dirichlet_mask
+
+        key = id(self.shift_metric)
+        if self._metric_free is not None and self._metric_free[0] == key:
+            return self._metric_free[1]
+        A = self.A
+        free = ~dirichlet_mask(A)
+        fr = free.reshape(-1, 3).astype(np.float64)
+        rows = np.repeat(np.arange(A.shape[0] // 3), np.diff(A.indptr))
+        if self.shift_metric is None:
+            data = np.zeros_like(A.data)
+            diag = np.flatnonzero(A.indices == rows)
+            data[diag] = np.eye(3)
+        else:
+            Mb = self.shift_metric
+            if not (sp.issparse(Mb) and Mb.format == "bsr" and Mb.blocksize == (3, 3)):
+                Mb = sp.bsr_matrix(Mb, blocksize=(3, 3))
+            Mb.sort_indices()
+            if Mb.indptr.shape == A.indptr.shape and np.array_equal(Mb.indptr, A.indptr) \
+                    and np.array_equal(Mb.indices, A.indices):
+                data = np.array(Mb.data, dtype=np.float64)
+            else:  # gather M on the pattern of A (M's pattern must be contained in it)
+                Mc = sp.csr_matrix(Mb)
+                cols = A.indices.astype(np.int64)
+                data = np.zeros_like(A.data)
+                for a in range(3):
+                    for c in range(3):
+                        data[:, a, c] = np.asarray(Mc[3 * rows + a, 3 * cols + c]).ravel()
+                Df = sp.diags(free.astype(np.float64))
+                if not np.isclose((data * fr[rows][:, :, None] * fr[cols][:, None, :]).sum(),
+                                  (Df @ Mc @ Df).sum(), rtol=1e-12, atol=1e-300):
+                    raise ValueError("shift_metric: its free-free pattern is not contained in that of the matrix")
+        data = data * fr[rows][:, :, None] * fr[A.indices][:, None, :]
+        self._metric_free = (key, data, free)
+        return data
+
+    def _metric_apply(self, x: np.ndarray) -> np.ndarray:
+        from .krylov import BSROperator
+
+        data = self._metric_data()
+        return BSROperator(sp.bsr_matrix((data, self.A.indices, self.A.indptr), shape=self.A.shape)) @ x
+
+    def _shift_scale(self) -> float:
+        """Mean over the free DOFs of diag(A) / diag(M_f): the scale of the pencil's spectrum."""
+        data = self._metric_data()
+        free = self._metric_free[2]
+        rows = np.repeat(np.arange(self.A.shape[0] // 3), np.diff(self.A.indptr))
+        pos = np.flatnonzero(self.A.indices == rows)
+        dA = np.zeros(self.A.shape[0])
+        dM = np.zeros(self.A.shape[0])
+        dA.reshape(-1, 3)[rows[pos]] = np.diagonal(self.A.data[pos], axis1=1, axis2=2)
+        dM.reshape(-1, 3)[rows[pos]] = np.diagonal(data[pos], axis1=1, axis2=2)
+        ok = free & (dM > 0)
+        return float(np.mean(dA[ok] / dM[ok])) if ok.any() else 1.0
+
+    def _set_operator(self) -> None:
+        """P_op = A + sigma M_f (a BSROperator on the pattern of A)."""
+        from .krylov import BSROperator
+
+        if self.sigma > 0.0:
+            data = self.A.data + self.sigma * self._metric_data()
+            self.P_op = BSROperator(sp.bsr_matrix((data, self.A.indices, self.A.indptr), shape=self.A.shape))
+        else:
+            self.P_op = self.A
+
+    # ------------------------------------------------------------ interface
     def setup(self, A: sp.spmatrix) -> None:
         from .krylov import BSROperator
 
         t0 = time.perf_counter()
         self.A = BSROperator(A)
+        self._set_operator()
         self._refresh()
         self._fresh = False
         if not self.built or not self.reuse:
-            self._build()
-            self.built = True
-            self._fresh = True
-            self.info["setups"] += 1
+            self._rebuild()
         self.info["setup_time"] = time.perf_counter() - t0
 
-    def _run(self, b):
-        from .krylov import krylov_solve
+    def _rebuild(self, sigma: float | None = None) -> None:
+        """New hierarchy from A + sigma M_f (sigma None: the pending re-estimate, else unchanged)."""
+        ts = time.perf_counter()
+        if sigma is None:
+            sigma = self._next_sigma if self._next_sigma is not None else self.sigma
+        self._next_sigma = None
+        if sigma != self.sigma or self.P_op is None:
+            self.sigma = float(sigma)
+            self._set_operator()
+            self._refresh()
+        self._build()
+        self.built = self._fresh = True
+        self._built_sigma = self.sigma
+        self.info["setups"] += 1
+        self.info["setup_time"] = self.info.get("setup_time", 0.0) + time.perf_counter() - ts
 
-        return krylov_solve(self.A, b, self.prec, method=self.krylov, rtol=self.rtol, maxiter=self.maxiter)
+    def _run(self, b, x0=None, method=None, maxiter=None):
+        from .krylov import krylov_solve, pcg, pminres
+
+        method = method or ("minres-shifted" if self.sigma > 0.0 else self.krylov)
+        maxiter = self.maxiter if maxiter is None else maxiter
+        if method == "minres-shifted":
+            x, ki = pminres(self.A, b, self.prec, x0=x0, rtol=self.rtol, maxiter=maxiter)
+            ki.update(method="minres-shifted", min_curvature=np.nan, direction=None)
+            return x, ki
+        if method == "auto":  # CG, stopped at negative curvature (handled by the shifted path in solve())
+            x, ci = pcg(self.A, b, self.prec, x0=x0, rtol=self.rtol, maxiter=maxiter, stop_on_negative=True)
+            return x, {"method": "cg", "iterations": ci["iterations"], "residual": ci["residual"],
+                       "converged": ci["converged"], "min_curvature": ci["min_curvature"],
+                       "negative_curvature": ci["negative_curvature"], "direction": ci["direction"]}
+        return krylov_solve(self.A, b, self.prec, method=method, rtol=self.rtol, maxiter=maxiter, x0=x0)
+
+    def _initial_shift(self, direction) -> float:
+        """2 max(-q, floor): q the Rayleigh quotient p^T A p / p^T M_f p of the CG direction."""
+        floor = self.shift_floor * self._shift_scale()
+        q = 0.0
+        if direction is not None:
+            pm = float(direction @ self._metric_apply(direction))
+            if pm > 0:
+                q = float(direction @ (self.A @ direction)) / pm
+        return 2.0 * max(-q, floor)
+
+    def _shifted_solve(self, b, x0, direction, used):
+        """MINRES with the hierarchy of A + sigma M_f; sigma raised until it converges."""
+        if self.sigma == 0.0:
+            self._rebuild(self._initial_shift(direction))
+        elif self._built_sigma != self.sigma or not self._fresh:
+            self._rebuild(self.sigma)
+        ki = None
+        limit = min(self.maxiter, used + self.shift_maxiter)
+        for attempt in range(self.shift_attempts + 1):
+            x, ki = self._run(b, x0=x0, method="minres-shifted", maxiter=max(1, limit - used))
+            used += ki["iterations"]
+            if (ki["converged"] or ki.get("stagnated")) and np.all(np.isfinite(x)):
+                break  # stagnation: a larger shift does not raise the attainable accuracy
+            if attempt == self.shift_attempts or used >= limit:
+                break
+            if np.all(np.isfinite(x)):
+                x0 = x
+            self._rebuild(self.sigma * self.shift_growth)  # Q not SPD or too slow: larger shift
+        ki["iterations"] = used
+        return x, ki
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
         b = np.asarray(b, dtype=np.float64)
-        x, ki = self._run(b)
+        stale = self.reuse and not self._fresh
+        # a reused hierarchy gets rebuild_iterations; then a new one continues from the iterate
+        x, ki = self._run(b, maxiter=min(self.maxiter, self.rebuild_iterations) if stale else None)
         its = ki["iterations"]
         rebuilt = False
-        if self.reuse and not self._fresh and (not ki["converged"] or its > self.rebuild_iterations):
-            ts = time.perf_counter()
-            self._build()
-            self.info["setups"] += 1
-            self.info["setup_time"] = self.info.get("setup_time", 0.0) + time.perf_counter() - ts
-            rebuilt = self._fresh = True
-            x, ki2 = self._run(b)
-            ki2["negative_curvature"] = ki["negative_curvature"] or ki2["negative_curvature"]
-            ki2["min_curvature"] = min(ki["min_curvature"], ki2["min_curvature"])
+        neg = bool(ki["negative_curvature"])
+        cg_negative = self.krylov == "auto" and self.sigma == 0.0 and neg
+        if stale and not ki["converged"] and not cg_negative:
+            self._rebuild()
+            rebuilt = True
+            x2, ki2 = self._run(b, x0=x if np.all(np.isfinite(x)) else None, maxiter=max(1, self.maxiter - its))
+            neg = neg or bool(ki2["negative_curvature"])
+            ki2["min_curvature"] = min(ki["min_curvature"], ki2["min_curvature"]) \
+                if np.isfinite(ki2["min_curvature"]) else ki["min_curvature"]
             ki2["direction"] = ki2["direction"] if ki2["direction"] is not None else ki["direction"]
             ki2["iterations"] += its
-            ki = ki2
-        self.direction = ki.pop("direction")
-        self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0)
+            x, ki = x2, ki2
+        if self.krylov == "auto" and self.sigma == 0.0 and ki["negative_curvature"] and not ki["converged"]:
+            # indefinite: MINRES with the hierarchy of the shifted (SPD) operator, from the CG iterate
+            d, mc = ki["direction"], ki["min_curvature"]
+            x, ki = self._shifted_solve(b, x, d, ki["iterations"])
+            ki.update(method="cg+minres-shifted", direction=d, min_curvature=mc)
+            rebuilt = True
+        elif self.sigma > 0.0 and not ki["converged"]:
+            x, ki = self._shifted_solve(b, x if np.all(np.isfinite(x)) else None, None, ki["iterations"])
+            rebuilt = True
+        ki["negative_curvature"] = bool(ki["negative_curvature"] or neg)
+        if self.sigma > 0.0 and ki.get("method", "").endswith("minres-shifted"):
+            # next hierarchy: sigma = 2 |lambda_min| from the smallest Ritz value, or back to 0
+            mu = ki.get("min_ritz", np.nan)
+            lam = self.sigma * mu / (1.0 - mu) if np.isfinite(mu) else np.nan
+            if np.isfinite(mu) and mu >= 0.0:
+                self._next_sigma = 0.0
+            ki["lambda_min_estimate"] = lam
+        self.direction = ki.pop("direction", None)
+        self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0, sigma=self.sigma)
         self.info["solves"] += 1
         self.info["krylov_iterations"] += ki["iterations"]
+        if not ki["converged"] and ki.get("stagnated") and ki["residual"] <= self.stagnation_rtol:
+            ki["converged"] = True  # inexact Newton step (see the class docstring)
+            self.info["converged"] = True
         if not ki["converged"] or not np.all(np.isfinite(x)):
             raise SolverError(f"{self.name}-{ki['method']}: no convergence to rtol {self.rtol:g} in "
                               f"{self.maxiter} iterations (relative residual {ki['residual']:.2e})")
@@ -153,8 +360,9 @@ class AMGSolver(_IterativeSolver):
     name = "amg"
 
     def __init__(self, X: np.ndarray, rtol: float = 1e-8, maxiter: int = 2000, theta: float = 0.05,
-                 max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True, krylov: str = "auto"):
-        super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov)
+                 max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True, krylov: str = "auto",
+                 **shift_options):
+        super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov, **shift_options)
         self.B = rigid_body_modes(np.asarray(X, dtype=np.float64))
         self.theta, self.max_coarse = theta, max_coarse
         self.ml = None
@@ -166,7 +374,7 @@ class AMGSolver(_IterativeSolver):
         import pyamg
 
         self.ml = pyamg.smoothed_aggregation_solver(
-            self.A.A, B=self.B, strength=("symmetric", {"theta": self.theta}), max_coarse=self.max_coarse)
+            self.P_op.A, B=self.B, strength=("symmetric", {"theta": self.theta}), max_coarse=self.max_coarse)
         self.prec = self.ml.aspreconditioner(cycle="V")
         self.info["levels"] = len(self.ml.levels)
         self.info["operator_complexity"] = float(self.ml.operator_complexity())
@@ -184,16 +392,16 @@ class PMGSolver(_IterativeSolver):
 
     def __init__(self, mesh, node_map=None, rtol: float = 1e-8, maxiter: int = 2000, degree: int = 3,
                  theta: float = 0.05, max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True,
-                 krylov: str = "auto", coarse_direct_below: int = 0):
+                 krylov: str = "auto", coarse_direct_below: int = 0, **shift_options):
         from .krylov import PMultigrid
 
-        super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov)
+        super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov, **shift_options)
         self.pmg = PMultigrid(mesh, node_map, degree=degree, theta=theta, max_coarse=max_coarse,
                               coarse_direct_below=coarse_direct_below)
         self.prec = self.pmg
 
     def _refresh(self) -> None:
-        self.pmg.update(self.A)
+        self.pmg.update(self.P_op)
 
     def _build(self) -> None:
         self.pmg.build_coarse()

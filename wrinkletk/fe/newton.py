@@ -26,7 +26,9 @@ Pi(u) = E(u) + s/2 (u - u_n)^T M* (u - u_n) with Jacobian K + s M*, so the same 
 line search apply to Pi.  On return ``asm.R`` and ``asm.data`` hold the static residual and
 tangent at the solution (without the viscous terms).
 
-Krylov solvers (:mod:`.linsolve`): the Krylov iteration count of every linear solve and
+Krylov solvers (:mod:`.linsolve`): with stabilisation the mass M* is handed to an iterative
+solver as its ``shift_metric`` (the preconditioner of an indefinite tangent is built from
+A + sigma M*, :class:`.linsolve._IterativeSolver`); the Krylov iteration count of every linear solve and
 whether it met a direction of non-positive curvature (p^T A p <= 0, a proof that the
 (stabilised) tangent is indefinite) are recorded per iteration and summed in the result.
 
@@ -92,6 +94,9 @@ def newton(
         s_visc, M_data, u_ref = stab
         Mv = asm.bsr(M_data)
         u_ref = np.asarray(u_ref, dtype=np.float64).reshape(n)
+        if hasattr(solver, "shift_metric") and getattr(solver, "_metric_key", None) != id(M_data):
+            solver.shift_metric = Mv  # iterative solvers: shift metric of the indefinite path (M*)
+            solver._metric_key = id(M_data)
     else:
         s_visc = 0.0
     metric = curvature_metric if curvature_metric is not None else (Mv if stab is not None else None)
