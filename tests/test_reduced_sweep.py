@@ -45,6 +45,18 @@ def test_failing_point_is_a_row_with_its_error_and_the_others_run(tmp_path):
     assert [r["status"][:6] for r in got] == ["ok", "error:"]
 
 
+def test_row_counts_the_coarse_start_steps_apart_from_the_model_grid_steps(tmp_path):
+    """With the default coarse-to-fine start (8 -> 16 points per wavelength) the relaxation runs
+    mostly on the coarse grid: the row reports both step counts."""
+    coarse = Scene.default().with_overrides(SMALL + ["reduced.points_per_wavelength=16", "reduced.coarse_ppw=8"])
+    direct = Scene.default().with_overrides(SMALL + ["reduced.points_per_wavelength=16", "reduced.coarse_ppw=0"])
+    r_coarse = sweep.row_of(sweep.Point({}, coarse), sweep.run_point(coarse.to_dict(), None), "point_000")
+    r_direct = sweep.row_of(sweep.Point({}, direct), sweep.run_point(direct.to_dict(), None), "point_001")
+    assert r_coarse["status"] == r_direct["status"] == "ok"
+    assert r_coarse["coarse_steps"] > r_coarse["steps"] >= 1
+    assert r_direct["coarse_steps"] is None and r_direct["steps"] > r_coarse["steps"]
+
+
 def test_cli_sweep_reports_failed_point_in_csv_and_exits_1(tmp_path, capsys):
     out = tmp_path / "sw"
     args = ["sweep", "--vary", "output.vtu=false,true", "--workers", "1", "--out", str(out), "--json"]
@@ -210,11 +222,12 @@ def test_fe_sweep_tiny_hex8(tmp_path, capsys):
     with open(out / "sweep.csv") as fh:
         got = list(csv.DictReader(fh))
     assert [g["status"] for g in got] == ["ok", "ok"]
-    assert list(got[0]) == ["loading.eps_p", *sweep.ROW_KEYS, "runtime_s", "point", "status", "attempts"]
+    assert list(got[0]) == ["loading.eps_p", *sweep.ROW_KEYS, "coarse_steps", "runtime_s", "point", "status",
+                            "attempts"]
     assert [float(g["eps_p"]) for g in got] == [0.05, 0.1]
     a0, a1 = float(got[0]["amplitude_rms"]), float(got[1]["amplitude_rms"])
     assert a0 < 0.01 < 0.1 < a1
-    assert got[0]["steps"] == "" and got[0]["pattern"]  # FE has no reduced 'steps'; pattern present
+    assert got[0]["steps"] == "" and got[0]["coarse_steps"] == "" and got[0]["pattern"]  # FE: no reduced steps
     summary = json.loads((out / "point_001" / "summary.json").read_text())
     assert summary["model"] == "fe" and summary["mesh"]["solver"]
     assert d["png"] and (out / "phase_diagram.png").is_file()

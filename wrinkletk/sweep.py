@@ -202,6 +202,8 @@ def row_of(point: Point, res: dict, name: str) -> dict:
     summary = res.get("summary")
     s = summary["snapshots"][-1] if summary and summary.get("snapshots") else {}
     row.update({k: s.get(k) for k in ROW_KEYS})
+    # reduced model with the coarse-to-fine start: "steps" counts the model grid only
+    row["coarse_steps"] = (s.get("coarse") or {}).get("steps") if s else None
     row["runtime_s"] = summary["runtime_s"] if summary else None
     row["point"] = name
     row["status"] = res["status"]
