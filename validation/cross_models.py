@@ -18,9 +18,10 @@ midpoints).  The reduced grid is chosen to coincide with the FE top-surface node
 2 nx x 2 ny points, corners and mid-edge nodes; face centres take the mean of their 4 corners, the
 bilinear value), and the FE noise is sampled there, node by node (:func:`fe_noise_on_lattice`).
 The reduced model uses it as its imperfection through :func:`reduced_model` (one switch:
-``IMPERFECTION_KIND``): until ``ReducedModel(scene, imperfection=...)`` (a permanent
-imperfection) is merged, the FE noise is the *initial* condition of the reduced flow (subclass
-overriding ``initial_state``; the 2/3-rule dealiasing keeps its modes |k| < nx/3).
+``IMPERFECTION_KIND``): "permanent" (default) is ``ReducedModel(scene, imperfection=noise)`` with
+``imperfection.kind = "permanent"``, the film's stress-free shape as the FE mesh's geometric
+imperfection (modes the reduced grid's 2/3 rule removes are dropped); "initial" makes it the initial
+condition of the flow only.
 
 Measured per model and eps_p: rms and peak-to-peak amplitude of the deflection (FE: top-surface
 u_z minus the homogeneous state, so without the geometric imperfection itself), spectral
@@ -47,6 +48,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -65,9 +67,9 @@ from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.results import write_json
 from wrinkletk.scene import Scene
 
-# "initial": the FE noise is the initial condition of the reduced flow (available now);
-# "permanent": ReducedModel(scene, imperfection=noise) with imperfection.kind = "permanent" (other session)
-IMPERFECTION_KIND = "initial"
+# "permanent": ReducedModel(scene, imperfection=noise) with imperfection.kind = "permanent" (as the FE's);
+# "initial": the FE noise is only the initial condition of the reduced flow
+IMPERFECTION_KIND = "permanent"
 FACTORS = (0.9, 1.05, 1.15, 1.3)
 
 
@@ -158,7 +160,7 @@ def reduced_model(scene, noise):
     """The reduced model with the FE noise as its imperfection (the one-line switch)."""
     if IMPERFECTION_KIND == "permanent":
         return ReducedModel(scene.with_overrides(['imperfection.kind="permanent"']), imperfection=noise)
-    return ReducedModel(scene, imperfection=noise)  # initial condition = the FE noise (dealiased)
+    return ReducedModel(scene.with_overrides(['imperfection.kind="initial"']), imperfection=noise)
 
 
 def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
@@ -175,7 +177,11 @@ def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
         if f.is_file() and (f.suffix in (".npz", ".csv", ".json", ".png")):
             f.unlink()
     m = CrossFE(scene, progress=log)
+    c0 = time.process_time()
     s = m.run(folder)
+    s["cpu_s"] = time.process_time() - c0  # process CPU time (all threads): the machine is shared
+    s["load_end"] = os.getloadavg()[0]
+    write_json(p, s)  # the cached summary keeps the CPU time
     s["cached"] = False
     return s
 
@@ -213,10 +219,10 @@ def compare(mu, a, out: Path, log):
     fe = fe_run(sc, out / f"fe_mu{mu:g}", a.rerun_fe, log)
     log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} ({fe['runtime_s']:.0f} s, {fe['mesh']['dof']} DOF)")
     noise = fe_noise_on_lattice(sc)
-    t0 = time.perf_counter()
+    c0 = time.process_time()
     model = reduced_model(sc, noise)
     res = model.run()
-    t_red = time.perf_counter() - t0
+    t_red = time.process_time() - c0  # process CPU time
     rows, fields = [], {}
     for fs, rs in zip(fe["snapshots"], res.snapshots):
         f = load_field(out / f"fe_mu{mu:g}" / fs["field"])
@@ -239,7 +245,7 @@ def compare(mu, a, out: Path, log):
     meta = dict(mu_ratio=mu, eps_c=ec, wavelength=lam, Lx=sc.geometry.Lx, Ly=sc.geometry.Ly,
                 depth=sc.geometry.depth, noise=sc.imperfection.amplitude, noise_rms_lattice=float(noise.std()),
                 fe_dof=fe["mesh"]["dof"], fe_mesh=f"{fe['mesh']['nx']} x {fe['mesh']['ny']} x {fe['mesh']['nz']} hex20",
-                fe_runtime_s=fe["runtime_s"], fe_cached=fe["cached"], fe_newton=fe.get("newton_iterations"),
+                fe_runtime_s=fe["runtime_s"], fe_cpu_s=fe.get("cpu_s"), fe_load=fe.get("load_end"), fe_cached=fe["cached"], fe_newton=fe.get("newton_iterations"),
                 fe_increments=fe.get("increments"), reduced_runtime_s=t_red,
                 reduced_grid=f"{model.grid.nx} x {model.grid.ny}", imperfection=IMPERFECTION_KIND,
                 takeoff_fe=takeoff([r["eps_p"] for r in rows], [r["rms_fe"] for r in rows], a.takeoff),

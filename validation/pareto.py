@@ -50,7 +50,7 @@ from wrinkletk.fe.onset import fe_onset
 from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.scene import Scene
 
-DEFAULTS = {"reduced": {"ppw": 8.0, "rtol": 1e-4}, "fe": {"epw": 10.0, "rtol": 1e-8}}
+DEFAULTS = {"reduced": {"ppw": 16.0, "coarse": 8.0, "rtol": 1e-4}, "fe": {"epw": 10.0, "element": "hex20", "rtol": 1e-8}}
 
 
 def spectral_on(w_ref: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -71,26 +71,32 @@ def spectral_on(w_ref: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.real(np.fft.ifft2(G) * G.size)
 
 
-def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, factor=1.1, n_lambda=8):
+def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, direct_ppws=(), factor=1.1, n_lambda=8):
+    """ppw x rtol with the default coarse-to-fine start (reduced.coarse_ppw = DEFAULTS coarse; off where
+    ppw <= coarse), plus direct runs (coarse_ppw = 0) at ``direct_ppws`` and the default rtol; the
+    reference (ref_ppw, ref_rtol) is a direct run.  Run time = process CPU time (all threads)."""
     rows = []
     scene0 = Scene.default().with_overrides(["material.mu_ratio=10"])
     on = theory.onset_for_scene(scene0)
     L = n_lambda * on.wavelength
-    runs = [(p, r) for p in ppws for r in rtols] + [(ref_ppw, ref_rtol)]
-    for ppw, rtol in runs:
+    cdef, rdef = DEFAULTS["reduced"]["coarse"], DEFAULTS["reduced"]["rtol"]
+    runs = ([(p, r, cdef if p > cdef else 0.0) for p in ppws for r in rtols]
+            + [(p, rdef, 0.0) for p in direct_ppws if p > cdef] + [(ref_ppw, ref_rtol, 0.0)])
+    for i, (ppw, rtol, coarse) in enumerate(runs):
         sc = scene0.with_overrides([f"geometry.Lx={L}", f"geometry.Ly={L}", f"loading.eps_p=[{factor * on.eps_c}]",
                                     f"reduced.points_per_wavelength={ppw}", f"reduced.rtol={rtol}",
-                                    "output.plots=false"])
-        t0 = time.perf_counter()
+                                    f"reduced.coarse_ppw={coarse}", "output.plots=false"])
+        t0, c0 = time.perf_counter(), time.process_time()
         m = ReducedModel(sc)
         res = m.run()
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         s = res.snapshots[-1]
-        rows.append(dict(model="reduced", sweep="post-buckled field", resolution=ppw, rtol=rtol, grid=f"{m.grid.nx}",
-                         runtime_s=dt, steps=s.info["steps"], stop=s.info["stop"], energy=s.energy,
-                         rms=float(np.std(s.w)), w=s.w, load=os.getloadavg()[0], ref=(ppw, rtol) == (ref_ppw, ref_rtol)))
-        print(f"  reduced ppw {ppw:g} rtol {rtol:g}: {dt:.2f} s, {s.info['steps']} steps, {s.info['stop']}",
-              file=sys.stderr, flush=True)
+        sweep = "post-buckled field, " + (f"coarse start {coarse:g}" if coarse else "direct")
+        rows.append(dict(model="reduced", sweep=sweep, resolution=ppw, rtol=rtol, coarse=coarse, grid=f"{m.grid.nx}",
+                         runtime_s=dc, wall_s=dt, steps=s.info["steps"], stop=s.info["stop"], energy=s.energy,
+                         rms=float(np.std(s.w)), w=s.w, load=os.getloadavg()[0], ref=i == len(runs) - 1))
+        print(f"  reduced ppw {ppw:g} rtol {rtol:g} coarse {coarse:g}: CPU {dc:.2f} s (wall {dt:.2f} s), "
+              f"{s.info['steps']} steps, {s.info['stop']}", file=sys.stderr, flush=True)
     ref = rows[-1]
     for r in rows:
         wr = spectral_on(ref["w"], r["w"].shape)
@@ -108,15 +114,16 @@ def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, factor=1.1, n_lambda=8):
 def fe_onset_sweep(configs, mu=10.0, sink=None):
     rows = []
     for rule, epw in configs:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         d = fe_onset(mu, elements_per_wavelength=epw, depth_wavelengths=1.0, rule=rule, film_layers=3)
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         err = abs(d["eps_c_fe"] / d["eps_c_theory"] - 1)
         rows.append(dict(model="fe", sweep=f"onset {rule}", resolution=epw, rtol="", grid=f"{d['strips'][0]['dof']} DOF/strip",
-                         runtime_s=dt, error=err, error_onset=err,
+                         runtime_s=dc, wall_s=dt, error=err, error_onset=err,
                          error_wavelength=abs(d["wavelength_fe"] / d["wavelength_theory"] - 1),
                          finite=math.isfinite(d["eps_c_fe"]), converged=True, load=os.getloadavg()[0]))
-        print(f"  FE onset {rule} epw {epw:g}: err {err:.2e}, {dt:.1f} s", file=sys.stderr, flush=True)
+        print(f"  FE onset {rule} epw {epw:g}: err {err:.2e}, CPU {dc:.1f} s (wall {dt:.1f} s)", file=sys.stderr,
+              flush=True)
         if sink:
             sink(rows)
     return rows
@@ -142,20 +149,20 @@ def fe_field_sweep(configs, ref_cfg, sink=None):
     for element, epw, rtol in [ref_cfg] + list(configs):
         sc, on = strip_scene(element, epw, rtol)
         with tempfile.TemporaryDirectory() as d:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             m = FEModel(sc, progress=lambda s: None)
             s = m.run(d)
-            dt = time.perf_counter() - t0
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
             sn = s["snapshots"][-1]
             with np.load(Path(d) / sn["field"]) as z:  # a strip: too few y points for load_field's checks
                 fx, fw = np.array(z["x"]), np.array(z["w"])
             prof = fw.mean(axis=0)
         r = dict(model="fe", sweep=f"post-buckled {element}", resolution=epw, rtol=rtol,
-                 grid=f"{s['mesh']['dof']} DOF", runtime_s=dt, steps=s["increments"],
+                 grid=f"{s['mesh']['dof']} DOF", runtime_s=dc, wall_s=dt, steps=s["increments"],
                  newton=s["newton_iterations"], rms=float(np.std(prof)), x=fx, w=prof - prof.mean(),
                  finite=bool(np.all(np.isfinite(fw))), converged=bool(sn.get("static", True)),
                  load=os.getloadavg()[0])
-        print(f"  FE strip {element} epw {epw:g} rtol {rtol:g}: {dt:.1f} s, rms {r['rms']:.4g}",
+        print(f"  FE strip {element} epw {epw:g} rtol {rtol:g}: CPU {dc:.1f} s (wall {dt:.1f} s), rms {r['rms']:.4g}",
               file=sys.stderr, flush=True)
         if ref is None:
             ref = r
@@ -184,7 +191,7 @@ def pareto_front(rows):
     return front
 
 
-KEYS = ["model", "sweep", "resolution", "rtol", "grid", "runtime_s", "steps", "newton", "stop", "error", "error_field",
+KEYS = ["model", "sweep", "resolution", "rtol", "coarse", "grid", "runtime_s", "wall_s", "steps", "newton", "stop", "error", "error_field",
         "error_energy", "error_rms", "error_onset", "error_wavelength", "finite", "converged", "pareto", "default", "load",
         "mode"]
 
@@ -193,7 +200,7 @@ def read_csv(path):
     out = []
     with open(path) as fh:
         for r in csv.DictReader(fh):
-            for k in ("resolution", "runtime_s", "error", "error_field", "error_rms", "error_onset", "error_wavelength",
+            for k in ("resolution", "coarse", "runtime_s", "wall_s", "error", "error_field", "error_rms", "error_onset", "error_wavelength",
                       "error_energy", "load"):
                 if r.get(k) not in (None, ""):
                     r[k] = float(r[k])
@@ -216,10 +223,11 @@ def write_csv(path, rows):
 def is_default(r):
     d = DEFAULTS[r["model"]]
     if r["model"] == "reduced":
-        return math.isclose(r["resolution"], d["ppw"]) and math.isclose(r["rtol"], d["rtol"])
+        return (math.isclose(r["resolution"], d["ppw"]) and math.isclose(r["rtol"], d["rtol"])
+                and math.isclose(r.get("coarse") or 0.0, d["coarse"]))
     if r["sweep"].startswith("onset"):
-        return r["sweep"] == "onset hex20" and math.isclose(r["resolution"], d["epw"])
-    return r["sweep"] == "post-buckled hex20" and math.isclose(r["resolution"], d["epw"]) and \
+        return r["sweep"] == f"onset {d['element']}" and math.isclose(r["resolution"], d["epw"])
+    return r["sweep"] == f"post-buckled {d['element']}" and math.isclose(r["resolution"], d["epw"]) and \
         math.isclose(r["rtol"], d["rtol"])
 
 
@@ -245,7 +253,7 @@ def plot(groups, path):
         for r in rows:
             if r.get("default"):
                 ax.loglog(r["runtime_s"], max(r["error"], 1e-16), "*", color="gold", mec="k", ms=14, label="default")
-        ax.set_xlabel("run time (s, shared cores)")
+        ax.set_xlabel("process CPU time (s)")
         ax.set_ylabel(ylabel)
         ax.set_title(title, fontsize=9)
         ax.legend(fontsize=6)
@@ -259,17 +267,20 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="validation/report/pareto")
     ap.add_argument("--quick", action="store_true", help="small reduced sweep; FE rows from pareto_fe.csv if present")
     ap.add_argument("--rerun-fe", action="store_true", help="run the FE sweeps even if pareto_fe.csv exists")
+    ap.add_argument("--fe-only", action="store_true", help="run the FE sweeps only (write pareto_fe.csv), no report")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
-    if a.quick:
-        red, ref = reduced_sweep((4, 6, 8, 12), (1e-3, 1e-4, 1e-6), 16, 1e-8)
+    if a.fe_only:
+        red = []
+    elif a.quick:
+        red, ref = reduced_sweep((8, 12, 16), (1e-3, 1e-4, 1e-6), 24, 1e-8, direct_ppws=(12, 16))
     else:
-        red, ref = reduced_sweep((4, 6, 8, 10, 12, 16), (1e-3, 1e-4, 1e-5, 1e-6), 24, 1e-9)
+        red, ref = reduced_sweep((4, 6, 8, 12, 16, 24), (1e-3, 1e-4, 1e-5, 1e-6), 32, 1e-9, direct_ppws=(12, 16, 24))
     fe_csv = out / "pareto_fe.csv"
     fe_source = "run now"
-    if fe_csv.is_file() and not a.rerun_fe and a.quick:
+    if fe_csv.is_file() and not a.rerun_fe and a.quick and not a.fe_only:
         fe_rows = [r for r in read_csv(fe_csv) if isinstance(r.get("error"), float)]
         fe_source = (f"reused from {fe_csv.name} (written by a {fe_rows[0].get('mode', '?')} run of this script; "
                      "--rerun-fe to recompute)")
@@ -297,6 +308,9 @@ def main(argv=None) -> int:
         for r in fe_rows:
             r["mode"] = "quick" if a.quick else "full"
         write_csv(fe_csv, fe_rows)
+        if a.fe_only:
+            print(f"pareto: {len(fe_rows)} FE rows in {fe_csv}")
+            return 0
     for r in red + fe_rows:
         r["default"] = is_default(r)
         r["pareto"] = False
