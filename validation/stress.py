@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import sys
 import tempfile
 import time
@@ -143,7 +144,7 @@ def reduced_cases(full: bool):
 
 
 def run_reduced(c, tmp: Path):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     eps_c, k_c, _ = onset_link.onset(c["mu"], c["K"], math.inf, c["ep"])
     lam = 2 * math.pi / k_c
     L = c["n_lambda"] * lam
@@ -163,7 +164,7 @@ def run_reduced(c, tmp: Path):
     except (InputError, SolverError) as exc:
         row.update(outcome=f"clean {type(exc).__name__}", message=str(exc).splitlines()[0][:200],
                    ok=c["expect"] in ("error", "any"),
-                   seconds=round(time.perf_counter() - t0, 1))
+                   seconds=round(time.perf_counter() - t0, 1), cpu_s=round(time.process_time() - c0, 1))
         if not row["ok"]:
             row["note"] = f"expected {c['expect']}, got {type(exc).__name__}"
         else:
@@ -217,7 +218,7 @@ def run_reduced(c, tmp: Path):
     row.update(outcome=outcome, message="", stop="/".join(map(str, stops)),
                steps=sum(int(sn.get("steps", 0)) for sn in s), energy=fin["energy"], amplitude_rms=rms,
                wavelength_run=wl, energy_max_rise=rise, ok=ok, note="; ".join(notes),
-               seconds=round(time.perf_counter() - t0, 1))
+               seconds=round(time.perf_counter() - t0, 1), cpu_s=round(time.process_time() - c0, 1))
     return row
 
 def fe_case(name, mu, factor, *, K=20.0, noise=0.01, extra=(), expect="wrinkled", boundary="periodic", quick=False):
@@ -257,7 +258,7 @@ def run_fe(c, tmp: Path):
     """One FE stress case on a small strip; the row of the table."""
     from wrinkletk.fe.model import FEModel
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ep = "reference" if any("reference" in e for e in c["extra"]) else "expanded"
     base = Scene.default().with_overrides([f"material.mu_ratio={c['mu']}", f"material.K_over_mu={c['K']}",
                                            f"material.energy_per='{ep}'"])
@@ -280,7 +281,8 @@ def run_fe(c, tmp: Path):
         ok = c["expect"] in ("error", "any")
         row.update(outcome=f"clean {type(exc).__name__}", message=str(exc).splitlines()[0][:200], ok=ok,
                    note="" if ok else f"expected {c['expect']}, got {type(exc).__name__}",
-                   seconds=round(time.perf_counter() - t0, 1))
+                   seconds=round(time.perf_counter() - t0, 1), cpu_s=round(time.process_time() - c0, 1),
+                   load=round(os.getloadavg()[0], 1))
         return row
     if c["expect"] == "error":
         ok = False
@@ -324,12 +326,57 @@ def run_fe(c, tmp: Path):
                 ok = False
                 notes.append(f"wavelength {wl:.4g}: mode {mode} is stable at {c['factor']:g} eps_c")
     row["mode"] = mode
-    row.update(outcome=f"converged ({len(snaps)} static snapshots), {fin['pattern']}", message="",
-               stop="static" if all(sn.get("static", True) for sn in snaps) else "not static",
+    n_static = sum(bool(sn.get("static", True)) for sn in snaps)
+    row.update(outcome=(f"converged ({n_static} static snapshots)" if n_static == len(snaps) else
+                        f"NOT converged ({n_static}/{len(snaps)} static snapshots)") + f", {fin['pattern']}",
+               message="", stop="static" if n_static == len(snaps) else "not static",
                steps=f"{s['increments']} inc / {s['newton_iterations']} Newton", energy=fin["energy"],
                amplitude_rms=rms, wavelength_run=wl, energy_max_rise=math.nan, ok=ok, note="; ".join(notes),
-               seconds=round(time.perf_counter() - t0, 1))
+               seconds=round(time.perf_counter() - t0, 1), cpu_s=round(time.process_time() - c0, 1),
+               load=round(os.getloadavg()[0], 1))
     return row
+
+
+KEYS = ["kind", "case", "energy_per", "K_over_mu", "mu_ratio", "eps_c", "wavelength", "eps_p", "noise", "box", "ppw",
+        "extra", "outcome", "message", "stop", "steps", "energy", "amplitude_rms", "wavelength_run", "mode",
+        "energy_max_rise", "ok", "note", "seconds", "cpu_s", "load", "source"]
+NUMERIC = ("K_over_mu", "mu_ratio", "eps_c", "wavelength", "eps_p", "noise", "ppw", "energy", "amplitude_rms",
+           "wavelength_run", "energy_max_rise", "seconds", "cpu_s", "load")
+
+
+def write_csv(path: Path, rows) -> None:
+    from wrinkletk.results import atomic_write
+    import io
+
+    buf = io.StringIO()
+    wr = csv.DictWriter(buf, fieldnames=KEYS, extrasaction="ignore")
+    wr.writeheader()
+    for r in rows:
+        wr.writerow({k: r.get(k, "") for k in KEYS})
+    atomic_write(Path(path), lambda fh: fh.write(buf.getvalue().encode()))
+
+
+def read_fe_cache(path: Path) -> list[dict]:
+    """FE rows of an earlier ``--fe-all`` run (stress_fe.csv), typed back; [] if there is none."""
+    if not Path(path).is_file():
+        return []
+    rows = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            for k in NUMERIC:
+                if r.get(k) not in (None, ""):
+                    try:
+                        r[k] = float(r[k])
+                    except ValueError:
+                        pass
+            r["ok"] = r.get("ok") == "True"
+            rows.append(r)
+    return rows
+
+
+def merge_rows(old, new):
+    names = {r["case"] for r in new}
+    return [r for r in old if r["case"] not in names] + list(new)
 
 
 def fmt(v):
@@ -344,14 +391,17 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true", help="wider ranges, larger boxes, finer grids")
     ap.add_argument("--only", help="substring of the case names to run (debugging)")
     ap.add_argument("--no-fe", action="store_true", help="skip the FE cases")
+    ap.add_argument("--fe-all", action="store_true",
+                    help="run every FE case (also in quick mode) and cache the rows in stress_fe.csv")
+    ap.add_argument("--fe-only", action="store_true", help="FE cases only (with --fe-all: fill stress_fe.csv)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
-    trows, tbad = theory_rows(a.full)
+    trows, tbad = ([], []) if a.fe_only else theory_rows(a.full)
     print(f"theory: {sum(r['ok'] for r in trows)}/{len(trows)} finite and monotone", file=sys.stderr)
     rrows = []
-    for c in reduced_cases(a.full):
+    for c in ([] if a.fe_only else reduced_cases(a.full)):
         if a.only and a.only not in c["name"]:
             continue
         with tempfile.TemporaryDirectory() as d:
@@ -360,25 +410,34 @@ def main(argv=None) -> int:
         print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
               f"({r['seconds']} s)", file=sys.stderr, flush=True)
     frows = []
-    for c in ([] if a.no_fe else fe_cases(a.full)):
+    fe_csv = out / "stress_fe.csv"
+    for c in ([] if a.no_fe else fe_cases(a.full or a.fe_all)):
         if a.only and a.only not in c["name"]:
             continue
         with tempfile.TemporaryDirectory() as d:
             r = run_fe(c, Path(d))
+        r["source"] = "this run"
         frows.append(r)
         print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
-              f"({r['seconds']} s)", file=sys.stderr, flush=True)
-    keys = ["kind", "case", "energy_per", "K_over_mu", "mu_ratio", "eps_c", "wavelength", "eps_p", "noise", "box", "ppw",
-            "extra", "outcome", "message", "stop", "steps", "energy", "amplitude_rms", "wavelength_run", "mode",
-            "energy_max_rise", "ok", "note", "seconds"]
-    with open(out / "stress.csv", "w", newline="") as fh:
-        wr = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
-        wr.writeheader()
-        for r in trows + rrows + frows:
-            wr.writerow({k: r.get(k, "") for k in keys})
+              f"(CPU {r['cpu_s']} s, wall {r['seconds']} s, load {r['load']})", file=sys.stderr, flush=True)
+        if a.fe_all:  # keep every finished case (a killed run loses at most the case in progress)
+            write_csv(fe_csv, merge_rows(read_fe_cache(fe_csv), frows))
+    if not a.no_fe and not a.fe_all and not a.full:  # quick: the other FE cases from the cache, said so
+        have = {r["case"] for r in frows}
+        frows += [dict(r, source=f"cached ({fe_csv.name})") for r in read_fe_cache(fe_csv) if r["case"] not in have]
+        order = [c["name"] for c in fe_cases(True)]
+        frows.sort(key=lambda r: order.index(r["case"]) if r["case"] in order else len(order))
+    if a.fe_only:
+        bad = [f"{r['case']}: {r.get('note', '')}" for r in frows if not r["ok"]]
+        print(f"stress: FE {sum(r['ok'] for r in frows)}/{len(frows)} pass (rows in {fe_csv})")
+        for b in bad:
+            print("FAILED: " + b)
+        return 1 if bad else 0
+    write_csv(out / "stress.csv", trows + rrows + frows)
     n_ok = sum(r["ok"] for r in rrows)
     L = ["# Numerical stability under stress (issue 6 item 5)", "",
-         f"Mode: {'full' if a.full else 'quick'}; {time.perf_counter() - t_all:.0f} s. Written by `validation/stress.py`; "
+         f"Mode: {'full' if a.full else 'quick'}; {time.perf_counter() - t_all:.0f} s wall, {time.process_time():.0f} s "
+         f"process CPU, load average {os.getloadavg()[0]:.1f} at the end. Written by `validation/stress.py`; "
          "all rows in `stress.csv`.", "",
          "## Exact onset theory", "",
          f"{sum(r['ok'] for r in trows)}/{len(trows)} (convention, K/mu, mu_ratio) points give a finite eps_c in (0, 1) "
@@ -398,7 +457,7 @@ def main(argv=None) -> int:
           "unless capped; or a clean error). Pattern labels are not asserted: a 4 x 4 wavelength box is too small "
           "to classify (mostly 'mixed').", "",
           "| case | mu | K/mu | eps_p/eps_c | noise (h) | grid | outcome | steps | rms (h) | wavelength / theory "
-          "| max dE/E rise | s | status |",
+          "| max dE/E rise | CPU s | status |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rrows:
         wl = r.get("wavelength_run")
@@ -408,7 +467,7 @@ def main(argv=None) -> int:
                  f"{r['noise']:g} | {r['box']}, {r['ppw']:g} ppw | {r['outcome']}"
                  + (f": {r['message']}" if r.get("message") else "")
                  + f" | {r.get('steps', '-')} | {fmt(r.get('amplitude_rms', '-'))} | {ratio} | "
-                 f"{fmt(r.get('energy_max_rise', '-'))} | {r['seconds']} | {st} |")
+                 f"{fmt(r.get('energy_max_rise', '-'))} | {fmt(r.get('cpu_s', '-'))} | {st} |")
     deep = [r for r in rrows if "deep" in r["case"] and isinstance(r.get("amplitude_rms"), float)]
     if deep:
         big = max(deep, key=lambda r: r["amplitude_rms"])
@@ -429,9 +488,13 @@ def main(argv=None) -> int:
           "permanent imperfection keeps a small deflection there), or a clean InputError/SolverError with its "
           "message where the case allows it ('any': either outcome is acceptable, the point is no NaN and no "
           "silent garbage).", "",
+          "", "CPU = process CPU time of the case (s); wall time and the 1-min load average at its end in "
+          "`stress.csv` (2 cores shared by several sessions). Source: 'this run', or 'cached' = a row of an "
+          "earlier `validation/stress.py --fe-all --fe-only` run (stress_fe.csv; the quick suite reruns only the "
+          "3 quick FE cases).", "",
           "| case | mu | K/mu | eps_p/eps_c | noise (h) | scene | outcome | increments / Newton | rms (h) | "
-          "wavelength / theory | strip mode | s | status |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "wavelength / theory | strip mode | CPU s | source | status |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in frows:
         wl = r.get("wavelength_run")
         ratio = f"{wl / r['wavelength']:.3f}" if isinstance(wl, float) and math.isfinite(wl) else "-"
@@ -440,7 +503,7 @@ def main(argv=None) -> int:
                  f"{r['noise']:g} | {r['box']}{', ' + r['extra'] if r['extra'] else ''} | {r['outcome']}"
                  + (f": {r['message']}" if r.get("message") else "")
                  + f" | {r.get('steps', '-')} | {fmt(r.get('amplitude_rms', '-'))} | {ratio} | {r.get('mode', '')} | "
-                 f"{r['seconds']} | {st} |")
+                 f"{fmt(r.get('cpu_s', '-'))} | {r.get('source', '')} | {st} |")
     (out / "stress.md").write_text("\n".join(L) + "\n")
     bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows + frows if not r["ok"]]
     print(f"stress: theory {sum(r['ok'] for r in trows)}/{len(trows)}, reduced {n_ok}/{len(rrows)}, "
