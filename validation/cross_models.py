@@ -24,7 +24,8 @@ imperfection (modes the reduced grid's 2/3 rule removes are dropped); "initial" 
 condition of the flow only.
 
 Measured per model and eps_p: rms and peak-to-peak amplitude of the deflection (FE: top-surface
-u_z minus the homogeneous state, so without the geometric imperfection itself), spectral
+u_z minus the homogeneous state, so without the geometric imperfection itself; reduced: the total
+shape w minus its permanent imperfection w0, the same quantity), spectral
 wavelength, pattern label and defect counts (``wrinkletk.analysis.analyze``, the same call on both
 fields); onset as the eps_p where the rms amplitude takes off (crosses ``--takeoff`` x h, linear
 interpolation between snapshots).  FE runs: ``wrinkletk.fe.model.FEModel`` (Hex20, periodic,
@@ -224,13 +225,16 @@ def compare(mu, a, out: Path, log):
     res = model.run()
     t_red = time.process_time() - c0  # process CPU time
     rows, fields = [], {}
+    # compare deflections: FE w = u_z - u_z^hom on the top (the mesh noise not included); the reduced model with a
+    # permanent imperfection reports the total shape w, so its imperfection w0 (as the model holds it) is removed
+    w0 = model.grid.inverse(model.w0h) if model.permanent else 0.0
     for fs, rs in zip(fe["snapshots"], res.snapshots):
         f = load_field(out / f"fe_mu{mu:g}" / fs["field"])
         d_fe = describe_field(f.w, f.x, f.y)
-        d_rd = describe_field(rs.w, rs.x, rs.y)
+        d_rd = describe_field(rs.w - w0, rs.x, rs.y)
         if not (np.allclose(f.x, rs.x) and np.allclose(f.y, rs.y)):
             raise SystemExit("FE top lattice and reduced grid differ")
-        fields[round(rs.eps_p / ec, 3)] = (f.x, f.y, f.w, rs.w)
+        fields[round(rs.eps_p / ec, 3)] = (f.x, f.y, f.w, rs.w - w0)
         rows.append(dict(mu_ratio=mu, eps_p=rs.eps_p, eps_over_c=rs.eps_p / ec,
                          rms_fe=d_fe["rms"], rms_reduced=d_rd["rms"],
                          rms_ratio=d_rd["rms"] / d_fe["rms"] if d_fe["rms"] > 0 else math.nan,
@@ -253,10 +257,14 @@ def compare(mu, a, out: Path, log):
     return rows, meta, fields
 
 
-def trust(rows, tol):
-    """eps_p/eps_c values (>= 1) where the reduced rms is within tol of FE and the labels agree."""
+def trust(rows, tol, wl_tol=0.05):
+    """eps_p/eps_c values (>= 1) where the reduced rms is within tol of FE, the wavelengths within wl_tol and the
+    pattern labels agree."""
+    def wl_ok(r):
+        a, b = r["wavelength_fe"], r["wavelength_reduced"]
+        return isinstance(a, float) and isinstance(b, float) and abs(b / a - 1) <= wl_tol
     return [r["eps_over_c"] for r in rows if r["eps_over_c"] >= 1.0 and abs(r["rms_ratio"] - 1) <= tol
-            and r["pattern_fe"] == r["pattern_reduced"]]
+            and wl_ok(r) and r["pattern_fe"] == r["pattern_reduced"]]
 
 
 def plot(all_rows, metas, all_fields, path: Path):
@@ -305,6 +313,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mu", default="10,100", help="modulus ratios (comma separated)")
     ap.add_argument("--rerun-fe", action="store_true", help="ignore cached FE results")
     ap.add_argument("--fe-only", action="store_true", help="run/cache the FE part only")
+    ap.add_argument("--trust-tol", type=float, default=0.25, help="relative rms tolerance of the trust statement")
     ap.add_argument("--takeoff", type=float, default=0.1, help="rms amplitude (h) that defines the take-off")
     ap.add_argument("--epw", type=float, default=5.0, help="FE elements per wavelength (reduced grid: 2x that)")
     ap.add_argument("--factors", default=",".join(map(str, FACTORS)), help="eps_p / eps_c of the snapshots")
@@ -350,19 +359,28 @@ def main(argv=None) -> int:
     write_json(out / "cross_models_meta.json", metas)
     plot(all_rows, metas, all_fields, out / "cross_models.png")
     L = ["# Reduced model vs FE on the same scene (issue 6 item 3)", "",
-         "Command: `.venv/bin/python validation/cross_models.py --out validation/report/cross --mu "
+         "Command: `validation/cross_models.py --out validation/report/cross --mu "
          f"{a.mu}` (FE results cached in `fe_mu*/`, rerun with `--rerun-fe`). Scene and method: the docstring of "
          "`validation/cross_models.py`. Same box, depth, loading and noise field for both models; the reduced grid "
-         f"is the FE top-node lattice. Reduced imperfection: **{IMPERFECTION_KIND}** (the FE noise as the initial "
-         "condition of the reduced flow; the FE imperfection is permanent).", "", "![amplitude](cross_models.png)", "",
-         "| mu_f/mu_s | eps_c (exact, this depth) | lambda_c (h) | box (h) | FE mesh, DOF | FE run (s) | reduced grid | "
-         "reduced run (s) | take-off FE / reduced (rms > " f"{a.takeoff:g} h), eps_p/eps_c |",
+         f"is the FE top-node lattice. Reduced imperfection: **{IMPERFECTION_KIND}** (the FE's top-surface noise, "
+         "node by node, as the reduced film's stress-free shape; the FE's is a geometric offset of the mesh). "
+         "Compared: the deflection (FE u_z - u_z^hom at the top; reduced w - w0). Run times are process CPU "
+         "time (the machine's 2 cores are shared by several sessions; the 1-min load average at the end of the FE "
+         "run is given).", "",
+         "Size: this box is what the direct solver does in minutes on this machine; the 4-cell box at 6 elements "
+         "per wavelength and 1 wavelength deep (24-29k DOF) took about an hour per snapshot at load 12 (earlier "
+         "session), so the box is the 2-cell one at 5 Hex20 per wavelength (coarser than the FE default 10: about "
+         "1.5 % stiff in eps_c, `report/pareto`).", "", "![amplitude](cross_models.png)", "",
+         "| mu_f/mu_s | eps_c (exact, this depth) | lambda_c (h) | box (h) | FE mesh, DOF | FE CPU s (wall s, load) | "
+         "reduced grid | reduced CPU s | take-off FE / reduced (rms > " f"{a.takeoff:g} h), eps_p/eps_c |",
          "|---|---|---|---|---|---|---|---|---|"]
     for mu, m in metas.items():
         tf = "-" if m["takeoff_fe"] is None else f"{m['takeoff_fe'] / m['eps_c']:.3f}"
         tr = "-" if m["takeoff_reduced"] is None else f"{m['takeoff_reduced'] / m['eps_c']:.3f}"
+        cpu = "-" if m.get("fe_cpu_s") is None else f"{m['fe_cpu_s']:.0f}"
+        ld = "" if m.get("fe_load") is None else f", load {m['fe_load']:.1f}"
         L.append(f"| {mu:g} | {m['eps_c']:.5g} | {m['wavelength']:.4g} | {m['Lx']:.3g} x {m['Ly']:.3g} x {m['depth']:.3g} "
-                 f"| {m['fe_mesh']}, {m['fe_dof']} | {m['fe_runtime_s']:.0f}{' (cached)' if m['fe_cached'] else ''} | "
+                 f"| {m['fe_mesh']}, {m['fe_dof']} | {cpu} ({m['fe_runtime_s']:.0f}{ld}){' cached' if m['fe_cached'] else ''} | "
                  f"{m['reduced_grid']} | {m['reduced_runtime_s']:.1f} | {tf} / {tr} |")
     L += ["", "| mu | eps_p/eps_c | rms FE | rms reduced | reduced/FE | ptp FE / reduced | wavelength FE / reduced "
           "| pattern FE / reduced | polarity FE / reduced | counts FE | counts reduced | defects FE / reduced |",
@@ -373,12 +391,32 @@ def main(argv=None) -> int:
                  f"{fmt(r['wavelength_fe'])} / {fmt(r['wavelength_reduced'])} | {r['pattern_fe']} / {r['pattern_reduced']} "
                  f"| {r['polarity_fe']} / {r['polarity_reduced']} | {r['counts_fe']} | {r['counts_reduced']} | "
                  f"{r['defects_fe']} / {r['defects_reduced']} |")
-    L += ["", "## Where the reduced model can be trusted (from the rows above)", ""]
+    L += ["", "## Where the reduced model can be trusted (computed from the rows above)", "",
+          f"Criterion per snapshot above onset: reduced rms within {int(100 * a.trust_tol)} % of FE, wavelength within "
+          "5 %, same pattern label.", ""]
+    ok_mu, ok_eps, fail_eps = [], [], []
     for mu in metas:
         rr = [r for r in all_rows if r["mu_ratio"] == mu]
-        t10, t25 = trust(rr, 0.10), trust(rr, 0.25)
-        L.append(f"- mu {mu:g}: rms within 10 % of FE and the same pattern label at eps_p/eps_c = "
-                 f"{', '.join(f'{v:.2f}' for v in t10) or 'none'}; within 25 %: {', '.join(f'{v:.2f}' for v in t25) or 'none'}.")
+        above = [r for r in rr if r["eps_over_c"] > 1.0]
+        good = trust(above, a.trust_tol)
+        bad_e = [r["eps_over_c"] for r in above if r["eps_over_c"] not in good]
+        L.append(f"- mu {mu:g}: passes at eps_p/eps_c = {', '.join(f'{v:.2f}' for v in good) or 'none'}"
+                 + (f"; fails at {', '.join(f'{v:.2f}' for v in bad_e)}" if bad_e else "") + ".")
+        if good:
+            ok_mu.append(mu)
+            ok_eps += good
+        fail_eps += bad_e
+    if ok_mu:
+        lo, hi = min(ok_eps), max(ok_eps)
+        first_fail = min([e for e in fail_eps if e > lo], default=None)
+        L += ["", f"**Trust range (tested):** mu_f/mu_s from {min(ok_mu):g} to {max(ok_mu):g} "
+              f"(tested: {', '.join(f'{m:g}' for m in metas)}), eps_p/eps_c from {lo:.2f} to {hi:.2f}"
+              + (f" (first failing snapshot above that: {first_fail:.2f})" if first_fail else
+                 " (the highest snapshot tested; beyond it untested)")
+              + ". Outside these numbers there is no FE evidence here; below onset see the first discrepancy line."]
+    else:
+        L += ["", "**Trust range:** no tested snapshot passes the criterion; the reduced model is not confirmed by "
+              "this FE comparison at the tested ratios and loads."]
     L += ["", "## Discrepancies and their explanations", ""]
     for mu, m in metas.items():
         rr = [r for r in all_rows if r["mu_ratio"] == mu]
@@ -386,36 +424,49 @@ def main(argv=None) -> int:
         above = [r for r in rr if r["eps_over_c"] > 1.0]
         for r in below:
             L.append(f"- mu {mu:g}, {r['eps_over_c']:.2f} eps_c (below onset): FE rms {fmt(r['rms_fe'], 3)} h, reduced "
-                     f"{fmt(r['rms_reduced'], 3)} h. The FE imperfection is permanent (a geometric offset of the top "
-                     "surface), so the FE deflection is the imperfection amplified by the approach to the onset "
-                     f"(~ a / (1 - eps/eps_c) = {m['noise_rms_lattice'] / (1 - r['eps_over_c']):.3g} h for the lattice "
-                     f"noise rms {m['noise_rms_lattice']:.3g} h); the reduced model with an *{IMPERFECTION_KIND}* "
-                     "imperfection relaxes it away. A permanent imperfection in the reduced energy removes this "
-                     "difference (pending: `ReducedModel(scene, imperfection=...)`).")
+                     f"{fmt(r['rms_reduced'], 3)} h (ratio {fmt(r['rms_ratio'], 3)}). Both carry the same permanent "
+                     "imperfection, amplified by the approach to the onset (mode by mode w0 / (1 - eps/eps_n(k)); for a "
+                     f"mode at k_c {r['eps_over_c'] / (1 - r['eps_over_c']):.2g} x its amplitude). The reduced grid's 2/3 "
+                     "rule drops the noise's high modes (not amplified anyway), and each model's own neutral curve "
+                     "sets the amplification: near onset a 1 % shift of eps_c (the FE mesh at 5 per wavelength) changes "
+                     "the amplification of the k_c modes by ~10 %.")
         if above:
             ratios = [r["rms_ratio"] for r in above if math.isfinite(r["rms_ratio"])]
             if ratios:
                 L.append(f"- mu {mu:g}, above onset: reduced/FE rms from {min(ratios):.3f} to {max(ratios):.3f} "
                          "(" + ", ".join(f"{r['eps_over_c']:.2f}: {r['rms_ratio']:.3f}" for r in above) + "). Contributions: (i) "
                          "the FE mesh (Hex20 at 5 elements per wavelength) is stiff by about 1.5 % in eps_c (strip "
-                         "onset error 0.69 % at 6, 3.3 % at 4 per wavelength, validation/pareto.py), which lowers the FE "
-                         "amplitude near onset, where the amplitude is most sensitive to the distance from eps_c; "
+                         "onset error 0.69 % at 6, 3.3 % at 4 per wavelength, report/pareto), which lowers the FE "
+                         "amplitude most near onset, where the amplitude is most sensitive to the distance from eps_c; "
                          "(ii) the reduced model is a small-slope FvK plate on a linear substrate with the exact onset "
-                         "and a cubic (hexagon) term fitted at onset: its amplitude error grows with the amplitude "
+                         "and a cubic (hexagon) term from theory at onset: its amplitude error grows with the amplitude "
                          "(substrate and film nonlinearity beyond cubic order, finite rotations); (iii) the FE "
                          f"snapshots are relaxed by at most {SETTLE_STEPS} pseudo-time increments before the static "
                          "solve (`SETTLE_STEPS`), the reduced ones to rtol.")
+            wl = [(r["eps_over_c"], r["wavelength_fe"], r["wavelength_reduced"]) for r in above
+                  if isinstance(r["wavelength_fe"], float) and isinstance(r["wavelength_reduced"], float)]
+            if wl:
+                L.append(f"- mu {mu:g}: wavelength reduced/FE " + ", ".join(f"{e:.2f}: {b / a_:.3f}" for e, a_, b in wl)
+                         + " (both quantised by the box: |k| = k_c is the only triad mode near the onset).")
             pats = [(r["eps_over_c"], r["pattern_fe"], r["pattern_reduced"]) for r in above
                     if r["pattern_fe"] != r["pattern_reduced"]]
             if pats:
-                L.append(f"- mu {mu:g}: pattern labels differ at " + ", ".join(f"{e:.2f} (FE {a}, reduced {b})"
-                                                                          for e, a, b in pats)
+                L.append(f"- mu {mu:g}: pattern labels differ at " + ", ".join(f"{e:.2f} (FE {p1}, reduced {p2})"
+                                                                          for e, p1, p2 in pats)
                          + ". On a 2-cell box the label rests on two sites; a different polarity or a stripe-like "
                          "intermediate state is enough to change it.")
+            pol = [(r["eps_over_c"], r["polarity_fe"], r["polarity_reduced"]) for r in above
+                   if r["polarity_fe"] != r["polarity_reduced"]]
+            if pol:
+                L.append(f"- mu {mu:g}: polarity differs at " + ", ".join(f"{e:.2f} (FE {p1}, reduced {p2})"
+                                                                      for e, p1, p2 in pol)
+                         + ": the sign of the cubic (hexagon) term decides dents vs bumps.")
         if m["takeoff_fe"] is not None and m["takeoff_reduced"] is not None:
+            d = m["takeoff_reduced"] / m["takeoff_fe"] - 1
             L.append(f"- mu {mu:g}: take-off (rms > {a.takeoff:g} h) FE {m['takeoff_fe'] / m['eps_c']:.3f} eps_c, reduced "
-                     f"{m['takeoff_reduced'] / m['eps_c']:.3f} eps_c: the permanent FE imperfection makes the FE take "
-                     "off earlier (imperfect bifurcation), its stiffer mesh later.")
+                     f"{m['takeoff_reduced'] / m['eps_c']:.3f} eps_c ({100 * d:+.1f} %): same imperfection, so the "
+                     "difference is the models' onsets (FE mesh stiffness) and their amplitude growth; the linear "
+                     "interpolation between snapshots 0.1-0.15 eps_c apart limits the take-off to about +-2 %.")
     (out / "cross_models.md").write_text("\n".join(L) + "\n")
     print(f"cross models: mu {a.mu}; report {out / 'cross_models.md'}")
     for b in bad:
