@@ -427,6 +427,8 @@ def main(argv=None) -> int:
         frows += [dict(r, source=f"cached ({fe_csv.name})") for r in read_fe_cache(fe_csv) if r["case"] not in have]
         order = [c["name"] for c in fe_cases(True)]
         frows.sort(key=lambda r: order.index(r["case"]) if r["case"] in order else len(order))
+    have = {r["case"] for r in frows}
+    fe_missing = [] if a.no_fe or a.only else [c["name"] for c in fe_cases(True) if c["name"] not in have]
     if a.fe_only:
         bad = [f"{r['case']}: {r.get('note', '')}" for r in frows if not r["ok"]]
         print(f"stress: FE {sum(r['ok'] for r in frows)}/{len(frows)} pass (rows in {fe_csv})")
@@ -504,6 +506,9 @@ def main(argv=None) -> int:
                  + (f": {r['message']}" if r.get("message") else "")
                  + f" | {r.get('steps', '-')} | {fmt(r.get('amplitude_rms', '-'))} | {ratio} | {r.get('mode', '')} | "
                  f"{fmt(r.get('cpu_s', '-'))} | {r.get('source', '')} | {st} |")
+    if fe_missing:
+        L += ["", f"Not run (no row in {fe_csv.name} yet; `validation/stress.py --fe-all --fe-only` fills it): "
+              + ", ".join(fe_missing) + "."]
     (out / "stress.md").write_text("\n".join(L) + "\n")
     bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows + frows if not r["ok"]]
     print(f"stress: theory {sum(r['ok'] for r in trows)}/{len(trows)}, reduced {n_ok}/{len(rrows)}, "
