@@ -72,6 +72,11 @@ from wrinkletk.scene import Scene
 # "initial": the FE noise is only the initial condition of the reduced flow
 IMPERFECTION_KIND = "permanent"
 FACTORS = (0.9, 1.05, 1.15, 1.3)
+# The FE noise moves the top-surface nodes only (wrinkletk.fe.mesh.perturb_top): the film's thickness varies by dz
+# and its mid-surface is offset by dz / 2.  The reduced model's permanent imperfection is the film's (mid-surface)
+# stress-free shape, so the equivalent imperfection is dz / 2.  The report also shows the reduced run with the full
+# dz (IMPERFECTION_SCALE 1) below onset, where the difference is a factor ~2 in the amplified imperfection.
+IMPERFECTION_SCALE = 0.5
 
 
 class SymmetricDirect(DirectSolver):
@@ -221,14 +226,17 @@ def compare(mu, a, out: Path, log):
     log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} ({fe['runtime_s']:.0f} s, {fe['mesh']['dof']} DOF)")
     noise = fe_noise_on_lattice(sc)
     c0 = time.process_time()
-    model = reduced_model(sc, noise)
+    model = reduced_model(sc, IMPERFECTION_SCALE * noise)
     res = model.run()
     t_red = time.process_time() - c0  # process CPU time
+    alt = reduced_model(sc, noise)  # the full top-surface offset as the imperfection (for the report)
+    res_alt = alt.run()
+    w0_alt = alt.grid.inverse(alt.w0h) if alt.permanent else 0.0
     rows, fields = [], {}
     # compare deflections: FE w = u_z - u_z^hom on the top (the mesh noise not included); the reduced model with a
     # permanent imperfection reports the total shape w, so its imperfection w0 (as the model holds it) is removed
     w0 = model.grid.inverse(model.w0h) if model.permanent else 0.0
-    for fs, rs in zip(fe["snapshots"], res.snapshots):
+    for fs, rs, ra in zip(fe["snapshots"], res.snapshots, res_alt.snapshots):
         f = load_field(out / f"fe_mu{mu:g}" / fs["field"])
         d_fe = describe_field(f.w, f.x, f.y)
         d_rd = describe_field(rs.w - w0, rs.x, rs.y)
@@ -238,6 +246,7 @@ def compare(mu, a, out: Path, log):
         rows.append(dict(mu_ratio=mu, eps_p=rs.eps_p, eps_over_c=rs.eps_p / ec,
                          rms_fe=d_fe["rms"], rms_reduced=d_rd["rms"],
                          rms_ratio=d_rd["rms"] / d_fe["rms"] if d_fe["rms"] > 0 else math.nan,
+                         rms_reduced_full_dz=float(np.std(ra.w - w0_alt)),
                          ptp_fe=d_fe["ptp"], ptp_reduced=d_rd["ptp"],
                          wavelength_fe=d_fe["wavelength"], wavelength_reduced=d_rd["wavelength"],
                          pattern_fe=d_fe["pattern"], pattern_reduced=d_rd["pattern"],
@@ -252,6 +261,7 @@ def compare(mu, a, out: Path, log):
                 fe_runtime_s=fe["runtime_s"], fe_cpu_s=fe.get("cpu_s"), fe_load=fe.get("load_end"), fe_cached=fe["cached"], fe_newton=fe.get("newton_iterations"),
                 fe_increments=fe.get("increments"), reduced_runtime_s=t_red,
                 reduced_grid=f"{model.grid.nx} x {model.grid.ny}", imperfection=IMPERFECTION_KIND,
+                imperfection_scale=IMPERFECTION_SCALE,
                 takeoff_fe=takeoff([r["eps_p"] for r in rows], [r["rms_fe"] for r in rows], a.takeoff),
                 takeoff_reduced=takeoff([r["eps_p"] for r in rows], [r["rms_reduced"] for r in rows], a.takeoff))
     return rows, meta, fields
@@ -362,8 +372,10 @@ def main(argv=None) -> int:
          "Command: `validation/cross_models.py --out validation/report/cross --mu "
          f"{a.mu}` (FE results cached in `fe_mu*/`, rerun with `--rerun-fe`). Scene and method: the docstring of "
          "`validation/cross_models.py`. Same box, depth, loading and noise field for both models; the reduced grid "
-         f"is the FE top-node lattice. Reduced imperfection: **{IMPERFECTION_KIND}** (the FE's top-surface noise, "
-         "node by node, as the reduced film's stress-free shape; the FE's is a geometric offset of the mesh). "
+         f"is the FE top-node lattice. Reduced imperfection: **{IMPERFECTION_KIND}**, {IMPERFECTION_SCALE:g} x the FE's "
+         "top-surface noise dz, node by node, as the reduced film's stress-free shape: the FE noise moves the top "
+         "nodes only, so the film's mid-surface is offset by dz/2 (and its thickness varies by dz); the column "
+         "'rms reduced, full dz' is the reduced run with the whole dz as its imperfection. "
          "Compared: the deflection (FE u_z - u_z^hom at the top; reduced w - w0). Run times are process CPU "
          "time (the machine's 2 cores are shared by several sessions; the 1-min load average at the end of the FE "
          "run is given).", "",
@@ -382,12 +394,13 @@ def main(argv=None) -> int:
         L.append(f"| {mu:g} | {m['eps_c']:.5g} | {m['wavelength']:.4g} | {m['Lx']:.3g} x {m['Ly']:.3g} x {m['depth']:.3g} "
                  f"| {m['fe_mesh']}, {m['fe_dof']} | {cpu} ({m['fe_runtime_s']:.0f}{ld}){' cached' if m['fe_cached'] else ''} | "
                  f"{m['reduced_grid']} | {m['reduced_runtime_s']:.1f} | {tf} / {tr} |")
-    L += ["", "| mu | eps_p/eps_c | rms FE | rms reduced | reduced/FE | ptp FE / reduced | wavelength FE / reduced "
-          "| pattern FE / reduced | polarity FE / reduced | counts FE | counts reduced | defects FE / reduced |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    L += ["", "| mu | eps_p/eps_c | rms FE | rms reduced | reduced/FE | rms reduced, full dz | ptp FE / reduced | "
+          "wavelength FE / reduced | pattern FE / reduced | polarity FE / reduced | counts FE | counts reduced | "
+          "defects FE / reduced |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in all_rows:
         L.append(f"| {r['mu_ratio']:g} | {r['eps_over_c']:.3f} | {fmt(r['rms_fe'])} | {fmt(r['rms_reduced'])} | "
-                 f"{fmt(r['rms_ratio'], 3)} | {fmt(r['ptp_fe'], 3)} / {fmt(r['ptp_reduced'], 3)} | "
+                 f"{fmt(r['rms_ratio'], 3)} | {fmt(r['rms_reduced_full_dz'])} | {fmt(r['ptp_fe'], 3)} / {fmt(r['ptp_reduced'], 3)} | "
                  f"{fmt(r['wavelength_fe'])} / {fmt(r['wavelength_reduced'])} | {r['pattern_fe']} / {r['pattern_reduced']} "
                  f"| {r['polarity_fe']} / {r['polarity_reduced']} | {r['counts_fe']} | {r['counts_reduced']} | "
                  f"{r['defects_fe']} / {r['defects_reduced']} |")
@@ -424,12 +437,16 @@ def main(argv=None) -> int:
         above = [r for r in rr if r["eps_over_c"] > 1.0]
         for r in below:
             L.append(f"- mu {mu:g}, {r['eps_over_c']:.2f} eps_c (below onset): FE rms {fmt(r['rms_fe'], 3)} h, reduced "
-                     f"{fmt(r['rms_reduced'], 3)} h (ratio {fmt(r['rms_ratio'], 3)}). Both carry the same permanent "
-                     "imperfection, amplified by the approach to the onset (mode by mode w0 / (1 - eps/eps_n(k)); for a "
-                     f"mode at k_c {r['eps_over_c'] / (1 - r['eps_over_c']):.2g} x its amplitude). The reduced grid's 2/3 "
-                     "rule drops the noise's high modes (not amplified anyway), and each model's own neutral curve "
-                     "sets the amplification: near onset a 1 % shift of eps_c (the FE mesh at 5 per wavelength) changes "
-                     "the amplification of the k_c modes by ~10 %.")
+                     f"{fmt(r['rms_reduced'], 3)} h (ratio {fmt(r['rms_ratio'], 3)}; with the full dz as imperfection "
+                     f"{fmt(r['rms_reduced_full_dz'], 3)} h, ratio {fmt(r['rms_reduced_full_dz'] / r['rms_fe'], 3)}). "
+                     "Below onset the deflection is the imperfection amplified by the approach to the onset (mode by "
+                     f"mode, for a mode at k_c the response is {r['eps_over_c'] / (1 - r['eps_over_c']):.2g} x its "
+                     "imperfection), so it is linear in the imperfection: the factor 2 between dz and dz/2 shows in "
+                     "full, and which one matches the FE says how the FE's top-node noise acts (a mid-surface offset "
+                     "dz/2; its thickness variation adds no transverse load at first order). The rest: each model's "
+                     "neutral curve sets the amplification (a 1 % shift of eps_c, the FE mesh at 5 per wavelength, "
+                     "changes the k_c amplification by ~10 % at 0.9 eps_c) and the reduced grid's 2/3 rule drops the "
+                     "noise's high modes (hardly amplified).")
         if above:
             ratios = [r["rms_ratio"] for r in above if math.isfinite(r["rms_ratio"])]
             if ratios:
