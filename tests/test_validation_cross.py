@@ -71,3 +71,19 @@ def test_pareto_front_keeps_only_undominated_points():
     rows = [dict(runtime_s=t, error=e) for t, e in ((1, 1e-1), (2, 1e-3), (3, 1e-2), (4, 1e-4), (0.5, 1.0))]
     front = pareto.pareto_front(rows)
     assert [(r["runtime_s"], r["error"]) for r in front] == [(0.5, 1.0), (1, 1e-1), (2, 1e-3), (4, 1e-4)]
+
+
+def test_triad_cell_tells_hexagons_from_stripes(box):
+    sc, ec, lam = box
+    Lx, Ly = sc.geometry.Lx, sc.geometry.Ly
+    ny, nx = 40, 24
+    y, x = np.meshgrid(np.arange(ny) * Ly / ny, np.arange(nx) * Lx / nx, indexing="ij")
+    k = 2 * math.pi / lam
+    waves = [np.cos(k * (math.cos(math.radians(a)) * x + math.sin(math.radians(a)) * y)) for a in (90, -30, 210)]
+    hexa = cm.triad_cell(sum(waves), Lx, Ly, lam)
+    assert hexa["cell"] == "hexagons" and hexa["balance"] == pytest.approx(1.0)
+    assert hexa["triad"] == pytest.approx([1.0, 1.0, 1.0])
+    assert cm.triad_cell(waves[0] + 0.1 * waves[1], Lx, Ly, lam)["cell"] == "stripes"
+    assert cm.triad_cell(waves[0] + 0.6 * waves[1] + 0.2 * waves[2], Lx, Ly, lam)["cell"] == "rhombic"
+    with pytest.raises(ValueError):
+        cm.triad_cell(sum(waves), Lx * 1.1, Ly, lam)

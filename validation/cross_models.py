@@ -210,6 +210,31 @@ def describe_field(w, x, y) -> dict:
             "polarity": d.get("polarity"), "psi6": d.get("psi6")}
 
 
+def triad_cell(w, Lx, Ly, lam) -> dict:
+    """Cell shape on a hexagon-commensurate box from the three triad modes at |k| = 2 pi / lam.
+
+    The modes k1 = (0, k), k2,3 = (+-k sqrt(3)/2, -k/2) (cells = 2; for cells = 4 the triad is rotated by 90
+    degrees) are Fourier modes of the box; their amplitudes |w_k| give the balance b = min / max: hexagons when
+    b >= 0.5 (three comparable waves), stripes when the second largest is < 0.25 x the largest, else 'rhombic'
+    (two or three unequal waves).  A 2-cell box holds too few sites for the analysis' Voronoi labels; this is
+    the label used for comparing the two models there."""
+    ny, nx = w.shape
+    F = np.fft.fft2(w - w.mean()) / w.size
+    amps = []
+    for ang in (90.0, -30.0, 210.0) if Ly > Lx else (0.0, 120.0, 240.0):
+        kx, ky = math.cos(math.radians(ang)) / lam, math.sin(math.radians(ang)) / lam
+        ix, iy = round(kx * Lx), round(ky * Ly)
+        if abs(kx * Lx - ix) > 1e-6 or abs(ky * Ly - iy) > 1e-6:
+            raise ValueError("box not commensurate with the hexagonal triad")
+        amps.append(2 * abs(F[iy % ny, ix % nx]))
+    a = sorted(amps)
+    if a[2] <= 0:
+        return {"triad": amps, "balance": 0.0, "cell": "flat"}
+    b = a[0] / a[2]
+    cell = "hexagons" if b >= 0.5 else ("stripes" if a[1] / a[2] < 0.25 else "rhombic")
+    return {"triad": amps, "balance": b, "cell": cell}
+
+
 def counts_text(c) -> str:
     return " ".join(f"{k}:{v}" for k, v in sorted(c.items(), key=lambda kv: int(kv[0])) if v) or "-"
 
@@ -240,6 +265,11 @@ def compare(mu, a, out: Path, log):
         f = load_field(out / f"fe_mu{mu:g}" / fs["field"])
         d_fe = describe_field(f.w, f.x, f.y)
         d_rd = describe_field(rs.w - w0, rs.x, rs.y)
+        c_fe = triad_cell(f.w, sc.geometry.Lx, sc.geometry.Ly, lam)
+        c_rd = triad_cell(rs.w - w0, sc.geometry.Lx, sc.geometry.Ly, lam)
+        for c, d in ((c_fe, d_fe), (c_rd, d_rd)):
+            if d["pattern"] == "flat":
+                c["cell"] = "flat"
         if not (np.allclose(f.x, rs.x) and np.allclose(f.y, rs.y)):
             raise SystemExit("FE top lattice and reduced grid differ")
         fields[round(rs.eps_p / ec, 3)] = (f.x, f.y, f.w, rs.w - w0)
@@ -250,6 +280,8 @@ def compare(mu, a, out: Path, log):
                          ptp_fe=d_fe["ptp"], ptp_reduced=d_rd["ptp"],
                          wavelength_fe=d_fe["wavelength"], wavelength_reduced=d_rd["wavelength"],
                          pattern_fe=d_fe["pattern"], pattern_reduced=d_rd["pattern"],
+                         cell_fe=c_fe["cell"], cell_reduced=c_rd["cell"], balance_fe=c_fe["balance"],
+                         balance_reduced=c_rd["balance"],
                          polarity_fe=d_fe["polarity"], polarity_reduced=d_rd["polarity"],
                          counts_fe=counts_text(d_fe["counts"]), counts_reduced=counts_text(d_rd["counts"]),
                          defects_fe=d_fe["defects"], defects_reduced=d_rd["defects"],
@@ -268,13 +300,13 @@ def compare(mu, a, out: Path, log):
 
 
 def trust(rows, tol, wl_tol=0.05):
-    """eps_p/eps_c values (>= 1) where the reduced rms is within tol of FE, the wavelengths within wl_tol and the
-    pattern labels agree."""
+    """eps_p/eps_c values (>= 1) where the reduced rms is within tol of FE, the wavelengths within wl_tol, and the
+    cell shape (:func:`triad_cell`) and polarity agree."""
     def wl_ok(r):
         a, b = r["wavelength_fe"], r["wavelength_reduced"]
         return isinstance(a, float) and isinstance(b, float) and abs(b / a - 1) <= wl_tol
     return [r["eps_over_c"] for r in rows if r["eps_over_c"] >= 1.0 and abs(r["rms_ratio"] - 1) <= tol
-            and wl_ok(r) and r["pattern_fe"] == r["pattern_reduced"]]
+            and wl_ok(r) and r["cell_fe"] == r["cell_reduced"] and r["polarity_fe"] == r["polarity_reduced"]]
 
 
 def plot(all_rows, metas, all_fields, path: Path):
@@ -395,18 +427,20 @@ def main(argv=None) -> int:
                  f"| {m['fe_mesh']}, {m['fe_dof']} | {cpu} ({m['fe_runtime_s']:.0f}{ld}){' cached' if m['fe_cached'] else ''} | "
                  f"{m['reduced_grid']} | {m['reduced_runtime_s']:.1f} | {tf} / {tr} |")
     L += ["", "| mu | eps_p/eps_c | rms FE | rms reduced | reduced/FE | rms reduced, full dz | ptp FE / reduced | "
-          "wavelength FE / reduced | pattern FE / reduced | polarity FE / reduced | counts FE | counts reduced | "
-          "defects FE / reduced |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "wavelength FE / reduced | cell FE / reduced (triad balance) | pattern FE / reduced | polarity FE / reduced "
+          "| counts FE | counts reduced | defects FE / reduced |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in all_rows:
         L.append(f"| {r['mu_ratio']:g} | {r['eps_over_c']:.3f} | {fmt(r['rms_fe'])} | {fmt(r['rms_reduced'])} | "
                  f"{fmt(r['rms_ratio'], 3)} | {fmt(r['rms_reduced_full_dz'])} | {fmt(r['ptp_fe'], 3)} / {fmt(r['ptp_reduced'], 3)} | "
-                 f"{fmt(r['wavelength_fe'])} / {fmt(r['wavelength_reduced'])} | {r['pattern_fe']} / {r['pattern_reduced']} "
+                 f"{fmt(r['wavelength_fe'])} / {fmt(r['wavelength_reduced'])} | {r['cell_fe']} / {r['cell_reduced']} "
+                 f"({r['balance_fe']:.2f} / {r['balance_reduced']:.2f}) | {r['pattern_fe']} / {r['pattern_reduced']} "
                  f"| {r['polarity_fe']} / {r['polarity_reduced']} | {r['counts_fe']} | {r['counts_reduced']} | "
                  f"{r['defects_fe']} / {r['defects_reduced']} |")
     L += ["", "## Where the reduced model can be trusted (computed from the rows above)", "",
           f"Criterion per snapshot above onset: reduced rms within {int(100 * a.trust_tol)} % of FE, wavelength within "
-          "5 %, same pattern label.", ""]
+          "5 %, same cell shape (triad balance: hexagons / rhombic / stripes) and polarity. (The analysis' Voronoi "
+          "label, 'pattern', rests on 2 sites here and is shown, not used.)", ""]
     ok_mu, ok_eps, fail_eps = [], [], []
     for mu in metas:
         rr = [r for r in all_rows if r["mu_ratio"] == mu]
@@ -465,13 +499,14 @@ def main(argv=None) -> int:
             if wl:
                 L.append(f"- mu {mu:g}: wavelength reduced/FE " + ", ".join(f"{e:.2f}: {b / a_:.3f}" for e, a_, b in wl)
                          + " (both quantised by the box: |k| = k_c is the only triad mode near the onset).")
-            pats = [(r["eps_over_c"], r["pattern_fe"], r["pattern_reduced"]) for r in above
-                    if r["pattern_fe"] != r["pattern_reduced"]]
+            pats = [(r["eps_over_c"], r["cell_fe"], r["cell_reduced"]) for r in above
+                    if r["cell_fe"] != r["cell_reduced"]]
             if pats:
-                L.append(f"- mu {mu:g}: pattern labels differ at " + ", ".join(f"{e:.2f} (FE {p1}, reduced {p2})"
-                                                                          for e, p1, p2 in pats)
-                         + ". On a 2-cell box the label rests on two sites; a different polarity or a stripe-like "
-                         "intermediate state is enough to change it.")
+                L.append(f"- mu {mu:g}: cell shapes differ at " + ", ".join(f"{e:.2f} (FE {p1}, reduced {p2})"
+                                                                       for e, p1, p2 in pats)
+                         + ": the hexagon/stripe competition is decided by the cubic term (reduced: from theory at "
+                         "onset) against the quartic one; a 2-cell box has one triad only, so a difference here is a "
+                         "difference in that balance.")
             pol = [(r["eps_over_c"], r["polarity_fe"], r["polarity_reduced"]) for r in above
                    if r["polarity_fe"] != r["polarity_reduced"]]
             if pol:
