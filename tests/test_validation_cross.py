@@ -87,3 +87,12 @@ def test_triad_cell_tells_hexagons_from_stripes(box):
     assert cm.triad_cell(waves[0] + 0.6 * waves[1] + 0.2 * waves[2], Lx, Ly, lam)["cell"] == "rhombic"
     with pytest.raises(ValueError):
         cm.triad_cell(sum(waves), Lx * 1.1, Ly, lam)
+
+
+def test_profile_error_ignores_the_wrinkle_phase():
+    L = 10.0
+    xr = np.arange(200) * L / 200
+    x = np.arange(24) * L / 24
+    f = lambda t: np.cos(2 * np.pi * t / L) + 0.3 * np.cos(4 * np.pi * t / L)  # noqa: E731
+    assert pareto.profile_error(x, f(x + 3.1), xr, f(xr)) < 2e-3  # shifted copy: only interpolation error
+    assert pareto.profile_error(x, 1.1 * f(x), xr, f(xr)) == pytest.approx(0.1, abs=2e-3)

@@ -1,10 +1,14 @@
 """Run time against error for both models (issue 6 item 4): resolutions and tolerances swept, Pareto fronts.
 
-Three sweeps, each point = (wall-clock run time, error against a reference):
+Three sweeps, each point = (process CPU time, error against a reference).  Run time is the process CPU
+time (``time.process_time``, all threads of the process): the machine's 2 cores are shared by several
+sessions, so wall time measures the others' load; the wall time and the load average are in the CSV.
 
-A. Reduced model, post-buckled field: mu_ratio 10, 8 x 8 theory wavelengths, eps_p = 1.1 eps_c, the same
+A. Reduced model, post-buckled field: mu_ratio 10, 12 x 12 theory wavelengths, eps_p = 1.1 eps_c, the same
    seeded noise at every resolution (``ReducedModel.initial_state`` is resolution independent);
-   reduced.points_per_wavelength x reduced.rtol; reference = the finest grid at the tightest tolerance.
+   reduced.points_per_wavelength x reduced.rtol with the default coarse-to-fine start (reduced.coarse_ppw
+   8; off at ppw <= 8), and direct runs (coarse_ppw 0) at the default rtol; reference = a direct run on the
+   finest grid at the tightest tolerance.  One untimed run first (imports, FFTW plans, Numba cache).
    Errors: relative L2 difference of the relaxed field w from the reference (the reference's Fourier
    series truncated to the coarse grid's modes and evaluated on it), |E / E_ref - 1|, |rms / rms_ref - 1|.
    (The reduced onset has no resolution error: its linear operator is exact for every resolved mode,
@@ -18,13 +22,14 @@ C. FE post-buckled field: a periodic strip Lx = lambda_c, 2 (hex20) or 4 (hex8) 
    the direct solver, over fe.elements_per_wavelength x fe.rtol (hex20; hex8 at the finer meshes);
    reference = hex20 at the finest mesh and tightest tolerance.  Errors: |rms / rms_ref - 1| of the
    top-surface deflection and the relative L2 difference of the deflection profile w(x) (reference
-   interpolated linearly onto the coarse nodes).
+   interpolated linearly onto the coarse nodes, minimised over translations: the strip's wrinkle phase is
+   arbitrary).
 
-The defaults of both models are marked (reduced.points_per_wavelength 8, reduced.rtol 1e-4;
-fe.elements_per_wavelength 10, fe.rtol 1e-8) and the Pareto front (no other point both faster and more
-accurate) is drawn.  The FE rows are written to ``pareto_fe.csv`` in --out; quick mode runs a smaller
-reduced sweep and reuses that file when it is there (else it runs an FE subset).  Timings are upper bounds
-(2 shared cores; the load average is recorded per point).
+The defaults of both models are marked (reduced.points_per_wavelength 16 with reduced.coarse_ppw 8,
+reduced.rtol 1e-4; fe.element hex20, fe.elements_per_wavelength 10, fe.rtol 1e-8) and the Pareto front
+(no other point both faster and more accurate) is drawn.  The FE rows are written to ``pareto_fe.csv``
+in --out (``--fe-only`` fills it); quick mode runs a smaller reduced sweep and reuses that file when it
+is there (else it runs an FE subset).
 
 Acceptance (exit 1): every run finite and converged (reduced stop steady, FE snapshot static); errors
 decrease from the coarsest to the finest resolution at the tightest tolerance in each sweep.
@@ -71,7 +76,7 @@ def spectral_on(w_ref: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.real(np.fft.ifft2(G) * G.size)
 
 
-def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, direct_ppws=(), factor=1.1, n_lambda=8):
+def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, direct_ppws=(), factor=1.1, n_lambda=12):
     """ppw x rtol with the default coarse-to-fine start (reduced.coarse_ppw = DEFAULTS coarse; off where
     ppw <= coarse), plus direct runs (coarse_ppw = 0) at ``direct_ppws`` and the default rtol; the
     reference (ref_ppw, ref_rtol) is a direct run.  Run time = process CPU time (all threads)."""
@@ -82,6 +87,9 @@ def reduced_sweep(ppws, rtols, ref_ppw, ref_rtol, direct_ppws=(), factor=1.1, n_
     cdef, rdef = DEFAULTS["reduced"]["coarse"], DEFAULTS["reduced"]["rtol"]
     runs = ([(p, r, cdef if p > cdef else 0.0) for p in ppws for r in rtols]
             + [(p, rdef, 0.0) for p in direct_ppws if p > cdef] + [(ref_ppw, ref_rtol, 0.0)])
+    warm = scene0.with_overrides([f"geometry.Lx={L}", f"geometry.Ly={L}", f"loading.eps_p=[{factor * on.eps_c}]",
+                                  "reduced.points_per_wavelength=8", "reduced.rtol=1e-2", "output.plots=false"])
+    ReducedModel(warm).run()  # untimed: imports, FFTW plans, Numba cache loads
     for i, (ppw, rtol, coarse) in enumerate(runs):
         sc = scene0.with_overrides([f"geometry.Lx={L}", f"geometry.Ly={L}", f"loading.eps_p=[{factor * on.eps_c}]",
                                     f"reduced.points_per_wavelength={ppw}", f"reduced.rtol={rtol}",
@@ -141,6 +149,20 @@ def strip_scene(element, epw, rtol, factor=1.2, mu=10.0):
     return sc, on
 
 
+def profile_error(x, w, x_ref, w_ref, n_shift=2000) -> float:
+    """Relative L2 difference of a periodic profile w(x) from the reference, minimised over translations.
+
+    The periodic strip is translation invariant: the wrinkle's phase is set by the noise and differs between
+    meshes, so the reference (linear interpolation, period L) is shifted by s in [0, L) (n_shift values) and
+    the smallest ||w - w_ref(x + s)|| / ||w_ref|| is returned."""
+    L = x_ref[-1] + (x_ref[1] - x_ref[0])
+    best = math.inf
+    for sft in np.linspace(0.0, L, n_shift, endpoint=False):
+        wr = np.interp(x + sft, x_ref, w_ref, period=L)
+        best = min(best, float(np.linalg.norm(w - wr) / np.linalg.norm(wr)))
+    return best
+
+
 def fe_field_sweep(configs, ref_cfg, sink=None):
     """The reference first, then each configuration with its errors (so a killed sweep keeps its rows)."""
     from wrinkletk.fe.model import FEModel
@@ -167,9 +189,7 @@ def fe_field_sweep(configs, ref_cfg, sink=None):
         if ref is None:
             ref = r
             continue
-        L = ref["x"][-1] + (ref["x"][1] - ref["x"][0])
-        wr = np.interp(r["x"], ref["x"], ref["w"], period=L)
-        r["error_field"] = float(np.linalg.norm(r["w"] - wr) / np.linalg.norm(wr))
+        r["error_field"] = profile_error(r["x"], r["w"], ref["x"], ref["w"])
         r["error_rms"] = abs(r["rms"] / ref["rms"] - 1)
         r["error"] = r["error_rms"]
         rows.append(r)
@@ -275,9 +295,10 @@ def main(argv=None) -> int:
     if a.fe_only:
         red = []
     elif a.quick:
-        red, ref = reduced_sweep((8, 12, 16), (1e-3, 1e-4, 1e-6), 24, 1e-8, direct_ppws=(12, 16))
+        red, ref = reduced_sweep((6, 8, 12, 16), (1e-3, 1e-4, 1e-6, 1e-8), 24, 1e-9, direct_ppws=(12, 16))
     else:
-        red, ref = reduced_sweep((4, 6, 8, 12, 16, 24), (1e-3, 1e-4, 1e-5, 1e-6), 32, 1e-9, direct_ppws=(12, 16, 24))
+        red, ref = reduced_sweep((4, 6, 8, 12, 16, 24), (1e-3, 1e-4, 1e-5, 1e-6, 1e-8), 32, 1e-10,
+                                 direct_ppws=(12, 16, 24))
     fe_csv = out / "pareto_fe.csv"
     fe_source = "run now"
     if fe_csv.is_file() and not a.rerun_fe and a.quick and not a.fe_only:
@@ -341,8 +362,9 @@ def main(argv=None) -> int:
                 bad.append(f"{sw}: error does not fall with resolution ({rr[0]['error']:.2e} -> {rr[-1]['error']:.2e})")
     L = ["# Run time against error, both models (issue 6 item 4)", "",
          f"Command: `.venv/bin/python validation/pareto.py --out {a.out}{' --quick' if a.quick else ''}`; "
-         f"{time.perf_counter() - t_all:.0f} s, load average {os.getloadavg()[0]:.1f} at the end (2 shared cores: "
-         f"times are upper bounds). FE rows: {fe_source}. Method: the docstring of `validation/pareto.py`. "
+         f"{time.perf_counter() - t_all:.0f} s wall, {time.process_time():.0f} s process CPU, load average "
+         f"{os.getloadavg()[0]:.1f} at the end. Run time = process CPU time (2 cores shared by several sessions: "
+         f"wall time measures their load; wall time and load per point in pareto.csv). FE rows: {fe_source}. Method: the docstring of `validation/pareto.py`. "
          "Gold star = the model's default; grey line = Pareto front.", "", "![pareto](pareto.png)", ""]
     for title, rows, ylabel in groups:
         L += [f"## {title}", "", f"error = {ylabel}", "",
@@ -372,6 +394,13 @@ def main(argv=None) -> int:
                                                                       f"{r['rtol'] or '-'} ({r['error']:.1e}, "
                                                                       f"{r['runtime_s']:.2f} s)" for r in cheaper[:4])
                     if cheaper else "") + ".")
+    # what the reduced curves say: the error's spread over resolution at fixed rtol vs over rtol at fixed resolution
+    if red:
+        L += ["", "Reduced model, resolution vs tolerance (relative L2 field error, min-max over the swept values):"]
+        for rt in sorted({r["rtol"] for r in red}, reverse=True):
+            e = [r["error"] for r in red if r["rtol"] == rt]
+            L.append(f"- rtol {rt:g}: {min(e):.2e} - {max(e):.2e} over points_per_wavelength "
+                     + ", ".join(sorted({f"{r['resolution']:g}" for r in red if r["rtol"] == rt}, key=float)))
     (out / "pareto.md").write_text("\n".join(L) + "\n")
     print(f"pareto: {len(red)} reduced + {len(fe_rows)} FE points; report {out / 'pareto.md'}")
     for b in bad:
