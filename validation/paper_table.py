@@ -86,15 +86,25 @@ VERDICT = {
 
 
 def fe_verdict(scene, fe) -> str:
-    """What the small FE box says about the paper's state (2 cells: the label is about the cell shape)."""
+    """What the small FE box says about the paper's state (2 cells: the cell shape from the triad balance,
+    ``cross_models.triad_cell``; the Voronoi label rests on 2 sites)."""
+    v = _fe_verdict(scene, fe)
+    if fe.get("static") is False:
+        v += ("; NOT a static equilibrium (the static Newton solve after the capped relaxation, "
+              "cross_models.SETTLE_STEPS, failed): an unconverged state")
+    return v
+
+
+def _fe_verdict(scene, fe) -> str:
     if fe["pattern"] == "flat" or not fe.get("amplitude_rms", 0) > 0.05:
         return f"MISMATCH: flat (rms {fe.get('amplitude_rms', 0):.3g} h)"
+    cell = fe.get("cell")
     if scene in ("Fig. 3c", "Fig. 4a"):
-        return "match (hexagons)" if fe["pattern"] == "hexagons" else f"MISMATCH: {fe['pattern']}"
+        return f"match ({cell}, {fe.get('polarity')})" if cell == "hexagons" else f"MISMATCH: {cell}"
     if scene == "Fig. 4b":
-        return ("partial: hexagons persist in a 2-cell box (no room for a segmented labyrinth)"
-                if fe["pattern"] == "hexagons" else f"{fe['pattern']} (paper: segmented labyrinth)")
-    return fe["pattern"]
+        return (f"partial: hexagons persist in a 2-cell box ({fe.get('polarity')}; no room for a segmented labyrinth)"
+                if cell == "hexagons" else f"{cell} (paper: segmented labyrinth)")
+    return str(cell)
 
 
 def snapshot_of(summary, which):
@@ -165,8 +175,38 @@ def fe_entry(row_scene, out: Path, fig4, cross: Path = CROSS) -> tuple[dict | No
     if not summ:
         return None, None
     snap = min(summ["snapshots"], key=lambda s: abs(s["eps_p"] - eps))
-    return {**snap, "mesh": summ["mesh"], "runtime_s": summ["runtime_s"], "Lx": summ["scene"]["geometry"]["Lx"],
-            "Ly": summ["scene"]["geometry"]["Ly"]}, folder
+    sys.path.insert(0, str(HERE))
+    import cross_models as cm
+    from wrinkletk.analysis import load_field
+
+    g = summ["scene"]["geometry"]
+    lam = cm.box_scene(float(summ["scene"]["material"]["mu_ratio"]))[2]
+    f = load_field(folder / snap["field"])
+    c = cm.triad_cell(f.w, g["Lx"], g["Ly"], lam)
+    snap = {**snap, "polarity": cm.describe_field(f.w, f.x, f.y)["polarity"]}
+    return {**snap, "mesh": summ["mesh"], "runtime_s": summ["runtime_s"], "cpu_s": summ.get("cpu_s"),
+            "Lx": g["Lx"], "Ly": g["Ly"], "depth": g["depth"], "cell": c["cell"], "balance": c["balance"]}, folder
+
+
+def fe_convention_line(rows, fe_on) -> str:
+    """The FE's own word on the convention: it uses the energy per expanded volume (ABAQUS *Expansion*, as the
+    paper); where the paper's state is wrinkled in the FE box, the sentence says so, with eps_p / eps_c^FE."""
+    out = []
+    for row in rows:
+        if "fe_pattern" in row and row["scene"] in ("Fig. 3c", "Fig. 4a"):
+            mu = 10.0 if row["scene"] == "Fig. 3c" else 5.0
+            sys.path.insert(0, str(HERE))
+            import cross_models as cm
+
+            rel = f", {row['fe_eps_p'] / cm.box_scene(mu)[1]:.3f} x the exact onset at the box's depth"
+            out.append(f"{row['scene']} at eps_p {row['fe_eps_p']:.3g}{rel}: rms {row['fe_rms']:.3g} h, "
+                       f"{row['fe_cell']}")
+    if not out:
+        return "No FE box result to add."
+    return ("The FE model (energy per expanded volume, as ABAQUS *Expansion*) wrinkles at the paper's eps_p: "
+            + "; ".join(out) + ". In the reference convention the exact half-space onset at mu 5 "
+            f"({onset_link.onset(5.0, 20.0, math.inf, 'reference')[0]:.3f}) lies above 0.13 (no FE run in that "
+            "convention here).")
 
 
 def main(argv=None) -> int:
@@ -224,7 +264,9 @@ def main(argv=None) -> int:
             row.update(fe_eps_p=fe["eps_p"], fe_pattern=fe["pattern"], fe_counts=" ".join(
                 f"{n}:{c}" for n, c in (fe.get("counts") or {}).items() if c), fe_defects=fe.get("defects"),
                 fe_wavelength=fe.get("wavelength"), fe_rms=fe.get("amplitude_rms"),
-                fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} h, {fe['mesh']['dof']} DOF",
+                fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} x {fe['depth']:.3g} h, {fe['mesh']['dof']} DOF",
+                fe_cell=fe["cell"], fe_balance=fe["balance"], fe_polarity=fe.get("polarity"),
+                fe_cpu=fe.get("cpu_s"),
                 fe_static=fe.get("static"),
                 fe_field=os.path.relpath(folder / fe["field"], out) if fe.get("field") else "")
             row["fe_verdict"] = fe_verdict(r["scene"], fe)
@@ -244,7 +286,7 @@ def main(argv=None) -> int:
     keys = ["scene", "mu_ratio", "size", "eps_p", "paper", "eps_c_reference", "eps_c_expanded", "eps_over_c_reference",
             "eps_over_c_expanded", "wavelength_expanded", "L", "energy_per", "pattern", "counts", "defects",
             "wavelength", "verdict", "why", "png", "fe_eps_p", "fe_size",
-            "fe_pattern", "fe_counts", "fe_defects", "fe_wavelength", "fe_rms", "fe_static", "fe_verdict", "fe_field"]
+            "fe_cell", "fe_balance", "fe_polarity", "fe_cpu", "fe_pattern", "fe_counts", "fe_defects", "fe_wavelength", "fe_rms", "fe_static", "fe_verdict", "fe_field"]
     with open(out / "paper_table.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -276,28 +318,49 @@ def main(argv=None) -> int:
           "3 through the film, direct solver, 1 % h permanent top-surface noise (`validation/cross_models.py` builds "
           "it). A 2-cell box can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or "
           "their segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
-          "| scene | mu_f/mu_s | FE eps_p | FE box, DOF | FE pattern | counts | defects | wavelength | rms (h) | "
-          "static | verdict | field |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "Cell = the shape from the balance of the box's three triad modes (hexagons when the weakest is >= 0.5 x "
+          "the strongest; `cross_models.triad_cell`); the Voronoi 'pattern' label rests on 2 sites here. FE run "
+          "time = process CPU time of the run (the wall time is in its summary.json; 2 shared cores).", "",
+          "| scene | mu_f/mu_s | FE eps_p | FE box (h), DOF | cell (triad balance), polarity | Voronoi pattern | "
+          "wavelength | rms (h) | static | FE CPU s | verdict | field |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         if "fe_pattern" in row:
+            cpu = f(row.get("fe_cpu"), 3) if row.get("fe_cpu") is not None else "-"
             L.append(f"| {row['scene']} | {row['mu_ratio']} | {row['fe_eps_p']:.4g} | {row['fe_size']} | "
-                     f"{row['fe_pattern']} | {row['fe_counts']} | {row['fe_defects']} | {f(row['fe_wavelength'])} | "
-                     f"{f(row['fe_rms'], 3)} | {row['fe_static']} | **{row['fe_verdict']}** | {row['fe_field']} |")
+                     f"{row['fe_cell']} ({row['fe_balance']:.2f}), {row['fe_polarity']} | {row['fe_pattern']} | "
+                     f"{f(row['fe_wavelength'])} | {f(row['fe_rms'], 3)} | {row['fe_static']} | {cpu} | "
+                     f"**{row['fe_verdict']}** | {row['fe_field']} |")
         else:
             L.append(f"| {row['scene']} | {row['mu_ratio']} | - | - | - | - | - | - | - | - | {row['fe_verdict']} | |")
-    L += ["", "Onset (the paper gives no value): FE (periodic plane-strain strips, Hex20, 10 elements per wavelength, "
-          "3 film layers, depth 3 wavelengths, roller bottom; `wrinkletk.fe.onset.fe_onset`, cached in "
-          "`fe_onset.csv`) against the exact theory at the same depth, energy per expanded volume, K/mu = 20.", "",
-          "| mu_f/mu_s | eps_c FE | eps_c exact | rel. diff. | wavelength FE (h) | exact | rel. diff. |",
-          "|---|---|---|---|---|---|---|"]
+    red_on = {}
+    rp = HERE / "report" / "reduced" / "reduced_onset.csv"
+    if rp.is_file():
+        with open(rp) as fh:
+            for r in csv.DictReader(fh):
+                red_on[(r["energy_per"], float(r["mu_ratio"]))] = r
+    L += ["", "## Onset values (the paper gives none)", "",
+          "Exact: `wrinkletk.reduced.onset.onset`, K/mu = 20, half-space, both conventions. Reduced: the onset "
+          "measured on the reduced model's linear operator (`report/reduced/reduced_onset.csv`, written by "
+          "`reduced_onset.py`; exact by construction, the error shown is measured) and, for scale, the classical "
+          "thin-film FvK formula's error. FE: periodic plane-strain strips, Hex20, 10 elements per wavelength, "
+          "3 film layers, depth 3 wavelengths, roller bottom (`wrinkletk.fe.onset.fe_onset`, cached in "
+          "`fe_onset.csv`), against the exact theory at the same depth, energy per expanded volume.", "",
+          "| mu_f/mu_s | exact eps_c expanded / reference | exact wavelength (h) | reduced: rel. error / thin-film FvK "
+          "error | FE eps_c (3-wavelength depth) | exact, same depth | FE rel. diff. | FE wavelength (h) | rel. diff. |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for mu in FE_ONSET_MU:
+        ee, ke, _ = onset_link.onset(mu, 20.0, math.inf, "expanded")
+        er = onset_link.onset(mu, 20.0, math.inf, "reference")[0]
+        rr = red_on.get(("expanded", mu))
+        red = (f"{float(rr['eps_c_err_exact']):+.1e} / {float(rr['eps_c_err_fvk']):+.1%}" if rr else
+               "not in report/reduced (run reduced_onset)")
         o = fe_on.get(mu)
+        head = f"| {mu:g} | {ee:.5g} / {er:.5g} | {2 * math.pi / ke:.4g} | {red} "
         if o is None:
-            L.append(f"| {mu:g} | not run (`--fe-run`) | | | | | |")
+            L.append(head + "| not run (`--fe-run`) | | | | |")
             continue
-        L.append(f"| {mu:g} | {o['eps_c_fe']:.5g} | {o['eps_c_theory']:.5g} | {o['eps_c_fe'] / o['eps_c_theory'] - 1:+.2e} "
-                 f"| {o['wavelength_fe']:.4g} | {o['wavelength_theory']:.4g} | "
-                 f"{o['wavelength_fe'] / o['wavelength_theory'] - 1:+.2e} |")
+        L.append(head + f"| {o['eps_c_fe']:.5g} | {o['eps_c_theory']:.5g} | {o['eps_c_fe'] / o['eps_c_theory'] - 1:+.2e} "
+                 f"| {o['wavelength_fe']:.4g} | {o['wavelength_fe'] / o['wavelength_theory'] - 1:+.2e} |")
         if not (math.isfinite(o["eps_c_fe"]) and abs(o["eps_c_fe"] / o["eps_c_theory"] - 1) < 0.02):
             bad.append(f"FE onset at mu {mu:g}: {o['eps_c_fe']} vs exact {o['eps_c_theory']} (>= 2 %)")
     L += ["", "## Which energy convention reproduces the paper's eps_p", "",
@@ -310,7 +373,8 @@ def main(argv=None) -> int:
           "would stay flat. With the energy per expanded volume (ABAQUS *Expansion*, film moduli x (1+eps_p)^3) they "
           "lie 8 % and 5 % above it, where near-onset hexagons are expected. "
           f"Convention(s) consistent with the paper: **{', '.join(reproducing) or 'none'}**. "
-          "At mu 1000 (Fig. 3a) the two conventions differ by 0.7 % and cannot be told apart.", "",
+          "At mu 1000 (Fig. 3a) the two conventions differ by 0.7 % and cannot be told apart. "
+          + fe_convention_line(rows, fe_on) + "", "",
           "## Mismatches, honestly", "",
           "- Fig. 3b: the paper's hexagon/square mixture is not reproduced; the reduced model gives a labyrinth with "
           "almost no square cells. Its cubic term favours hexagons only in a window that shrinks as "
@@ -328,6 +392,11 @@ def main(argv=None) -> int:
           "defect counts, labyrinths (Figs. 3a, 3b), the segmented labyrinth of Fig. 4b and the Fig. 5 contrast need "
           "boxes of tens of wavelengths, beyond the direct solver here (the iterative path past onset is open, "
           "issue 5). Reduced vs FE on the same small box: `report/cross/cross_models.md`."]
+    for row in rows:
+        v = row.get("fe_verdict", "")
+        if "fe_pattern" in row and not v.startswith("match"):
+            L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.3g}, {row['fe_size']}): {v}; the paper: "
+                     f"{row['paper']}.")
     (out / "paper_table.md").write_text("\n".join(L) + "\n")
     if "expanded" not in reproducing or "reference" in reproducing:
         bad.append(f"convention verdict changed: consistent conventions {reproducing} (expected only 'expanded'); "
