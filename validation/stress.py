@@ -24,8 +24,11 @@ either a run whose every snapshot is a static equilibrium with finite fields on 
 np.load; the strips are too narrow for ``load_field``'s grid checks), finite energies and the expected
 state (wrinkled above onset, rms > 0.05 h, in a strip mode k = 2 pi n / Lx that the flat state is
 unstable to at that eps_p by the exact neutral curve, up to 2 eps_c: a 2-wavelength strip can and
-does pick n = 3, k = 1.5 k_c, far above onset or from large noise; the mode is reported), or a clean
-InputError/SolverError with its message; the wall time is recorded.
+does pick n = 3, k = 1.5 k_c, far above onset or from large noise; the mode is the profile's dominant
+Fourier mode, reported with its share of the power), or a clean InputError/SolverError with its message;
+CPU and wall time are recorded.  Quick mode reruns the 3 quick FE cases and shows the others from
+``stress_fe.csv`` (every FE case run updates it; ``--fe-all --fe-only`` runs all 19), marked 'cached';
+the exit code judges the cases run now (cached failures are shown, not re-judged).
 Writes stress.md and stress.csv into --out.
 
     .venv/bin/python validation/stress.py --out validation/report/stress [--full]
@@ -288,11 +291,13 @@ def run_fe(c, tmp: Path):
         ok = False
         notes.append("expected a clean error, the run went through")
     snaps = s["snapshots"]
+    prof = None
     for sn in snaps:
         with np.load(tmp / sn["field"]) as z:  # a strip has too few y points for load_field's grid checks
             if not all(np.all(np.isfinite(z[k])) for k in ("x", "y", "w")):
                 ok = False
                 notes.append(f"field {sn['field']}: non-finite values")
+            prof = np.asarray(z["w"]).mean(axis=0)  # the strip's profile w(x) (last snapshot kept)
         if not math.isfinite(sn["energy"]):
             ok = False
             notes.append(f"energy {sn['energy']}")
@@ -316,15 +321,20 @@ def run_fe(c, tmp: Path):
             ok = False
             notes.append(f"no wavelength ({wl})")
         else:
-            # the strip quantises k = 2 pi n / Lx; the run's mode must be one the flat state is unstable to at
-            # this eps_p (exact neutral curve at the same depth), else it is not a wrinkle of this problem
-            n = max(1, round(sc.geometry.Lx / wl))
+            # the strip quantises k = 2 pi n / Lx; the run's dominant mode (largest Fourier amplitude of the
+            # profile w(x); the spectral wavelength is a power-weighted mean |k| that harmonics of a
+            # non-sinusoidal post-buckled profile pull up) must be one the flat state is unstable to at this
+            # eps_p (exact neutral curve at the same depth), else it is not a wrinkle of this problem
+            P = np.abs(np.fft.rfft(prof - prof.mean()))
+            n = int(np.argmax(P[1:]) + 1)
+            share = float(P[n] ** 2 / np.sum(P[1:] ** 2))
             k = 2 * math.pi * n / sc.geometry.Lx
             e_n = theory.neutral_curve(k, c["mu"], c["K"], sc.geometry.depth, ep)
-            mode = f"n = {n} (k/k_c {k * on.wavelength / (2 * math.pi):.2f}, neutral {e_n / on.eps_c:.3f} eps_c)"
+            mode = (f"n = {n} (k/k_c {k * on.wavelength / (2 * math.pi):.2f}, neutral {e_n / on.eps_c:.3f} eps_c, "
+                    f"{100 * share:.0f} % of the power)")
             if c["factor"] <= 2.0 and not e_n < eps:
                 ok = False
-                notes.append(f"wavelength {wl:.4g}: mode {mode} is stable at {c['factor']:g} eps_c")
+                notes.append(f"dominant mode {mode} is stable at {c['factor']:g} eps_c")
     row["mode"] = mode
     n_static = sum(bool(sn.get("static", True)) for sn in snaps)
     row.update(outcome=(f"converged ({n_static} static snapshots)" if n_static == len(snaps) else
@@ -394,6 +404,9 @@ def main(argv=None) -> int:
     ap.add_argument("--fe-all", action="store_true",
                     help="run every FE case (also in quick mode) and cache the rows in stress_fe.csv")
     ap.add_argument("--fe-only", action="store_true", help="FE cases only (with --fe-all: fill stress_fe.csv)")
+    ap.add_argument("--skip-quick", action="store_true", help="with --fe-all: skip the cases the quick suite runs")
+    ap.add_argument("--missing-first", action="store_true",
+                    help="with --fe-all: run the cases without a row in stress_fe.csv first")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -411,8 +424,12 @@ def main(argv=None) -> int:
               f"({r['seconds']} s)", file=sys.stderr, flush=True)
     frows = []
     fe_csv = out / "stress_fe.csv"
-    for c in ([] if a.no_fe else fe_cases(a.full or a.fe_all)):
-        if a.only and a.only not in c["name"]:
+    fe_list = [] if a.no_fe else fe_cases(a.full or a.fe_all)
+    if a.missing_first:
+        cached = {r["case"] for r in read_fe_cache(out / "stress_fe.csv")}
+        fe_list.sort(key=lambda c: c["name"] in cached)
+    for c in fe_list:
+        if (a.only and a.only not in c["name"]) or (a.skip_quick and c["quick"]):
             continue
         with tempfile.TemporaryDirectory() as d:
             r = run_fe(c, Path(d))
@@ -420,8 +437,8 @@ def main(argv=None) -> int:
         frows.append(r)
         print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
               f"(CPU {r['cpu_s']} s, wall {r['seconds']} s, load {r['load']})", file=sys.stderr, flush=True)
-        if a.fe_all:  # keep every finished case (a killed run loses at most the case in progress)
-            write_csv(fe_csv, merge_rows(read_fe_cache(fe_csv), frows))
+        # keep every finished case in the cache (a killed run loses at most the case in progress)
+        write_csv(fe_csv, merge_rows(read_fe_cache(fe_csv), frows))
     if not a.no_fe and not a.fe_all and not a.full:  # quick: the other FE cases from the cache, said so
         have = {r["case"] for r in frows}
         frows += [dict(r, source=f"cached ({fe_csv.name})") for r in read_fe_cache(fe_csv) if r["case"] not in have]
@@ -510,7 +527,9 @@ def main(argv=None) -> int:
         L += ["", f"Not run (no row in {fe_csv.name} yet; `validation/stress.py --fe-all --fe-only` fills it): "
               + ", ".join(fe_missing) + "."]
     (out / "stress.md").write_text("\n".join(L) + "\n")
-    bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows + frows if not r["ok"]]
+    # the exit code judges what this run ran; cached FE rows are shown (with their status), not re-judged
+    bad = tbad + [f"{r['case']}: {r.get('note', '')}" for r in rrows + frows
+                  if not r["ok"] and r.get("source", "this run") == "this run"]
     print(f"stress: theory {sum(r['ok'] for r in trows)}/{len(trows)}, reduced {n_ok}/{len(rrows)}, "
           f"FE {nf_ok}/{len(frows)} pass; "
           f"report {out / 'stress.md'}")
