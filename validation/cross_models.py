@@ -192,6 +192,22 @@ def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
     return s
 
 
+def fe_static_rows(folder: Path) -> dict:
+    """The FE history's static-solve rows by load: {eps_p: (curvature, negative)}; curvature = the Rayleigh
+    quotient of the static tangent along the inhomogeneous part of the solution (wrinkletk.fe.loading.march),
+    negative = the state is not a minimum (an unstable equilibrium)."""
+    p = folder / "history.csv"
+    out = {}
+    if not p.is_file():
+        return out
+    with open(p, newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r.get("kind") == "static" and r.get("ok") == "True":
+                cv = float(r["curvature"]) if r.get("curvature") not in (None, "") else math.nan
+                out[round(float(r["t_to"]), 9)] = (cv, r.get("negative") == "True" or cv < 0)
+    return out
+
+
 def takeoff(eps, rms, level):
     """First eps where the rms amplitude crosses ``level`` (linear interpolation), or None."""
     for i in range(1, len(eps)):
@@ -261,6 +277,7 @@ def compare(mu, a, out: Path, log):
     # compare deflections: FE w = u_z - u_z^hom on the top (the mesh noise not included); the reduced model with a
     # permanent imperfection reports the total shape w, so its imperfection w0 (as the model holds it) is removed
     w0 = model.grid.inverse(model.w0h) if model.permanent else 0.0
+    stat = fe_static_rows(out / f"fe_mu{mu:g}")
     for fs, rs, ra in zip(fe["snapshots"], res.snapshots, res_alt.snapshots):
         f = load_field(out / f"fe_mu{mu:g}" / fs["field"])
         d_fe = describe_field(f.w, f.x, f.y)
@@ -286,6 +303,8 @@ def compare(mu, a, out: Path, log):
                          counts_fe=counts_text(d_fe["counts"]), counts_reduced=counts_text(d_rd["counts"]),
                          defects_fe=d_fe["defects"], defects_reduced=d_rd["defects"],
                          fe_static=fs.get("static"), reduced_stop=rs.info.get("stop"),
+                         fe_curvature=stat.get(round(fs["eps_p"], 9), (math.nan, None))[0],
+                         fe_unstable=stat.get(round(fs["eps_p"], 9), (math.nan, None))[1],
                          finite=bool(np.all(np.isfinite(f.w)) and np.all(np.isfinite(rs.w)))))
     meta = dict(mu_ratio=mu, eps_c=ec, wavelength=lam, Lx=sc.geometry.Lx, Ly=sc.geometry.Ly,
                 depth=sc.geometry.depth, noise=sc.imperfection.amplitude, noise_rms_lattice=float(noise.std()),
@@ -428,15 +447,16 @@ def main(argv=None) -> int:
                  f"{m['reduced_grid']} | {m['reduced_runtime_s']:.1f} | {tf} / {tr} |")
     L += ["", "| mu | eps_p/eps_c | rms FE | rms reduced | reduced/FE | rms reduced, full dz | ptp FE / reduced | "
           "wavelength FE / reduced | cell FE / reduced (triad balance) | pattern FE / reduced | polarity FE / reduced "
-          "| counts FE | counts reduced | defects FE / reduced |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| counts FE | counts reduced | defects FE / reduced | FE static, curvature |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in all_rows:
         L.append(f"| {r['mu_ratio']:g} | {r['eps_over_c']:.3f} | {fmt(r['rms_fe'])} | {fmt(r['rms_reduced'])} | "
                  f"{fmt(r['rms_ratio'], 3)} | {fmt(r['rms_reduced_full_dz'])} | {fmt(r['ptp_fe'], 3)} / {fmt(r['ptp_reduced'], 3)} | "
                  f"{fmt(r['wavelength_fe'])} / {fmt(r['wavelength_reduced'])} | {r['cell_fe']} / {r['cell_reduced']} "
                  f"({r['balance_fe']:.2f} / {r['balance_reduced']:.2f}) | {r['pattern_fe']} / {r['pattern_reduced']} "
                  f"| {r['polarity_fe']} / {r['polarity_reduced']} | {r['counts_fe']} | {r['counts_reduced']} | "
-                 f"{r['defects_fe']} / {r['defects_reduced']} |")
+                 f"{r['defects_fe']} / {r['defects_reduced']} | {r['fe_static']}, {fmt(r['fe_curvature'], 3)}"
+                 f"{' (UNSTABLE)' if r['fe_unstable'] else ''} |")
     L += ["", "## Where the reduced model can be trusted (computed from the rows above)", "",
           f"Criterion per snapshot above onset: reduced rms within {int(100 * a.trust_tol)} % of FE, wavelength within "
           "5 %, same cell shape (triad balance: hexagons / rhombic / stripes) and polarity. (The analysis' Voronoi "
