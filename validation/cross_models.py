@@ -174,7 +174,7 @@ def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
     p = folder / "summary.json"
     if p.is_file() and not rerun:
         s = json.loads(p.read_text())
-        if s.get("scene") == json.loads(json.dumps(scene.to_dict())):
+        if s.get("scene") == json.loads(json.dumps(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS:
             s["cached"] = True
             return s
         log(f"cache {p}: different scene, rerunning")
@@ -186,6 +186,7 @@ def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
     c0 = time.process_time()
     s = m.run(folder)
     s["cpu_s"] = time.process_time() - c0  # process CPU time (all threads): the machine is shared
+    s["settle_steps"] = SETTLE_STEPS
     s["load_end"] = os.getloadavg()[0]
     write_json(p, s)  # the cached summary keeps the CPU time
     s["cached"] = False
@@ -369,16 +370,20 @@ def fmt(v, d=4):
 
 
 def main(argv=None) -> int:
+    global SETTLE_STEPS
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report/cross")
     ap.add_argument("--mu", default="10,100", help="modulus ratios (comma separated)")
     ap.add_argument("--rerun-fe", action="store_true", help="ignore cached FE results")
     ap.add_argument("--fe-only", action="store_true", help="run/cache the FE part only")
+    ap.add_argument("--settle", type=int, default=SETTLE_STEPS,
+                    help="FE pseudo-time relaxation increments per snapshot (library default 30)")
     ap.add_argument("--trust-tol", type=float, default=0.25, help="relative rms tolerance of the trust statement")
     ap.add_argument("--takeoff", type=float, default=0.1, help="rms amplitude (h) that defines the take-off")
     ap.add_argument("--epw", type=float, default=5.0, help="FE elements per wavelength (reduced grid: 2x that)")
     ap.add_argument("--factors", default=",".join(map(str, FACTORS)), help="eps_p / eps_c of the snapshots")
     a = ap.parse_args(argv)
+    SETTLE_STEPS = a.settle
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -461,26 +466,31 @@ def main(argv=None) -> int:
           f"Criterion per snapshot above onset: reduced rms within {int(100 * a.trust_tol)} % of FE, wavelength within "
           "5 %, same cell shape (triad balance: hexagons / rhombic / stripes) and polarity. (The analysis' Voronoi "
           "label, 'pattern', rests on 2 sites here and is shown, not used.)", ""]
-    ok_mu, ok_eps, fail_eps = [], [], []
+    ok_range = {}
     for mu in metas:
         rr = [r for r in all_rows if r["mu_ratio"] == mu]
         above = [r for r in rr if r["eps_over_c"] > 1.0]
-        good = trust(above, a.trust_tol)
-        bad_e = [r["eps_over_c"] for r in above if r["eps_over_c"] not in good]
+        conv = [r for r in above if r["fe_static"] is not False]
+        noconv = [r["eps_over_c"] for r in above if r["fe_static"] is False]
+        good = trust(conv, a.trust_tol)
+        bad_e = [r["eps_over_c"] for r in conv if r["eps_over_c"] not in good]
         L.append(f"- mu {mu:g}: passes at eps_p/eps_c = {', '.join(f'{v:.2f}' for v in good) or 'none'}"
-                 + (f"; fails at {', '.join(f'{v:.2f}' for v in bad_e)}" if bad_e else "") + ".")
+                 + (f"; fails at {', '.join(f'{v:.2f}' for v in bad_e)}" if bad_e else "")
+                 + (f"; no FE evidence at {', '.join(f'{v:.2f}' for v in noconv)} (FE snapshot not a static "
+                    "equilibrium)" if noconv else "") + ".")
         if good:
-            ok_mu.append(mu)
-            ok_eps += good
-        fail_eps += bad_e
-    if ok_mu:
-        lo, hi = min(ok_eps), max(ok_eps)
-        first_fail = min([e for e in fail_eps if e > lo], default=None)
-        L += ["", f"**Trust range (tested):** mu_f/mu_s from {min(ok_mu):g} to {max(ok_mu):g} "
-              f"(tested: {', '.join(f'{m:g}' for m in metas)}), eps_p/eps_c from {lo:.2f} to {hi:.2f}"
-              + (f" (first failing snapshot above that: {first_fail:.2f})" if first_fail else
-                 " (the highest snapshot tested; beyond it untested)")
-              + ". Outside these numbers there is no FE evidence here; below onset see the first discrepancy line."]
+            lo_fail = min([e for e in bad_e if e > min(good)], default=None)
+            ok_range[mu] = (min(good), max(good) if lo_fail is None else max(e for e in good if e < lo_fail))
+    if ok_range:
+        L += ["", "**Trust range (tested):** " + "; ".join(
+            f"mu_f/mu_s = {mu:g}: eps_p/eps_c from {lo:.2f} to {hi:.2f}" for mu, (lo, hi) in ok_range.items())
+              + f" (ratios tested: {', '.join(f'{m:g}' for m in metas)}; snapshots at "
+              f"{', '.join(f'{f:g}' for f in sorted({round(r['eps_over_c'], 2) for r in all_rows}))} eps_c). "
+              "So the numbers: mu_f/mu_s " + (f"{min(ok_range):g} to {max(ok_range):g}" if len(ok_range) > 1 else
+                                               f"{min(ok_range):g} only")
+              + ", eps_p/eps_c " + f"{min(v[0] for v in ok_range.values()):.2f} to "
+              f"{max(v[1] for v in ok_range.values()):.2f}. Outside these there is no converged FE evidence here "
+              "(not a verdict against the reduced model); below onset see the first discrepancy line of each ratio."]
     else:
         L += ["", "**Trust range:** no tested snapshot passes the criterion; the reduced model is not confirmed by "
               "this FE comparison at the tested ratios and loads."]
@@ -501,6 +511,18 @@ def main(argv=None) -> int:
                      "neutral curve sets the amplification (a 1 % shift of eps_c, the FE mesh at 5 per wavelength, "
                      "changes the k_c amplification by ~10 % at 0.9 eps_c) and the reduced grid's 2/3 rule drops the "
                      "noise's high modes (hardly amplified).")
+        bad_fe = [r for r in above if r["fe_static"] is False]
+        if bad_fe:
+            L.append(f"- mu {mu:g}: the FE snapshots at " + ", ".join(f"{r['eps_over_c']:.2f}" for r in bad_fe)
+                     + f" eps_c are NOT static equilibria: after at most {SETTLE_STEPS} pseudo-time relaxation "
+                     "increments the static Newton solve failed, and the FE kept the relaxed, still evolving state "
+                     "(rms " + ", ".join(f"{r['rms_fe']:.3g}" for r in bad_fe) + " h against the reduced "
+                     + ", ".join(f"{r['rms_reduced']:.3g}" for r in bad_fe) + " h). These rows compare the "
+                     "reduced equilibrium with an unfinished FE relaxation, not two equilibria: the amplitude, "
+                     "take-off and wavelength differences at this ratio are the FE's, and say nothing about the "
+                     "reduced model. (The growth near onset is slow, ~ 1/(eps/eps_c - 1), and slower at large "
+                     "mu_f/mu_s in the FE's pseudo-time; the library's default is 30 increments, `--settle`.)")
+        above = [r for r in above if r["fe_static"] is not False]
         if above:
             ratios = [r["rms_ratio"] for r in above if math.isfinite(r["rms_ratio"])]
             if ratios:
@@ -533,7 +555,7 @@ def main(argv=None) -> int:
                 L.append(f"- mu {mu:g}: polarity differs at " + ", ".join(f"{e:.2f} (FE {p1}, reduced {p2})"
                                                                       for e, p1, p2 in pol)
                          + ": the sign of the cubic (hexagon) term decides dents vs bumps.")
-        if m["takeoff_fe"] is not None and m["takeoff_reduced"] is not None:
+        if m["takeoff_fe"] is not None and m["takeoff_reduced"] is not None and not bad_fe:
             d = m["takeoff_reduced"] / m["takeoff_fe"] - 1
             L.append(f"- mu {mu:g}: take-off (rms > {a.takeoff:g} h) FE {m['takeoff_fe'] / m['eps_c']:.3f} eps_c, reduced "
                      f"{m['takeoff_reduced'] / m['eps_c']:.3f} eps_c ({100 * d:+.1f} %): same imperfection, so the "
