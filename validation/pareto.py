@@ -282,6 +282,82 @@ def plot(groups, path):
     plt.close(fig)
 
 
+def _pick(rows, sweep_start, res, rtol=None):
+    for r in rows:
+        if r["sweep"].startswith(sweep_start) and math.isclose(r["resolution"], res) and \
+                (rtol is None or (r["rtol"] != "" and math.isclose(r["rtol"], rtol))):
+            return r
+    return None
+
+
+def defaults_text(red, fe_rows) -> list[str]:
+    """What the curves say about each default, with the numbers (written from the rows; a missing point is said)."""
+    L = ["", "## What the curves support (numbers from the tables above)", ""]
+    d = DEFAULTS["reduced"]
+    dr = _pick(red, "post-buckled field, coarse", d["ppw"], d["rtol"])
+    direct = _pick(red, "post-buckled field, direct", d["ppw"], d["rtol"])
+    d8 = _pick(red, "post-buckled field, direct", d["coarse"], d["rtol"])
+    if dr and direct and d8:
+        L.append(f"- Reduced, coarse-to-fine start: at rtol {d['rtol']:g}, {d['ppw']:g} points per wavelength cost "
+                 f"{dr['runtime_s']:.2f} s CPU with the coarse start at {d['coarse']:g} against {direct['runtime_s']:.2f} s "
+                 f"direct ({direct['runtime_s'] / dr['runtime_s']:.1f}x) and {d8['runtime_s']:.2f} s for a direct "
+                 f"{d['coarse']:g}-point run, at the same error ({dr['error']:.2e} / {direct['error']:.2e} / "
+                 f"{d8['error']:.2e}): " + ("the coarse start makes the default resolution cost about what "
+                 f"{d['coarse']:g} points cost. Supported." if dr["runtime_s"] <= 1.5 * d8["runtime_s"] else
+                 f"the coarse start does not bring the default down to the cost of {d['coarse']:g} points here."))
+    tight = min((r["rtol"] for r in red), default=None)
+    if tight is not None:
+        byp = {r["resolution"]: r["error"] for r in red if math.isclose(r["rtol"], tight)}
+        L.append(f"- Reduced, resolution: at the tightest rtol ({tight:g}) the field error is "
+                 + ", ".join(f"{e:.1e} at {p:g}" for p, e in sorted(byp.items()))
+                 + " points per wavelength (at 1.1 eps_c). Higher resolution than the smallest converged one is a "
+                 "margin for deeper post-buckling (sharper profiles); its cost is set by the coarse start (above).")
+    rts = sorted({r["rtol"] for r in red}, reverse=True)
+    row = []
+    for rt in rts:
+        r = _pick(red, "post-buckled field, coarse", d["ppw"], rt)
+        if r:
+            row.append(r)
+    if row:
+        L.append("- Reduced, rtol (at the default resolution): " + "; ".join(
+            f"{r['rtol']:g}: field {r['error']:.1e}, energy {r['error_energy']:.1e}, rms {r['error_rms']:.1e}, "
+            f"{r['runtime_s']:.2f} s" for r in row) + ".")
+        dflt = next((r for r in row if math.isclose(r["rtol"], d["rtol"])), None)
+        conv = [r for r in row if r["error"] < 1e-2]
+        if dflt and dflt["error"] > 1e-2 and conv:
+            c = max(conv, key=lambda r: r["rtol"])
+            L.append(f"  At the default rtol the rms and energy are within {dflt['error_rms']:.0e} / "
+                     f"{dflt['error_energy']:.0e} but the field is {100 * dflt['error']:.0f} % off the converged one "
+                     "(the relaxation stops while the arrangement is still evolving slowly at 1.1 eps_c); the field "
+                     f"is within 1 % from rtol {c['rtol']:g} on, at {c['runtime_s'] / dflt['runtime_s']:.1f}x the CPU "
+                     "time. So the default rtol is adequate for amplitude, wavelength and energy, NOT for the final "
+                     f"arrangement (defects); rtol {c['rtol']:g} would be (the lead decides on the default).")
+    f = DEFAULTS["fe"]
+    on = {r["resolution"]: r for r in fe_rows if r["sweep"] == f"onset {f['element']}"}
+    pb = {r["resolution"]: r for r in fe_rows if r["sweep"] == f"post-buckled {f['element']}"
+          and r["rtol"] != "" and math.isclose(r["rtol"], f["rtol"])}
+    if on:
+        L.append(f"- FE, onset ({f['element']}): error " + ", ".join(
+            f"{on[k]['error']:.1e} at {k:g} ({on[k]['runtime_s']:.1f} s)" for k in sorted(on))
+            + " elements per wavelength; hex8 F-bar: " + ", ".join(
+                f"{r['error']:.1e} at {r['resolution']:g} ({r['runtime_s']:.1f} s)" for r in fe_rows
+                if r["sweep"] == "onset hex8fbar") + ". The default "
+            + ("is" if any(r.get("default") for r in pareto_front([r for r in fe_rows if r["sweep"].startswith("onset")]))
+               else "is NOT") + " on the Pareto front.")
+    if pb:
+        L.append(f"- FE, post-buckled strip ({f['element']}, rtol {f['rtol']:g}): rms error " + ", ".join(
+            f"{pb[k]['error']:.1e} at {k:g} ({pb[k]['runtime_s']:.1f} s)" for k in sorted(pb))
+            + "; the default " + ("is" if any(r.get("default") for r in pareto_front(
+                [r for r in fe_rows if r["sweep"].startswith("post")])) else "is NOT") + " on the Pareto front. "
+            + "Newton rtol at 6 per wavelength: " + ", ".join(
+                f"{r['rtol']:g}: {r['error']:.2e} ({r['runtime_s']:.1f} s)" for r in fe_rows
+                if r["sweep"] == f"post-buckled {f['element']}" and math.isclose(r["resolution"], 6))
+            + " (Newton converges quadratically: the rtol hardly changes the result). Hex8: " + ", ".join(
+                f"{r['error']:.1e} at {r['resolution']:g} ({r['runtime_s']:.1f} s)" for r in fe_rows
+                if r["sweep"] == "post-buckled hex8") + ".")
+    return L
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report/pareto")
@@ -394,6 +470,7 @@ def main(argv=None) -> int:
                                                                       f"{r['rtol'] or '-'} ({r['error']:.1e}, "
                                                                       f"{r['runtime_s']:.2f} s)" for r in cheaper[:4])
                     if cheaper else "") + ".")
+    L += defaults_text(red, fe_rows)
     # what the reduced curves say: the error's spread over resolution at fixed rtol vs over rtol at fixed resolution
     if red:
         L += ["", "Reduced model, resolution vs tolerance (relative L2 field error, min-max over the swept values):"]
