@@ -6,7 +6,7 @@ vector along y at |k| = k_c (2 dents/bumps), 1.15 x 2 wavelengths (``cells=4``: 
 ``geometry.depth`` = 0.75 lambda_c with a roller bottom (FE) / the finite-depth kernel with the same
 roller bottom (reduced), so both models see the same depth.  Monotonic loading, snapshots at
 eps_p / eps_c = 0.9, 1.05, 1.15, 1.3 (exact onset of the scene).  FE mesh: Hex20, 5 elements per
-wavelength in plane (6 x 10), 3 through the film, substrate graded 1.5 (about 9k DOF): what the
+wavelength in plane (6 x 10), 3 through the film, substrate graded 1.5 (7-8.5k DOF): what the
 direct solver can do here in the time available on 2 cores shared by ~6 sessions (the 4-cell box
 at 6 per wavelength, 1 wavelength deep, 24-29k DOF, needed ~1.5 min per factorisation at load 12,
 and its snapshots ~1 hour each; the Hex20 onset error on strips is 0.69 % at 6 and 3.3 % at 4

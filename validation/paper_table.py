@@ -5,7 +5,7 @@ Gathers the paper's scenes and results (PHYSICS.md Sec. 2), the exact onset in b
 whether the paper's wrinkled states lie above the onset), and the reduced model's outcomes from the
 full-size runs in validation/report-full/reduced/**/summary.json (``wrinkletk validate --full``; a
 missing run is said so, never filled in). FE column: the paper's states at the size this machine
-allows (12 M DOF in the paper; here Hex20 boxes of ~9k DOF with the direct solver): a periodic
+allows (12 M DOF in the paper; here Hex20 boxes of 7-8.5k DOF with the direct solver): a periodic
 box 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice, 2 cells), depth 0.75
 wavelength, 5 Hex20 per wavelength, the box of ``validation/cross_models.py`` (same code): Fig. 3c
 from its mu 10 run (report/cross/fe_mu10, snapshot at 1.05 eps_c = 0.0805), Fig. 4a/4b from a mu 5
