@@ -374,6 +374,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report/cross")
     ap.add_argument("--mu", default="10,100", help="modulus ratios (comma separated)")
+    ap.add_argument("--extra-mu", default="", help="ratios compared and reported whose acceptance failures are "
+                    "listed in the report but do not fail the check (e.g. an FE run known not to converge)")
     ap.add_argument("--rerun-fe", action="store_true", help="ignore cached FE results")
     ap.add_argument("--fe-only", action="store_true", help="run/cache the FE part only")
     ap.add_argument("--settle", type=int, default=SETTLE_STEPS,
@@ -396,11 +398,13 @@ def main(argv=None) -> int:
             fe = fe_run(scene_of(mu, a), out / f"fe_mu{mu:g}", a.rerun_fe, log)
             log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} in {fe['runtime_s']:.0f} s")
         return 0
-    all_rows, metas, all_fields, bad = [], {}, {}, []
-    for mu in mus:
+    extra = [float(v) for v in a.extra_mu.split(",")] if a.extra_mu else []
+    all_rows, metas, all_fields, bad, info = [], {}, {}, [], []
+    for mu in mus + [m for m in extra if m not in mus]:
         rows, meta, fields = compare(mu, a, out, log)
         all_rows += rows
         metas[mu], all_fields[mu] = meta, fields
+        n_bad = len(bad)
         for r in rows:
             if not r["finite"]:
                 bad.append(f"mu {mu:g} eps {r['eps_over_c']:.2f}: non-finite field")
@@ -417,6 +421,9 @@ def main(argv=None) -> int:
                                f"vs FE {r['wavelength_fe']}")
         if meta["takeoff_fe"] is None or abs(meta["takeoff_fe"] / meta["eps_c"] - 1) > 0.05:
             bad.append(f"mu {mu:g}: FE take-off {meta['takeoff_fe']} not within 5 % of eps_c {meta['eps_c']:.5g}")
+        if mu not in mus:  # --extra-mu: compared and reported, its acceptance failures listed, not failed
+            info += bad[n_bad:]
+            del bad[n_bad:]
     keys = list(all_rows[0])
     with open(out / "cross_models.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
@@ -561,6 +568,11 @@ def main(argv=None) -> int:
                      f"{m['takeoff_reduced'] / m['eps_c']:.3f} eps_c ({100 * d:+.1f} %): same imperfection, so the "
                      "difference is the models' onsets (FE mesh stiffness) and their amplitude growth; the linear "
                      "interpolation between snapshots 0.1-0.15 eps_c apart limits the take-off to about +-2 %.")
+    L += ["", "## Acceptance", "", f"Checked ratios: {', '.join(f'{m:g}' for m in mus)}: "
+          + ("all checks pass." if not bad else "FAILED: " + "; ".join(bad))]
+    if extra:
+        L += ["", f"Reported, not accepted (`--extra-mu {a.extra_mu}`): these ratios' acceptance failures, listed "
+              "here so nobody reads them as passes: " + ("; ".join(info) if info else "none") + "."]
     (out / "cross_models.md").write_text("\n".join(L) + "\n")
     print(f"cross models: mu {a.mu}; report {out / 'cross_models.md'}")
     for b in bad:
