@@ -505,7 +505,9 @@ def main(argv=None) -> int:
               "wavelengths need the FE model (issue 6 item 3) before they are trusted."]
     nf_ok = sum(r["ok"] for r in frows)
     L += ["", "## FE model", "",
-          f"**{nf_ok}/{len(frows)} cases pass.** Each: a periodic strip 2 lambda_c long (two Hex20 "
+          f"**{nf_ok}/{len(frows)} cases pass** ({sum(1 for r in frows if not r['ok'] and r.get('source', 'this run') != 'this run')} "
+          "failing rows are cached from the last `--fe-all` run: shown here, not re-judged by this run's exit code, "
+          "which covers the cases run now). Each: a periodic strip 2 lambda_c long (two Hex20 "
           "elements across y, 6 elements per wavelength, depth 1 lambda_c, direct solver; rollers for the sequential "
           "protocol), eps_p = factor x eps_c (exact, this depth), from the seeded top-surface noise. Pass = every "
           "snapshot a static equilibrium with finite fields on disk and finite energy, wrinkled above onset (rms > "
