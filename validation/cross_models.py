@@ -341,6 +341,10 @@ def plot(all_rows, metas, all_fields, path: Path):
         rr = [r for r in all_rows if r["mu_ratio"] == mu]
         e = [r["eps_over_c"] for r in rr]
         ax.plot(e, [r["rms_fe"] for r in rr], "o-", color=c, label=f"FE mu {mu:g}")
+        nc = [r for r in rr if r["fe_static"] is False]
+        if nc:
+            ax.plot([r["eps_over_c"] for r in nc], [r["rms_fe"] for r in nc], "x", color="k", ms=9,
+                    label=f"FE mu {mu:g}: not a static equilibrium")
         ax.plot(e, [r["rms_reduced"] for r in rr], "s--", color=c, mfc="none", label=f"reduced mu {mu:g}")
     ax.axvline(1.0, color="k", lw=0.5)
     ax.set_xlabel("eps_p / eps_c (exact)")
