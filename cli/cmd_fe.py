@@ -8,6 +8,11 @@ stderr; ``--json`` prints the summary as one JSON object on stdout.  A non-empty
 refused unless ``--resume`` (continue from DIR/checkpoint.npz with the same scene).
 ``--from-reduced RDIR`` warm-starts from the reduced result in RDIR (:mod:`wrinkletk.fe.warmstart`:
 same mu_ratio, K_over_mu, energy_per, Lx, Ly; the snapshot at or below the first loading.eps_p).
+
+Under MPI (``mpirun -n N wrinkletk fe ...`` with ``fe.backend = "petsc"``; detected from the
+launcher's environment, OMPI_COMM_WORLD_SIZE or PMI_SIZE > 1, mpi4py is imported only then)
+the run is the distributed model (:func:`wrinkletk.fe.distributed.run_mpi`): each rank assembles
+its slab of elements, PETSc solves; same outputs, only rank 0 writes and prints.
 """
 
 from __future__ import annotations
@@ -36,6 +41,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from wrinkletk.fe.distributed import mpi_world_size, run_mpi
+
+    if mpi_world_size() > 1:
+        return run_mpi(args)  # collective; prints its own errors on rank 0 only
     scene = scene_from_args(args)
     if args.from_reduced and args.resume:
         raise InputError(f"--from-reduced = {args.from_reduced!r} with --resume: a resumed run continues from its "

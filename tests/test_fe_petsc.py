@@ -1,5 +1,7 @@
 """PETSc backend: PETScSolver against the direct solver, and the MPI prototype (1 and 2 ranks).
 
+The model-level runs of both backends (1 and 2 ranks) are in tests/test_fe_backends.py.
+
 Skipped, with the reason printed, when petsc4py/mpi4py do not import (the default venv:
 see docs/petsc.md for the apt + venv route) or when mpirun is absent (2-rank tests).
 """
@@ -12,7 +14,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,6 +28,7 @@ from wrinkletk.fe.petsc_solver import petsc_available
 from wrinkletk.fe.states import homogeneous_displacement
 
 OK, WHY = petsc_available()
+WHY = f"{WHY}; install: docs/petsc.md"
 if not OK:
     print(f"\ntests/test_fe_petsc.py skipped: {WHY}", file=sys.stderr)
 pytestmark = pytest.mark.skipif(not OK, reason=WHY)
@@ -36,11 +38,6 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMP_NUM_THREADS": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1",
            "OMPI_MCA_mpi_yield_when_idle": "1"}
 needs_mpirun = pytest.mark.skipif(MPIRUN is None, reason="mpirun not found (Debian: openmpi-bin)")
-
-# the small scene of tests/test_fe_cli.py, Hex8 with 4 elements per wavelength (ny = 4)
-SCENE = ["geometry.Lx=12.0", "geometry.Ly=6.0", "geometry.depth=4.0", "fe.elements_per_wavelength=4",
-         "fe.element='hex8'", "loading.eps_p=[0.03]", "output.plots=false"]
-
 
 def bilayer(name="hex8fbar", mu_f=100.0, eps_p=0.01, n=6):
     rule = el.element_rule(name)
@@ -254,64 +251,6 @@ def test_two_ranks_assemble_and_solve_as_serial(tmp_path, boundary):
         assert x["x"] < 1e-8
 
 
-def _serial_run(tmp_path, extra=()):
-    from wrinkletk.fe.model import FEModel
-    from wrinkletk.scene import Scene
-
-    sc = Scene.default().with_overrides(SCENE + list(extra) + ["fe.solver='direct'"])
-    out = tmp_path / "serial"
-    out.mkdir()
-    return FEModel(sc, progress=lambda m: None).run(out), out
-
-
-def _compare_runs(s_ref, out_ref, s, out):
-    assert s["increments"] == s_ref["increments"]
-    for a, b in zip(s["snapshots"], s_ref["snapshots"]):
-        assert a["pattern"] == b["pattern"]
-        assert abs(a["energy"] - b["energy"]) <= 1e-9 * abs(b["energy"])
-        assert abs(a["amplitude_ptp"] - b["amplitude_ptp"]) <= 1e-6 * b["amplitude_ptp"]
-        with np.load(out / a["field"]) as z, np.load(out_ref / b["field"]) as zr:
-            assert np.abs(z["w"] - zr["w"]).max() <= 1e-7 * np.abs(zr["w"]).max()
-    with np.load(out / "checkpoint.npz") as z, np.load(out_ref / "checkpoint.npz") as zr:
-        assert np.abs(z["u"] - zr["u"]).max() <= 1e-7 * np.abs(zr["u"]).max()
-
-
-def test_distributed_model_one_rank_equals_serial_direct(tmp_path):
-    """The MPI model in-process (1 rank, PETSc GAMG) against FEModel with the direct solver."""
-    from wrinkletk.fe.distributed import DistributedFEModel
-    from wrinkletk.scene import Scene
-
-    s_ref, out_ref = _serial_run(tmp_path)
-    out = tmp_path / "mpi1"
-    out.mkdir()
-    s = DistributedFEModel(Scene.default().with_overrides(SCENE), progress=lambda m: None).run(out)
-    assert s["mpi_ranks"] == 1 and s["mesh"]["solver"] == "petsc"
-    _compare_runs(s_ref, out_ref, s, out)
-
-
-@pytest.mark.slow  # two FE runs and two mpirun start-ups: ~30 s on the loaded 2-core box
-@needs_mpirun
-def test_driver_two_ranks_equals_serial_run(tmp_path):
-    """``mpirun -n 2 python -m wrinkletk.fe.distributed --out DIR``: same snapshots and final
-    displacement as the single-process direct run; only rank 0 writes (DIR holds one set of files)."""
-    s_ref, out_ref = _serial_run(tmp_path)
-    out = tmp_path / "mpi2"
-    args = ["-m", "wrinkletk.fe.distributed", "--out", str(out), "--json"]
-    for kv in SCENE:
-        args += ["--set", kv]
-    r = mpirun(2, args, cwd=tmp_path)
-    assert r.returncode == 0, r.stderr[-2000:]
-    s = json.loads(r.stdout)
-    assert s["mpi_ranks"] == 2
-    assert sorted(p.name for p in out.iterdir()) == sorted([Path(f).name for f in s["files"]] + ["checkpoint.npz"])
-    _compare_runs(s_ref, out_ref, s, out)
-    # a non-empty output folder is refused with one line and exit 2, nothing overwritten
-    before = (out / "summary.json").read_bytes()
-    r = mpirun(2, args, cwd=tmp_path)
-    assert r.returncode == 2 and "folder is not empty" in r.stderr
-    assert (out / "summary.json").read_bytes() == before
-
-
 def test_distributed_memory_estimate_splits_the_matrix_not_the_vectors():
     from wrinkletk.fe.distributed import REPLICATED_VECTOR_BYTES, distributed_memory_estimate
     from wrinkletk.fe.model import memory_estimate
@@ -320,7 +259,7 @@ def test_distributed_memory_estimate_splits_the_matrix_not_the_vectors():
     one = distributed_memory_estimate(serial, 300_000, 1, 1)
     four = distributed_memory_estimate(serial, 300_000, 4, 4)
     assert one["per_rank"] == serial["tangent"] + serial["mass"] + serial["scatter"] + serial["solver"] \
-        + serial["mesh_fields"] + REPLICATED_VECTOR_BYTES * 300_000
+        + serial["base"] + serial["mesh_fields"] + REPLICATED_VECTOR_BYTES * 300_000
     assert four["replicated_per_rank"] == one["replicated_per_rank"]
     assert four["per_rank"] - four["replicated_per_rank"] == pytest.approx(one["distributed"] / 4, abs=1)
     assert four["total"] == 4 * four["per_rank"] > one["total"]  # 4 ranks on one host need more in all
@@ -331,7 +270,8 @@ def test_distributed_model_refuses_a_scene_that_does_not_fit():
     from wrinkletk.fe.distributed import DistributedFEModel
     from wrinkletk.scene import Scene
 
-    m = DistributedFEModel(Scene.default().with_overrides(["geometry.Lx=4000.0", "geometry.Ly=4000.0"]),
+    m = DistributedFEModel(Scene.default().with_overrides(["geometry.Lx=4000.0", "geometry.Ly=4000.0",
+                                                           "fe.backend='petsc'"]),
                            progress=lambda msg: None)
     with pytest.raises(InputError, match="GiB"):
         m.check_memory()

@@ -166,6 +166,10 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                           "aggregation; hex20 only) or 'auto' (direct below 60000 DOF, else pmg for hex20, "
                           "amg for hex8)",
                           choices=("auto", "direct", "amg", "pmg")),
+            "backend": Key("str", "pyamg", "linear-solver backend: 'pyamg' (the scipy / pyamg solvers of "
+                           "fe.solver, one process) or 'petsc' (PETSc CG + GAMG with the rigid-body modes, "
+                           "one process or `mpirun -n N wrinkletk fe`; fe.solver 'auto' or 'amg'; needs petsc4py "
+                           "and mpi4py, see docs/petsc.md)", choices=("pyamg", "petsc")),
             "stabilize": Key("float", 2e-4, "viscous stabilisation: dissipated-energy fraction (ABAQUS "
                              "default 2e-4); 0 = off", lo=0.0, hi=0.1),
             "max_dissipation_ratio": Key("float", 0.05, "largest allowed dissipated/strain energy ratio "

@@ -47,6 +47,7 @@ vector and the layout are already in place for it).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -278,10 +279,16 @@ class DistributedOperator:
         n = asm.n_dof
         self.shape = (n, n)
 
-    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+    def _local(self) -> sp.bsr_matrix:
         a = self.asm
-        A = sp.bsr_matrix((self.data, a.indices, a.indptr), shape=self.shape, copy=False)
-        return a.allreduce(A @ np.asarray(x, dtype=np.float64))
+        return sp.bsr_matrix((self.data, a.indices, a.indptr), shape=self.shape, copy=False)
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.asm.allreduce(self._local() @ np.asarray(x, dtype=np.float64))
+
+    def diagonal(self) -> np.ndarray:
+        """Diagonal of the summed operator (replicated)."""
+        return self.asm.allreduce(np.ascontiguousarray(self._local().diagonal()))
 
 
 # ---------------------------------------------------------------------------- memory
@@ -291,10 +298,11 @@ REPLICATED_VECTOR_BYTES = 20 * 8  # per DOF: ~20 Newton / load-stepping vectors 
 def distributed_memory_estimate(serial: dict, n_dof: int, ranks: int, ranks_here: int) -> dict:
     """Peak bytes of one rank and of the ranks sharing this host, from the serial estimate
     (:func:`.model.memory_estimate`, same parts): tangent, mass, scatter map and solver are
-    divided over the ranks; the mesh and fields, plus the replicated Newton vectors
-    (REPLICATED_VECTOR_BYTES per DOF), are held by every rank."""
+    divided over the ranks; the process base (interpreter, libraries, kernels), the mesh and
+    fields, plus the replicated Newton vectors (REPLICATED_VECTOR_BYTES per DOF), are held by
+    every rank."""
     dist = sum(serial.get(k, 0) for k in ("tangent", "mass", "scatter", "solver"))
-    repl = serial.get("mesh_fields", 0) + REPLICATED_VECTOR_BYTES * n_dof
+    repl = serial.get("base", 0) + serial.get("mesh_fields", 0) + REPLICATED_VECTOR_BYTES * n_dof
     per_rank = int(dist / ranks + repl)
     return {"distributed": int(dist), "replicated_per_rank": int(repl), "per_rank": per_rank,
             "ranks": ranks, "ranks_here": ranks_here, "total": per_rank * ranks_here}
@@ -310,15 +318,18 @@ def _fe_model_class():
         Every rank runs the same model; rank 0 writes into the output folder, the others
         into a private temporary folder that is removed at the end."""
 
-        def __init__(self, scene, comm=None, solver_options: dict | None = None, progress=None):
+        def __init__(self, scene, comm=None, solver_options: dict | None = None, progress=None,
+                     from_reduced=None):
             from mpi4py import MPI
 
             self.comm = comm or MPI.COMM_WORLD
             self.root = self.comm.Get_rank() == 0
+            if scene.fe.backend != "petsc":
+                raise InputError(f"fe.backend = {scene.fe.backend!r} under MPI ({self.comm.Get_size()} ranks): "
+                                 "only 'petsc' runs on several processes; set fe.backend = 'petsc' "
+                                 "(--set fe.backend=\"'petsc'\") or run without mpirun")
             quiet = (lambda msg: None)
-            super().__init__(scene, progress=progress if self.root else quiet)
-            if scene.fe.inertia:
-                raise InputError("fe.inertia = true needs the direct solver: not available under MPI")
+            super().__init__(scene, progress=progress if self.root else quiet, from_reduced=from_reduced)
             self.solver_kind = "petsc"
             self.solver_options = dict(solver_options or {})
             from .model import available_memory
@@ -382,30 +393,61 @@ def DistributedFEModel(scene, **kw):
 
 
 # ---------------------------------------------------------------------------- driver
-def main(argv=None) -> int:
-    """``mpirun -n N python -m wrinkletk.fe.distributed [SCENE.toml] --out DIR``; exit 2 on bad input."""
-    from ..scene import Scene
+WORLD_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE")  # Open MPI; MPICH / Intel MPI / srun --mpi=pmi2
+WORLD_RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK")
 
-    p = argparse.ArgumentParser(prog="python -m wrinkletk.fe.distributed",
-                                description="FE model of a scene under MPI (PETSc GAMG); rank 0 writes DIR.")
-    p.add_argument("scene", nargs="?", metavar="SCENE.toml", help="scene file (default: the built-in scene)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--out", metavar="DIR", default="fe-out")
-    p.add_argument("--json", action="store_true", help="rank 0 prints summary.json on stdout")
-    p.add_argument("--resume", action="store_true")
-    p.add_argument("--petsc-mat-type", default="aij", choices=["aij", "baij"])
-    p.add_argument("--krylov", default="auto", choices=["auto", "cg", "gmres", "minres"])
-    args = p.parse_args(argv)
+
+def _env_int(names, environ) -> int | None:
+    env = os.environ if environ is None else environ
+    for k in names:
+        v = env.get(k, "").strip()
+        if v:
+            try:
+                return int(v)
+            except ValueError:
+                raise InputError(f"environment variable {k} = {v!r}: must be an integer (set by mpirun)") from None
+    return None
+
+
+def mpi_world_size(environ=None) -> int:
+    """Number of MPI ranks this process was started with, from the launcher's environment
+    (``OMPI_COMM_WORLD_SIZE``, ``PMI_SIZE``; 1 if neither is set), without importing mpi4py."""
+    n = _env_int(WORLD_SIZE_VARIABLES, environ)
+    return 1 if n is None else n
+
+
+def mpi_world_rank(environ=None) -> int:
+    """This process's rank from the launcher's environment (0 if not started by mpirun)."""
+    r = _env_int(WORLD_RANK_VARIABLES, environ)
+    return 0 if r is None else r
+
+
+def run_mpi(args, prog: str = "wrinkletk fe") -> int:
+    """``wrinkletk fe`` on every rank of MPI_COMM_WORLD (collective; called by the CLI when
+    :func:`mpi_world_size` > 1, and by ``python -m wrinkletk.fe.distributed``).
+
+    ``args``: scene, overrides, out, json, resume, and optionally from_reduced, petsc_mat_type,
+    krylov.  The output-folder checks of rank 0 are broadcast so that all ranks stop together;
+    only rank 0 prints errors and the summary and writes into ``out``.  Returns the exit code:
+    0, 2 (InputError), 1 (SolverError, also ``WRINKLETK_FE_STOP_AFTER``, the test hook of the CLI).
+    """
     from mpi4py import MPI
+
+    from ..scene import Scene
+    from . import output as fo
 
     comm = MPI.COMM_WORLD
     root = comm.Get_rank() == 0
     try:
         scene = Scene.load(args.scene, args.overrides) if args.scene else Scene.default().with_overrides(args.overrides)
         out = Path(args.out)
+        from_reduced = getattr(args, "from_reduced", None)
         err = None
         if root:
-            if out.exists() and not out.is_dir():
+            if from_reduced and args.resume:
+                err = (f"--from-reduced = {from_reduced!r} with --resume: a resumed run continues from its "
+                       "checkpoint; give one of the two")
+            elif out.exists() and not out.is_dir():
                 err = f"--out = {str(out)!r}: exists and is not a folder"
             elif args.resume and not (out / "checkpoint.npz").is_file():
                 err = f"--resume: no checkpoint.npz in {str(out)!r}"
@@ -414,27 +456,46 @@ def main(argv=None) -> int:
         err = comm.bcast(err, root=0)
         if err:
             raise InputError(err)
-        model = DistributedFEModel(scene, comm=comm,
-                                   solver_options={"mat_type": args.petsc_mat_type, "krylov": args.krylov})
+        options = {"mat_type": getattr(args, "petsc_mat_type", "aij"), "krylov": getattr(args, "krylov", "auto")}
+        model = DistributedFEModel(scene, comm=comm, solver_options=options, from_reduced=from_reduced)
         model.check_memory()
         if root:
             out.mkdir(parents=True, exist_ok=True)
         comm.Barrier()
-        summary = model.run(out, resume=args.resume)
+        stop = os.environ.get("WRINKLETK_FE_STOP_AFTER")  # testing hook of the CLI: simulate a killed run
+        summary = model.run(out, resume=args.resume, stop_after=int(stop) if stop else None)
     except InputError as exc:
         if root:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except SolverError as exc:
         if root:
-            print(f"solver error: {exc}", file=sys.stderr)
+            print(f"{prog}: solver failed: {exc}", file=sys.stderr)
         return 1
     summary["files"] = [str(out / f) for f in summary["files"]]
     if root and args.json:
-        from . import output as fo
-
         sys.stdout.write(fo.dumps(summary) + "\n")
+        sys.stdout.flush()
     return 0
+
+
+def main(argv=None) -> int:
+    """``mpirun -n N python -m wrinkletk.fe.distributed [SCENE.toml] --out DIR``: the same as
+    ``mpirun -n N wrinkletk fe`` (with fe.backend = 'petsc' set), plus the PETSc matrix type and
+    Krylov method; exit 2 on bad input."""
+    p = argparse.ArgumentParser(prog="python -m wrinkletk.fe.distributed",
+                                description="FE model of a scene under MPI (PETSc GAMG); rank 0 writes DIR.")
+    p.add_argument("scene", nargs="?", metavar="SCENE.toml", help="scene file (default: the built-in scene)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", metavar="DIR", default="fe-out")
+    p.add_argument("--json", action="store_true", help="rank 0 prints summary.json on stdout")
+    p.add_argument("--resume", action="store_true")
+    p.add_argument("--from-reduced", metavar="DIR")
+    p.add_argument("--petsc-mat-type", default="aij", choices=["aij", "baij"])
+    p.add_argument("--krylov", default="auto", choices=["auto", "cg", "gmres", "minres"])
+    args = p.parse_args(argv)
+    args.overrides = ["fe.backend='petsc'"] + args.overrides
+    return run_mpi(args, prog="wrinkletk.fe.distributed")
 
 
 if __name__ == "__main__":

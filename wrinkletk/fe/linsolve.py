@@ -415,6 +415,12 @@ SOLVERS = {"direct": DirectSolver, "amg": AMGSolver, "pmg": PMGSolver}
 
 
 def make_solver(kind: str = "direct", **options) -> LinearSolver:
+    """Solver ``kind`` ("direct", "amg", "pmg" or "petsc": :class:`.petsc_solver.PETScSolver`,
+    KSP CG + GAMG, imported only when asked for) built with ``options``."""
+    if kind == "petsc":
+        from .petsc_solver import make_petsc_solver
+
+        return make_petsc_solver(**options)
     if kind not in SOLVERS:
-        raise InputError(f"linear solver = {kind!r}: must be one of {', '.join(SOLVERS)}")
+        raise InputError(f"linear solver = {kind!r}: must be one of {', '.join(SOLVERS)}, 'petsc'")
     return SOLVERS[kind](**options)

@@ -136,6 +136,26 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     return parts
 
 
+def _petsc_solver_kind(fe) -> str:
+    """Solver kind for ``fe.backend = "petsc"``: "petsc" (CG + GAMG, :mod:`.petsc_solver`) if
+    petsc4py/mpi4py import and ``fe.solver`` is "auto" or "amg"; InputError otherwise."""
+    from .petsc_solver import petsc_available
+
+    if fe.solver not in ("auto", "amg"):
+        raise InputError(f"fe.solver = {fe.solver!r} with fe.backend = 'petsc': the PETSc backend solves with CG + "
+                         "GAMG; allowed: fe.solver = 'auto' or 'amg' (or fe.backend = 'pyamg' for "
+                         f"{fe.solver!r})")
+    if fe.inertia:
+        raise InputError("fe.inertia = true with fe.backend = 'petsc': the inertia count needs the direct solver "
+                         "of fe.backend = 'pyamg'")
+    ok, why = petsc_available()
+    if not ok:
+        raise InputError(f"fe.backend = 'petsc': {why}; allowed: 'pyamg' (the default, no extra install), or "
+                         "'petsc' after installing PETSc: apt-get install python3-petsc4py-real python3-mpi4py "
+                         "and a venv with --system-site-packages and numpy 1.26 (docs/petsc.md)")
+    return "petsc"
+
+
 @dataclass
 class Snapshot:
     eps_p: float
@@ -164,6 +184,8 @@ class FEModel:
         if self.solver_kind == "pmg" and fe.element != "hex20":
             raise InputError(f"fe.solver = 'pmg' with fe.element = {fe.element!r}: p-multigrid needs 'hex20' "
                              "(allowed for hex8: 'auto', 'direct', 'amg')")
+        if fe.backend == "petsc":  # PETSc CG + GAMG replaces the scipy / pyamg solvers (docs/petsc.md)
+            self.solver_kind = _petsc_solver_kind(fe)
         if fe.inertia and self.solver_kind != "direct":
             raise InputError("fe.inertia = true needs the direct solver (fe.solver = 'direct' or a small scene)")
         sz = self.size
@@ -208,7 +230,7 @@ class FEModel:
                     else Assembler(self.mesh, self.rule, node_map=self.node_map))
         self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else self._roller_dofs()
         opts = {}
-        if self.solver_kind == "amg":
+        if self.solver_kind in ("amg", "petsc"):  # fe.backend = "petsc": KSP CG + GAMG (make_solver("petsc"))
             opts = {"X": self.asm.X[np.unique(self.node_map, return_index=True)[1]] if self.periodic else self.asm.X,
                     "rtol": 1e-10}
         elif self.solver_kind == "pmg":

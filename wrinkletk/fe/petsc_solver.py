@@ -59,7 +59,7 @@ def petsc_available() -> tuple[bool, str]:
         from mpi4py import MPI  # noqa: F401
         from petsc4py import PETSc
     except Exception as exc:  # ImportError, or a binary mismatch (numpy ABI) raising something else
-        return False, f"petsc4py/mpi4py not importable ({type(exc).__name__}: {exc}); see docs/petsc.md"
+        return False, f"petsc4py/mpi4py not importable ({type(exc).__name__}: {exc})"
     return True, ".".join(map(str, PETSc.Sys.getVersion()))
 
 
@@ -128,7 +128,7 @@ class PETScSolver:
             raise InputError(f"mat_type = {mat_type!r}: must be one of {', '.join(MAT_TYPES)}")
         ok, why = petsc_available()
         if not ok:
-            raise InputError(f"fe.backend = 'petsc': {why}")
+            raise InputError(f"PETSc solver: {why}; install: docs/petsc.md")
         from petsc4py import PETSc
 
         self.PETSc = PETSc
