@@ -21,9 +21,12 @@ matrix memory (MatGetInfo).  The worked estimate of the paper's 12 M DOF run
     .venv-petsc/bin/python validation/fe_scaling.py [--strong 48] [--weak 16 23] [--element hex8]
         [--hex20 6] [--extra FILE.jsonl] [--out validation/report-full/fe]
 
-(the driver launches ``nice -n 10 mpirun -n P python validation/fe_scaling.py --worker ...``
-for every case; timings are wall-clock on 2 cores shared with other jobs: upper bounds, the
-load average is recorded per case).
+(the driver launches ``mpirun -n P python validation/fe_scaling.py --worker ...`` for every
+case, at normal priority; timings are wall-clock on 2 cores shared with other jobs: upper
+bounds; the load average and the process CPU time of every rank are recorded per case).
+
+GAMG study (one process, no mpirun): ``--study 12 24 --fractions 0.9 0.5`` runs the GAMG
+variants of GAMG_VARIANTS and pyamg SA on the same matrices -> scaling_gamg.{csv,md}.
 """
 
 from __future__ import annotations
@@ -53,13 +56,21 @@ def rss() -> int:
 
 
 # ---------------------------------------------------------------------------- worker (under mpirun)
+def cpu() -> float:
+    """Process CPU time (user + system) of this rank in s."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: float = 0.9,
-           warm: bool = True) -> dict:
+           warm: bool = True, options: dict | None = None) -> dict:
     """One case on all ranks (rank 0 returns the row).  ``warm``: first run the whole sequence on
     a 2 x 2 mesh, so that Numba's JIT/cache loading and PETSc's first-use allocations are not
     counted in the RSS increments and times of the case."""
     if warm:
-        worker(2, element, mu_ratio, rtol, eps_fraction, warm=False)
+        worker(2, element, mu_ratio, rtol, eps_fraction, warm=False, options=options)
     from mpi4py import MPI
 
     from wrinkletk import theory
@@ -74,10 +85,15 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     comm = MPI.COMM_WORLD
     mem = {"start": rss()}
     t = {}
+    c = {}
+    c_last = [cpu()]
 
     def mark(key, t0):
         comm.Barrier()
         t[key] = time.perf_counter() - t0
+        now = cpu()
+        c[key] = now - c_last[0]
+        c_last[0] = now
         mem[key] = rss()
         return time.perf_counter()
 
@@ -97,7 +113,7 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
     A = asm.matrix()
     t0 = mark("dirichlet", t0)
-    s = PETScSolver(rtol=rtol, krylov="cg")
+    s = PETScSolver(rtol=rtol, krylov="cg", options=options)
     s.setup(A)  # fill + GAMG set-up
     fill = s.info["setup_time"] - s.info["pc_setup_time"]
     t["fill"], t["gamg_setup"] = fill, s.info["pc_setup_time"]
@@ -105,10 +121,12 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     mat_bytes = 12.0 * info["nz_allocated"] + 8.0 * 3 * asm.layout.n_owned  # values + column ids + row pointers
     t0 = mark("setup", t0)
     # a second fill with the same pattern: the per-Newton-iteration cost of the refill
-    ts = time.perf_counter()
+    ts, cs = time.perf_counter(), cpu()
     s._fill(A.data)
     comm.Barrier()
     t["refill"] = time.perf_counter() - ts
+    c["refill"] = cpu() - cs
+    c_last[0] = cpu()
     b = np.random.default_rng(1).standard_normal(asm.n_dof)
     b[fixed] = 0.0
     t0 = time.perf_counter()
@@ -116,7 +134,7 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     t0 = mark("solve", t0)
     r = A @ x - b
     h = s.hierarchy_info()
-    local = {"t": t, "mem": mem, "mat_bytes": mat_bytes, "owned_dof": 3 * asm.layout.n_owned,
+    local = {"t": t, "c": c, "mem": mem, "mat_bytes": mat_bytes, "owned_dof": 3 * asm.layout.n_owned,
              "local_elements": int(asm.elements.size)}
     allr = comm.gather(local, root=0)
     if comm.Get_rank() != 0:
@@ -128,6 +146,9 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
            "load": round(os.getloadavg()[0], 1)}
     for k in keys:
         out[f"t_{k}"] = round(max(a["t"][k] for a in allr), 3)
+    for k in ("assembly", "setup", "solve"):  # process CPU time of every rank (setup = fill + GAMG set-up)
+        out[f"cpu_{k}"] = [round(a["c"][k], 2) for a in allr]
+    out["options"] = options or {}
     out["t_solve_per_it"] = round(out["t_solve"] / max(1, out["iterations"]), 4)
     stages = ["start", "mesh", "partition", "assembly", "dirichlet", "setup", "solve"]
     for k in stages:
@@ -138,12 +159,131 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     return out
 
 
+# ---------------------------------------------------------------------------- GAMG study (1 process)
+GAMG_VARIANTS = {  # name -> PETSc options (under the solver's prefix); "petsc-default" undoes GAMG_DEFAULTS
+    "petsc-default": {"pc_gamg_square_graph": 1, "pc_gamg_threshold": -1.0},
+    "threshold 0.05": {"pc_gamg_square_graph": 1, "pc_gamg_threshold": 0.05},
+    "no square, threshold 0.05 (wrinkletk default)": {},
+    "no square, threshold 0.05, Chebyshev 4": {"mg_levels_ksp_max_it": 4},
+    "no square, threshold 0.02": {"pc_gamg_threshold": 0.02},
+    "SOR smoother": {"pc_gamg_square_graph": 1, "pc_gamg_threshold": -1.0, "mg_levels_ksp_type": "richardson",
+                     "mg_levels_pc_type": "sor"},
+    "no square, threshold 0.05, no near-nullspace": {"__no_nullspace": True},
+}
+
+
+def study_matrix(n: int, element: str, mu_ratio: float, eps_fraction: float):
+    """Serial tangent (Dirichlet rows set) and a right-hand side of the scaling case."""
+    from wrinkletk import theory
+    from wrinkletk.fe import assembly as fa
+    from wrinkletk.fe import bcs
+    from wrinkletk.fe import elements as el
+    from wrinkletk.fe import mesh as fm
+    from wrinkletk.fe.model import RULE_OF
+    from wrinkletk.fe.states import homogeneous_displacement
+
+    rule = el.element_rule(RULE_OF[element])
+    m = fm.box_mesh(2.0 * n, 2.0 * n, 12.0, n, n, element=element, film_layers=3, grading=1.3, max_aspect=1.0,
+                    noise=0.01, seed=0)
+    fixed = bcs.roller_dofs(m)
+    eps = eps_fraction * theory.onset(mu_ratio).eps_c
+    asm = fa.Assembler(m, rule)
+    asm.set_layers(mu_f=mu_ratio, eps_p=eps)
+    asm.assemble(homogeneous_displacement(m, theory.homogeneous_state(eps, mu_ratio).l))
+    bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
+    b = np.random.default_rng(1).standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    return m, asm.matrix().copy(), b
+
+
+def study(n: int, element: str, mu_ratio: float, rtol: float, fractions, variants, pyamg: bool = True) -> list[dict]:
+    """CG iterations, set-up and solve CPU time of GAMG variants (and pyamg SA) on the same matrices."""
+    from wrinkletk.fe.linsolve import AMGSolver
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    class NoNullspace(PETScSolver):
+        def _fill(self, data):
+            _fill_no_ns(self, data)
+
+    rows = []
+    for frac in fractions:
+        m, A, b = study_matrix(n, element, mu_ratio, frac)
+        for name in variants:
+            opts = dict(GAMG_VARIANTS[name])
+            no_ns = opts.pop("__no_nullspace", False)
+            c0 = cpu()
+            s = (NoNullspace if no_ns else PETScSolver)(m.X, rtol=rtol, krylov="cg", options=opts, maxiter=5000,
+                                                        reuse=False)
+            s.setup(A)
+            c1 = cpu()
+            try:
+                s.solve(b)
+                ok = True
+            except Exception:  # noqa: BLE001 - a failing variant is a result (reported)
+                ok = False
+            c2 = cpu()
+            h = s.hierarchy_info()
+            rows.append({"element": element, "n": n, "dof": A.shape[0], "eps_fraction": frac, "solver": "petsc-gamg",
+                         "variant": name, "converged": ok, "iterations": s.info["iterations"],
+                         "cpu_setup": round(c1 - c0, 2), "cpu_solve": round(c2 - c1, 2),
+                         "cpu_per_it_ms": round(1e3 * (c2 - c1) / max(1, s.info["iterations"]), 2),
+                         "levels": h["levels"], "operator_complexity": round(h["operator_complexity"], 3),
+                         "load": round(os.getloadavg()[0], 1)})
+            print(json.dumps(rows[-1]), flush=True)
+        if pyamg:
+            c0 = cpu()
+            s = AMGSolver(m.X, rtol=rtol, krylov="cg", maxiter=5000)
+            s.setup(A)
+            c1 = cpu()
+            s.solve(b)
+            c2 = cpu()
+            rows.append({"element": element, "n": n, "dof": A.shape[0], "eps_fraction": frac, "solver": "pyamg-sa",
+                         "variant": "theta 0.05 (fe.solver = 'amg')", "converged": True,
+                         "iterations": s.info["iterations"], "cpu_setup": round(c1 - c0, 2),
+                         "cpu_solve": round(c2 - c1, 2),
+                         "cpu_per_it_ms": round(1e3 * (c2 - c1) / max(1, s.info["iterations"]), 2),
+                         "levels": s.info["levels"], "operator_complexity": round(s.info["operator_complexity"], 3),
+                         "load": round(os.getloadavg()[0], 1)})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def _fill_no_ns(s, data) -> None:
+    """PETScSolver._fill without the near-nullspace (GAMG then uses the constant vectors per block)."""
+    PETSc = s.PETSc
+    lay = s.layout
+    s.mat.zeroEntries()
+    s.mat.setValuesBlockedLocalCSR(lay.indptr.astype(PETSc.IntType), lay.indices.astype(PETSc.IntType),
+                                   np.asarray(data, dtype=np.float64).reshape(-1), addv=PETSc.InsertMode.ADD_VALUES)
+    s.mat.assemble()
+    s.pmat = s.mat
+
+
+def write_study(rows: list[dict], out: Path, argv: list[str]) -> None:
+    from wrinkletk.fe.output import atomic_write_text, write_csv
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "scaling_gamg.csv", rows)
+    cols = ["dof", "eps_fraction", "solver", "variant", "converged", "iterations", "cpu_setup", "cpu_solve",
+            "cpu_per_it_ms", "levels", "operator_complexity", "load"]
+    md = ["# GAMG on the FE tangent: options against pyamg SA", "",
+          "Same matrices as scaling.md (Hex8 F-bar, mu_ratio 100, graded bilayer, rollers, tangent of the",
+          "homogeneous confined state at `eps_fraction` x eps_c), one process, CG to rtol 1e-8 (true",
+          "residual), rigid-body near-nullspace unless said otherwise. CPU = process CPU time in s (user +",
+          "system), not wall time: the 2 cores were shared (`load` = 1-min load average after the case).",
+          "Command: `/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`.", "",
+          "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    md += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows]
+    atomic_write_text(out / "scaling_gamg.md", "\n".join(md) + "\n")
+
+
 # ---------------------------------------------------------------------------- driver
 def run_case(python: str, n: int, ranks: int, element: str, mu: float, rtol: float, eps_fraction: float,
-             timeout: float) -> dict:
+             timeout: float, options: dict | None = None) -> dict:
     mpirun = shutil.which("mpirun")
-    cmd = ["nice", "-n", "10", mpirun, "-n", str(ranks), python, str(Path(__file__).resolve()), "--worker",
-           "--n", str(n), "--element", element, "--mu", str(mu), "--rtol", str(rtol), "--eps-fraction", str(eps_fraction)]
+    cmd = [mpirun, "-n", str(ranks), python, str(Path(__file__).resolve()), "--worker",
+           "--n", str(n), "--element", element, "--mu", str(mu), "--rtol", str(rtol), "--eps-fraction", str(eps_fraction),
+           "--options", json.dumps(options or {})]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, **MPI_ENV), timeout=timeout)
     if r.returncode != 0:
@@ -275,13 +415,24 @@ def main(argv=None) -> int:
     ap.add_argument("--report-only", action="store_true", help="rebuild the report from --rows (JSON lines)")
     ap.add_argument("--rows", help="with --report-only: JSON lines of all cases")
     ap.add_argument("--out", default=str(HERE / "report-full" / "fe"))
+    ap.add_argument("--options", default="{}", help="JSON dict of PETSc options for the solver (on top of its defaults)")
+    ap.add_argument("--study", type=int, nargs="*", help="GAMG study (1 process) on these n; writes scaling_gamg.*")
+    ap.add_argument("--fractions", type=float, nargs="*", default=[0.9, 0.5], help="study: loads / eps_c")
+    ap.add_argument("--variants", nargs="*", default=list(GAMG_VARIANTS), help="study: names of GAMG_VARIANTS")
     a = ap.parse_args(argv)
+    options = json.loads(a.options)
     if a.worker:
-        res = worker(a.n, a.element, a.mu, a.rtol, a.eps_fraction)
+        res = worker(a.n, a.element, a.mu, a.rtol, a.eps_fraction, options=options)
         if res:
             print(json.dumps(res))
         return 0
     argv = sys.argv[1:] if argv is None else argv
+    if a.study:
+        rows = []
+        for n in a.study:
+            rows += study(n, a.element, a.mu, a.rtol, a.fractions, a.variants)
+            write_study(rows, Path(a.out), argv)
+        return 0
     py = sys.executable
     cases = [(n, 1, a.element) for n in a.sizes]
     if len(a.weak) == 2:
@@ -303,7 +454,7 @@ def main(argv=None) -> int:
         if (n, p, e) in seen:
             continue
         seen.add((n, p, e))
-        row = run_case(py, n, p, e, a.mu, a.rtol, a.eps_fraction, a.timeout)
+        row = run_case(py, n, p, e, a.mu, a.rtol, a.eps_fraction, a.timeout, options)
         rows.append(row)
         print(json.dumps(row), flush=True)
         write_report(rows, Path(a.out), argv)  # partial report after every case

@@ -32,8 +32,8 @@ each rank then adds its local element blocks (``ADD_VALUES``; PETSc sends the bl
 rows owned by other ranks at assembly) and right-hand sides / solutions are exchanged as
 replicated numpy vectors in the serial node numbering (``Layout.p2s``).
 
-Extra PETSc options: ``options`` (dict, e.g. ``{"pc_gamg_threshold": 0.02}``) are set under
-this solver's prefix ``wtk_<n>_``; command-line / ``PETSC_OPTIONS`` options with that prefix
+Extra PETSc options: ``options`` (dict, e.g. ``{"pc_gamg_threshold": 0.02}``, on top of
+GAMG_DEFAULTS) are set under this solver's prefix ``wtk_<n>_``; command-line / ``PETSC_OPTIONS`` options with that prefix
 also apply (``ksp_view``, ``ksp_monitor``, ...).
 """
 
@@ -49,6 +49,12 @@ import scipy.sparse as sp
 from ..errors import InputError, SolverError
 
 KRYLOV = ("auto", "cg", "minres", "gmres")
+# GAMG options set unless ``options`` says otherwise (validation/report-full/fe/scaling_gamg.md): no
+# graph squaring (PETSc 3.18 squares the graph on the first level by default: aggregates ~27 nodes,
+# operator complexity 1.09, 758 CG iterations at 26 k DOF, Hex8, 0.9 eps_c, mu_ratio 100) and a strength
+# threshold 0.05 (pyamg's theta): 279 iterations, operator complexity 2.3, 15 % less solve time, and
+# iterations that grow more slowly with the mesh
+GAMG_DEFAULTS = {"pc_gamg_square_graph": 0, "pc_gamg_threshold": 0.05}
 MAT_TYPES = ("aij", "baij")
 _ids = itertools.count()
 
@@ -136,7 +142,7 @@ class PETScSolver:
         self.rtol, self.maxiter, self.krylov, self.mat_type = rtol, maxiter, krylov, mat_type
         self.rebuild_iterations, self.reuse = rebuild_iterations, reuse
         self.prefix = f"wtk_{next(_ids)}_"
-        self.options = dict(options or {})
+        self.options = {**GAMG_DEFAULTS, **(options or {})}
         self.mat = self.ksp = None
         self.layout: Layout | None = None
         self._key = None
