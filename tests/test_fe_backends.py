@@ -166,6 +166,7 @@ def test_mpi_world_size_from_the_launcher_environment():
     assert mpi_world_size({"OMPI_COMM_WORLD_SIZE": "4", "OMPI_COMM_WORLD_RANK": "3"}) == 4
     assert mpi_world_rank({"OMPI_COMM_WORLD_SIZE": "4", "OMPI_COMM_WORLD_RANK": "3"}) == 3
     assert mpi_world_size({"PMI_SIZE": "8", "PMI_RANK": "1"}) == 8 and mpi_world_rank({"PMI_RANK": "1"}) == 1
+    assert mpi_world_rank({"PMIX_RANK": "2"}) == 2
     with pytest.raises(InputError, match="OMPI_COMM_WORLD_SIZE = 'x'"):
         mpi_world_size({"OMPI_COMM_WORLD_SIZE": "x"})
 

@@ -342,6 +342,10 @@ def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 
     return out
 
 
+def _cell(v) -> str:
+    return "/".join(str(x) for x in v) if isinstance(v, list) else str(v)
+
+
 def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
     from wrinkletk.fe.output import atomic_write_text, write_csv
 
@@ -349,7 +353,7 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
     flat = [{k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()} for r in rows]
     write_csv(out / "scaling.csv", flat)
     cols = ["element", "n", "ranks", "dof", "iterations", "t_assembly", "t_refill", "t_gamg_setup", "t_solve",
-            "t_solve_per_it", "levels", "operator_complexity", "load"]
+            "t_solve_per_it", "cpu_assembly", "cpu_setup", "cpu_solve", "levels", "operator_complexity", "load"]
     md = ["# FE on PETSc under MPI: scaling and memory", "",
           "Tangent of the homogeneous confined state at 0.9 eps_c, mu_ratio 100, graded bilayer (3 film layers,",
           "dx = 2 h, depth 12 h, rollers); MPI prototype `wrinkletk.fe.distributed` (slab partition, per-rank",
@@ -359,8 +363,10 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
           "times are not a measure of parallel efficiency.",
           "Command: `/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`.", "",
           "## Cases", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    md += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows]
-    md += ["", "## Strong scaling (same mesh, 1 -> 2 ranks)", "",
+    md += ["| " + " | ".join(_cell(r.get(c, "")) for c in cols) + " |" for r in rows]
+    md += ["", "`t_*`: wall-clock s, max over ranks; `cpu_*`: process CPU time (user + system) of each rank in s",
+           "(setup = PETSc fill + GAMG set-up). A rank's CPU time below its wall time means it waited for a core.",
+           "", "## Strong scaling (same mesh, 1 -> 2 ranks)", "",
            "| element | dof | phase | 1 rank | 2 ranks | speed-up |", "|---|---|---|---|---|---|"]
     for r1 in rows:
         r2 = [r for r in rows if r["element"] == r1["element"] and r["n"] == r1["n"] and r["ranks"] == 2]
@@ -371,6 +377,11 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
             a, b = r1[f"t_{ph}"], r2[f"t_{ph}"]
             md.append(f"| {r1['element']} | {r1['dof']} | {ph} | {a} | {b} | {a / b if b else float('nan'):.2f} |")
         md.append(f"| {r1['element']} | {r1['dof']} | CG iterations | {r1['iterations']} | {r2['iterations']} | |")
+        if "cpu_solve" in r1 and "cpu_solve" in r2:
+            a, b = sum(r1["cpu_solve"]), max(r2["cpu_solve"])
+            md.append(f"| {r1['element']} | {r1['dof']} | solve CPU s (1 rank; max of 2 ranks) | {a:.1f} | {b:.1f} | "
+                      f"{a / b if b else float('nan'):.2f} |")
+        md.append(f"| {r1['element']} | {r1['dof']} | load average | {r1['load']} | {r2['load']} | |")
     md += ["", "## Weak scaling (CG iterations vs size and ranks)", "",
            "| element | dof | ranks | dof per rank | iterations |", "|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["element"], r["dof"], r["ranks"])):

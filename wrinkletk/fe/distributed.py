@@ -394,7 +394,7 @@ def DistributedFEModel(scene, **kw):
 
 # ---------------------------------------------------------------------------- driver
 WORLD_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE")  # Open MPI; MPICH / Intel MPI / srun --mpi=pmi2
-WORLD_RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK")
+WORLD_RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK")
 
 
 def _env_int(names, environ) -> int | None:
@@ -411,8 +411,18 @@ def _env_int(names, environ) -> int | None:
 
 def mpi_world_size(environ=None) -> int:
     """Number of MPI ranks this process was started with, from the launcher's environment
-    (``OMPI_COMM_WORLD_SIZE``, ``PMI_SIZE``; 1 if neither is set), without importing mpi4py."""
+    (``OMPI_COMM_WORLD_SIZE``, ``PMI_SIZE``; 1 if neither is set), without importing mpi4py.
+    A PMIx launcher that sets neither (``srun --mpi=pmix``: only ``PMIX_RANK``) is asked
+    through mpi4py."""
     n = _env_int(WORLD_SIZE_VARIABLES, environ)
+    env = os.environ if environ is None else environ
+    if n is None and env.get("PMIX_RANK", "").strip():
+        try:
+            from mpi4py import MPI
+        except ImportError as exc:
+            raise InputError(f"started by an MPI launcher (PMIX_RANK = {env['PMIX_RANK']!r}) but mpi4py does not "
+                             f"import ({exc}); install: docs/petsc.md") from None
+        n = MPI.COMM_WORLD.Get_size()
     return 1 if n is None else n
 
 

@@ -142,7 +142,7 @@ class PETScSolver:
         self.rtol, self.maxiter, self.krylov, self.mat_type = rtol, maxiter, krylov, mat_type
         self.rebuild_iterations, self.reuse = rebuild_iterations, reuse
         self.prefix = f"wtk_{next(_ids)}_"
-        self.options = {**GAMG_DEFAULTS, **(options or {})}
+        self.options = dict(options or {})
         self.mat = self.ksp = None
         self.layout: Layout | None = None
         self._key = None
@@ -203,6 +203,9 @@ class PETScSolver:
         ksp = PETSc.KSP().create(comm=self.mat.getComm())
         ksp.setOptionsPrefix(self.prefix)
         opts = PETSc.Options(self.prefix)
+        for k, val in GAMG_DEFAULTS.items():  # unless PETSC_OPTIONS / the command line set them
+            if not opts.hasName(k):
+                opts[k] = val
         for k, val in self.options.items():
             opts[k] = val
         ksp.setOperators(self.mat, self.pmat)
