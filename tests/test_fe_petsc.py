@@ -252,6 +252,7 @@ def test_two_ranks_assemble_and_solve_as_serial(tmp_path, boundary):
 
 
 def test_distributed_memory_estimate_splits_the_matrix_not_the_vectors():
+    from wrinkletk.fe import distributed as fd
     from wrinkletk.fe.distributed import REPLICATED_VECTOR_BYTES, distributed_memory_estimate
     from wrinkletk.fe.model import memory_estimate
 
@@ -263,6 +264,12 @@ def test_distributed_memory_estimate_splits_the_matrix_not_the_vectors():
     assert four["replicated_per_rank"] == one["replicated_per_rank"]
     assert four["per_rank"] - four["replicated_per_rank"] == pytest.approx(one["distributed"] / 4, abs=1)
     assert four["total"] == 4 * four["per_rank"] > one["total"]  # 4 ranks on one host need more in all
+    # the PETSc part: AIJ matrix (108 B per 3x3 block) + GAMG hierarchy + vectors, split over the ranks
+    nodes = 100_000
+    pb = fd.petsc_solver_bytes(nodes, 8)
+    assert pb == pytest.approx(108 * 27 * nodes * (1 + fd.GAMG_HIERARCHY_FACTOR) + fd.PETSC_VECTOR_BYTES_PER_DOF * 3 * nodes)
+    two = distributed_memory_estimate(serial, 300_000, 2, 2, solver_bytes=pb)
+    assert two["distributed"] == serial["tangent"] + serial["mass"] + serial["scatter"] + pb
 
 
 def test_distributed_model_refuses_a_scene_that_does_not_fit():

@@ -293,15 +293,32 @@ class DistributedOperator:
 
 # ---------------------------------------------------------------------------- memory
 REPLICATED_VECTOR_BYTES = 20 * 8  # per DOF: ~20 Newton / load-stepping vectors of n_dof doubles on every rank
+# PETSc part, measured by validation/fe_scaling.py (validation/report-full/fe/scaling.md, Hex8, 177 k DOF,
+# 1 rank, RSS increments): AIJ matrix 915 B/DOF (MatGetInfo; 9 values + 9 column indices per 3x3 block),
+# GAMG hierarchy (coarse operators at operator complexity 2.6, prolongators, smoother data) 2540 B/DOF
+# = 2.8 x the matrix, KSP vectors 40 B/DOF
+PETSC_BYTES_PER_BLOCK = 9 * (8 + 4)
+GAMG_HIERARCHY_FACTOR = 2.8
+PETSC_VECTOR_BYTES_PER_DOF = 64
 
 
-def distributed_memory_estimate(serial: dict, n_dof: int, ranks: int, ranks_here: int) -> dict:
+def petsc_solver_bytes(nodes: int, npe: int) -> int:
+    """Bytes of the PETSc matrix + GAMG hierarchy + KSP vectors for a mesh of ``nodes`` unknown
+    nodes (blocks per row as :func:`.model.memory_estimate`: 51 for Hex20, 27 for Hex8)."""
+    nnzb = nodes * (51 if npe == 20 else 27)
+    return int(PETSC_BYTES_PER_BLOCK * nnzb * (1.0 + GAMG_HIERARCHY_FACTOR) + PETSC_VECTOR_BYTES_PER_DOF * 3 * nodes)
+
+
+def distributed_memory_estimate(serial: dict, n_dof: int, ranks: int, ranks_here: int,
+                                solver_bytes: int | None = None) -> dict:
     """Peak bytes of one rank and of the ranks sharing this host, from the serial estimate
-    (:func:`.model.memory_estimate`, same parts): tangent, mass, scatter map and solver are
-    divided over the ranks; the process base (interpreter, libraries, kernels), the mesh and
-    fields, plus the replicated Newton vectors (REPLICATED_VECTOR_BYTES per DOF), are held by
-    every rank."""
-    dist = sum(serial.get(k, 0) for k in ("tangent", "mass", "scatter", "solver"))
+    (:func:`.model.memory_estimate`, same parts): tangent, mass, scatter map (the element data
+    of the Numba assembler) and the solver (``solver_bytes``, default the serial estimate's:
+    :func:`petsc_solver_bytes` for PETSc) are divided over the ranks; the process base
+    (interpreter, libraries, kernels), the mesh and fields, plus the replicated Newton vectors
+    (REPLICATED_VECTOR_BYTES per DOF), are held by every rank."""
+    solver = serial.get("solver", 0) if solver_bytes is None else solver_bytes
+    dist = sum(serial.get(k, 0) for k in ("tangent", "mass", "scatter")) + solver
     repl = serial.get("base", 0) + serial.get("mesh_fields", 0) + REPLICATED_VECTOR_BYTES * n_dof
     per_rank = int(dist / ranks + repl)
     return {"distributed": int(dist), "replicated_per_rank": int(repl), "per_rank": per_rank,
@@ -338,7 +355,8 @@ def _fe_model_class():
                                      scene.fe.stabilize > 0)
             here = self.comm.Split_type(MPI.COMM_TYPE_SHARED)  # the ranks on this host share its memory
             self.memory = distributed_memory_estimate(serial, 3 * self.size["nodes"], self.comm.Get_size(),
-                                                      here.Get_size())
+                                                      here.Get_size(),
+                                                      petsc_solver_bytes(self.size["nodes"], self.size["npe"]))
             here.Free()
             self.memory["available"] = available_memory()
 
