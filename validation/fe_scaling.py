@@ -305,17 +305,28 @@ def per_dof(row: dict) -> dict:
 
 
 REPLICATED_VECTOR_BYTES = 20 * 8  # Newton / load-stepping vectors of the prototype, replicated: ~20 x n_dof doubles
+BASE_BYTES = 200e6  # per process: interpreter, libraries, compiled kernels (wrinkletk.fe.model.BASE_BYTES)
+
+
+def _cpu_per_dof(row: dict, key: str) -> float:
+    """CPU s per DOF of a phase (sum over ranks); wall time of the phase if no CPU time was recorded."""
+    v = row.get(f"cpu_{key}")
+    return (sum(v) if v else row[f"t_{key}"]) / row["dof"]
 
 
 def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 * 2**30,
-             newton_iterations: int = 400) -> list[str]:
+             newton_iterations: int = 400, setups_per_newton: float = 0.25) -> list[str]:
     """Worked estimate of a run at ``target_dof`` from the measured per-DOF costs (largest 1-rank case).
 
     Memory per rank = distributed bytes/DOF (assembler + matrix + GAMG + Krylov) x dof / ranks
-    + replicated bytes/DOF (mesh increment + REPLICATED_VECTOR_BYTES) x dof; nodes of
+    + replicated bytes/DOF (mesh increment + REPLICATED_VECTOR_BYTES) x dof + BASE_BYTES (the
+    prototype keeps the Newton vectors and the mesh on every rank); "distributed vectors" = the
+    same without the replicated part (what a fully distributed version would need).  Nodes of
     ``node_bytes`` at 80 % use.  CG iterations extrapolated as its ~ dof^a (log-log fit of the
-    1-rank cases); one Newton iteration = (assembly + refill + GAMG set-up) + its x (time per CG
-    iteration), all per DOF x dof / ranks (perfect strong scaling: an optimistic bound)."""
+    1-rank cases).  One Newton iteration = assembly + refill + ``setups_per_newton`` GAMG set-ups
+    (the hierarchy is reused while it works: ~1 rebuild per 4 Newton iterations in our runs)
+    + its x CPU per CG iteration, all process CPU per DOF x dof / ranks: perfect strong scaling
+    (optimistic) and 50 % parallel efficiency."""
     out = []
     for element in sorted({r["element"] for r in rows}):
         rs = [r for r in rows if r["element"] == element and r["ranks"] == 1]
@@ -323,22 +334,28 @@ def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 
             continue
         big = max(rs, key=lambda r: r["dof"])
         pdof = per_dof(big)
-        pts = sorted({(r["dof"], r["iterations"]) for r in rs})
+        pts = sorted({(r["dof"], r["iterations"]) for r in rs if r["dof"] >= 10_000} or
+                     {(r["dof"], r["iterations"]) for r in rs})
         a = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) if len(pts) >= 2 else 0.0
         its = big["iterations"] * (target_dof / big["dof"]) ** a
         dist_b = max(pdof["assembler"], 0) + max(pdof["matrix+gamg"], 0) + max(pdof["krylov"], 0)
         repl_b = max(pdof["mesh"], 0) + REPLICATED_VECTOR_BYTES
-        t_it = big["t_solve_per_it"] / big["dof"]
-        t_fix = (big["t_assembly"] + big["t_refill"] + big["t_gamg_setup"]) / big["dof"]
+        c_it = _cpu_per_dof(big, "solve") / max(1, big["iterations"])
+        c_setup = _cpu_per_dof(big, "setup")
+        c_fix = _cpu_per_dof(big, "assembly") + big["t_refill"] / big["dof"] + setups_per_newton * c_setup
         for ranks in (16, 64, 256, 1024):
-            per_rank = dist_b * target_dof / ranks + repl_b * target_dof
-            total = per_rank * ranks
-            nodes = int(np.ceil(total / (0.8 * node_bytes)))
-            newton_s = (t_fix + its * t_it) * target_dof / ranks
-            out.append(f"| {element} | {ranks} | {nodes} | {total / 2**30:.0f} | {per_rank / 2**30:.2f} | "
-                       f"{its:.0f} | {newton_s:.0f} | {newton_s * newton_iterations / 3600:.1f} |")
-        out.append(f"| {element} | from {big['dof']} DOF, 1 rank: distributed {dist_b:.0f} B/DOF, replicated "
-                   f"{repl_b:.0f} B/DOF, its ~ dof^{a:.2f}, {t_it * 1e9:.0f} ns per CG iteration and DOF | | | | | | |")
+            per_rank = dist_b * target_dof / ranks + repl_b * target_dof + BASE_BYTES
+            per_rank_d = dist_b * target_dof / ranks + BASE_BYTES
+            nodes = int(np.ceil(per_rank * ranks / (0.8 * node_bytes)))
+            nodes_d = int(np.ceil(per_rank_d * ranks / (0.8 * node_bytes)))
+            rpn = max(1, int(0.8 * node_bytes // per_rank))
+            newton_s = (c_fix + its * c_it) * target_dof / ranks
+            out.append(f"| {element} | {ranks} | {per_rank / 2**30:.2f} | {rpn} | {max(nodes, -(-ranks // rpn))} | "
+                       f"{per_rank_d / 2**30:.2f} | {nodes_d} | {its:.0f} | {newton_s:.0f} | "
+                       f"{newton_s * newton_iterations / 3600:.1f} | {2 * newton_s * newton_iterations / 3600:.1f} |")
+        out.append(f"| {element} | measured at {big['dof']} DOF, 1 rank: distributed {dist_b:.0f} B/DOF, replicated "
+                   f"{repl_b:.0f} B/DOF; its ~ dof^{a:.2f}; CPU {c_it * 1e9:.1f} ns per CG iteration and DOF, "
+                   f"{c_setup * 1e6:.1f} us per DOF per GAMG set-up | | | | | | | | | |")
     return out
 
 
@@ -395,16 +412,18 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
         md.append(f"| {r['element']} | {r['dof']} | {r['ranks']} | {p['mesh']:.0f} | {p['assembler']:.0f} | "
                   f"{p['matrix+gamg']:.0f} | {p['matrix_petsc']:.0f} | {p['krylov']:.0f} | {p['total']:.0f} |")
     md += ["", "## Estimate of the paper's run (12 M DOF)", "",
-           "From the largest 1-rank case of each element: distributed bytes/DOF (assembler + matrix + GAMG +",
-           "Krylov) divided over the ranks, plus the replicated part (mesh RSS increment + 20 Newton vectors",
-           "of 8 B/DOF: every rank holds all of it in this prototype); CG iterations extrapolated with the",
-           "measured growth its ~ dof^a;",
-           "time of one Newton iteration = (assembly + refill + GAMG set-up + its x time per iteration) per DOF",
-           "x 12 M / ranks, assuming perfect strong scaling (an optimistic bound: the 2-rank figures above",
-           "say how far from it this machine is); run = 400 Newton iterations (~60 increments x ~6, the",
-           "order of our Fig. 4 runs). Node = 24 GiB, 80 % usable.", "",
-           "| element | ranks | 24 GiB nodes | memory in all (GiB) | per rank (GiB) | CG its | "
-           "Newton iteration (s) | run (h) |", "|---|---|---|---|---|---|---|---|"]
+           "From the largest 1-rank case of each element (`estimate()` in validation/fe_scaling.py):",
+           "memory per rank = distributed bytes/DOF (assembler + PETSc matrix + GAMG + Krylov) x 12 M / ranks",
+           "+ the replicated part (mesh RSS increment + 20 Newton vectors of 8 B/DOF, held by every rank in",
+           "this prototype) + 200 MB process base; 'distributed vectors' = without the replicated part (the",
+           "next step of the prototype). CG iterations extrapolated with the measured growth its ~ dof^a.",
+           "One Newton iteration = process CPU per DOF of (assembly + refill + 1/4 GAMG set-up + its x CG",
+           "iteration) x 12 M / ranks: 'perfect' assumes perfect strong scaling, '50 %' half of it; run =",
+           "400 Newton iterations (~60 increments x ~6, the order of our Fig. 4 runs). Node = 24 GiB, 80 %",
+           "usable; 'ranks/node' = how many ranks of the prototype fit on one node by memory.", "",
+           "| element | ranks | per rank (GiB), prototype | ranks/node | nodes | per rank (GiB), distributed vectors | "
+           "nodes | CG its | Newton iteration (s) | run (h), perfect | run (h), 50 % |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     md += estimate(rows)
     atomic_write_text(out / "scaling.md", "\n".join(md) + "\n")
 
