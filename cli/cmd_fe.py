@@ -28,7 +28,9 @@ from .common import add_scene_arguments, print_json, scene_from_args
 def register(sub) -> None:
     p = sub.add_parser("fe", help="3D finite-element model (Hex20 neo-Hookean bilayer)",
                        description="Full 3D FE model of the scene: stabilised incremental expansion, "
-                                   "snapshots, analysis.")
+                                   "snapshots, analysis. Under `mpirun -n N` (with --set fe.backend=\"'petsc'\") "
+                                   "the elements are split over the ranks; same outputs, rank 0 writes "
+                                   "(docs/petsc.md).")
     add_scene_arguments(p)
     p.add_argument("--out", metavar="DIR", default="fe-out", help="output folder (default ./fe-out)")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
