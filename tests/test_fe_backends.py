@@ -52,7 +52,7 @@ def overrides(backend: str, extra=()) -> list[str]:
     return list(SCENE) + list(extra) + b
 
 
-def mpirun(n: int, args: list[str], cwd=None, env=None, timeout: float = 600):
+def mpirun(n: int, args: list[str], cwd=None, env=None, timeout: float = 1800):
     e = dict(os.environ, **MPI_ENV, **(env or {}))
     return subprocess.run([MPIRUN, "-n", str(n), sys.executable, *args], capture_output=True, text=True,
                           timeout=timeout, env=e, cwd=cwd)

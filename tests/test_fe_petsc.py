@@ -269,7 +269,10 @@ def test_distributed_memory_estimate_splits_the_matrix_not_the_vectors():
     pb = fd.petsc_solver_bytes(nodes, 8)
     assert pb == pytest.approx(108 * 27 * nodes * (1 + fd.GAMG_HIERARCHY_FACTOR) + fd.PETSC_VECTOR_BYTES_PER_DOF * 3 * nodes)
     two = distributed_memory_estimate(serial, 300_000, 2, 2, solver_bytes=pb)
-    assert two["distributed"] == serial["tangent"] + serial["mass"] + serial["scatter"] + pb
+    assert two["distributed"] == serial["tangent"] + serial["mass"] + serial["scatter"] + pb \
+        + fd.PETSC_MPI_EXTRA_BYTES_PER_DOF * 300_000
+    one_p = distributed_memory_estimate(serial, 300_000, 1, 1, solver_bytes=pb)
+    assert one_p["distributed"] == serial["tangent"] + serial["mass"] + serial["scatter"] + pb
 
 
 def test_distributed_model_refuses_a_scene_that_does_not_fit():

@@ -79,6 +79,8 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     from wrinkletk.fe import mesh as fm
     from wrinkletk.fe.distributed import DistributedAssembler
     from wrinkletk.fe.model import RULE_OF
+    from petsc4py import PETSc
+
     from wrinkletk.fe.petsc_solver import PETScSolver
     from wrinkletk.fe.states import homogeneous_displacement
 
@@ -117,7 +119,7 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     s.setup(A)  # fill + GAMG set-up
     fill = s.info["setup_time"] - s.info["pc_setup_time"]
     t["fill"], t["gamg_setup"] = fill, s.info["pc_setup_time"]
-    info = s.mat.getInfo()
+    info = s.mat.getInfo(PETSc.Mat.InfoType.LOCAL)  # this rank's part (the default is the global sum)
     mat_bytes = 12.0 * info["nz_allocated"] + 8.0 * 3 * asm.layout.n_owned  # values + column ids + row pointers
     t0 = mark("setup", t0)
     # a second fill with the same pattern: the per-Newton-iteration cost of the refill
@@ -154,6 +156,7 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     for k in stages:
         out[f"rss_{k}"] = int(sum(a["mem"][k] for a in allr))
     out["mat_bytes"] = int(sum(a["mat_bytes"] for a in allr))
+    out["mat_bytes_local"] = True  # per-rank MatGetInfo (LOCAL), summed
     out["owned_dof"] = [a["owned_dof"] for a in allr]
     out["local_elements"] = [a["local_elements"] for a in allr]
     return out
@@ -299,7 +302,8 @@ def per_dof(row: dict) -> dict:
     return {"mesh": (row["rss_mesh"] - row["rss_start"]) / d,
             "assembler": (row["rss_assembly"] - row["rss_mesh"]) / d,
             "matrix+gamg": (row["rss_setup"] - row["rss_dirichlet"]) / d,
-            "matrix_petsc": row["mat_bytes"] / d,
+            # rows without mat_bytes_local summed the global MatGetInfo of every rank: divide by the ranks
+            "matrix_petsc": row["mat_bytes"] / d / (1 if row.get("mat_bytes_local") else row["ranks"]),
             "krylov": (row["rss_solve"] - row["rss_setup"]) / d,
             "total": (row["rss_solve"] - row["rss_start"]) / d}
 
@@ -334,11 +338,16 @@ def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 
             continue
         big = max(rs, key=lambda r: r["dof"])
         pdof = per_dof(big)
-        pts = sorted({(r["dof"], r["iterations"]) for r in rs if r["dof"] >= 10_000} or
-                     {(r["dof"], r["iterations"]) for r in rs})
+        pts = sorted({(r["dof"], r["iterations"]) for r in rs if r["dof"] >= 10_000})
+        if len(pts) < 2:
+            pts = sorted({(r["dof"], r["iterations"]) for r in rs})
         a = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) if len(pts) >= 2 else 0.0
         its = big["iterations"] * (target_dof / big["dof"]) ** a
         dist_b = max(pdof["assembler"], 0) + max(pdof["matrix+gamg"], 0) + max(pdof["krylov"], 0)
+        multi = [r for r in rows if r["element"] == element and r["ranks"] > 1]
+        if multi:  # the RSS per DOF of the PETSc set-up is ~3x larger with 2 ranks: take the larger (conservative)
+            p2 = per_dof(max(multi, key=lambda r: r["dof"]))
+            dist_b = max(dist_b, max(p2["assembler"], 0) + max(p2["matrix+gamg"], 0) + max(p2["krylov"], 0))
         repl_b = max(pdof["mesh"], 0) + REPLICATED_VECTOR_BYTES
         c_it = _cpu_per_dof(big, "solve") / max(1, big["iterations"])
         c_setup = _cpu_per_dof(big, "setup")
@@ -359,6 +368,9 @@ def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 
     return out
 
 
+COMMAND_TEXT = ""  # --command-text: the commands that produced the rows (report-only rebuilds)
+
+
 def _cell(v) -> str:
     return "/".join(str(x) for x in v) if isinstance(v, list) else str(v)
 
@@ -369,6 +381,7 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     flat = [{k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()} for r in rows]
     write_csv(out / "scaling.csv", flat)
+    atomic_write_text(out / "scaling_rows.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     cols = ["element", "n", "ranks", "dof", "iterations", "t_assembly", "t_refill", "t_gamg_setup", "t_solve",
             "t_solve_per_it", "cpu_assembly", "cpu_setup", "cpu_solve", "levels", "operator_complexity", "load"]
     md = ["# FE on PETSc under MPI: scaling and memory", "",
@@ -378,7 +391,8 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
           "rtol 1e-8). Times in s, max over ranks, wall-clock on a 2-core machine shared with other sessions",
           "(`load` = 1-min load average at the end of the case): upper bounds, and at load > 2 the 2-rank",
           "times are not a measure of parallel efficiency.",
-          "Command: `/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`.", "",
+          "Command: " + (COMMAND_TEXT or "`/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`")
+          + ". Raw rows: scaling_rows.jsonl (`--report-only --rows` rebuilds this file from them).", "",
           "## Cases", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     md += ["| " + " | ".join(_cell(r.get(c, "")) for c in cols) + " |" for r in rows]
     md += ["", "`t_*`: wall-clock s, max over ranks; `cpu_*`: process CPU time (user + system) of each rank in s",
@@ -449,7 +463,10 @@ def main(argv=None) -> int:
     ap.add_argument("--study", type=int, nargs="*", help="GAMG study (1 process) on these n; writes scaling_gamg.*")
     ap.add_argument("--fractions", type=float, nargs="*", default=[0.9, 0.5], help="study: loads / eps_c")
     ap.add_argument("--variants", nargs="*", default=list(GAMG_VARIANTS), help="study: names of GAMG_VARIANTS")
+    ap.add_argument("--command-text", default="", help="report: the commands that produced the rows")
     a = ap.parse_args(argv)
+    global COMMAND_TEXT
+    COMMAND_TEXT = a.command_text
     options = json.loads(a.options)
     if a.worker:
         res = worker(a.n, a.element, a.mu, a.rtol, a.eps_fraction, options=options)

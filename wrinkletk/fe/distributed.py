@@ -300,6 +300,10 @@ REPLICATED_VECTOR_BYTES = 20 * 8  # per DOF: ~20 Newton / load-stepping vectors 
 PETSC_BYTES_PER_BLOCK = 9 * (8 + 4)
 GAMG_HIERARCHY_FACTOR = 2.8
 PETSC_VECTOR_BYTES_PER_DOF = 64
+# with 2 ranks the RSS increment of fill + GAMG set-up is 10.7 kB/DOF in all instead of 3.45 (same
+# matrix, 177 k DOF; cause not identified: communication buffers / shared-memory segments / parallel
+# set-up data): counted, divided over the ranks, whenever ranks > 1 so that the pre-run check errs safe
+PETSC_MPI_EXTRA_BYTES_PER_DOF = 7200
 
 
 def petsc_solver_bytes(nodes: int, npe: int) -> int:
@@ -314,10 +318,13 @@ def distributed_memory_estimate(serial: dict, n_dof: int, ranks: int, ranks_here
     """Peak bytes of one rank and of the ranks sharing this host, from the serial estimate
     (:func:`.model.memory_estimate`, same parts): tangent, mass, scatter map (the element data
     of the Numba assembler) and the solver (``solver_bytes``, default the serial estimate's:
-    :func:`petsc_solver_bytes` for PETSc) are divided over the ranks; the process base
+    :func:`petsc_solver_bytes` for PETSc, + PETSC_MPI_EXTRA_BYTES_PER_DOF per DOF with more than one
+    rank) are divided over the ranks; the process base
     (interpreter, libraries, kernels), the mesh and fields, plus the replicated Newton vectors
     (REPLICATED_VECTOR_BYTES per DOF), are held by every rank."""
     solver = serial.get("solver", 0) if solver_bytes is None else solver_bytes
+    if solver_bytes is not None and ranks > 1:
+        solver += PETSC_MPI_EXTRA_BYTES_PER_DOF * n_dof
     dist = sum(serial.get(k, 0) for k in ("tangent", "mass", "scatter")) + solver
     repl = serial.get("base", 0) + serial.get("mesh_fields", 0) + REPLICATED_VECTOR_BYTES * n_dof
     per_rank = int(dist / ranks + repl)
