@@ -362,7 +362,7 @@ def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 
             out.append(f"| {element} | {ranks} | {per_rank / 2**30:.2f} | {rpn} | {max(nodes, -(-ranks // rpn))} | "
                        f"{per_rank_d / 2**30:.2f} | {nodes_d} | {its:.0f} | {newton_s:.0f} | "
                        f"{newton_s * newton_iterations / 3600:.1f} | {2 * newton_s * newton_iterations / 3600:.1f} |")
-        out.append(f"| {element} | measured at {big['dof']} DOF, 1 rank: distributed {dist_b:.0f} B/DOF, replicated "
+        out.append(f"| {element} | measured at {big['dof']} DOF, 1 rank: distributed {dist_b:.0f} B/DOF (the larger of the 1- and 2-rank RSS), replicated "
                    f"{repl_b:.0f} B/DOF; its ~ dof^{a:.2f}; CPU {c_it * 1e9:.1f} ns per CG iteration and DOF, "
                    f"{c_setup * 1e6:.1f} us per DOF per GAMG set-up | | | | | | | | | |")
     return out
