@@ -418,8 +418,11 @@ def make_solver(kind: str = "direct", **options) -> LinearSolver:
     """Solver ``kind`` ("direct", "amg", "pmg" or "petsc": :class:`.petsc_solver.PETScSolver`,
     KSP CG + GAMG, imported only when asked for) built with ``options``."""
     if kind == "petsc":
-        from .petsc_solver import make_petsc_solver
+        from .petsc_solver import make_petsc_solver, petsc_available
 
+        ok, why = petsc_available()
+        if not ok:
+            raise InputError(f"linear solver = 'petsc': {why}; install: docs/petsc.md")
         return make_petsc_solver(**options)
     if kind not in SOLVERS:
         raise InputError(f"linear solver = {kind!r}: must be one of {', '.join(SOLVERS)}, 'petsc'")
