@@ -21,9 +21,12 @@ matrix memory (MatGetInfo).  The worked estimate of the paper's 12 M DOF run
     .venv-petsc/bin/python validation/fe_scaling.py [--strong 48] [--weak 16 23] [--element hex8]
         [--hex20 6] [--extra FILE.jsonl] [--out validation/report-full/fe]
 
-(the driver launches ``nice -n 10 mpirun -n P python validation/fe_scaling.py --worker ...``
-for every case; timings are wall-clock on 2 cores shared with other jobs: upper bounds, the
-load average is recorded per case).
+(the driver launches ``mpirun -n P python validation/fe_scaling.py --worker ...`` for every
+case, at normal priority; timings are wall-clock on 2 cores shared with other jobs: upper
+bounds; the load average and the process CPU time of every rank are recorded per case).
+
+GAMG study (one process, no mpirun): ``--study 12 24 --fractions 0.9 0.5`` runs the GAMG
+variants of GAMG_VARIANTS and pyamg SA on the same matrices -> scaling_gamg.{csv,md}.
 """
 
 from __future__ import annotations
@@ -53,13 +56,21 @@ def rss() -> int:
 
 
 # ---------------------------------------------------------------------------- worker (under mpirun)
+def cpu() -> float:
+    """Process CPU time (user + system) of this rank in s."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: float = 0.9,
-           warm: bool = True) -> dict:
+           warm: bool = True, options: dict | None = None) -> dict:
     """One case on all ranks (rank 0 returns the row).  ``warm``: first run the whole sequence on
     a 2 x 2 mesh, so that Numba's JIT/cache loading and PETSc's first-use allocations are not
     counted in the RSS increments and times of the case."""
     if warm:
-        worker(2, element, mu_ratio, rtol, eps_fraction, warm=False)
+        worker(2, element, mu_ratio, rtol, eps_fraction, warm=False, options=options)
     from mpi4py import MPI
 
     from wrinkletk import theory
@@ -68,16 +79,23 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     from wrinkletk.fe import mesh as fm
     from wrinkletk.fe.distributed import DistributedAssembler
     from wrinkletk.fe.model import RULE_OF
+    from petsc4py import PETSc
+
     from wrinkletk.fe.petsc_solver import PETScSolver
     from wrinkletk.fe.states import homogeneous_displacement
 
     comm = MPI.COMM_WORLD
     mem = {"start": rss()}
     t = {}
+    c = {}
+    c_last = [cpu()]
 
     def mark(key, t0):
         comm.Barrier()
         t[key] = time.perf_counter() - t0
+        now = cpu()
+        c[key] = now - c_last[0]
+        c_last[0] = now
         mem[key] = rss()
         return time.perf_counter()
 
@@ -97,18 +115,20 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
     A = asm.matrix()
     t0 = mark("dirichlet", t0)
-    s = PETScSolver(rtol=rtol, krylov="cg")
+    s = PETScSolver(rtol=rtol, krylov="cg", options=options)
     s.setup(A)  # fill + GAMG set-up
     fill = s.info["setup_time"] - s.info["pc_setup_time"]
     t["fill"], t["gamg_setup"] = fill, s.info["pc_setup_time"]
-    info = s.mat.getInfo()
+    info = s.mat.getInfo(PETSc.Mat.InfoType.LOCAL)  # this rank's part (the default is the global sum)
     mat_bytes = 12.0 * info["nz_allocated"] + 8.0 * 3 * asm.layout.n_owned  # values + column ids + row pointers
     t0 = mark("setup", t0)
     # a second fill with the same pattern: the per-Newton-iteration cost of the refill
-    ts = time.perf_counter()
+    ts, cs = time.perf_counter(), cpu()
     s._fill(A.data)
     comm.Barrier()
     t["refill"] = time.perf_counter() - ts
+    c["refill"] = cpu() - cs
+    c_last[0] = cpu()
     b = np.random.default_rng(1).standard_normal(asm.n_dof)
     b[fixed] = 0.0
     t0 = time.perf_counter()
@@ -116,7 +136,7 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     t0 = mark("solve", t0)
     r = A @ x - b
     h = s.hierarchy_info()
-    local = {"t": t, "mem": mem, "mat_bytes": mat_bytes, "owned_dof": 3 * asm.layout.n_owned,
+    local = {"t": t, "c": c, "mem": mem, "mat_bytes": mat_bytes, "owned_dof": 3 * asm.layout.n_owned,
              "local_elements": int(asm.elements.size)}
     allr = comm.gather(local, root=0)
     if comm.Get_rank() != 0:
@@ -128,22 +148,145 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
            "load": round(os.getloadavg()[0], 1)}
     for k in keys:
         out[f"t_{k}"] = round(max(a["t"][k] for a in allr), 3)
+    for k in ("assembly", "setup", "solve"):  # process CPU time of every rank (setup = fill + GAMG set-up)
+        out[f"cpu_{k}"] = [round(a["c"][k], 2) for a in allr]
+    out["options"] = options or {}
     out["t_solve_per_it"] = round(out["t_solve"] / max(1, out["iterations"]), 4)
     stages = ["start", "mesh", "partition", "assembly", "dirichlet", "setup", "solve"]
     for k in stages:
         out[f"rss_{k}"] = int(sum(a["mem"][k] for a in allr))
     out["mat_bytes"] = int(sum(a["mat_bytes"] for a in allr))
+    out["mat_bytes_local"] = True  # per-rank MatGetInfo (LOCAL), summed
     out["owned_dof"] = [a["owned_dof"] for a in allr]
     out["local_elements"] = [a["local_elements"] for a in allr]
     return out
 
 
+# ---------------------------------------------------------------------------- GAMG study (1 process)
+GAMG_VARIANTS = {  # name -> PETSc options (under the solver's prefix); "petsc-default" undoes GAMG_DEFAULTS
+    "petsc-default": {"pc_gamg_square_graph": 1, "pc_gamg_threshold": -1.0},
+    "threshold 0.05": {"pc_gamg_square_graph": 1, "pc_gamg_threshold": 0.05},
+    "no square, threshold 0.05 (wrinkletk default)": {},
+    "no square, threshold 0.05, Chebyshev 4": {"mg_levels_ksp_max_it": 4},
+    "no square, threshold 0.02": {"pc_gamg_threshold": 0.02},
+    "SOR smoother": {"pc_gamg_square_graph": 1, "pc_gamg_threshold": -1.0, "mg_levels_ksp_type": "richardson",
+                     "mg_levels_pc_type": "sor"},
+    "no square, threshold 0.05, no near-nullspace": {"__no_nullspace": True},
+}
+
+
+def study_matrix(n: int, element: str, mu_ratio: float, eps_fraction: float):
+    """Serial tangent (Dirichlet rows set) and a right-hand side of the scaling case."""
+    from wrinkletk import theory
+    from wrinkletk.fe import assembly as fa
+    from wrinkletk.fe import bcs
+    from wrinkletk.fe import elements as el
+    from wrinkletk.fe import mesh as fm
+    from wrinkletk.fe.model import RULE_OF
+    from wrinkletk.fe.states import homogeneous_displacement
+
+    rule = el.element_rule(RULE_OF[element])
+    m = fm.box_mesh(2.0 * n, 2.0 * n, 12.0, n, n, element=element, film_layers=3, grading=1.3, max_aspect=1.0,
+                    noise=0.01, seed=0)
+    fixed = bcs.roller_dofs(m)
+    eps = eps_fraction * theory.onset(mu_ratio).eps_c
+    asm = fa.Assembler(m, rule)
+    asm.set_layers(mu_f=mu_ratio, eps_p=eps)
+    asm.assemble(homogeneous_displacement(m, theory.homogeneous_state(eps, mu_ratio).l))
+    bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
+    b = np.random.default_rng(1).standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    return m, asm.matrix().copy(), b
+
+
+def study(n: int, element: str, mu_ratio: float, rtol: float, fractions, variants, pyamg: bool = True) -> list[dict]:
+    """CG iterations, set-up and solve CPU time of GAMG variants (and pyamg SA) on the same matrices."""
+    from wrinkletk.fe.linsolve import AMGSolver
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    class NoNullspace(PETScSolver):
+        def _fill(self, data):
+            _fill_no_ns(self, data)
+
+    rows = []
+    for frac in fractions:
+        m, A, b = study_matrix(n, element, mu_ratio, frac)
+        for name in variants:
+            opts = dict(GAMG_VARIANTS[name])
+            no_ns = opts.pop("__no_nullspace", False)
+            c0 = cpu()
+            s = (NoNullspace if no_ns else PETScSolver)(m.X, rtol=rtol, krylov="cg", options=opts, maxiter=5000,
+                                                        reuse=False)
+            s.setup(A)
+            c1 = cpu()
+            try:
+                s.solve(b)
+                ok = True
+            except Exception:  # noqa: BLE001 - a failing variant is a result (reported)
+                ok = False
+            c2 = cpu()
+            h = s.hierarchy_info()
+            rows.append({"element": element, "n": n, "dof": A.shape[0], "eps_fraction": frac, "solver": "petsc-gamg",
+                         "variant": name, "converged": ok, "iterations": s.info["iterations"],
+                         "cpu_setup": round(c1 - c0, 2), "cpu_solve": round(c2 - c1, 2),
+                         "cpu_per_it_ms": round(1e3 * (c2 - c1) / max(1, s.info["iterations"]), 2),
+                         "levels": h["levels"], "operator_complexity": round(h["operator_complexity"], 3),
+                         "load": round(os.getloadavg()[0], 1)})
+            print(json.dumps(rows[-1]), flush=True)
+        if pyamg:
+            c0 = cpu()
+            s = AMGSolver(m.X, rtol=rtol, krylov="cg", maxiter=5000)
+            s.setup(A)
+            c1 = cpu()
+            s.solve(b)
+            c2 = cpu()
+            rows.append({"element": element, "n": n, "dof": A.shape[0], "eps_fraction": frac, "solver": "pyamg-sa",
+                         "variant": "theta 0.05 (fe.solver = 'amg')", "converged": True,
+                         "iterations": s.info["iterations"], "cpu_setup": round(c1 - c0, 2),
+                         "cpu_solve": round(c2 - c1, 2),
+                         "cpu_per_it_ms": round(1e3 * (c2 - c1) / max(1, s.info["iterations"]), 2),
+                         "levels": s.info["levels"], "operator_complexity": round(s.info["operator_complexity"], 3),
+                         "load": round(os.getloadavg()[0], 1)})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def _fill_no_ns(s, data) -> None:
+    """PETScSolver._fill without the near-nullspace (GAMG then uses the constant vectors per block)."""
+    PETSc = s.PETSc
+    lay = s.layout
+    s.mat.zeroEntries()
+    s.mat.setValuesBlockedLocalCSR(lay.indptr.astype(PETSc.IntType), lay.indices.astype(PETSc.IntType),
+                                   np.asarray(data, dtype=np.float64).reshape(-1), addv=PETSc.InsertMode.ADD_VALUES)
+    s.mat.assemble()
+    s.pmat = s.mat
+
+
+def write_study(rows: list[dict], out: Path, argv: list[str]) -> None:
+    from wrinkletk.fe.output import atomic_write_text, write_csv
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "scaling_gamg.csv", rows)
+    cols = ["dof", "eps_fraction", "solver", "variant", "converged", "iterations", "cpu_setup", "cpu_solve",
+            "cpu_per_it_ms", "levels", "operator_complexity", "load"]
+    md = ["# GAMG on the FE tangent: options against pyamg SA", "",
+          "Same matrices as scaling.md (Hex8 F-bar, mu_ratio 100, graded bilayer, rollers, tangent of the",
+          "homogeneous confined state at `eps_fraction` x eps_c), one process, CG to rtol 1e-8 (true",
+          "residual), rigid-body near-nullspace unless said otherwise. CPU = process CPU time in s (user +",
+          "system), not wall time: the 2 cores were shared (`load` = 1-min load average after the case).",
+          "Command: `/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`.", "",
+          "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    md += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows]
+    atomic_write_text(out / "scaling_gamg.md", "\n".join(md) + "\n")
+
+
 # ---------------------------------------------------------------------------- driver
 def run_case(python: str, n: int, ranks: int, element: str, mu: float, rtol: float, eps_fraction: float,
-             timeout: float) -> dict:
+             timeout: float, options: dict | None = None) -> dict:
     mpirun = shutil.which("mpirun")
-    cmd = ["nice", "-n", "10", mpirun, "-n", str(ranks), python, str(Path(__file__).resolve()), "--worker",
-           "--n", str(n), "--element", element, "--mu", str(mu), "--rtol", str(rtol), "--eps-fraction", str(eps_fraction)]
+    cmd = [mpirun, "-n", str(ranks), python, str(Path(__file__).resolve()), "--worker",
+           "--n", str(n), "--element", element, "--mu", str(mu), "--rtol", str(rtol), "--eps-fraction", str(eps_fraction),
+           "--options", json.dumps(options or {})]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, **MPI_ENV), timeout=timeout)
     if r.returncode != 0:
@@ -159,23 +302,35 @@ def per_dof(row: dict) -> dict:
     return {"mesh": (row["rss_mesh"] - row["rss_start"]) / d,
             "assembler": (row["rss_assembly"] - row["rss_mesh"]) / d,
             "matrix+gamg": (row["rss_setup"] - row["rss_dirichlet"]) / d,
-            "matrix_petsc": row["mat_bytes"] / d,
+            # rows without mat_bytes_local summed the global MatGetInfo of every rank: divide by the ranks
+            "matrix_petsc": row["mat_bytes"] / d / (1 if row.get("mat_bytes_local") else row["ranks"]),
             "krylov": (row["rss_solve"] - row["rss_setup"]) / d,
             "total": (row["rss_solve"] - row["rss_start"]) / d}
 
 
 REPLICATED_VECTOR_BYTES = 20 * 8  # Newton / load-stepping vectors of the prototype, replicated: ~20 x n_dof doubles
+BASE_BYTES = 200e6  # per process: interpreter, libraries, compiled kernels (wrinkletk.fe.model.BASE_BYTES)
+
+
+def _cpu_per_dof(row: dict, key: str) -> float:
+    """CPU s per DOF of a phase (sum over ranks); wall time of the phase if no CPU time was recorded."""
+    v = row.get(f"cpu_{key}")
+    return (sum(v) if v else row[f"t_{key}"]) / row["dof"]
 
 
 def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 * 2**30,
-             newton_iterations: int = 400) -> list[str]:
+             newton_iterations: int = 400, setups_per_newton: float = 0.25) -> list[str]:
     """Worked estimate of a run at ``target_dof`` from the measured per-DOF costs (largest 1-rank case).
 
     Memory per rank = distributed bytes/DOF (assembler + matrix + GAMG + Krylov) x dof / ranks
-    + replicated bytes/DOF (mesh increment + REPLICATED_VECTOR_BYTES) x dof; nodes of
+    + replicated bytes/DOF (mesh increment + REPLICATED_VECTOR_BYTES) x dof + BASE_BYTES (the
+    prototype keeps the Newton vectors and the mesh on every rank); "distributed vectors" = the
+    same without the replicated part (what a fully distributed version would need).  Nodes of
     ``node_bytes`` at 80 % use.  CG iterations extrapolated as its ~ dof^a (log-log fit of the
-    1-rank cases); one Newton iteration = (assembly + refill + GAMG set-up) + its x (time per CG
-    iteration), all per DOF x dof / ranks (perfect strong scaling: an optimistic bound)."""
+    1-rank cases).  One Newton iteration = assembly + refill + ``setups_per_newton`` GAMG set-ups
+    (the hierarchy is reused while it works: ~1 rebuild per 4 Newton iterations in our runs)
+    + its x CPU per CG iteration, all process CPU per DOF x dof / ranks: perfect strong scaling
+    (optimistic) and 50 % parallel efficiency."""
     out = []
     for element in sorted({r["element"] for r in rows}):
         rs = [r for r in rows if r["element"] == element and r["ranks"] == 1]
@@ -183,23 +338,41 @@ def estimate(rows: list[dict], target_dof: float = 12e6, node_bytes: float = 24 
             continue
         big = max(rs, key=lambda r: r["dof"])
         pdof = per_dof(big)
-        pts = sorted({(r["dof"], r["iterations"]) for r in rs})
+        pts = sorted({(r["dof"], r["iterations"]) for r in rs if r["dof"] >= 10_000})
+        if len(pts) < 2:
+            pts = sorted({(r["dof"], r["iterations"]) for r in rs})
         a = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) if len(pts) >= 2 else 0.0
         its = big["iterations"] * (target_dof / big["dof"]) ** a
         dist_b = max(pdof["assembler"], 0) + max(pdof["matrix+gamg"], 0) + max(pdof["krylov"], 0)
+        multi = [r for r in rows if r["element"] == element and r["ranks"] > 1]
+        if multi:  # the RSS per DOF of the PETSc set-up is ~3x larger with 2 ranks: take the larger (conservative)
+            p2 = per_dof(max(multi, key=lambda r: r["dof"]))
+            dist_b = max(dist_b, max(p2["assembler"], 0) + max(p2["matrix+gamg"], 0) + max(p2["krylov"], 0))
         repl_b = max(pdof["mesh"], 0) + REPLICATED_VECTOR_BYTES
-        t_it = big["t_solve_per_it"] / big["dof"]
-        t_fix = (big["t_assembly"] + big["t_refill"] + big["t_gamg_setup"]) / big["dof"]
+        c_it = _cpu_per_dof(big, "solve") / max(1, big["iterations"])
+        c_setup = _cpu_per_dof(big, "setup")
+        c_fix = _cpu_per_dof(big, "assembly") + big["t_refill"] / big["dof"] + setups_per_newton * c_setup
         for ranks in (16, 64, 256, 1024):
-            per_rank = dist_b * target_dof / ranks + repl_b * target_dof
-            total = per_rank * ranks
-            nodes = int(np.ceil(total / (0.8 * node_bytes)))
-            newton_s = (t_fix + its * t_it) * target_dof / ranks
-            out.append(f"| {element} | {ranks} | {nodes} | {total / 2**30:.0f} | {per_rank / 2**30:.2f} | "
-                       f"{its:.0f} | {newton_s:.0f} | {newton_s * newton_iterations / 3600:.1f} |")
-        out.append(f"| {element} | from {big['dof']} DOF, 1 rank: distributed {dist_b:.0f} B/DOF, replicated "
-                   f"{repl_b:.0f} B/DOF, its ~ dof^{a:.2f}, {t_it * 1e9:.0f} ns per CG iteration and DOF | | | | | | |")
+            per_rank = dist_b * target_dof / ranks + repl_b * target_dof + BASE_BYTES
+            per_rank_d = dist_b * target_dof / ranks + BASE_BYTES
+            nodes = int(np.ceil(per_rank * ranks / (0.8 * node_bytes)))
+            nodes_d = int(np.ceil(per_rank_d * ranks / (0.8 * node_bytes)))
+            rpn = max(1, int(0.8 * node_bytes // per_rank))
+            newton_s = (c_fix + its * c_it) * target_dof / ranks
+            out.append(f"| {element} | {ranks} | {per_rank / 2**30:.2f} | {rpn} | {max(nodes, -(-ranks // rpn))} | "
+                       f"{per_rank_d / 2**30:.2f} | {nodes_d} | {its:.0f} | {newton_s:.0f} | "
+                       f"{newton_s * newton_iterations / 3600:.1f} | {2 * newton_s * newton_iterations / 3600:.1f} |")
+        out.append(f"| {element} | measured at {big['dof']} DOF, 1 rank: distributed {dist_b:.0f} B/DOF (the larger of the 1- and 2-rank RSS), replicated "
+                   f"{repl_b:.0f} B/DOF; its ~ dof^{a:.2f}; CPU {c_it * 1e9:.1f} ns per CG iteration and DOF, "
+                   f"{c_setup * 1e6:.1f} us per DOF per GAMG set-up | | | | | | | | | |")
     return out
+
+
+COMMAND_TEXT = ""  # --command-text: the commands that produced the rows (report-only rebuilds)
+
+
+def _cell(v) -> str:
+    return "/".join(str(x) for x in v) if isinstance(v, list) else str(v)
 
 
 def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
@@ -208,8 +381,9 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     flat = [{k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()} for r in rows]
     write_csv(out / "scaling.csv", flat)
+    atomic_write_text(out / "scaling_rows.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     cols = ["element", "n", "ranks", "dof", "iterations", "t_assembly", "t_refill", "t_gamg_setup", "t_solve",
-            "t_solve_per_it", "levels", "operator_complexity", "load"]
+            "t_solve_per_it", "cpu_assembly", "cpu_setup", "cpu_solve", "levels", "operator_complexity", "load"]
     md = ["# FE on PETSc under MPI: scaling and memory", "",
           "Tangent of the homogeneous confined state at 0.9 eps_c, mu_ratio 100, graded bilayer (3 film layers,",
           "dx = 2 h, depth 12 h, rollers); MPI prototype `wrinkletk.fe.distributed` (slab partition, per-rank",
@@ -217,10 +391,13 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
           "rtol 1e-8). Times in s, max over ranks, wall-clock on a 2-core machine shared with other sessions",
           "(`load` = 1-min load average at the end of the case): upper bounds, and at load > 2 the 2-rank",
           "times are not a measure of parallel efficiency.",
-          "Command: `/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`.", "",
+          "Command: " + (COMMAND_TEXT or "`/work/venv-petsc/bin/python validation/fe_scaling.py " + " ".join(argv) + "`")
+          + ". Raw rows: scaling_rows.jsonl (`--report-only --rows` rebuilds this file from them).", "",
           "## Cases", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    md += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows]
-    md += ["", "## Strong scaling (same mesh, 1 -> 2 ranks)", "",
+    md += ["| " + " | ".join(_cell(r.get(c, "")) for c in cols) + " |" for r in rows]
+    md += ["", "`t_*`: wall-clock s, max over ranks; `cpu_*`: process CPU time (user + system) of each rank in s",
+           "(setup = PETSc fill + GAMG set-up). A rank's CPU time below its wall time means it waited for a core.",
+           "", "## Strong scaling (same mesh, 1 -> 2 ranks)", "",
            "| element | dof | phase | 1 rank | 2 ranks | speed-up |", "|---|---|---|---|---|---|"]
     for r1 in rows:
         r2 = [r for r in rows if r["element"] == r1["element"] and r["n"] == r1["n"] and r["ranks"] == 2]
@@ -231,6 +408,11 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
             a, b = r1[f"t_{ph}"], r2[f"t_{ph}"]
             md.append(f"| {r1['element']} | {r1['dof']} | {ph} | {a} | {b} | {a / b if b else float('nan'):.2f} |")
         md.append(f"| {r1['element']} | {r1['dof']} | CG iterations | {r1['iterations']} | {r2['iterations']} | |")
+        if "cpu_solve" in r1 and "cpu_solve" in r2:
+            a, b = sum(r1["cpu_solve"]), max(r2["cpu_solve"])
+            md.append(f"| {r1['element']} | {r1['dof']} | solve CPU s (1 rank; max of 2 ranks) | {a:.1f} | {b:.1f} | "
+                      f"{a / b if b else float('nan'):.2f} |")
+        md.append(f"| {r1['element']} | {r1['dof']} | load average | {r1['load']} | {r2['load']} | |")
     md += ["", "## Weak scaling (CG iterations vs size and ranks)", "",
            "| element | dof | ranks | dof per rank | iterations |", "|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["element"], r["dof"], r["ranks"])):
@@ -244,16 +426,18 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
         md.append(f"| {r['element']} | {r['dof']} | {r['ranks']} | {p['mesh']:.0f} | {p['assembler']:.0f} | "
                   f"{p['matrix+gamg']:.0f} | {p['matrix_petsc']:.0f} | {p['krylov']:.0f} | {p['total']:.0f} |")
     md += ["", "## Estimate of the paper's run (12 M DOF)", "",
-           "From the largest 1-rank case of each element: distributed bytes/DOF (assembler + matrix + GAMG +",
-           "Krylov) divided over the ranks, plus the replicated part (mesh RSS increment + 20 Newton vectors",
-           "of 8 B/DOF: every rank holds all of it in this prototype); CG iterations extrapolated with the",
-           "measured growth its ~ dof^a;",
-           "time of one Newton iteration = (assembly + refill + GAMG set-up + its x time per iteration) per DOF",
-           "x 12 M / ranks, assuming perfect strong scaling (an optimistic bound: the 2-rank figures above",
-           "say how far from it this machine is); run = 400 Newton iterations (~60 increments x ~6, the",
-           "order of our Fig. 4 runs). Node = 24 GiB, 80 % usable.", "",
-           "| element | ranks | 24 GiB nodes | memory in all (GiB) | per rank (GiB) | CG its | "
-           "Newton iteration (s) | run (h) |", "|---|---|---|---|---|---|---|---|"]
+           "From the largest 1-rank case of each element (`estimate()` in validation/fe_scaling.py):",
+           "memory per rank = distributed bytes/DOF (assembler + PETSc matrix + GAMG + Krylov) x 12 M / ranks",
+           "+ the replicated part (mesh RSS increment + 20 Newton vectors of 8 B/DOF, held by every rank in",
+           "this prototype) + 200 MB process base; 'distributed vectors' = without the replicated part (the",
+           "next step of the prototype). CG iterations extrapolated with the measured growth its ~ dof^a.",
+           "One Newton iteration = process CPU per DOF of (assembly + refill + 1/4 GAMG set-up + its x CG",
+           "iteration) x 12 M / ranks: 'perfect' assumes perfect strong scaling, '50 %' half of it; run =",
+           "400 Newton iterations (~60 increments x ~6, the order of our Fig. 4 runs). Node = 24 GiB, 80 %",
+           "usable; 'ranks/node' = how many ranks of the prototype fit on one node by memory.", "",
+           "| element | ranks | per rank (GiB), prototype | ranks/node | nodes | per rank (GiB), distributed vectors | "
+           "nodes | CG its | Newton iteration (s) | run (h), perfect | run (h), 50 % |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     md += estimate(rows)
     atomic_write_text(out / "scaling.md", "\n".join(md) + "\n")
 
@@ -275,13 +459,27 @@ def main(argv=None) -> int:
     ap.add_argument("--report-only", action="store_true", help="rebuild the report from --rows (JSON lines)")
     ap.add_argument("--rows", help="with --report-only: JSON lines of all cases")
     ap.add_argument("--out", default=str(HERE / "report-full" / "fe"))
+    ap.add_argument("--options", default="{}", help="JSON dict of PETSc options for the solver (on top of its defaults)")
+    ap.add_argument("--study", type=int, nargs="*", help="GAMG study (1 process) on these n; writes scaling_gamg.*")
+    ap.add_argument("--fractions", type=float, nargs="*", default=[0.9, 0.5], help="study: loads / eps_c")
+    ap.add_argument("--variants", nargs="*", default=list(GAMG_VARIANTS), help="study: names of GAMG_VARIANTS")
+    ap.add_argument("--command-text", default="", help="report: the commands that produced the rows")
     a = ap.parse_args(argv)
+    global COMMAND_TEXT
+    COMMAND_TEXT = a.command_text
+    options = json.loads(a.options)
     if a.worker:
-        res = worker(a.n, a.element, a.mu, a.rtol, a.eps_fraction)
+        res = worker(a.n, a.element, a.mu, a.rtol, a.eps_fraction, options=options)
         if res:
             print(json.dumps(res))
         return 0
     argv = sys.argv[1:] if argv is None else argv
+    if a.study:
+        rows = []
+        for n in a.study:
+            rows += study(n, a.element, a.mu, a.rtol, a.fractions, a.variants)
+            write_study(rows, Path(a.out), argv)
+        return 0
     py = sys.executable
     cases = [(n, 1, a.element) for n in a.sizes]
     if len(a.weak) == 2:
@@ -303,7 +501,7 @@ def main(argv=None) -> int:
         if (n, p, e) in seen:
             continue
         seen.add((n, p, e))
-        row = run_case(py, n, p, e, a.mu, a.rtol, a.eps_fraction, a.timeout)
+        row = run_case(py, n, p, e, a.mu, a.rtol, a.eps_fraction, a.timeout, options)
         rows.append(row)
         print(json.dumps(row), flush=True)
         write_report(rows, Path(a.out), argv)  # partial report after every case

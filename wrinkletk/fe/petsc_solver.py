@@ -32,8 +32,8 @@ each rank then adds its local element blocks (``ADD_VALUES``; PETSc sends the bl
 rows owned by other ranks at assembly) and right-hand sides / solutions are exchanged as
 replicated numpy vectors in the serial node numbering (``Layout.p2s``).
 
-Extra PETSc options: ``options`` (dict, e.g. ``{"pc_gamg_threshold": 0.02}``) are set under
-this solver's prefix ``wtk_<n>_``; command-line / ``PETSC_OPTIONS`` options with that prefix
+Extra PETSc options: ``options`` (dict, e.g. ``{"pc_gamg_threshold": 0.02}``, on top of
+GAMG_DEFAULTS) are set under this solver's prefix ``wtk_<n>_``; command-line / ``PETSC_OPTIONS`` options with that prefix
 also apply (``ksp_view``, ``ksp_monitor``, ...).
 """
 
@@ -49,6 +49,12 @@ import scipy.sparse as sp
 from ..errors import InputError, SolverError
 
 KRYLOV = ("auto", "cg", "minres", "gmres")
+# GAMG options set unless ``options`` says otherwise (validation/report-full/fe/scaling_gamg.md): no
+# graph squaring (PETSc 3.18 squares the graph on the first level by default: aggregates ~27 nodes,
+# operator complexity 1.09, 758 CG iterations at 26 k DOF, Hex8, 0.9 eps_c, mu_ratio 100) and a strength
+# threshold 0.05 (pyamg's theta): 279 iterations, operator complexity 2.3, 15 % less solve time, and
+# iterations that grow more slowly with the mesh
+GAMG_DEFAULTS = {"pc_gamg_square_graph": 0, "pc_gamg_threshold": 0.05}
 MAT_TYPES = ("aij", "baij")
 _ids = itertools.count()
 
@@ -59,7 +65,7 @@ def petsc_available() -> tuple[bool, str]:
         from mpi4py import MPI  # noqa: F401
         from petsc4py import PETSc
     except Exception as exc:  # ImportError, or a binary mismatch (numpy ABI) raising something else
-        return False, f"petsc4py/mpi4py not importable ({type(exc).__name__}: {exc}); see docs/petsc.md"
+        return False, f"petsc4py/mpi4py not importable ({type(exc).__name__}: {exc})"
     return True, ".".join(map(str, PETSc.Sys.getVersion()))
 
 
@@ -128,7 +134,7 @@ class PETScSolver:
             raise InputError(f"mat_type = {mat_type!r}: must be one of {', '.join(MAT_TYPES)}")
         ok, why = petsc_available()
         if not ok:
-            raise InputError(f"fe.backend = 'petsc': {why}")
+            raise InputError(f"PETSc solver: {why}; install: docs/petsc.md")
         from petsc4py import PETSc
 
         self.PETSc = PETSc
@@ -197,6 +203,9 @@ class PETScSolver:
         ksp = PETSc.KSP().create(comm=self.mat.getComm())
         ksp.setOptionsPrefix(self.prefix)
         opts = PETSc.Options(self.prefix)
+        for k, val in GAMG_DEFAULTS.items():  # unless PETSC_OPTIONS / the command line set them
+            if not opts.hasName(k):
+                opts[k] = val
         for k, val in self.options.items():
             opts[k] = val
         ksp.setOperators(self.mat, self.pmat)
