@@ -93,4 +93,4 @@ def test_newton_with_amg_reaches_the_homogeneous_state():
 
 def test_make_solver_rejects_unknown_kind():
     with pytest.raises(InputError, match="linear solver"):
-        make_solver("petsc")
+        make_solver("mumps")
