@@ -17,6 +17,7 @@ Mesh from the physics (wrinkletk.theory.onset(5)): eps_c = 0.1205, lambda_c = 9.
 
 Reports (stdout, CSV + markdown under --report): wall time, DOF, elements, increments, Newton
 and Krylov iterations, linear-solver set-ups, peak RSS (resource.getrusage), memory estimate,
+CPU time of this process (user + system, all threads; a resumed run counts only its own part),
 and per snapshot the pattern from wrinkletk.analysis (counts, psi6); the PNG of the last
 snapshot is copied to the report folder.  ``--dry-run`` prints the mesh size and memory
 estimate only (for the scaling table).  Timings: 2 shared cores, upper bounds; the load
@@ -130,14 +131,15 @@ def main(argv=None) -> int:
     out = Path(a.out)
     load0 = os.getloadavg()
     if a.from_checkpoint:
-        summary, peak, partial = summary_from_checkpoint(out), float("nan"), True
+        summary, peak, cpu, partial = summary_from_checkpoint(out), float("nan"), float("nan"), True
     else:
         if not a.resume:
             if out.exists():
                 shutil.rmtree(out)
             out.mkdir(parents=True)
         summary = model.run(out, resume=a.resume)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        peak, cpu = ru.ru_maxrss * 1024, ru.ru_utime + ru.ru_stime  # CPU: all threads, this process only
         partial = False
     load1 = os.getloadavg()
     wall = summary["runtime_s"]  # includes the time before a resume
@@ -145,7 +147,7 @@ def main(argv=None) -> int:
            "elements": size["elements"], "dof": summary["mesh"]["dof"], "solver": summary["mesh"]["solver"],
            "complete": not partial, "eps_p_reached": round(summary.get("t", summary["snapshots"][-1]["eps_p"]
                                                                if summary["snapshots"] else float("nan")), 5),
-           "wall_s": round(wall, 1), "increments": summary["increments"],
+           "wall_s": round(wall, 1), "cpu_s_this_process": round(cpu, 1), "increments": summary["increments"],
            "newton_iterations": summary["newton_iterations"], "krylov_iterations": summary["krylov_iterations"],
            "solver_setups": summary["solver_setups"], "peak_rss_GiB": round(peak / 2**30, 2),
            "memory_estimate_GiB": round(mem["total"] / 2**30, 2),
