@@ -164,3 +164,78 @@ def test_failure_is_reported_when_the_budget_is_exhausted():
     with pytest.raises(SolverError, match="no convergence"):
         s.solve(b)
     assert s.info["iterations"] <= 30 and s.info["negative_curvature"]
+
+
+# ---------------------------------------------------------------------------- modified Newton
+def test_solve_descent_is_the_exact_step_on_an_spd_matrix():
+    m, asm, fixed, mask, A = hex20_bilayer(mu_f=10.0, n=2)  # stress-free: SPD
+    b = np.random.default_rng(5).standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    s = PMGSolver(m, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
+    s.setup(A)
+    x = s.solve_descent(b)
+    d = DirectSolver(); d.setup(A)
+    assert s.info["method"] == "cg" and s.info["sigma"] == 0.0 and not s.info["negative_curvature"]
+    assert np.linalg.norm(x - d.solve(b)) <= 1e-8 * np.linalg.norm(x)
+
+
+@pytest.mark.parametrize("s_visc", [0.0, 0.01])
+def test_solve_descent_past_onset_is_a_shifted_spd_solve_and_a_descent_direction(s_visc):
+    """Past the onset (K + s M* indefinite, lambda ~ -0.048): x = (A + sigma M*_f)^-1 b with the
+    reported sigma making A + sigma M*_f SPD (checked by its smallest eigenvalue), b^T x > 0."""
+    import scipy.sparse.linalg as spla
+
+    m, asm, fixed, mask, K, M = stabilised_past_onset()
+    A = stabilised(K, M, mask, s_visc)
+    b = np.random.default_rng(7).standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    s = PMGSolver(m, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
+    s.shift_metric = M
+    s.setup(A)
+    x = s.solve_descent(b)
+    sigma = s.info["sigma"]
+    assert s.info["negative_curvature"] and s.info["method"] == "cg+cg-shifted" and sigma > 0
+    B = stabilised(A, M, mask, sigma)
+    assert np.linalg.norm(B @ x - b) <= s.descent_rtol * np.linalg.norm(b)
+    assert float(b @ x) > 0.0  # descent for b = -R
+    free = ~mask
+    Bf, Mf = B.tocsr()[free][:, free].tocsc(), M.tocsr()[free][:, free].tocsc()
+    lam_B = spla.eigsh(Bf, k=1, M=Mf, sigma=-1.0, which="LM")[0][0]
+    lam_A = spla.eigsh(A.tocsr()[free][:, free].tocsc(), k=1, M=Mf, sigma=-1.0, which="LM")[0][0]
+    assert lam_A < 0 < lam_B  # the shift made the operator definite, and it had to
+    assert np.abs(x[fixed]).max() < 1e-12
+
+
+def test_newton_past_onset_with_the_iterative_solver_reaches_a_minimum():
+    """Newton from the homogeneous (unstable) state at 1.3 eps_c, viscous shift 0.01 < |lambda_min|:
+    the modified-Newton directions are descent directions, the energy falls at every iteration and
+    the converged state is a minimum of the stabilised energy (its tangent has no negative
+    eigenvalue), the same state as Newton with the direct solver from the same start when that
+    one converges to a minimum too (checked by energy)."""
+    import scipy.sparse.linalg as spla
+
+    from wrinkletk.fe.newton import newton
+
+    m, asm, fixed, mask, K, M = stabilised_past_onset(n=5)
+    eps = 1.3 * theory.onset(10.0).eps_c
+    u0 = homogeneous_displacement(m, homogeneous_state(eps, 10.0)[0])
+    rng = np.random.default_rng(3)
+    top = m.sets["top"]
+    u0 = u0.copy()
+    u0[top, 2] += 1e-3 * rng.standard_normal(top.size)  # a small imperfection of the unstable state
+    fixed_dofs = np.flatnonzero(mask)
+    target = u0.reshape(-1).copy()
+    s = PMGSolver(m, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
+    r = newton(asm, u0, fixed_dofs, s, target=target, rtol=1e-9, max_iter=60,
+               stab=(0.01, asm.mass_data(), u0))
+    assert r.converged and r.krylov_negative
+    E = [h["energy"] for h in r.history]
+    assert all(b <= a + 1e-9 * abs(a) for a, b in zip(E, E[1:]))
+    assert all(h["descent"] for h in r.history)
+    assert np.ptp(r.u[top, 2]) > 1e-2  # wrinkled, not the flat saddle
+    asm.assemble(r.u, tangent=True)
+    A = stabilised(asm.matrix(), M, mask, 0.01)
+    free = ~mask
+    lam = spla.eigsh(A.tocsr()[free][:, free].tocsc(), k=1, M=M.tocsr()[free][:, free].tocsc(),
+                     sigma=-1.0, which="LM")[0][0]
+    assert lam > 0

@@ -57,21 +57,25 @@ def scene_for(a) -> Scene:
 
 
 def log_solves(solver) -> None:
-    """Wrap solver.solve to print one line per linear solve (diagnostics of the Krylov path)."""
-    inner = solver.solve
+    """Wrap solver.solve (and solve_descent, the modified-Newton entry used by fe.newton) to print
+    one line per linear solve (diagnostics of the Krylov path)."""
 
-    def solve(b):
-        t = time.perf_counter()
-        try:
-            return inner(b)
-        finally:
-            i = solver.info
-            print(f"  solve: {i.get('method')} its {i.get('iterations')} res {i.get('residual', float('nan')):.1e} "
-                  f"neg {i.get('negative_curvature')} sigma {i.get('sigma', 0.0):.3g} "
-                  f"lam_min~ {i.get('lambda_min_estimate', float('nan')):.3g} setups {i.get('setups')} "
-                  f"{time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+    def wrap(inner):
+        def solve(b):
+            t = time.perf_counter()
+            try:
+                return inner(b)
+            finally:
+                i = solver.info
+                print(f"  solve: {i.get('method')} its {i.get('iterations')} res {i.get('residual', float('nan')):.1e} "
+                      f"neg {i.get('negative_curvature')} sigma {i.get('sigma', 0.0):.3g} "
+                      f"lam_min~ {i.get('lambda_min_estimate', float('nan')):.3g} setups {i.get('setups')} "
+                      f"{time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+        return solve
 
-    solver.solve = solve
+    solver.solve = wrap(solver.solve)
+    if hasattr(solver, "solve_descent"):
+        solver.solve_descent = wrap(solver.solve_descent)
 
 
 def summary_from_checkpoint(out: Path) -> dict:

@@ -136,7 +136,8 @@ class _IterativeSolver:
 
     def __init__(self, rtol: float = 1e-8, maxiter: int = 2000, rebuild_iterations: int = 200,
                  reuse: bool = True, krylov: str = "auto", shift_floor: float = 1e-4, shift_growth: float = 4.0,
-                 shift_attempts: int = 6, stagnation_rtol: float = 1e-6, shift_maxiter: int = 500):
+                 shift_attempts: int = 6, stagnation_rtol: float = 1e-6, shift_maxiter: int = 500,
+                 descent_rtol: float = 1e-6):
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
         self.rtol, self.maxiter, self.rebuild_iterations, self.reuse = rtol, maxiter, rebuild_iterations, reuse
@@ -144,6 +145,7 @@ class _IterativeSolver:
         self.shift_floor, self.shift_growth, self.shift_attempts = shift_floor, shift_growth, int(shift_attempts)
         self.stagnation_rtol = float(stagnation_rtol)
         self.shift_maxiter = int(shift_maxiter)
+        self.descent_rtol = float(descent_rtol)
         self.built = False
         self.A = None
         self.P_op = None
@@ -346,6 +348,99 @@ class _IterativeSolver:
         if not ki["converged"] or not np.all(np.isfinite(x)):
             raise SolverError(f"{self.name}-{ki['method']}: no convergence to rtol {self.rtol:g} in "
                               f"{self.maxiter} iterations (relative residual {ki['residual']:.2e})")
+        return x
+
+    # ------------------------------------------------------------ modified Newton
+    def solve_descent(self, b: np.ndarray) -> np.ndarray:
+        """A Newton direction for the minimisation of an energy with Hessian A: x = A^-1 b if A is
+        SPD, else the modified-Newton direction x = (A + sigma M_f)^-1 b with A + sigma M_f SPD.
+
+        Modified Newton with a Hessian shift (Nocedal & Wright, *Numerical Optimization*, 2nd
+        ed., Sec. 3.4, Alg. 3.3 with the multiple of M_f instead of the identity): for b = -R the
+        direction satisfies R.x = -b^T B^-1 b < 0 (descent), so the Armijo line search of
+        :func:`.newton.newton` applies and Newton moves to a minimum of the (stabilised) energy,
+        never to a saddle.  (Solving the indefinite A x = b exactly, :meth:`solve`, gives the
+        step to the nearest stationary point: past the wrinkling onset, with A nearly singular
+        along the wrinkle mode, that step is huge, the next tangent far more indefinite, and
+        the shifted MINRES of the next Newton iteration failed at sigma = 0.11 -> 457, Fig. 4
+        scene at L = 20 h, 6 el./wavelength: validation/report/fe/bench_fe_fig4.md.)
+
+        Path: CG on A with the current hierarchy (stopped at the first direction p with
+        p^T A p <= 0; the stale-hierarchy rule of :meth:`solve`).  Converged without negative
+        curvature: the exact Newton step (with a hierarchy built from a shifted operator the
+        next rebuild returns to sigma = 0).  Negative curvature: sigma_p = 2 max(-q, floor)
+        from the Rayleigh quotient q = p^T A p / p^T M_f p (:meth:`_initial_shift`; q >=
+        lambda_min, so sigma_p can be too small); the hierarchy is rebuilt at sigma_p unless
+        the current sigma lies in [sigma_p, 4 sigma_p] (a larger shift shortens the steps along
+        the wrinkle mode); then CG on B = A + sigma M_f with that hierarchy.  CG meeting
+        p^T B p <= 0 proves sigma too small: sigma = 2 (sigma - p^T B p / p^T M_f p)
+        (> 2 |lambda_min| along p), rebuild, repeat (at most ``shift_attempts`` times).  Any CG
+        iterate x_k of an SPD B from 0 satisfies b^T x_k = x_k^T B x_k > 0, so the shifted solve
+        only needs ``descent_rtol`` (a direction, not the Newton step).  ``info``: method "cg"
+        or "cg+cg-shifted", sigma (0: exact Newton step), negative_curvature (A proven
+        indefinite).
+        """
+        from .krylov import pcg
+
+        t0 = time.perf_counter()
+        b = np.asarray(b, dtype=np.float64)
+        stale = self.reuse and not self._fresh
+        x, ki = self._run(b, method="auto", maxiter=min(self.maxiter, self.rebuild_iterations) if stale else None)
+        its, rebuilt = ki["iterations"], False
+        if stale and not ki["converged"] and not ki["negative_curvature"]:
+            self._rebuild()
+            rebuilt = True
+            x, ki2 = self._run(b, x0=x if np.all(np.isfinite(x)) else None, method="auto",
+                               maxiter=max(1, self.maxiter - its))
+            its += ki2["iterations"]
+            ki2["min_curvature"] = min(ki["min_curvature"], ki2["min_curvature"])
+            ki = ki2
+        neg = bool(ki["negative_curvature"])
+        mc = ki["min_curvature"]
+        shift_used = 0.0
+        if not neg:
+            if self.sigma > 0.0 and ki["converged"]:
+                self._next_sigma = 0.0  # A is (numerically) definite again: next hierarchy from A
+            method = "cg"
+        else:
+            method = "cg+cg-shifted"
+            sigma_p = self._initial_shift(ki["direction"])
+            if self.sigma == 0.0 or not (sigma_p <= self.sigma <= 4.0 * sigma_p):
+                self._rebuild(sigma_p)
+                rebuilt = True
+            elif self._built_sigma != self.sigma:
+                self._rebuild(self.sigma)
+                rebuilt = True
+            rtol = max(self.rtol, self.descent_rtol)
+            for attempt in range(self.shift_attempts + 1):
+                x, ci = pcg(self.P_op, b, self.prec, rtol=rtol, maxiter=max(1, self.maxiter - its),
+                            stop_on_negative=True)
+                its += ci["iterations"]
+                if not ci["negative_curvature"]:
+                    ki = {"converged": ci["converged"], "residual": ci["residual"]}
+                    if ci["converged"] or self._fresh or its >= self.maxiter:
+                        break
+                    self._rebuild(self.sigma)  # a stale hierarchy too slow for B: rebuild, solve again
+                    rebuilt = True
+                    continue
+                p = ci["direction"]
+                pm = float(p @ self._metric_apply(p))
+                qB = float(p @ (self.P_op @ p)) / pm if pm > 0 else 0.0
+                ki = {"converged": False, "residual": ci["residual"]}
+                if attempt == self.shift_attempts or its >= self.maxiter:
+                    break
+                self._rebuild(max(2.0 * (self.sigma - qB), self.shift_growth * self.sigma))
+                rebuilt = True
+            shift_used = self.sigma
+        self.direction = None
+        self.info.update(method=method, iterations=its, residual=ki["residual"], converged=ki["converged"],
+                         negative_curvature=neg, min_curvature=mc, rebuilt=rebuilt, sigma=shift_used,
+                         lambda_min_estimate=np.nan, solve_time=time.perf_counter() - t0)
+        self.info["solves"] += 1
+        self.info["krylov_iterations"] += its
+        if not ki["converged"] or not np.all(np.isfinite(x)):
+            raise SolverError(f"{self.name}-{method}: no convergence (relative residual {ki['residual']:.2e}, "
+                              f"sigma {self.sigma:.3g}) in {self.maxiter} iterations")
         return x
 
 

@@ -32,6 +32,14 @@ A + sigma M*, :class:`.linsolve._IterativeSolver`); the Krylov iteration count o
 whether it met a direction of non-positive curvature (p^T A p <= 0, a proof that the
 (stabilised) tangent is indefinite) are recorded per iteration and summed in the result.
 
+Indefinite tangent (past a bifurcation).  An iterative solver with ``solve_descent``
+(:meth:`.linsolve._IterativeSolver.solve_descent`) returns the exact Newton step while the
+(stabilised) tangent A is SPD and otherwise the modified-Newton direction (A + sigma M*)^-1 (-R)
+with A + sigma M* SPD (Nocedal & Wright, *Numerical Optimization*, Sec. 3.4): always a descent
+direction, so the Armijo line search drives the iteration to a minimum of the energy, not to
+a saddle; once the iterate is in the basin of a stable minimum (A SPD) the steps are exact
+Newton steps again (quadratic convergence).  The direct solver solves A du = -R as it is.
+
 Curvature: for every Newton direction (once the constraints hold) the Rayleigh quotient of
 the static tangent, q = du^T K du / du^T M du (M: ``curvature_metric``, default M* if
 stabilised, else the identity), is recorded; q < 0 is negative curvature of E (the
@@ -132,7 +140,7 @@ def newton(
         apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
         rhs = np.where(fixed, d, rhs)
         solver.setup(A)
-        du = solver.solve(rhs)
+        du = solver.solve_descent(rhs) if hasattr(solver, "solve_descent") else solver.solve(rhs)
         kits += int(solver.info.get("iterations", 0) or 0)
         kneg = kneg or bool(solver.info.get("negative_curvature", False))
         du[fixed] = d[fixed]  # exact on the constraints (an iterative solve leaves round-off there)
