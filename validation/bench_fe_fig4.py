@@ -119,6 +119,9 @@ def main(argv=None) -> int:
     ap.add_argument("--log-solves", action="store_true",
                     help="print every linear solve (method, iterations, sigma, time) to stderr")
     ap.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.npz (same scene)")
+    ap.add_argument("--exact-newton", action="store_true",
+                    help="Newton steps A du = -R also where the tangent is indefinite (shifted MINRES) instead "
+                         "of the modified-Newton direction (linsolve._IterativeSolver.solve_descent)")
     a = ap.parse_args(argv)
     sc = scene_for(a)
     model = FEModel(sc)
@@ -129,9 +132,16 @@ def main(argv=None) -> int:
           flush=True)
     if a.dry_run:
         return 0
-    if a.log_solves:  # the solver is made in model.build() (called by run())
-        build = model.build
-        model.build = lambda: (build(), log_solves(model.solver))[0]
+    build = model.build  # the solver is made in model.build() (called by run())
+
+    def build_and_configure():
+        build()
+        if a.exact_newton:
+            model.solver.modified_newton = False
+        if a.log_solves:
+            log_solves(model.solver)
+
+    model.build = build_and_configure
     out = Path(a.out)
     load0 = os.getloadavg()
     if a.from_checkpoint:

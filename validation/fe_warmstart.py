@@ -91,6 +91,9 @@ def main(argv=None) -> int:
     ap.add_argument("--flat-log", help="the --log-solves log of the --flat run (its Krylov iterations)")
     ap.add_argument("--flat-cpu", type=float, help="CPU seconds of the --flat run (measured outside)")
     ap.add_argument("--set", action="append", default=[], metavar="key=value")
+    ap.add_argument("--exact-newton", action="store_true",
+                    help="iterative solvers: exact Newton steps also on an indefinite tangent (the solver path "
+                         "of runs made before the modified Newton direction, for a like-for-like comparison)")
     a = ap.parse_args(argv)
 
     from wrinkletk.fe.model import FEModel
@@ -104,11 +107,28 @@ def main(argv=None) -> int:
             time.sleep(30)
         return json.loads((flat_dir / "summary.json").read_text())
 
-    if a.flat and not a.set:  # the scene of the flat run itself
-        scene = Scene.from_dict(flat_summary()["scene"], source=str(Path(a.flat) / "summary.json"))
+    if a.flat and not a.set:  # the scene of the flat run itself (its checkpoint while it is still running)
+        ck = Path(a.flat) / "checkpoint.npz"
+        if (Path(a.flat) / "summary.json").is_file() or not ck.is_file():
+            raw_scene = flat_summary()["scene"]
+        else:
+            with np.load(ck, allow_pickle=False) as z:
+                raw_scene = json.loads(str(z["meta"]))["scene"]
+        scene = Scene.from_dict(raw_scene, source=str(Path(a.flat)))
     else:
         scene = Scene.default().with_overrides(DEFAULTS + a.set)
     out = require_new_folder(a.out)
+
+    def configure(model):
+        build = model.build
+
+        def build_and_configure():
+            build()
+            if a.exact_newton:
+                model.solver.modified_newton = False
+
+        model.build = build_and_configure
+        return model
     out.mkdir(parents=True)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     rows = []
@@ -126,7 +146,7 @@ def main(argv=None) -> int:
 
     warm_dir = out / "fe_warm"
     t0, c0 = time.perf_counter(), time.process_time()
-    m_warm = FEModel(scene, progress=log, from_reduced=out / "reduced")
+    m_warm = configure(FEModel(scene, progress=log, from_reduced=out / "reduced"))
     s_warm = m_warm.run(warm_dir)
     t_warm, c_warm = time.perf_counter() - t0, time.process_time() - c0
     warm_row = row_of("fe_warm", s_warm, t_warm, c_warm, int(m_warm.solver.info.get("krylov_iterations", 0)))
@@ -146,7 +166,7 @@ def main(argv=None) -> int:
     else:
         flat_dir = out / "fe_flat"
         t0, c0 = time.perf_counter(), time.process_time()
-        m_flat = FEModel(scene, progress=log)
+        m_flat = configure(FEModel(scene, progress=log))
         s_flat = m_flat.run(flat_dir)
         t_flat, c_flat = time.perf_counter() - t0, time.process_time() - c0
         kry_flat = int(m_flat.solver.info.get("krylov_iterations", 0))
@@ -198,6 +218,7 @@ def main(argv=None) -> int:
         f"Command: `nice -n 10 python validation/fe_warmstart.py --out {a.out}"
         + (f" --flat {a.flat}" if a.flat else "") + (f" --flat-log {a.flat_log}" if a.flat_log else "")
         + (f" --flat-cpu {a.flat_cpu:g}" if a.flat_cpu is not None else "")
+        + (" --exact-newton" if a.exact_newton else "")
         + "".join(f" --set {x}" for x in a.set) + "`",
         "",
         f"Scene: mu_ratio {sc['material']['mu_ratio']:g}, {sc['geometry']['Lx']:.4g} x {sc['geometry']['Ly']:.4g} h, "

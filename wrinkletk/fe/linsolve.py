@@ -146,6 +146,7 @@ class _IterativeSolver:
         self.stagnation_rtol = float(stagnation_rtol)
         self.shift_maxiter = int(shift_maxiter)
         self.descent_rtol = float(descent_rtol)
+        self.modified_newton = True  # fe.newton uses solve_descent (False: solve, the exact step)
         self.built = False
         self.A = None
         self.P_op = None

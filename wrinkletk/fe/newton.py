@@ -33,7 +33,7 @@ whether it met a direction of non-positive curvature (p^T A p <= 0, a proof that
 (stabilised) tangent is indefinite) are recorded per iteration and summed in the result.
 
 Indefinite tangent (past a bifurcation).  An iterative solver with ``solve_descent``
-(:meth:`.linsolve._IterativeSolver.solve_descent`) returns the exact Newton step while the
+(:meth:`.linsolve._IterativeSolver.solve_descent`) and ``modified_newton`` true returns the exact Newton step while the
 (stabilised) tangent A is SPD and otherwise the modified-Newton direction (A + sigma M*)^-1 (-R)
 with A + sigma M* SPD (Nocedal & Wright, *Numerical Optimization*, Sec. 3.4): always a descent
 direction, so the Armijo line search drives the iteration to a minimum of the energy, not to
@@ -140,7 +140,8 @@ def newton(
         apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
         rhs = np.where(fixed, d, rhs)
         solver.setup(A)
-        du = solver.solve_descent(rhs) if hasattr(solver, "solve_descent") else solver.solve(rhs)
+        modified = getattr(solver, "modified_newton", False) and hasattr(solver, "solve_descent")
+        du = solver.solve_descent(rhs) if modified else solver.solve(rhs)
         kits += int(solver.info.get("iterations", 0) or 0)
         kneg = kneg or bool(solver.info.get("negative_curvature", False))
         du[fixed] = d[fixed]  # exact on the constraints (an iterative solve leaves round-off there)
