@@ -119,9 +119,9 @@ def main(argv=None) -> int:
     ap.add_argument("--log-solves", action="store_true",
                     help="print every linear solve (method, iterations, sigma, time) to stderr")
     ap.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.npz (same scene)")
-    ap.add_argument("--exact-newton", action="store_true",
-                    help="Newton steps A du = -R also where the tangent is indefinite (shifted MINRES) instead "
-                         "of the modified-Newton direction (linsolve._IterativeSolver.solve_descent)")
+    ap.add_argument("--modified-newton", action="store_true",
+                    help="on an indefinite tangent the modified-Newton direction (A + sigma M*)^-1 (-R) "
+                         "(linsolve._IterativeSolver.solve_descent) instead of the exact step by shifted MINRES")
     a = ap.parse_args(argv)
     sc = scene_for(a)
     model = FEModel(sc)
@@ -136,8 +136,8 @@ def main(argv=None) -> int:
 
     def build_and_configure():
         build()
-        if a.exact_newton:
-            model.solver.modified_newton = False
+        if a.modified_newton:
+            model.solver.modified_newton = True
         if a.log_solves:
             log_solves(model.solver)
 

@@ -91,9 +91,9 @@ def main(argv=None) -> int:
     ap.add_argument("--flat-log", help="the --log-solves log of the --flat run (its Krylov iterations)")
     ap.add_argument("--flat-cpu", type=float, help="CPU seconds of the --flat run (measured outside)")
     ap.add_argument("--set", action="append", default=[], metavar="key=value")
-    ap.add_argument("--exact-newton", action="store_true",
-                    help="iterative solvers: exact Newton steps also on an indefinite tangent (the solver path "
-                         "of runs made before the modified Newton direction, for a like-for-like comparison)")
+    ap.add_argument("--modified-newton", action="store_true",
+                    help="iterative solvers: the modified-Newton direction on an indefinite tangent "
+                         "(linsolve._IterativeSolver.solve_descent; default: the exact step)")
     a = ap.parse_args(argv)
 
     from wrinkletk.fe.model import FEModel
@@ -124,8 +124,8 @@ def main(argv=None) -> int:
 
         def build_and_configure():
             build()
-            if a.exact_newton:
-                model.solver.modified_newton = False
+            if a.modified_newton:
+                model.solver.modified_newton = True
 
         model.build = build_and_configure
         return model
@@ -218,7 +218,7 @@ def main(argv=None) -> int:
         f"Command: `nice -n 10 python validation/fe_warmstart.py --out {a.out}"
         + (f" --flat {a.flat}" if a.flat else "") + (f" --flat-log {a.flat_log}" if a.flat_log else "")
         + (f" --flat-cpu {a.flat_cpu:g}" if a.flat_cpu is not None else "")
-        + (" --exact-newton" if a.exact_newton else "")
+        + (" --modified-newton" if a.modified_newton else "")
         + "".join(f" --set {x}" for x in a.set) + "`",
         "",
         f"Scene: mu_ratio {sc['material']['mu_ratio']:g}, {sc['geometry']['Lx']:.4g} x {sc['geometry']['Ly']:.4g} h, "

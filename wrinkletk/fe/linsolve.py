@@ -146,7 +146,9 @@ class _IterativeSolver:
         self.stagnation_rtol = float(stagnation_rtol)
         self.shift_maxiter = int(shift_maxiter)
         self.descent_rtol = float(descent_rtol)
-        self.modified_newton = True  # fe.newton uses solve_descent (False: solve, the exact step)
+        # fe.newton uses solve_descent (modified Newton) if True, else solve (the exact step).  Off by
+        # default: not yet validated on a full past-onset run (tests/test_fe_indefinite.py only)
+        self.modified_newton = False
         self.built = False
         self.A = None
         self.P_op = None
