@@ -17,6 +17,7 @@ Mesh from the physics (wrinkletk.theory.onset(5)): eps_c = 0.1205, lambda_c = 9.
 
 Reports (stdout, CSV + markdown under --report): wall time, DOF, elements, increments, Newton
 and Krylov iterations, linear-solver set-ups, peak RSS (resource.getrusage), memory estimate,
+CPU time of this process (user + system, all threads; a resumed run counts only its own part),
 and per snapshot the pattern from wrinkletk.analysis (counts, psi6); the PNG of the last
 snapshot is copied to the report folder.  ``--dry-run`` prints the mesh size and memory
 estimate only (for the scaling table).  Timings: 2 shared cores, upper bounds; the load
@@ -56,21 +57,25 @@ def scene_for(a) -> Scene:
 
 
 def log_solves(solver) -> None:
-    """Wrap solver.solve to print one line per linear solve (diagnostics of the Krylov path)."""
-    inner = solver.solve
+    """Wrap solver.solve (and solve_descent, the modified-Newton entry used by fe.newton) to print
+    one line per linear solve (diagnostics of the Krylov path)."""
 
-    def solve(b):
-        t = time.perf_counter()
-        try:
-            return inner(b)
-        finally:
-            i = solver.info
-            print(f"  solve: {i.get('method')} its {i.get('iterations')} res {i.get('residual', float('nan')):.1e} "
-                  f"neg {i.get('negative_curvature')} sigma {i.get('sigma', 0.0):.3g} "
-                  f"lam_min~ {i.get('lambda_min_estimate', float('nan')):.3g} setups {i.get('setups')} "
-                  f"{time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+    def wrap(inner):
+        def solve(b):
+            t = time.perf_counter()
+            try:
+                return inner(b)
+            finally:
+                i = solver.info
+                print(f"  solve: {i.get('method')} its {i.get('iterations')} res {i.get('residual', float('nan')):.1e} "
+                      f"neg {i.get('negative_curvature')} sigma {i.get('sigma', 0.0):.3g} "
+                      f"lam_min~ {i.get('lambda_min_estimate', float('nan')):.3g} setups {i.get('setups')} "
+                      f"{time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+        return solve
 
-    solver.solve = solve
+    solver.solve = wrap(solver.solve)
+    if hasattr(solver, "solve_descent"):
+        solver.solve_descent = wrap(solver.solve_descent)
 
 
 def summary_from_checkpoint(out: Path) -> dict:
@@ -114,6 +119,9 @@ def main(argv=None) -> int:
     ap.add_argument("--log-solves", action="store_true",
                     help="print every linear solve (method, iterations, sigma, time) to stderr")
     ap.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.npz (same scene)")
+    ap.add_argument("--modified-newton", action="store_true",
+                    help="on an indefinite tangent the modified-Newton direction (A + sigma M*)^-1 (-R) "
+                         "(linsolve._IterativeSolver.solve_descent) instead of the exact step by shifted MINRES")
     a = ap.parse_args(argv)
     sc = scene_for(a)
     model = FEModel(sc)
@@ -124,20 +132,28 @@ def main(argv=None) -> int:
           flush=True)
     if a.dry_run:
         return 0
-    if a.log_solves:  # the solver is made in model.build() (called by run())
-        build = model.build
-        model.build = lambda: (build(), log_solves(model.solver))[0]
+    build = model.build  # the solver is made in model.build() (called by run())
+
+    def build_and_configure():
+        build()
+        if a.modified_newton:
+            model.solver.modified_newton = True
+        if a.log_solves:
+            log_solves(model.solver)
+
+    model.build = build_and_configure
     out = Path(a.out)
     load0 = os.getloadavg()
     if a.from_checkpoint:
-        summary, peak, partial = summary_from_checkpoint(out), float("nan"), True
+        summary, peak, cpu, partial = summary_from_checkpoint(out), float("nan"), float("nan"), True
     else:
         if not a.resume:
             if out.exists():
                 shutil.rmtree(out)
             out.mkdir(parents=True)
         summary = model.run(out, resume=a.resume)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        peak, cpu = ru.ru_maxrss * 1024, ru.ru_utime + ru.ru_stime  # CPU: all threads, this process only
         partial = False
     load1 = os.getloadavg()
     wall = summary["runtime_s"]  # includes the time before a resume
@@ -145,7 +161,7 @@ def main(argv=None) -> int:
            "elements": size["elements"], "dof": summary["mesh"]["dof"], "solver": summary["mesh"]["solver"],
            "complete": not partial, "eps_p_reached": round(summary.get("t", summary["snapshots"][-1]["eps_p"]
                                                                if summary["snapshots"] else float("nan")), 5),
-           "wall_s": round(wall, 1), "increments": summary["increments"],
+           "wall_s": round(wall, 1), "cpu_s_this_process": round(cpu, 1), "increments": summary["increments"],
            "newton_iterations": summary["newton_iterations"], "krylov_iterations": summary["krylov_iterations"],
            "solver_setups": summary["solver_setups"], "peak_rss_GiB": round(peak / 2**30, 2),
            "memory_estimate_GiB": round(mem["total"] / 2**30, 2),
