@@ -55,6 +55,11 @@ def test_resume_after_a_kill_gives_the_same_result(tmp_path):
     r = fe([*SMALL, "--out", str(cut)], env={"WRINKLETK_FE_STOP_AFTER": "3"})
     assert r.returncode == 1 and "stopped after 3" in r.stderr
     assert (cut / "checkpoint.npz").is_file() and not (cut / "summary.json").exists()
+    # a checkpoint written before a scene key existed (here fe.backend, at its default) still resumes
+    with np.load(cut / "checkpoint.npz", allow_pickle=False) as z:
+        u, meta = z["u"].copy(), json.loads(str(z["meta"]))
+    assert meta["scene"]["fe"].pop("backend") == "pyamg"
+    np.savez(cut / "checkpoint.npz", u=u, meta=np.str_(json.dumps(meta)))
     r = fe([*SMALL, "--out", str(cut), "--resume"])
     assert r.returncode == 0, r.stderr
     a = json.loads((ref / "summary.json").read_text())
@@ -67,7 +72,7 @@ def test_resume_after_a_kill_gives_the_same_result(tmp_path):
     assert a["increments"] == b["increments"]
     # a different scene cannot resume that folder
     r = fe([*SMALL, "--set", "material.mu_ratio=20", "--out", str(cut), "--resume"])
-    assert r.returncode == 2 and "scene differs" in r.stderr
+    assert r.returncode == 2 and "scene differs" in r.stderr and "material.mu_ratio" in r.stderr
 
 
 def test_refuses_a_scene_that_does_not_fit(tmp_path):

@@ -44,6 +44,7 @@ import numpy as np
 
 from .. import material, theory
 from ..errors import InputError, SolverError
+from ..scene import Scene
 from . import output as fo
 from .assembly import Assembler
 from .bcs import expand_field, make_jump_assembler, periodic_dofs, periodic_node_map, reduce_field, roller_dofs
@@ -543,8 +544,17 @@ class FEModel:
         except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError, TypeError) as exc:
             raise InputError(f"--resume: checkpoint {str(p)!r} is unreadable ({type(exc).__name__}: {exc}); "
                              "start the run again in a new folder") from None
-        if json.loads(fo.dumps(self.scene.to_dict())) != meta["scene"]:
-            raise InputError(f"--resume: the scene differs from the one of the checkpoint in {str(out)!r}")
+        ours = json.loads(fo.dumps(self.scene.to_dict()))
+        try:  # the checkpoint's scene with today's defaults for keys added since it was written
+            theirs = json.loads(fo.dumps(Scene.from_dict(meta["scene"], source=str(p)).to_dict()))
+        except InputError:
+            theirs = meta["scene"]
+        if ours != theirs:
+            keys = sorted(f"{sec}.{k}" for sec in set(ours) | set(theirs)
+                          for k in set(ours.get(sec, {})) | set(theirs.get(sec, {}))
+                          if ours.get(sec, {}).get(k, "<absent>") != theirs.get(sec, {}).get(k, "<absent>"))
+            raise InputError(f"--resume: the scene differs from the one of the checkpoint in {str(out)!r} "
+                             f"(keys: {', '.join(keys)})")
         if u.shape != (self.asm.n_nodes, 3):
             raise InputError(f"--resume: checkpoint field shape {u.shape} does not match the mesh")
         meta["u"] = u
