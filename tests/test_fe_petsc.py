@@ -27,6 +27,8 @@ from wrinkletk.fe.newton import newton
 from wrinkletk.fe.petsc_solver import petsc_available
 from wrinkletk.fe.states import homogeneous_displacement
 
+from test_fe_linsolve import bilayer as linsolve_bilayer
+
 OK, WHY = petsc_available()
 WHY = f"{WHY}; install: docs/petsc.md"
 if not OK:
@@ -39,13 +41,10 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_mpi_yield_when_idle": "1"}
 needs_mpirun = pytest.mark.skipif(MPIRUN is None, reason="mpirun not found (Debian: openmpi-bin)")
 
+
 def bilayer(name="hex8fbar", mu_f=100.0, eps_p=0.01, n=6):
-    rule = el.element_rule(name)
-    m = fm.box_mesh(float(n), float(n), 6.0, n, n, element=rule.mesh_element, film_layers=3, grading=1.3,
-                    max_aspect=1.0)
-    asm = fa.Assembler(m, rule)
-    asm.set_layers(mu_f=mu_f, eps_p=eps_p)
-    return m, asm
+    """The bilayer box of test_fe_linsolve, here compressed by default (eps_p 0.01)."""
+    return linsolve_bilayer(name, mu_f=mu_f, eps_p=eps_p, n=n)
 
 
 def constrained_tangent(name="hex8fbar", n=6, shift=0.0):
