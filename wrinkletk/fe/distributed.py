@@ -368,18 +368,9 @@ def _fe_model_class():
             self.memory["available"] = available_memory()
 
         def build(self) -> None:
-            from .bcs import periodic_dofs, periodic_node_map, roller_dofs
-            from .elements import element_rule
-            from .mesh import scene_mesh
-            from .model import RULE_OF
             from .petsc_solver import make_petsc_solver
 
-            sc = self.scene
-            self.mesh = scene_mesh(sc, self.onset.wavelength)
-            self.rule = element_rule(RULE_OF[sc.fe.element])
-            self.periodic = sc.fe.boundary == "periodic"
-            self.node_map = periodic_node_map(self.mesh) if self.periodic else None
-            self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else roller_dofs(self.mesh)
+            self._build_geometry()
             self.asm = DistributedAssembler(self.mesh, self.rule, self.node_map, self.fixed, comm=self.comm)
             self.solver = make_petsc_solver(**self.solver_options)
 

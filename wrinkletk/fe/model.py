@@ -221,15 +221,19 @@ class FEModel:
                              f"of the available {have / 2**30:.1f} GiB: reduce geometry.Lx/Ly/depth or "
                              f"fe.elements_per_wavelength")
 
-    def build(self) -> None:
+    def _build_geometry(self) -> None:
+        """Mesh, element rule, periodic node map and constrained DOFs of the scene (no assembler)."""
         sc = self.scene
         self.mesh = scene_mesh(sc, self.onset.wavelength)
         self.rule = element_rule(RULE_OF[sc.fe.element])
         self.periodic = sc.fe.boundary == "periodic"
         self.node_map = periodic_node_map(self.mesh) if self.periodic else None
+        self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else self._roller_dofs()
+
+    def build(self) -> None:
+        self._build_geometry()
         self.asm = (make_jump_assembler(self.mesh, self.rule, self.node_map) if self.jump
                     else Assembler(self.mesh, self.rule, node_map=self.node_map))
-        self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else self._roller_dofs()
         opts = {}
         if self.solver_kind in ("amg", "petsc"):  # fe.backend = "petsc": KSP CG + GAMG (make_solver("petsc"))
             opts = {"X": self.asm.X[np.unique(self.node_map, return_index=True)[1]] if self.periodic else self.asm.X,
