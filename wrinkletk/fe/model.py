@@ -91,7 +91,8 @@ def lu_fill(n_dof: float, periodic: bool = False) -> float:
 
 
 def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
-                    corner_nodes: int | None = None, periodic: bool = False) -> dict:
+                    corner_nodes: int | None = None, periodic: bool = False,
+                    coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW) -> dict:
     """Peak memory in bytes, from the counts of the mesh (before building anything).
 
     Components (n = 3 nodes DOF, nnzb = BSR blocks ~ 51 per node for Hex20 (measured: 419920
@@ -128,7 +129,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     elif solver == "pmg":
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
-        coarse = LU_BYTES_PER_NNZ_COARSE * lu_fill(nc, periodic) if nc < PMG_COARSE_DIRECT_BELOW else 1.5 * Kc
+        coarse = LU_BYTES_PER_NNZ_COARSE * lu_fill(nc, periodic) if nc < coarse_direct_below else 1.5 * Kc
         parts["solver"] = 12 * 2 * 8 * nodes + Kc + coarse + vectors
     else:
         parts["solver"] = 1.5 * K + 108 * nnzb + vectors
