@@ -72,66 +72,116 @@ def available_memory() -> int:
     return 1 << 50
 
 
-# Memory model (bytes), fitted to the resident set size measured by validation/fe_memory.py
-# (validation/report/fe/fe_memory.md; Hex20, mu_ratio 5, L x L x 1.5 wavelengths, rollers).
-BASE_BYTES = 200e6  # interpreter, numpy/scipy/numba/pyamg and the compiled kernels (measured 190 MB)
-LU_BYTES_PER_NNZ = 25.0  # SuperLU (scipy splu) of the Hex20 tangent, per nonzero of L + U (24.2 - 24.9)
+# Memory model (bytes), an upper bound of the peak resident set size measured by validation/fe_memory.py
+# (validation/report/fe/fe_memory.md: Hex20/Hex8, mu_ratio 5, L x L x 1.5 wavelengths, rollers, before
+# and past the onset).  B/blk = bytes per 3x3 block of the tangent's BSR pattern.
+BASE_BYTES = 250e6  # interpreter, numpy/scipy/numba/pyamg, the compiled kernels after their first use and
+#                     matplotlib for the snapshot PNGs (measured: 195 MB after the assembly kernels, 211 MB
+#                     after a tiny indefinite p-MG solve, 241 MB after the plot module drew a figure)
+FIELD_BYTES_PER_NODE = 1024  # mesh, pattern pointers, per-element data, u / Newton / march copies (measured
+#                              0.7 - 1.1 kB per node in the build stage)
+VECTOR_BYTES_PER_DOF = 40 * 8  # ~40 float64 vectors of n: Newton, MINRES / CG, Chebyshev, the line search
+SHIFTED_BYTES_PER_BLOCK = 2 * 72  # iterative kinds: M_f on the pattern (_metric_data) + the values of
+#                                   A + sigma M_f (_set_operator), held once an indefinite tangent was met
+DIRICHLET_MASK_BYTES_PER_BLOCK = 2 * 108  # krylov.dirichlet_mask: A.tocsr() and abs() of it (CSR: 8 B value +
+#                                           4 B column per entry, 9 per block), at every hierarchy's first set-up
+GALERKIN_BYTES_PER_BLOCK = 108 + 42  # pmg build_coarse: the fine CSR copy (108 B/blk) + A P (measured
+#                                      0.39 x the entries of A: ~20 coarse nodes per fine node)
+METRIC_TRANSIENT_BYTES_PER_BLOCK = 3 * 72 + 8 + 2 * 24  # _metric_data: copy, two products, rows, masks
+PMG_FINE_BYTES_PER_NODE = 2 * 12 * 3 * 1.75 + 2 * 72  # P and R (1.75 corner entries per node and DOF) +
+#                                                     the Chebyshev block diagonal and its inverse
+AMG_HIERARCHY = 3.0  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data) / values of its finest
+#                      operator (measured 2.8 on a Hex8 tangent, 2.1 on the p-MG Hex8 coarse operator)
+LU_BYTES_PER_NNZ = 26.0  # SuperLU (scipy splu) of the Hex20 tangent during its factorisation, per nonzero of
+#                          L + U (24.2 - 26.1, incl. the CSC copy and the work space)
+LU_KEPT_BYTES_PER_NNZ = 17.0  # the previous factor, alive while the next Newton iteration refactorises
+#                               (measured 15.5 - 16.6: the peak of the 2nd set-up is 41 - 43 B per nonzero)
 LU_BYTES_PER_NNZ_COARSE = 15.0  # the same for the Hex8 coarse operator of pmg (14.9 at 20k coarse DOF)
-LU_FILL = (0.0319, 2.07)  # nnz(L + U) = c n^p for a box mesh on rollers, n = DOF (Hex20: 39.8e6 at
-#                          24.8k DOF, 120.8e6 at 42.4k; COLAMD on a 3D graph: ~ n^2; the Hex8 coarse
-#                          operators follow the same law within 15 %: 10.7e6 at 12.9k, 23.1e6 at 20.4k)
+LU_KEPT_BYTES_PER_NNZ_COARSE = 10.0  # the previous coarse factor during a rebuild (2/3 as for the fine LU)
+LU_FILL = {20: (0.102, 2.0), 8: (1.2, 1.7)}  # nnz(L + U) = c n^p, n = DOF, COLAMD on a box mesh on rollers,
+#   upper envelope of the measured fills (validation/report/fe/fe_memory.md): Hex20 tangents 1.14e6 at 3.7k DOF
+#   ... 16.0e6 at 12.6k (0.95 - 1.0 of the law), 39.8e6 at 24.8k, 120.8e6 at 42.4k (tall boxes: 0.64 - 0.66);
+#   Hex8 (F-bar tangents, p-MG coarse operators) 5.3e6 - 5.5e6 at 8.2k, 10.7e6 at 12.9k, 23.1e6 at 20.4k
+#   (0.90 - 1.0): the fill depends on the box shape (a tall column fills less than a cube), the law is the
+#   envelope over the shapes measured
 LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
-#                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the roller law)
+#                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the old roller law)
 
 
-def lu_fill(n_dof: float, periodic: bool = False) -> float:
-    """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns."""
-    c, p = LU_FILL
+def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20) -> float:
+    """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns:
+    c n^p (LU_FILL[npe], an upper envelope of the measured fills; npe 8 also for the p-MG
+    Hex8 coarse operator), x LU_FILL_PERIODIC on a periodic box."""
+    c, p = LU_FILL[20 if npe == 20 else 8]
     return c * float(n_dof) ** p * (LU_FILL_PERIODIC if periodic else 1.0)
 
 
 def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
                     corner_nodes: int | None = None, periodic: bool = False,
                     coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW) -> dict:
-    """Peak memory in bytes, from the counts of the mesh (before building anything).
+    """Peak memory in bytes, from the counts of the mesh (before building anything): an upper
+    bound of the peak resident set size of a run, past the onset included.
 
-    Components (n = 3 nodes DOF, nnzb = BSR blocks ~ 51 per node for Hex20 (measured: 419920
-    blocks for 8260 nodes), 27 for Hex8):
+    Counts (measured and derived in validation/report/fe/fe_memory.md, validation/fe_memory.py):
+    n = 3 nodes DOF; nnzb = BSR blocks ~ 51 per node for Hex20 (measured 51.8 on 10.4k nodes),
+    27 for Hex8; K = 72 nnzb, the bytes of the tangent's values.  Parts:
 
-    - base: BASE_BYTES (the Python process with its libraries and compiled kernels);
-    - tangent: 72 B values + 4 B index per block; mass (stabilised): the same again; the int32
-      scatter map 4 npe^2 B per element; mesh, fields, snapshots ~ 0.5 kB per node; a periodic
-      box with a mean strain (``jump``) has one more mesh-level tangent;
-    - direct: the LU factors, LU_BYTES_PER_NNZ x :func:`lu_fill` (n) — it grows like n^2 and
-      dominates above ~10k DOF (24.8k DOF: 1.0 GB of 1.25 GB);
-    - pmg (Hex20 -> Hex8): the prolongation, the coarse Hex8 operator (27 blocks of 72 B per
-      corner node) and either its LU (coarse DOF below PMG_COARSE_DIRECT_BELOW:
-      LU_BYTES_PER_NNZ_COARSE x :func:`lu_fill` (coarse DOF) — the coarse LU fill, which the
-      previous model missed: 0.43 GiB estimated vs 0.89 GB measured at 89k DOF) or an SA
-      hierarchy (1.5 x the coarse operator), plus ~40 Krylov/smoother vectors of n;
-    - amg: the SA hierarchy ~1.5 x the tangent + the CSR copy + the vectors.
+    - base: BASE_BYTES (the Python process, its libraries, the compiled kernels, matplotlib);
+    - tangent: K + 4 B index per block; mass (stabilised): K; scatter: the int32 map 4 npe^2 B
+      per element; mesh_fields: FIELD_BYTES_PER_NODE; jump (periodic box with a mean strain): one
+      more mesh-level tangent;
+    - direct: solver = LU factors during a refactorisation, (LU_BYTES_PER_NNZ +
+      LU_KEPT_BYTES_PER_NNZ) x :func:`lu_fill` (n) (the factor being built and the previous one:
+      every Newton iteration refactorises) + the vectors;
+    - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
+      shifted = 2 K (M_f on the pattern of A and the values of A + sigma M_f); transient = the
+      largest temporary, max(Galerkin product (pmg: fine CSR copy + A P, 150 B/blk), dirichlet
+      mask (216 B/blk) - shifted, _metric_data (272 B/blk) - shifted) (the last two happen
+      before the shifted arrays exist); solver = the hierarchies, counted twice (a rebuild
+      builds the new one while the old one is alive) + the vectors:
+        pmg: P, R and Chebyshev data (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
+        Kc (27 blocks of 76 B per corner node) and 2 x either its LU ((LU_BYTES_PER_NNZ_COARSE
+        + LU_KEPT_BYTES_PER_NNZ_COARSE) / 2 x :func:`lu_fill` (coarse DOF, Hex8) each: coarse
+        DOF below ``coarse_direct_below``) or its SA hierarchy (AMG_HIERARCHY x Kc, + Kc for
+        the pyamg set-up temporaries);
+        amg: 2 x the SA hierarchy of the fine operator (AMG_HIERARCHY x K) + the rigid-body
+        modes (6 n float64), transient max(dirichlet mask - shifted, the pyamg set-up ~ K).
+    "petsc" (its solver part is replaced by :func:`.distributed.petsc_solver_bytes`): the SA
+    hierarchy once, 1.5 K + the CSR copy + the vectors (no shifted path: CG + GAMG).
 
-    The fit is for roller boxes; periodic boxes multiply the LU fill by LU_FILL_PERIODIC.  Within
-    a factor 1.5 of the measured peak RSS on the cases of validation/report/fe/fe_memory.md
-    (0.94 - 1.12 there; tested by a slow test).
+    Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, and for pmg / amg also
+    shifted and transient; total = their sum.  Checked against peak RSS in
+    validation/report/fe/fe_memory.md (estimate / measured peak 1.0 - 1.3 on the measured runs)
+    and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
     """
     bpr = 51 if npe == 20 else 27
     nnzb = nodes * bpr
     n = 3 * nodes
     K = 72 * nnzb
     parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": K if stabilized else 0,
-             "scatter": 4 * npe * npe * elements, "mesh_fields": 512 * nodes}
+             "scatter": 4 * npe * npe * elements, "mesh_fields": FIELD_BYTES_PER_NODE * nodes}
     if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
         parts["jump"] = K + 4 * nnzb + 4 * npe * npe * elements
-    vectors = 40 * n * 8
+    vectors = VECTOR_BYTES_PER_DOF * n
+    shifted = SHIFTED_BYTES_PER_BLOCK * nnzb
+    before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb - shifted
     if solver == "direct":
-        parts["solver"] = LU_BYTES_PER_NNZ * lu_fill(n, periodic) + vectors
+        parts["solver"] = (LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ) * lu_fill(n, periodic, npe) + vectors
     elif solver == "pmg":
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
-        coarse = LU_BYTES_PER_NNZ_COARSE * lu_fill(nc, periodic) if nc < coarse_direct_below else 1.5 * Kc
-        parts["solver"] = 12 * 2 * 8 * nodes + Kc + coarse + vectors
-    else:
+        if nc < coarse_direct_below:
+            coarse = (LU_BYTES_PER_NNZ_COARSE + LU_KEPT_BYTES_PER_NNZ_COARSE) * lu_fill(nc, periodic, 8)
+        else:
+            coarse = (2 * AMG_HIERARCHY + 1) * Kc
+        parts["shifted"] = shifted
+        parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb, before_shift)
+        parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + coarse + vectors
+    elif solver == "amg":
+        parts["shifted"] = shifted
+        parts["transient"] = max(K, before_shift)
+        parts["solver"] = 2 * AMG_HIERARCHY * K + 6 * n * 8 + vectors
+    else:  # "petsc": replaced by distributed.petsc_solver_bytes (the earlier single-hierarchy count)
         parts["solver"] = 1.5 * K + 108 * nnzb + vectors
     parts = {k: int(v) for k, v in parts.items()}
     parts["total"] = int(sum(parts.values()))
