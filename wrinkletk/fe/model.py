@@ -99,26 +99,41 @@ LU_KEPT_BYTES_PER_NNZ = 17.0  # the previous factor, alive while the next Newton
 LU_BYTES_PER_NNZ_COARSE = 15.0  # the same for the Hex8 coarse operator of pmg (14.9 at 20k coarse DOF)
 LU_KEPT_BYTES_PER_NNZ_COARSE = 10.0  # the previous coarse factor during a rebuild (2/3 as for the fine LU)
 LU_FILL = {20: (0.102, 2.0), 8: (1.2, 1.7)}  # nnz(L + U) = c n^p, n = DOF, COLAMD on a box mesh on rollers,
-#   upper envelope of the measured fills (validation/report/fe/fe_memory.md): Hex20 tangents 1.14e6 at 3.7k DOF
-#   ... 16.0e6 at 12.6k (0.95 - 1.0 of the law), 39.8e6 at 24.8k, 120.8e6 at 42.4k (tall boxes: 0.64 - 0.66);
-#   Hex8 (F-bar tangents, p-MG coarse operators) 5.3e6 - 5.5e6 at 8.2k, 10.7e6 at 12.9k, 23.1e6 at 20.4k
-#   (0.90 - 1.0): the fill depends on the box shape (a tall column fills less than a cube), the law is the
-#   envelope over the shapes measured
+#   upper envelope of the measured fills over the box shapes (validation/report/fe/fe_memory.md): Hex20
+#   tangents 1.14e6 at 3.7k DOF ... 16.0e6 at 12.6k (0.82 - 1.0 of the law), 39.8e6 at 24.8k, 120.8e6 at
+#   42.4k (tall boxes: 0.64 - 0.66); Hex8 (F-bar tangents, p-MG coarse operators) 5.3e6 - 5.5e6 at 8.2k,
+#   10.7e6 at 12.9k, 23.1e6 at 20.4k (0.90 - 1.0)
+LU_FILL_SLICE = {20: (0.52, 1.137), 8: (0.56, 1.137)}  # with the box shape: nnz(L + U) = c n F^a, F = n /
+#   max(nx, ny, nz) the DOF of a slice across the longest axis (the front of the elimination): the same
+#   measurements within 1.00 - 1.06 (Hex20) and 1.00 - 1.35 (Hex8: the envelope is tighter there)
 LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
 #                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the old roller law)
 
 
-def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20) -> float:
-    """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns:
-    c n^p (LU_FILL[npe], an upper envelope of the measured fills; npe 8 also for the p-MG
-    Hex8 coarse operator), x LU_FILL_PERIODIC on a periodic box."""
-    c, p = LU_FILL[20 if npe == 20 else 8]
-    return c * float(n_dof) ** p * (LU_FILL_PERIODIC if periodic else 1.0)
+def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | None = None) -> float:
+    """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns
+    (npe 8 also for the p-MG Hex8 coarse operator), x LU_FILL_PERIODIC on a periodic box.
+
+    c n^p (LU_FILL[npe]): the upper envelope over the measured box shapes.  With ``shape`` =
+    (nx, ny, nz) elements, the smaller of that and c n F^a (LU_FILL_SLICE[npe]), F = n /
+    max(nx, ny, nz) the DOF of a slice across the longest axis: an elimination that sweeps a
+    grid along one axis with a front of one slice fills ~ n F (band/envelope orderings of grid
+    problems, George & Liu, *Computer Solution of Large Sparse Positive Definite Systems*, 1981);
+    a = 1.137 is fitted to the measured fills (validation/report/fe/fe_memory.md).  Both laws bound
+    every measured fill, so does the smaller one."""
+    k = 20 if npe == 20 else 8
+    c, p = LU_FILL[k]
+    n = float(n_dof)
+    fill = c * n ** p
+    if shape is not None:
+        c, a = LU_FILL_SLICE[k]
+        fill = min(fill, c * n * (n / max(1, *shape)) ** a)
+    return fill * (LU_FILL_PERIODIC if periodic else 1.0)
 
 
 def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
                     corner_nodes: int | None = None, periodic: bool = False,
-                    coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW) -> dict:
+                    coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW, shape: tuple | None = None) -> dict:
     """Peak memory in bytes, from the counts of the mesh (before building anything): an upper
     bound of the peak resident set size of a run, past the onset included.
 
@@ -132,7 +147,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       more mesh-level tangent;
     - direct: solver = LU factors during a refactorisation, (LU_BYTES_PER_NNZ +
       LU_KEPT_BYTES_PER_NNZ) x :func:`lu_fill` (n) (the factor being built and the previous one:
-      every Newton iteration refactorises) + the vectors;
+      every Newton iteration refactorises) + the vectors; ``shape`` = (nx, ny, nz) elements selects
+      the shape-aware fill law of :func:`lu_fill` (tighter), else the envelope over shapes;
     - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
       shifted = 2 K (M_f on the pattern of A and the values of A + sigma M_f); transient = the
       largest temporary, max(Galerkin product (pmg: fine CSR copy + A P, 150 B/blk), dirichlet
@@ -166,12 +182,12 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     shifted = SHIFTED_BYTES_PER_BLOCK * nnzb
     before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb - shifted
     if solver == "direct":
-        parts["solver"] = (LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ) * lu_fill(n, periodic, npe) + vectors
+        parts["solver"] = (LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ) * lu_fill(n, periodic, npe, shape) + vectors
     elif solver == "pmg":
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
         if nc < coarse_direct_below:
-            coarse = (LU_BYTES_PER_NNZ_COARSE + LU_KEPT_BYTES_PER_NNZ_COARSE) * lu_fill(nc, periodic, 8)
+            coarse = (LU_BYTES_PER_NNZ_COARSE + LU_KEPT_BYTES_PER_NNZ_COARSE) * lu_fill(nc, periodic, 8, shape)
         else:
             coarse = (2 * AMG_HIERARCHY + 1) * Kc
         parts["shifted"] = shifted

@@ -1,0 +1,141 @@
+"""The pre-run memory estimate (wrinkletk.fe.model.memory_estimate) counts the arrays a run holds.
+
+Not an RSS test (RSS depends on the allocator and the machine; the measured peaks are in
+validation/report/fe/fe_memory.md): a solver is built on a small Fig. 4-like box (mu_ratio 5,
+noise 0.01 h, rollers, validation/fe_memory.py's ``onset_scene``), the static tangent at the
+flat state at 1.1 eps_c (indefinite) is solved with M* as the shift metric, as fe.newton does,
+so the iterative solvers go through the shifted path (CG -> negative curvature -> hierarchy of
+A + sigma M* -> MINRES).  Then the .nbytes of every distinct array the solver holds
+(validation/fe_memory.py ``held_bytes``) is compared with the estimate's part that counts it.
+"""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wrinkletk.errors import SolverError
+from wrinkletk.fe import model as fm
+from wrinkletk.fe.bcs import apply_dirichlet, fixed_mask
+
+_spec = importlib.util.spec_from_file_location(
+    "fe_memory", Path(__file__).resolve().parents[1] / "validation" / "fe_memory.py")
+fe_memory = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fe_memory)
+
+
+def indefinite_solve(kind: str, L: float, epw: float = 6.0, coarse_direct_below=None):
+    """(model, estimate, mass values) after one set-up + solve of the tangent at 1.1 eps_c."""
+    model = fm.FEModel(fe_memory.onset_scene(kind, L, epw), progress=lambda s: None)
+    model.build()
+    asm, s = model.asm, model.solver
+    if coarse_direct_below is not None:
+        s.pmg.coarse_direct_below = coarse_direct_below
+    lp = model.load(1.1 * model.onset.eps_c)
+    asm.set_layers(**lp.layer)
+    asm.assemble(np.asarray(lp.u_hom), tangent=True)
+    apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed_mask(asm.n_dof, model.fixed))
+    M = asm.mass_data()
+    if hasattr(s, "shift_metric"):
+        s.shift_metric = asm.bsr(M)
+        s.maxiter = s.shift_maxiter = 150  # the arrays are built by the first MINRES; its convergence is not the point
+    b = np.random.default_rng(0).standard_normal(asm.n_dof)
+    b[model.fixed] = 0.0
+    s.setup(asm.matrix())
+    try:
+        s.solve(b)
+    except SolverError:
+        pass
+    sz = model.size
+    est = fm.memory_estimate(sz["nodes"], sz["elements"], sz["npe"], model.solver_kind, True,
+                             corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
+                             coarse_direct_below=(coarse_direct_below if coarse_direct_below is not None
+                                                  else fm.PMG_COARSE_DIRECT_BELOW))
+    return model, est, M
+
+
+def check_common(model, est, M):
+    asm = model.asm
+    sz = model.size
+    bpr = 51 if sz["npe"] == 20 else 27
+    assert asm.indices.size <= bpr * sz["nodes"]  # the estimate's block count is an upper bound
+    pattern, _ = fe_memory.held_bytes((asm.data, asm.indices, asm.indptr))
+    assert pattern <= est["tangent"]
+    assert asm.scat.nbytes <= est["scatter"]
+    assert M.nbytes <= est["mass"]
+    mesh, _ = fe_memory.held_bytes((asm, model.mesh, model.fixed), skip=(asm.data, asm.indices, asm.indptr, asm.scat))
+    assert mesh <= est["mesh_fields"]
+
+
+@pytest.mark.parametrize("coarse", ["lu", "sa"])
+def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
+    model, est, M = indefinite_solve("pmg", 10.0, coarse_direct_below=(10**9 if coarse == "lu" else 0))
+    s, asm = model.solver, model.asm
+    assert s.sigma > 0 and s.info["negative_curvature"]  # the shifted path was taken
+    check_common(model, est, M)
+    K = asm.data.nbytes
+    shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op.data), skip=(asm, M))
+    assert shifted >= 2 * K  # M_f and A + sigma M_f: two more tangent-sized arrays ...
+    assert shifted <= est["shifted"]  # ... counted by the estimate
+    p = s.pmg
+    Kc = p.Ac.data.nbytes
+    assert p.Ac.indices.size <= 27 * p.Ac.shape[0] // 3
+    fine, _ = fe_memory.held_bytes((p.P, p.R, p.smoother), skip=(p.A,))
+    assert fine <= fm.PMG_FINE_BYTES_PER_NODE * model.size["nodes"]
+    held, extra = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op))
+    if coarse == "sa":
+        assert p.ml is not None
+        ml, _ = fe_memory.held_bytes(p.ml, skip=(p.Ac,))
+        assert ml <= fm.AMG_HIERARCHY * Kc
+        assert 2 * held <= est["solver"]  # held once, counted twice (the rebuild holds the old hierarchy)
+    else:
+        assert p.ml is None and extra["superlu_nnz"] > 0
+        nc = p.Ac.shape[0]
+        assert extra["superlu_nnz"] <= fm.lu_fill(nc, npe=8)
+        lu = fm.LU_BYTES_PER_NNZ_COARSE * extra["superlu_nnz"]
+        assert 2 * (held + lu) <= est["solver"]
+    # the Galerkin temporaries (fine CSR copy + A P) are inside the transient part
+    Acsr = asm.matrix().tocsr()
+    AP = Acsr @ p.P
+    tmp = sum(x.nbytes for x in (Acsr.data, Acsr.indices, AP.data, AP.indices))
+    assert tmp <= est["transient"]
+
+
+def test_amg_estimate_counts_the_shifted_path_and_the_hierarchy():
+    model, est, M = indefinite_solve("amg8", 16.0)
+    s, asm = model.solver, model.asm
+    assert s.sigma > 0 and s.info["negative_curvature"]
+    check_common(model, est, M)
+    K = asm.data.nbytes
+    shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op.data), skip=(asm, M))
+    assert 2 * K <= shifted <= est["shifted"]
+    ml, _ = fe_memory.held_bytes(s.ml, skip=(s.P_op, s.A, asm))
+    assert ml <= fm.AMG_HIERARCHY * K
+    held, _ = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op))
+    assert 2 * held <= est["solver"]
+
+
+@pytest.mark.parametrize("kind,L", [("direct", 6.0), ("direct8", 12.0)])
+def test_direct_estimate_counts_the_lu_factors(kind, L):
+    """nnz(L + U) of the tangent within the fill law (its envelope), both factors of a
+    refactorisation counted."""
+    model, est, M = indefinite_solve(kind, L)
+    check_common(model, est, M)
+    nnz = model.solver.info["nnz_LU"]
+    n = model.asm.n_dof
+    assert nnz <= fm.lu_fill(n, npe=model.size["npe"])
+    assert nnz >= 0.5 * fm.lu_fill(n, npe=model.size["npe"])  # an envelope, not a blind over-count
+    assert (fm.LU_BYTES_PER_NNZ + fm.LU_KEPT_BYTES_PER_NNZ) * nnz <= est["solver"]
+
+
+def test_estimate_keys_and_total():
+    e = fm.memory_estimate(10_000, 2_000, 20, "pmg", True, corner_nodes=2_600)
+    assert {"base", "tangent", "mass", "scatter", "mesh_fields", "solver", "shifted", "transient"} <= set(e)
+    assert e["total"] == sum(v for k, v in e.items() if k != "total")
+    # petsc keeps the earlier shape (distributed.distributed_memory_estimate splits these parts)
+    p = fm.memory_estimate(10_000, 2_000, 20, "petsc", True)
+    assert set(p) == {"base", "tangent", "mass", "scatter", "mesh_fields", "solver", "total"}
+    # the SA branch of pmg above coarse_direct_below, the LU below it
+    sa = fm.memory_estimate(10_000, 2_000, 20, "pmg", True, corner_nodes=2_600, coarse_direct_below=0)
+    assert sa["solver"] != e["solver"]
