@@ -47,11 +47,7 @@ def indefinite_solve(kind: str, L: float, epw: float = 6.0, coarse_direct_below=
         s.solve(b)
     except SolverError:
         pass
-    sz = model.size
-    est = fm.memory_estimate(sz["nodes"], sz["elements"], sz["npe"], model.solver_kind, True,
-                             corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
-                             coarse_direct_below=(coarse_direct_below if coarse_direct_below is not None
-                                                  else fm.PMG_COARSE_DIRECT_BELOW))
+    est = fe_memory.estimate_for(model, "sa" if coarse_direct_below == 0 else "auto")  # with the box shape
     return model, est, M
 
 
@@ -92,7 +88,8 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
     else:
         assert p.ml is None and extra["superlu_nnz"] > 0
         nc = p.Ac.shape[0]
-        assert extra["superlu_nnz"] <= fm.lu_fill(nc, npe=8)
+        sz = model.size
+        assert extra["superlu_nnz"] <= fm.lu_fill(nc, npe=8, shape=(sz["nx"], sz["ny"], sz["nz"]))
         lu = fm.LU_BYTES_PER_NNZ_COARSE * extra["superlu_nnz"]
         assert 2 * (held + lu) <= est["solver"]
     # the Galerkin temporaries (fine CSR copy + A P) are inside the transient part
@@ -123,9 +120,10 @@ def test_direct_estimate_counts_the_lu_factors(kind, L):
     model, est, M = indefinite_solve(kind, L)
     check_common(model, est, M)
     nnz = model.solver.info["nnz_LU"]
-    n = model.asm.n_dof
-    assert nnz <= fm.lu_fill(n, npe=model.size["npe"])
-    assert nnz >= 0.5 * fm.lu_fill(n, npe=model.size["npe"])  # an envelope, not a blind over-count
+    n, sz = model.asm.n_dof, model.size
+    for shape in (None, (sz["nx"], sz["ny"], sz["nz"])):  # the envelope and the shape-aware law
+        fill = fm.lu_fill(n, npe=sz["npe"], shape=shape)
+        assert 0.6 * fill <= nnz <= fill  # an upper bound, not a blind over-count
     assert (fm.LU_BYTES_PER_NNZ + fm.LU_KEPT_BYTES_PER_NNZ) * nnz <= est["solver"]
 
 

@@ -17,7 +17,9 @@ Numba cache is loaded):
   and the hierarchy rebuilt while it does not converge (SolverError after the budget is expected
   and caught: the arrays are what is measured); the second set-up reuses/rebuilds with the first
   hierarchy alive.  ``coarse = sa`` forces the SA coarse level of pmg (default: the model's rule,
-  sparse LU below PMG_COARSE_DIRECT_BELOW coarse DOF).
+  sparse LU below PMG_COARSE_DIRECT_BELOW coarse DOF).  Krylov budget 400 iterations per solve
+  (``--maxiter``): enough to take the shifted path (and, in the second solve, a hierarchy rebuild
+  next to the old one); the default 2000 only repeats the same arrays for minutes.
 
 Recorded: VmRSS after each stage and the peak of each stage (VmHWM reset through
 /proc/self/clear_refs before the stage), the overall peak, and a census of the arrays the built
@@ -205,13 +207,13 @@ def run_case(kind: str, L: float) -> dict:
     return out
 
 
-def run_onset_case(kind: str, L: float, epw: float, coarse: str = "auto") -> dict:
+def run_onset_case(kind: str, L: float, epw: float, coarse: str = "auto", maxiter: int = 400) -> dict:
     """Past-onset case (module docstring): stage RSS / stage peaks, solver census, estimate parts."""
     import numpy as np
 
     from wrinkletk.errors import SolverError
     from wrinkletk.fe.bcs import apply_dirichlet, fixed_mask
-    from wrinkletk.fe.model import FEModel, memory_estimate
+    from wrinkletk.fe.model import FEModel
 
     sc = onset_scene(kind, L, epw)
     warm_up(sc.fe.element)
@@ -237,6 +239,8 @@ def run_onset_case(kind: str, L: float, epw: float, coarse: str = "auto") -> dic
     s = model.solver
     if coarse == "sa" and hasattr(s, "pmg"):
         s.pmg.coarse_direct_below = 0
+    if hasattr(s, "shift_maxiter"):  # a Krylov budget per solve: the arrays are built within it
+        s.maxiter, s.shift_maxiter = maxiter, min(s.shift_maxiter, maxiter)
     asm = model.asm
     eps = 1.1 * model.onset.eps_c
     lp = model.load(eps)
@@ -270,25 +274,32 @@ def run_onset_case(kind: str, L: float, epw: float, coarse: str = "auto") -> dic
     out["superlu_nnz"] = extra["superlu_nnz"]
     out["asm_held"], _ = held_bytes(asm)
     out["mass_bytes"] = int(M.nbytes)
-    sz = model.size
-    est = memory_estimate(sz["nodes"], sz["elements"], sz["npe"], model.solver_kind, True,
-                          corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
-                          **({"coarse_direct_below": 0} if coarse == "sa" else {}))
+    est = estimate_for(model, coarse)
     out.update(dof=int(asm.n_dof), nodes=int(sz["nodes"]), elements=int(sz["elements"]),
                nnzb=int(asm.indices.size), solver=model.solver_kind, estimate=int(est["total"]),
                estimate_parts={k: int(v) for k, v in est.items()})
     return out
 
 
-def onset_estimate(d: dict) -> dict:
+def estimate_for(model, coarse: str = "auto", shape: bool = True) -> dict:
+    """memory_estimate of a model's mesh (with its box shape for the LU fill unless ``shape`` is
+    false; ``coarse = "sa"``: the SA coarse branch of pmg)."""
+    from wrinkletk.fe.model import memory_estimate
+
+    sz = model.size
+    return memory_estimate(sz["nodes"], sz["elements"], sz["npe"], model.solver_kind, model.scene.fe.stabilize > 0,
+                           corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
+                           periodic=model.scene.fe.boundary == "periodic",
+                           shape=(sz["nx"], sz["ny"], sz["nz"]) if shape else None,
+                           **({"coarse_direct_below": 0} if coarse == "sa" else {}))
+
+
+def onset_estimate(d: dict, shape: bool = True) -> dict:
     """The current estimate of an onset case row (for --from-csv)."""
-    from wrinkletk.fe.model import FEModel, memory_estimate
+    from wrinkletk.fe.model import FEModel
 
     model = FEModel(onset_scene(d["kind"], float(d["L"]), float(d["epw"])), progress=lambda s: None)
-    sz = model.size
-    return memory_estimate(sz["nodes"], sz["elements"], sz["npe"], model.solver_kind, True,
-                           corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
-                           **({"coarse_direct_below": 0} if d.get("coarse_rule") == "sa" else {}))
+    return estimate_for(model, d.get("coarse_rule", "auto"), shape)
 
 
 def _read_csv(path) -> list[dict]:
@@ -320,12 +331,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(HERE / "report" / "fe"))
     ap.add_argument("--case", help=argparse.SUPPRESS)
     ap.add_argument("--from-csv", help="rebuild the table (with the current estimate) from an earlier CSV")
+    ap.add_argument("--maxiter", type=int, default=400, help="Krylov budget per solve of the onset cases")
     a = ap.parse_args(argv)
     if a.case:
         if a.case.startswith("onset:"):
             parts = a.case.split(":")
             print(json.dumps(run_onset_case(parts[1], float(parts[2]), float(parts[3]),
-                                            parts[4] if len(parts) > 4 else "auto")))
+                                            parts[4] if len(parts) > 4 else "auto", a.maxiter)))
         else:
             kind, L = a.case.split(":")
             print(json.dumps(run_case(kind, float(L))))
@@ -336,7 +348,8 @@ def main(argv=None) -> int:
             (onset_rows if str(r.get("case", "")).startswith("onset:") else rows).append(r)
     else:
         for c in a.cases.split(","):
-            r = subprocess.run([sys.executable, __file__, "--case", c], capture_output=True, text=True)
+            r = subprocess.run([sys.executable, __file__, "--case", c, "--maxiter", str(a.maxiter)],
+                               capture_output=True, text=True)
             if r.returncode != 0:
                 print(f"case {c} failed:\n{r.stderr[-2000:]}", file=sys.stderr)
                 continue
@@ -352,10 +365,13 @@ def main(argv=None) -> int:
     from wrinkletk.fe.model import FEModel
 
     for d in rows:  # the estimate of the current model (a measured row may predate a change of the model)
-        d["estimate"] = FEModel(scene_for(d["kind"], d["L"]), progress=lambda s: None).memory["total"]
+        m = FEModel(scene_for(d["kind"], d["L"]), progress=lambda s: None)
+        d["estimate"] = m.memory["total"]
+        d["estimate_shape"] = estimate_for(m)["total"]
     for d in onset_rows:
         ep = onset_estimate(d)
-        d["estimate"] = ep["total"]
+        d["estimate"] = onset_estimate(d, shape=False)["total"]
+        d["estimate_shape"] = ep["total"]
         d.update({f"est_{k}": v for k, v in ep.items()})
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -364,17 +380,19 @@ def main(argv=None) -> int:
     if rows:
         _write_csv(out / "fe_memory.csv", rows)
         lines += ["| case | DOF | coarse DOF | LU nnz | base | build | assembled | set-up | peak | estimate | "
-                  "estimate/peak |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "estimate/peak | with shape | /peak |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for d in rows:
             lines.append(f"| {d['kind']}:{d['L']:g} | {d['dof']} | {d.get('coarse_dof', '-')} | "
                          f"{d['lu_nnz'] / 1e6:.1f}M | {d['rss_base'] / MB:.0f} | {d['rss_build'] / MB:.0f} | "
                          f"{d['rss_assembled'] / MB:.0f} | {d['rss_setup'] / MB:.0f} | {d['peak'] / MB:.0f} | "
-                         f"{d['estimate'] / MB:.0f} | {d['estimate'] / d['peak']:.2f} |")
+                         f"{d['estimate'] / MB:.0f} | {d['estimate'] / d['peak']:.2f} | "
+                         f"{d['estimate_shape'] / MB:.0f} | {d['estimate_shape'] / d['peak']:.2f} |")
         lines.append("")
     if onset_rows:
         _write_csv(out / "fe_memory_onset.csv", onset_rows)
         lines += ["| case | DOF | base | build | assemble+mass | set-up 1 | solve 1 | set-up 2 | solve 2 | peak | "
-                  "solver held (est.) | estimate | estimate/peak |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "solver held (est.) | estimate | estimate/peak | with shape | /peak |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for d in onset_rows:
             def pk(s):
                 return f"{d[s + '_peak'] / MB:.0f}"
@@ -382,8 +400,9 @@ def main(argv=None) -> int:
             lines.append(f"| {d['case']} | {d['dof']} | {d['rss_base'] / MB:.0f} | {pk('build')} | "
                          f"{max(d['assemble_peak'], d['mass_peak']) / MB:.0f} | {pk('setup1')} | {pk('solve1')} | "
                          f"{pk('setup2')} | {pk('solve2')} | {d['peak'] / MB:.0f} | "
-                         f"{d['solver_held'] / MB:.0f} ({est_solver / MB:.0f}) | {d['estimate'] / MB:.0f} | "
-                         f"{d['estimate'] / d['peak']:.2f} |")
+                         f"{d.get('solver_held', 0) / MB:.0f} ({est_solver / MB:.0f}) | {d['estimate'] / MB:.0f} | "
+                         f"{d['estimate'] / d['peak']:.2f} | {d['estimate_shape'] / MB:.0f} | "
+                         f"{d['estimate_shape'] / d['peak']:.2f} |")
     print("\n".join(lines))
     (out / "fe_memory_table.md").write_text("\n".join(lines) + "\n")
     return 0

@@ -98,14 +98,15 @@ LU_KEPT_BYTES_PER_NNZ = 17.0  # the previous factor, alive while the next Newton
 #                               (measured 15.5 - 16.6: the peak of the 2nd set-up is 41 - 43 B per nonzero)
 LU_BYTES_PER_NNZ_COARSE = 15.0  # the same for the Hex8 coarse operator of pmg (14.9 at 20k coarse DOF)
 LU_KEPT_BYTES_PER_NNZ_COARSE = 10.0  # the previous coarse factor during a rebuild (2/3 as for the fine LU)
-LU_FILL = {20: (0.102, 2.0), 8: (1.2, 1.7)}  # nnz(L + U) = c n^p, n = DOF, COLAMD on a box mesh on rollers,
-#   upper envelope of the measured fills over the box shapes (validation/report/fe/fe_memory.md): Hex20
-#   tangents 1.14e6 at 3.7k DOF ... 16.0e6 at 12.6k (0.82 - 1.0 of the law), 39.8e6 at 24.8k, 120.8e6 at
-#   42.4k (tall boxes: 0.64 - 0.66); Hex8 (F-bar tangents, p-MG coarse operators) 5.3e6 - 5.5e6 at 8.2k,
-#   10.7e6 at 12.9k, 23.1e6 at 20.4k (0.90 - 1.0)
-LU_FILL_SLICE = {20: (0.52, 1.137), 8: (0.56, 1.137)}  # with the box shape: nnz(L + U) = c n F^a, F = n /
-#   max(nx, ny, nz) the DOF of a slice across the longest axis (the front of the elimination): the same
-#   measurements within 1.00 - 1.06 (Hex20) and 1.00 - 1.35 (Hex8: the envelope is tighter there)
+LU_FILL = {20: (0.102, 2.0), 8: (1.9, 5.0 / 3.0)}  # nnz(L + U) = c n^p, n = DOF, COLAMD on a box mesh on
+#   rollers, the upper envelope of the measured fills over the box shapes (validation/report/fe/fe_memory.md):
+#   Hex20 tangents 1.14e6 at 3.7k DOF ... 16.0e6 at 12.6k (0.81 - 0.99 of the law), 39.8e6 at 24.8k, 120.8e6
+#   at 42.4k (tall boxes: 0.64 - 0.66); Hex8 (F-bar tangents, p-MG coarse operators; ~ n^(5/3) = n x the
+#   slice n^(2/3) of a cube) 0.71e6 at 2.7k, 1.42e6 at 3.4k (0.97), 5.3e6 - 5.5e6 at 8.2k, 10.7e6 at 12.9k,
+#   23.1e6 at 20.4k (0.72 - 0.86)
+LU_FILL_SLICE = {20: (0.52, 1.137)}  # Hex20 with the box shape: nnz(L + U) = c n F^a, F = n / max(nx, ny, nz)
+#   the DOF of a slice across the longest axis (the front of the elimination): the same measurements within
+#   1.00 - 1.06.  Not for Hex8: small tall boxes (7 x 7 x 13, 8 x 8 x 13) fill 1.3 - 1.6 x n F there, cubes 1.0
 LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
 #                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the old roller law)
 
@@ -114,8 +115,8 @@ def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | 
     """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns
     (npe 8 also for the p-MG Hex8 coarse operator), x LU_FILL_PERIODIC on a periodic box.
 
-    c n^p (LU_FILL[npe]): the upper envelope over the measured box shapes.  With ``shape`` =
-    (nx, ny, nz) elements, the smaller of that and c n F^a (LU_FILL_SLICE[npe]), F = n /
+    c n^p (LU_FILL[npe]): the upper envelope over the measured box shapes.  Hex20 with ``shape`` =
+    (nx, ny, nz) elements: the smaller of that and c n F^a (LU_FILL_SLICE[20]), F = n /
     max(nx, ny, nz) the DOF of a slice across the longest axis: an elimination that sweeps a
     grid along one axis with a front of one slice fills ~ n F (band/envelope orderings of grid
     problems, George & Liu, *Computer Solution of Large Sparse Positive Definite Systems*, 1981);
@@ -125,7 +126,7 @@ def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | 
     c, p = LU_FILL[k]
     n = float(n_dof)
     fill = c * n ** p
-    if shape is not None:
+    if shape is not None and k in LU_FILL_SLICE:
         c, a = LU_FILL_SLICE[k]
         fill = min(fill, c * n * (n / max(1, *shape)) ** a)
     return fill * (LU_FILL_PERIODIC if periodic else 1.0)
