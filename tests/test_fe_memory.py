@@ -83,7 +83,9 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
     if coarse == "sa":
         assert p.ml is not None
         ml, _ = fe_memory.held_bytes(p.ml, skip=(p.Ac,))
-        assert ml <= fm.AMG_HIERARCHY * Kc
+        n_cs = min(6 * fm.PYAMG_MAX_COARSE, fm.PYAMG_COARSEST_FRACTION * p.Ac.shape[0])
+        assert p.ml.levels[-1].A.shape[0] <= n_cs  # the coarsest level (dense pseudo-inverse)
+        assert ml <= fm.AMG_HIERARCHY * Kc + 8 * n_cs**2
         assert 2 * held <= est["solver"]  # held once, counted twice (the rebuild holds the old hierarchy)
     else:
         assert p.ml is None and extra["superlu_nnz"] > 0
@@ -108,7 +110,9 @@ def test_amg_estimate_counts_the_shifted_path_and_the_hierarchy():
     shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op.data), skip=(asm, M))
     assert 2 * K <= shifted <= est["shifted"]
     ml, _ = fe_memory.held_bytes(s.ml, skip=(s.P_op, s.A, asm))
-    assert ml <= fm.AMG_HIERARCHY * K
+    n_cs = min(6 * fm.PYAMG_MAX_COARSE, fm.PYAMG_COARSEST_FRACTION * asm.n_dof)
+    assert s.ml.levels[-1].A.shape[0] <= n_cs  # the coarsest level (dense pseudo-inverse)
+    assert ml <= fm.AMG_HIERARCHY * K + 8 * n_cs**2
     held, _ = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op))
     assert 2 * held <= est["solver"]
 

@@ -275,6 +275,7 @@ def run_onset_case(kind: str, L: float, epw: float, coarse: str = "auto", maxite
     out["asm_held"], _ = held_bytes(asm)
     out["mass_bytes"] = int(M.nbytes)
     est = estimate_for(model, coarse)
+    sz = model.size
     out.update(dof=int(asm.n_dof), nodes=int(sz["nodes"]), elements=int(sz["elements"]),
                nnzb=int(asm.indices.size), solver=model.solver_kind, estimate=int(est["total"]),
                estimate_parts={k: int(v) for k, v in est.items()})

@@ -90,8 +90,16 @@ GALERKIN_BYTES_PER_BLOCK = 108 + 42  # pmg build_coarse: the fine CSR copy (108 
 METRIC_TRANSIENT_BYTES_PER_BLOCK = 3 * 72 + 8 + 2 * 24  # _metric_data: copy, two products, rows, masks
 PMG_FINE_BYTES_PER_NODE = 2 * 12 * 3 * 1.75 + 2 * 72  # P and R (1.75 corner entries per node and DOF) +
 #                                                     the Chebyshev block diagonal and its inverse
-AMG_HIERARCHY = 3.0  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data) / values of its finest
-#                      operator (measured 2.8 on a Hex8 tangent, 2.1 on the p-MG Hex8 coarse operator)
+AMG_HIERARCHY = 1.5  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data) / values of its finest
+#                      operator, without the coarsest level's dense solve (measured 1.0 on a Hex8 tangent,
+#                      1.3 on the p-MG Hex8 coarse operator)
+PYAMG_MAX_COARSE = 500  # max_coarse of AMGSolver / PMultigrid: pyamg stops at <= 500 aggregates of 6 rigid-body
+#                         modes, i.e. a coarsest level of up to 3000 DOF, solved by a dense pseudo-inverse
+PYAMG_COARSEST_FRACTION = 0.11  # coarse DOF / fine DOF of one aggregation (6 modes per ~27-node aggregate,
+#                                 more on small boxes (boundary aggregates): measured 0.086 on a 28k-DOF Hex8
+#                                 tangent, 0.092 on an 8.2k-DOF p-MG coarse operator, 0.103 - 0.105 at 2.7k - 4.6k)
+PINV_TRANSIENT = 6.0  # scipy.linalg.pinv of the dense coarsest level: SVD copies and work, in n_cs^2 float64
+#                       (measured 5.5: +260 MB for 2430 DOF; its result, n_cs^2 float64, is kept)
 LU_BYTES_PER_NNZ = 26.0  # SuperLU (scipy splu) of the Hex20 tangent during its factorisation, per nonzero of
 #                          L + U (24.2 - 26.1, incl. the CSC copy and the work space)
 LU_KEPT_BYTES_PER_NNZ = 17.0  # the previous factor, alive while the next Newton iteration refactorises
@@ -159,10 +167,13 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         pmg: P, R and Chebyshev data (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
         Kc (27 blocks of 76 B per corner node) and 2 x either its LU ((LU_BYTES_PER_NNZ_COARSE
         + LU_KEPT_BYTES_PER_NNZ_COARSE) / 2 x :func:`lu_fill` (coarse DOF, Hex8) each: coarse
-        DOF below ``coarse_direct_below``) or its SA hierarchy (AMG_HIERARCHY x Kc, + Kc for
-        the pyamg set-up temporaries);
-        amg: 2 x the SA hierarchy of the fine operator (AMG_HIERARCHY x K) + the rigid-body
-        modes (6 n float64), transient max(dirichlet mask - shifted, the pyamg set-up ~ K).
+        DOF below ``coarse_direct_below``) or its SA hierarchy (AMG_HIERARCHY x Kc + the dense
+        pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs = min(6 PYAMG_MAX_COARSE,
+        PYAMG_COARSEST_FRACTION x coarse DOF); + Kc for the pyamg set-up temporaries; the
+        pseudo-inverse's SVD, PINV_TRANSIENT x 8 n_cs^2 B, is one more candidate of transient);
+        amg: 2 x (the SA hierarchy of the fine operator, AMG_HIERARCHY x K, + the coarsest
+        level's pseudo-inverse, n_cs from n) + the rigid-body modes (6 n float64), transient
+        max(dirichlet mask - shifted, the pyamg set-up ~ K, the SVD of the coarsest level).
     "petsc" (its solver part is replaced by :func:`.distributed.petsc_solver_bytes`): the SA
     hierarchy once, 1.5 K + the CSR copy + the vectors (no shifted path: CG + GAMG).
 
@@ -187,17 +198,21 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     elif solver == "pmg":
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
+        pinv = 0.0
         if nc < coarse_direct_below:
             coarse = (LU_BYTES_PER_NNZ_COARSE + LU_KEPT_BYTES_PER_NNZ_COARSE) * lu_fill(nc, periodic, 8, shape)
         else:
-            coarse = (2 * AMG_HIERARCHY + 1) * Kc
+            n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * nc)
+            coarse = (2 * AMG_HIERARCHY + 1) * Kc + 2 * 8 * n_cs**2
+            pinv = PINV_TRANSIENT * 8 * n_cs**2
         parts["shifted"] = shifted
-        parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb, before_shift)
+        parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb, before_shift, pinv)
         parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + coarse + vectors
     elif solver == "amg":
+        n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * n)
         parts["shifted"] = shifted
-        parts["transient"] = max(K, before_shift)
-        parts["solver"] = 2 * AMG_HIERARCHY * K + 6 * n * 8 + vectors
+        parts["transient"] = max(K, before_shift, PINV_TRANSIENT * 8 * n_cs**2)
+        parts["solver"] = 2 * (AMG_HIERARCHY * K + 8 * n_cs**2) + 6 * n * 8 + vectors
     else:  # "petsc": replaced by distributed.petsc_solver_bytes (the earlier single-hierarchy count)
         parts["solver"] = 1.5 * K + 108 * nnzb + vectors
     parts = {k: int(v) for k, v in parts.items()}
