@@ -141,3 +141,21 @@ def test_estimate_keys_and_total():
     # the SA branch of pmg above coarse_direct_below, the LU below it
     sa = fm.memory_estimate(10_000, 2_000, 20, "pmg", True, corner_nodes=2_600, coarse_direct_below=0)
     assert sa["solver"] != e["solver"]
+
+
+@pytest.mark.slow
+def test_estimate_bounds_the_measured_peak_of_a_past_onset_case():
+    """RSS (so slow and only loosely bounded above): the peak of a fresh process that takes the
+    shifted path twice on the 10 h Fig. 4-like box (validation/fe_memory.py onset:pmg:10:6,
+    stage peaks through /proc/self/clear_refs) is below the estimate, and the estimate is not
+    a blind over-count (measured 1.17)."""
+    import json
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "validation" / "fe_memory.py"
+    r = subprocess.run([sys.executable, str(script), "--case", "onset:pmg:10:6"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    assert d["solver_info"]["sigma"] > 0  # the shifted path was taken
+    assert 1.0 <= d["estimate"] / d["peak"] <= 1.6, d
