@@ -165,9 +165,10 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       before the shifted arrays exist); solver = the hierarchies, counted twice (a rebuild
       builds the new one while the old one is alive) + the vectors:
         pmg: P, R and Chebyshev data (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
-        Kc (27 blocks of 76 B per corner node) and 2 x either its LU ((LU_BYTES_PER_NNZ_COARSE
-        + LU_KEPT_BYTES_PER_NNZ_COARSE) / 2 x :func:`lu_fill` (coarse DOF, Hex8) each: coarse
-        DOF below ``coarse_direct_below``) or its SA hierarchy (AMG_HIERARCHY x Kc + the dense
+        Kc (27 blocks of 76 B per corner node) and either its LU, (LU_BYTES_PER_NNZ_COARSE +
+        LU_KEPT_BYTES_PER_NNZ_COARSE) x :func:`lu_fill` (coarse DOF, Hex8) (the factor being
+        built + the previous one; coarse DOF below ``coarse_direct_below``), or 2 x its SA
+        hierarchy (AMG_HIERARCHY x Kc + the dense
         pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs = min(6 PYAMG_MAX_COARSE,
         PYAMG_COARSEST_FRACTION x coarse DOF); + Kc for the pyamg set-up temporaries; the
         pseudo-inverse's SVD, PINV_TRANSIENT x 8 n_cs^2 B, is one more candidate of transient);
@@ -179,7 +180,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
 
     Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, and for pmg / amg also
     shifted and transient; total = their sum.  Checked against peak RSS in
-    validation/report/fe/fe_memory.md (estimate / measured peak 1.0 - 1.3 on the measured runs)
+    validation/report/fe/fe_memory.md (estimate / measured peak 1.02 - 1.44 on the past-onset
+    cases and runs there; 1.5 - 2.6 on processes that only set up and solve once before the onset)
     and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
     """
     bpr = 51 if npe == 20 else 27
