@@ -133,7 +133,9 @@ def test_direct_estimate_counts_the_lu_factors(kind, L):
 
 def test_estimate_keys_and_total():
     e = fm.memory_estimate(10_000, 2_000, 20, "pmg", True, corner_nodes=2_600)
-    assert {"base", "tangent", "mass", "scatter", "mesh_fields", "solver", "shifted", "transient"} <= set(e)
+    assert {"base", "tangent", "mass", "scatter", "mesh_fields", "solver", "shifted", "transient", "heap"} <= set(e)
+    assert e["heap"] == pytest.approx(fm.HEAP_FACTOR * sum(v for k, v in e.items() if k not in ("base", "heap",
+                                                                                            "total")), abs=10)
     assert e["total"] == sum(v for k, v in e.items() if k != "total")
     # petsc keeps the earlier shape (distributed.distributed_memory_estimate splits these parts)
     p = fm.memory_estimate(10_000, 2_000, 20, "petsc", True)

@@ -75,9 +75,14 @@ def available_memory() -> int:
 # Memory model (bytes), an upper bound of the peak resident set size measured by validation/fe_memory.py
 # (validation/report/fe/fe_memory.md: Hex20/Hex8, mu_ratio 5, L x L x 1.5 wavelengths, rollers, before
 # and past the onset).  B/blk = bytes per 3x3 block of the tangent's BSR pattern.
-BASE_BYTES = 250e6  # interpreter, numpy/scipy/numba/pyamg, the compiled kernels after their first use and
-#                     matplotlib for the snapshot PNGs (measured: 195 MB after the assembly kernels, 211 MB
-#                     after a tiny indefinite p-MG solve, 241 MB after the plot module drew a figure)
+BASE_BYTES = 280e6  # interpreter, numpy/scipy/numba/pyamg, the compiled kernels after their first use,
+#                     analysis and matplotlib for the snapshot PNGs (measured: 195 MB after the assembly
+#                     kernels, 211 MB after a tiny indefinite p-MG solve, 241 MB after the plot module drew a
+#                     figure, 255 MB peak of a whole 1.2k-DOF bench_fe_fig4.py run with its PNG)
+HEAP_FACTOR = 0.15  # a whole run holds more than the arrays counted: freed temporaries stay in the malloc heap
+#                     (fragmentation over thousands of set-ups and solves); measured: the non-base peak of the
+#                     full L = 10 h / 20 h Fig. 4-like runs is 1.14 / 1.10 x that of the two-solve case of
+#                     validation/fe_memory.py on the same mesh
 FIELD_BYTES_PER_NODE = 1024  # mesh, pattern pointers, per-element data, u / Newton / march copies (measured
 #                              0.7 - 1.1 kB per node in the build stage)
 VECTOR_BYTES_PER_DOF = 40 * 8  # ~40 float64 vectors of n: Newton, MINRES / CG, Chebyshev, the line search
@@ -178,8 +183,11 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     "petsc" (its solver part is replaced by :func:`.distributed.petsc_solver_bytes`): the SA
     hierarchy once, 1.5 K + the CSR copy + the vectors (no shifted path: CG + GAMG).
 
-    Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, and for pmg / amg also
-    shifted and transient; total = their sum.  Checked against peak RSS in
+    - heap (direct, pmg, amg): HEAP_FACTOR x the sum of the parts above but base (what the malloc
+      heap keeps of the freed temporaries over a whole run).
+
+    Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, for pmg / amg also shifted
+    and transient, for direct / pmg / amg heap; total = their sum.  Checked against peak RSS in
     validation/report/fe/fe_memory.md (estimate / measured peak 1.02 - 1.44 on the past-onset
     cases and runs there; 1.5 - 2.6 on processes that only set up and solve once before the onset)
     and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
@@ -217,6 +225,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         parts["solver"] = 2 * (AMG_HIERARCHY * K + 8 * n_cs**2) + 6 * n * 8 + vectors
     else:  # "petsc": replaced by distributed.petsc_solver_bytes (the earlier single-hierarchy count)
         parts["solver"] = 1.5 * K + 108 * nnzb + vectors
+    if solver in ("direct", "pmg", "amg"):
+        parts["heap"] = HEAP_FACTOR * sum(v for k, v in parts.items() if k != "base")
     parts = {k: int(v) for k, v in parts.items()}
     parts["total"] = int(sum(parts.values()))
     return parts
