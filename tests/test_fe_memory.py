@@ -92,8 +92,8 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
         nc = p.Ac.shape[0]
         sz = model.size
         assert extra["superlu_nnz"] <= fm.lu_fill(nc, npe=8, shape=(sz["nx"], sz["ny"], sz["nz"]))
-        lu = fm.LU_BYTES_PER_NNZ_COARSE * extra["superlu_nnz"]
-        assert 2 * (held + lu) <= est["solver"]
+        lu = (fm.LU_BYTES_PER_NNZ_COARSE + fm.LU_KEPT_BYTES_PER_NNZ_COARSE) * extra["superlu_nnz"]
+        assert 2 * held + lu <= est["solver"]  # the factor being built + the previous one
     # the Galerkin temporaries (fine CSR copy + A P) are inside the transient part
     Acsr = asm.matrix().tocsr()
     AP = Acsr @ p.P
