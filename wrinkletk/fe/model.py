@@ -287,7 +287,7 @@ class FEModel:
         sz = self.size
         self.memory = memory_estimate(sz["nodes"], sz["elements"], sz["npe"], self.solver_kind, fe.stabilize > 0,
                                       jump=self.jump, corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
-                                      periodic=fe.boundary == "periodic")
+                                      periodic=fe.boundary == "periodic", shape=(sz["nx"], sz["ny"], sz["nz"]))
         self.memory["available"] = available_memory()
         self.warm = None
         if from_reduced is not None:
