@@ -20,7 +20,13 @@ evaluation (10 FFTs, 12 with the cubic term) and fused Numba loops for the updat
 
 Stop: steady state when the relative residual ||G|| / ||A w|| < rtol and the relative energy change
 of the step < rtol; 'flat' when the RMS of w falls below ``flat_tol`` (h) and every resolved mode is
-linearly stable (L > 0) (not with a permanent imperfection); 'max_steps' otherwise.
+linearly stable (L > 0) (not with a permanent imperfection); 't_max' when the pseudo-time reaches
+``t_max``; 'monitor' when ``monitor`` asks to stop; 'max_steps' otherwise.
+
+Observing a run: ``callback(info, E, res)`` after every accepted step (progress); ``monitor(info, wh,
+E, res)`` likewise but with the current field w^ (the stepper never writes into an array it has handed
+out), so a caller can measure the pattern along the run (validation/reduced_stopping.py); a true return
+value stops the run.
 """
 
 from __future__ import annotations
@@ -53,7 +59,7 @@ def rms(grid, wh) -> float:
 def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt: float | None = None,
           dt_max: float | None = None, stab: float = 0.5, grow: float = 1.3, flat_tol: float = 1e-7,
           t_max: float = math.inf, record_every: int = 0, callback=None, accelerate: bool = False,
-          beta_max: float = 0.95) -> tuple[np.ndarray, StepInfo]:
+          beta_max: float = 0.95, monitor=None) -> tuple[np.ndarray, StepInfo]:
     """Relax w^ at the energy's current load to a steady state.  Returns (w^, StepInfo).
 
     ``accelerate``: heavy-ball momentum on top of the semi-implicit step, w^{n+1} = S(w^n) +
@@ -117,6 +123,9 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
             info.history.append((info.steps, info.time, E, res, math.sqrt(max(w2, 0.0))))
         if callback is not None:
             callback(info, E, res)
+        if monitor is not None and monitor(info, wh, E, res):
+            info.reason = "monitor"
+            break
         if res < rtol and abs(dE) <= rtol * max(abs(E), 1e-300):
             info.reason = "steady"
             break
