@@ -47,7 +47,21 @@ SCENES = {  # the paper scenes of validation/reduced_paper.py (Fig. 3), at the s
     "fig3c": ["material.mu_ratio=10", "geometry.Lx=800", "geometry.Ly=800", "loading.eps_p=[0.08]"],
     "fig3a": ["material.mu_ratio=1000", "geometry.Lx=800", "geometry.Ly=800", "loading.eps_p=[0.004]"],
     "fig3b": ["material.mu_ratio=100", "geometry.Lx=800", "geometry.Ly=800", "loading.eps_p=[0.0173]"],
+    "fig4a": ["material.mu_ratio=5", "geometry.Lx=240", "geometry.Ly=240", "loading.eps_p=[0.13]"],
 }
+
+
+def _fig5_box():
+    """Fig. 5 one-step: the periodic box of validation/reduced_paper.py (22 x 19 hexagonal cells)."""
+    from wrinkletk.reduced import onset as onset_link
+
+    _, k_c, _ = onset_link.onset(10.0, 20.0, float("inf"), "expanded")
+    lam = 2 * math.pi / k_c
+    return ["material.mu_ratio=10", f"geometry.Lx={22 * lam}", f"geometry.Ly={19 * 2 * lam / math.sqrt(3)}",
+            "loading.eps_p=[0.08]"]
+
+
+SCENES["fig5_one_step"] = _fig5_box()
 LOG_STEPS = [100, 200, 300, 500, 700, 1000, 1400, 2000, 2800, 4000, 5000, 6000, 7000, 8500, 10000,
              12000, 14000, 17000, 20000, 24000, 28000, 34000, 40000, 50000]
 COLS = ("step", "time", "cpu_s", "energy", "residual", "dE_rel", "passes", "grid", "pattern", "wavelength",
