@@ -12,7 +12,13 @@ Fig. 5: one-step vs sequential loading, same domain and noise (paper: 42 + 41 de
 Energy per expanded volume (the project default), K/mu = 20, half-space, seed 0, 1 % h noise.
 Writes PNGs and reduced_paper.json under --out and prints a table (stderr: progress).
 
-    .venv/bin/python validation/reduced_paper.py --figs 3,4,5 --out validation/report-full/reduced/reduced_paper
+Protocol (issue 6; validation/report/reduced/stopping_rule.md): every load stage is relaxed to
+reduced.rtol = 1e-6 (``--rtol``; the screen default 1e-4 stops while the defects still anneal:
+Fig. 3c 391 defects at 1e-4, 242 at 1e-6, 238 after 18k coarse steps), capped at reduced.max_steps
+(20,000 per stage and grid) as the stated pseudo-time limit; a capped stage says so ('max_steps').
+
+    .venv/bin/python validation/reduced_paper.py --figs 3,4 --out validation/report-full/reduced/reduced_paper
+    .venv/bin/python validation/reduced_paper.py --figs 5 --out validation/report-full/reduced/reduced_paper_fig5
 """
 
 import argparse
@@ -27,24 +33,28 @@ from wrinkletk.results import write_json, write_result
 from wrinkletk.scene import Scene
 
 KEYS = ("eps_p", "stretch_y", "pattern", "defects", "psi6", "wavelength", "amplitude_rms", "polarity", "steps",
-        "stop", "counts")
+        "stop", "coarse", "residual", "energy", "counts")
+PROTOCOL_RTOL = 1e-6  # the paper-comparison stop (stopping_rule.md)
 
 
-def run(name, overrides, out, ppw):
-    s = Scene.default().with_overrides([f"reduced.points_per_wavelength={ppw}", *overrides])
-    t = time.perf_counter()
+def run(name, overrides, out, ppw, rtol=PROTOCOL_RTOL, max_steps=None):
+    proto = [f"reduced.rtol={rtol}"] + ([f"reduced.max_steps={max_steps}"] if max_steps else [])
+    s = Scene.default().with_overrides([f"reduced.points_per_wavelength={ppw}", *proto, *overrides])
+    t, c = time.perf_counter(), time.process_time()
     m = ReducedModel(s)
     r = m.run()
     write_result(r, out / name, fields=True, plots=True)
     snaps = [{k: d.get(k) for k in KEYS} for d in r.summary()["snapshots"]]
     rec = {"name": name, "overrides": overrides, "grid": [m.grid.nx, m.grid.ny], "eps_c": m.eps_c,
-           "wavelength_theory": m.wavelength, "C3": m.C3, "wall_s": time.perf_counter() - t, "snapshots": snaps,
+           "wavelength_theory": m.wavelength, "C3": m.C3, "wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c,
+           "rtol": float(s.reduced.rtol), "max_steps": int(s.reduced.max_steps), "snapshots": snaps,
            "pngs": [f for f in r.files if f.endswith(".png")]}
     for sn in snaps:
         print(f"{name:>14}: eps_p {sn['eps_p']:.4g} ({sn['eps_p'] / m.eps_c:.3f} eps_c) sy {sn['stretch_y']:g} "
               f"-> {sn['pattern']}, defects {sn['defects']}, psi6 {sn['psi6'] if sn['psi6'] is None else round(sn['psi6'], 3)}, "
               f"wavelength {sn['wavelength']:.3g} (theory {m.wavelength:.3g}), {sn['polarity']}, "
-              f"{sn['steps']} steps", file=sys.stderr, flush=True)
+              f"{sn['steps']} steps" + (f" (+ {sn['coarse']['steps']} coarse)" if sn.get('coarse') else "")
+              + f", stop {sn['stop']} at rtol {float(s.reduced.rtol):g}", file=sys.stderr, flush=True)
     return rec
 
 
@@ -54,6 +64,10 @@ def main(argv=None):
     ap.add_argument("--out", default="validation/report-full/reduced/reduced_paper")
     ap.add_argument("--ppw", type=float, default=10.0, help="points per wavelength (default 10)")
     ap.add_argument("--plain", action="store_true", help="Fig. 5 with the plain gradient flow (no momentum)")
+    ap.add_argument("--rtol", type=float, default=PROTOCOL_RTOL,
+                    help=f"reduced.rtol of every stage (default {PROTOCOL_RTOL:g}: the paper-comparison protocol; "
+                         "1e-4 = the screen default)")
+    ap.add_argument("--max-steps", type=int, default=None, help="reduced.max_steps (default: the scene default)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     figs = set(a.figs.split(","))
@@ -61,11 +75,11 @@ def main(argv=None):
     if "3" in figs:
         for mu, eps in ((1000, 0.004), (100, 0.0173), (10, 0.08)):
             report[f"fig3_mu{mu}"] = run(f"fig3_mu{mu}", [f"material.mu_ratio={mu}", "geometry.Lx=800",
-                                                           "geometry.Ly=800", f"loading.eps_p=[{eps}]"], out, a.ppw)
+                                                           "geometry.Ly=800", f"loading.eps_p=[{eps}]"], out, a.ppw, a.rtol, a.max_steps)
     if "4" in figs:
         ramp = "[0.125, 0.13, 0.14, 0.15, 0.16, 0.17, 0.18]"
         report["fig4"] = run("fig4", ["material.mu_ratio=5", "geometry.Lx=240", "geometry.Ly=240",
-                                      f"loading.eps_p={ramp}"], out, a.ppw)
+                                      f"loading.eps_p={ramp}"], out, a.ppw, a.rtol, a.max_steps)
     if "5" in figs:
         # a periodic box that holds a perfect hexagonal lattice with one wave vector along x (the
         # stripes of stage 1): Lx = 22 lambda, Ly = 19 (2 lambda / sqrt 3), about 246 x 245 h.  In a
@@ -77,9 +91,9 @@ def main(argv=None):
         lam = 2 * math.pi / k_c
         common = ["material.mu_ratio=10", f"geometry.Lx={22 * lam}", f"geometry.Ly={19 * 2 * lam / math.sqrt(3)}",
                   "loading.eps_p=[0.08]", f"reduced.accelerate={'false' if a.plain else 'true'}"]
-        report["fig5_one_step"] = run("fig5_one_step", common, out, a.ppw)
+        report["fig5_one_step"] = run("fig5_one_step", common, out, a.ppw, a.rtol, a.max_steps)
         report["fig5_sequential"] = run("fig5_sequential", common + ["loading.protocol='sequential'",
-                                                                     "loading.stretch_y=0.008"], out, a.ppw)
+                                                                     "loading.stretch_y=0.008"], out, a.ppw, a.rtol, a.max_steps)
         d1 = report["fig5_one_step"]["snapshots"][-1]["defects"]
         d2 = report["fig5_sequential"]["snapshots"][-1]["defects"]
         report["fig5_defects"] = {"one_step": d1, "sequential": d2,

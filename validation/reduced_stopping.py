@@ -62,6 +62,16 @@ def _fig5_box():
 
 
 SCENES["fig5_one_step"] = _fig5_box()
+
+
+def _demo():
+    """The scene of ``wrinkletk demo`` (140 x 140 h, mu 10, eps_p 0.08)."""
+    from wrinkletk_cli.cmd_demo import DEMO_OVERRIDES
+
+    return list(DEMO_OVERRIDES)
+
+
+SCENES["demo"] = _demo()
 LOG_STEPS = [100, 200, 300, 500, 700, 1000, 1400, 2000, 2800, 4000, 5000, 6000, 7000, 8500, 10000,
              12000, 14000, 17000, 20000, 24000, 28000, 34000, 40000, 50000]
 COLS = ("step", "time", "cpu_s", "energy", "residual", "dE_rel", "passes", "grid", "pattern", "wavelength",
