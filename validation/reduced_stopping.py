@@ -202,24 +202,78 @@ def plot(path, name, rows, trace, first, fine_rows):
     plt.close(fig)
 
 
+def combine(out, names, path):
+    """One figure from the JSON/trace files of several runs: defects relative to the rtol-1e-4 stop,
+    wavelength relative to the last state, residual, energy above the last state, against steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 2, figsize=(9, 6.2), sharex=True)
+    for i, name in enumerate(names):
+        d = json.loads((out / f"stopping_{name}.json").read_text())
+        rows = d["snapshots"]
+        s4 = d["first_pass"].get("0.0001")
+        r4 = next((x for x in rows if x["step"] == s4), rows[0])
+        st = [x["step"] for x in rows]
+        c = f"C{i}"
+        if r4["defects"]:
+            ax[0, 0].plot(st, [x["defects"] / r4["defects"] for x in rows], "o-", ms=2.5, color=c,
+                          label=f"{name} ({r4['defects']} at rtol 1e-4)")
+        ax[0, 1].plot(st, [x["wavelength"] / rows[-1]["wavelength"] - 1 for x in rows], "o-", ms=2.5, color=c, label=name)
+        with open(out / f"stopping_{name}_trace.csv") as fh:
+            tr = np.array([[float(v) for v in r[:5]] for r in list(csv.reader(fh))[1:]])
+        Elast = rows[-1]["energy"]
+        ax[1, 0].plot(tr[:, 0], np.maximum((tr[:, 2] - Elast) / abs(Elast), 1e-9), lw=1, color=c)
+        ax[1, 1].plot(tr[:, 0], tr[:, 3], lw=0.8, color=c)
+        for lab, mk in (("0.0001", "v"), ("1e-06", "*")):
+            n = d["first_pass"].get(lab)
+            if n:
+                ax[1, 1].plot([n], [float(lab)], mk, color=c, ms=7)
+    ax[0, 0].set_ylabel("defects / defects at the rtol-1e-4 stop")
+    ax[0, 0].legend(fontsize=6)
+    ax[0, 1].set_ylabel("wavelength / last - 1")
+    ax[0, 1].legend(fontsize=6)
+    ax[1, 0].set_ylabel("(E - E_last) / |E_last|")
+    ax[1, 0].set_yscale("log")
+    ax[1, 1].set_ylabel("residual |G|/|Aw| (v: rtol 1e-4 stop, *: 1e-6)")
+    ax[1, 1].set_yscale("log")
+    for a in ax.flat:
+        a.set_xscale("log")
+    ax[1, 0].set_xlabel("coarse steps (8 points per wavelength)")
+    ax[1, 1].set_xlabel("coarse steps (8 points per wavelength)")
+    fig.suptitle("reduced model past the stop rule (validation/reduced_stopping.py)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=72)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="fig3c", choices=sorted(SCENES))
     ap.add_argument("--set", action="append", default=[], help="extra scene override KEY=VALUE")
+    ap.add_argument("--name", default=None, help="output name (default: the scene's)")
     ap.add_argument("--max-steps", type=int, default=20000)
     ap.add_argument("--cpu-cap", type=float, default=840.0, help="process CPU seconds (default 840)")
     ap.add_argument("--rtols", default="1e-4,3e-5,1e-5,3e-6,1e-6,3e-7,1e-7")
     ap.add_argument("--every", type=int, default=0, help="also measure every N steps (0: the log schedule only)")
-    ap.add_argument("--trace-every", type=int, default=10)
+    ap.add_argument("--trace-every", type=int, default=50)
     ap.add_argument("--no-fine", action="store_true", help="skip the fine finishes")
     ap.add_argument("--fine-rtols", default="1e-4,1e-5,1e-6",
                     help="rtols whose first pass gets a fine finish (the last step: at the smallest of them)")
     ap.add_argument("--fine-max", type=int, default=300, help="step cap of a fine finish (its stop is reported)")
     ap.add_argument("--plot", action="store_true")
     ap.add_argument("--out", default="validation/report/reduced")
+    ap.add_argument("--combine", default=None, metavar="NAME,NAME,...",
+                    help="no run: one PNG (<out>/stopping_rule.png) from the files of earlier runs")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.combine:
+        combine(out, a.combine.split(","), out / "stopping_rule.png")
+        print(f"wrote {out / 'stopping_rule.png'}")
+        return 0
     rtols = [float(v) for v in a.rtols.split(",")]
     scene = Scene.default().with_overrides([*SCENES[a.scene], *a.set])
     eps = float(scene.loading.eps_p[0])
@@ -253,14 +307,15 @@ def main(argv=None):
     tail = [x for x in rows if x["step"] >= max(s4, 1) and x["defects"]]
     p_steps = fit_power([x["step"] for x in tail], [x["defects"] for x in tail])
     p_time = fit_power([x["time"] for x in tail], [x["defects"] for x in tail])
-    summary = {"scene": a.scene, "overrides": [*SCENES[a.scene], *a.set], "eps_c": model.eps_c,
+    summary = {"scene": a.scene, "name": a.name or a.scene, "overrides": [*SCENES[a.scene], *a.set], "eps_c": model.eps_c,
                "wavelength_theory": model.wavelength, "coarse_grid": [gc.nx, gc.ny],
                "model_grid": [model.grid.nx, model.grid.ny], "steps": info.steps, "stop": info.reason,
                "rejected": info.rejected, "time": info.time, "cpu_s": cpu, "wall_s": wall, "setup_cpu_s": setup,
                "first_pass": {f"{k:g}": v for k, v in sorted(mon.first.items(), reverse=True)},
                "defects_exponent_vs_steps": p_steps, "defects_exponent_vs_time": p_time,
                "fine": mon.fine_rows, "load_end": os.getloadavg(), "snapshots": rows}
-    base = out / f"stopping_{a.scene}"
+    name = a.name or a.scene
+    base = out / f"stopping_{name}"
     with open(f"{base}.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(COLS)
@@ -273,7 +328,7 @@ def main(argv=None):
             wr.writerow([fmt(v) for v in x])
     Path(f"{base}.json").write_text(json.dumps(summary, indent=1, default=float))
     if a.plot:
-        plot(f"{base}.png", a.scene, rows, mon.trace, mon.first, mon.fine_rows)
+        plot(f"{base}.png", name, rows, mon.trace, mon.first, mon.fine_rows)
     print(f"{a.scene}: {info.steps} coarse steps ({info.reason}), {cpu:.1f} s CPU, {wall:.1f} s wall; "
           f"first pass {summary['first_pass']}; defects ~ steps^{p_steps:.3f} (t^{p_time:.3f}) from the rtol-1e-4 "
           f"stop on; load {os.getloadavg()}; wrote {base}.csv/.json" + (" and .png" if a.plot else ""))

@@ -124,7 +124,13 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                               "points per wavelength, prolonged spectrally and finished on the model grid "
                               "(0 or >= points_per_wavelength: off; see wrinkletk.reduced.model)",
                               lo=0.0, hi=256.0),
-            "rtol": Key("float", 1e-4, "steady-state tolerance: relative residual |G|/|A w| and relative energy change per step", lo=0.0, lo_open=True, hi=1.0),
+            "rtol": Key("float", 1e-4,
+                        "steady-state tolerance: relative residual |G|/|A w| and relative energy change per step. "
+                        "The default 1e-4 converges the pattern label and the wavelength (within 0.3 % of the "
+                        "1e-6 state on paper-size boxes, 2.6 % on a 10-wavelength box) but NOT the defect count or "
+                        "psi6, which keep annealing (Fig. 3c: 391 defects at 1e-4, 242 at 1e-6 after 15x the steps); "
+                        "for defect counts use 1e-6, the protocol of the paper comparisons "
+                        "(validation/report/reduced/stopping_rule.md)", lo=0.0, lo_open=True, hi=1.0),
             "max_steps": Key("int", 20000, "maximum number of time steps per load stage", lo=1, hi=10**9),
             "cubic": Key("str", "auto",
                          "symmetry-breaking cubic term: 'auto' (coefficient C3 from wrinkletk.reduced.cubic), "
