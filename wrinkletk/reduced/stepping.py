@@ -23,6 +23,13 @@ of the step < rtol; 'flat' when the RMS of w falls below ``flat_tol`` (h) and ev
 linearly stable (L > 0) (not with a permanent imperfection); 't_max' when the pseudo-time reaches
 ``t_max``; 'monitor' when ``monitor`` asks to stop; 'max_steps' otherwise.
 
+What 'steady' means (validation/report/reduced/stopping_rule.md, measured past the stop on the paper
+scenes): after the fast growth the pattern enters a plateau where the residual hovers at 1e-5..1e-4
+while defects glide and annihilate one event at a time, so an rtol in that band stops at an
+arbitrary stage of the annealing.  The default 1e-4 (``reduced.rtol``) converges the pattern label
+and the wavelength, not the defect count (Fig. 3c: 391 defects at 1e-4 after 775 steps, 242 at 1e-6
+after 11,869, 238 at 18,125); defect counts are reported at rtol 1e-6 (the paper protocol).
+
 Observing a run: ``callback(info, E, res)`` after every accepted step (progress); ``monitor(info, wh,
 E, res)`` likewise but with the current field w^ (the stepper never writes into an array it has handed
 out), so a caller can measure the pattern along the run (validation/reduced_stopping.py); a true return
