@@ -16,12 +16,12 @@ done on a copy (prolong to the model grid, relax there at the same rtol, as
 
 Writes <out>/stopping_<name>.csv (the measured snapshots), <out>/stopping_<name>_trace.csv (energy,
 residual, energy change every --trace-every steps) and <out>/stopping_<name>.json; with --plot a PNG
-of the observables against steps.  Prints a line per snapshot (stderr).  Process CPU time is quoted
-(the machine is shared).
+of the observables against steps; ``--combine`` draws one PNG from several earlier runs.  Prints a
+line per snapshot (stderr).  Process CPU time is quoted (the machine is shared).  Report:
+validation/report/reduced/stopping_rule.md (the commands it was made with are listed there).
 
-    python validation/reduced_stopping.py --scene fig3c --max-steps 20000 --cpu-cap 840 \
-        --out validation/report/reduced --plot
-    python validation/reduced_stopping.py --scene fig3a --max-steps 20000 --out validation/report/reduced --plot
+    python validation/reduced_stopping.py --scene fig3c --max-steps 20000 --cpu-cap 840 --out validation/report/reduced
+    python validation/reduced_stopping.py --combine fig3c,fig3a,fig5_one_step,fig4a,demo,fig3c_L120 --out validation/report/reduced
 """
 
 from __future__ import annotations
