@@ -74,21 +74,26 @@ def march(
     grow: float = 1.5,
     easy_iterations: int = 4,
     newton_options: dict | None = None,
-    settle_steps: int = 30,
+    settle_steps: int = 100,
     settle_factor: float = 10.0,
     inertia: bool = False,
     on_increment: Callable[[dict, np.ndarray, float], None] | None = None,
     on_snapshot: Callable[[float, np.ndarray, dict], None] | None = None,
+    on_attempt: Callable[[dict], None] | None = None,
 ) -> RampResult:
     """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
 
     Stabilised (``stab`` given): the first increment of the step is solved without viscous
     terms and calibrates c (``stab.c`` None; ``stab.period`` = the pseudo-time length of
     the step); then every increment solves R + (c/dt) M*(u - u_n) = 0.  At each target the
-    state is relaxed at fixed load by pseudo-transient continuation (:func:`_settle`, at
-    most ``settle_steps`` increments) and a final static Newton solve, so that snapshots are
-    equilibria (rows kind "settle"/"static"; a snapshot whose static solve failed keeps the
-    relaxed state and is flagged ``static = False`` in its last row).
+    state is relaxed at fixed load by pseudo-transient continuation (:func:`_settle`,
+    :func:`.relax.relax`: at most ``settle_steps`` pseudo-time steps of one linear solve each,
+    ``settle_factor`` the clip of the switched-evolution shift update), so that snapshots are
+    equilibria (rows kind "settle"/"static"; a snapshot whose relaxation did not reach a static
+    equilibrium keeps the relaxed state and is flagged ``static = False`` in its last row).
+    ``on_attempt(row)`` is called for every other row (failed attempts with the Newton and
+    Krylov iterations they spent, relaxation rows), so that a checkpoint written at the next
+    increment counts all the work.
 
     History rows: t_from, t_to, ok, iterations, kind ("increment", "settle", "static"),
     shift (c/dt), dissipated (ALLSD), strain_energy (E), ratio (ALLSD/E), viscous_residual
@@ -118,14 +123,23 @@ def march(
     last_shift = 0.0
     res = None
 
+    failed_work = {}
+
     def solve(lp, pred, shift, u_ref):
         asm.set_layers(**lp.layer)
         st = (shift, stab.M_data, u_ref) if shift > 0.0 else None
         try:
             r = newton(asm, pred, fixed_dofs, solver, target=lp.target, stab=st, **opts)
             return r, r.converged
-        except SolverError:
+        except SolverError as exc:
+            failed_work.update(iterations=getattr(exc, "iterations", -1),
+                               krylov_iterations=getattr(exc, "krylov_iterations", 0), reason=str(exc))
             return None, False
+
+    def attempt_row(row):
+        out.history.append(row)
+        if on_attempt is not None:
+            on_attempt(row)
 
     def account(kind, t_from, t_to, lp_from, lp_to, r, u_old, shift):
         """Energies, dissipation, curvature of a converged increment; returns (row, accept)."""
@@ -180,14 +194,19 @@ def march(
                         stab.history.append("reduced")
                         row["ok"] = False
                         row["reason"] = "ALLSD/ALLIE above max_ratio: c halved"
-                        out.history.append(row)
+                        attempt_row(row)
                         continue
                     row["ratio_exceeded"] = True
             else:
-                row = {"kind": "increment", "t_from": t, "t_to": to, "ok": False,
-                       "iterations": res.iterations if res is not None else -1}
+                row = {"kind": "increment", "t_from": t, "t_to": to, "ok": False}
+                if res is not None:  # Newton did not converge in max_iter
+                    row.update(iterations=res.iterations, krylov_iterations=res.krylov_iterations,
+                               reason="no convergence")
+                else:
+                    row.update(failed_work)
+                failed_work.clear()
             if not ok:
-                out.history.append(row)
+                attempt_row(row)
                 d = cut * step
                 if d < d_min:
                     raise SolverError(f"load stepping: increment below d_min = {d_min:g} at t = {t:.6g}")
@@ -202,8 +221,8 @@ def march(
             if on_increment is not None:
                 on_increment(row, u, t)
         if stab is not None and stab.c and settle_steps > 0:
-            res = _settle(solve, account, stab, lp_t, u, t, last_shift or stab.shift(d), settle_steps,
-                          settle_factor, out.history, res)
+            res = _settle(asm, fixed_dofs, solver, stab, lp_t, u, t, last_shift or stab.shift(d), settle_steps,
+                          settle_factor, opts, account, out.history, res, on_attempt)
             u = res.u
         if res is None:  # started at the target (resumed run): equilibrium at the current load
             res, ok = solve(lp_t, u.copy(), 0.0, u)
@@ -216,45 +235,45 @@ def march(
     return out
 
 
-def _settle(solve, account, stab, lp, u, t, shift, max_steps, max_factor, history, res):
-    """Relax at fixed load by switched evolution relaxation (Mulder & van Leer, J. Comput.
-    Phys. 59 (1985) 232; Kelley & Keyes, SIAM J. Numer. Anal. 35 (1998) 508): pseudo-time
-    increments of (1) with c/dt_{k+1} = c/dt_k * r_k / r_{k-1} (r = the static residual
-    ||(c/dt) M* du||_inf of the increment), the decrease capped at ``max_factor`` per
-    step, increased x4 after a failed solve; stop when r has dropped by 1e6 from the first
-    relaxation increment (or c/dt by 1e8), then a static Newton solve."""
-    r_first = r_prev = None
-    s0 = shift
-    for _ in range(max_steps):
-        r, ok = solve(lp, u.copy(), shift, u)
-        if not ok:
-            history.append({"kind": "settle", "t_from": t, "t_to": t, "ok": False, "shift": shift,
-                            "iterations": r.iterations if r is not None else -1})
-            shift *= 4.0
-            continue
-        row, diss = account("settle", t, t, lp, lp, r, u, shift)
-        stab.dissipated += diss
+def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, ser_clip, opts, account, history, res,
+            on_attempt=None):
+    """Relax at fixed load to a stable static equilibrium by pseudo-transient continuation
+    (:func:`.relax.relax`: one linear solve per pseudo-time step, switched evolution
+    relaxation of the shift from the last viscous shift c/dt of the ramp, energy line search,
+    at most ``max_steps`` steps).  History rows: kind "settle" (steps, Krylov iterations,
+    final residual) and "static" (``static`` True if the relaxed state is an equilibrium to
+    the Newton tolerance; curvature / inertia of the static tangent as for increments).  A
+    state that did not converge is returned flagged ``static = False``."""
+    from .relax import relax
+
+    asm.set_layers(**lp.layer)
+    rows = []
+    try:
+        r = relax(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
+                  atol=opts["atol"], max_steps=max_steps, ser_clip=ser_clip)
+    except SolverError as exc:
+        row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),
+               "iterations": getattr(exc, "iterations", -1), "shift": shift}
         history.append(row)
-        u, res = r.u, r
-        rv = row["viscous_residual"]
-        if r_first is None:
-            r_first = rv
-        if rv <= 1e-6 * r_first or shift <= 1e-8 * s0:
-            break
-        factor = min(max_factor, r_prev / rv) if (r_prev and rv > 0) else 2.0
-        r_prev = rv
-        shift /= max(factor, 1.0 / max_factor)
-    r, ok = solve(lp, u.copy(), 0.0, u)
-    if ok:
-        row, _ = account("static", t, t, lp, lp, r, u, 0.0)
-        row["static"] = True
-        history.append(row)
-        return r
-    history.append({"kind": "static", "t_from": t, "t_to": t, "ok": False, "static": False,
-                    "iterations": r.iterations if r is not None else -1})
-    if res is None:
-        raise SolverError(f"no relaxed state at the snapshot t = {t:.6g}")
-    return res
+        if on_attempt is not None:
+            on_attempt(row)
+        if res is None:
+            raise SolverError(f"no relaxed state at the snapshot t = {t:.6g}") from exc
+        return res
+    rejected = sum(1 for h in r.history if not h.get("ok"))
+    settle = {"kind": "settle", "t_from": t, "t_to": t, "ok": r.converged, "iterations": r.steps, "shift": shift,
+              "krylov_iterations": r.krylov_iterations, "krylov_negative": r.negative_curvature,
+              "rejected_steps": rejected, "residual": r.residual, "strain_energy": r.energy,
+              "final_shift": r.history[-1]["shift"] if r.history else 0.0}
+    rows.append(settle)
+    row, _ = account("static", t, t, lp, lp, r, u, 0.0)
+    row.update(ok=r.converged, static=r.converged, iterations=0, krylov_iterations=0, residual=r.residual)
+    rows.append(row)
+    for h in rows:
+        history.append(h)
+        if on_attempt is not None:
+            on_attempt(h)
+    return r
 
 
 def ramp(

@@ -304,73 +304,50 @@ class FEModel:
             out.append({"targets": [e + 1.0], "t0": e, "period": 1.0, "d_max": 0.1})
         return out
 
-    def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 40) -> np.ndarray:
-        """Bring the mapped field to the neighbourhood of an equilibrium at the fixed load t.
+    def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 200) -> np.ndarray:
+        """Bring the mapped field to a stable equilibrium at the fixed load t.
 
         A static Newton solve from the mapped field is tried first.  If it fails (the mapped
         state is not in Newton's basin: the tangent there can be indefinite), pseudo-transient
-        continuation (Kelley & Keyes, SIAM J. Numer. Anal. 35 (1998) 508; the same relaxation as
-        :func:`.loading._settle`): solve R(u) + s M* (u - u_k) = 0 (M* the unit-density mass of
-        the stabilisation) with s from 1e-2 x the median of diag(K)/diag(M*) at the mapped
-        state, s divided by the residual drop (at most 10x) after a converged step and x4 after
-        a failed one, until the viscous force ||s M* du||_inf has dropped by 1e6 (or s by 1e10).
-        Ends with a static Newton solve (SolverError if it fails): the returned field is an
-        equilibrium at t.  History rows: kind "warm" (step 0)."""
+        continuation (:func:`.relax.relax`, the relaxation of the snapshots: one linear solve
+        per pseudo-time step of M* du/dtau = -R(u), shift s from 1e-2 x the median of
+        diag(K)/diag(M*) at the mapped state, switched evolution relaxation, energy line
+        search), at most ``max_steps`` steps.  SolverError if no static equilibrium is
+        reached: the returned field is an equilibrium at t.  History rows: kind "warm" (step 0).
+        """
         from .newton import newton
+        from .relax import relax
 
         sc = self.scene
         lp = self.load(t)
-        opts = {"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio, "max_iter": 15}
+        opts = {"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio}
         self.asm.set_layers(**lp.layer)
-
-        def attempt(shift, u_ref):
-            st = (shift, M_data, u_ref) if shift > 0 else None
-            try:
-                r = newton(self.asm, u_ref.copy(), self.fixed, self.solver, target=lp.target, stab=st, **opts)
-                return r, bool(r.converged)
-            except SolverError:
-                return None, False
-
-        M_data = None
-        r, ok = attempt(0.0, u)
+        try:
+            r = newton(self.asm, u.copy(), self.fixed, self.solver, target=lp.target, max_iter=15, **opts)
+            ok, its, kits = bool(r.converged), r.iterations, r.krylov_iterations
+        except SolverError as exc:
+            r, ok, its, kits = None, False, getattr(exc, "iterations", -1), getattr(exc, "krylov_iterations", 0)
         history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0, "step": 0,
-                        "iterations": r.iterations if r is not None else -1, "static": ok})
+                        "iterations": its, "krylov_iterations": kits, "static": ok})
         if ok:
             return r.u
-        M_data = self.asm.mass_data()
-        free = np.ones(self.asm.n_dof, dtype=bool)
-        free[self.fixed] = False
-        self.asm.assemble(u, tangent=True)
-        dK = self.asm.matrix().diagonal()
-        dM = self.asm.bsr(M_data).diagonal()
-        s0 = shift = 1e-2 * float(np.median(dK[free] / dM[free]))
-        Mv = self.asm.bsr(M_data)
-        v_first = v_prev = None
-        for _ in range(max_steps):
-            r, ok = attempt(shift, u)
-            row = {"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": shift, "step": 0,
-                   "iterations": r.iterations if r is not None else -1}
-            history.append(row)
-            if not ok:
-                shift *= 4.0
-                continue
-            du = (r.u - u).reshape(-1)
-            u = r.u
-            v = float(np.abs(shift * (Mv @ du))[free].max())
-            row["viscous_residual"] = v
-            v_first = v if v_first is None else v_first
-            self.progress(f"fe: warm-start relaxation s = {shift:.3g}: {r.iterations} Newton its, "
-                          f"viscous force {v:.3g}")
-            if v <= 1e-6 * v_first or shift <= 1e-10 * s0:
-                break
-            shift /= min(10.0, max(v_prev / v, 1.5)) if v_prev else 2.0
-            v_prev = v
-        r, ok = attempt(0.0, u)
-        history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0, "step": 0,
-                        "iterations": r.iterations if r is not None else -1, "static": ok})
-        if not ok:
-            raise SolverError(f"warm start: no static equilibrium at eps_p = {t:.6g} after the relaxation")
-        return r.u
+        self.asm.set_layers(**lp.layer)
+
+        def report(row):
+            if len(history) % 10 == 0 or not row.get("ok"):
+                self.progress(f"fe: warm-start relaxation s = {row['shift']:.3g}: residual {row['residual']:.3g}"
+                              f"{'' if row.get('ok') else ' (step rejected)'}")
+
+        rr = relax(self.asm, u, self.fixed, self.solver, self.asm.mass_data(), target=lp.target,
+                   max_steps=max_steps, on_step=report, **opts)
+        history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": rr.converged, "shift": rr.history[0]["shift"]
+                        if rr.history else 0.0, "step": 0, "iterations": rr.steps,
+                        "krylov_iterations": rr.krylov_iterations, "residual": rr.residual, "static": rr.converged,
+                        "rejected_steps": sum(1 for h in rr.history if not h.get("ok"))})
+        if not rr.converged:
+            raise SolverError(f"warm start: no static equilibrium at eps_p = {t:.6g} after {rr.steps} relaxation "
+                              f"steps (residual {rr.residual:.3g})")
+        return rr.u
 
     # ------------------------------------------------------------------ snapshots
     def snapshot(self, out: Path, t: float, u: np.ndarray, index: int) -> dict:
@@ -502,7 +479,8 @@ class FEModel:
             res = march(self.asm, self.fixed, self.solver, self.load, targets, t0=t0, u0=u, stab=stab, d0=d0,
                         d_max=st["d_max"], d_min=1e-6 * st["d_max"],
                         newton_options={"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio, "max_iter": 15},
-                        inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap)
+                        inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap,
+                        on_attempt=lambda row, k=k: history.append(dict(row, step=k)))
             # the complete record of this step (failed attempts, relaxation) replaces the callback rows
             history[base:] = [dict(h, step=k) for h in res.history]
             t, u = res.snapshots[-1][0], res.snapshots[-1][1]

@@ -1,0 +1,227 @@
+"""Relaxation to a stable static equilibrium at fixed load: pseudo-transient continuation.
+
+Used where a state is not an equilibrium and the static tangent may be indefinite: the
+snapshots of a stabilised ramp (:func:`.loading.march`: the viscous forces of the last
+increments are not zero) and a field mapped from the reduced model (warm start).
+
+Method: Psi-tc (Kelley & Keyes, SIAM J. Numer. Anal. 35 (1998) 508; Coffey, Kelley &
+Keyes, SIAM J. Sci. Comput. 25 (2003) 553), ONE Newton iteration per pseudo-time step of
+the gradient flow M* du/dtau = -R(u) (M* the unit-density mass of the stabilisation):
+
+    (K(u_k) + s_k M*) delta_k = -R(u_k),    u_{k+1} = u_k + alpha_k delta_k,             (1)
+
+s_k = 1/dtau_k, with switched evolution relaxation (Mulder & van Leer, J. Comput. Phys. 59
+(1985) 232)
+
+    s_{k+1} = s_k ||R_{k+1}|| / ||R_k||,  clipped to [s_k / 10, 10 s_k],                 (2)
+
+so s -> 0 and (1) becomes Newton's method (quadratic convergence) as the residual falls,
+while s stays large where the residual does not fall (the flow is then followed with small
+pseudo-time steps).  s is set to 0 once below 1e-12 of the spectral scale of K (mean of
+diag K / diag M*).  The old relaxation solved every pseudo-time step to convergence (a
+Newton solve per step, 70 Newton iterations at the L = 20 h Fig. 4 snapshot); (1) is one
+linear solve per step.
+
+Globalisation on the energy E: if K + s M* is SPD, delta is a descent direction of E; the
+step length alpha comes from Armijo backtracking on E (c1 = 1e-4; an energy change below its
+round-off floor accepts alpha = 1, as in :func:`.newton.newton`).  A step that needed
+alpha < 1, or a direction that is not a descent direction, multiplies s by 4 (a shorter
+pseudo-time step: more damping where the landscape is not convex).  With an iterative pyamg
+solver (``solve_descent``) a direction of negative curvature of K + s M* found by CG makes
+the solver add its own shift sigma (K + (s + sigma) M* SPD, :meth:`.linsolve._IterativeSolver.
+solve_descent`), and s is raised to s + sigma for the next steps: the iteration descends to
+a minimum, never to a saddle.  Other solvers (direct, PETSc) solve (1) as it is; a
+non-descent direction is then rejected (s x4, the step repeated).
+
+Inexact solves: the Krylov tolerance of each step is the Eisenstat-Walker forcing term
+(:func:`.newton.forcing_term`); a truncated CG iterate of an SPD system is a descent
+direction, so loose solves are safe while s is large.
+
+Stop: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf), R_f the STATIC residual on the free
+DOFs (whatever s is: the state is then an equilibrium; whether it is stable is what the
+caller's curvature / inertia checks report).  History rows (one per step): kind, shift s, alpha, residual, energy,
+krylov_iterations, descent, sigma (the solver's extra shift, 0 if none).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SolverError
+from .assembly import Assembler
+from .bcs import apply_dirichlet, fixed_mask
+from .newton import forcing_term, linear_tolerance
+
+
+@dataclass
+class RelaxResult:
+    u: np.ndarray  # (n_nodes, 3)
+    converged: bool  # a static equilibrium to the tolerance
+    steps: int  # pseudo-time steps (= linear solves, rejected steps included)
+    energy: float
+    residual: float  # ||R_f||_inf at the end (static residual)
+    krylov_iterations: int = 0
+    negative_curvature: bool = False  # K + s M* was found indefinite on the way (a saddle region was crossed)
+    history: list = field(default_factory=list)
+    min_curvature: float = np.nan  # (NewtonResult interface: not measured here)
+
+    @property
+    def iterations(self) -> int:  # the name march/history rows use for the work of a solve
+        return self.steps
+
+    @property
+    def krylov_negative(self) -> bool:
+        return self.negative_curvature
+
+
+def spectral_scale(asm: Assembler, M_data: np.ndarray, free: np.ndarray) -> float:
+    """Median over the free DOFs of diag(K) / diag(M*) at the assembler's current tangent."""
+    dK = asm.matrix().diagonal()
+    dM = asm.bsr(M_data).diagonal()
+    ok = free & (dM > 0)
+    return float(np.median(np.abs(dK[ok]) / dM[ok])) if ok.any() else 1.0
+
+
+def relax(
+    asm: Assembler,
+    u0: np.ndarray,
+    fixed_dofs: np.ndarray,
+    solver,
+    M_data: np.ndarray,
+    s0: float | None = None,
+    target: np.ndarray | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-14,
+    max_steps: int = 200,
+    s0_fraction: float = 1e-2,
+    max_cuts: int = 12,
+    ser_clip: float = 10.0,
+    on_step=None,
+) -> RelaxResult:
+    """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
+
+    ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
+    x the spectral scale of K at u0 (:func:`spectral_scale`).  ``target``: the prescribed
+    displacements (full size; None = 0), imposed on u0.  ``ser_clip``: the factor 10 of (2).  Returns a :class:`RelaxResult`;
+    ``converged`` False after ``max_steps`` steps (the last state is returned, not raised).
+    SolverError only if the line search fails at the largest shift tried.
+    """
+    n = asm.n_dof
+    fixed = fixed_mask(n, fixed_dofs)
+    free = ~fixed
+    u = np.array(u0, dtype=np.float64).reshape(n).copy()
+    if target is not None:
+        u[fixed] = np.asarray(target, dtype=np.float64).reshape(n)[fixed]
+    else:
+        u[fixed] = 0.0
+    Mv = asm.bsr(M_data)
+    if hasattr(solver, "shift_metric") and getattr(solver, "_metric_key", None) != id(M_data):
+        solver.shift_metric = Mv
+        solver._metric_key = id(M_data)
+    descent_solve = hasattr(solver, "solve_descent")
+    eta_min = getattr(solver, "rtol", None)
+    e_floor = 64.0 * np.finfo(float).eps * asm.energy_scale
+
+    E = asm.assemble(u, tangent=True)
+    if not np.isfinite(E):
+        raise SolverError("relax: energy is not finite at the initial state (inverted element)")
+    R = asm.R.reshape(n).copy()
+    res = float(np.abs(R[free]).max()) if free.any() else 0.0
+    r0 = res
+    tol = max(atol, rtol * r0)
+    scale = spectral_scale(asm, M_data, free)
+    s = float(s0) if s0 is not None and s0 > 0 else s0_fraction * scale
+    s_zero, s_floor = 1e-10 * scale, 1e-6 * scale
+    out = RelaxResult(u.reshape(-1, 3), False, 0, E, res)
+    res_prev = eta_prev = None
+    steps = 0
+    while steps < max_steps:
+        if res <= tol:
+            out.converged = True
+            break
+        steps += 1
+        A = asm.matrix()
+        if s > 0.0:
+            asm.data += s * M_data
+        apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
+        rhs = np.where(fixed, 0.0, -R)
+        eta = forcing_term(res, res_prev, eta_prev, tol, eta_min) if eta_min is not None else None
+        row = {"kind": "relax", "shift": s, "residual": res, "energy": E, "eta": eta}
+        try:
+            solver.setup(A)
+            with linear_tolerance(solver, eta):
+                du = solver.solve_descent(rhs) if descent_solve else solver.solve(rhs)
+            ok = True
+        except SolverError as exc:
+            ok, row["reason"] = False, str(exc)
+        info = getattr(solver, "info", {})
+        kits = int(info.get("iterations", 0) or 0)
+        out.krylov_iterations += kits
+        row["krylov_iterations"] = kits
+        sigma = float(info.get("sigma", 0.0) or 0.0) if descent_solve else 0.0
+        row["sigma"] = sigma
+        if info.get("negative_curvature"):
+            out.negative_curvature = True
+        if not ok:  # linear solve failed: a larger shift is better conditioned
+            row.update(ok=False, alpha=0.0)
+            out.history.append(row)
+            s = 4.0 * max(s, s_floor)
+            asm.assemble(u, tangent=True)  # asm.data was shifted and constrained in place
+            if on_step is not None:
+                on_step(row)
+            continue
+        du[fixed] = 0.0
+        slope = float(R @ du)
+        qM = float(du @ (Mv @ du))
+        qK = float(du @ (A @ du)) - s * qM  # du^T K du (A = K + s M* on the free DOFs, du_c = 0)
+        pred = slope + 0.5 * qK  # quadratic model of the energy change, (3)
+        row.update(descent=slope < 0.0, curvature=qK / qM if qM > 0 else np.nan)
+        alpha, rho = 1.0, -np.inf
+        if slope < 0.0 and pred < 0.0:
+            for _ in range(max_cuts):
+                E1 = asm.energy(u + alpha * du)
+                if np.isfinite(E1):
+                    if abs(E1 - E) <= e_floor:  # below the round-off floor of E: trust Newton
+                        rho = 1.0
+                        break
+                    if E1 <= E + 1e-4 * alpha * slope:  # Armijo
+                        if alpha == 1.0:
+                            rho = (E1 - E) / pred
+                        break
+                alpha *= 0.5
+            else:
+                alpha = 0.0
+        else:
+            alpha = 0.0
+        s_eff = s + sigma
+        if alpha == 0.0:  # reject: shorter pseudo-time step, same state
+            row.update(ok=False, alpha=0.0)
+            out.history.append(row)
+            s = 4.0 * max(s_eff, s_floor)
+            asm.assemble(u, tangent=True)
+            if on_step is not None:
+                on_step(row)
+            continue
+        u += alpha * du
+        E = asm.assemble(u, tangent=True)
+        R = asm.R.reshape(n).copy()
+        res_new = float(np.abs(R[free]).max())
+        row.update(ok=True, alpha=alpha, rho=rho, residual_after=res_new)
+        out.history.append(row)
+        if on_step is not None:
+            on_step(row)
+        res_prev, eta_prev = res, eta
+        if alpha < 1.0 or rho < 0.25:  # the quadratic model was poor: more damping
+            s = 4.0 * max(s_eff, s_floor)
+        elif rho > 0.75:  # good model: longer pseudo-time step (towards Newton)
+            s = s_eff / ser_clip if s_eff / ser_clip > s_zero else 0.0
+        else:
+            s = s_eff
+        res = res_new
+    # on return asm.R / asm.data hold the static residual and tangent at u (as after newton())
+    out.u, out.steps, out.energy, out.residual = u.reshape(-1, 3), steps, E, res
+    if not out.converged and res <= tol:
+        out.converged = True
+    return out
