@@ -1,0 +1,112 @@
+"""Psi-tc relaxation (wrinkletk.fe.relax) and inexact Newton (Eisenstat-Walker forcing terms).
+
+- forcing_term follows choice 2 of Eisenstat & Walker with its safeguards (formula checks);
+- Newton with forcing terms reaches the same solution as with exact solves (AMG solver);
+- relax from the unstable flat state past the onset (periodic strip, 1.15 eps_c) ends in a
+  stable wrinkled minimum: static residual at the tolerance, no negative eigenvalue of the
+  static tangent (LDL^T inertia), energy below the saddle, the same minimum with the direct
+  and the p-multigrid (solve_descent) solvers;
+- march counts the work of failed attempts (Newton and Krylov iterations) in its history and
+  hands those rows to on_attempt.
+"""
+
+import numpy as np
+import pytest
+
+from wrinkletk import theory
+from wrinkletk.fe.linsolve import AMGSolver, DirectSolver, PMGSolver
+from wrinkletk.fe.loading import _factor_negative, ramp
+from wrinkletk.fe.newton import EW_ETA_MAX, EW_GAMMA, forcing_term, newton
+from wrinkletk.fe.relax import relax
+from wrinkletk.fe.states import homogeneous_displacement
+
+from test_fe_stabilize import MU, strip_problem, top_ptp
+
+
+def test_forcing_term_choice_2_and_safeguards():
+    assert forcing_term(1.0, None, None, 1e-12, 1e-10) == EW_ETA_MAX  # eta_0
+    eta = forcing_term(1e-2, 1.0, 1e-2, 1e-12, 1e-10)  # quadratic: 0.9 (1e-2)^2
+    assert np.isclose(eta, EW_GAMMA * 1e-4)
+    # a residual that grows is capped at eta_max
+    assert forcing_term(2.0, 1.0, 1e-3, 1e-12, 1e-10) == EW_ETA_MAX
+    # no oversolving of the last step: eta >= 0.5 tol / ||R||
+    assert np.isclose(forcing_term(1e-6, 1e-3, 1e-3, 1e-8, 1e-12), 0.5 * 1e-8 / 1e-6)
+    # never below the solver's own rtol
+    assert forcing_term(1e-9, 1.0, 1e-3, 1e-20, 1e-10) == 1e-10
+    # the safeguard against sudden tightening: gamma eta_prev^2 > 0.1 keeps eta up
+    assert np.isclose(forcing_term(1e-6, 1.0, 0.9, 1e-15, 1e-12, eta_max=0.9), EW_GAMMA * 0.9**2)
+
+
+def test_inexact_newton_reaches_the_exact_newton_solution():
+    th, m, nm, asm, fixed = strip_problem()
+    eps = 0.9 * th.eps_c  # below the onset: a unique stable solution
+    asm.set_layers(mu_f=MU, eps_p=eps, energy_per="expanded")
+    X = asm.X[np.unique(nm, return_index=True)[1]]
+    u0 = np.zeros((asm.n_nodes, 3))
+    out = {}
+    for forcing in ("ew", None):
+        s = AMGSolver(X, rtol=1e-12)
+        r = newton(asm, u0, fixed, s, rtol=1e-11, atol=1e-14, max_iter=30, forcing=forcing)
+        assert r.converged
+        out[forcing] = r
+    ew = out["ew"]
+    assert np.abs(ew.u - out[None].u).max() <= 1e-9 * max(np.abs(out[None].u).max(), 1e-300)
+    etas = [h["eta"] for h in ew.history if h.get("eta") is not None]
+    assert etas and etas[0] == EW_ETA_MAX and all(e >= 1e-12 for e in etas)
+    assert all(h.get("eta") is None for h in out[None].history)
+
+
+def unstable_flat_state(factor=1.15):
+    """Strip problem at factor x eps_c in the homogeneous (flat, unstable) state + 1e-3 h noise."""
+    th, m, nm, asm, fixed = strip_problem()
+    eps = factor * th.eps_c
+    asm.set_layers(mu_f=MU, eps_p=eps, energy_per="expanded")
+    from wrinkletk.fe.bcs import reduce_field
+
+    u = reduce_field(nm, homogeneous_displacement(m, theory.homogeneous_state(eps, MU).l))
+    rng = np.random.default_rng(7)
+    free_z = np.ones(asm.n_dof, dtype=bool)
+    free_z[fixed] = False
+    du = np.zeros(asm.n_dof)
+    du[2::3] = 1e-3 * rng.standard_normal(asm.n_nodes)
+    du[~free_z] = 0.0
+    return th, m, nm, asm, fixed, u + du.reshape(-1, 3)
+
+
+def test_relax_from_the_unstable_flat_state_ends_in_a_stable_wrinkled_minimum():
+    th, m, nm, asm, fixed, u0 = unstable_flat_state()
+    E_saddle = asm.energy(u0)
+    free = np.ones(asm.n_dof, dtype=bool)
+    free[fixed] = False
+    asm.assemble(u0, tangent=True)
+    assert _factor_negative(asm.matrix(), free) >= 1  # the flat state is a saddle
+    M = asm.mass_data()
+    r = relax(asm, u0, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12)
+    assert r.converged and r.residual <= max(1e-12, 1e-9 * r.history[0]["residual"])
+    assert r.energy < E_saddle
+    assert top_ptp(m, nm, r.u) > 0.5  # wrinkles of amplitude ~ h, not the 1e-3 noise
+    assert _factor_negative(asm.matrix(), free) == 0  # asm holds K at r.u: a stable minimum
+    # every accepted step lowered the energy
+    acc = [h for h in r.history if h["ok"]]
+    E = [h["energy"] for h in acc] + [r.energy]
+    assert all(b <= a + 64 * np.finfo(float).eps * abs(a) for a, b in zip(E, E[1:]))
+
+    # the p-multigrid solver (solve_descent path, inexact solves) finds the same minimum
+    s = PMGSolver(m, nm, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
+    r2 = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12)
+    assert r2.converged
+    assert abs(r2.energy - r.energy) <= 1e-10 * abs(r.energy)
+    assert np.abs(r2.u - r.u).max() <= 1e-5 * np.abs(r.u).max()
+
+
+def test_march_counts_the_work_of_failed_attempts():
+    th, m, nm, asm, fixed = strip_problem()
+    rows = []
+    # one increment of 0.9 eps_c in at most 2 Newton iterations: fails, is cut, then passes
+    out = ramp(asm, fixed, DirectSolver(), [0.9 * th.eps_c], lambda e: dict(mu_f=MU, eps_p=e, energy_per="expanded"),
+               d0=0.9 * th.eps_c, d_max=0.9 * th.eps_c, newton_options={"max_iter": 2}, on_attempt=rows.append)
+    failed = [h for h in out.history if not h["ok"]]
+    assert failed, "the first increment should fail with max_iter = 2"
+    assert all(h["iterations"] == 2 and h["krylov_iterations"] == 2 for h in failed)
+    assert rows == failed  # every failed attempt reached on_attempt (converged increments did not)
+    assert out.snapshots[-1][2].converged
