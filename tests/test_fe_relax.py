@@ -42,15 +42,28 @@ def test_inexact_newton_reaches_the_exact_newton_solution():
     eps = 0.9 * th.eps_c  # below the onset: a unique stable solution
     asm.set_layers(mu_f=MU, eps_p=eps, energy_per="expanded")
     X = asm.X[np.unique(nm, return_index=True)[1]]
-    u0 = np.zeros((asm.n_nodes, 3))
+    from wrinkletk.fe.bcs import reduce_field
+
+    u0 = reduce_field(nm, homogeneous_displacement(m, theory.homogeneous_state(eps, MU).l))  # predictor
     out = {}
     for forcing in ("ew", None):
         s = AMGSolver(X, rtol=1e-12)
         r = newton(asm, u0, fixed, s, rtol=1e-11, atol=1e-14, max_iter=30, forcing=forcing)
         assert r.converged
         out[forcing] = r
-    ew = out["ew"]
-    assert np.abs(ew.u - out[None].u).max() <= 1e-9 * max(np.abs(out[None].u).max(), 1e-300)
+    ew, ex = out["ew"], out[None]
+    # both are solutions to their residual: |u_a - u_b|_2 <= (|R_a|_2 + |R_b|_2) / lambda_min(K_ff)
+    free = np.ones(asm.n_dof, dtype=bool)
+    free[fixed] = False
+    norms = []
+    for r in (ew, ex):
+        asm.assemble(r.u, tangent=True)
+        norms.append(np.linalg.norm(asm.R.reshape(-1)[free]))
+    lam = np.linalg.eigvalsh(asm.matrix().toarray()[np.ix_(free, free)])[0]
+    assert lam > 0  # a stable solution below the onset
+    diff = np.linalg.norm((ew.u - ex.u).reshape(-1))
+    assert diff <= sum(norms) / lam
+    assert diff <= 1e-8 * np.linalg.norm(ex.u)
     etas = [h["eta"] for h in ew.history if h.get("eta") is not None]
     assert etas and etas[0] == EW_ETA_MAX and all(e >= 1e-12 for e in etas)
     assert all(h.get("eta") is None for h in out[None].history)
@@ -100,11 +113,14 @@ def test_relax_from_the_unstable_flat_state_ends_in_a_stable_wrinkled_minimum():
 
 
 def test_march_counts_the_work_of_failed_attempts():
-    th, m, nm, asm, fixed = strip_problem()
+    from test_fe_loading import layer, setup
+
+    m, asm, fixed = setup()
     rows = []
-    # one increment of 0.9 eps_c in at most 2 Newton iterations: fails, is cut, then passes
-    out = ramp(asm, fixed, DirectSolver(), [0.9 * th.eps_c], lambda e: dict(mu_f=MU, eps_p=e, energy_per="expanded"),
-               d0=0.9 * th.eps_c, d_max=0.9 * th.eps_c, newton_options={"max_iter": 2}, on_attempt=rows.append)
+    # one increment to eps_p 0.05 from the zero state (no predictor) in at most 2 Newton
+    # iterations: fails, is cut, then passes
+    out = ramp(asm, fixed, DirectSolver(), [0.05], layer, d0=0.05, d_max=0.05, newton_options={"max_iter": 2},
+               on_attempt=rows.append)
     failed = [h for h in out.history if not h["ok"]]
     assert failed, "the first increment should fail with max_iter = 2"
     assert all(h["iterations"] == 2 and h["krylov_iterations"] == 2 for h in failed)

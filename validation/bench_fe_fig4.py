@@ -38,6 +38,7 @@ import time
 from pathlib import Path
 
 from wrinkletk import theory
+from wrinkletk.fe.loading import work_totals
 from wrinkletk.fe.model import FEModel
 from wrinkletk.fe.output import atomic_write_text, write_csv
 from wrinkletk.scene import Scene
@@ -79,9 +80,9 @@ def log_solves(solver) -> None:
 
 
 def summary_from_checkpoint(out: Path) -> dict:
-    """The summary fields of FEModel.run from a run's checkpoint (converged increments and the
-    snapshots written so far; failed attempts and relaxation rows of an unfinished step are
-    not in it)."""
+    """The summary fields of FEModel.run from a run's checkpoint (the history rows and snapshots
+    written so far: failed attempts and relaxation rows are in it since 2026-12-16; an older
+    checkpoint has only the converged increments of an unfinished step)."""
     import numpy as np
 
     with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
@@ -90,9 +91,7 @@ def summary_from_checkpoint(out: Path) -> dict:
     hist = meta["history"]
     return {"runtime_s": meta["runtime_s"], "t": meta["t"], "snapshots": meta["snapshots"],
             "mesh": {"dof": dof, "solver": meta["scene"]["fe"]["solver"]},
-            "increments": sum(1 for h in hist if h.get("kind") == "increment" and h.get("ok")),
-            "newton_iterations": int(sum(h.get("iterations", 0) for h in hist if h.get("iterations", 0) > 0)),
-            "krylov_iterations": int(sum(h.get("krylov_iterations", 0) or 0 for h in hist)),
+            **work_totals(hist),
             "solver_setups": -1,
             "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in hist if h.get("ok")] or [0.0]),
             "negative_curvature": any(h.get("negative") for h in hist)}
@@ -162,7 +161,8 @@ def main(argv=None) -> int:
            "complete": not partial, "eps_p_reached": round(summary.get("t", summary["snapshots"][-1]["eps_p"]
                                                                if summary["snapshots"] else float("nan")), 5),
            "wall_s": round(wall, 1), "cpu_s_this_process": round(cpu, 1), "increments": summary["increments"],
-           "newton_iterations": summary["newton_iterations"], "krylov_iterations": summary["krylov_iterations"],
+           "failed_attempts": summary.get("failed_attempts", ""), "newton_iterations": summary["newton_iterations"],
+           "relax_steps": summary.get("relax_steps", ""), "krylov_iterations": summary["krylov_iterations"],
            "solver_setups": summary["solver_setups"], "peak_rss_GiB": round(peak / 2**30, 2),
            "memory_estimate_GiB": round(mem["total"] / 2**30, 2),
            "max_ALLSD_ALLIE": f"{summary['max_dissipation_ratio']:.2e}",

@@ -93,17 +93,19 @@ class SymmetricDirect(DirectSolver):
         self.info = {"nnz_LU": int(self._lu.L.nnz + self._lu.U.nnz)}
 
 
-SETTLE_STEPS = 6  # pseudo-transient relaxation increments at a snapshot (library default 30)
+SETTLE_STEPS = 100  # Psi-tc relaxation steps (one linear solve each) at a snapshot (= the library default)
+SETTLE_METHOD = "psi-tc"  # wrinkletk.fe.relax; cached FE results of the older relaxation are rerun
 
 
 class CrossFE(FEModel):
-    """FEModel with the symmetric-mode direct solver and at most SETTLE_STEPS relaxation increments per
-    snapshot (then the static Newton solve, as in the library; the snapshot says whether it converged).
+    """FEModel with the symmetric-mode direct solver and at most SETTLE_STEPS relaxation steps per
+    snapshot (the snapshot says whether it reached a static equilibrium).
 
-    The library's march() relaxes every snapshot by up to 30 pseudo-time increments (a 1e6 drop of the
-    viscous residual); on these boxes at load 12-18 that was ~1 hour per snapshot below onset (a 5k DOF
-    test box: 10 min).  The cap is applied by binding march's ``settle_steps`` for this model's run only
-    (there is no scene key for it; reported to the lead)."""
+    The library's march() relaxes every snapshot by pseudo-transient continuation
+    (wrinkletk.fe.relax, at most 100 steps of one linear solve each).  Until 2026-12-16 the
+    relaxation solved every pseudo-time increment to convergence, ~1 hour per snapshot on these
+    boxes at load 12-18, and this script capped it at 6 increments (the mu 100 snapshots were then
+    not static); the cap is still applied by binding march's ``settle_steps`` (``--settle``)."""
 
     def build(self) -> None:
         super().build()
@@ -174,7 +176,8 @@ def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
     p = folder / "summary.json"
     if p.is_file() and not rerun:
         s = json.loads(p.read_text())
-        if s.get("scene") == json.loads(json.dumps(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS:
+        if (s.get("scene") == json.loads(json.dumps(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS
+                and s.get("settle_method") == SETTLE_METHOD):
             s["cached"] = True
             return s
         log(f"cache {p}: different scene, rerunning")
@@ -187,6 +190,7 @@ def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
     s = m.run(folder)
     s["cpu_s"] = time.process_time() - c0  # process CPU time (all threads): the machine is shared
     s["settle_steps"] = SETTLE_STEPS
+    s["settle_method"] = SETTLE_METHOD
     s["load_end"] = os.getloadavg()[0]
     write_json(p, s)  # the cached summary keeps the CPU time
     s["cached"] = False
@@ -383,7 +387,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rerun-fe", action="store_true", help="ignore cached FE results")
     ap.add_argument("--fe-only", action="store_true", help="run/cache the FE part only")
     ap.add_argument("--settle", type=int, default=SETTLE_STEPS,
-                    help="FE pseudo-time relaxation increments per snapshot (library default 30)")
+                    help="FE relaxation steps per snapshot (library default 100)")
     ap.add_argument("--trust-tol", type=float, default=0.25, help="relative rms tolerance of the trust statement")
     ap.add_argument("--takeoff", type=float, default=0.1, help="rms amplitude (h) that defines the take-off")
     ap.add_argument("--epw", type=float, default=5.0, help="FE elements per wavelength (reduced grid: 2x that)")
@@ -525,14 +529,14 @@ def main(argv=None) -> int:
         bad_fe = [r for r in above if r["fe_static"] is False]
         if bad_fe:
             L.append(f"- mu {mu:g}: the FE snapshots at " + ", ".join(f"{r['eps_over_c']:.2f}" for r in bad_fe)
-                     + f" eps_c are NOT static equilibria: after at most {SETTLE_STEPS} pseudo-time relaxation "
-                     "increments the static Newton solve failed, and the FE kept the relaxed, still evolving state "
+                     + f" eps_c are NOT static equilibria: after at most {SETTLE_STEPS} pseudo-transient relaxation "
+                     "steps the static residual was above the tolerance, and the FE kept the relaxed, still evolving state "
                      "(rms " + ", ".join(f"{r['rms_fe']:.3g}" for r in bad_fe) + " h against the reduced "
                      + ", ".join(f"{r['rms_reduced']:.3g}" for r in bad_fe) + " h). These rows compare the "
                      "reduced equilibrium with an unfinished FE relaxation, not two equilibria: the amplitude, "
                      "take-off and wavelength differences at this ratio are the FE's, and say nothing about the "
                      "reduced model. (The growth near onset is slow, ~ 1/(eps/eps_c - 1), and slower at large "
-                     "mu_f/mu_s in the FE's pseudo-time; the library's default is 30 increments, `--settle`.)")
+                     "mu_f/mu_s in the FE's pseudo-time; the library's default is 100 steps, `--settle`.)")
         above = [r for r in above if r["fe_static"] is not False]
         if above:
             ratios = [r["rms_ratio"] for r in above if math.isfinite(r["rms_ratio"])]
@@ -545,8 +549,8 @@ def main(argv=None) -> int:
                          "(ii) the reduced model is a small-slope FvK plate on a linear substrate with the exact onset "
                          "and a cubic (hexagon) term from theory at onset: its amplitude error grows with the amplitude "
                          "(substrate and film nonlinearity beyond cubic order, finite rotations); (iii) the FE "
-                         f"snapshots are relaxed by at most {SETTLE_STEPS} pseudo-time increments before the static "
-                         "solve (`SETTLE_STEPS`), the reduced ones to rtol.")
+                         f"snapshots are relaxed by at most {SETTLE_STEPS} pseudo-transient steps to a static "
+                         "equilibrium (`SETTLE_STEPS`, wrinkletk.fe.relax), the reduced ones to rtol.")
             wl = [(r["eps_over_c"], r["wavelength_fe"], r["wavelength_reduced"]) for r in above
                   if isinstance(r["wavelength_fe"], float) and isinstance(r["wavelength_reduced"], float)]
             if wl:

@@ -50,6 +50,24 @@ class LoadPoint:
     u_hom: np.ndarray | None = None
 
 
+def work_totals(history: list) -> dict:
+    """Work of a run from its history rows (failed attempts included): converged increments,
+    Newton iterations of the increments (converged or not) and of static solves (the warm
+    start's first attempt), relaxation steps (snapshot settle, warm-start relaxation: one linear
+    solve each), Krylov iterations of everything."""
+    def its(h):
+        v = h.get("iterations", 0)
+        return int(v) if v is not None and v > 0 else 0
+
+    return {"increments": sum(1 for h in history if h.get("kind") == "increment" and h.get("ok")),
+            "failed_attempts": sum(1 for h in history if h.get("kind") == "increment" and not h.get("ok")),
+            "newton_iterations": sum(its(h) for h in history if h.get("kind") in ("increment", "static")
+                                     or (h.get("kind") == "warm" and not h.get("shift"))),
+            "relax_steps": sum(its(h) for h in history if h.get("kind") == "settle"
+                               or (h.get("kind") == "warm" and h.get("shift"))),
+            "krylov_iterations": int(sum(h.get("krylov_iterations", 0) or 0 for h in history))}
+
+
 def _factor_negative(A, free) -> int:
     """Number of negative eigenvalues of the free-free block (symmetric LDL^T inertia)."""
     from .onset import _Factor

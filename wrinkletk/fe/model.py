@@ -50,7 +50,7 @@ from .assembly import Assembler
 from .bcs import expand_field, make_jump_assembler, periodic_dofs, periodic_node_map, reduce_field, roller_dofs
 from .elements import element_rule
 from .linsolve import make_solver
-from .loading import LoadPoint, march
+from .loading import LoadPoint, march, work_totals
 from .mesh import scene_mesh, scene_mesh_size
 from .stabilize import Stabilization
 from .states import homogeneous_displacement_stretched, layer_thickness_stretch
@@ -496,9 +496,7 @@ class FEModel:
                    "onset": {"eps_c": self.onset.eps_c, "wavelength": self.onset.wavelength},
                    "mesh": {**self.size, "dof": self.asm.n_dof, "solver": self.solver_kind},
                    "memory_estimate_bytes": self.memory["total"],
-                   "increments": sum(1 for h in history if h.get("kind") == "increment" and h.get("ok")),
-                   "newton_iterations": int(sum(h.get("iterations", 0) for h in history if h.get("iterations", 0) > 0)),
-                   "krylov_iterations": int(sum(h.get("krylov_iterations", 0) or 0 for h in history)),
+                   **work_totals(history),
                    "solver_setups": int(getattr(self.solver, "info", {}).get("setups", 0)),
                    "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in history if h.get("ok")] or [0.0]),
                    "negative_curvature": any(h.get("negative") for h in history),
