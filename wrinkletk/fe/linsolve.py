@@ -374,8 +374,10 @@ class _IterativeSolver:
         next rebuild returns to sigma = 0).  Negative curvature: sigma_p = 2 max(-q, floor)
         from the Rayleigh quotient q = p^T A p / p^T M_f p (:meth:`_initial_shift`; q >=
         lambda_min, so sigma_p can be too small); the hierarchy is rebuilt at sigma_p unless
-        the current sigma lies in [sigma_p, 4 sigma_p] (a larger shift shortens the steps along
-        the wrinkle mode); then CG on B = A + sigma M_f with that hierarchy.  CG meeting
+        the current sigma lies in [sigma_p / 2, 4 sigma_p] (a larger shift shortens the steps
+        along the wrinkle mode; a smaller one is caught by the CG test below: the L = 20 h
+        relaxation rebuilt the hierarchy for sigma_p = 0.113 -> 0.114 -> 0.114 with the old
+        interval [sigma_p, 4 sigma_p]); then CG on B = A + sigma M_f with that hierarchy.  CG meeting
         p^T B p <= 0 proves sigma too small: sigma = 2 (sigma - p^T B p / p^T M_f p)
         (> 2 |lambda_min| along p), rebuild, repeat (at most ``shift_attempts`` times).  Any CG
         iterate x_k of an SPD B from 0 satisfies b^T x_k = x_k^T B x_k > 0, so the shifted solve
@@ -408,7 +410,7 @@ class _IterativeSolver:
         else:
             method = "cg+cg-shifted"
             sigma_p = self._initial_shift(ki["direction"])
-            if self.sigma == 0.0 or not (sigma_p <= self.sigma <= 4.0 * sigma_p):
+            if self.sigma == 0.0 or not (0.5 * sigma_p <= self.sigma <= 4.0 * sigma_p):
                 self._rebuild(sigma_p)
                 rebuilt = True
             elif self._built_sigma != self.sigma:
