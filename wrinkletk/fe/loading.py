@@ -106,7 +106,7 @@ def march(
     the step); then every increment solves R + (c/dt) M*(u - u_n) = 0.  At each target the
     state is relaxed at fixed load by pseudo-transient continuation (:func:`_settle`,
     :func:`.relax.relax`: at most ``settle_steps`` pseudo-time steps of one linear solve each,
-    ``settle_factor`` the clip of the switched-evolution shift update), so that snapshots are
+    ``settle_factor`` the shift reduction f of a good step), so that snapshots are
     equilibria (rows kind "settle"/"static"; a snapshot whose relaxation did not reach a static
     equilibrium keeps the relaxed state and is flagged ``static = False`` in its last row).
     ``on_attempt(row)`` is called for every other row (failed attempts with the Newton and
@@ -253,11 +253,11 @@ def march(
     return out
 
 
-def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, ser_clip, opts, account, history, res,
+def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, opts, account, history, res,
             on_attempt=None):
     """Relax at fixed load to a stable static equilibrium by pseudo-transient continuation
-    (:func:`.relax.relax`: one linear solve per pseudo-time step, switched evolution
-    relaxation of the shift from the last viscous shift c/dt of the ramp, energy line search,
+    (:func:`.relax.relax`: one linear solve per pseudo-time step, trust-region update of the
+    shift from the last viscous shift c/dt of the ramp, energy line search,
     at most ``max_steps`` steps).  History rows: kind "settle" (steps, Krylov iterations,
     final residual) and "static" (``static`` True if the relaxed state is an equilibrium to
     the Newton tolerance; curvature / inertia of the static tangent as for increments).  A
@@ -268,7 +268,7 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, ser_clip,
     rows = []
     try:
         r = relax(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
-                  atol=opts["atol"], max_steps=max_steps, ser_clip=ser_clip)
+                  atol=opts["atol"], max_steps=max_steps, shrink=shrink)
     except SolverError as exc:
         row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),
                "iterations": getattr(exc, "iterations", -1), "shift": shift}

@@ -311,7 +311,7 @@ class FEModel:
         state is not in Newton's basin: the tangent there can be indefinite), pseudo-transient
         continuation (:func:`.relax.relax`, the relaxation of the snapshots: one linear solve
         per pseudo-time step of M* du/dtau = -R(u), shift s from 1e-2 x the median of
-        diag(K)/diag(M*) at the mapped state, switched evolution relaxation, energy line
+        diag(K)/diag(M*) at the mapped state, trust-region update of the shift, energy line
         search), at most ``max_steps`` steps.  SolverError if no static equilibrium is
         reached: the returned field is an equilibrium at t.  History rows: kind "warm" (step 0).
         """

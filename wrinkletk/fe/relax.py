@@ -10,28 +10,35 @@ the gradient flow M* du/dtau = -R(u) (M* the unit-density mass of the stabilisat
 
     (K(u_k) + s_k M*) delta_k = -R(u_k),    u_{k+1} = u_k + alpha_k delta_k,             (1)
 
-s_k = 1/dtau_k, with switched evolution relaxation (Mulder & van Leer, J. Comput. Phys. 59
-(1985) 232)
+s_k = 1/dtau_k.  The shift is updated by the trust-region (Levenberg-Marquardt) rule on the
+energy, with the quadratic model of the static energy along the step,
 
-    s_{k+1} = s_k ||R_{k+1}|| / ||R_k||,  clipped to [s_k / 10, 10 s_k],                 (2)
+    pred_k = R_k . delta_k + 1/2 delta_k^T K_k delta_k,   rho_k = (E(u_k + delta_k) - E_k) / pred_k,   (2)
 
-so s -> 0 and (1) becomes Newton's method (quadratic convergence) as the residual falls,
-while s stays large where the residual does not fall (the flow is then followed with small
-pseudo-time steps).  s is set to 0 once below 1e-12 of the spectral scale of K (mean of
-diag K / diag M*).  The old relaxation solved every pseudo-time step to convergence (a
-Newton solve per step, 70 Newton iterations at the L = 20 h Fig. 4 snapshot); (1) is one
-linear solve per step.
+    s_{k+1} = (s_k + sigma_k) / f  if rho_k > 3/4,   4 (s_k + sigma_k)  if rho_k < 1/4 or alpha_k < 1,
+    s_k + sigma_k otherwise  (f = ``shrink``, default 10; sigma_k the solver's extra shift below),
 
-Globalisation on the energy E: if K + s M* is SPD, delta is a descent direction of E; the
-step length alpha comes from Armijo backtracking on E (c1 = 1e-4; an energy change below its
-round-off floor accepts alpha = 1, as in :func:`.newton.newton`).  A step that needed
-alpha < 1, or a direction that is not a descent direction, multiplies s by 4 (a shorter
-pseudo-time step: more damping where the landscape is not convex).  With an iterative pyamg
-solver (``solve_descent``) a direction of negative curvature of K + s M* found by CG makes
+(Nocedal & Wright, *Numerical Optimization*, 2nd ed., Alg. 4.1 and Sec. 10.3, with the shift in
+place of the trust radius), so s -> 0 and (1) becomes Newton's method (quadratic convergence)
+where the quadratic model is good, while s stays large, i.e. the gradient flow is followed with
+short pseudo-time steps, where it is not.  s is set to 0 below 1e-10 of the spectral scale of K
+(median of diag K / diag M*); raised from at least 1e-6 of it.  The first version used switched
+evolution relaxation, s_{k+1} = s_k ||R_{k+1}|| / ||R_k|| (Mulder & van Leer, J. Comput. Phys. 59
+(1985) 232): on the stabilised strip of tests/test_fe_stabilize.py it locked into a period-2
+cycle (residual x9 / x0.1, shift x9 / x0.1) and took 73 steps; (2) takes 13 to the same minimum
+(energy equal to 1e-15; the earlier relaxation, a converged Newton solve per pseudo-time step and a
+static Newton solve, took 40 linear solves).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
+Krylov iterations instead of 70 Newton iterations / 7,654 (validation/report/fe/bench_fe_fig4.md).
+
+Globalisation on the energy E: if K + s M* is SPD, delta is a descent direction of E and pred < 0;
+the step length alpha comes from Armijo backtracking on E (c1 = 1e-4; an energy change below its
+round-off floor accepts alpha = 1, as in :func:`.newton.newton`); a direction that is not a
+descent direction, or no acceptable alpha, rejects the step (s x4, same state).  With an iterative
+pyamg solver (``solve_descent``) a direction of negative curvature of K + s M* found by CG makes
 the solver add its own shift sigma (K + (s + sigma) M* SPD, :meth:`.linsolve._IterativeSolver.
-solve_descent`), and s is raised to s + sigma for the next steps: the iteration descends to
-a minimum, never to a saddle.  Other solvers (direct, PETSc) solve (1) as it is; a
-non-descent direction is then rejected (s x4, the step repeated).
+solve_descent`), and s + sigma is the shift of the update: the iteration descends to a minimum,
+never to a saddle.  Other solvers (direct, PETSc) solve (1) as it is; a non-descent direction
+is rejected.
 
 Inexact solves: the Krylov tolerance of each step is the Eisenstat-Walker forcing term
 (:func:`.newton.forcing_term`); a truncated CG iterate of an SPD system is a descent
@@ -39,8 +46,10 @@ direction, so loose solves are safe while s is large.
 
 Stop: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf), R_f the STATIC residual on the free
 DOFs (whatever s is: the state is then an equilibrium; whether it is stable is what the
-caller's curvature / inertia checks report).  History rows (one per step): kind, shift s, alpha, residual, energy,
-krylov_iterations, descent, sigma (the solver's extra shift, 0 if none).
+caller's curvature / inertia checks report).  History rows (one per step): kind, shift s,
+alpha, residual, energy, eta,
+krylov_iterations, descent, curvature (delta^T K delta / delta^T M* delta), rho, sigma (the
+solver's extra shift, 0 if none).
 """
 
 from __future__ import annotations
@@ -97,14 +106,14 @@ def relax(
     max_steps: int = 200,
     s0_fraction: float = 1e-2,
     max_cuts: int = 12,
-    ser_clip: float = 10.0,
+    shrink: float = 10.0,
     on_step=None,
 ) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
     ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
     x the spectral scale of K at u0 (:func:`spectral_scale`).  ``target``: the prescribed
-    displacements (full size; None = 0), imposed on u0.  ``ser_clip``: the factor 10 of (2).  Returns a :class:`RelaxResult`;
+    displacements (full size; None = 0), imposed on u0.  ``shrink``: the factor f of (2).  Returns a :class:`RelaxResult`;
     ``converged`` False after ``max_steps`` steps (the last state is returned, not raised).
     SolverError only if the line search fails at the largest shift tried.
     """
@@ -216,7 +225,7 @@ def relax(
         if alpha < 1.0 or rho < 0.25:  # the quadratic model was poor: more damping
             s = 4.0 * max(s_eff, s_floor)
         elif rho > 0.75:  # good model: longer pseudo-time step (towards Newton)
-            s = s_eff / ser_clip if s_eff / ser_clip > s_zero else 0.0
+            s = s_eff / shrink if s_eff / shrink > s_zero else 0.0
         else:
             s = s_eff
         res = res_new
