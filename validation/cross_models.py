@@ -84,13 +84,13 @@ class SymmetricDirect(DirectSolver):
     (threshold 0.1), the choice for a structurally symmetric FE tangent (SuperLU user guide,
     Sec. 2.5 'SymmetricMode'); same interface as :class:`wrinkletk.fe.linsolve.DirectSolver`."""
 
-    def setup(self, A) -> None:
+    def _factor(self) -> None:  # DirectSolver.setup stores the matrix, the first solve factorises it
         try:
-            self._lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
+            self._lu = spla.splu(self._A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
                                  options={"SymmetricMode": True})
         except RuntimeError as exc:
             raise SolverError(f"direct solver: LU factorisation failed ({exc})") from exc
-        self.info = {"nnz_LU": int(self._lu.L.nnz + self._lu.U.nnz)}
+        self.info["nnz_LU"] = int(self._lu.L.nnz + self._lu.U.nnz)
 
 
 SETTLE_STEPS = 100  # Psi-tc relaxation steps (one linear solve each) at a snapshot (= the library default)

@@ -320,10 +320,11 @@ def run_fe(c, tmp: Path):
         if c["expect"] == "wrinkled" and not rms > 0.05:
             ok = False
             notes.append(f"expected wrinkles, rms {rms:.3g}")
-        elif not isinstance(wl, float) or not math.isfinite(wl):
-            ok = ok and c["expect"] == "static"
-            notes.append(f"no wavelength ({wl})")
         else:
+            if not isinstance(wl, float) or not math.isfinite(wl):
+                # the field analysis finds no wavelength (e.g. one wave over the strip, or a profile with
+                # a strong harmonic); the dominant Fourier mode of the profile below is the check
+                notes.append(f"field analysis: no wavelength ({wl}); dominant mode used")
             # the strip quantises k = 2 pi n / Lx; the run's dominant mode (largest Fourier amplitude of the
             # profile w(x); the spectral wavelength is a power-weighted mean |k| that harmonics of a
             # non-sinusoidal post-buckled profile pull up) must be one the flat state is unstable to at this

@@ -43,26 +43,83 @@ class LinearSolver(Protocol):
 
 
 class DirectSolver:
-    """Sparse LU (scipy.sparse.linalg.splu, COLAMD ordering); exact up to round-off."""
+    """Sparse LU (scipy.sparse.linalg.splu, COLAMD ordering); exact up to round-off.
+
+    ``solve_descent(b)`` (used by :func:`.relax.relax`): the solution of (A + sigma M_f) x = b
+    with the smallest sigma in {0, sigma_0 4^j} for which A + sigma M_f is positive definite,
+    the inertia read from a symmetric-mode LU with diagonal pivots (Sylvester's law: for
+    A = L D L^T the signs of the pivots are the signs of the eigenvalues; SuperLU's
+    SymmetricMode with diag_pivot_thresh = 0 keeps perm_r = perm_c, U = D L^T), sigma_0 = 1e-3 x
+    the median of diag A / diag M_f, M_f the ``shift_metric`` (e.g. M*) with the constrained
+    rows/columns removed (identity if None).  Without it, a Psi-tc iteration with the direct
+    solver could converge to a saddle (Newton steps along a negative-curvature direction point
+    to the stationary point): the stress case mu_ratio 100 at 1.3 eps_c ended flat.
+    """
 
     name = "direct"
 
     def __init__(self):
         self._lu = None
+        self._A = None
+        self.shift_metric = None
         self.info: dict = {}
 
     def setup(self, A: sp.spmatrix) -> None:
+        self._A = sp.csc_matrix(A)
+        self._lu = None  # factorised on the first solve (solve_descent factorises its own)
+        self.info = {}
+
+    def _factor(self) -> None:
         try:
-            self._lu = spla.splu(sp.csc_matrix(A))
+            self._lu = spla.splu(self._A)
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise SolverError(f"direct solver: LU factorisation failed ({exc})") from exc
-        self.info = {"nnz_LU": int(self._lu.L.nnz + self._lu.U.nnz)}
+        self.info["nnz_LU"] = int(self._lu.L.nnz + self._lu.U.nnz)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
+        if self._lu is None:
+            self._factor()
         x = self._lu.solve(np.asarray(b, dtype=np.float64))
         if not np.all(np.isfinite(x)):
             raise SolverError("direct solver: non-finite solution")
         self.info["iterations"] = 1
+        return x
+
+    def solve_descent(self, b: np.ndarray, max_attempts: int = 12) -> np.ndarray:
+        from .krylov import BSROperator, dirichlet_mask
+
+        A = self._A
+        free = ~dirichlet_mask(BSROperator(sp.bsr_matrix(A, blocksize=(3, 3))))
+        D = sp.diags(free.astype(np.float64))
+        M = sp.identity(A.shape[0], format="csc") if self.shift_metric is None else sp.csc_matrix(self.shift_metric)
+        Mf = (D @ M @ D).tocsc()
+        dA, dM = A.diagonal(), Mf.diagonal()
+        ok = free & (dM > 0)
+        sigma0 = 1e-3 * float(np.median(np.abs(dA[ok]) / dM[ok])) if ok.any() else 1e-3
+        sigma, neg_seen, inertia_known = 0.0, False, True
+        for attempt in range(max_attempts):
+            B = A + sigma * Mf if sigma > 0 else A
+            try:
+                lu = spla.splu(sp.csc_matrix(B), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                               options=dict(SymmetricMode=True))
+            except RuntimeError:  # singular: shift
+                neg_seen = True
+                sigma = sigma0 if sigma == 0 else 4.0 * sigma
+                continue
+            if not np.array_equal(lu.perm_r, lu.perm_c):  # off-diagonal pivots: inertia unknown
+                inertia_known = False
+                break
+            if np.count_nonzero(lu.U.diagonal() < 0.0) == 0:
+                break
+            neg_seen = True
+            sigma = sigma0 if sigma == 0 else 4.0 * sigma
+        else:
+            raise SolverError(f"direct solver: no positive definite shift A + sigma M up to sigma = {sigma:.3g}")
+        x = lu.solve(np.asarray(b, dtype=np.float64))
+        if not np.all(np.isfinite(x)):
+            raise SolverError("direct solver: non-finite solution")
+        self.info.update(iterations=1, sigma=sigma, negative_curvature=neg_seen, inertia_known=inertia_known,
+                         method="ldl-shifted" if sigma > 0 else "ldl")
         return x
 
 

@@ -285,7 +285,9 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
               "final_shift": r.history[-1]["shift"] if r.history else 0.0}
     rows.append(settle)
     row, _ = account("static", t, t, lp, lp, r, u, 0.0)
-    row.update(ok=r.converged, static=r.converged, iterations=0, krylov_iterations=0, residual=r.residual)
+    # negative: the relaxed state (curvature along the relaxation, inertia if asked), not the path to it
+    row.update(ok=r.converged, static=r.converged, iterations=0, krylov_iterations=0, residual=r.residual,
+               negative=bool(row["curvature"] < 0 or row["n_negative"] > 0), negative_on_path=r.negative_curvature)
     rows.append(row)
     for h in rows:
         history.append(h)
