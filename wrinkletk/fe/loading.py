@@ -281,7 +281,8 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     rejected = sum(1 for h in r.history if not h.get("ok"))
     settle = {"kind": "settle", "t_from": t, "t_to": t, "ok": r.converged, "iterations": r.steps, "shift": shift,
               "krylov_iterations": r.krylov_iterations, "krylov_negative": r.negative_curvature,
-              "rejected_steps": rejected, "residual": r.residual, "strain_energy": r.energy,
+              "rejected_steps": rejected, "residual": r.residual, "residual_floor": r.at_floor,
+              "strain_energy": r.energy,
               "final_shift": r.history[-1]["shift"] if r.history else 0.0}
     rows.append(settle)
     row, _ = account("static", t, t, lp, lp, r, u, 0.0)

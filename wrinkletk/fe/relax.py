@@ -46,7 +46,12 @@ direction, so loose solves are safe while s is large.
 
 Stop: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf), R_f the STATIC residual on the free
 DOFs (whatever s is: the state is then an equilibrium; whether it is stable is what the
-caller's curvature / inertia checks report).  History rows (one per step): kind, shift s,
+caller's curvature / inertia checks report); or at the attainable accuracy: ``floor_patience``
+consecutive full Newton steps (s = 0, alpha = 1) that change E by less than its round-off floor
+and do not halve the best residual, with the best residual <= ``floor_rtol`` ||R_f(u_0)||
+(``at_floor``; the residual of a sum of O(mu_f) element forces carries a round-off error that
+grows with mu_f / mu_s and K/mu: the mu_ratio 1000 stress strip stagnated at 7e-10, atol 1e-10,
+for 80 Newton steps with |dE| at round-off).  History rows (one per step): kind, shift s,
 alpha, residual, energy, eta,
 krylov_iterations, descent, curvature (delta^T K delta / delta^T M* delta), rho, sigma (the
 solver's extra shift, 0 if none).
@@ -75,6 +80,7 @@ class RelaxResult:
     negative_curvature: bool = False  # K + s M* was found indefinite on the way (a saddle region was crossed)
     history: list = field(default_factory=list)
     min_curvature: float = np.nan  # (NewtonResult interface: not measured here)
+    at_floor: bool = False  # converged at the round-off floor of the residual (see the module docstring)
 
     @property
     def iterations(self) -> int:  # the name march/history rows use for the work of a solve
@@ -107,6 +113,8 @@ def relax(
     s0_fraction: float = 1e-2,
     max_cuts: int = 12,
     shrink: float = 10.0,
+    floor_patience: int = 5,
+    floor_rtol: float = 1e-6,
     on_step=None,
 ) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
@@ -145,7 +153,8 @@ def relax(
     s_zero, s_floor = 1e-10 * scale, 1e-6 * scale
     out = RelaxResult(u.reshape(-1, 3), False, 0, E, res)
     res_prev = eta_prev = None
-    steps = 0
+    steps = floor_steps = 0
+    best = res
     while steps < max_steps:
         if res <= tol:
             out.converged = True
@@ -222,6 +231,17 @@ def relax(
         if on_step is not None:
             on_step(row)
         res_prev, eta_prev = res, eta
+        # round-off floor: full Newton steps (s = 0, alpha = 1) that change E by less than its
+        # round-off and no longer halve the best residual
+        if s == 0.0 and alpha == 1.0 and abs(E - row["energy"]) <= e_floor and res_new > 0.5 * best:
+            floor_steps += 1
+        else:
+            floor_steps = 0
+        best = min(best, res_new)
+        if floor_steps >= floor_patience and best <= floor_rtol * r0:
+            res = res_new
+            out.converged = out.at_floor = True
+            break
         if alpha < 1.0 or rho < 0.25:  # the quadratic model was poor: more damping
             s = 4.0 * max(s_eff, s_floor)
         elif rho > 0.75:  # good model: longer pseudo-time step (towards Newton)
