@@ -150,8 +150,10 @@ def march(
             r = newton(asm, pred, fixed_dofs, solver, target=lp.target, stab=st, **opts)
             return r, r.converged
         except SolverError as exc:
+            neg = bool(getattr(exc, "krylov_negative", False))
             failed_work.update(iterations=getattr(exc, "iterations", -1),
-                               krylov_iterations=getattr(exc, "krylov_iterations", 0), reason=str(exc))
+                               krylov_iterations=getattr(exc, "krylov_iterations", 0), reason=str(exc),
+                               krylov_negative=neg, negative=neg)
             return None, False
 
     def attempt_row(row):
@@ -219,7 +221,8 @@ def march(
                 row = {"kind": "increment", "t_from": t, "t_to": to, "ok": False}
                 if res is not None:  # Newton did not converge in max_iter
                     row.update(iterations=res.iterations, krylov_iterations=res.krylov_iterations,
-                               reason="no convergence")
+                               reason="no convergence", krylov_negative=res.krylov_negative,
+                               negative=res.krylov_negative or res.min_curvature < 0)
                 else:
                     row.update(failed_work)
                 failed_work.clear()

@@ -153,7 +153,8 @@ def newton(
     ``stab = (s, M_data, u_n)``: solve R(u) + s M*(u - u_n) = 0 instead (M_data: BSR values of
     M* on the assembler's pattern, :meth:`Assembler.mass_data`).  ``energy`` is then E + viscous term.
     ``forcing``: "ew" (inexact Newton, module docstring) or None.  A SolverError raised inside
-    carries the work done so far as ``iterations`` and ``krylov_iterations`` attributes.
+    carries the work done so far as ``iterations`` and ``krylov_iterations`` attributes and
+    ``krylov_negative`` (a negative curvature met on the way).
     """
     if forcing not in ("ew", None):
         raise ValueError(f"forcing = {forcing!r}: must be 'ew' or None")
@@ -262,5 +263,6 @@ def newton(
             u += alpha * du
     except SolverError as exc:
         exc.iterations, exc.krylov_iterations = it, kits
+        exc.krylov_negative = kneg or bool(solver.info.get("negative_curvature", False))
         raise
     return NewtonResult(u.reshape(-1, 3), False, max_iter, E, res, hist, None, kmin, kits, kneg)
