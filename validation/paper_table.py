@@ -300,17 +300,26 @@ def main(argv=None) -> int:
          "Paper: results as described in its Section 3 (PHYSICS.md Sec. 2; the paper gives no onset value). "
          "Exact onset: `wrinkletk.reduced.onset.onset`, K/mu = 20, half-space. Reduced: full-size runs of "
          "`validation/reduced_paper.py` (report-full, energy per expanded volume, exact-onset linear part, cubic "
-         "term C3 from theory). FE: at the size this machine allows (the FE table below; the paper's mesh had 12 M "
-         "DOF).", "",
+         "term C3 from theory); **protocol** (issue 6, `report/reduced/stopping_rule.md`): every load stage relaxed "
+         "to reduced.rtol = 1e-6, capped at reduced.max_steps = 20,000 steps per stage and grid (the run's rtol is "
+         "in its summary); in brackets the count of the earlier run at the screen default rtol 1e-4 "
+         "(`paper_table_rtol1e-4.csv`), which stops while the defects still anneal. FE: at the size this machine "
+         "allows (the FE table below; the paper's mesh had 12 M DOF).", "",
          "| scene | mu_f/mu_s | size (h) | eps_p | eps_p/eps_c reference / expanded | paper | reduced model | "
          "counts 4:5:6:7:8, defects | wavelength (theory) | verdict | picture |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
+    ref = {}  # defect counts of the rtol 1e-4 run (the screen default), for the bracket
+    ref_csv = HERE / "report" / "paper" / "paper_table_rtol1e-4.csv"
+    if ref_csv.is_file():
+        with open(ref_csv, newline="") as fh:
+            ref = {r["scene"]: r.get("defects", "") for r in csv.DictReader(fh)}
     for row in rows:
+        bracket = f" (rtol 1e-4: {ref[row['scene']]})" if ref.get(row["scene"]) not in (None, "") else ""
         ratio = (f"{row['eps_over_c_reference']:.3f} / {row['eps_over_c_expanded']:.3f}"
                  if "eps_over_c_reference" in row else "-")
         pic = f"[png]({row['png']})" if row.get("png") else ""
         L.append(f"| {row['scene']} | {row['mu_ratio']} | {row.get('L', row['size'])} | {f(row.get('eps_p'))} | {ratio} | "
-                 f"{row['paper']} | {row.get('pattern', '-')} | {row.get('counts', '-')}, {row.get('defects', '-')} | "
+                 f"{row['paper']} | {row.get('pattern', '-')} | {row.get('counts', '-')}, {row.get('defects', '-')}{bracket} | "
                  f"{f(row.get('wavelength'))} ({row['wavelength_expanded']:.3g}) | **{row['verdict']}**"
                  f"{': ' + row['why'] if row.get('why') else ''} | {pic} |")
     L += ["", "## FE column (small periodic boxes; the size this machine allows)", "",
