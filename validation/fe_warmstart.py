@@ -76,7 +76,8 @@ def aligned_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, tuple[int, 
 def row_of(name: str, s: dict, wall: float, cpu: float | None = None, krylov: int | None = None) -> dict:
     last = s["snapshots"][-1]
     return {"run": name, "wall_s": round(wall, 1), "cpu_s": None if cpu is None else round(cpu, 1),
-            "increments": s.get("increments"), "newton_iterations": s.get("newton_iterations"),
+            "increments": s.get("increments"), "failed_attempts": s.get("failed_attempts"),
+            "newton_iterations": s.get("newton_iterations"), "relax_steps": s.get("relax_steps"),
             "krylov_iterations": s.get("krylov_iterations") if krylov is None else krylov,
             "dof": s.get("mesh", {}).get("dof"), "eps_p": last["eps_p"], "pattern": last["pattern"],
             "amplitude_rms": last["amplitude_rms"], "amplitude_ptp": last["amplitude_ptp"],
@@ -138,7 +139,7 @@ def main(argv=None) -> int:
     t_red, c_red = time.perf_counter() - t0, time.process_time() - c0
     last = red["snapshots"][-1]
     rows.append({"run": "reduced", "wall_s": round(t_red, 1), "cpu_s": round(c_red, 1), "increments": None,
-                 "newton_iterations": None,
+                 "failed_attempts": None, "newton_iterations": None, "relax_steps": None,
                  "krylov_iterations": None, "dof": None, "eps_p": last["eps_p"], "pattern": last["pattern"],
                  "amplitude_rms": last["amplitude_rms"], "amplitude_ptp": last["amplitude_ptp"],
                  "wavelength": last["wavelength"], "energy": last["energy"]})
@@ -229,13 +230,14 @@ def main(argv=None) -> int:
         f"FE from flat: {flat_note}.  Load average at the end: {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
         "(2 shared cores; wall times are upper bounds).",
         "",
-        "| run | wall s | CPU s | increments | Newton its | Krylov its | DOF | last eps_p | pattern | amplitude rms (h) "
-        "| ptp (h) | wavelength (h) | energy |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| run | wall s | CPU s | increments (failed) | Newton its | relaxation steps | Krylov its | DOF | last eps_p "
+        "| pattern | amplitude rms (h) | ptp (h) | wavelength (h) | energy |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['run']} | {r['wall_s']} | {fmt(r['cpu_s'])} | {fmt(r['increments'])} | "
-                     f"{fmt(r['newton_iterations'])} | {fmt(r['krylov_iterations'])} | {r['dof'] or '-'} | "
+        lines.append(f"| {r['run']} | {r['wall_s']} | {fmt(r['cpu_s'])} | {fmt(r['increments'])} "
+                     f"({fmt(r.get('failed_attempts'))}) | {fmt(r['newton_iterations'])} | {fmt(r.get('relax_steps'))} | "
+                     f"{fmt(r['krylov_iterations'])} | {r['dof'] or '-'} | "
                      f"{r['eps_p']:.4g} | {r['pattern']} | {r['amplitude_rms']:.4g} | {r['amplitude_ptp']:.4g} | "
                      f"{r['wavelength']:.4g} | {r['energy']:.6g} |")
     lines += ["", "Per snapshot, FE from flat vs FE warm (top-surface height fields on the same grid):", "",
