@@ -65,6 +65,7 @@ from wrinkletk.fe.linsolve import DirectSolver
 from wrinkletk.fe.mesh import scene_mesh
 from wrinkletk.fe.model import FEModel
 from wrinkletk.reduced.model import ReducedModel
+from wrinkletk.fe.output import write_csv
 from wrinkletk.results import write_json
 from wrinkletk.scene import Scene
 
@@ -123,6 +124,31 @@ class CrossFE(FEModel):
             return super().run(out, resume=resume, stop_after=stop_after)
         finally:
             fm.march = orig
+
+
+MESH_ONSET: dict = {}  # mu -> (eps_c error, wavelength error) of the box's FE mesh on a strip (main fills it)
+
+
+def fe_mesh_onset(mu: float, epw: float, out: Path) -> tuple[float, float]:
+    """Relative onset and wavelength errors of the FE mesh of this box (Hex20, ``epw`` per wavelength,
+    depth 0.75 wavelength, grading 1.5, aspect 3) on a periodic strip (wrinkletk.fe.onset.fe_onset)
+    against the exact theory at the same depth; cached in out/fe_mesh_onset.csv (a minute per ratio)."""
+    from wrinkletk.fe.onset import fe_onset
+
+    path = out / "fe_mesh_onset.csv"
+    have = {}
+    if path.is_file():
+        with open(path, newline="") as fh:
+            have = {(float(r["mu"]), float(r["epw"])): r for r in csv.DictReader(fh)}
+    r = have.get((float(mu), float(epw)))
+    if r is None:
+        f = fe_onset(mu, elements_per_wavelength=epw, depth_wavelengths=0.75, grading=1.5, max_aspect=3.0)
+        r = {"mu": mu, "epw": epw, "eps_c_theory": f["eps_c_theory"], "eps_c_fe": f["eps_c_fe"],
+             "wavelength_theory": f["wavelength_theory"], "wavelength_fe": f["wavelength_fe"]}
+        have[(float(mu), float(epw))] = r
+        write_csv(path, list(have.values()))
+    return (float(r["eps_c_fe"]) / float(r["eps_c_theory"]) - 1.0,
+            float(r["wavelength_fe"]) / float(r["wavelength_theory"]) - 1.0)
 
 
 def box_scene(mu: float, factors=FACTORS, noise: float = 0.01, epw: float = 5.0, depth_wavelengths: float = 0.75,
@@ -409,6 +435,7 @@ def main(argv=None) -> int:
     extra = [float(v) for v in a.extra_mu.split(",")] if a.extra_mu else []
     all_rows, metas, all_fields, bad, info = [], {}, {}, [], []
     for mu in mus + [m for m in extra if m not in mus]:
+        MESH_ONSET[mu] = fe_mesh_onset(mu, a.epw, out)
         rows, meta, fields = compare(mu, a, out, log)
         all_rows += rows
         metas[mu], all_fields[mu] = meta, fields
@@ -543,8 +570,11 @@ def main(argv=None) -> int:
             if ratios:
                 L.append(f"- mu {mu:g}, above onset: reduced/FE rms from {min(ratios):.3f} to {max(ratios):.3f} "
                          "(" + ", ".join(f"{r['eps_over_c']:.2f}: {r['rms_ratio']:.3f}" for r in above) + "). Contributions: (i) "
-                         "the FE mesh (Hex20 at 5 elements per wavelength) is stiff by about 1.5 % in eps_c (strip "
-                         "onset error 0.69 % at 6, 3.3 % at 4 per wavelength, report/pareto), which lowers the FE "
+                         + (f"the FE mesh of this box is stiff: its strip onset is {100 * MESH_ONSET[mu][0]:+.1f} % "
+                            f"and wavelength {100 * MESH_ONSET[mu][1]:+.1f} % off the exact values at this depth "
+                            "(`fe_mesh_onset.csv`, wrinkletk.fe.onset.fe_onset on the same mesh)"
+                            if mu in MESH_ONSET else "the FE mesh (Hex20 at 5 elements per wavelength) is stiff")
+                         + ", which lowers the FE "
                          "amplitude most near onset, where the amplitude is most sensitive to the distance from eps_c; "
                          "(ii) the reduced model is a small-slope FvK plate on a linear substrate with the exact onset "
                          "and a cubic (hexagon) term from theory at onset: its amplitude error grows with the amplitude "
