@@ -523,6 +523,8 @@ def main(argv=None) -> int:
         if good:
             lo_fail = min([e for e in bad_e if e > min(good)], default=None)
             ok_range[mu] = (min(good), max(good) if lo_fail is None else max(e for e in good if e < lo_fail))
+    failed_conv = [mu for mu in metas if mu not in ok_range
+                   and any(r["fe_static"] is not False for r in all_rows if r["mu_ratio"] == mu and r["eps_over_c"] > 1)]
     if ok_range:
         L += ["", "**Trust range (tested):** " + "; ".join(
             f"mu_f/mu_s = {mu:g}: eps_p/eps_c from {lo:.2f} to {hi:.2f}" for mu, (lo, hi) in ok_range.items())
@@ -531,8 +533,12 @@ def main(argv=None) -> int:
               "So the numbers: mu_f/mu_s " + (f"{min(ok_range):g} to {max(ok_range):g}" if len(ok_range) > 1 else
                                                f"{min(ok_range):g} only")
               + ", eps_p/eps_c " + f"{min(v[0] for v in ok_range.values()):.2f} to "
-              f"{max(v[1] for v in ok_range.values()):.2f}. Outside these there is no converged FE evidence here "
-              "(not a verdict against the reduced model); below onset see the first discrepancy line of each ratio."]
+              f"{max(v[1] for v in ok_range.values()):.2f}. "
+              + (f"At mu_f/mu_s = {', '.join(f'{m:g}' for m in failed_conv)} the FE snapshots are static equilibria "
+                 "and the criterion fails (amplitude, wavelength or cell shape: see the discrepancies; the FE mesh "
+                 "error of the box is quoted there, it grows with the ratio). " if failed_conv else "")
+              + "Outside the tested ratios and loads there is no FE evidence here (not a verdict against the reduced "
+              "model); below onset see the first discrepancy line of each ratio."]
     else:
         L += ["", "**Trust range:** no tested snapshot passes the criterion; the reduced model is not confirmed by "
               "this FE comparison at the tested ratios and loads."]
