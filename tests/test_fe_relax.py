@@ -126,3 +126,53 @@ def test_march_counts_the_work_of_failed_attempts():
     assert all(h["iterations"] == 2 and h["krylov_iterations"] == 2 for h in failed)
     assert rows == failed  # every failed attempt reached on_attempt (converged increments did not)
     assert out.snapshots[-1][2].converged
+
+
+class _Killed(Exception):
+    pass
+
+
+def test_a_settle_killed_midway_resumes_from_its_checkpoint_to_the_same_equilibrium():
+    """march's on_relax hands out the partly relaxed state every 5 accepted steps; a run killed
+    there and restarted from that state at the snapshot load (as FEModel.run --resume does)
+    ends in the same equilibrium as the uninterrupted run."""
+    from wrinkletk.fe.stabilize import Stabilization
+
+    th, m, nm, asm, fixed = strip_problem()
+    targets = [1.15 * th.eps_c]
+
+    def layer(e):
+        return dict(mu_f=MU, eps_p=e, energy_per="expanded")
+
+    def stretch(e):
+        return theory.homogeneous_state(e, MU).l
+
+    opts = dict(stretch=stretch, d0=0.15 * th.eps_c, d_max=0.15 * th.eps_c)
+    full = ramp(asm, fixed, DirectSolver(), targets, layer, stab=Stabilization(asm.mass_data()), **opts)
+    _, u_full, r_full = full.snapshots[-1]
+    assert r_full.converged
+
+    saved = {}
+
+    def kill(u, t):
+        saved.update(u=u.copy(), t=t)
+        raise _Killed
+
+    st = Stabilization(asm.mass_data())
+    with pytest.raises(_Killed):
+        ramp(asm, fixed, DirectSolver(), targets, layer, stab=st, on_relax=kill, **opts)
+    assert saved["t"] == targets[0]
+    st2 = Stabilization(asm.mass_data(), c=st.c, period=st.period, dissipated=st.dissipated)
+    from wrinkletk.fe.bcs import reduce_field
+    from wrinkletk.fe.loading import LoadPoint, march
+
+    def load(t):
+        return LoadPoint(layer(t), None, reduce_field(nm, homogeneous_displacement(m, stretch(t))))
+
+    res = march(asm, fixed, DirectSolver(), load, targets, t0=targets[0], u0=saved["u"], stab=st2,
+                d0=0.15 * th.eps_c, d_max=0.15 * th.eps_c)
+    _, u_res, r_res = res.snapshots[-1]
+    assert r_res.converged
+    assert [h["kind"] for h in res.history] == ["settle", "static"]  # no increment redone
+    assert abs(r_res.energy - r_full.energy) <= 1e-10 * abs(r_full.energy)
+    assert np.abs(u_res - u_full).max() <= 1e-6 * np.abs(u_full).max()

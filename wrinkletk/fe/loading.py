@@ -98,6 +98,7 @@ def march(
     on_increment: Callable[[dict, np.ndarray, float], None] | None = None,
     on_snapshot: Callable[[float, np.ndarray, dict], None] | None = None,
     on_attempt: Callable[[dict], None] | None = None,
+    on_relax: Callable[[np.ndarray, float], None] | None = None,
 ) -> RampResult:
     """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
 
@@ -111,7 +112,8 @@ def march(
     equilibrium keeps the relaxed state and is flagged ``static = False`` in its last row).
     ``on_attempt(row)`` is called for every other row (failed attempts with the Newton and
     Krylov iterations they spent, relaxation rows), so that a checkpoint written at the next
-    increment counts all the work.
+    increment counts all the work; ``on_relax(u, t)`` every 5 accepted relaxation steps with the
+    partly relaxed state at the snapshot load t (checkpoints of a long settle).
 
     History rows: t_from, t_to, ok, iterations, kind ("increment", "settle", "static"),
     shift (c/dt), dissipated (ALLSD), strain_energy (E), ratio (ALLSD/E), viscous_residual
@@ -243,7 +245,7 @@ def march(
                 on_increment(row, u, t)
         if stab is not None and stab.c and settle_steps > 0:
             res = _settle(asm, fixed_dofs, solver, stab, lp_t, u, t, last_shift or stab.shift(d), settle_steps,
-                          settle_factor, opts, account, out.history, res, on_attempt)
+                          settle_factor, opts, account, out.history, res, on_attempt, on_relax)
             u = res.u
         if res is None:  # started at the target (resumed run): equilibrium at the current load
             res, ok = solve(lp_t, u.copy(), 0.0, u)
@@ -257,21 +259,30 @@ def march(
 
 
 def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, opts, account, history, res,
-            on_attempt=None):
+            on_attempt=None, on_relax=None, relax_every=5):
     """Relax at fixed load to a stable static equilibrium by pseudo-transient continuation
     (:func:`.relax.relax`: one linear solve per pseudo-time step, trust-region update of the
     shift from the last viscous shift c/dt of the ramp, energy line search,
     at most ``max_steps`` steps).  History rows: kind "settle" (steps, Krylov iterations,
     final residual) and "static" (``static`` True if the relaxed state is an equilibrium to
     the Newton tolerance; curvature / inertia of the static tangent as for increments).  A
-    state that did not converge is returned flagged ``static = False``."""
+    state that did not converge is returned flagged ``static = False``.  ``on_relax(u, t)`` every
+    ``relax_every`` accepted steps (a checkpoint of the partly relaxed state at the target load:
+    a resumed run relaxes on from it)."""
     from .relax import relax
 
     asm.set_layers(**lp.layer)
     rows = []
+    accepted = [0]
+
+    def on_state(uu, row):
+        accepted[0] += 1
+        if on_relax is not None and accepted[0] % relax_every == 0:
+            on_relax(uu, t)
+
     try:
         r = relax(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
-                  atol=opts["atol"], max_steps=max_steps, shrink=shrink)
+                  atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_state=on_state)
     except SolverError as exc:
         row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),
                "iterations": getattr(exc, "iterations", -1), "shift": shift}

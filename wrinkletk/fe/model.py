@@ -575,7 +575,9 @@ class FEModel:
                         d_max=st["d_max"], d_min=1e-6 * st["d_max"],
                         newton_options={"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio, "max_iter": 15},
                         inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap,
-                        on_attempt=lambda row, k=k: history.append(dict(row, step=k)))
+                        on_attempt=lambda row, k=k: history.append(dict(row, step=k)),
+                        on_relax=lambda uu, tt, k=k, stab=stab: self._save_checkpoint(
+                            out, k, tt, uu, stab, d_next_box[0], history, snaps, runtime0 + time.perf_counter() - t_start))
             # the complete record of this step (failed attempts, relaxation) replaces the callback rows
             history[base:] = [dict(h, step=k) for h in res.history]
             t, u = res.snapshots[-1][0], res.snapshots[-1][1]

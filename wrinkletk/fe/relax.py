@@ -116,12 +116,15 @@ def relax(
     floor_patience: int = 5,
     floor_rtol: float = 1e-6,
     on_step=None,
+    on_state=None,
 ) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
     ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
     x the spectral scale of K at u0 (:func:`spectral_scale`).  ``target``: the prescribed
-    displacements (full size; None = 0), imposed on u0.  ``shrink``: the factor f of (2).  Returns a :class:`RelaxResult`;
+    displacements (full size; None = 0), imposed on u0.  ``shrink``: the factor f of (2).
+    ``on_step(row)`` after every step, ``on_state(u, row)`` after every accepted step (u: the
+    current state, a view: copy to keep; e.g. a checkpoint of a long relaxation).  Returns a :class:`RelaxResult`;
     ``converged`` False after ``max_steps`` steps (the last state is returned, not raised).
     SolverError only if the line search fails at the largest shift tried.
     """
@@ -230,6 +233,8 @@ def relax(
         out.history.append(row)
         if on_step is not None:
             on_step(row)
+        if on_state is not None:
+            on_state(u.reshape(-1, 3), row)
         res_prev, eta_prev = res, eta
         # round-off floor: full Newton steps (s = 0, alpha = 1) that change E by less than its
         # round-off and no longer halve the best residual
