@@ -252,6 +252,13 @@ def _petsc_solver_kind(fe) -> str:
     return "petsc"
 
 
+# Absolute Newton / relaxation tolerance on ||R_f||_inf, per unit mu_f/mu_s (units mu_s h^2): the
+# residual is a sum of O(mu_f) and O(K_f) element forces, so its round-off floor grows with the ratio
+# (measured: 7e-10 at mu 1000 on the stress strip; at mu 1e4 the earlier 1e-13 x mu_ratio was below
+# the floor of the exact homogeneous predictor and every first increment was cut to d_min).
+NEWTON_ATOL_PER_MU = 1e-11
+
+
 @dataclass
 class Snapshot:
     eps_p: float
@@ -415,7 +422,7 @@ class FEModel:
 
         sc = self.scene
         lp = self.load(t)
-        opts = {"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio}
+        opts = {"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio}
         self.asm.set_layers(**lp.layer)
         try:
             r = newton(self.asm, u.copy(), self.fixed, self.solver, target=lp.target, max_iter=15, **opts)
@@ -573,7 +580,8 @@ class FEModel:
             base = len(history)
             res = march(self.asm, self.fixed, self.solver, self.load, targets, t0=t0, u0=u, stab=stab, d0=d0,
                         d_max=st["d_max"], d_min=1e-6 * st["d_max"],
-                        newton_options={"rtol": sc.fe.rtol, "atol": 1e-13 * sc.material.mu_ratio, "max_iter": 15},
+                        newton_options={"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio,
+                                        "max_iter": 15},
                         inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap,
                         on_attempt=lambda row, k=k: history.append(dict(row, step=k)),
                         on_relax=lambda uu, tt, k=k, stab=stab: self._save_checkpoint(
