@@ -124,9 +124,10 @@ def relax(
     x the spectral scale of K at u0 (:func:`spectral_scale`).  ``target``: the prescribed
     displacements (full size; None = 0), imposed on u0.  ``shrink``: the factor f of (2).
     ``on_step(row)`` after every step, ``on_state(u, row)`` after every accepted step (u: the
-    current state, a view: copy to keep; e.g. a checkpoint of a long relaxation).  Returns a :class:`RelaxResult`;
-    ``converged`` False after ``max_steps`` steps (the last state is returned, not raised).
-    SolverError only if the line search fails at the largest shift tried.
+    current state, a view: copy to keep; e.g. a checkpoint of a long relaxation).  Returns a
+    :class:`RelaxResult`; ``converged`` False after ``max_steps`` steps (the last state is
+    returned, not raised; failed linear solves and rejected steps raise the shift).
+    SolverError only if the energy of the initial state is not finite (an inverted element).
     """
     n = asm.n_dof
     fixed = fixed_mask(n, fixed_dofs)
@@ -197,7 +198,7 @@ def relax(
         slope = float(R @ du)
         qM = float(du @ (Mv @ du))
         qK = float(du @ (A @ du)) - s * qM  # du^T K du (A = K + s M* on the free DOFs, du_c = 0)
-        pred = slope + 0.5 * qK  # quadratic model of the energy change, (3)
+        pred = slope + 0.5 * qK  # quadratic model of the energy change, (2)
         row.update(descent=slope < 0.0, curvature=qK / qM if qM > 0 else np.nan)
         alpha, rho = 1.0, -np.inf
         if slope < 0.0 and pred < 0.0:
