@@ -331,7 +331,12 @@ def defaults_text(red, fe_rows) -> list[str]:
                      "(the relaxation stops while the arrangement is still evolving slowly at 1.1 eps_c); the field "
                      f"is within 1 % from rtol {c['rtol']:g} on, at {c['runtime_s'] / dflt['runtime_s']:.1f}x the CPU "
                      "time. So the default rtol is adequate for amplitude, wavelength and energy, NOT for the final "
-                     f"arrangement (defects); rtol {c['rtol']:g} would be (the lead decides on the default).")
+                     f"arrangement (defects); rtol {c['rtol']:g} would be. Decided in issue 6 "
+                     "(report/reduced/stopping_rule.md, measured on the paper scenes past the stop): `wrinkletk "
+                     "screen` keeps rtol 1e-4 (label converged in all 6 scenes, wavelength within 0.3 % on "
+                     "paper-size boxes; defect counts not converged: Fig. 3c 391 at 1e-4 vs 242 at 1e-6), and the "
+                     "paper comparisons use rtol 1e-6 (validation/reduced_paper.py's default `--rtol`), capped at "
+                     "reduced.max_steps, with the default-stop count and the trend stated.")
     f = DEFAULTS["fe"]
     on = {r["resolution"]: r for r in fe_rows if r["sweep"] == f"onset {f['element']}"}
     pb = {r["resolution"]: r for r in fe_rows if r["sweep"] == f"post-buckled {f['element']}"
