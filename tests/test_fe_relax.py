@@ -154,7 +154,8 @@ def test_a_settle_killed_midway_resumes_from_its_checkpoint_to_the_same_equilibr
 
     saved = {}
 
-    def kill(u, t):
+    def kill(u, t, row):
+        assert row["ok"] and row["step"] == 5
         saved.update(u=u.copy(), t=t)
         raise _Killed
 

@@ -98,7 +98,7 @@ def march(
     on_increment: Callable[[dict, np.ndarray, float], None] | None = None,
     on_snapshot: Callable[[float, np.ndarray, dict], None] | None = None,
     on_attempt: Callable[[dict], None] | None = None,
-    on_relax: Callable[[np.ndarray, float], None] | None = None,
+    on_relax: Callable[[np.ndarray, float, dict], None] | None = None,
 ) -> RampResult:
     """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
 
@@ -112,8 +112,9 @@ def march(
     equilibrium keeps the relaxed state and is flagged ``static = False`` in its last row).
     ``on_attempt(row)`` is called for every other row (failed attempts with the Newton and
     Krylov iterations they spent, relaxation rows), so that a checkpoint written at the next
-    increment counts all the work; ``on_relax(u, t)`` every 5 accepted relaxation steps with the
-    partly relaxed state at the snapshot load t (checkpoints of a long settle).
+    increment counts all the work; ``on_relax(u, t, row)`` every 5 accepted relaxation steps with
+    the partly relaxed state at the snapshot load t and the step's row (checkpoints and progress
+    of a long settle).
 
     History rows: t_from, t_to, ok, iterations, kind ("increment", "settle", "static"),
     shift (c/dt), dissipated (ALLSD), strain_energy (E), ratio (ALLSD/E), viscous_residual
@@ -278,7 +279,7 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     def on_state(uu, row):
         accepted[0] += 1
         if on_relax is not None and accepted[0] % relax_every == 0:
-            on_relax(uu, t)
+            on_relax(uu, t, dict(row, step=accepted[0]))
 
     try:
         r = relax(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],

@@ -570,6 +570,12 @@ class FEModel:
                 self.progress(f"fe: snapshot {len(snaps)} at eps_p {entry['eps_p']:.6g}, stretch_y "
                               f"{entry['stretch_y']:.4g}: {entry['pattern']}, amplitude_ptp {entry['amplitude_ptp']:.3g}")
 
+            def relaxing(uu, tt, row, k, stab):
+                self._save_checkpoint(out, k, tt, uu, stab, d_next_box[0], history, snaps,
+                                      runtime0 + time.perf_counter() - t_start)
+                self.progress(f"fe: relaxing at eps_p {self._stretch(tt)[0]:.6g}: step {row['step']}, static residual "
+                              f"{row['residual_after']:.3g} (shift {row['shift']:.3g}), checkpoint written")
+
             d_next_box = [d0]
             if warm_t is not None and k == 0 and targets[0] == warm_t:  # warm start at a snapshot load
                 snap(warm_t, u, {"static": True})  # relax_warm_start ended with a static solve
@@ -584,8 +590,7 @@ class FEModel:
                                         "max_iter": 15},
                         inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap,
                         on_attempt=lambda row, k=k: history.append(dict(row, step=k)),
-                        on_relax=lambda uu, tt, k=k, stab=stab: self._save_checkpoint(
-                            out, k, tt, uu, stab, d_next_box[0], history, snaps, runtime0 + time.perf_counter() - t_start))
+                        on_relax=lambda uu, tt, row, k=k, stab=stab: relaxing(uu, tt, row, k, stab))
             # the complete record of this step (failed attempts, relaxation) replaces the callback rows
             history[base:] = [dict(h, step=k) for h in res.history]
             t, u = res.snapshots[-1][0], res.snapshots[-1][1]
