@@ -52,8 +52,11 @@ class DirectSolver:
     SymmetricMode with diag_pivot_thresh = 0 keeps perm_r = perm_c, U = D L^T), sigma_0 = 1e-3 x
     the median of diag A / diag M_f, M_f the ``shift_metric`` (e.g. M*) with the constrained
     rows/columns removed (identity if None).  Without it, a Psi-tc iteration with the direct
-    solver could converge to a saddle (Newton steps along a negative-curvature direction point
-    to the stationary point): the stress case mu_ratio 100 at 1.3 eps_c ended flat.
+    solver could converge to a saddle: once the shift is below |lambda_min|, the Newton step
+    along a negative-curvature direction points to the stationary point (the flat state past
+    the onset is one).  (The stress case mu_ratio 100 at 1.3 eps_c that prompted it turned
+    out to be wrinkled, ptp 1.1 h, with and without: its "flat" label came from the field
+    analysis of the thin strip, see validation/stress.py.)
     """
 
     name = "direct"
