@@ -29,6 +29,7 @@ from ..errors import SolverError
 from .assembly import Assembler
 from .linsolve import LinearSolver
 from .newton import newton
+from .relax import relax
 from .stabilize import Stabilization
 from .states import homogeneous_displacement
 
@@ -270,8 +271,6 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     state that did not converge is returned flagged ``static = False``.  ``on_relax(u, t)`` every
     ``relax_every`` accepted steps (a checkpoint of the partly relaxed state at the target load:
     a resumed run relaxes on from it)."""
-    from .relax import relax
-
     asm.set_layers(**lp.layer)
     rows = []
     accepted = [0]

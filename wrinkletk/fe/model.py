@@ -433,10 +433,11 @@ class FEModel:
                         "iterations": its, "krylov_iterations": kits, "static": ok})
         if ok:
             return r.u
-        self.asm.set_layers(**lp.layer)
+        steps = [0]
 
         def report(row):
-            if len(history) % 10 == 0 or not row.get("ok"):
+            steps[0] += 1
+            if steps[0] % 10 == 0 or not row.get("ok"):
                 self.progress(f"fe: warm-start relaxation s = {row['shift']:.3g}: residual {row['residual']:.3g}"
                               f"{'' if row.get('ok') else ' (step rejected)'}")
 
@@ -570,7 +571,7 @@ class FEModel:
                 self.progress(f"fe: snapshot {len(snaps)} at eps_p {entry['eps_p']:.6g}, stretch_y "
                               f"{entry['stretch_y']:.4g}: {entry['pattern']}, amplitude_ptp {entry['amplitude_ptp']:.3g}")
 
-            def relaxing(uu, tt, row, k, stab):
+            def relaxing(uu, tt, row, k=k, stab=stab):
                 self._save_checkpoint(out, k, tt, uu, stab, d_next_box[0], history, snaps,
                                       runtime0 + time.perf_counter() - t_start)
                 self.progress(f"fe: relaxing at eps_p {self._stretch(tt)[0]:.6g}: step {row['step']}, static residual "
@@ -590,7 +591,7 @@ class FEModel:
                                         "max_iter": 15},
                         inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap,
                         on_attempt=lambda row, k=k: history.append(dict(row, step=k)),
-                        on_relax=lambda uu, tt, row, k=k, stab=stab: relaxing(uu, tt, row, k, stab))
+                        on_relax=relaxing)
             # the complete record of this step (failed attempts, relaxation) replaces the callback rows
             history[base:] = [dict(h, step=k) for h in res.history]
             t, u = res.snapshots[-1][0], res.snapshots[-1][1]
