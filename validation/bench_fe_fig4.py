@@ -79,6 +79,27 @@ def log_solves(solver) -> None:
         solver.solve_descent = wrap(solver.solve_descent)
 
 
+def log_relax_steps() -> None:
+    """Print one line per Psi-tc pseudo-time step of the snapshot settle (fe.relax.relax history
+    row: shift, static residual before/after, forcing term eta, Krylov iterations, extra shift
+    sigma, step length alpha, trust-region ratio rho): the diagnostics of the settle's path."""
+    from wrinkletk.fe import loading
+
+    inner = loading.relax
+
+    def relax_logged(*args, on_step=None, **kw):
+        def step(row):
+            print(f"  relax: s {row['shift']:.3g} res {row['residual']:.3e} -> {row.get('residual_after', float('nan')):.3e} "
+                  f"eta {row['eta'] if row['eta'] is not None else float('nan'):.2e} its {row['krylov_iterations']} "
+                  f"sigma {row['sigma']:.3g} alpha {row.get('alpha', float('nan')):.3g} rho {row.get('rho', float('nan')):.3g} "
+                  f"curv {row.get('curvature', float('nan')):.3g} ok {row.get('ok')}", file=sys.stderr, flush=True)
+            if on_step is not None:
+                on_step(row)
+        return inner(*args, on_step=step, **kw)
+
+    loading.relax = relax_logged
+
+
 def summary_from_checkpoint(out: Path) -> dict:
     """The summary fields of FEModel.run from a run's checkpoint (the history rows and snapshots
     written so far: failed attempts and relaxation rows are in it since 2026-12-16; an older
@@ -116,7 +137,8 @@ def main(argv=None) -> int:
     ap.add_argument("--from-checkpoint", action="store_true",
                     help="report a killed / unfinished run from --out/checkpoint.npz (marked partial)")
     ap.add_argument("--log-solves", action="store_true",
-                    help="print every linear solve (method, iterations, sigma, time) to stderr")
+                    help="print every linear solve (method, iterations, sigma, time) and every settle "
+                         "(Psi-tc) step (shift, residual, forcing term, rho) to stderr")
     ap.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.npz (same scene)")
     ap.add_argument("--modified-newton", action="store_true",
                     help="on an indefinite tangent the modified-Newton direction (A + sigma M*)^-1 (-R) "
@@ -139,6 +161,7 @@ def main(argv=None) -> int:
             model.solver.modified_newton = True
         if a.log_solves:
             log_solves(model.solver)
+            log_relax_steps()
 
     model.build = build_and_configure
     out = Path(a.out)
