@@ -244,3 +244,23 @@ def test_maxiter_bounds_the_total_krylov_iterations_after_the_switch_to_gmres():
     x, info = krylov_solve(s.A, b, s.pmg, method="auto", rtol=1e-14, maxiter=40)
     assert info["negative_curvature"] and info["method"] == "cg+gmres"
     assert not info["converged"] and info["iterations"] <= 40
+
+
+def test_dirichlet_mask_finds_the_constrained_rows_from_the_bsr_blocks():
+    """The BSR-block kernel gives the identity rows of apply_dirichlet exactly, and agrees with the
+    definition on a CSR copy (diag 1, sum |a_ij| = 1) for a row that is 1 on the diagonal but not identity."""
+    from wrinkletk.fe.krylov import dirichlet_mask
+
+    m, asm, fixed, mask, A = hex20_bilayer(n=2)
+    op = BSROperator(A)
+    got = dirichlet_mask(op)
+    assert mask.any() and np.array_equal(got, mask)
+    # a free row scaled to diag 1 keeps its off-diagonal entries: not a constraint
+    free_row = int(np.flatnonzero(~mask)[0])
+    C = A.tocsr()
+    C = C.multiply(1.0 / C.diagonal()[free_row] * (np.arange(C.shape[0]) == free_row)[:, None]
+                   + (np.arange(C.shape[0]) != free_row)[:, None]).tocsr()
+    C2 = BSROperator(C.tobsr(blocksize=(3, 3)))
+    csr = C2.A.tocsr()
+    ref = (csr.diagonal() == 1.0) & (np.abs(np.asarray(abs(csr).sum(axis=1)).ravel() - 1.0) <= 0.0)
+    assert np.array_equal(dirichlet_mask(C2), ref) and not ref[free_row]

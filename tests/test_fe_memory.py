@@ -94,10 +94,11 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
         assert extra["superlu_nnz"] <= fm.lu_fill(nc, npe=8, shape=(sz["nx"], sz["ny"], sz["nz"]))
         lu = (fm.LU_BYTES_PER_NNZ_COARSE + fm.LU_KEPT_BYTES_PER_NNZ_COARSE) * extra["superlu_nnz"]
         assert 2 * held + lu <= est["solver"]  # the factor being built + the previous one
-    # the Galerkin temporaries (fine CSR copy + A P) are inside the transient part
-    Acsr = asm.matrix().tocsr()
-    AP = Acsr @ p.P
-    tmp = sum(x.nbytes for x in (Acsr.data, Acsr.indices, AP.data, AP.indices))
+    # the Galerkin temporaries (A P and R A P, BSR: no CSR copy of the fine tangent) are inside the transient part
+    AP = p.A.A @ p.Pb
+    RAP = p.Rb @ AP
+    assert AP.format == RAP.format == "bsr"
+    tmp = sum(x.nbytes for x in (AP.data, AP.indices, RAP.data, RAP.indices))
     assert tmp <= est["transient"]
 
 

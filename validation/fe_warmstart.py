@@ -1,11 +1,15 @@
 """FE from flat vs FE warm-started from the reduced model (issue 5 item 7): the saving.
 
     nice -n 10 python validation/fe_warmstart.py [--out DIR] [--report DIR] [--flat FE_DIR [--flat-log LOG]
-                                                 [--flat-cpu S]] [--set key=value]...
+                                                 [--flat-cpu S]] [--cross-mu MU [--cross-cells 2|4]]
+                                                 [--set key=value]... [--tag TAG]
 
 The scene (defaults below, overridable with --set) is a small periodic box: mu_ratio 10,
 2 x 2 theory wavelengths, eps_p = 0.09 = 1.175 eps_c, Hex8 (F-bar), 6 elements per wavelength, depth
-1 wavelength, direct solver (small enough for the shared 2-core machine).  Runs (1) the reduced model (``wrinkletk screen``), (2) the FE
+1 wavelength, direct solver (small enough for the shared 2-core machine).  ``--cross-mu MU``: instead
+the periodic Hex20 box of validation/cross_models.py (``box_scene``, 5 per wavelength, depth 0.75
+wavelength, 2 or 4 hexagonal cells), snapshots at 1.05, 1.15, 1.30 eps_c: the box on which the two
+models agree at mu 5-10 (report/cross/cross_models.md), i.e. where a warm start can save work.  Runs (1) the reduced model (``wrinkletk screen``), (2) the FE
 model from the flat state (or reads an earlier run of the same scene: ``--flat FE_DIR``, its
 scene is checked -- without ``--set`` the scene IS the flat run's scene, e.g. a
 validation/bench_fe_fig4.py output folder; if it is still running, the script waits for its
@@ -92,6 +96,11 @@ def main(argv=None) -> int:
     ap.add_argument("--flat-log", help="the --log-solves log of the --flat run (its Krylov iterations)")
     ap.add_argument("--flat-cpu", type=float, help="CPU seconds of the --flat run (measured outside)")
     ap.add_argument("--set", action="append", default=[], metavar="key=value")
+    ap.add_argument("--cross-mu", type=float,
+                    help="the scene: validation/cross_models.py's periodic Hex20 box (box_scene) at this mu_ratio, "
+                         "snapshots at 1.05, 1.15, 1.30 eps_c (where the models agree: its report), then --set")
+    ap.add_argument("--cross-cells", type=int, default=4, choices=(2, 4), help="hexagonal cells of the --cross-mu box")
+    ap.add_argument("--tag", default="", help="report names fe_warmstart_TAG.md/.csv (default: fe_warmstart.md)")
     ap.add_argument("--modified-newton", action="store_true",
                     help="iterative solvers: the modified-Newton direction on an indefinite tangent "
                          "(linsolve._IterativeSolver.solve_descent; default: the exact step)")
@@ -116,6 +125,11 @@ def main(argv=None) -> int:
             with np.load(ck, allow_pickle=False) as z:
                 raw_scene = json.loads(str(z["meta"]))["scene"]
         scene = Scene.from_dict(raw_scene, source=str(Path(a.flat)))
+    elif a.cross_mu is not None:
+        sys.path.insert(0, str(HERE))
+        import cross_models as cm
+
+        scene = cm.box_scene(a.cross_mu, factors=(1.05, 1.15, 1.30), cells=a.cross_cells)[0].with_overrides(a.set)
     else:
         scene = Scene.default().with_overrides(DEFAULTS + a.set)
     out = require_new_folder(a.out)
@@ -201,13 +215,14 @@ def main(argv=None) -> int:
     load = os.getloadavg()
 
     rep = Path(a.report)
+    stem = "fe_warmstart" + (f"_{a.tag}" if a.tag else "")
     rep.mkdir(parents=True, exist_ok=True)
     keys = list(rows[0])
-    with open(rep / "fe_warmstart.csv", "w", newline="") as fh:
+    with open(rep / f"{stem}.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
-    with open(rep / "fe_warmstart_snapshots.csv", "w", newline="") as fh:
+    with open(rep / f"{stem}_snapshots.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(cmp_rows[0]))
         w.writeheader()
         w.writerows(cmp_rows)
@@ -220,6 +235,8 @@ def main(argv=None) -> int:
         + (f" --flat {a.flat}" if a.flat else "") + (f" --flat-log {a.flat_log}" if a.flat_log else "")
         + (f" --flat-cpu {a.flat_cpu:g}" if a.flat_cpu is not None else "")
         + (" --modified-newton" if a.modified_newton else "")
+        + (f" --cross-mu {a.cross_mu:g} --cross-cells {a.cross_cells}" if a.cross_mu is not None else "")
+        + (f" --tag {a.tag}" if a.tag else "")
         + "".join(f" --set {x}" for x in a.set) + "`",
         "",
         f"Scene: mu_ratio {sc['material']['mu_ratio']:g}, {sc['geometry']['Lx']:.4g} x {sc['geometry']['Ly']:.4g} h, "
@@ -262,7 +279,7 @@ def main(argv=None) -> int:
         f"{t_flat:.0f} s from flat vs {t_warm:.0f} s warm (+ {t_red:.0f} s reduced) = "
         f"x{t_flat / (t_warm + t_red):.2g} including the reduced run.  " + cpu_line,
     ]
-    (rep / "fe_warmstart.md").write_text("\n".join(lines) + "\n")
+    (rep / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 

@@ -465,12 +465,29 @@ def corner_prolongation(mesh, node_map=None) -> tuple[sp.csr_matrix, np.ndarray,
     return P, corner_unknowns, Xc
 
 
+@njit(cache=True)
+def _bsr_diag_and_abs_row_sums(indptr, indices, data):
+    """Per scalar row of a BSR(3) matrix: the diagonal entry and the sum of |a_ij| (no copy of A)."""
+    nb = indptr.shape[0] - 1
+    diag = np.zeros(3 * nb)
+    absrow = np.zeros(3 * nb)
+    for i in range(nb):
+        for p in range(indptr[i], indptr[i + 1]):
+            b = data[p]
+            for r in range(3):
+                absrow[3 * i + r] += abs(b[r, 0]) + abs(b[r, 1]) + abs(b[r, 2])
+            if indices[p] == i:
+                for r in range(3):
+                    diag[3 * i + r] += b[r, r]
+    return diag, absrow
+
+
 def dirichlet_mask(A: BSROperator, tol: float = 0.0) -> np.ndarray:
-    """DOFs whose row is the identity row (diag 1, no off-diagonal entry): the constraints."""
-    n = A.shape[0]
-    Ac = A.A.tocsr()
-    diag = Ac.diagonal()
-    absrow = np.asarray(abs(Ac).sum(axis=1)).ravel()
+    """DOFs whose row is the identity row (diag 1, no off-diagonal entry): the constraints.
+
+    Read from the BSR blocks directly (a CSR copy and its abs() were 216 B per block, 0.9 GB
+    of the 1.9 GB peak at 248k Hex20 DOF)."""
+    diag, absrow = _bsr_diag_and_abs_row_sums(A.indptr, A.indices, A.data)
     return (diag == 1.0) & (np.abs(absrow - 1.0) <= tol)
 
 
@@ -509,6 +526,10 @@ class PMultigrid:
             self.fixed = fixed
             self.P = dof_prolongation(self.P_s, fixed, self.corner_nodes)
             self.R = self.P.T.tocsr()
+            # BSR(3) copies for the Galerkin product: BSR x BSR stays in BSR (sparsetools bsr_matmat), no
+            # CSR copy of the fine tangent (measured at 31k DOF: peak 31 MB instead of 81 MB, 0.20 s vs 0.33 s)
+            self.Pb = self.P.tobsr(blocksize=(3, 3))
+            self.Rb = self.Pb.T.tobsr(blocksize=(3, 3))
         self.times["fine_setup"] = time.perf_counter() - t0
 
     def build_coarse(self) -> None:
@@ -517,7 +538,8 @@ class PMultigrid:
         from .linsolve import rigid_body_modes
 
         t0 = time.perf_counter()
-        Ac = (self.R @ (self.A.A.tocsr() @ self.P)).tobsr(blocksize=(3, 3))
+        self.ml = self._coarse = self.Ac = None  # the old hierarchy is not kept alive during the rebuild
+        Ac = (self.Rb @ (self.A.A @ self.Pb)).tobsr(blocksize=(3, 3))
         Ac = 0.5 * (Ac + Ac.T)  # round-off symmetry of the triple product
         Ac = Ac.tobsr(blocksize=(3, 3))
         self.Ac = Ac

@@ -255,7 +255,9 @@ class _IterativeSolver:
                 if not np.isclose((data * fr[rows][:, :, None] * fr[cols][:, None, :]).sum(),
                                   (Df @ Mc @ Df).sum(), rtol=1e-12, atol=1e-300):
                     raise ValueError("shift_metric: its free-free pattern is not contained in that of the matrix")
-        data = data * fr[rows][:, :, None] * fr[A.indices][:, None, :]
+        data *= fr[rows][:, :, None]  # in place: no (nnzb, 3, 3) temporaries
+        del rows
+        data *= fr[A.indices][:, None, :]
         self._metric_free = (key, data, free)
         return data
 
@@ -533,6 +535,7 @@ class AMGSolver(_IterativeSolver):
     def _build(self) -> None:
         import pyamg
 
+        self.ml = self.prec = None  # the old hierarchy is not kept alive during the rebuild
         self.ml = pyamg.smoothed_aggregation_solver(
             self.P_op.A, B=self.B, strength=("symmetric", {"theta": self.theta}), max_coarse=self.max_coarse)
         self.prec = self.ml.aspreconditioner(cycle="V")

@@ -88,11 +88,13 @@ FIELD_BYTES_PER_NODE = 1024  # mesh, pattern pointers, per-element data, u / New
 VECTOR_BYTES_PER_DOF = 40 * 8  # ~40 float64 vectors of n: Newton, MINRES / CG, Chebyshev, the line search
 SHIFTED_BYTES_PER_BLOCK = 2 * 72  # iterative kinds: M_f on the pattern (_metric_data) + the values of
 #                                   A + sigma M_f (_set_operator), held once an indefinite tangent was met
-DIRICHLET_MASK_BYTES_PER_BLOCK = 2 * 108  # krylov.dirichlet_mask: A.tocsr() and abs() of it (CSR: 8 B value +
-#                                           4 B column per entry, 9 per block), at every hierarchy's first set-up
-GALERKIN_BYTES_PER_BLOCK = 108 + 42  # pmg build_coarse: the fine CSR copy (108 B/blk) + A P (measured
-#                                      0.39 x the entries of A: ~20 coarse nodes per fine node)
-METRIC_TRANSIENT_BYTES_PER_BLOCK = 3 * 72 + 8 + 2 * 24  # _metric_data: copy, two products, rows, masks
+DIRICHLET_MASK_BYTES_PER_BLOCK = 1  # krylov.dirichlet_mask: two float64 vectors (read from the BSR blocks; until
+#                                     2026-12-16 a CSR copy of A and its abs(), 216 B/blk)
+GALERKIN_BYTES_PER_BLOCK = 60  # pmg build_coarse in BSR: A P (0.39 x the blocks of A, 76 B each) + R A P and its
+#                                symmetrisation (measured peak 57 B/blk at 31k DOF; with the fine CSR copy it
+#                                was 150 B/blk until 2026-12-16)
+METRIC_TRANSIENT_BYTES_PER_BLOCK = 72 + 8 + 24  # _metric_data: the copy of M, rows, one mask (in place since
+#                                                 2026-12-16; the two products were 2 x 72 B/blk more)
 PMG_FINE_BYTES_PER_NODE = 2 * 12 * 3 * 1.75 + 2 * 72  # P and R (1.75 corner entries per node and DOF) +
 #                                                     the Chebyshev block diagonal and its inverse
 AMG_HIERARCHY = 1.5  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data) / values of its finest
@@ -165,8 +167,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       the shape-aware fill law of :func:`lu_fill` (tighter), else the envelope over shapes;
     - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
       shifted = 2 K (M_f on the pattern of A and the values of A + sigma M_f); transient = the
-      largest temporary, max(Galerkin product (pmg: fine CSR copy + A P, 150 B/blk), dirichlet
-      mask (216 B/blk) - shifted, _metric_data (272 B/blk) - shifted) (the last two happen
+      largest temporary, max(Galerkin product (pmg: A P and R A P in BSR, 60 B/blk), dirichlet
+      mask (1 B/blk) - shifted, _metric_data (104 B/blk) - shifted) (the last two happen
       before the shifted arrays exist); solver = the hierarchies, counted twice (a rebuild
       builds the new one while the old one is alive) + the vectors:
         pmg: P, R and Chebyshev data (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
