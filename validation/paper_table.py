@@ -141,15 +141,43 @@ def fe_onsets(out: Path, run: bool) -> dict:
     return have
 
 
-def fe_fig4(out: Path, run: bool):
-    """The mu 5 FE box run with snapshots at the paper's 0.13 and 0.17 (cached in out/fe_fig4)."""
+# FE box runs of this table, cached in {out}/{name}/ (run with --fe-run): the cross_models box
+# (cross_models.box_scene) at the paper's eps_p; epw = Hex20 per wavelength, cells = 2 (1.15 x 2 wavelengths) or 4
+# (2 x 2.31 wavelengths, triad k1 along x, so stripes along x fit at k_c), extra = scene overrides.
+FE_BOXES = {
+    "fe_fig4": dict(mu=5.0, eps=(0.13, 0.17), epw=5.0, cells=2, extra=()),
+    # mu 1000: 5 per wavelength is +10 % stiff in eps_c (report/cross/fe_mesh_onset.csv); the coarsest mesh with a
+    # strip onset error <= 2 % (measured, {out}/fe_mesh_onset.csv: 8 -> +2.1 %, 9 -> +1.4 %, 10 -> +0.9 %)
+    "fe_fig3a": dict(mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=()),
+    # Fig. 5 (mu 10 assumed, as the reduced runs): one-step vs sequential (y-stretch 0.008 held during the expansion,
+    # then released; validation/reduced_paper.py explains the bound on stretch_y) on the 4-cell box
+    "fe_fig5_one_step": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=4, extra=()),
+    "fe_fig5_sequential": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=4,
+                               extra=("loading.protocol='sequential'", "loading.stretch_y=0.008")),
+}
+
+
+def fe_box_scene(name: str):
+    """The scene of FE_BOXES[name]: the cross_models box at the paper's eps_p (exact onset of the half-space,
+    expanded, sets the factors; eps_p is then set to the paper's values exactly)."""
     sys.path.insert(0, str(HERE))
     import cross_models as cm
 
-    base_ec = onset_link.onset(5.0, 20.0, math.inf, "expanded")[0]
-    sc, ec, lam = cm.box_scene(5.0, factors=(0.13 / base_ec, 0.17 / base_ec))
-    sc = sc.with_overrides(["loading.eps_p=[0.13, 0.17]"])
-    folder = out / "fe_fig4"
+    b = FE_BOXES[name]
+    base_ec = onset_link.onset(b["mu"], 20.0, math.inf, "expanded")[0]
+    sc, ec, lam = cm.box_scene(b["mu"], factors=tuple(e / base_ec for e in b["eps"]), epw=b["epw"],
+                               cells=b["cells"], extra=b["extra"])
+    return sc.with_overrides([f"loading.eps_p={list(b['eps'])}"])
+
+
+def fe_box(out: Path, name: str, run: bool):
+    """Summary of the FE box run FE_BOXES[name], cached in out/name (reused when the scene matches; run only
+    with ``run``, else None)."""
+    sys.path.insert(0, str(HERE))
+    import cross_models as cm
+
+    sc = fe_box_scene(name)
+    folder = out / name
     p = folder / "summary.json"
     if p.is_file():
         s = json.loads(p.read_text())
@@ -158,6 +186,11 @@ def fe_fig4(out: Path, run: bool):
     if not run:
         return None
     return cm.fe_run(sc, folder, True, lambda m: print(m, file=sys.stderr, flush=True))
+
+
+def fe_fig4(out: Path, run: bool):
+    """The mu 5 FE box run with snapshots at the paper's 0.13 and 0.17 (cached in out/fe_fig4)."""
+    return fe_box(out, "fe_fig4", run)
 
 
 def fe_entry(row_scene, out: Path, fig4, cross: Path = CROSS) -> tuple[dict | None, Path | None]:
