@@ -42,8 +42,13 @@ FULL = HERE / "report-full" / "reduced"
 CROSS = HERE / "report" / "cross"
 FE_ONSET_MU = (5.0, 10.0, 100.0, 1000.0)
 
-# FE source per row: (cache folder relative to --out or CROSS, eps_p the snapshot is taken nearest to)
-FE_ROWS = {"Fig. 3c": ("cross:fe_mu10", 0.08), "Fig. 4a": ("out:fe_fig4", 0.13), "Fig. 4b": ("out:fe_fig4", 0.17)}
+# FE source per row: (cache folder relative to CROSS or --out (a FE_BOXES name), snapshot: the eps_p it is taken
+# nearest to, or its index)
+FE_ROWS = {"Fig. 3a": ("out:fe_fig3a", 0.004),
+           # cross-model mu 100 box: its 1.05 eps_c snapshot (0.017359) is the paper's 0.0173 within 0.3 %
+           "Fig. 3b": ("cross:fe_mu100", 0.0173),
+           "Fig. 3c": ("cross:fe_mu10", 0.08), "Fig. 4a": ("out:fe_fig4", 0.13), "Fig. 4b": ("out:fe_fig4", 0.17),
+           "Fig. 5 two-step": ("out:fe_fig5_sequential", -1), "Fig. 5 one-step": ("out:fe_fig5_one_step", -1)}
 
 # scene, mu, size, paper's eps_p, paper's result, reduced summary (relative to FULL), snapshot index
 ROWS = [
@@ -95,6 +100,13 @@ def fe_verdict(scene, fe) -> str:
     return v
 
 
+# rows whose FE run was measured not to fit (a reason with the measured cost; empty: every row's run fits)
+NOT_RUN: dict = {}
+
+NO_SQUARES = ("the box's only Fourier modes at the critical wave number are one hexagonal triad, so square cells "
+              "cannot form")
+
+
 def _fe_verdict(scene, fe) -> str:
     if fe["pattern"] == "flat" or not fe.get("amplitude_rms", 0) > 0.05:
         return f"MISMATCH: flat (rms {fe.get('amplitude_rms', 0):.3g} h)"
@@ -104,7 +116,38 @@ def _fe_verdict(scene, fe) -> str:
     if scene == "Fig. 4b":
         return (f"partial: hexagons persist in a 2-cell box ({fe.get('polarity')}; no room for a segmented labyrinth)"
                 if cell == "hexagons" else f"{cell} (paper: segmented labyrinth)")
+    if scene == "Fig. 3a":
+        return (f"consistent: {cell}, no hexagons or squares, as the paper's first state; the labyrinth itself "
+                "needs tens of wavelengths" if cell in ("stripes", "rhombic") else f"MISMATCH: {cell}")
+    if scene == "Fig. 3b":
+        return {"hexagons": f"partial: hexagons ({fe.get('polarity')}); {NO_SQUARES}",
+                "rhombic": f"inconclusive: rhombic, between hexagons and stripes; {NO_SQUARES}",
+                }.get(cell, f"MISMATCH: {cell}; {NO_SQUARES}")
+    if scene == "Fig. 5 two-step":
+        st = fe.get("stretched") or []
+        before = (f"{st[-1]['cell']} (balance {st[-1]['balance']:.2f}) at stretch_y {st[-1]['stretch_y']:g}"
+                  if st else "no snapshot before the release")
+        ok = bool(st) and st[-1]["cell"] == "stripes" and cell == "hexagons"
+        return (("match (mechanism)" if ok else "MISMATCH (mechanism)") + f": {before}, {cell} "
+                f"({fe.get('polarity')}) after the release; the paper's defect count (one 5-7 pair) needs a large box")
+    if scene == "Fig. 5 one-step":
+        return ((f"match (cell: hexagons, {fe.get('polarity')})" if cell == "hexagons" else f"MISMATCH: {cell}")
+                + "; the paper's 83 defects need a large box: a 4-cell periodic box holds one lattice or none")
     return str(cell)
+
+
+def fe_over_c_mesh(fe, out: Path, cross: Path = CROSS):
+    """eps_p / the FE strip onset of this box's mesh (``cross_models.fe_mesh_onset``, read from
+    out/fe_mesh_onset.csv or cross/fe_mesh_onset.csv; None when not measured): how far above its own onset
+    the FE box is (the mesh is stiff: this is below eps_p / eps_c exact)."""
+    for path in (out / "fe_mesh_onset.csv", cross / "fe_mesh_onset.csv"):
+        if path.is_file():
+            with open(path, newline="") as fh:
+                for r in csv.DictReader(fh):
+                    if (float(r["mu"]) == float(fe["mu"]) and float(r["epw"]) == float(fe["epw"])
+                            and abs(float(r["eps_c_theory"]) / fe["eps_c_box"] - 1) < 1e-9):
+                        return fe["eps_p"] / float(r["eps_c_fe"])
+    return None
 
 
 def snapshot_of(summary, which):
@@ -193,21 +236,24 @@ def fe_fig4(out: Path, run: bool):
     return fe_box(out, "fe_fig4", run)
 
 
-def fe_entry(row_scene, out: Path, fig4, cross: Path = CROSS) -> tuple[dict | None, Path | None]:
+def fe_entry(row_scene, out: Path, boxes: dict, cross: Path = CROSS) -> tuple[dict | None, Path | None]:
+    """The FE snapshot of a table row (FE_ROWS) with its triad cell and polarity; boxes = {FE_BOXES name:
+    summary or None}; (None, None) when the row has no FE source or its run is not cached."""
     src = FE_ROWS.get(row_scene)
     if src is None:
         return None, None
-    where, eps = src
+    where, which = src
     kind, name = where.split(":")
     if kind == "cross":
         p = cross / name / "summary.json"
         summ = json.loads(p.read_text()) if p.is_file() else None
         folder = p.parent
     else:
-        summ, folder = fig4, out / name
+        summ, folder = boxes.get(name), out / name
     if not summ:
         return None, None
-    snap = min(summ["snapshots"], key=lambda s: abs(s["eps_p"] - eps))
+    snap = (min(summ["snapshots"], key=lambda s: abs(s["eps_p"] - which)) if isinstance(which, float)
+            else summ["snapshots"][which])
     sys.path.insert(0, str(HERE))
     import cross_models as cm
     from wrinkletk.analysis import load_field
@@ -217,8 +263,15 @@ def fe_entry(row_scene, out: Path, fig4, cross: Path = CROSS) -> tuple[dict | No
     f = load_field(folder / snap["field"])
     c = cm.triad_cell(f.w, g["Lx"], g["Ly"], lam)
     snap = {**snap, "polarity": cm.describe_field(f.w, f.x, f.y)["polarity"]}
+    every = [{"eps_p": s["eps_p"], "stretch_y": s.get("stretch_y", 0.0), "field": s["field"],
+              "rms": s.get("amplitude_rms"), **cm.triad_cell(load_field(folder / s["field"]).w, g["Lx"], g["Ly"], lam)}
+             for s in summ["snapshots"]]
+    stretched = [e for e in every if e["stretch_y"] > 0]  # sequential: the state before the release
+    others = [e for e in every if e["field"] != snap["field"]]  # the same box at its other loads
     return {**snap, "mesh": summ["mesh"], "runtime_s": summ["runtime_s"], "cpu_s": summ.get("cpu_s"),
-            "Lx": g["Lx"], "Ly": g["Ly"], "depth": g["depth"], "cell": c["cell"], "balance": c["balance"]}, folder
+            "epw": summ["scene"]["fe"]["elements_per_wavelength"], "mu": summ["scene"]["material"]["mu_ratio"], "protocol": summ["scene"]["loading"]["protocol"],
+            "Lx": g["Lx"], "Ly": g["Ly"], "depth": g["depth"], "cell": c["cell"], "balance": c["balance"],
+            "triad": c["triad"], "stretched": stretched, "others": others, "eps_c_box": summ["onset"]["eps_c"]}, folder
 
 
 def fe_convention_line(rows, fe_on) -> str:
@@ -254,7 +307,7 @@ def main(argv=None) -> int:
     runs = Path(a.runs)
     bad, rows = [], []
     fe_on = fe_onsets(out, a.fe_run)
-    fig4 = fe_fig4(out, a.fe_run)
+    boxes = {name: fe_box(out, name, a.fe_run) for name in FE_BOXES}
     for r in ROWS:
         mu = r["mu"] or 10.0
         on = {ep: onset_link.onset(mu, 20.0, math.inf, ep) for ep in ("reference", "expanded")}
@@ -292,23 +345,29 @@ def main(argv=None) -> int:
                            "`wrinkletk validate --full --only reduced_paper`")
             if eps:
                 row.update(eps_over_c_reference=eps / on["reference"][0], eps_over_c_expanded=eps / on["expanded"][0])
-        fe, folder = fe_entry(r["scene"], out, fig4, Path(a.cross))
+        fe, folder = fe_entry(r["scene"], out, boxes, Path(a.cross))
         if fe:
             row.update(fe_eps_p=fe["eps_p"], fe_pattern=fe["pattern"], fe_counts=" ".join(
                 f"{n}:{c}" for n, c in (fe.get("counts") or {}).items() if c), fe_defects=fe.get("defects"),
                 fe_wavelength=fe.get("wavelength"), fe_rms=fe.get("amplitude_rms"),
-                fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} x {fe['depth']:.3g} h, {fe['mesh']['dof']} DOF",
+                fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} x {fe['depth']:.3g} h, {fe['epw']:g} Hex20/wavelength, "
+                        f"{fe['mesh']['dof']} DOF",
+                fe_over_c=fe["eps_p"] / fe["eps_c_box"], fe_over_c_mesh=fe_over_c_mesh(fe, out, Path(a.cross)),
+                fe_others="; ".join(f"{e['eps_p'] / fe['eps_c_box']:.2f} eps_c: "
+                                    f"{e['cell'] if (e['rms'] or 0) > 0.05 else 'flat'} (rms {e['rms']:.2g} h)"
+                                    for e in fe["others"] if not e["stretch_y"] > 0),
                 fe_cell=fe["cell"], fe_balance=fe["balance"], fe_polarity=fe.get("polarity"),
                 fe_cpu=fe.get("cpu_s"),
                 fe_static=fe.get("static"),
                 fe_field=os.path.relpath(folder / fe["field"], out) if fe.get("field") else "")
             row["fe_verdict"] = fe_verdict(r["scene"], fe)
         else:
-            row["fe_verdict"] = ("not run: " + ("needs tens of wavelengths (labyrinths); beyond the direct solver"
-                                                if r["scene"].startswith("Fig. 3") else
-                                                "sequential loading needs a roller box large enough for defects"
-                                                if r["scene"].startswith("Fig. 5") else
-                                                "no cached FE result; run with --fe-run"))
+            src = FE_ROWS.get(r["scene"], ("", None))[0]
+            row["fe_verdict"] = "not run: " + (
+                NOT_RUN.get(r["scene"]) or (f"no cached FE result {src.split(':')[1]} (validation/cross_models.py "
+                                             "writes it)" if src.startswith("cross:") else
+                                             f"no cached FE result {src.split(':')[1]}/ (`--fe-run` runs it)"
+                                             if src else "no FE source for this row"))
         rows.append(row)
     # convention verdict: the paper's hexagons at eps_p 0.13 (mu 5) and 0.08 (mu 10, assumed) must be wrinkled
     conv = {}
@@ -319,7 +378,7 @@ def main(argv=None) -> int:
     keys = ["scene", "mu_ratio", "size", "eps_p", "paper", "eps_c_reference", "eps_c_expanded", "eps_over_c_reference",
             "eps_over_c_expanded", "wavelength_expanded", "L", "energy_per", "pattern", "counts", "defects",
             "wavelength", "verdict", "why", "png", "fe_eps_p", "fe_size",
-            "fe_cell", "fe_balance", "fe_polarity", "fe_cpu", "fe_pattern", "fe_counts", "fe_defects", "fe_wavelength", "fe_rms", "fe_static", "fe_verdict", "fe_field"]
+            "fe_over_c", "fe_over_c_mesh", "fe_cell", "fe_balance", "fe_others", "fe_polarity", "fe_cpu", "fe_pattern", "fe_counts", "fe_defects", "fe_wavelength", "fe_rms", "fe_static", "fe_verdict", "fe_field"]
     with open(out / "paper_table.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -356,24 +415,31 @@ def main(argv=None) -> int:
                  f"{f(row.get('wavelength'))} ({row['wavelength_expanded']:.3g}) | **{row['verdict']}**"
                  f"{': ' + row['why'] if row.get('why') else ''} | {pic} |")
     L += ["", "## FE column (small periodic boxes; the size this machine allows)", "",
-          "Box: 1.15 x 2 theory wavelengths (2 hexagonal cells), depth 0.75 wavelength, 5 Hex20 elements per wavelength, "
-          "3 through the film, direct solver, 1 % h permanent top-surface noise (`validation/cross_models.py` builds "
-          "it). A 2-cell box can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or "
-          "their segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
-          "Cell = the shape from the balance of the box's three triad modes (hexagons when the weakest is >= 0.5 x "
-          "the strongest; `cross_models.triad_cell`); the Voronoi 'pattern' label rests on 2 sites here. FE run "
-          "time = process CPU time of the run (the wall time is in its summary.json; 2 shared cores).", "",
-          "| scene | mu_f/mu_s | FE eps_p | FE box (h), DOF | cell (triad balance), polarity | Voronoi pattern | "
-          "wavelength | rms (h) | static | FE CPU s | verdict | field |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "Box (`validation/cross_models.py` builds it): periodic, 2 hexagonal cells = 1.15 x 2 theory wavelengths "
+          "(triad k1 along y) or, for Fig. 5, 4 cells = 2 x 2.31 wavelengths (k1 along x, so stripes along x fit "
+          "at k_c); depth 0.75 wavelength with a roller bottom, Hex20 (5 per wavelength; 9 at mu 1000, where 5 is "
+          "10 % stiff in eps_c), 3 through the film, direct solver, 1 % h permanent top-surface noise. Such a box "
+          "can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or their "
+          "segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
+          "eps_p/eps_c: over the exact onset at the box's depth / over the strip onset of the box's own mesh "
+          "(`cross_models.fe_mesh_onset`, `fe_mesh_onset.csv` here and in report/cross; the mesh is stiff, so the "
+          "FE box is less far above its own onset). Cell = the shape from the balance of the box's three triad "
+          "modes (hexagons when the weakest is >= 0.5 x the strongest, stripes when the second is < 0.25 x the "
+          "strongest, else rhombic; `cross_models.triad_cell`); the Voronoi 'pattern' label rests on 2-4 sites here. "
+          "FE run time = process CPU time of the run (the wall time is in its summary.json; 2 shared cores).", "",
+          "| scene | mu_f/mu_s | FE eps_p | eps_p/eps_c exact / FE mesh | FE box (h), mesh, DOF | cell (triad balance), "
+          "polarity | Voronoi pattern | wavelength | rms (h) | static | FE CPU s | verdict | field |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         if "fe_pattern" in row:
             cpu = f(row.get("fe_cpu"), 3) if row.get("fe_cpu") is not None else "-"
-            L.append(f"| {row['scene']} | {row['mu_ratio']} | {row['fe_eps_p']:.4g} | {row['fe_size']} | "
-                     f"{row['fe_cell']} ({row['fe_balance']:.2f}), {row['fe_polarity']} | {row['fe_pattern']} | "
-                     f"{f(row['fe_wavelength'])} | {f(row['fe_rms'], 3)} | {row['fe_static']} | {cpu} | "
-                     f"**{row['fe_verdict']}** | {row['fe_field']} |")
+            om = f"{row['fe_over_c_mesh']:.3f}" if row.get("fe_over_c_mesh") else "not measured"
+            L.append(f"| {row['scene']} | {row['mu_ratio']} | {row['fe_eps_p']:.4g} | {row['fe_over_c']:.3f} / {om} | "
+                     f"{row['fe_size']} | {row['fe_cell']} ({row['fe_balance']:.2f}), {row['fe_polarity']} | "
+                     f"{row['fe_pattern']} | {f(row['fe_wavelength'])} | {f(row['fe_rms'], 3)} | {row['fe_static']} | "
+                     f"{cpu} | **{row['fe_verdict']}** | {row['fe_field']} |")
         else:
-            L.append(f"| {row['scene']} | {row['mu_ratio']} | - | - | - | - | - | - | - | - | {row['fe_verdict']} | |")
+            L.append(f"| {row['scene']} | {row['mu_ratio']} | - | - | - | - | - | - | - | - | - | {row['fe_verdict']} | |")
     red_on = {}
     rp = HERE / "report" / "reduced" / "reduced_onset.csv"
     if rp.is_file():
@@ -430,15 +496,20 @@ def main(argv=None) -> int:
           "number for number; the qualitative result (sequential heals, one-step leaves many 5-7 pairs) matches.",
           "- The defect counts are on periodic domains (5 and 7 counts equal by topology); the paper's roller "
           "domains need not balance.",
-          "- FE: only the cell shape of the paper's near-onset states can be checked on a 2-cell box (Figs. 3c, 4a); "
-          "defect counts, labyrinths (Figs. 3a, 3b), the segmented labyrinth of Fig. 4b and the Fig. 5 contrast need "
-          "boxes of tens of wavelengths, beyond the direct solver here (the iterative path past onset is open, "
-          "issue 5). Reduced vs FE on the same small box: `report/cross/cross_models.md`."]
+          "- FE: a 2- or 4-cell box checks the cell shape of the paper's states (hexagons vs stripes; Figs. 3a-3c, "
+          "4a, 4b) and, for Fig. 5, the mechanism (stripes under the y-stretch, hexagons after the release); defect "
+          "counts, labyrinths (Figs. 3a, 3b), square domains (Fig. 3b: the 2-cell box cannot hold squares), the "
+          "segmented labyrinth of Fig. 4b and the Fig. 5 defect contrast need boxes of tens of wavelengths, beyond "
+          "the direct solver here (the iterative path past onset is open, issue 5). Reduced vs FE on the same small "
+          "box: `report/cross/cross_models.md`."]
     for row in rows:
         v = row.get("fe_verdict", "")
         if "fe_pattern" in row and not v.startswith("match"):
-            L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.3g}, {row['fe_size']}): {v}; the paper: "
-                     f"{row['paper']}.")
+            om = (f", {row['fe_over_c_mesh']:.3f} x the strip onset of its own mesh" if row.get("fe_over_c_mesh")
+                  else "")
+            L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.4g} = {row['fe_over_c']:.3f} eps_c{om}; "
+                     f"{row['fe_size']}): {v}; the paper: {row['paper']}."
+                     + (f" The same FE box at its other loads: {row['fe_others']}." if row.get("fe_others") else ""))
     (out / "paper_table.md").write_text("\n".join(L) + "\n")
     if "expanded" not in reproducing or "reference" in reproducing:
         bad.append(f"convention verdict changed: consistent conventions {reproducing} (expected only 'expanded'); "
