@@ -24,6 +24,8 @@ def test_fe_boxes_are_at_the_papers_eps_p_and_the_cross_model_box():
         assert sc.fe.elements_per_wavelength == b["epw"]
         lam = cm.box_scene(b["mu"])[2]
         Lx, Ly = (2 * lam / math.sqrt(3), 2 * lam) if b["cells"] == 2 else (2 * lam, 4 * lam / math.sqrt(3))
+        if b.get("transpose"):
+            Lx, Ly = Ly, Lx
         assert sc.geometry.Lx == pytest.approx(Lx, rel=1e-12) and sc.geometry.Ly == pytest.approx(Ly, rel=1e-12)
     seq = pt.fe_box_scene("fe_fig5_sequential")
     assert seq.loading.protocol == "sequential" and seq.loading.stretch_y == 0.008
@@ -43,16 +45,17 @@ def test_committed_fe_caches_are_reused():
 
 def test_two_cell_box_holds_only_one_triad_at_the_critical_wave_number():
     """The Fig. 3b verdict's claim: the 2-cell box's Fourier modes with |k| = k_c are the 6 vectors of one
-    hexagonal triad (3m^2 + n^2 = 4), so no orthogonal pair (a square cell) exists; the 4-cell box has k_c
-    along x (stripes along x fit)."""
+    hexagonal triad (3m^2 + n^2 = 4), so no orthogonal pair (a square cell) exists; the transposed box (Fig. 5)
+    and the 4-cell box have k_c along x (the stripes the y-stretch favours fit)."""
     lam = 1.0
-    for cells, Lx, Ly in ((2, 2 * lam / math.sqrt(3), 2 * lam), (4, 2 * lam, 4 * lam / math.sqrt(3))):
+    for cells, Lx, Ly in ((2, 2 * lam / math.sqrt(3), 2 * lam), ("2t", 2 * lam, 2 * lam / math.sqrt(3)),
+                          (4, 2 * lam, 4 * lam / math.sqrt(3))):
         modes = [(m / Lx, n / Ly) for m, n in itertools.product(range(-8, 9), repeat=2)
                  if abs(math.hypot(m / Lx, n / Ly) - 1 / lam) < 1e-9]
         assert len(modes) == 6, cells
         for a, b in itertools.combinations(modes, 2):
             assert abs(a[0] * b[0] + a[1] * b[1]) > 1e-6, f"orthogonal pair {a}, {b} in the {cells}-cell box"
-        if cells == 4:
+        if cells != 2:
             assert (1 / lam, 0.0) in [(round(kx, 12), round(ky, 12)) for kx, ky in modes]
 
 

@@ -5,23 +5,29 @@ Gathers the paper's scenes and results (PHYSICS.md Sec. 2), the exact onset in b
 whether the paper's wrinkled states lie above the onset), and the reduced model's outcomes from the
 full-size runs in validation/report-full/reduced/**/summary.json (``wrinkletk validate --full``; a
 missing run is said so, never filled in). FE column: the paper's states at the size this machine
-allows (12 M DOF in the paper; here Hex20 boxes of 7-8.5k DOF with the direct solver): a periodic
-box 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice, 2 cells), depth 0.75
-wavelength, 5 Hex20 per wavelength, the box of ``validation/cross_models.py`` (same code): Fig. 3c
-from its mu 10 run (report/cross/fe_mu10, snapshot at 1.05 eps_c = 0.0805), Fig. 4a/4b from a mu 5
-run with snapshots at 0.13 and 0.17 (``--fe-run`` runs it, cached in {out}/fe_fig4/); the FE onset
-(``wrinkletk.fe.onset.fe_onset``, periodic plane-strain strips, Hex20, 10 elements per wavelength,
-depth 3 wavelengths; cached in {out}/fe_onset.csv) next to the exact one.  Fig. 3a/3b (mu 1000 /
-100 labyrinths need tens of wavelengths) and Fig. 5 (sequential loading needs a roller box large
-enough for defects) are not run in FE: said so in the table.  Writes paper_table.md and
-paper_table.csv into --out.
+allows (12 M DOF in the paper; here Hex20 boxes of 7-36k DOF with the direct solver), the periodic
+boxes of ``validation/cross_models.py`` (same code; depth 0.75 wavelength, roller bottom, 1 % h
+noise): 2 cells = 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice), for
+Fig. 5 transposed (2 x 1.15 wavelengths, triad k1 along x, so that x-stripes fit at k_c). Fig. 3b and 3c from
+the cross-model runs (report/cross/fe_mu100 and fe_mu10, their 1.05 eps_c snapshots: 0.01736 and
+0.0805, the paper's 0.0173 and 0.08 within 0.6 %); the runs of ``FE_BOXES`` (``--fe-run`` runs the
+missing ones, cached in {out}/{name}/, reused when the scene matches): Fig. 4a/4b (mu 5, 0.13 and
+0.17, 5 Hex20 per wavelength), Fig. 3a (mu 1000, 0.004; 9 Hex20 per wavelength, the coarsest with
+a strip onset error <= 2 %: ``cross_models.fe_mesh_onset``, {out}/fe_mesh_onset.csv), Fig. 5 (mu 10
+assumed, 0.08, transposed 2-cell box: one-step monotonic vs sequential with a y-stretch of 0.008 held during
+the expansion and then released, as ``validation/reduced_paper.py``).  A run measured not to fit
+in ~15 min CPU is listed in ``NOT_RUN`` with its measured cost.  Per FE row: eps_p over the exact
+onset at the box's depth and over the strip onset of the box's own mesh; the cell from the triad
+balance (``cross_models.triad_cell``).  The FE onset (``wrinkletk.fe.onset.fe_onset``, periodic
+plane-strain strips, Hex20, 10 elements per wavelength, depth 3 wavelengths; cached in
+{out}/fe_onset.csv) next to the exact one.  Writes paper_table.md and paper_table.csv into --out.
 
 Acceptance (exit 1 on failure): the exact onset is finite for every row, the convention verdict is
 computed from it (the paper's Fig. 4a and Fig. 5 hexagons at eps_p 0.13 / 0.08 must lie above eps_c in
 the convention we call reproducing), every reduced summary that exists parses. Mismatches with the paper
 are reported, not failed: they are findings.
 
-    .venv/bin/python validation/paper_table.py --out validation/report/paper
+    .venv/bin/python validation/paper_table.py [--fe-run] --out validation/report/paper
 """
 
 from __future__ import annotations
@@ -132,7 +138,7 @@ def _fe_verdict(scene, fe) -> str:
                 f"({fe.get('polarity')}) after the release; the paper's defect count (one 5-7 pair) needs a large box")
     if scene == "Fig. 5 one-step":
         return ((f"match (cell: hexagons, {fe.get('polarity')})" if cell == "hexagons" else f"MISMATCH: {cell}")
-                + "; the paper's 83 defects need a large box: a 4-cell periodic box holds one lattice or none")
+                + "; the paper's 83 defects need a large box: a 2-cell periodic box holds one lattice or none")
     return str(cell)
 
 
@@ -185,17 +191,20 @@ def fe_onsets(out: Path, run: bool) -> dict:
 
 
 # FE box runs of this table, cached in {out}/{name}/ (run with --fe-run): the cross_models box
-# (cross_models.box_scene) at the paper's eps_p; epw = Hex20 per wavelength, cells = 2 (1.15 x 2 wavelengths) or 4
-# (2 x 2.31 wavelengths, triad k1 along x, so stripes along x fit at k_c), extra = scene overrides.
+# (cross_models.box_scene) at the paper's eps_p; epw = Hex20 per wavelength, cells = 2 (1.15 x 2 wavelengths, triad
+# k1 along y) or 4 (2 x 2.31 wavelengths, k1 along x), transpose = swap Lx and Ly (2 cells: 2 x 1.15 wavelengths,
+# k1 along x, so stripes along x fit at k_c), extra = scene overrides.
 FE_BOXES = {
     "fe_fig4": dict(mu=5.0, eps=(0.13, 0.17), epw=5.0, cells=2, extra=()),
     # mu 1000: 5 per wavelength is +10 % stiff in eps_c (report/cross/fe_mesh_onset.csv); the coarsest mesh with a
     # strip onset error <= 2 % (measured, {out}/fe_mesh_onset.csv: 8 -> +2.1 %, 9 -> +1.4 %, 10 -> +0.9 %)
     "fe_fig3a": dict(mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=()),
     # Fig. 5 (mu 10 assumed, as the reduced runs): one-step vs sequential (y-stretch 0.008 held during the expansion,
-    # then released; validation/reduced_paper.py explains the bound on stretch_y) on the 4-cell box
-    "fe_fig5_one_step": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=4, extra=()),
-    "fe_fig5_sequential": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=4,
+    # then released; validation/reduced_paper.py explains the bound on stretch_y) on the transposed 2-cell box, where
+    # the stripes the y-stretch favours (wave vector along x) are a box mode at k_c.  (The 4-cell box, 17,655 DOF,
+    # took 40 s CPU per load increment: the two runs would not fit in ~15 min CPU.)
+    "fe_fig5_one_step": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True, extra=()),
+    "fe_fig5_sequential": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True,
                                extra=("loading.protocol='sequential'", "loading.stretch_y=0.008")),
 }
 
@@ -210,7 +219,10 @@ def fe_box_scene(name: str):
     base_ec = onset_link.onset(b["mu"], 20.0, math.inf, "expanded")[0]
     sc, ec, lam = cm.box_scene(b["mu"], factors=tuple(e / base_ec for e in b["eps"]), epw=b["epw"],
                                cells=b["cells"], extra=b["extra"])
-    return sc.with_overrides([f"loading.eps_p={list(b['eps'])}"])
+    sc = sc.with_overrides([f"loading.eps_p={list(b['eps'])}"])
+    if b.get("transpose"):
+        sc = sc.with_overrides([f"geometry.Lx={sc.geometry.Ly}", f"geometry.Ly={sc.geometry.Lx}"])
+    return sc
 
 
 def fe_box(out: Path, name: str, run: bool):
@@ -416,16 +428,16 @@ def main(argv=None) -> int:
                  f"{': ' + row['why'] if row.get('why') else ''} | {pic} |")
     L += ["", "## FE column (small periodic boxes; the size this machine allows)", "",
           "Box (`validation/cross_models.py` builds it): periodic, 2 hexagonal cells = 1.15 x 2 theory wavelengths "
-          "(triad k1 along y) or, for Fig. 5, 4 cells = 2 x 2.31 wavelengths (k1 along x, so stripes along x fit "
-          "at k_c); depth 0.75 wavelength with a roller bottom, Hex20 (5 per wavelength; 9 at mu 1000, where 5 is "
+          "(triad k1 along y) or, for Fig. 5, the same box transposed, 2 x 1.15 wavelengths (k1 along x, so the "
+          "stripes along x that the y-stretch favours fit at k_c); depth 0.75 wavelength with a roller bottom, Hex20 (5 per wavelength; 9 at mu 1000, where 5 is "
           "10 % stiff in eps_c), 3 through the film, direct solver, 1 % h permanent top-surface noise. Such a box "
           "can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or their "
           "segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
           "eps_p/eps_c: over the exact onset at the box's depth / over the strip onset of the box's own mesh "
           "(`cross_models.fe_mesh_onset`, `fe_mesh_onset.csv` here and in report/cross; the mesh is stiff, so the "
-          "FE box is less far above its own onset). Cell = the shape from the balance of the box's three triad "
+          "FE box is less far above its own onset). Fig. 5 two-step: the cell before the release is in the verdict. Cell = the shape from the balance of the box's three triad "
           "modes (hexagons when the weakest is >= 0.5 x the strongest, stripes when the second is < 0.25 x the "
-          "strongest, else rhombic; `cross_models.triad_cell`); the Voronoi 'pattern' label rests on 2-4 sites here. "
+          "strongest, else rhombic; `cross_models.triad_cell`); the Voronoi 'pattern' label rests on 2 sites here. "
           "FE run time = process CPU time of the run (the wall time is in its summary.json; 2 shared cores).", "",
           "| scene | mu_f/mu_s | FE eps_p | eps_p/eps_c exact / FE mesh | FE box (h), mesh, DOF | cell (triad balance), "
           "polarity | Voronoi pattern | wavelength | rms (h) | static | FE CPU s | verdict | field |",
