@@ -54,7 +54,8 @@ FE_ROWS = {"Fig. 3a": ("out:fe_fig3a", 0.004),
            # cross-model mu 100 box: its 1.05 eps_c snapshot (0.017359) is the paper's 0.0173 within 0.3 %
            "Fig. 3b": ("cross:fe_mu100", 0.0173),
            "Fig. 3c": ("cross:fe_mu10", 0.08), "Fig. 4a": ("out:fe_fig4", 0.13), "Fig. 4b": ("out:fe_fig4", 0.17),
-           "Fig. 5 two-step": ("out:fe_fig5_sequential", -1), "Fig. 5 one-step": ("out:fe_fig5_one_step", -1)}
+           "Fig. 5 two-step": ("out:fe_fig5_sequential", -1), "Fig. 5 one-step": ("out:fe_fig5_one_step", -1),
+           "_fig5_s004": ("out:fe_fig5_sequential_s004", -1)}  # not a table row: a line under the mismatches
 
 # scene, mu, size, paper's eps_p, paper's result, reduced summary (relative to FULL), snapshot index
 ROWS = [
@@ -131,15 +132,55 @@ def _fe_verdict(scene, fe) -> str:
                 }.get(cell, f"MISMATCH: {cell}; {NO_SQUARES}")
     if scene == "Fig. 5 two-step":
         st = fe.get("stretched") or []
-        before = (f"{st[-1]['cell']} (balance {st[-1]['balance']:.2f}) at stretch_y {st[-1]['stretch_y']:g}"
-                  if st else "no snapshot before the release")
-        ok = bool(st) and st[-1]["cell"] == "stripes" and cell == "hexagons"
-        return (("match (mechanism)" if ok else "MISMATCH (mechanism)") + f": {before}, {cell} "
-                f"({fe.get('polarity')}) after the release; the paper's defect count (one 5-7 pair) needs a large box")
+        before = (f"{st[-1]['cell']} (balance {st[-1]['balance']:.2f}, rms {st[-1]['rms']:.2g} h) under stretch_y "
+                  f"{st[-1]['stretch_y']:g}" if st else "no snapshot before the release")
+        if bool(st) and st[-1]["cell"] == "stripes" and cell == "hexagons":
+            head = "match (mechanism): stripes, then hexagons"
+        elif cell == "hexagons":
+            head = "partial: hexagons after the release, but NO stripe stage"
+        else:
+            head = "MISMATCH (mechanism)"
+        return (f"{head}: {before}, {cell} ({fe.get('polarity')}) after the release; the paper's defect count "
+                "(one 5-7 pair) needs a large box")
     if scene == "Fig. 5 one-step":
         return ((f"match (cell: hexagons, {fe.get('polarity')})" if cell == "hexagons" else f"MISMATCH: {cell}")
                 + "; the paper's 83 defects need a large box: a 2-cell periodic box holds one lattice or none")
     return str(cell)
+
+
+def fig5_lines(rows, boxes, out: Path) -> list:
+    """Mismatch lines of the FE Fig. 5 pair: whether the two-step state after the release is the one-step's
+    equilibrium (energy and triad amplitudes), and the extra sequential run at the smaller stretch."""
+    r = {row["scene"]: row for row in rows if "fe_pattern" in row and row["scene"].startswith("Fig. 5")}
+    L = []
+    if len(r) == 2:
+        a, b = r["Fig. 5 two-step"], r["Fig. 5 one-step"]
+        de = abs(a["fe_energy"] / b["fe_energy"] - 1)
+        dt = max(abs(x - y) for x, y in zip(a["fe_triad"], b["fe_triad"])) / max(b["fe_triad"])
+        L.append(f"- FE Fig. 5: after the release the two-step box and the one-step box have energies equal to "
+                 f"{de:.1e} (relative) and triad amplitudes equal to {dt:.1e} (of the largest): "
+                 + ("the same equilibrium. " if de < 1e-8 and dt < 1e-6 else "different states. ")
+                 + "A 2-cell periodic box holds one hexagonal lattice (or none), so the paper's contrast, one 5-7 "
+                 "pair against 83 defects, cannot show in it; only the path can.")
+    s = boxes.get("fe_fig5_sequential_s004")
+    if s:
+        fe, _ = fe_entry("_fig5_s004", out, boxes)
+        st = fe["stretched"][-1] if fe["stretched"] else None
+        two = r.get("Fig. 5 two-step")
+        st2 = (two or {}).get("fe_stretched") or []
+        if st:
+            stiff = (f"the box's mesh is {100 * (fe['eps_p'] / fe['eps_c_box'] / om - 1):.1f} % stiff, so "
+                     f"{fe['eps_p']:g} is {om:.3f} x its own onset" if (om := fe_over_c_mesh(fe, out)) else
+                     "the box's mesh is stiff")
+            L.append(f"- FE Fig. 5, the sequential run at stretch_y {st['stretch_y']:g} ({stiff}, and the stretch "
+                     "that keeps the x-stripes unstable is smaller than the reduced model's ~1 %): under the stretch "
+                     f"{st['cell']} (balance {st['balance']:.2f}, rms {st['rms']:.2g} h), after the release "
+                     f"{fe['cell']} ({fe['balance']:.2f}); {fe.get('cpu_s') or 0:.0f} s CPU."
+                     + (f" With stretch_y {st2[-1]['stretch_y']:g} (the table row): {st2[-1]['cell']} (balance "
+                        f"{st2[-1]['balance']:.2f}, rms {st2[-1]['rms']:.2g} h). "
+                        + ("Neither stretch gives the paper's stripe stage in this FE box."
+                           if "stripes" not in (st["cell"], st2[-1]["cell"]) else "") if st2 else ""))
+    return L
 
 
 def fe_over_c_mesh(fe, out: Path, cross: Path = CROSS):
@@ -198,7 +239,9 @@ FE_BOXES = {
     "fe_fig4": dict(mu=5.0, eps=(0.13, 0.17), epw=5.0, cells=2, extra=()),
     # mu 1000: 5 per wavelength is +10 % stiff in eps_c (report/cross/fe_mesh_onset.csv); the coarsest mesh with a
     # strip onset error <= 2 % (measured, {out}/fe_mesh_onset.csv: 8 -> +2.1 %, 9 -> +1.4 %, 10 -> +0.9 %)
-    "fe_fig3a": dict(mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=()),
+    # the direct solver took 14.3 min CPU for the ramp and 10 relaxation steps (36,318 DOF; killed unconverged), so
+    # CG + p-multigrid (fe.solver = "pmg")
+    "fe_fig3a": dict(mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=('fe.solver="pmg"',)),
     # Fig. 5 (mu 10 assumed, as the reduced runs): one-step vs sequential (y-stretch 0.008 held during the expansion,
     # then released; validation/reduced_paper.py explains the bound on stretch_y) on the transposed 2-cell box, where
     # the stripes the y-stretch favours (wave vector along x) are a box mode at k_c.  (The 4-cell box, 17,655 DOF,
@@ -206,6 +249,10 @@ FE_BOXES = {
     "fe_fig5_one_step": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True, extra=()),
     "fe_fig5_sequential": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True,
                                extra=("loading.protocol='sequential'", "loading.stretch_y=0.008")),
+    # the FE mesh is 1.4 % stiff (strip onset), so 0.08 is 1.029 x its own onset, not 1.045: the bound on stretch_y
+    # scales to ~0.65 %; half the reduced model's stretch
+    "fe_fig5_sequential_s004": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True,
+                                    extra=("loading.protocol='sequential'", "loading.stretch_y=0.004")),
 }
 
 
@@ -368,6 +415,7 @@ def main(argv=None) -> int:
                 fe_others="; ".join(f"{e['eps_p'] / fe['eps_c_box']:.2f} eps_c: "
                                     f"{e['cell'] if (e['rms'] or 0) > 0.05 else 'flat'} (rms {e['rms']:.2g} h)"
                                     for e in fe["others"] if not e["stretch_y"] > 0),
+                fe_energy=fe.get("energy"), fe_triad=fe["triad"], fe_stretched=fe["stretched"],
                 fe_cell=fe["cell"], fe_balance=fe["balance"], fe_polarity=fe.get("polarity"),
                 fe_cpu=fe.get("cpu_s"),
                 fe_static=fe.get("static"),
@@ -522,6 +570,7 @@ def main(argv=None) -> int:
             L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.4g} = {row['fe_over_c']:.3f} eps_c{om}; "
                      f"{row['fe_size']}): {v}; the paper: {row['paper']}."
                      + (f" The same FE box at its other loads: {row['fe_others']}." if row.get("fe_others") else ""))
+    L += fig5_lines(rows, boxes, out)
     (out / "paper_table.md").write_text("\n".join(L) + "\n")
     if "expanded" not in reproducing or "reference" in reproducing:
         bad.append(f"convention verdict changed: consistent conventions {reproducing} (expected only 'expanded'); "
