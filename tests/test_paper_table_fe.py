@@ -27,6 +27,8 @@ def test_fe_boxes_are_at_the_papers_eps_p_and_the_cross_model_box():
         if b.get("transpose"):
             Lx, Ly = Ly, Lx
         assert sc.geometry.Lx == pytest.approx(Lx, rel=1e-12) and sc.geometry.Ly == pytest.approx(Ly, rel=1e-12)
+    slow = pt.fe_box_scene("fe_fig3a")  # measured too slow, but its scene is defined for a run elsewhere
+    assert slow.fe.elements_per_wavelength == 9.0 and slow.loading.eps_p == [0.004] and "fe_fig3a" not in pt.FE_BOXES
     seq = pt.fe_box_scene("fe_fig5_sequential")
     assert seq.loading.protocol == "sequential" and seq.loading.stretch_y == 0.008
     assert pt.fe_box_scene("fe_fig5_one_step").loading.protocol == "monotonic"

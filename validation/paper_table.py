@@ -5,18 +5,20 @@ Gathers the paper's scenes and results (PHYSICS.md Sec. 2), the exact onset in b
 whether the paper's wrinkled states lie above the onset), and the reduced model's outcomes from the
 full-size runs in validation/report-full/reduced/**/summary.json (``wrinkletk validate --full``; a
 missing run is said so, never filled in). FE column: the paper's states at the size this machine
-allows (12 M DOF in the paper; here Hex20 boxes of 7-36k DOF with the direct solver), the periodic
+allows (12 M DOF in the paper; here Hex20 boxes of 7-10k DOF with the direct solver), the periodic
 boxes of ``validation/cross_models.py`` (same code; depth 0.75 wavelength, roller bottom, 1 % h
 noise): 2 cells = 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice), for
 Fig. 5 transposed (2 x 1.15 wavelengths, triad k1 along x, so that x-stripes fit at k_c). Fig. 3b and 3c from
 the cross-model runs (report/cross/fe_mu100 and fe_mu10, their 1.05 eps_c snapshots: 0.01736 and
 0.0805, the paper's 0.0173 and 0.08 within 0.6 %); the runs of ``FE_BOXES`` (``--fe-run`` runs the
 missing ones, cached in {out}/{name}/, reused when the scene matches): Fig. 4a/4b (mu 5, 0.13 and
-0.17, 5 Hex20 per wavelength), Fig. 3a (mu 1000, 0.004; 9 Hex20 per wavelength, the coarsest with
-a strip onset error <= 2 %: ``cross_models.fe_mesh_onset``, {out}/fe_mesh_onset.csv), Fig. 5 (mu 10
+0.17, 5 Hex20 per wavelength), Fig. 5 (mu 10
 assumed, 0.08, transposed 2-cell box: one-step monotonic vs sequential with a y-stretch of 0.008 held during
-the expansion and then released, as ``validation/reduced_paper.py``).  A run measured not to fit
-in ~15 min CPU is listed in ``NOT_RUN`` with its measured cost.  Per FE row: eps_p over the exact
+the expansion and then released, as ``validation/reduced_paper.py``).  Fig. 3a (mu 1000, 0.004):
+the cross-model box (report/cross/fe_mu1000, 5 Hex20 per wavelength, +10 % stiff in eps_c),
+flagged; the accurate box (9 per wavelength, the coarsest with a strip onset error <= 2 %:
+``cross_models.fe_mesh_onset``, {out}/fe_mesh_onset.csv) was measured not to fit in ~15 min CPU
+(``FE_BOXES_TOO_SLOW``, its measured cost in the verdict).  Per FE row: eps_p over the exact
 onset at the box's depth and over the strip onset of the box's own mesh; the cell from the triad
 balance (``cross_models.triad_cell``).  The FE onset (``wrinkletk.fe.onset.fe_onset``, periodic
 plane-strain strips, Hex20, 10 elements per wavelength, depth 3 wavelengths; cached in
@@ -50,7 +52,8 @@ FE_ONSET_MU = (5.0, 10.0, 100.0, 1000.0)
 
 # FE source per row: (cache folder relative to CROSS or --out (a FE_BOXES name), snapshot: the eps_p it is taken
 # nearest to, or its index)
-FE_ROWS = {"Fig. 3a": ("out:fe_fig3a", 0.004),
+FE_ROWS = {# mu 1000: the cross box at 5 Hex20 per wavelength (+10 % stiff); the accurate mesh did not fit (FE_NOTE)
+           "Fig. 3a": ("cross:fe_mu1000", 0.004),
            # cross-model mu 100 box: its 1.05 eps_c snapshot (0.017359) is the paper's 0.0173 within 0.3 %
            "Fig. 3b": ("cross:fe_mu100", 0.0173),
            "Fig. 3c": ("cross:fe_mu10", 0.08), "Fig. 4a": ("out:fe_fig4", 0.13), "Fig. 4b": ("out:fe_fig4", 0.17),
@@ -97,10 +100,14 @@ VERDICT = {
 }
 
 
-def fe_verdict(scene, fe) -> str:
+def fe_verdict(scene, fe, over_c_mesh=None) -> str:
     """What the small FE box says about the paper's state (2 cells: the cell shape from the triad balance,
-    ``cross_models.triad_cell``; the Voronoi label rests on 2 sites)."""
+    ``cross_models.triad_cell``; the Voronoi label rests on 2 sites); FE_NOTE's caveat appended."""
     v = _fe_verdict(scene, fe)
+    if scene in FE_NOTE:
+        exact = onset_link.onset(float(fe["mu"]), 20.0, math.inf, "expanded")[0]
+        v += "; " + FE_NOTE[scene].format(mesh=f"{over_c_mesh:.3f}" if over_c_mesh else "?",
+                                          exact=f"{0.004 / exact:.3f}" if scene == "Fig. 3a" else "?")
     if fe.get("static") is False:
         v += ("; NOT a static equilibrium (the static Newton solve after the capped relaxation, "
               "cross_models.SETTLE_STEPS, failed): an unconverged state")
@@ -237,11 +244,6 @@ def fe_onsets(out: Path, run: bool) -> dict:
 # k1 along x, so stripes along x fit at k_c), extra = scene overrides.
 FE_BOXES = {
     "fe_fig4": dict(mu=5.0, eps=(0.13, 0.17), epw=5.0, cells=2, extra=()),
-    # mu 1000: 5 per wavelength is +10 % stiff in eps_c (report/cross/fe_mesh_onset.csv); the coarsest mesh with a
-    # strip onset error <= 2 % (measured, {out}/fe_mesh_onset.csv: 8 -> +2.1 %, 9 -> +1.4 %, 10 -> +0.9 %)
-    # the direct solver took 14.3 min CPU for the ramp and 10 relaxation steps (36,318 DOF; killed unconverged), so
-    # CG + p-multigrid (fe.solver = "pmg")
-    "fe_fig3a": dict(mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=('fe.solver="pmg"',)),
     # Fig. 5 (mu 10 assumed, as the reduced runs): one-step vs sequential (y-stretch 0.008 held during the expansion,
     # then released; validation/reduced_paper.py explains the bound on stretch_y) on the transposed 2-cell box, where
     # the stripes the y-stretch favours (wave vector along x) are a box mode at k_c.  (The 4-cell box, 17,655 DOF,
@@ -256,13 +258,33 @@ FE_BOXES = {
 }
 
 
+# Runs measured NOT to fit in ~15 min CPU here (not run by --fe-run; fe_box_scene builds their scenes, e.g. for a
+# run elsewhere: CrossFE(fe_box_scene(name)).run(folder)).  mu 1000: 5 Hex20 per wavelength is +10 % stiff in eps_c
+# (report/cross/fe_mesh_onset.csv); 9 is the coarsest with a strip onset error <= 2 % (measured, {out}/fe_mesh_onset.csv:
+# 8 -> +2.1 %, 9 -> +1.4 %, 10 -> +0.9 %): 36,318 mesh DOF.
+FE_BOXES_TOO_SLOW = {
+    "fe_fig3a": dict(mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=(), cost=(
+        "a box at 9 Hex20 per wavelength (strip onset +1.4 %; 8: +2.1 %, 10: +0.9 %), 36,318 mesh DOF, was measured "
+        "not to fit in ~15 min CPU: direct solver (symmetric LU) 6 load increments (12 Newton iterations) and 10 "
+        "Psi-tc relaxation steps at 0.004 in 14.3 min CPU, still unconverged (static residual 5.2), stopped; CG + "
+        "p-multigrid (fe.solver = 'pmg') 6 increments (18 Newton its) and 35 relaxation steps in 15.0 min CPU, "
+        "residual still 5.6 (the shift oscillating), stopped by the CPU limit (load 5-7 on 2 cores)")),
+}
+
+
+# caveats added to a row's FE verdict
+FE_NOTE = {"Fig. 3a": "COARSE MESH: 5 Hex20 per wavelength, +10 % stiff in eps_c (report/cross/fe_mesh_onset.csv), "
+                      "so the box is only {mesh} x its own onset against the paper's {exact} x; the accurate box "
+                      "(9 per wavelength) did not fit: its measured cost under the mismatches"}
+
+
 def fe_box_scene(name: str):
     """The scene of FE_BOXES[name]: the cross_models box at the paper's eps_p (exact onset of the half-space,
     expanded, sets the factors; eps_p is then set to the paper's values exactly)."""
     sys.path.insert(0, str(HERE))
     import cross_models as cm
 
-    b = FE_BOXES[name]
+    b = FE_BOXES.get(name) or FE_BOXES_TOO_SLOW[name]
     base_ec = onset_link.onset(b["mu"], 20.0, math.inf, "expanded")[0]
     sc, ec, lam = cm.box_scene(b["mu"], factors=tuple(e / base_ec for e in b["eps"]), epw=b["epw"],
                                cells=b["cells"], extra=b["extra"])
@@ -420,7 +442,7 @@ def main(argv=None) -> int:
                 fe_cpu=fe.get("cpu_s"),
                 fe_static=fe.get("static"),
                 fe_field=os.path.relpath(folder / fe["field"], out) if fe.get("field") else "")
-            row["fe_verdict"] = fe_verdict(r["scene"], fe)
+            row["fe_verdict"] = fe_verdict(r["scene"], fe, row.get("fe_over_c_mesh"))
         else:
             src = FE_ROWS.get(r["scene"], ("", None))[0]
             row["fe_verdict"] = "not run: " + (
@@ -477,8 +499,8 @@ def main(argv=None) -> int:
     L += ["", "## FE column (small periodic boxes; the size this machine allows)", "",
           "Box (`validation/cross_models.py` builds it): periodic, 2 hexagonal cells = 1.15 x 2 theory wavelengths "
           "(triad k1 along y) or, for Fig. 5, the same box transposed, 2 x 1.15 wavelengths (k1 along x, so the "
-          "stripes along x that the y-stretch favours fit at k_c); depth 0.75 wavelength with a roller bottom, Hex20 (5 per wavelength; 9 at mu 1000, where 5 is "
-          "10 % stiff in eps_c), 3 through the film, direct solver, 1 % h permanent top-surface noise. Such a box "
+          "stripes along x that the y-stretch favours fit at k_c); depth 0.75 wavelength with a roller bottom, Hex20 (5 per wavelength; at mu 1000 5 is "
+          "10 % stiff in eps_c, and 9 did not fit: see Fig. 3a), 3 through the film, direct solver, 1 % h permanent top-surface noise. Such a box "
           "can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or their "
           "segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
           "eps_p/eps_c: over the exact onset at the box's depth / over the strip onset of the box's own mesh "
@@ -570,6 +592,8 @@ def main(argv=None) -> int:
             L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.4g} = {row['fe_over_c']:.3f} eps_c{om}; "
                      f"{row['fe_size']}): {v}; the paper: {row['paper']}."
                      + (f" The same FE box at its other loads: {row['fe_others']}." if row.get("fe_others") else ""))
+    L += [f"- FE {name} (not run, mu_f/mu_s {b['mu']:g}, eps_p {', '.join(f'{e:g}' for e in b['eps'])}): {b['cost']}."
+          for name, b in FE_BOXES_TOO_SLOW.items()]
     L += fig5_lines(rows, boxes, out)
     (out / "paper_table.md").write_text("\n".join(L) + "\n")
     if "expanded" not in reproducing or "reference" in reproducing:
