@@ -71,19 +71,22 @@ def test_fig3b_uses_the_cross_snapshot_nearest_the_papers_eps_p():
 
 
 def _fe(cell, stretched=(), rms=0.2):
-    return {"pattern": "mixed", "amplitude_rms": rms, "cell": cell, "polarity": "dimples",
-            "stretched": [{"cell": c, "balance": 0.1, "stretch_y": 0.008} for c in stretched]}
+    return {"pattern": "mixed", "amplitude_rms": rms, "cell": cell, "polarity": "dimples", "mu": 10.0,
+            "stretched": [{"cell": c, "balance": 0.1, "stretch_y": 0.008, "rms": 0.1} for c in stretched]}
 
 
 def test_fe_verdicts_of_the_new_rows():
     assert pt.fe_verdict("Fig. 5 two-step", _fe("hexagons", ["stripes"])).startswith("match (mechanism)")
-    assert pt.fe_verdict("Fig. 5 two-step", _fe("hexagons", ["rhombic"])).startswith("MISMATCH")
+    assert pt.fe_verdict("Fig. 5 two-step", _fe("hexagons", ["rhombic"])).startswith("partial: hexagons after the "
+                                                                                     "release, but NO stripe stage")
+    assert pt.fe_verdict("Fig. 5 two-step", _fe("rhombic", ["stripes"])).startswith("MISMATCH")
     assert pt.fe_verdict("Fig. 5 two-step", _fe("stripes", ["stripes"])).startswith("MISMATCH")
-    assert pt.fe_verdict("Fig. 5 two-step", _fe("hexagons")).startswith("MISMATCH")
+    assert "NO stripe stage: no snapshot before the release" in pt.fe_verdict("Fig. 5 two-step", _fe("hexagons"))
     assert pt.fe_verdict("Fig. 5 one-step", _fe("hexagons")).startswith("match")
-    assert pt.fe_verdict("Fig. 3a", _fe("stripes")).startswith("consistent")
-    assert pt.fe_verdict("Fig. 3a", _fe("hexagons")).startswith("MISMATCH")
+    v3a = pt.fe_verdict("Fig. 3a", {**_fe("stripes"), "mu": 1000.0}, over_c_mesh=1.045)
+    assert v3a.startswith("consistent") and "COARSE MESH" in v3a and "1.045 x its own onset" in v3a
+    assert pt.fe_verdict("Fig. 3a", {**_fe("hexagons"), "mu": 1000.0}).startswith("MISMATCH")
     assert pt.fe_verdict("Fig. 3b", _fe("stripes")).startswith("MISMATCH")
-    assert pt.fe_verdict("Fig. 3a", _fe("stripes", rms=0.01)).startswith("MISMATCH: flat")
+    assert pt.fe_verdict("Fig. 3a", {**_fe("stripes", rms=0.01), "mu": 1000.0}).startswith("MISMATCH: flat")
     v = pt.fe_verdict("Fig. 3c", {**_fe("hexagons"), "static": False})
     assert "NOT a static equilibrium" in v
