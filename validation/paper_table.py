@@ -263,7 +263,7 @@ FE_BOXES = {
 # (report/cross/fe_mesh_onset.csv); 9 is the coarsest with a strip onset error <= 2 % (measured, {out}/fe_mesh_onset.csv:
 # 8 -> +2.1 %, 9 -> +1.4 %, 10 -> +0.9 %): 36,318 mesh DOF.
 FE_BOXES_TOO_SLOW = {
-    "fe_fig3a": dict(mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=(), cost=(
+    "fe_fig3a": dict(scene="Fig. 3a", mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=(), cost=(
         "a box at 9 Hex20 per wavelength (strip onset +1.4 %; 8: +2.1 %, 10: +0.9 %), 36,318 mesh DOF, was measured "
         "not to fit in ~15 min CPU: direct solver (symmetric LU) 6 load increments (12 Newton iterations) and 10 "
         "Psi-tc relaxation steps at 0.004 in 14.3 min CPU, still unconverged (static residual 5.2), stopped; CG + "
@@ -434,7 +434,9 @@ def main(argv=None) -> int:
                 fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} x {fe['depth']:.3g} h, {fe['epw']:g} Hex20/wavelength, "
                         f"{fe['mesh']['dof']} DOF",
                 fe_over_c=fe["eps_p"] / fe["eps_c_box"], fe_over_c_mesh=fe_over_c_mesh(fe, out, Path(a.cross)),
-                fe_others="; ".join(f"{e['eps_p'] / fe['eps_c_box']:.2f} eps_c: "
+                fe_others="; ".join(f"{e['eps_p'] / fe['eps_c_box']:.2f} eps_c"
+                                    + (f" ({e['eps_p'] / fe['eps_p'] * om:.3f} x its mesh's onset)" if (
+                                        om := fe_over_c_mesh(fe, out, Path(a.cross))) else "") + ": "
                                     f"{e['cell'] if (e['rms'] or 0) > 0.05 else 'flat'} (rms {e['rms']:.2g} h)"
                                     for e in fe["others"] if not e["stretch_y"] > 0),
                 fe_energy=fe.get("energy"), fe_triad=fe["triad"], fe_stretched=fe["stretched"],
@@ -578,7 +580,7 @@ def main(argv=None) -> int:
           "number for number; the qualitative result (sequential heals, one-step leaves many 5-7 pairs) matches.",
           "- The defect counts are on periodic domains (5 and 7 counts equal by topology); the paper's roller "
           "domains need not balance.",
-          "- FE: a 2- or 4-cell box checks the cell shape of the paper's states (hexagons vs stripes; Figs. 3a-3c, "
+          "- FE: a 2-cell box checks the cell shape of the paper's states (hexagons vs stripes; Figs. 3a-3c, "
           "4a, 4b) and, for Fig. 5, the mechanism (stripes under the y-stretch, hexagons after the release); defect "
           "counts, labyrinths (Figs. 3a, 3b), square domains (Fig. 3b: the 2-cell box cannot hold squares), the "
           "segmented labyrinth of Fig. 4b and the Fig. 5 defect contrast need boxes of tens of wavelengths, beyond "
@@ -592,7 +594,8 @@ def main(argv=None) -> int:
             L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.4g} = {row['fe_over_c']:.3f} eps_c{om}; "
                      f"{row['fe_size']}): {v}; the paper: {row['paper']}."
                      + (f" The same FE box at its other loads: {row['fe_others']}." if row.get("fe_others") else ""))
-    L += [f"- FE {name} (not run, mu_f/mu_s {b['mu']:g}, eps_p {', '.join(f'{e:g}' for e in b['eps'])}): {b['cost']}."
+    L += [f"- FE {b['scene']} at {b['epw']:g} Hex20 per wavelength (not run; mu_f/mu_s {b['mu']:g}, eps_p "
+          f"{', '.join(f'{e:g}' for e in b['eps'])}): {b['cost']}."
           for name, b in FE_BOXES_TOO_SLOW.items()]
     L += fig5_lines(rows, boxes, out)
     (out / "paper_table.md").write_text("\n".join(L) + "\n")
