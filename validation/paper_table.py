@@ -5,23 +5,31 @@ Gathers the paper's scenes and results (PHYSICS.md Sec. 2), the exact onset in b
 whether the paper's wrinkled states lie above the onset), and the reduced model's outcomes from the
 full-size runs in validation/report-full/reduced/**/summary.json (``wrinkletk validate --full``; a
 missing run is said so, never filled in). FE column: the paper's states at the size this machine
-allows (12 M DOF in the paper; here Hex20 boxes of 7-8.5k DOF with the direct solver): a periodic
-box 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice, 2 cells), depth 0.75
-wavelength, 5 Hex20 per wavelength, the box of ``validation/cross_models.py`` (same code): Fig. 3c
-from its mu 10 run (report/cross/fe_mu10, snapshot at 1.05 eps_c = 0.0805), Fig. 4a/4b from a mu 5
-run with snapshots at 0.13 and 0.17 (``--fe-run`` runs it, cached in {out}/fe_fig4/); the FE onset
-(``wrinkletk.fe.onset.fe_onset``, periodic plane-strain strips, Hex20, 10 elements per wavelength,
-depth 3 wavelengths; cached in {out}/fe_onset.csv) next to the exact one.  Fig. 3a/3b (mu 1000 /
-100 labyrinths need tens of wavelengths) and Fig. 5 (sequential loading needs a roller box large
-enough for defects) are not run in FE: said so in the table.  Writes paper_table.md and
-paper_table.csv into --out.
+allows (12 M DOF in the paper; here Hex20 boxes of 7-10k DOF with the direct solver), the periodic
+boxes of ``validation/cross_models.py`` (same code; depth 0.75 wavelength, roller bottom, 1 % h
+noise): 2 cells = 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice), for
+Fig. 5 transposed (2 x 1.15 wavelengths, triad k1 along x, so that x-stripes fit at k_c). Fig. 3b and 3c from
+the cross-model runs (report/cross/fe_mu100 and fe_mu10, their 1.05 eps_c snapshots: 0.01736 and
+0.0805, the paper's 0.0173 and 0.08 within 0.6 %); the runs of ``FE_BOXES`` (``--fe-run`` runs the
+missing ones, cached in {out}/{name}/, reused when the scene matches): Fig. 4a/4b (mu 5, 0.13 and
+0.17, 5 Hex20 per wavelength), Fig. 5 (mu 10
+assumed, 0.08, transposed 2-cell box: one-step monotonic vs sequential with a y-stretch of 0.008 held during
+the expansion and then released, as ``validation/reduced_paper.py``).  Fig. 3a (mu 1000, 0.004):
+the cross-model box (report/cross/fe_mu1000, 5 Hex20 per wavelength, +10 % stiff in eps_c),
+flagged; the accurate box (9 per wavelength, the coarsest with a strip onset error <= 2 %:
+``cross_models.fe_mesh_onset``, {out}/fe_mesh_onset.csv) was measured not to fit in ~15 min CPU
+(``FE_BOXES_TOO_SLOW``, its measured cost in the verdict).  Per FE row: eps_p over the exact
+onset at the box's depth and over the strip onset of the box's own mesh; the cell from the triad
+balance (``cross_models.triad_cell``).  The FE onset (``wrinkletk.fe.onset.fe_onset``, periodic
+plane-strain strips, Hex20, 10 elements per wavelength, depth 3 wavelengths; cached in
+{out}/fe_onset.csv) next to the exact one.  Writes paper_table.md and paper_table.csv into --out.
 
 Acceptance (exit 1 on failure): the exact onset is finite for every row, the convention verdict is
 computed from it (the paper's Fig. 4a and Fig. 5 hexagons at eps_p 0.13 / 0.08 must lie above eps_c in
 the convention we call reproducing), every reduced summary that exists parses. Mismatches with the paper
 are reported, not failed: they are findings.
 
-    .venv/bin/python validation/paper_table.py --out validation/report/paper
+    .venv/bin/python validation/paper_table.py [--fe-run] --out validation/report/paper
 """
 
 from __future__ import annotations
@@ -42,8 +50,15 @@ FULL = HERE / "report-full" / "reduced"
 CROSS = HERE / "report" / "cross"
 FE_ONSET_MU = (5.0, 10.0, 100.0, 1000.0)
 
-# FE source per row: (cache folder relative to --out or CROSS, eps_p the snapshot is taken nearest to)
-FE_ROWS = {"Fig. 3c": ("cross:fe_mu10", 0.08), "Fig. 4a": ("out:fe_fig4", 0.13), "Fig. 4b": ("out:fe_fig4", 0.17)}
+# FE source per row: (cache folder relative to CROSS or --out (a FE_BOXES name), snapshot: the eps_p it is taken
+# nearest to, or its index)
+FE_ROWS = {# mu 1000: the cross box at 5 Hex20 per wavelength (+10 % stiff); the accurate mesh did not fit (FE_NOTE)
+           "Fig. 3a": ("cross:fe_mu1000", 0.004),
+           # cross-model mu 100 box: its 1.05 eps_c snapshot (0.017359) is the paper's 0.0173 within 0.3 %
+           "Fig. 3b": ("cross:fe_mu100", 0.0173),
+           "Fig. 3c": ("cross:fe_mu10", 0.08), "Fig. 4a": ("out:fe_fig4", 0.13), "Fig. 4b": ("out:fe_fig4", 0.17),
+           "Fig. 5 two-step": ("out:fe_fig5_sequential", -1), "Fig. 5 one-step": ("out:fe_fig5_one_step", -1),
+           "_fig5_s004": ("out:fe_fig5_sequential_s004", -1)}  # not a table row: a line under the mismatches
 
 # scene, mu, size, paper's eps_p, paper's result, reduced summary (relative to FULL), snapshot index
 ROWS = [
@@ -85,14 +100,25 @@ VERDICT = {
 }
 
 
-def fe_verdict(scene, fe) -> str:
+def fe_verdict(scene, fe, over_c_mesh=None) -> str:
     """What the small FE box says about the paper's state (2 cells: the cell shape from the triad balance,
-    ``cross_models.triad_cell``; the Voronoi label rests on 2 sites)."""
+    ``cross_models.triad_cell``; the Voronoi label rests on 2 sites); FE_NOTE's caveat appended."""
     v = _fe_verdict(scene, fe)
+    if scene in FE_NOTE:
+        exact = onset_link.onset(float(fe["mu"]), 20.0, math.inf, "expanded")[0]
+        v += "; " + FE_NOTE[scene].format(mesh=f"{over_c_mesh:.3f}" if over_c_mesh else "?",
+                                          exact=f"{0.004 / exact:.3f}" if scene == "Fig. 3a" else "?")
     if fe.get("static") is False:
         v += ("; NOT a static equilibrium (the static Newton solve after the capped relaxation, "
               "cross_models.SETTLE_STEPS, failed): an unconverged state")
     return v
+
+
+# rows whose FE run was measured not to fit (a reason with the measured cost; empty: every row's run fits)
+NOT_RUN: dict = {}
+
+NO_SQUARES = ("the box's only Fourier modes at the critical wave number are one hexagonal triad, so square cells "
+              "cannot form")
 
 
 def _fe_verdict(scene, fe) -> str:
@@ -104,7 +130,78 @@ def _fe_verdict(scene, fe) -> str:
     if scene == "Fig. 4b":
         return (f"partial: hexagons persist in a 2-cell box ({fe.get('polarity')}; no room for a segmented labyrinth)"
                 if cell == "hexagons" else f"{cell} (paper: segmented labyrinth)")
+    if scene == "Fig. 3a":
+        return (f"consistent: {cell}, no hexagons or squares, as the paper's first state; the labyrinth itself "
+                "needs tens of wavelengths" if cell in ("stripes", "rhombic") else f"MISMATCH: {cell}")
+    if scene == "Fig. 3b":
+        return {"hexagons": f"partial: hexagons ({fe.get('polarity')}); {NO_SQUARES}",
+                "rhombic": f"inconclusive: rhombic, between hexagons and stripes; {NO_SQUARES}",
+                }.get(cell, f"MISMATCH: {cell}; {NO_SQUARES}")
+    if scene == "Fig. 5 two-step":
+        st = fe.get("stretched") or []
+        before = (f"{st[-1]['cell']} (balance {st[-1]['balance']:.2f}, rms {st[-1]['rms']:.2g} h) under stretch_y "
+                  f"{st[-1]['stretch_y']:g}" if st else "no snapshot before the release")
+        if bool(st) and st[-1]["cell"] == "stripes" and cell == "hexagons":
+            head = "match (mechanism): stripes, then hexagons"
+        elif cell == "hexagons":
+            head = "partial: hexagons after the release, but NO stripe stage"
+        else:
+            head = "MISMATCH (mechanism)"
+        return (f"{head}: {before}, {cell} ({fe.get('polarity')}) after the release; the paper's defect count "
+                "(one 5-7 pair) needs a large box")
+    if scene == "Fig. 5 one-step":
+        return ((f"match (cell: hexagons, {fe.get('polarity')})" if cell == "hexagons" else f"MISMATCH: {cell}")
+                + "; the paper's 83 defects need a large box: a 2-cell periodic box holds one lattice or none")
     return str(cell)
+
+
+def fig5_lines(rows, boxes, out: Path) -> list:
+    """Mismatch lines of the FE Fig. 5 pair: whether the two-step state after the release is the one-step's
+    equilibrium (energy and triad amplitudes), and the extra sequential run at the smaller stretch."""
+    r = {row["scene"]: row for row in rows if "fe_pattern" in row and row["scene"].startswith("Fig. 5")}
+    L = []
+    if len(r) == 2:
+        a, b = r["Fig. 5 two-step"], r["Fig. 5 one-step"]
+        de = abs(a["fe_energy"] / b["fe_energy"] - 1)
+        dt = max(abs(x - y) for x, y in zip(a["fe_triad"], b["fe_triad"])) / max(b["fe_triad"])
+        L.append(f"- FE Fig. 5: after the release the two-step box and the one-step box have energies equal to "
+                 f"{de:.1e} (relative) and triad amplitudes equal to {dt:.1e} (of the largest): "
+                 + ("the same equilibrium. " if de < 1e-8 and dt < 1e-6 else "different states. ")
+                 + "A 2-cell periodic box holds one hexagonal lattice (or none), so the paper's contrast, one 5-7 "
+                 "pair against 83 defects, cannot show in it; only the path can.")
+    s = boxes.get("fe_fig5_sequential_s004")
+    if s:
+        fe, _ = fe_entry("_fig5_s004", out, boxes)
+        st = fe["stretched"][-1] if fe["stretched"] else None
+        two = r.get("Fig. 5 two-step")
+        st2 = (two or {}).get("fe_stretched") or []
+        if st:
+            stiff = (f"the box's mesh is {100 * (fe['eps_p'] / fe['eps_c_box'] / om - 1):.1f} % stiff, so "
+                     f"{fe['eps_p']:g} is {om:.3f} x its own onset" if (om := fe_over_c_mesh(fe, out)) else
+                     "the box's mesh is stiff")
+            L.append(f"- FE Fig. 5, the sequential run at stretch_y {st['stretch_y']:g} ({stiff}, and the stretch "
+                     "that keeps the x-stripes unstable is smaller than the reduced model's ~1 %): under the stretch "
+                     f"{st['cell']} (balance {st['balance']:.2f}, rms {st['rms']:.2g} h), after the release "
+                     f"{fe['cell']} ({fe['balance']:.2f}); {fe.get('cpu_s') or 0:.0f} s CPU."
+                     + (f" With stretch_y {st2[-1]['stretch_y']:g} (the table row): {st2[-1]['cell']} (balance "
+                        f"{st2[-1]['balance']:.2f}, rms {st2[-1]['rms']:.2g} h). "
+                        + ("Neither stretch gives the paper's stripe stage in this FE box."
+                           if "stripes" not in (st["cell"], st2[-1]["cell"]) else "") if st2 else ""))
+    return L
+
+
+def fe_over_c_mesh(fe, out: Path, cross: Path = CROSS):
+    """eps_p / the FE strip onset of this box's mesh (``cross_models.fe_mesh_onset``, read from
+    out/fe_mesh_onset.csv or cross/fe_mesh_onset.csv; None when not measured): how far above its own onset
+    the FE box is (the mesh is stiff: this is below eps_p / eps_c exact)."""
+    for path in (out / "fe_mesh_onset.csv", cross / "fe_mesh_onset.csv"):
+        if path.is_file():
+            with open(path, newline="") as fh:
+                for r in csv.DictReader(fh):
+                    if (float(r["mu"]) == float(fe["mu"]) and float(r["epw"]) == float(fe["epw"])
+                            and abs(float(r["eps_c_theory"]) / fe["eps_c_box"] - 1) < 1e-9):
+                        return fe["eps_p"] / float(r["eps_c_fe"])
+    return None
 
 
 def snapshot_of(summary, which):
@@ -141,15 +238,70 @@ def fe_onsets(out: Path, run: bool) -> dict:
     return have
 
 
-def fe_fig4(out: Path, run: bool):
-    """The mu 5 FE box run with snapshots at the paper's 0.13 and 0.17 (cached in out/fe_fig4)."""
+# FE box runs of this table, cached in {out}/{name}/ (run with --fe-run): the cross_models box
+# (cross_models.box_scene) at the paper's eps_p; epw = Hex20 per wavelength, cells = 2 (1.15 x 2 wavelengths, triad
+# k1 along y) or 4 (2 x 2.31 wavelengths, k1 along x), transpose = swap Lx and Ly (2 cells: 2 x 1.15 wavelengths,
+# k1 along x, so stripes along x fit at k_c), extra = scene overrides.
+FE_BOXES = {
+    "fe_fig4": dict(mu=5.0, eps=(0.13, 0.17), epw=5.0, cells=2, extra=()),
+    # Fig. 5 (mu 10 assumed, as the reduced runs): one-step vs sequential (y-stretch 0.008 held during the expansion,
+    # then released; validation/reduced_paper.py explains the bound on stretch_y) on the transposed 2-cell box, where
+    # the stripes the y-stretch favours (wave vector along x) are a box mode at k_c.  (The 4-cell box, 17,655 DOF,
+    # took 40 s CPU per load increment: the two runs would not fit in ~15 min CPU.)
+    "fe_fig5_one_step": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True, extra=()),
+    "fe_fig5_sequential": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True,
+                               extra=("loading.protocol='sequential'", "loading.stretch_y=0.008")),
+    # the FE mesh is 1.4 % stiff (strip onset), so 0.08 is 1.029 x its own onset, not 1.045: the bound on stretch_y
+    # scales to ~0.65 %; half the reduced model's stretch
+    "fe_fig5_sequential_s004": dict(mu=10.0, eps=(0.08,), epw=5.0, cells=2, transpose=True,
+                                    extra=("loading.protocol='sequential'", "loading.stretch_y=0.004")),
+}
+
+
+# Runs measured NOT to fit in ~15 min CPU here (not run by --fe-run; fe_box_scene builds their scenes, e.g. for a
+# run elsewhere: CrossFE(fe_box_scene(name)).run(folder)).  mu 1000: 5 Hex20 per wavelength is +10 % stiff in eps_c
+# (report/cross/fe_mesh_onset.csv); 9 is the coarsest with a strip onset error <= 2 % (measured, {out}/fe_mesh_onset.csv:
+# 8 -> +2.1 %, 9 -> +1.4 %, 10 -> +0.9 %): 36,318 mesh DOF.
+FE_BOXES_TOO_SLOW = {
+    "fe_fig3a": dict(scene="Fig. 3a", mu=1000.0, eps=(0.004,), epw=9.0, cells=2, extra=(), cost=(
+        "a box at 9 Hex20 per wavelength (strip onset +1.4 %; 8: +2.1 %, 10: +0.9 %), 36,318 mesh DOF, was measured "
+        "not to fit in ~15 min CPU: direct solver (symmetric LU) 6 load increments (12 Newton iterations) and 10 "
+        "Psi-tc relaxation steps at 0.004 in 14.3 min CPU, still unconverged (static residual 5.2), stopped; CG + "
+        "p-multigrid (fe.solver = 'pmg') 6 increments (18 Newton its) and 35 relaxation steps in 15.0 min CPU, "
+        "residual still 5.6 (the shift oscillating), stopped by the CPU limit (load 5-7 on 2 cores)")),
+}
+
+
+# caveats added to a row's FE verdict
+FE_NOTE = {"Fig. 3a": "COARSE MESH: 5 Hex20 per wavelength, +10 % stiff in eps_c (report/cross/fe_mesh_onset.csv), "
+                      "so the box is only {mesh} x its own onset against the paper's {exact} x; the accurate box "
+                      "(9 per wavelength) did not fit: its measured cost under the mismatches"}
+
+
+def fe_box_scene(name: str):
+    """The scene of FE_BOXES[name]: the cross_models box at the paper's eps_p (exact onset of the half-space,
+    expanded, sets the factors; eps_p is then set to the paper's values exactly)."""
     sys.path.insert(0, str(HERE))
     import cross_models as cm
 
-    base_ec = onset_link.onset(5.0, 20.0, math.inf, "expanded")[0]
-    sc, ec, lam = cm.box_scene(5.0, factors=(0.13 / base_ec, 0.17 / base_ec))
-    sc = sc.with_overrides(["loading.eps_p=[0.13, 0.17]"])
-    folder = out / "fe_fig4"
+    b = FE_BOXES.get(name) or FE_BOXES_TOO_SLOW[name]
+    base_ec = onset_link.onset(b["mu"], 20.0, math.inf, "expanded")[0]
+    sc, ec, lam = cm.box_scene(b["mu"], factors=tuple(e / base_ec for e in b["eps"]), epw=b["epw"],
+                               cells=b["cells"], extra=b["extra"])
+    sc = sc.with_overrides([f"loading.eps_p={list(b['eps'])}"])
+    if b.get("transpose"):
+        sc = sc.with_overrides([f"geometry.Lx={sc.geometry.Ly}", f"geometry.Ly={sc.geometry.Lx}"])
+    return sc
+
+
+def fe_box(out: Path, name: str, run: bool):
+    """Summary of the FE box run FE_BOXES[name], cached in out/name (reused when the scene matches; run only
+    with ``run``, else None)."""
+    sys.path.insert(0, str(HERE))
+    import cross_models as cm
+
+    sc = fe_box_scene(name)
+    folder = out / name
     p = folder / "summary.json"
     if p.is_file():
         s = json.loads(p.read_text())
@@ -160,21 +312,29 @@ def fe_fig4(out: Path, run: bool):
     return cm.fe_run(sc, folder, True, lambda m: print(m, file=sys.stderr, flush=True))
 
 
-def fe_entry(row_scene, out: Path, fig4, cross: Path = CROSS) -> tuple[dict | None, Path | None]:
+def fe_fig4(out: Path, run: bool):
+    """The mu 5 FE box run with snapshots at the paper's 0.13 and 0.17 (cached in out/fe_fig4)."""
+    return fe_box(out, "fe_fig4", run)
+
+
+def fe_entry(row_scene, out: Path, boxes: dict, cross: Path = CROSS) -> tuple[dict | None, Path | None]:
+    """The FE snapshot of a table row (FE_ROWS) with its triad cell and polarity; boxes = {FE_BOXES name:
+    summary or None}; (None, None) when the row has no FE source or its run is not cached."""
     src = FE_ROWS.get(row_scene)
     if src is None:
         return None, None
-    where, eps = src
+    where, which = src
     kind, name = where.split(":")
     if kind == "cross":
         p = cross / name / "summary.json"
         summ = json.loads(p.read_text()) if p.is_file() else None
         folder = p.parent
     else:
-        summ, folder = fig4, out / name
+        summ, folder = boxes.get(name), out / name
     if not summ:
         return None, None
-    snap = min(summ["snapshots"], key=lambda s: abs(s["eps_p"] - eps))
+    snap = (min(summ["snapshots"], key=lambda s: abs(s["eps_p"] - which)) if isinstance(which, float)
+            else summ["snapshots"][which])
     sys.path.insert(0, str(HERE))
     import cross_models as cm
     from wrinkletk.analysis import load_field
@@ -184,8 +344,15 @@ def fe_entry(row_scene, out: Path, fig4, cross: Path = CROSS) -> tuple[dict | No
     f = load_field(folder / snap["field"])
     c = cm.triad_cell(f.w, g["Lx"], g["Ly"], lam)
     snap = {**snap, "polarity": cm.describe_field(f.w, f.x, f.y)["polarity"]}
+    every = [{"eps_p": s["eps_p"], "stretch_y": s.get("stretch_y", 0.0), "field": s["field"],
+              "rms": s.get("amplitude_rms"), **cm.triad_cell(load_field(folder / s["field"]).w, g["Lx"], g["Ly"], lam)}
+             for s in summ["snapshots"]]
+    stretched = [e for e in every if e["stretch_y"] > 0]  # sequential: the state before the release
+    others = [e for e in every if e["field"] != snap["field"]]  # the same box at its other loads
     return {**snap, "mesh": summ["mesh"], "runtime_s": summ["runtime_s"], "cpu_s": summ.get("cpu_s"),
-            "Lx": g["Lx"], "Ly": g["Ly"], "depth": g["depth"], "cell": c["cell"], "balance": c["balance"]}, folder
+            "epw": summ["scene"]["fe"]["elements_per_wavelength"], "mu": summ["scene"]["material"]["mu_ratio"], "protocol": summ["scene"]["loading"]["protocol"],
+            "Lx": g["Lx"], "Ly": g["Ly"], "depth": g["depth"], "cell": c["cell"], "balance": c["balance"],
+            "triad": c["triad"], "stretched": stretched, "others": others, "eps_c_box": summ["onset"]["eps_c"]}, folder
 
 
 def fe_convention_line(rows, fe_on) -> str:
@@ -221,7 +388,7 @@ def main(argv=None) -> int:
     runs = Path(a.runs)
     bad, rows = [], []
     fe_on = fe_onsets(out, a.fe_run)
-    fig4 = fe_fig4(out, a.fe_run)
+    boxes = {name: fe_box(out, name, a.fe_run) for name in FE_BOXES}
     for r in ROWS:
         mu = r["mu"] or 10.0
         on = {ep: onset_link.onset(mu, 20.0, math.inf, ep) for ep in ("reference", "expanded")}
@@ -259,23 +426,32 @@ def main(argv=None) -> int:
                            "`wrinkletk validate --full --only reduced_paper`")
             if eps:
                 row.update(eps_over_c_reference=eps / on["reference"][0], eps_over_c_expanded=eps / on["expanded"][0])
-        fe, folder = fe_entry(r["scene"], out, fig4, Path(a.cross))
+        fe, folder = fe_entry(r["scene"], out, boxes, Path(a.cross))
         if fe:
             row.update(fe_eps_p=fe["eps_p"], fe_pattern=fe["pattern"], fe_counts=" ".join(
                 f"{n}:{c}" for n, c in (fe.get("counts") or {}).items() if c), fe_defects=fe.get("defects"),
                 fe_wavelength=fe.get("wavelength"), fe_rms=fe.get("amplitude_rms"),
-                fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} x {fe['depth']:.3g} h, {fe['mesh']['dof']} DOF",
+                fe_size=f"{fe['Lx']:.3g} x {fe['Ly']:.3g} x {fe['depth']:.3g} h, {fe['epw']:g} Hex20/wavelength, "
+                        f"{fe['mesh']['dof']} DOF",
+                fe_over_c=fe["eps_p"] / fe["eps_c_box"], fe_over_c_mesh=fe_over_c_mesh(fe, out, Path(a.cross)),
+                fe_others="; ".join(f"{e['eps_p'] / fe['eps_c_box']:.2f} eps_c"
+                                    + (f" ({e['eps_p'] / fe['eps_p'] * om:.3f} x its mesh's onset)" if (
+                                        om := fe_over_c_mesh(fe, out, Path(a.cross))) else "") + ": "
+                                    f"{e['cell'] if (e['rms'] or 0) > 0.05 else 'flat'} (rms {e['rms']:.2g} h)"
+                                    for e in fe["others"] if not e["stretch_y"] > 0),
+                fe_energy=fe.get("energy"), fe_triad=fe["triad"], fe_stretched=fe["stretched"],
                 fe_cell=fe["cell"], fe_balance=fe["balance"], fe_polarity=fe.get("polarity"),
                 fe_cpu=fe.get("cpu_s"),
                 fe_static=fe.get("static"),
                 fe_field=os.path.relpath(folder / fe["field"], out) if fe.get("field") else "")
-            row["fe_verdict"] = fe_verdict(r["scene"], fe)
+            row["fe_verdict"] = fe_verdict(r["scene"], fe, row.get("fe_over_c_mesh"))
         else:
-            row["fe_verdict"] = ("not run: " + ("needs tens of wavelengths (labyrinths); beyond the direct solver"
-                                                if r["scene"].startswith("Fig. 3") else
-                                                "sequential loading needs a roller box large enough for defects"
-                                                if r["scene"].startswith("Fig. 5") else
-                                                "no cached FE result; run with --fe-run"))
+            src = FE_ROWS.get(r["scene"], ("", None))[0]
+            row["fe_verdict"] = "not run: " + (
+                NOT_RUN.get(r["scene"]) or (f"no cached FE result {src.split(':')[1]} (validation/cross_models.py "
+                                             "writes it)" if src.startswith("cross:") else
+                                             f"no cached FE result {src.split(':')[1]}/ (`--fe-run` runs it)"
+                                             if src else "no FE source for this row"))
         rows.append(row)
     # convention verdict: the paper's hexagons at eps_p 0.13 (mu 5) and 0.08 (mu 10, assumed) must be wrinkled
     conv = {}
@@ -286,7 +462,7 @@ def main(argv=None) -> int:
     keys = ["scene", "mu_ratio", "size", "eps_p", "paper", "eps_c_reference", "eps_c_expanded", "eps_over_c_reference",
             "eps_over_c_expanded", "wavelength_expanded", "L", "energy_per", "pattern", "counts", "defects",
             "wavelength", "verdict", "why", "png", "fe_eps_p", "fe_size",
-            "fe_cell", "fe_balance", "fe_polarity", "fe_cpu", "fe_pattern", "fe_counts", "fe_defects", "fe_wavelength", "fe_rms", "fe_static", "fe_verdict", "fe_field"]
+            "fe_over_c", "fe_over_c_mesh", "fe_cell", "fe_balance", "fe_others", "fe_polarity", "fe_cpu", "fe_pattern", "fe_counts", "fe_defects", "fe_wavelength", "fe_rms", "fe_static", "fe_verdict", "fe_field"]
     with open(out / "paper_table.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -323,24 +499,31 @@ def main(argv=None) -> int:
                  f"{f(row.get('wavelength'))} ({row['wavelength_expanded']:.3g}) | **{row['verdict']}**"
                  f"{': ' + row['why'] if row.get('why') else ''} | {pic} |")
     L += ["", "## FE column (small periodic boxes; the size this machine allows)", "",
-          "Box: 1.15 x 2 theory wavelengths (2 hexagonal cells), depth 0.75 wavelength, 5 Hex20 elements per wavelength, "
-          "3 through the film, direct solver, 1 % h permanent top-surface noise (`validation/cross_models.py` builds "
-          "it). A 2-cell box can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or "
-          "their segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
-          "Cell = the shape from the balance of the box's three triad modes (hexagons when the weakest is >= 0.5 x "
-          "the strongest; `cross_models.triad_cell`); the Voronoi 'pattern' label rests on 2 sites here. FE run "
-          "time = process CPU time of the run (the wall time is in its summary.json; 2 shared cores).", "",
-          "| scene | mu_f/mu_s | FE eps_p | FE box (h), DOF | cell (triad balance), polarity | Voronoi pattern | "
-          "wavelength | rms (h) | static | FE CPU s | verdict | field |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "Box (`validation/cross_models.py` builds it): periodic, 2 hexagonal cells = 1.15 x 2 theory wavelengths "
+          "(triad k1 along y) or, for Fig. 5, the same box transposed, 2 x 1.15 wavelengths (k1 along x, so the "
+          "stripes along x that the y-stretch favours fit at k_c); depth 0.75 wavelength with a roller bottom, Hex20 (5 per wavelength; at mu 1000 5 is "
+          "10 % stiff in eps_c, and 9 did not fit: see Fig. 3a), 3 through the film, direct solver, 1 % h permanent top-surface noise. Such a box "
+          "can show the cell shape (hexagon vs stripe) but not the paper's defects, labyrinths or their "
+          "segmentation: those need tens of wavelengths (the paper: 12 M DOF).", "",
+          "eps_p/eps_c: over the exact onset at the box's depth / over the strip onset of the box's own mesh "
+          "(`cross_models.fe_mesh_onset`, `fe_mesh_onset.csv` here and in report/cross; the mesh is stiff, so the "
+          "FE box is less far above its own onset). Fig. 5 two-step: the cell before the release is in the verdict. Cell = the shape from the balance of the box's three triad "
+          "modes (hexagons when the weakest is >= 0.5 x the strongest, stripes when the second is < 0.25 x the "
+          "strongest, else rhombic; `cross_models.triad_cell`); the Voronoi 'pattern' label rests on 2 sites here. "
+          "FE run time = process CPU time of the run (the wall time is in its summary.json; 2 shared cores).", "",
+          "| scene | mu_f/mu_s | FE eps_p | eps_p/eps_c exact / FE mesh | FE box (h), mesh, DOF | cell (triad balance), "
+          "polarity | Voronoi pattern | wavelength | rms (h) | static | FE CPU s | verdict | field |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         if "fe_pattern" in row:
             cpu = f(row.get("fe_cpu"), 3) if row.get("fe_cpu") is not None else "-"
-            L.append(f"| {row['scene']} | {row['mu_ratio']} | {row['fe_eps_p']:.4g} | {row['fe_size']} | "
-                     f"{row['fe_cell']} ({row['fe_balance']:.2f}), {row['fe_polarity']} | {row['fe_pattern']} | "
-                     f"{f(row['fe_wavelength'])} | {f(row['fe_rms'], 3)} | {row['fe_static']} | {cpu} | "
-                     f"**{row['fe_verdict']}** | {row['fe_field']} |")
+            om = f"{row['fe_over_c_mesh']:.3f}" if row.get("fe_over_c_mesh") else "not measured"
+            L.append(f"| {row['scene']} | {row['mu_ratio']} | {row['fe_eps_p']:.4g} | {row['fe_over_c']:.3f} / {om} | "
+                     f"{row['fe_size']} | {row['fe_cell']} ({row['fe_balance']:.2f}), {row['fe_polarity']} | "
+                     f"{row['fe_pattern']} | {f(row['fe_wavelength'])} | {f(row['fe_rms'], 3)} | {row['fe_static']} | "
+                     f"{cpu} | **{row['fe_verdict']}** | {row['fe_field']} |")
         else:
-            L.append(f"| {row['scene']} | {row['mu_ratio']} | - | - | - | - | - | - | - | - | {row['fe_verdict']} | |")
+            L.append(f"| {row['scene']} | {row['mu_ratio']} | - | - | - | - | - | - | - | - | - | {row['fe_verdict']} | |")
     red_on = {}
     rp = HERE / "report" / "reduced" / "reduced_onset.csv"
     if rp.is_file():
@@ -397,15 +580,24 @@ def main(argv=None) -> int:
           "number for number; the qualitative result (sequential heals, one-step leaves many 5-7 pairs) matches.",
           "- The defect counts are on periodic domains (5 and 7 counts equal by topology); the paper's roller "
           "domains need not balance.",
-          "- FE: only the cell shape of the paper's near-onset states can be checked on a 2-cell box (Figs. 3c, 4a); "
-          "defect counts, labyrinths (Figs. 3a, 3b), the segmented labyrinth of Fig. 4b and the Fig. 5 contrast need "
-          "boxes of tens of wavelengths, beyond the direct solver here (the iterative path past onset is open, "
-          "issue 5). Reduced vs FE on the same small box: `report/cross/cross_models.md`."]
+          "- FE: a 2-cell box checks the cell shape of the paper's states (hexagons vs stripes; Figs. 3a-3c, "
+          "4a, 4b) and, for Fig. 5, the mechanism (stripes under the y-stretch, hexagons after the release); defect "
+          "counts, labyrinths (Figs. 3a, 3b), square domains (Fig. 3b: the 2-cell box cannot hold squares), the "
+          "segmented labyrinth of Fig. 4b and the Fig. 5 defect contrast need boxes of tens of wavelengths, beyond "
+          "the direct solver here (the iterative path past onset is open, issue 5). Reduced vs FE on the same small "
+          "box: `report/cross/cross_models.md`."]
     for row in rows:
         v = row.get("fe_verdict", "")
         if "fe_pattern" in row and not v.startswith("match"):
-            L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.3g}, {row['fe_size']}): {v}; the paper: "
-                     f"{row['paper']}.")
+            om = (f", {row['fe_over_c_mesh']:.3f} x the strip onset of its own mesh" if row.get("fe_over_c_mesh")
+                  else "")
+            L.append(f"- FE {row['scene']} (eps_p {row['fe_eps_p']:.4g} = {row['fe_over_c']:.3f} eps_c{om}; "
+                     f"{row['fe_size']}): {v}; the paper: {row['paper']}."
+                     + (f" The same FE box at its other loads: {row['fe_others']}." if row.get("fe_others") else ""))
+    L += [f"- FE {b['scene']} at {b['epw']:g} Hex20 per wavelength (not run; mu_f/mu_s {b['mu']:g}, eps_p "
+          f"{', '.join(f'{e:g}' for e in b['eps'])}): {b['cost']}."
+          for name, b in FE_BOXES_TOO_SLOW.items()]
+    L += fig5_lines(rows, boxes, out)
     (out / "paper_table.md").write_text("\n".join(L) + "\n")
     if "expanded" not in reproducing or "reference" in reproducing:
         bad.append(f"convention verdict changed: consistent conventions {reproducing} (expected only 'expanded'); "
