@@ -177,3 +177,29 @@ def test_a_settle_killed_midway_resumes_from_its_checkpoint_to_the_same_equilibr
     assert [h["kind"] for h in res.history] == ["settle", "static"]  # no increment redone
     assert abs(r_res.energy - r_full.energy) <= 1e-10 * abs(r_full.energy)
     assert np.abs(u_res - u_full).max() <= 1e-6 * np.abs(u_full).max()
+
+
+def test_relax_forcing_ratio_is_taken_against_the_best_earlier_residual():
+    """(3) of fe.relax: a step that only recovers from a rise of the (non-monotone) residual is
+    not solved tightly.  At 1.3 eps_c the residual rises 0.02 -> 1.2 -> 0.41 -> 2.2 -> 0.16: the
+    choice-2 ratio against the previous residual (0.07) would ask for eta = 4.6e-3; against the
+    best earlier residual (0.02) the ratio is > 1 and eta = eta_max.  The gentle re-growth of the
+    shift (regrow) ends in the same minimum as the plain rule."""
+    th, m, nm, asm, fixed, u0 = unstable_flat_state(1.3)
+    M = asm.mass_data()
+    runs = {}
+    for rg in (2.0, None):
+        s = PMGSolver(m, nm, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
+        runs[rg] = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12, regrow=rg)
+        assert runs[rg].converged
+    r = runs[2.0]
+    acc = [h for h in r.history if h["ok"]]
+    recoveries = 0
+    for k in range(1, len(acc)):
+        res, best = acc[k]["residual"], min(h["residual"] for h in acc[:k])
+        if res >= best:
+            assert acc[k]["eta"] == EW_ETA_MAX
+            recoveries += res < 0.1 * acc[k - 1]["residual"]  # where the ratio to R_{k-1} would tighten
+    assert recoveries >= 1
+    assert abs(runs[None].energy - r.energy) <= 1e-10 * abs(r.energy)
+    assert np.abs(runs[None].u - r.u).max() <= 1e-5 * np.abs(r.u).max()

@@ -15,8 +15,11 @@ energy, with the quadratic model of the static energy along the step,
 
     pred_k = R_k . delta_k + 1/2 delta_k^T K_k delta_k,   rho_k = (E(u_k + delta_k) - E_k) / pred_k,   (2)
 
-    s_{k+1} = (s_k + sigma_k) / f  if rho_k > 3/4,   4 (s_k + sigma_k)  if rho_k < 1/4 or alpha_k < 1,
-    s_k + sigma_k otherwise  (f = ``shrink``, default 10; sigma_k the solver's extra shift below),
+    s_{k+1} = (s_k + sigma_k) / f_k  if rho_k > 3/4,   4 (s_k + sigma_k)  if rho_k < 1/4 or alpha_k < 1,
+    s_k + sigma_k otherwise  (sigma_k the solver's extra shift below),
+
+    f_k = min(F, r^j) for the j-th good step (rho > 3/4) after a raise of the shift, F otherwise
+    (F = ``shrink``, default 10; r = ``regrow``, default 2),
 
 (Nocedal & Wright, *Numerical Optimization*, 2nd ed., Alg. 4.1 and Sec. 10.3, with the shift in
 place of the trust radius), so s -> 0 and (1) becomes Newton's method (quadratic convergence)
@@ -27,7 +30,15 @@ evolution relaxation, s_{k+1} = s_k ||R_{k+1}|| / ||R_k|| (Mulder & van Leer, J.
 (1985) 232): on the stabilised strip of tests/test_fe_stabilize.py it locked into a period-2
 cycle (residual x9 / x0.1, shift x9 / x0.1) and took 73 steps; (2) takes 13 to the same minimum
 (energy equal to 1e-15; the earlier relaxation, a converged Newton solve per pseudo-time step and a
-static Newton solve, took 40 linear solves).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
+static Newton solve, took 40 linear solves).  The gentle re-growth after a raise (r): with f = 10
+always, the shift of the settles of large boxes locked into a cycle "good step, s / 10, step cut by
+the line search (alpha 1/8 - 1/2, the most Krylov iterations of the cycle), s x 4": at the L = 20 h
+Fig. 4-like snapshot (31k DOF) 7 of 23 steps were cut, s falling by only 2.5 per cycle (at L = 60 h
+the same, 100-200 CG iterations per cut step); with r = 2, 2 of 21 steps were cut, 737 instead of
+816 Krylov iterations (the same minimum, |du| 2e-10).  Round-off alone moves such counts by ~15 %
+(the same L = 20 h settle took 27 steps / 899 iterations before an unrelated round-off-level change),
+so the gain is the removed cut steps, not the totals; on the mu 1000 cross-model box (direct solver):
+12 steps instead of 13 (experiments of 16 Dec 2026, session 4, validation/report/fe/bench_fe_fig4.md).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
 Krylov iterations instead of 70 Newton iterations / 7,654 (validation/report/fe/bench_fe_fig4.md).
 
 Globalisation on the energy E: if K + s M* is SPD, delta is a descent direction of E and pred < 0;
@@ -41,8 +52,18 @@ never to a saddle.  Other solvers (direct, PETSc) solve (1) as it is; a non-desc
 is rejected.
 
 Inexact solves: the Krylov tolerance of each step is the Eisenstat-Walker forcing term
-(:func:`.newton.forcing_term`); a truncated CG iterate of an SPD system is a descent
-direction, so loose solves are safe while s is large.
+(:func:`.newton.forcing_term`) with the ratio taken against the best earlier residual,
+
+    eta_k = min(eta_max, gamma (||R_k|| / min_{j<k} ||R_j||)^2)  (+ the safeguards of fe.newton),     (3)
+
+not against ||R_{k-1}||: the max-norm residual of an energy-descent iteration is not monotone
+(at L = 60 h it rose 0.008 -> 0.2 -> 0.6 in the first steps while the energy fell), and a step
+that only recovers from such a rise got the choice-2 ratio of a quadratic convergence: at the
+L = 10 h snapshot 4.6e-3 -> 0.275 -> 2.8e-3 gave eta = 9e-5 for the third step, whose residual
+then did not fall (3.1e-3).  Probably the cause of the alternation of 690- and 5-iteration CG
+solves (eta 1e-4 / 1e-2) at the end of the L = 60 h settle of session 3, whose log has no
+residuals.  A truncated CG iterate of an SPD system is a descent direction, so loose
+solves are safe while s is large.
 
 Stop: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf), R_f the STATIC residual on the free
 DOFs (whatever s is: the state is then an equilibrium; whether it is stable is what the
@@ -117,12 +138,14 @@ def relax(
     floor_rtol: float = 1e-6,
     on_step=None,
     on_state=None,
+    regrow: float | None = 2.0,
 ) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
     ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
     x the spectral scale of K at u0 (:func:`spectral_scale`).  ``target``: the prescribed
-    displacements (full size; None = 0), imposed on u0.  ``shrink``: the factor f of (2).
+    displacements (full size; None = 0), imposed on u0.  ``shrink``, ``regrow``: F and r of (2)
+    (``regrow`` None: f = F always, the rule before 16 Dec 2026).
     ``on_step(row)`` after every step, ``on_state(u, row)`` after every accepted step (u: the
     current state, a view: copy to keep; e.g. a checkpoint of a long relaxation).  Returns a
     :class:`RelaxResult`; ``converged`` False after ``max_steps`` steps (the last state is
@@ -156,9 +179,10 @@ def relax(
     s = float(s0) if s0 is not None and s0 > 0 else s0_fraction * scale
     s_zero, s_floor = 1e-10 * scale, 1e-6 * scale
     out = RelaxResult(u.reshape(-1, 3), False, 0, E, res)
-    res_prev = eta_prev = None
+    res_ref = eta_prev = None
     steps = floor_steps = 0
     best = res
+    raised, good = False, 0  # the shift was raised since the last full shrink; good steps since
     while steps < max_steps:
         if res <= tol:
             out.converged = True
@@ -169,7 +193,8 @@ def relax(
             asm.data += s * M_data
         apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
         rhs = np.where(fixed, 0.0, -R)
-        eta = forcing_term(res, res_prev, eta_prev, tol, eta_min) if eta_min is not None else None
+        # Eisenstat-Walker ratio against the best earlier residual (3): not fooled by a recovery
+        eta = forcing_term(res, res_ref, eta_prev, tol, eta_min) if eta_min is not None else None
         row = {"kind": "relax", "shift": s, "residual": res, "energy": E, "eta": eta}
         try:
             solver.setup(A)
@@ -190,6 +215,7 @@ def relax(
             row.update(ok=False, alpha=0.0)
             out.history.append(row)
             s = 4.0 * max(s, s_floor)
+            raised, good = True, 0
             asm.assemble(u, tangent=True)  # asm.data was shifted and constrained in place
             if on_step is not None:
                 on_step(row)
@@ -222,6 +248,7 @@ def relax(
             row.update(ok=False, alpha=0.0)
             out.history.append(row)
             s = 4.0 * max(s_eff, s_floor)
+            raised, good = True, 0
             asm.assemble(u, tangent=True)
             if on_step is not None:
                 on_step(row)
@@ -236,7 +263,7 @@ def relax(
             on_step(row)
         if on_state is not None:
             on_state(u.reshape(-1, 3), row)
-        res_prev, eta_prev = res, eta
+        res_ref, eta_prev = (res if res_ref is None else min(res_ref, res)), eta
         # round-off floor: full Newton steps (s = 0, alpha = 1) that change E by less than its
         # round-off and no longer halve the best residual
         if s == 0.0 and alpha == 1.0 and abs(E - row["energy"]) <= e_floor and res_new > 0.5 * best:
@@ -250,8 +277,15 @@ def relax(
             break
         if alpha < 1.0 or rho < 0.25:  # the quadratic model was poor: more damping
             s = 4.0 * max(s_eff, s_floor)
+            raised, good = True, 0
         elif rho > 0.75:  # good model: longer pseudo-time step (towards Newton)
-            s = s_eff / shrink if s_eff / shrink > s_zero else 0.0
+            if regrow is not None and raised:  # after a raise: shrink by regrow, regrow^2, ... up to shrink
+                good += 1
+                f = min(shrink, regrow ** good)
+                raised = f < shrink
+            else:
+                f = shrink
+            s = s_eff / f if s_eff / f > s_zero else 0.0
         else:
             s = s_eff
         res = res_new
