@@ -276,6 +276,10 @@ class FEModel:
     def __init__(self, scene, progress: Callable[[str], None] | None = None, from_reduced: str | Path | None = None):
         self.scene = scene
         self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        # relax_warm_start: a static Newton solve before the relaxation (off: measured in fe_warmstart_cross_mu10.md,
+        # Newton from the mapped field failed after 15 iterations on the 4-cell box and converged in 15 on the
+        # 2-cell box, where the relaxation alone took 24 / 17 steps)
+        self.warm_newton_first = False
         fe, ld, mat = scene.fe, scene.loading, scene.material
         # periodic + sequential: the y-stretch is the imposed mean strain (periodic jump)
         self.jump = ld.protocol == "sequential" and fe.boundary == "periodic"
@@ -411,9 +415,9 @@ class FEModel:
     def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 200) -> np.ndarray:
         """Bring the mapped field to a stable equilibrium at the fixed load t.
 
-        A static Newton solve from the mapped field is tried first.  If it fails (the mapped
-        state is not in Newton's basin: the tangent there can be indefinite), pseudo-transient
-        continuation (:func:`.relax.relax`, the relaxation of the snapshots: one linear solve
+        If ``warm_newton_first`` (default False), a static Newton solve from the mapped field is tried
+        first.  Otherwise, or if it fails (the mapped state is not in Newton's basin: the tangent there
+        can be indefinite), pseudo-transient continuation (:func:`.relax.relax`, the relaxation of the snapshots: one linear solve
         per pseudo-time step of M* du/dtau = -R(u), shift s from 1e-2 x the median of
         diag(K)/diag(M*) at the mapped state, trust-region update of the shift, energy line
         search), at most ``max_steps`` steps.  SolverError if no static equilibrium is
@@ -426,15 +430,16 @@ class FEModel:
         lp = self.load(t)
         opts = {"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio}
         self.asm.set_layers(**lp.layer)
-        try:
-            r = newton(self.asm, u.copy(), self.fixed, self.solver, target=lp.target, max_iter=15, **opts)
-            ok, its, kits = bool(r.converged), r.iterations, r.krylov_iterations
-        except SolverError as exc:
-            r, ok, its, kits = None, False, getattr(exc, "iterations", -1), getattr(exc, "krylov_iterations", 0)
-        history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0, "step": 0,
-                        "iterations": its, "krylov_iterations": kits, "static": ok})
-        if ok:
-            return r.u
+        if self.warm_newton_first:
+            try:
+                r = newton(self.asm, u.copy(), self.fixed, self.solver, target=lp.target, max_iter=15, **opts)
+                ok, its, kits = bool(r.converged), r.iterations, r.krylov_iterations
+            except SolverError as exc:
+                r, ok, its, kits = None, False, getattr(exc, "iterations", -1), getattr(exc, "krylov_iterations", 0)
+            history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0, "step": 0,
+                            "iterations": its, "krylov_iterations": kits, "static": ok})
+            if ok:
+                return r.u
         steps = [0]
 
         def report(row):
