@@ -38,7 +38,7 @@ the same, 100-200 CG iterations per cut step); with r = 2, 2 of 21 steps were cu
 816 Krylov iterations (the same minimum, |du| 2e-10).  Round-off alone moves such counts by ~15 %
 (the same L = 20 h settle took 27 steps / 899 iterations before an unrelated round-off-level change),
 so the gain is the removed cut steps, not the totals; on the mu 1000 cross-model box (direct solver):
-12 steps instead of 13 (experiments of 16 Dec 2026, session 4, validation/report/fe/bench_fe_fig4.md).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
+12 steps instead of 13 (16 Dec 2026; rerun: validation/fe_settle_rules.py, report/fe/fe_settle_rules_*.md).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
 Krylov iterations instead of 70 Newton iterations / 7,654 (validation/report/fe/bench_fe_fig4.md).
 
 Globalisation on the energy E: if K + s M* is SPD, delta is a descent direction of E and pred < 0;
