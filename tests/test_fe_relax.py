@@ -203,3 +203,46 @@ def test_relax_forcing_ratio_is_taken_against_the_best_earlier_residual():
     assert recoveries >= 1
     assert abs(runs[None].energy - r.energy) <= 1e-10 * abs(r.energy)
     assert np.abs(runs[None].u - r.u).max() <= 1e-5 * np.abs(r.u).max()
+
+
+def test_a_resumed_settle_counts_the_work_done_before_the_kill(tmp_path):
+    """FEModel.run killed right after a settle checkpoint (step 5 of 8), then resumed: the checkpoint's
+    history carries the unfinished settle's work (a partial 'settle' row), so the resumed run's totals
+    are the relaxation steps and Krylov iterations of both processes; the equilibrium is the same."""
+    import json
+
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    from test_fe_cli import WARM
+
+    sc = Scene.default().with_overrides(WARM[1::2])
+    full = FEModel(sc, progress=lambda m: None).run(tmp_path / "full")
+
+    def die_at_relax_checkpoint(msg):
+        if msg.startswith("fe: relaxing at"):
+            raise _Killed
+
+    out = tmp_path / "cut"
+    with pytest.raises(_Killed):
+        FEModel(sc, progress=die_at_relax_checkpoint).run(out)
+    with np.load(out / "checkpoint.npz") as z:
+        hist = json.loads(str(z["meta"]))["history"]
+    partial = [h for h in hist if h.get("partial")]
+    assert len(partial) == 1 and partial[0]["kind"] == "settle" and not partial[0]["ok"]
+    assert partial[0]["iterations"] >= 5 and partial[0]["krylov_iterations"] >= partial[0]["iterations"]
+    res = FEModel(sc, progress=lambda m: None).run(out, resume=True)
+    settles = [h for h in res_hist(out) if h["kind"] == "settle"]
+    assert [bool(h.get("partial")) for h in settles] == [True, False]
+    assert res["relax_steps"] == sum(h["iterations"] for h in settles) > settles[-1]["iterations"]
+    assert abs(res["snapshots"][-1]["energy"] - full["snapshots"][-1]["energy"]) <= 1e-9 * abs(full["snapshots"][-1]["energy"])
+
+
+def res_hist(out):
+    import csv
+
+    rows = list(csv.DictReader(open(out / "history.csv")))
+    for h in rows:
+        h["iterations"] = int(float(h["iterations"])) if h.get("iterations") not in (None, "") else 0
+        h["partial"] = h.get("partial") == "True"
+    return rows

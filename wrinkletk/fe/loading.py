@@ -268,21 +268,27 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     at most ``max_steps`` steps).  History rows: kind "settle" (steps, Krylov iterations,
     final residual) and "static" (``static`` True if the relaxed state is an equilibrium to
     the Newton tolerance; curvature / inertia of the static tangent as for increments).  A
-    state that did not converge is returned flagged ``static = False``.  ``on_relax(u, t)`` every
+    state that did not converge is returned flagged ``static = False``.  ``on_relax(u, t, row)`` every
     ``relax_every`` accepted steps (a checkpoint of the partly relaxed state at the target load:
-    a resumed run relaxes on from it)."""
+    a resumed run relaxes on from it); ``row`` carries ``settle_steps`` / ``settle_krylov``, the
+    work of this settle so far (rejected steps included), for the checkpoint's accounting."""
     asm.set_layers(**lp.layer)
     rows = []
     accepted = [0]
+    work = {"steps": 0, "krylov": 0}  # all steps so far (rejected included): the work of a killed settle
+
+    def on_step(row):
+        work["steps"] += 1
+        work["krylov"] += int(row.get("krylov_iterations", 0) or 0)
 
     def on_state(uu, row):
         accepted[0] += 1
         if on_relax is not None and accepted[0] % relax_every == 0:
-            on_relax(uu, t, dict(row, step=accepted[0]))
+            on_relax(uu, t, dict(row, step=accepted[0], settle_steps=work["steps"], settle_krylov=work["krylov"]))
 
     try:
         r = relax(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
-                  atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_state=on_state)
+                  atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_step=on_step, on_state=on_state)
     except SolverError as exc:
         row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),
                "iterations": getattr(exc, "iterations", -1), "shift": shift}

@@ -579,7 +579,14 @@ class FEModel:
                               f"{entry['stretch_y']:.4g}: {entry['pattern']}, amplitude_ptp {entry['amplitude_ptp']:.3g}")
 
             def relaxing(uu, tt, row, k=k, stab=stab):
-                self._save_checkpoint(out, k, tt, uu, stab, d_next_box[0], history, snaps,
+                # the work of the unfinished settle goes into the checkpoint's history (not into the running
+                # history: the finished settle's own row replaces it), so that a resumed run counts it
+                partial = {"kind": "settle", "t_from": tt, "t_to": tt, "ok": False, "partial": True, "step": k,
+                           "iterations": row.get("settle_steps", row["step"]),
+                           "krylov_iterations": row.get("settle_krylov", 0),
+                           "reason": "unfinished settle at the checkpoint (its work so far; a resumed run "
+                                     "relaxes on from its state)"}
+                self._save_checkpoint(out, k, tt, uu, stab, d_next_box[0], history + [partial], snaps,
                                       runtime0 + time.perf_counter() - t_start)
                 self.progress(f"fe: relaxing at eps_p {self._stretch(tt)[0]:.6g}: step {row['step']}, static residual "
                               f"{row['residual_after']:.3g} (shift {row['shift']:.3g}), checkpoint written")
