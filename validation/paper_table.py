@@ -129,7 +129,7 @@ def _fe_verdict(scene, fe) -> str:
         return f"match ({cell}, {fe.get('polarity')})" if cell == "hexagons" else f"MISMATCH: {cell}"
     if scene == "Fig. 4b":
         return (f"partial: hexagons persist in a 2-cell box ({fe.get('polarity')}; no room for a segmented labyrinth)"
-                if cell == "hexagons" else f"{cell} (paper: segmented labyrinth)")
+                if cell == "hexagons" else f"{cell}, not a labyrinth (a 2-cell box has no room for one)")
     if scene == "Fig. 3a":
         return (f"consistent: {cell}, no hexagons or squares, as the paper's first state; the labyrinth itself "
                 "needs tens of wavelengths" if cell in ("stripes", "rhombic") else f"MISMATCH: {cell}")
