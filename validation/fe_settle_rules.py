@@ -117,7 +117,8 @@ def main(argv=None) -> int:
     cmd = "python validation/fe_settle_rules.py " + " ".join(argv if argv is not None else sys.argv[1:])
     lines = ["# Snapshot settle: relaxation-rule variants from the same state", "",
              f"Command: `{cmd}`", "", f"Scene: {what}; {model.asm.n_dof} DOF, solver {model.solver_kind}.  "
-             f"Load average at the end {load[0]:.1f} (2 shared cores: CPU seconds are the measure).", "",
+             f"Load average at the end {load[0]:.1f} (2 shared cores: steps, cut steps and Krylov iterations are the "
+             "measure; the process CPU time also counts the assembly threads spinning on a loaded machine).", "",
              "| snapshot | regrow | steps | cut (alpha < 1) | rejected | Krylov its | CPU s | converged | max |du| vs first |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:

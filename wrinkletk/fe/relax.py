@@ -34,8 +34,9 @@ static Newton solve, took 40 linear solves).  The gentle re-growth after a raise
 always, the shift of the settles of large boxes locked into a cycle "good step, s / 10, step cut by
 the line search (alpha 1/8 - 1/2, the most Krylov iterations of the cycle), s x 4": at the L = 20 h
 Fig. 4-like snapshot (31k DOF) 7 of 23 steps were cut, s falling by only 2.5 per cycle (at L = 60 h
-the same, 100-200 CG iterations per cut step); with r = 2, 2 of 21 steps were cut, 737 instead of
-816 Krylov iterations (the same minimum, |du| 2e-10).  Round-off alone moves such counts by ~15 %
+the same, 100-200 CG iterations per cut step); with r = 2, 2 and 4 of 21 and 22 steps were cut, 737
+and 714 instead of 816 and 788 Krylov iterations in two runs (the same minimum, |du| 1e-10 - 2e-10;
+validation/report/fe/fe_settle_rules_L20e6.md is the second).  Round-off alone moves such counts by ~15 %
 (the same L = 20 h settle took 27 steps / 899 iterations before an unrelated round-off-level change),
 so the gain is the removed cut steps, not the totals; on the mu 1000 cross-model box (direct solver):
 12 steps instead of 13 (16 Dec 2026; rerun: validation/fe_settle_rules.py, report/fe/fe_settle_rules_*.md).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
