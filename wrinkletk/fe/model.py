@@ -417,7 +417,8 @@ class FEModel:
 
         If ``warm_newton_first`` (default False), a static Newton solve from the mapped field is tried
         first.  Otherwise, or if it fails (the mapped state is not in Newton's basin: the tangent there
-        can be indefinite), pseudo-transient continuation (:func:`.relax.relax`, the relaxation of the snapshots: one linear solve
+        can be indefinite), pseudo-transient continuation (:func:`.relax.relax`, the relaxation of
+        the snapshots: one linear solve
         per pseudo-time step of M* du/dtau = -R(u), shift s from 1e-2 x the median of
         diag(K)/diag(M*) at the mapped state, trust-region update of the shift, energy line
         search), at most ``max_steps`` steps.  SolverError if no static equilibrium is

@@ -39,7 +39,8 @@ and 714 instead of 816 and 788 Krylov iterations in two runs (the same minimum, 
 validation/report/fe/fe_settle_rules_L20e6.md is the second).  Round-off alone moves such counts by ~15 %
 (the same L = 20 h settle took 27 steps / 899 iterations before an unrelated round-off-level change),
 so the gain is the removed cut steps, not the totals; on the mu 1000 cross-model box (direct solver):
-12 steps instead of 13 (16 Dec 2026; rerun: validation/fe_settle_rules.py, report/fe/fe_settle_rules_*.md).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
+12 steps instead of 13 (16 Dec 2026; rerun: validation/fe_settle_rules.py, report/fe/
+fe_settle_rules_*.md).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
 Krylov iterations instead of 70 Newton iterations / 7,654 (validation/report/fe/bench_fe_fig4.md).
 
 Globalisation on the energy E: if K + s M* is SPD, delta is a descent direction of E and pred < 0;
@@ -61,9 +62,13 @@ not against ||R_{k-1}||: the max-norm residual of an energy-descent iteration is
 (at L = 60 h it rose 0.008 -> 0.2 -> 0.6 in the first steps while the energy fell), and a step
 that only recovers from such a rise got the choice-2 ratio of a quadratic convergence: at the
 L = 10 h snapshot 4.6e-3 -> 0.275 -> 2.8e-3 gave eta = 9e-5 for the third step, whose residual
-then did not fall (3.1e-3).  Probably the cause of the alternation of 690- and 5-iteration CG
-solves (eta 1e-4 / 1e-2) at the end of the L = 60 h settle of session 3, whose log has no
-residuals.  A truncated CG iterate of an SPD system is a descent direction, so loose
+then did not fall (3.1e-3).  (The alternation of ~690- and 5-iteration CG solves, eta 1e-4 /
+1e-2, at the end of the L = 60 h settles has another cause, not removed by (3): a loose solve
+drops the max-norm residual to a true new best (2.0e-4 -> 1.6e-6 in 11 iterations: the stiff
+components dominate that norm), the next, tight solve (333 iterations) then barely lowers it
+(2.8e-4 -> 2.0e-4: the soft modes, curvature ~2e-3, converge linearly).  Choice 1 of Eisenstat &
+Walker, which measures how well the linear model predicted the new residual, is the next thing
+to try.)  A truncated CG iterate of an SPD system is a descent direction, so loose
 solves are safe while s is large.
 
 Stop: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf), R_f the STATIC residual on the free
