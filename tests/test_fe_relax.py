@@ -246,3 +246,20 @@ def res_hist(out):
         h["iterations"] = int(float(h["iterations"])) if h.get("iterations") not in (None, "") else 0
         h["partial"] = h.get("partial") == "True"
     return rows
+
+
+def test_relax_with_forcing_choice_1_reaches_the_same_minimum():
+    """The experimental Eisenstat-Walker choice 1 forcing of fe.relax (inexact p-MG solves) ends in the
+    minimum of the default rule; an unknown forcing name is refused."""
+    th, m, nm, asm, fixed, u0 = unstable_flat_state(1.15)
+    M = asm.mass_data()
+    runs = {}
+    for fc in ("best", "choice1"):
+        s = PMGSolver(m, nm, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
+        runs[fc] = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12, forcing=fc)
+        assert runs[fc].converged
+    assert any(h["eta"] > 1e-9 for h in runs["choice1"].history)  # inexact solves were used
+    assert abs(runs["choice1"].energy - runs["best"].energy) <= 1e-10 * abs(runs["best"].energy)
+    assert np.abs(runs["choice1"].u - runs["best"].u).max() <= 1e-5 * np.abs(runs["best"].u).max()
+    with pytest.raises(ValueError, match="forcing"):
+        relax(asm, u0, fixed, DirectSolver(), M, forcing="choice3")

@@ -42,7 +42,9 @@ def main(argv=None) -> int:
                     help="snapshot eps_p (with --cross-mu: factors of eps_c)")
     ap.add_argument("--cross-mu", type=float, help="the cross_models.py box at this mu_ratio instead")
     ap.add_argument("--cells", type=int, default=2, choices=(2, 4))
-    ap.add_argument("--regrow", default="none,2", help="comma-separated regrow values ('none' = the old rule)")
+    ap.add_argument("--regrow", default="none,2",
+                    help="comma-separated variants REGROW[:FORCING]: regrow value ('none' = the old rule), forcing "
+                         "'best' (default) or 'choice1' (Eisenstat-Walker choice 1)")
     ap.add_argument("--stop-after", type=int, default=0, help="stop after this many snapshots (0: all)")
     ap.add_argument("--report", default=str(HERE / "report" / "fe"))
     ap.add_argument("--tag", default="")
@@ -62,21 +64,25 @@ def main(argv=None) -> int:
                                 max_increment=0.2, rtol=1e-8, seed=0, von_mises=False)
         sc = bench.scene_for(ns)
         what = f"bench_fe_fig4 scene, L {a.L:g} h, {a.epw:g} Hex20/wavelength, eps_p {a.eps}"
-    variants = [None if v.strip().lower() == "none" else float(v) for v in a.regrow.split(",")]
+    def variant(v):
+        rg, _, fc = v.strip().partition(":")
+        return (None if rg.lower() == "none" else float(rg)), (fc or "best")
+
+    variants = [variant(v) for v in a.regrow.split(",")]
     inner = loading.relax
     rows, calls = [], [0]
 
     def relax_variants(asm, u0, fixed, solver, M_data, *rest, **kw):
         calls[0] += 1
         results = []
-        for rg in variants:
+        for rg, fc in variants:
             t0 = time.process_time()
             r = inner(asm, np.array(u0, copy=True), fixed, solver, M_data, *rest,
-                      **dict(kw, on_state=None, regrow=rg))
+                      **dict(kw, on_state=None, regrow=rg, forcing=fc))
             cpu = time.process_time() - t0
             results.append(r)
             acc = [h for h in r.history if h.get("ok")]
-            row = {"snapshot": calls[0], "regrow": "none" if rg is None else rg, "steps": r.steps,
+            row = {"snapshot": calls[0], "regrow": "none" if rg is None else rg, "forcing": fc, "steps": r.steps,
                    "cut_steps": sum(1 for h in acc if h.get("alpha", 1.0) < 1.0),
                    "rejected_steps": r.steps - len(acc), "krylov_iterations": r.krylov_iterations,
                    "converged": r.converged, "cpu_s": round(cpu, 1), "energy": r.energy, "residual": r.residual,
@@ -89,7 +95,7 @@ def main(argv=None) -> int:
         ref = results[0]
         # leave the assembler / solver as after the first variant (the run continues from its minimum)
         inner(asm, np.array(ref.u), fixed, solver, M_data, *rest, **dict(kw, on_state=None, max_steps=1,
-                                                                       regrow=variants[0]))
+                                                                       regrow=variants[0][0]))
         if a.stop_after and calls[0] >= a.stop_after:
             raise StopIteration
         return ref
@@ -119,13 +125,13 @@ def main(argv=None) -> int:
              f"Command: `{cmd}`", "", f"Scene: {what}; {model.asm.n_dof} DOF, solver {model.solver_kind}.  "
              f"Load average at the end {load[0]:.1f} (2 shared cores: steps, cut steps and Krylov iterations are the "
              "measure; the process CPU time also counts the assembly threads spinning on a loaded machine).", "",
-             "| snapshot | regrow | steps | cut (alpha < 1) | rejected | Krylov its | CPU s | converged | max |du| vs first |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| snapshot | regrow | forcing | steps | cut (alpha < 1) | rejected | Krylov its | CPU s | converged | max |du| vs first |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['snapshot']} | {r['regrow']} | {r['steps']} | {r['cut_steps']} | {r['rejected_steps']} | "
+        lines.append(f"| {r['snapshot']} | {r['regrow']} | {r['forcing']} | {r['steps']} | {r['cut_steps']} | {r['rejected_steps']} | "
                      f"{r['krylov_iterations']} | {r['cpu_s']} | {r['converged']} | {r['du_max_vs_first']:.1e} |")
     lines += ["", "Shift sequences (s of each step):", ""]
-    lines += [f"- snapshot {r['snapshot']}, regrow {r['regrow']}: {r['shifts']}" for r in rows]
+    lines += [f"- snapshot {r['snapshot']}, regrow {r['regrow']}, forcing {r['forcing']}: {r['shifts']}" for r in rows]
     (rep / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {rep / (stem + '.md')}")
     return 0

@@ -68,7 +68,9 @@ drops the max-norm residual to a true new best (2.0e-4 -> 1.6e-6 in 11 iteration
 components dominate that norm), the next, tight solve (333 iterations) then barely lowers it
 (2.8e-4 -> 2.0e-4: the soft modes, curvature ~2e-3, converge linearly).  Choice 1 of Eisenstat &
 Walker, which measures how well the linear model predicted the new residual, is the next thing
-to try.)  A truncated CG iterate of an SPD system is a descent direction, so loose
+to try; ``forcing="choice1"`` is that experiment: eta_{k+1} = | ||R_{k+1}|| - ||R_k + alpha_k K_k
+delta_k|| | / ||R_k|| (2-norms, safeguard eta_k^((1+sqrt 5)/2) when above 0.1; Eisenstat & Walker
+1996, choice 1), measured with validation/fe_settle_rules.py; the default stays (3).)  A truncated CG iterate of an SPD system is a descent direction, so loose
 solves are safe while s is large.
 
 Stop: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf), R_f the STATIC residual on the free
@@ -93,7 +95,9 @@ import numpy as np
 from ..errors import SolverError
 from .assembly import Assembler
 from .bcs import apply_dirichlet, fixed_mask
-from .newton import forcing_term, linear_tolerance
+from .newton import EW_ETA_MAX, forcing_term, linear_tolerance
+
+EW1_ALPHA = 0.5 * (1.0 + 5.0 ** 0.5)  # safeguard exponent of Eisenstat-Walker choice 1
 
 
 @dataclass
@@ -145,6 +149,7 @@ def relax(
     on_step=None,
     on_state=None,
     regrow: float | None = 2.0,
+    forcing: str = "best",
 ) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
@@ -189,6 +194,9 @@ def relax(
     steps = floor_steps = 0
     best = res
     raised, good = False, 0  # the shift was raised since the last full shrink; good steps since
+    eta1 = None  # forcing "choice1": the next forcing term
+    if forcing not in ("best", "choice1"):
+        raise ValueError(f"relax: forcing = {forcing!r}: must be 'best' or 'choice1'")
     while steps < max_steps:
         if res <= tol:
             out.converged = True
@@ -200,7 +208,15 @@ def relax(
         apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
         rhs = np.where(fixed, 0.0, -R)
         # Eisenstat-Walker ratio against the best earlier residual (3): not fooled by a recovery
-        eta = forcing_term(res, res_ref, eta_prev, tol, eta_min) if eta_min is not None else None
+        if eta_min is None:
+            eta = None
+        elif forcing == "choice1" and eta1 is not None:  # Eisenstat-Walker choice 1 (experimental, see below)
+            eta = eta1
+            if eta_prev is not None and eta_prev ** EW1_ALPHA > 0.1:
+                eta = max(eta, eta_prev ** EW1_ALPHA)
+            eta = max(min(eta, EW_ETA_MAX), min(EW_ETA_MAX, 0.5 * tol / res) if res > 0 else 0.0, eta_min)
+        else:
+            eta = forcing_term(res, res_ref, eta_prev, tol, eta_min)
         row = {"kind": "relax", "shift": s, "residual": res, "energy": E, "eta": eta}
         try:
             solver.setup(A)
@@ -228,8 +244,10 @@ def relax(
             continue
         du[fixed] = 0.0
         slope = float(R @ du)
-        qM = float(du @ (Mv @ du))
-        qK = float(du @ (A @ du)) - s * qM  # du^T K du (A = K + s M* on the free DOFs, du_c = 0)
+        Mdu = Mv @ du
+        qM = float(du @ Mdu)
+        Kdu = A @ du - s * Mdu  # K du (A = K + s M* on the free DOFs, du_c = 0)
+        qK = float(du @ Kdu)
         pred = slope + 0.5 * qK  # quadratic model of the energy change, (2)
         row.update(descent=slope < 0.0, curvature=qK / qM if qM > 0 else np.nan)
         alpha, rho = 1.0, -np.inf
@@ -261,8 +279,12 @@ def relax(
             continue
         u += alpha * du
         E = asm.assemble(u, tangent=True)
-        R = asm.R.reshape(n).copy()
+        R_old, R = R, asm.R.reshape(n).copy()
         res_new = float(np.abs(R[free]).max())
+        if forcing == "choice1":  # | ||R_new|| - ||R_old + alpha K du|| | / ||R_old||: how well the linear model predicted
+            r2_old = float(np.linalg.norm(R_old[free]))
+            lin2 = float(np.linalg.norm((R_old + alpha * Kdu)[free]))
+            eta1 = abs(float(np.linalg.norm(R[free])) - lin2) / r2_old if r2_old > 0 else None
         row.update(ok=True, alpha=alpha, rho=rho, residual_after=res_new)
         out.history.append(row)
         if on_step is not None:
