@@ -207,7 +207,6 @@ def relax(
             asm.data += s * M_data
         apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
         rhs = np.where(fixed, 0.0, -R)
-        # Eisenstat-Walker ratio against the best earlier residual (3): not fooled by a recovery
         if eta_min is None:
             eta = None
         elif forcing == "choice1" and eta1 is not None:  # Eisenstat-Walker choice 1 (experimental, see below)
@@ -215,7 +214,7 @@ def relax(
             if eta_prev is not None and eta_prev ** EW1_ALPHA > 0.1:
                 eta = max(eta, eta_prev ** EW1_ALPHA)
             eta = max(min(eta, EW_ETA_MAX), min(EW_ETA_MAX, 0.5 * tol / res) if res > 0 else 0.0, eta_min)
-        else:
+        else:  # Eisenstat-Walker ratio against the best earlier residual (3): not fooled by a recovery
             eta = forcing_term(res, res_ref, eta_prev, tol, eta_min)
         row = {"kind": "relax", "shift": s, "residual": res, "energy": E, "eta": eta}
         try:
