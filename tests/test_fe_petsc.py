@@ -106,6 +106,67 @@ def test_petsc_auto_switches_to_gmres_on_an_indefinite_matrix():
     assert np.linalg.norm(x - x_ref) <= 1e-7 * np.linalg.norm(x_ref)
 
 
+def test_petsc_solve_descent_is_the_exact_solve_on_an_spd_matrix():
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    m, asm, A, b = constrained_tangent()
+    d = DirectSolver(); d.setup(A); x_ref = d.solve(b)
+    s = PETScSolver(m.X, rtol=1e-10)
+    s.setup(A)
+    x = s.solve_descent(b)
+    assert s.info["method"] == "cg" and s.info["sigma"] == 0.0 and not s.info["negative_curvature"]
+    assert np.linalg.norm(x - x_ref) <= 1e-8 * np.linalg.norm(x_ref)
+
+
+def test_petsc_solve_descent_on_an_indefinite_matrix_is_a_shifted_spd_solve():
+    """K - c I with two eigenvalues below zero: CG proves A indefinite, the direction solves
+    (A + sigma I_f) x = b with A + sigma I_f SPD (I_f: the identity on the free DOFs, the default
+    metric) and is a descent direction (b.x > 0); a second call reuses the shift."""
+    from wrinkletk.fe.petsc_solver import PETScSolver
+
+    m, asm, A0, _ = constrained_tangent()
+    free = ~bcs.fixed_mask(asm.n_dof, bcs.roller_dofs(m))
+    Af = A0.tocsr()[free][:, free].toarray()
+    c = float(np.sort(np.linalg.eigvalsh(Af))[2]) * 1.5
+    m, asm, A, b = constrained_tangent(shift=c)
+    s = PETScSolver(m.X, rtol=1e-10, descent_rtol=1e-8)
+    s.setup(A)
+    x = s.solve_descent(b)
+    sigma = s.info["sigma"]
+    assert s.info["negative_curvature"] and s.info["method"] == "cg+cg-shifted" and sigma > 0
+    Bf = Af - c * np.eye(Af.shape[0]) + sigma * np.eye(Af.shape[0])
+    assert np.linalg.eigvalsh(Bf)[0] > 0  # the shifted operator is SPD
+    assert np.linalg.norm(Bf @ x[free] - b[free]) <= 1.01e-8 * np.linalg.norm(b)
+    assert np.abs(x[~free]).max() <= 1e-8 * np.abs(x).max()  # b = 0 there (round-off of the iteration)
+    assert float(b @ x) > 0  # descent for b = -R
+    setups = s.info["setups"]
+    s.setup(A)
+    x2 = s.solve_descent(b)
+    assert s.info["sigma"] >= 0.5 * sigma and float(b @ x2) > 0
+    assert s.info["setups"] - setups <= 3  # starts from half the last shift, not from the floor
+
+
+def test_relax_with_petsc_reaches_the_minimum_of_the_direct_solver():
+    """Psi-tc relaxation (solve_descent path) from the unstable flat strip at 1.15 eps_c: the
+    same stable wrinkled minimum as with the direct solver."""
+    from test_fe_relax import unstable_flat_state
+
+    from wrinkletk.fe.petsc_solver import PETScSolver
+    from wrinkletk.fe.relax import relax
+
+    th, m, nm, asm, fixed, u0 = unstable_flat_state()
+    M = asm.mass_data()
+    r = relax(asm, u0, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12)
+    X = asm.X[np.unique(nm, return_index=True)[1]]
+    s = PETScSolver(X, rtol=1e-10, maxiter=3000)
+    r2 = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12)
+    assert r.converged and r2.converged
+    assert abs(r2.energy - r.energy) <= 1e-10 * abs(r.energy)
+    assert np.abs(r2.u - r.u).max() <= 1e-5 * np.abs(r.u).max()
+    assert s.shift_metric is not None  # relax handed the mass matrix to the solver
+    assert any(h["sigma"] > 0 for h in r2.history)  # the saddle made some steps take the shifted path
+
+
 def test_petsc_rejects_bad_options():
     from wrinkletk.errors import InputError
     from wrinkletk.fe.petsc_solver import PETScSolver

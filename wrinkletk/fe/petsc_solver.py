@@ -127,7 +127,8 @@ class PETScSolver:
 
     def __init__(self, X: np.ndarray | None = None, rtol: float = 1e-8, maxiter: int = 2000,
                  krylov: str = "auto", mat_type: str = "aij", rebuild_iterations: int = 200,
-                 reuse: bool = True, options: dict | None = None):
+                 reuse: bool = True, options: dict | None = None, shift_floor: float = 1e-4,
+                 shift_growth: float = 4.0, shift_attempts: int = 8, descent_rtol: float = 1e-6):
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
         if mat_type not in MAT_TYPES:
@@ -148,10 +149,20 @@ class PETScSolver:
         self._key = None
         self._fresh = False
         self.direction = None
+        # solve_descent (Psi-tc relaxation, .relax): metric M of the shift (set by the caller, on the pattern
+        # of the matrix), the shifted copy B = A + sigma M_f, the last shift that gave an SPD B
+        self.shift_metric = None
+        self.shift_floor, self.shift_growth, self.shift_attempts = shift_floor, shift_growth, int(shift_attempts)
+        self.descent_rtol = float(descent_rtol)
+        self.sigma = 0.0
+        self._A = None
+        self.bmat = self.bpmat = None
+        self._mf_cache = None
         self.info: dict = {"setups": 0, "solves": 0, "krylov_iterations": 0}
 
     # ------------------------------------------------------------------ matrix
-    def _create(self, lay: Layout) -> None:
+    def _new_mat(self, lay: Layout):
+        """An empty matrix of this layout: exact preallocation, block size 3, local-to-global map."""
         PETSc = self.PETSc
         comm = PETSc.COMM_WORLD if lay.comm is not None else PETSc.COMM_SELF
         n, N = 3 * lay.n_owned, 3 * lay.n_global
@@ -167,12 +178,19 @@ class PETScSolver:
         M.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         if lay.comm is not None:
             M.setOption(PETSc.Mat.Option.SUBSET_OFF_PROC_ENTRIES, True)  # same communication every refill
-        lg = PETSc.LGMap().create(lay.l2p.astype(PETSc.IntType), bsize=3, comm=comm)
-        M.setLGMap(lg, lg)
+        M.setLGMap(self._lgmap, self._lgmap)
+        return M
+
+    def _create(self, lay: Layout) -> None:
+        PETSc = self.PETSc
+        comm = PETSc.COMM_WORLD if lay.comm is not None else PETSc.COMM_SELF
+        n, N = 3 * lay.n_owned, 3 * lay.n_global
+        self._lgmap = PETSc.LGMap().create(lay.l2p.astype(PETSc.IntType), bsize=3, comm=comm)
+        M = self._new_mat(lay)
         self.mat = M
         self.pmat = None
+        self.bmat = self.bpmat = None  # the shifted copy follows the layout
         self.layout = lay
-        self._lgmap = lg
         # near-nullspace: rigid-body modes of the owned nodes
         xv = PETSc.Vec().createMPI((n, N), bsize=3, comm=comm) if lay.comm is not None else \
             PETSc.Vec().createSeq(N, bsize=3, comm=comm)
@@ -181,17 +199,22 @@ class PETScSolver:
         self._b, self._x = M.createVecs()
         self._r = self._b.duplicate()
 
-    def _fill(self, data: np.ndarray) -> None:
+    def _fill_into(self, M, data: np.ndarray):
+        """Refill M's values from block data in the layout's order; returns the matrix GAMG works on."""
         PETSc = self.PETSc
         lay = self.layout
         v = np.asarray(data, dtype=np.float64).reshape(-1)
         if lay.zero_positions is not None and lay.zero_positions.size:
             v = v.copy()
             v[lay.zero_positions] = 0.0
-        self.mat.zeroEntries()
-        self.mat.setValuesBlockedLocalCSR(lay.indptr.astype(PETSc.IntType), lay.indices.astype(PETSc.IntType), v,
-                                          addv=PETSc.InsertMode.ADD_VALUES)
-        self.mat.assemble()
+        M.zeroEntries()
+        M.setValuesBlockedLocalCSR(lay.indptr.astype(PETSc.IntType), lay.indices.astype(PETSc.IntType), v,
+                                   addv=PETSc.InsertMode.ADD_VALUES)
+        M.assemble()
+        return M
+
+    def _fill(self, data: np.ndarray) -> None:
+        self._fill_into(self.mat, data)
         if self.mat_type == "baij":  # GAMG (PETSc 3.18) builds its graph from AIJ only: an AIJ copy for the PC
             self.pmat = self.mat.convert("aij", out=self.pmat)
         else:
@@ -252,6 +275,7 @@ class PETScSolver:
             self._create(lay)
             self.ksp = None
         self._fill(data)
+        self._A = A
         self._fresh = False
         if self.ksp is None or not self.reuse:
             if self.ksp is None:
@@ -262,10 +286,11 @@ class PETScSolver:
             self.ksp.getPC().setReusePreconditioner(True)
         self.info["setup_time"] = time.perf_counter() - t0
 
-    def _rebuild(self) -> None:
+    def _rebuild(self, ops=None) -> None:
+        """New GAMG hierarchy from ``ops`` = (operator, preconditioning matrix), default (A, its AIJ)."""
         t0 = time.perf_counter()
         self.ksp.getPC().setReusePreconditioner(False)
-        self.ksp.setOperators(self.mat, self.pmat)
+        self.ksp.setOperators(*(ops or (self.mat, self.pmat)))
         self.ksp.setUp()
         self.ksp.getPC().setReusePreconditioner(True)
         self._fresh = True
@@ -346,13 +371,147 @@ class PETScSolver:
             ki["iterations"] += its0
             ki["negative_curvature"] = ki["negative_curvature"] or neg0
             rebuilt = True
-        self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0)
+        self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0, sigma=0.0)
         self.info["solves"] += 1
         self.info["krylov_iterations"] += ki["iterations"]
         x = self._gather_out()
         if not ki["converged"] or not np.all(np.isfinite(x)):
             raise SolverError(f"petsc-{ki['method']}: no convergence to rtol {self.rtol:g} in {self.maxiter} "
                               f"iterations (reason {ki['reason']}, relative residual {ki['residual']:.2e})")
+        return x
+
+    # ------------------------------------------------------------------ modified Newton (relaxation)
+    def _metric_free(self) -> tuple[np.ndarray, float]:
+        """Block values of M_f (``shift_metric`` with the constrained rows and columns zeroed) in the
+        order of the current matrix's blocks, and the mean over the free DOFs of diag(A) / diag(M_f)
+        (the scale of the pencil's spectrum, as :meth:`.linsolve._IterativeSolver._shift_scale`).
+
+        Constrained DOFs: identity rows of this rank's blocks (:func:`.krylov.dirichlet_mask`;
+        distributed: a DOF is constrained if it is on any rank).  ``shift_metric`` None: identity."""
+        from .krylov import dirichlet_mask
+
+        A = self._A
+        dist = hasattr(A, "layout")
+        local = A._local() if dist else A
+        c = self._mf_cache  # (metric, layout, data, scale): references, not ids (an id can be reused)
+        if c is not None and c[0] is self.shift_metric and c[1] is self.layout:
+            return c[2], c[3]
+        M = self.shift_metric
+        nb = local.shape[0] // 3
+        rows = np.repeat(np.arange(nb), np.diff(local.indptr))
+        if M is None:
+            data = np.zeros_like(local.data)
+            data[np.flatnonzero(local.indices == rows)] = np.eye(3)
+        elif dist:
+            data = np.array(M.data, dtype=np.float64)
+        else:
+            Mb = _as_bsr3(M)
+            if not (np.array_equal(Mb.indptr, local.indptr) and np.array_equal(Mb.indices, local.indices)):
+                raise ValueError("shift_metric: its block pattern differs from that of the matrix")
+            data = np.array(Mb.data, dtype=np.float64)
+        if data.shape != local.data.shape:
+            raise ValueError(f"shift_metric: {data.shape[0]} blocks, the matrix has {local.data.shape[0]}")
+        fixed = dirichlet_mask(local)
+        if dist:
+            fixed = A.asm.allreduce(fixed.astype(np.float64)) > 0.0
+        fr = (~fixed).reshape(-1, 3).astype(np.float64)
+        data *= fr[rows][:, :, None]
+        data *= fr[local.indices][:, None, :]
+        Mop = A.asm.bsr(data) if dist else sp.bsr_matrix((data, local.indices, local.indptr), shape=local.shape)
+        dA, dM = A.diagonal(), Mop.diagonal()
+        ok = ~fixed & (dM > 0)
+        scale = float(np.mean(dA[ok] / dM[ok])) if ok.any() else 1.0
+        self._mf_cache = (self.shift_metric, self.layout, data, scale)
+        return data, scale
+
+    def _shifted(self, sigma: float, Mf: np.ndarray) -> None:
+        """B = A + sigma M_f into the shifted copy (same layout) and a new hierarchy built from B."""
+        if self.bmat is None:
+            self.bmat = self._new_mat(self.layout)
+        self._fill_into(self.bmat, np.asarray(self._A.data) + sigma * Mf)
+        if self.mat_type == "baij":
+            self.bpmat = self.bmat.convert("aij", out=self.bpmat)
+        else:
+            self.bpmat = self.bmat
+        self.bpmat.setNearNullSpace(self._nullspace)
+        self._rebuild((self.bmat, self.bpmat))
+
+    def solve_descent(self, b: np.ndarray) -> np.ndarray:
+        """A descent direction for an energy with Hessian A (used by :func:`.relax.relax`):
+        x = A^-1 b if A is SPD, else the modified-Newton direction x = (A + sigma M_f)^-1 b with
+        A + sigma M_f SPD (Nocedal & Wright, *Numerical Optimization*, 2nd ed., Sec. 3.4): for
+        b = -R, R.x = -b^T B^-1 b < 0.  The PETSc counterpart of
+        :meth:`.linsolve._IterativeSolver.solve_descent`.
+
+        Path: PETSc CG on A with the current hierarchy (a stale hierarchy that does not converge
+        is rebuilt once, as in :meth:`solve`).  CG stopping with ``KSP_DIVERGED_INDEFINITE_MAT``
+        or ``_PC`` proves A indefinite; then CG on B = A + sigma M_f with a GAMG hierarchy built
+        from B, to ``descent_rtol`` (any CG iterate of an SPD B is a descent direction), sigma
+        multiplied by ``shift_growth`` while B is still indefinite (at most ``shift_attempts``
+        times).  PETSc's CG does not return the direction of negative curvature, so sigma
+        cannot start from its Rayleigh quotient as the pyamg solvers do: it starts from half the
+        last shift that worked (the spectrum moves slowly between relaxation steps, and the
+        half lets it come down) or ``shift_floor`` x the mean of diag(A) / diag(M_f),
+        whichever is larger.  The hierarchy of B is kept for the next matrices (reused while it
+        converges, rebuilt from A otherwise).  ``info``: method "cg" or "cg+cg-shifted", sigma
+        (0: the exact Newton step), negative_curvature (A proven indefinite).
+        """
+        t0 = time.perf_counter()
+        b = np.asarray(b, dtype=np.float64).ravel()
+        self._scatter_in(b)
+        bnorm = self._b.norm()
+        KSPR = self.PETSc.KSP.ConvergedReason
+        indefinite = (KSPR.DIVERGED_INDEFINITE_MAT, KSPR.DIVERGED_INDEFINITE_PC)
+        its, reason, rebuilt, neg, sigma_used, method = 0, 1, False, False, 0.0, "cg"
+        op = self.mat
+        if bnorm > 0.0:
+            self._set_method("cg")
+            self._x.set(0.0)
+            its, reason = self._ksp_run(bnorm, self.maxiter, False)
+            if reason <= 0 and reason not in indefinite and self.reuse and not self._fresh:
+                self._rebuild()
+                rebuilt = True
+                k, reason = self._ksp_run(bnorm, max(1, self.maxiter - its), True)
+                its += k
+            neg = reason in indefinite
+            if neg:
+                method = "cg+cg-shifted"
+                Mf, scale = self._metric_free()
+                sigma = max(0.5 * self.sigma, self.shift_floor * scale)
+                atol = max(self.rtol, self.descent_rtol) * bnorm
+                for attempt in range(self.shift_attempts + 1):
+                    self._shifted(sigma, Mf)
+                    rebuilt = True
+                    self._x.set(0.0)
+                    self.ksp.setTolerances(rtol=0.0, atol=atol, max_it=max(1, self.maxiter - its))
+                    self.ksp.solve(self._b, self._x)
+                    its += int(self.ksp.getIterationNumber())
+                    reason = int(self.ksp.getConvergedReason())
+                    if reason > 0 or reason not in indefinite or attempt == self.shift_attempts \
+                            or its >= self.maxiter:
+                        break
+                    sigma *= self.shift_growth
+                self.sigma = sigma_used = sigma
+                op = self.bmat
+                self.ksp.setOperators(self.mat, self.pmat)  # the hierarchy of B stays (reused)
+            elif reason > 0:
+                self.sigma *= 0.5  # A definite: the next shift may start lower
+            op.mult(self._x, self._r)
+            self._r.aypx(-1.0, self._b)
+            res = float(self._r.norm() / bnorm)
+        else:
+            self._x.set(0.0)
+            res = 0.0
+        converged = reason > 0
+        self.info.update(method=method, iterations=its, residual=res, converged=converged, reason=reason,
+                         negative_curvature=neg, min_curvature=np.nan, rebuilt=rebuilt, sigma=sigma_used,
+                         lambda_min_estimate=np.nan, solve_time=time.perf_counter() - t0)
+        self.info["solves"] += 1
+        self.info["krylov_iterations"] += its
+        x = self._gather_out()
+        if not converged or not np.all(np.isfinite(x)):
+            raise SolverError(f"petsc-{method}: no convergence (reason {reason}, relative residual {res:.2e}, "
+                              f"sigma {sigma_used:.3g}) in {self.maxiter} iterations")
         return x
 
     def hierarchy_info(self) -> dict:
