@@ -167,6 +167,28 @@ def test_relax_with_petsc_reaches_the_minimum_of_the_direct_solver():
     assert any(h["sigma"] > 0 for h in r2.history)  # the saddle made some steps take the shifted path
 
 
+def test_petsc_sets_its_global_defaults_unless_the_user_did():
+    """GAMG's Galerkin products free their intermediate data (petsc_solver.GLOBAL_DEFAULTS), a
+    value already in PETSc's options database is kept."""
+    from petsc4py import PETSc
+
+    from wrinkletk.fe.petsc_solver import GLOBAL_DEFAULTS, PETScSolver
+
+    glob = PETSc.Options()
+    m, asm, A, b = constrained_tangent()
+    for k in GLOBAL_DEFAULTS:
+        glob.delValue(k)
+    s = PETScSolver(m.X, rtol=1e-10)
+    s.setup(A)
+    s.solve(b)
+    assert all(glob.hasName(k) for k in GLOBAL_DEFAULTS)
+    glob["mat_product_clear"] = 0
+    s2 = PETScSolver(m.X, rtol=1e-10)
+    s2.setup(A)
+    assert glob.getInt("mat_product_clear") == 0
+    glob.delValue("mat_product_clear")
+
+
 def test_petsc_rejects_bad_options():
     from wrinkletk.errors import InputError
     from wrinkletk.fe.petsc_solver import PETScSolver

@@ -282,13 +282,16 @@ def write_study(rows: list[dict], out: Path, argv: list[str]) -> None:
 
 # ---------------------------------------------------------------------------- driver
 def run_case(python: str, n: int, ranks: int, element: str, mu: float, rtol: float, eps_fraction: float,
-             timeout: float, options: dict | None = None) -> dict:
+             timeout: float, options: dict | None = None, petsc_options: str | None = None) -> dict:
     mpirun = shutil.which("mpirun")
     cmd = [mpirun, "-n", str(ranks), python, str(Path(__file__).resolve()), "--worker",
            "--n", str(n), "--element", element, "--mu", str(mu), "--rtol", str(rtol), "--eps-fraction", str(eps_fraction),
            "--options", json.dumps(options or {})]
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, **MPI_ENV), timeout=timeout)
+    env = dict(os.environ, **MPI_ENV)
+    if petsc_options is not None:  # global PETSc options (PETSC_OPTIONS) of this case
+        env["PETSC_OPTIONS"] = petsc_options
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if r.returncode != 0:
         raise RuntimeError(f"case n={n} ranks={ranks} failed:\n{r.stderr[-3000:]}")
     row = json.loads(r.stdout.strip().splitlines()[-1])
@@ -442,6 +445,67 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
     atomic_write_text(out / "scaling.md", "\n".join(md) + "\n")
 
 
+# ---------------------------------------------------------------------------- 2-rank memory study
+MEMORY_VARIANTS = {  # name -> (PETSC_OPTIONS (global: GAMG's Galerkin products read them unprefixed), ranks)
+    "wrinkletk default (mat_product_clear)": ("", (1, 2)),
+    "PETSc default (products keep their data)": ("-mat_product_clear 0", (1, 2)),
+    "allatonce PtAP + product clear": ("-matptap_via allatonce", (2,)),  # an MPIAIJ algorithm (1 rank: error 83)
+}
+
+
+def memory_study(python: str, ns: list[int], element: str, mu: float, rtol: float, eps_fraction: float,
+                 timeout: float, out: Path, argv) -> list[dict]:
+    """Why the PETSc set-up of 2 ranks takes 3x the memory of 1 rank: every ``MEMORY_VARIANTS``
+    entry on 1 and 2 ranks of each mesh; writes scaling_mpi_memory.{csv,md}."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for n in ns:
+        for name, (popts, ranks_of) in MEMORY_VARIANTS.items():
+            for ranks in ranks_of:
+                r = run_case(python, n, ranks, element, mu, rtol, eps_fraction, timeout, None, popts)
+                d = per_dof(r)
+                rows.append({"variant": name, "petsc_options": popts, "n": n, "element": element, "ranks": ranks,
+                             "dof": r["dof"], "iterations": r["iterations"], "t_gamg_setup": r["t_gamg_setup"],
+                             "cpu_setup_max": max(r["cpu_setup"]), "t_solve": r["t_solve"],
+                             "setup_B_per_dof": round(d["matrix+gamg"]), "matrix_B_per_dof": round(d["matrix_petsc"]),
+                             "total_B_per_dof": round(d["total"]), "load": r["load"]})
+                print(json.dumps(rows[-1]), flush=True)
+                write_memory_study(rows, out, argv, eps_fraction, mu, rtol)  # partial report after every case
+    return rows
+
+
+def write_memory_study(rows, out: Path, argv, eps_fraction, mu, rtol) -> None:
+    from wrinkletk.fe.output import atomic_write_text, write_csv
+
+    write_csv(out / "scaling_mpi_memory.csv", rows)
+    md = ["# PETSc set-up memory on 2 ranks vs 1 (issue 7 item 4)", "",
+          f"Command: `{Path(sys.executable).name} validation/fe_scaling.py {' '.join(argv)}`; Hex8 unless stated, "
+          f"load {eps_fraction} eps_c, mu_ratio {mu:g}, rtol {rtol:g}; RSS increments summed over the ranks "
+          "(as scaling.md); set-up = matrix fill + GAMG set-up; times wall-clock (upper bounds, the load average "
+          "is in the CSV).", "",
+          "| variant | PETSC_OPTIONS | DOF | ranks | CG its | GAMG set-up (s) | set-up CPU (s, max rank) | "
+          "set-up B/DOF | of which matrix | total B/DOF |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for x in rows:
+        md.append(f"| {x['variant']} | `{x['petsc_options'] or '(none)'}` | {x['dof']} | {x['ranks']} | "
+                  f"{x['iterations']} | {x['t_gamg_setup']:.2f} | {x['cpu_setup_max']:.2f} | {x['setup_B_per_dof']} | "
+                  f"{x['matrix_B_per_dof']} | {x['total_B_per_dof']} |")
+    md += ["", MEMORY_FINDINGS]
+    atomic_write_text(out / "scaling_mpi_memory.md", "\n".join(md) + "\n")
+
+
+MEMORY_FINDINGS = """Reading: PETSc's parallel (MPIAIJ) Galerkin product P^T A P keeps its intermediate data
+(the rows of P from other ranks, the local products) attached to the coarse matrix, for a numeric
+reuse of the product with new values. GAMG without interpolation reuse (ours) builds a new
+hierarchy at every set-up and never makes that reuse, so the data only costs memory. The serial
+product keeps no such data, hence the 1-rank / 2-rank gap. `-mat_product_clear` frees it after
+every product (PetscMalloc peak, measured once by adding `-memory_view -malloc_debug` to PETSC_OPTIONS:
+45.7 k DOF, 2 ranks 430 -> 292 MB; 1 rank 166 MB) at no cost in set-up time or iterations: wrinkletk.fe.petsc_solver sets it
+(GLOBAL_DEFAULTS) unless PETSC_OPTIONS gives it. The `allatonce` PtAP saves more memory but makes
+the GAMG set-up several times slower (table): not used. The rest of the 2-rank excess (~2x of 1 rank after the
+fix) is the parallel hierarchy itself (off-diagonal blocks, ghost maps and scatters of every
+level) and was not broken down further."""
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -464,6 +528,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fractions", type=float, nargs="*", default=[0.9, 0.5], help="study: loads / eps_c")
     ap.add_argument("--variants", nargs="*", default=list(GAMG_VARIANTS), help="study: names of GAMG_VARIANTS")
     ap.add_argument("--command-text", default="", help="report: the commands that produced the rows")
+    ap.add_argument("--memory-study", type=int, nargs="*", help="2-rank memory study on these n (MEMORY_VARIANTS); "
+                    "writes scaling_mpi_memory.*")
     a = ap.parse_args(argv)
     global COMMAND_TEXT
     COMMAND_TEXT = a.command_text
@@ -481,6 +547,9 @@ def main(argv=None) -> int:
             write_study(rows, Path(a.out), argv)
         return 0
     py = sys.executable
+    if a.memory_study:
+        memory_study(py, a.memory_study, a.element, a.mu, a.rtol, a.eps_fraction, a.timeout, Path(a.out), argv)
+        return 0
     cases = [(n, 1, a.element) for n in a.sizes]
     if len(a.weak) == 2:
         cases += [(a.weak[0], 1, a.element), (a.weak[1], 2, a.element)]

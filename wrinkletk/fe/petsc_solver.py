@@ -55,6 +55,13 @@ KRYLOV = ("auto", "cg", "minres", "gmres")
 # threshold 0.05 (pyamg's theta): 279 iterations, operator complexity 2.3, 15 % less solve time, and
 # iterations that grow more slowly with the mesh
 GAMG_DEFAULTS = {"pc_gamg_square_graph": 0, "pc_gamg_threshold": 0.05}
+# Global (unprefixed: PETSc reads them without the solver's prefix) options set unless already given.
+# mat_product_clear: free the intermediate data of GAMG's Galerkin products P^T A P after each product.
+# On 2 ranks the MPIAIJ PtAP otherwise keeps them for a numeric reuse that GAMG (no interpolation
+# reuse) never makes: measured (validation/report-full/fe/scaling.md, "2-rank memory"), 45.7 k DOF
+# Hex8: PETSc set-up 9.2 -> 6.1 kB/DOF (RSS, summed over ranks), PetscMalloc peak 430 -> 292 MB, same
+# 301 CG iterations and GAMG set-up time; no change on 1 rank (3.15 kB/DOF)
+GLOBAL_DEFAULTS = {"mat_product_clear": 1}
 MAT_TYPES = ("aij", "baij")
 _ids = itertools.count()
 
@@ -231,6 +238,10 @@ class PETScSolver:
                 opts[k] = val
         for k, val in self.options.items():
             opts[k] = val
+        glob = PETSc.Options()
+        for k, val in GLOBAL_DEFAULTS.items():
+            if not glob.hasName(k):
+                glob[k] = val
         ksp.setOperators(self.mat, self.pmat)
         pc = ksp.getPC()
         pc.setType("gamg")
