@@ -58,7 +58,7 @@ GAMG_DEFAULTS = {"pc_gamg_square_graph": 0, "pc_gamg_threshold": 0.05}
 # Global (unprefixed: PETSc reads them without the solver's prefix) options set unless already given.
 # mat_product_clear: free the intermediate data of GAMG's Galerkin products P^T A P after each product.
 # On 2 ranks the MPIAIJ PtAP otherwise keeps them for a numeric reuse that GAMG (no interpolation
-# reuse) never makes: measured (validation/report-full/fe/scaling.md, "2-rank memory"), 45.7 k DOF
+# reuse) never makes: measured (validation/report-full/fe/scaling_mpi_memory.md), 45.7 k DOF
 # Hex8: PETSc set-up 9.2 -> 6.1 kB/DOF (RSS, summed over ranks), PetscMalloc peak 430 -> 292 MB, same
 # 301 CG iterations and GAMG set-up time; no change on 1 rank (3.15 kB/DOF)
 GLOBAL_DEFAULTS = {"mat_product_clear": 1}
@@ -207,7 +207,7 @@ class PETScSolver:
         self._r = self._b.duplicate()
 
     def _fill_into(self, M, data: np.ndarray):
-        """Refill M's values from block data in the layout's order; returns the matrix GAMG works on."""
+        """Refill M's values from block data in the layout's order (constrained-row zeros applied); returns M."""
         PETSc = self.PETSc
         lay = self.layout
         v = np.asarray(data, dtype=np.float64).reshape(-1)
