@@ -11,10 +11,15 @@ where the case caps it) or a clean InputError/SolverError with a message; never 
     NaN/inf), energies and descriptors finite;
   * the energy is non-increasing within every load stage (every accepted step, recorded by the progress
     callback; tolerance 1e-12 relative, the stepper's own acceptance test);
-  * the expected outcome: flat below the onset, wrinkled (rms > 0.05 h) above it, at the theory wavelength
-    within 10 % (box-quantised) up to 2 eps_c (deeper, the wavelength is reported, not asserted: period
-    doubling and localisation are expected there, paper Fig. 4), converged (steady) unless the case caps
-    the steps; a clean InputError where eps_p leaves the allowed range.
+  * the expected outcome: flat below the onset, wrinkled (rms > 0.05 h) above it, up to 2 eps_c at a
+    wavelength the flat state is linearly unstable to at that eps_p (k = 2 pi / wavelength inside the band
+    of the exact neutral curve, the criterion of the FE cases below; deeper, the wavelength is reported,
+    not asserted: period doubling and localisation are expected there, paper Fig. 4), converged (steady)
+    unless the case caps the steps; a clean InputError where eps_p leaves the allowed range.  (The first
+    full run, 2026-12-16, showed why not "theory wavelength within 10 %": the full-mode box is 6 lambda_c
+    wide, so a periodic mode has lambda_c x 6/5, 1 or 6/7, steps of 14-20 %, and at 2 eps_c the unstable
+    band is wide; mixed patterns there measured 1.17 and 1.11 lambda_c (mu 5, 10) and the sequential
+    stretch 0.1 case 0.90 lambda_c, all inside the band.  The wavelength / theory ratio stays in the table.)
 FE model (``wrinkletk.fe.model.FEModel``, direct solver): small scenes, a periodic plane-strain strip
 (Lx = 2 lambda_c, two elements across y, Hex20 at 6 elements per wavelength, depth 1 lambda_c; 2-4k DOF)
 or, for the sequential protocol, the same strip on rollers: mu_ratio 1.5..1e4, K/mu 5..1000, noise
@@ -214,9 +219,14 @@ def run_reduced(c, tmp: Path):
         if not rms > 0.05:
             ok = False
             notes.append(f"expected wrinkles, rms {rms:.3g}")
-        elif c["factor"] <= 2.0 and not (isinstance(wl, float) and abs(wl / lam - 1) <= 0.10):
-            ok = False
-            notes.append(f"wavelength {wl} vs theory {lam:.4g} (10 %)")
+        elif c["factor"] <= 2.0:
+            e_n = theory.neutral_curve(2 * math.pi / wl, c["mu"], c["K"], math.inf, c["ep"]) \
+                if isinstance(wl, float) and math.isfinite(wl) and wl > 0 else math.nan
+            if not e_n < eps:  # NaN (no wavelength) fails too
+                ok = False
+                notes.append(f"wavelength {wl} ({wl / lam:.3g} x theory) is not in the unstable band at "
+                             f"{c['factor']:g} eps_c (neutral eps_p {e_n:.4g})" if isinstance(wl, float)
+                             else f"no wavelength ({wl})")
     outcome = ("converged" if converged else f"stopped ({stops[-1]})") + (f", {pat}" if pat else "")
     row.update(outcome=outcome, message="", stop="/".join(map(str, stops)),
                steps=sum(int(sn.get("steps", 0)) for sn in s), energy=fin["energy"], amplitude_rms=rms,
