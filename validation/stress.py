@@ -357,7 +357,10 @@ def run_fe(c, tmp: Path):
     row["mode"] = mode
     n_static = sum(bool(sn.get("static", True)) for sn in snaps)
     row.update(outcome=(f"converged ({n_static} static snapshots)" if n_static == len(snaps) else
-                        f"NOT converged ({n_static}/{len(snaps)} static snapshots)") + f", {fin['pattern']}",
+                        f"NOT converged ({n_static}/{len(snaps)} static snapshots)")
+                    # the 2D pattern label means little on a strip 1/3 wavelength wide (it said "flat" for
+                    # 0.39 h rms): the state from the rms amplitude, the label in brackets
+                    + f", {'wrinkled' if rms > 0.05 else 'flat'} (label {fin['pattern']})",
                message="", stop="static" if n_static == len(snaps) else "not static",
                steps=f"{s['increments']} inc / {s['newton_iterations']} Newton", energy=fin["energy"],
                amplitude_rms=rms, wavelength_run=wl, energy_max_rise=math.nan, ok=ok, note="; ".join(notes),
