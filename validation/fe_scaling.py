@@ -151,6 +151,8 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     for k in ("assembly", "setup", "solve"):  # process CPU time of every rank (setup = fill + GAMG set-up)
         out[f"cpu_{k}"] = [round(a["c"][k], 2) for a in allr]
     out["options"] = options or {}
+    glob = PETSc.Options()  # global options in effect (petsc_solver.GLOBAL_DEFAULTS unless PETSC_OPTIONS set them)
+    out["mat_product_clear"] = "yes" if glob.hasName("mat_product_clear") and glob.getBool("mat_product_clear") else "no"
     out["t_solve_per_it"] = round(out["t_solve"] / max(1, out["iterations"]), 4)
     stages = ["start", "mesh", "partition", "assembly", "dirichlet", "setup", "solve"]
     for k in stages:
@@ -422,12 +424,17 @@ def write_report(rows: list[dict], out: Path, argv: list[str]) -> None:
         md.append(f"| {r['element']} | {r['dof']} | {r['ranks']} | {r['dof'] // r['ranks']} | {r['iterations']} |")
     md += ["", "## Memory per DOF (RSS increments, summed over ranks)", "",
            "| element | dof | ranks | mesh + replicated fields | assembler (elements, pattern, scatter) | "
-           "PETSc matrix + GAMG | of which matrix (MatGetInfo nz x 12 B) | Krylov vectors + solve | total |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "PETSc matrix + GAMG | of which matrix (MatGetInfo nz x 12 B) | Krylov vectors + solve | total | "
+           "mat_product_clear |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         p = per_dof(r)
+        clear = r.get("mat_product_clear", "no (before 2026-12-16 22:00)")  # rows older than the default
         md.append(f"| {r['element']} | {r['dof']} | {r['ranks']} | {p['mesh']:.0f} | {p['assembler']:.0f} | "
-                  f"{p['matrix+gamg']:.0f} | {p['matrix_petsc']:.0f} | {p['krylov']:.0f} | {p['total']:.0f} |")
+                  f"{p['matrix+gamg']:.0f} | {p['matrix_petsc']:.0f} | {p['krylov']:.0f} | {p['total']:.0f} | "
+                  f"{clear} |")
+    md += ["", "2-rank set-up memory with and without `mat_product_clear` (the wrinkletk default since "
+           "2026-12-16): scaling_mpi_memory.md."]
     md += ["", "## Estimate of the paper's run (12 M DOF)", "",
            "From the largest 1-rank case of each element (`estimate()` in validation/fe_scaling.py):",
            "memory per rank = distributed bytes/DOF (assembler + PETSc matrix + GAMG + Krylov) x 12 M / ranks",
