@@ -95,7 +95,10 @@ class SymmetricDirect(DirectSolver):
 
 
 SETTLE_STEPS = 100  # Psi-tc relaxation steps (one linear solve each) at a snapshot (= the library default)
-SETTLE_METHOD = "psi-tc"  # wrinkletk.fe.relax; cached FE results of the older relaxation are rerun
+# wrinkletk.fe.relax and its rule; cached FE results of an older relaxation are rerun ("psi-tc": session-3
+# rule, s/10 after every good step; "psi-tc-regrow2": after a raise of the shift s/2, /4, /8, then /10, and
+# the forcing ratio against the best earlier residual, 2026-12-16; same equilibria, other step counts)
+SETTLE_METHOD = "psi-tc-regrow2"
 
 
 class CrossFE(FEModel):
@@ -197,16 +200,29 @@ def reduced_model(scene, noise):
     return ReducedModel(scene.with_overrides(['imperfection.kind="initial"']), imperfection=noise)
 
 
-def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
-    """FE summary for ``scene``: from the cache folder if its scene is identical, else run (and cache)."""
+def cached_fe(scene, folder: Path) -> dict | None:
+    """The cached FE summary in ``folder`` if it was made for ``scene`` with this settle (SETTLE_STEPS,
+    SETTLE_METHOD), else None."""
     p = folder / "summary.json"
-    if p.is_file() and not rerun:
-        s = json.loads(p.read_text())
-        if (s.get("scene") == json.loads(json.dumps(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS
-                and s.get("settle_method") == SETTLE_METHOD):
-            s["cached"] = True
+    if not p.is_file():
+        return None
+    s = json.loads(p.read_text())
+    if (s.get("scene") == json.loads(json.dumps(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS
+            and s.get("settle_method") == SETTLE_METHOD):
+        s["cached"] = True
+        return s
+    return None
+
+
+def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
+    """FE summary for ``scene``: from the cache folder if valid (:func:`cached_fe`), else run (and cache)."""
+    p = folder / "summary.json"
+    if not rerun:
+        s = cached_fe(scene, folder)
+        if s is not None:
             return s
-        log(f"cache {p}: different scene, rerunning")
+        if p.is_file():
+            log(f"cache {p}: different scene or settle, rerunning")
     folder.mkdir(parents=True, exist_ok=True)
     for f in folder.iterdir():
         if f.is_file() and (f.suffix in (".npz", ".csv", ".json", ".png")):
@@ -467,8 +483,8 @@ def main(argv=None) -> int:
     write_json(out / "cross_models_meta.json", metas)
     plot(all_rows, metas, all_fields, out / "cross_models.png")
     L = ["# Reduced model vs FE on the same scene (issue 6 item 3)", "",
-         "Command: `validation/cross_models.py --out validation/report/cross --mu "
-         f"{a.mu}` (FE results cached in `fe_mu*/`, rerun with `--rerun-fe`). Scene and method: the docstring of "
+         f"Command: `validation/cross_models.py --out {a.out} --mu {a.mu}"
+         + (f" --extra-mu {a.extra_mu}" if a.extra_mu else "") + "` (FE results cached in `fe_mu*/`, rerun with `--rerun-fe`). Scene and method: the docstring of "
          "`validation/cross_models.py`. Same box, depth, loading and noise field for both models; the reduced grid "
          f"is the FE top-node lattice. Reduced imperfection: **{IMPERFECTION_KIND}**, {IMPERFECTION_SCALE:g} x the FE's "
          "top-surface noise dz, node by node, as the reduced film's stress-free shape: the FE noise moves the top "

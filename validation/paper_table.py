@@ -73,9 +73,9 @@ ROWS = [
     dict(scene="Fig. 4b", mu=5, size="240 x 240", eps=0.17, paper="segmented labyrinth; localisation starts at "
          "heptagons", run="reduced_paper/fig4", snap=0.17),
     dict(scene="Fig. 5 two-step", mu=None, size="not stated", eps=0.08, paper="sequential: one 5-7 pair",
-         run="reduced_paper_fig5/fig5_sequential", snap=-1),
+         run="reduced_paper/fig5_sequential", snap=-1),
     dict(scene="Fig. 5 one-step", mu=None, size="not stated", eps=0.08, paper="one-step: 42 pentagons + 41 heptagons",
-         run="reduced_paper_fig5/fig5_one_step", snap=-1),
+         run="reduced_paper/fig5_one_step", snap=-1),
 ]
 
 # what we say about each row once the numbers are in (kept next to the data so it is reviewed with it)
@@ -302,11 +302,9 @@ def fe_box(out: Path, name: str, run: bool):
 
     sc = fe_box_scene(name)
     folder = out / name
-    p = folder / "summary.json"
-    if p.is_file():
-        s = json.loads(p.read_text())
-        if s.get("scene") == json.loads(json.dumps(sc.to_dict())):
-            return s
+    s = cm.cached_fe(sc, folder)  # same scene and settle rule as cross_models' caches
+    if s is not None:
+        return s
     if not run:
         return None
     return cm.fe_run(sc, folder, True, lambda m: print(m, file=sys.stderr, flush=True))
