@@ -293,17 +293,20 @@ class DistributedOperator:
 
 # ---------------------------------------------------------------------------- memory
 REPLICATED_VECTOR_BYTES = 20 * 8  # per DOF: ~20 Newton / load-stepping vectors of n_dof doubles on every rank
-# PETSc part, measured by validation/fe_scaling.py (validation/report-full/fe/scaling.md, Hex8, 177 k DOF,
-# 1 rank, RSS increments): AIJ matrix 915 B/DOF (MatGetInfo; 9 values + 9 column indices per 3x3 block),
-# GAMG hierarchy (coarse operators at operator complexity 2.6, prolongators, smoother data) 2540 B/DOF
-# = 2.8 x the matrix, KSP vectors 40 B/DOF
+# PETSc part, measured by validation/fe_scaling.py (validation/report-full/fe/scaling.md, Hex8, 1 rank,
+# RSS increments): AIJ matrix 915 B/DOF (MatGetInfo; 9 values + 9 column indices per 3x3 block), GAMG
+# hierarchy (coarse operators, prolongators, smoother data) 2540 B/DOF = 2.8 x the matrix at 177 k DOF
+# (operator complexity 2.6) and 2925 B/DOF = 3.17 x at 499 k DOF (operator complexity 2.86: it grows
+# with the mesh), KSP vectors 40 B/DOF
 PETSC_BYTES_PER_BLOCK = 9 * (8 + 4)
-GAMG_HIERARCHY_FACTOR = 2.8
+GAMG_HIERARCHY_FACTOR = 3.2
 PETSC_VECTOR_BYTES_PER_DOF = 64
-# with 2 ranks the RSS increment of fill + GAMG set-up is 10.7 kB/DOF in all instead of 3.45 (same
-# matrix, 177 k DOF; cause not identified: communication buffers / shared-memory segments / parallel
-# set-up data): counted, divided over the ranks, whenever ranks > 1 so that the pre-run check errs safe
-PETSC_MPI_EXTRA_BYTES_PER_DOF = 7200
+# with 2 ranks the RSS increment of fill + GAMG set-up is larger than with 1 (same matrix): 10.7 vs 3.45
+# kB/DOF at 177 k DOF while the parallel PtAP kept its intermediate data; with mat_product_clear (the
+# default since 2026-12-16, petsc_solver.GLOBAL_DEFAULTS; validation/report-full/fe/scaling_mpi_memory.md)
+# 6.15 vs 3.16 kB/DOF at 46 k DOF and 6.05 vs 3.85 at 499 k DOF (scaling.md): the larger excess, 3.0
+# kB/DOF, is counted, divided over the ranks, whenever ranks > 1, so that the pre-run check errs safe
+PETSC_MPI_EXTRA_BYTES_PER_DOF = 3000
 
 
 def petsc_solver_bytes(nodes: int, npe: int) -> int:
