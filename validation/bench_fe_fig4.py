@@ -140,6 +140,7 @@ def main(argv=None) -> int:
                     help="print every linear solve (method, iterations, sigma, time) and every settle "
                          "(Psi-tc) step (shift, residual, forcing term, rho) to stderr")
     ap.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.npz (same scene)")
+    ap.add_argument("--overwrite", action="store_true", help="delete a non-empty --out first (else refused)")
     ap.add_argument("--modified-newton", action="store_true",
                     help="on an indefinite tangent the modified-Newton direction (A + sigma M*)^-1 (-R) "
                          "(linsolve._IterativeSolver.solve_descent) instead of the exact step by shifted MINRES")
@@ -170,9 +171,13 @@ def main(argv=None) -> int:
         summary, peak, cpu, partial = summary_from_checkpoint(out), float("nan"), float("nan"), True
     else:
         if not a.resume:
-            if out.exists():
+            if out.exists() and any(out.iterdir()):
+                if not a.overwrite:  # an earlier (possibly hours-long) run is never deleted silently
+                    print(f"bench_fe_fig4: --out = '{out}' exists and is not empty: give --resume to continue "
+                          "its checkpoint, another --out, or --overwrite to delete it", file=sys.stderr)
+                    return 2
                 shutil.rmtree(out)
-            out.mkdir(parents=True)
+            out.mkdir(parents=True, exist_ok=True)
         summary = model.run(out, resume=a.resume)
         ru = resource.getrusage(resource.RUSAGE_SELF)
         peak, cpu = ru.ru_maxrss * 1024, ru.ru_utime + ru.ru_stime  # CPU: all threads, this process only
