@@ -96,3 +96,25 @@ def test_profile_error_ignores_the_wrinkle_phase():
     f = lambda t: np.cos(2 * np.pi * t / L) + 0.3 * np.cos(4 * np.pi * t / L)  # noqa: E731
     assert pareto.profile_error(x, f(x + 3.1), xr, f(xr)) < 2e-3  # shifted copy: only interpolation error
     assert pareto.profile_error(x, 1.1 * f(x), xr, f(xr)) == pytest.approx(0.1, abs=2e-3)
+
+
+def test_fe_cache_is_reused_only_for_the_same_scene_and_settle_rule(box, tmp_path):
+    """cross_models.cached_fe: a summary made with another settle rule (or scene) is not reused."""
+    import json
+    import shutil
+
+    sc = cm.box_scene(10.0)[0]
+    committed = Path(__file__).resolve().parents[1] / "validation" / "report" / "cross" / "fe_mu10" / "summary.json"
+    folder = tmp_path / "fe_mu10"
+    folder.mkdir()
+    shutil.copy(committed, folder / "summary.json")
+    s = cm.cached_fe(sc, folder)
+    assert s is not None and s["cached"] and s["settle_method"] == cm.SETTLE_METHOD
+    for key, value in (("settle_method", "psi-tc"), ("settle_steps", cm.SETTLE_STEPS + 1)):
+        d = json.loads(committed.read_text())
+        d[key] = value
+        (folder / "summary.json").write_text(json.dumps(d))
+        assert cm.cached_fe(sc, folder) is None
+    shutil.copy(committed, folder / "summary.json")
+    assert cm.cached_fe(cm.box_scene(5.0)[0], folder) is None  # another scene
+    assert cm.cached_fe(sc, tmp_path / "missing") is None
