@@ -118,3 +118,19 @@ def test_fe_cache_is_reused_only_for_the_same_scene_and_settle_rule(box, tmp_pat
     shutil.copy(committed, folder / "summary.json")
     assert cm.cached_fe(cm.box_scene(5.0)[0], folder) is None  # another scene
     assert cm.cached_fe(sc, tmp_path / "missing") is None
+
+
+def test_stress_wavelength_criterion_is_the_unstable_band():
+    """validation/stress.py: a reduced run's wavelength passes iff the flat state is unstable to it at
+    the applied eps_p (the measured full-mode cases at 2 eps_c pass; near onset the band is narrow)."""
+    import stress
+
+    from wrinkletk.reduced import onset as onset_link
+
+    ec, kc, _ = onset_link.onset(5.0, 20.0, math.inf, "expanded")
+    lam = 2 * math.pi / kc
+    assert stress.neutral_eps(lam, 5.0, 20.0, "expanded") == pytest.approx(ec, rel=1e-6)
+    assert stress.neutral_eps(1.17 * lam, 5.0, 20.0, "expanded") < 2.0 * ec  # the measured 2 eps_c case
+    assert not stress.neutral_eps(1.17 * lam, 5.0, 20.0, "expanded") < 1.005 * ec  # outside the band near onset
+    assert not stress.neutral_eps(0.2 * lam, 5.0, 20.0, "expanded") < 2.0 * ec  # a grid-scale wavelength fails
+    assert math.isnan(stress.neutral_eps(None, 5.0, 20.0, "expanded"))

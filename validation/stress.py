@@ -151,6 +151,15 @@ def reduced_cases(full: bool):
     return C
 
 
+def neutral_eps(wavelength, mu, K, energy_per) -> float:
+    """eps_p at which the flat half-space bilayer becomes unstable to wrinkles of this wavelength (the
+    exact neutral curve); a wavelength is one the flat state is unstable to at eps_p iff this < eps_p.
+    NaN without a finite positive wavelength."""
+    if not (isinstance(wavelength, (int, float)) and math.isfinite(wavelength) and wavelength > 0):
+        return math.nan
+    return theory.neutral_curve(2 * math.pi / wavelength, mu, K, math.inf, energy_per)
+
+
 def run_reduced(c, tmp: Path):
     t0, c0 = time.perf_counter(), time.process_time()
     eps_c, k_c, _ = onset_link.onset(c["mu"], c["K"], math.inf, c["ep"])
@@ -220,8 +229,7 @@ def run_reduced(c, tmp: Path):
             ok = False
             notes.append(f"expected wrinkles, rms {rms:.3g}")
         elif c["factor"] <= 2.0:
-            e_n = theory.neutral_curve(2 * math.pi / wl, c["mu"], c["K"], math.inf, c["ep"]) \
-                if isinstance(wl, float) and math.isfinite(wl) and wl > 0 else math.nan
+            e_n = neutral_eps(wl, c["mu"], c["K"], c["ep"])
             if not e_n < eps:  # NaN (no wavelength) fails too
                 ok = False
                 notes.append(f"wavelength {wl} ({wl / lam:.3g} x theory) is not in the unstable band at "
