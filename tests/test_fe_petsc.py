@@ -333,6 +333,62 @@ def test_two_ranks_assemble_and_solve_as_serial(tmp_path, boundary):
         assert x["x"] < 1e-8
 
 
+DESCENT = textwrap.dedent('''
+    import json
+    import numpy as np
+    import scipy.linalg as sl
+    from mpi4py import MPI
+    from wrinkletk.fe import assembly as fa, bcs, elements as el, mesh as fm
+    from wrinkletk.fe.distributed import DistributedAssembler
+    from wrinkletk.fe.petsc_solver import PETScSolver
+    rule = el.element_rule("hex20")
+    m = fm.box_mesh(6.0, 4.0, 4.0, 6, 4, element="hex20", film_layers=2, grading=1.3, max_aspect=1.0)
+    fixed = bcs.roller_dofs(m)
+    mask = bcs.fixed_mask(3 * m.n_nodes, fixed)
+    asm = fa.Assembler(m, rule)
+    dist = DistributedAssembler(m, rule, None, fixed)
+    for a in (asm, dist):
+        a.set_layers(mu_f=20.0, eps_p=0.0)
+        a.assemble(np.zeros((m.n_nodes, 3)))
+    free = ~mask
+    K = asm.matrix().toarray()[np.ix_(free, free)]
+    M = asm.bsr(asm.mass_data()).toarray()[np.ix_(free, free)]
+    c = 1.5 * sl.eigh(K, M, eigvals_only=True)[2]  # K - c M: two negative eigenvalues of the pencil
+    for a in (asm, dist):
+        a.data -= c * a.mass_data()
+        bcs.apply_dirichlet(a.indptr, a.indices, a.data, mask)
+    b = np.random.default_rng(6).standard_normal(asm.n_dof); b[fixed] = 0.0
+    s = PETScSolver(rtol=1e-10, descent_rtol=1e-8)
+    s.shift_metric = dist.bsr(dist.mass_data())
+    s.setup(dist.matrix())
+    x = s.solve_descent(b)
+    sigma = s.info["sigma"]
+    B = K - c * M + sigma * M
+    out = {"ranks": MPI.COMM_WORLD.Get_size(), "negative": s.info["negative_curvature"], "sigma": sigma,
+           "lam_min_B": float(sl.eigh(B, M, eigvals_only=True)[0]),
+           "res": float(np.linalg.norm(B @ x[free] - b[free]) / np.linalg.norm(b)), "bx": float(b @ x)}
+    allout = MPI.COMM_WORLD.gather(out, root=0)
+    if MPI.COMM_WORLD.Get_rank() == 0:
+        print(json.dumps(allout))
+''')
+
+
+@needs_mpirun
+def test_two_ranks_solve_descent_is_a_shifted_spd_solve(tmp_path):
+    """mpirun -n 2: PETScSolver.solve_descent on the distributed K - c M (indefinite): CG proves it
+    indefinite on both ranks, the direction solves (K - c M + sigma M_f) x = b with that operator SPD
+    (checked on the serial matrices) and is a descent direction."""
+    script = tmp_path / "descent.py"
+    script.write_text(DESCENT)
+    r = mpirun(2, [str(script)])
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    assert [x["ranks"] for x in res] == [2, 2]
+    assert res[0]["sigma"] == res[1]["sigma"] > 0  # the same decisions on every rank
+    for x in res:
+        assert x["negative"] and x["lam_min_B"] > 0 and x["res"] <= 1.01e-8 and x["bx"] > 0
+
+
 def test_distributed_memory_estimate_splits_the_matrix_not_the_vectors():
     from wrinkletk.fe import distributed as fd
     from wrinkletk.fe.distributed import REPLICATED_VECTOR_BYTES, distributed_memory_estimate
