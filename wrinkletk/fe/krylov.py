@@ -491,6 +491,23 @@ def dirichlet_mask(A: BSROperator, tol: float = 0.0) -> np.ndarray:
     return (diag == 1.0) & (np.abs(absrow - 1.0) <= tol)
 
 
+def free_metric_blocks(indptr, indices, data, free: np.ndarray) -> np.ndarray:
+    """Block values of M_f, the metric M with the rows and columns of the constrained DOFs zeroed
+    (``free``: mask of the DOFs), on the block pattern (indptr, indices): ``data`` (nnzb, 3, 3) is
+    multiplied in place and returned; ``data`` None: M = the identity (on the block diagonal).  The
+    metric of the shifted operators A + sigma M_f (:mod:`.linsolve`, :mod:`.petsc_solver`)."""
+    nb = len(indptr) - 1
+    rows = np.repeat(np.arange(nb), np.diff(indptr))
+    if data is None:
+        data = np.zeros((len(indices), 3, 3))
+        data[np.flatnonzero(indices == rows)] = np.eye(3)
+    fr = np.asarray(free).reshape(-1, 3).astype(np.float64)
+    data *= fr[rows][:, :, None]  # in place: no (nnzb, 3, 3) temporaries
+    del rows
+    data *= fr[indices][:, None, :]
+    return data
+
+
 def dof_prolongation(P_s: sp.csr_matrix, fine_fixed: np.ndarray, coarse_corner_fine_node: np.ndarray) -> sp.csr_matrix:
     """DOF-level prolongation kron(P_s, I_3) with the entries (free fine DOF, constrained
     coarse DOF) removed; a coarse DOF is constrained iff its corner's fine DOF is."""

@@ -223,19 +223,15 @@ class _IterativeSolver:
     # ------------------------------------------------------------ shifted operator
     def _metric_data(self) -> np.ndarray:
         """BSR values of M_f (M with the constrained rows/columns zeroed) on the pattern of A."""
-        from .krylov import dirichlet_mask
+        from .krylov import dirichlet_mask, free_metric_blocks
 
         key = id(self.shift_metric)
         if self._metric_free is not None and self._metric_free[0] == key:
             return self._metric_free[1]
         A = self.A
         free = ~dirichlet_mask(A)
-        fr = free.reshape(-1, 3).astype(np.float64)
-        rows = np.repeat(np.arange(A.shape[0] // 3), np.diff(A.indptr))
         if self.shift_metric is None:
-            data = np.zeros_like(A.data)
-            diag = np.flatnonzero(A.indices == rows)
-            data[diag] = np.eye(3)
+            data = None
         else:
             Mb = self.shift_metric
             if not (sp.issparse(Mb) and Mb.format == "bsr" and Mb.blocksize == (3, 3)):
@@ -245,6 +241,8 @@ class _IterativeSolver:
                     and np.array_equal(Mb.indices, A.indices):
                 data = np.array(Mb.data, dtype=np.float64)
             else:  # gather M on the pattern of A (M's pattern must be contained in it)
+                fr = free.reshape(-1, 3).astype(np.float64)
+                rows = np.repeat(np.arange(A.shape[0] // 3), np.diff(A.indptr))
                 Mc = sp.csr_matrix(Mb)
                 cols = A.indices.astype(np.int64)
                 data = np.zeros_like(A.data)
@@ -255,9 +253,7 @@ class _IterativeSolver:
                 if not np.isclose((data * fr[rows][:, :, None] * fr[cols][:, None, :]).sum(),
                                   (Df @ Mc @ Df).sum(), rtol=1e-12, atol=1e-300):
                     raise ValueError("shift_metric: its free-free pattern is not contained in that of the matrix")
-        data *= fr[rows][:, :, None]  # in place: no (nnzb, 3, 3) temporaries
-        del rows
-        data *= fr[A.indices][:, None, :]
+        data = free_metric_blocks(A.indptr, A.indices, data, free)
         self._metric_free = (key, data, free)
         return data
 

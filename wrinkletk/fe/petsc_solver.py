@@ -399,7 +399,7 @@ class PETScSolver:
 
         Constrained DOFs: identity rows of this rank's blocks (:func:`.krylov.dirichlet_mask`;
         distributed: a DOF is constrained if it is on any rank).  ``shift_metric`` None: identity."""
-        from .krylov import dirichlet_mask
+        from .krylov import dirichlet_mask, free_metric_blocks
 
         A = self._A
         dist = hasattr(A, "layout")
@@ -408,11 +408,8 @@ class PETScSolver:
         if c is not None and c[0] is self.shift_metric and c[1] is self.layout:
             return c[2], c[3]
         M = self.shift_metric
-        nb = local.shape[0] // 3
-        rows = np.repeat(np.arange(nb), np.diff(local.indptr))
         if M is None:
-            data = np.zeros_like(local.data)
-            data[np.flatnonzero(local.indices == rows)] = np.eye(3)
+            data = None
         elif dist:
             data = np.array(M.data, dtype=np.float64)
         else:
@@ -420,14 +417,12 @@ class PETScSolver:
             if not (np.array_equal(Mb.indptr, local.indptr) and np.array_equal(Mb.indices, local.indices)):
                 raise ValueError("shift_metric: its block pattern differs from that of the matrix")
             data = np.array(Mb.data, dtype=np.float64)
-        if data.shape != local.data.shape:
+        if data is not None and data.shape != local.data.shape:
             raise ValueError(f"shift_metric: {data.shape[0]} blocks, the matrix has {local.data.shape[0]}")
         fixed = dirichlet_mask(local)
         if dist:
             fixed = A.asm.allreduce(fixed.astype(np.float64)) > 0.0
-        fr = (~fixed).reshape(-1, 3).astype(np.float64)
-        data *= fr[rows][:, :, None]
-        data *= fr[local.indices][:, None, :]
+        data = free_metric_blocks(local.indptr, local.indices, data, ~fixed)
         Mop = A.asm.bsr(data) if dist else sp.bsr_matrix((data, local.indices, local.indptr), shape=local.shape)
         dA, dM = A.diagonal(), Mop.diagonal()
         ok = ~fixed & (dM > 0)
