@@ -241,7 +241,8 @@ def test_a_resumed_settle_counts_the_work_done_before_the_kill(tmp_path):
 def res_hist(out):
     import csv
 
-    rows = list(csv.DictReader(open(out / "history.csv")))
+    with open(out / "history.csv") as f:
+        rows = list(csv.DictReader(f))
     for h in rows:
         h["iterations"] = int(float(h["iterations"])) if h.get("iterations") not in (None, "") else 0
         h["partial"] = h.get("partial") == "True"

@@ -327,10 +327,12 @@ class PETScSolver:
         x[lay.p2s] = xp
         return x.ravel()
 
-    def _ksp_run(self, bnorm: float, left: int, x0: bool) -> tuple[int, int]:
+    def _ksp_run(self, bnorm: float, left: int, x0: bool, rtol: float | None = None) -> tuple[int, int]:
+        """KSP solve of self._b into self._x to ||r|| <= rtol ||b|| (default self.rtol) in at most ``left``
+        iterations; returns (iterations, converged reason)."""
         ksp = self.ksp
         ksp.setInitialGuessNonzero(x0)
-        ksp.setTolerances(rtol=0.0, atol=self.rtol * bnorm, max_it=max(1, left))
+        ksp.setTolerances(rtol=0.0, atol=(self.rtol if rtol is None else rtol) * bnorm, max_it=max(1, left))
         ksp.solve(self._b, self._x)
         return int(ksp.getIterationNumber()), int(ksp.getConvergedReason())
 
@@ -484,15 +486,13 @@ class PETScSolver:
                 method = "cg+cg-shifted"
                 Mf, scale = self._metric_free()
                 sigma = max(0.5 * self.sigma, self.shift_floor * scale)
-                atol = max(self.rtol, self.descent_rtol) * bnorm
+                rtol = max(self.rtol, self.descent_rtol)
                 for attempt in range(self.shift_attempts + 1):
                     self._shifted(sigma, Mf)
                     rebuilt = True
                     self._x.set(0.0)
-                    self.ksp.setTolerances(rtol=0.0, atol=atol, max_it=max(1, self.maxiter - its))
-                    self.ksp.solve(self._b, self._x)
-                    its += int(self.ksp.getIterationNumber())
-                    reason = int(self.ksp.getConvergedReason())
+                    k, reason = self._ksp_run(bnorm, self.maxiter - its, False, rtol)
+                    its += k
                     if reason > 0 or reason not in indefinite or attempt == self.shift_attempts \
                             or its >= self.maxiter:
                         break

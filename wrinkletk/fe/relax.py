@@ -70,8 +70,9 @@ components dominate that norm), the next, tight solve (333 iterations) then bare
 Walker, which measures how well the linear model predicted the new residual, is the next thing
 to try; ``forcing="choice1"`` is that experiment: eta_{k+1} = | ||R_{k+1}|| - ||R_k + alpha_k K_k
 delta_k|| | / ||R_k|| (2-norms, safeguard eta_k^((1+sqrt 5)/2) when above 0.1; Eisenstat & Walker
-1996, choice 1), measured with validation/fe_settle_rules.py; the default stays (3).)  A truncated CG iterate of an SPD system is a descent direction, so loose
-solves are safe while s is large.
+1996, choice 1), measured with validation/fe_settle_rules.py; the default stays (3).)
+A truncated CG iterate of an SPD system is a descent direction, so loose solves are safe while s
+is large.
 
 Stop: ||R_f||_inf <= max(atol, rtol ||R_f(u_0)||_inf), R_f the STATIC residual on the free
 DOFs (whatever s is: the state is then an equilibrium; whether it is stable is what the
