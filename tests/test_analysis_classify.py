@@ -127,3 +127,29 @@ def test_polarity_override_picks_the_other_extrema():
     assert analyze(w, x, y).polarity == "dimples"
     b = analyze(w, x, y, polarity="bumps")
     assert b.polarity == "bumps" and b.n_sites == 2 * (2 * 12 * 7)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_one_triad_periodic_box_is_tessellated_through_its_images(sign):
+    """The hexagon-commensurate 2-site box (Lx = 2 lambda / sqrt 3, Ly = 2 lambda: the FE/reduced
+    cross-model cell) is counted through the periodic images: 2 six-sided cells, no defect.  (Before
+    18 Dec 2026 fewer than 3 sites gave no tessellation and the label 'mixed' with nan order.)"""
+    w, x, y = S.hexagons(1, 1, LAM, sign=sign)
+    a = analyze(w, x, y, periodic=True)
+    assert a.n_sites == 2 and a.n_cells == 2
+    assert a.counts["6"] == 2 and a.defects == 0 and a.euler_sum == 0
+    assert a.pattern == "hexagons" and a.psi6 == pytest.approx(1.0, abs=1e-6)
+    # one period of stripes in the same box stays stripes
+    ws, xs, ys = S.stripes(2 * LAM, LAM, angle_deg=0.0)
+    assert analyze(ws, xs, ys, periodic=True).pattern == "stripes"
+
+
+def test_one_site_periodic_rectangle_gives_no_cells_not_an_error():
+    """1 site in a periodic rectangle: its Voronoi cell is a rectangle (cocircular images), the
+    Euler check sum(6 - n) = 0 cannot hold; the analysis reports no cells instead of failing."""
+    x = np.arange(48) * (LAM / 12)
+    X, Y = np.meshgrid(x, x)
+    c = 0.5 * x[-1]
+    w = -np.exp(-((X - c) ** 2 + (Y - c) ** 2) / (0.2 * LAM) ** 2)
+    a = analyze(w, x, x, periodic=True, polarity="dimples")
+    assert a.n_sites == 1 and a.n_cells == 0

@@ -125,3 +125,18 @@ def test_check_key():
     assert check_key("geometry.depth", math.inf) == math.inf
     with pytest.raises(SceneError, match="did you mean"):
         check_key("geometry.dept", 1.0)
+
+
+def test_example_scene_is_the_hexagon_cell_pair_it_says():
+    """examples/scene_small.toml (README 'A typical session'): valid, Lx = 2 lambda_c / sqrt 3,
+    Ly = 2 lambda_c at its depth, eps_p = 1.1 eps_c (to the 4 digits written in the file)."""
+    from pathlib import Path
+
+    from wrinkletk import theory
+
+    sc = Scene.load(Path(__file__).resolve().parents[1] / "examples" / "scene_small.toml")
+    on = theory.onset_for_scene(sc)
+    assert sc.fe.boundary == "periodic"
+    assert sc.geometry.Lx == pytest.approx(2 * on.wavelength / math.sqrt(3), rel=1e-3)
+    assert sc.geometry.Ly == pytest.approx(2 * on.wavelength, rel=1e-3)
+    assert sc.loading.eps_p[-1] / on.eps_c == pytest.approx(1.1, rel=1e-3)

@@ -37,6 +37,7 @@ import sys
 import time
 from pathlib import Path
 
+from wrinkletk.errors import InputError
 from wrinkletk import theory
 from wrinkletk.fe.loading import work_totals
 from wrinkletk.fe.model import FEModel
@@ -154,6 +155,7 @@ def main(argv=None) -> int:
           flush=True)
     if a.dry_run:
         return 0
+    model.check_memory()  # refuse a scene that does not fit before --out is touched
     build = model.build  # the solver is made in model.build() (called by run())
 
     def build_and_configure():
@@ -213,7 +215,7 @@ def main(argv=None) -> int:
         shutil.copy(pngs[-1], rep / f"bench_fe_fig4_{tag}.png")
     md = [f"# Fig. 4-like FE benchmark ({tag}{', PARTIAL: from the checkpoint' if partial else ''})", "",
           f"Command: `.venv/bin/python validation/bench_fe_fig4.py {' '.join(argv if argv is not None else sys.argv[1:])}`",
-          "2 shared cores: times are upper bounds; load averages at start/end given.", "",
+          "2 cores; the load averages at start/end say whether they were shared (times then upper bounds).", "",
           "| " + " | ".join(row) + " |", "|" + "---|" * len(row), "| " + " | ".join(str(v) for v in row.values()) + " |",
           "", "| " + " | ".join(snaps[0]) + " |" if snaps else "", "|" + "---|" * (len(snaps[0]) if snaps else 0)]
     md += ["| " + " | ".join(str(v) for v in s.values()) + " |" for s in snaps]
@@ -221,5 +223,14 @@ def main(argv=None) -> int:
     return 0
 
 
+def cli(argv=None) -> int:
+    """main() with bad input (a scene that does not fit the machine, a bad key) as one line and exit 2."""
+    try:
+        return main(argv)
+    except InputError as exc:
+        print(f"bench_fe_fig4: {exc}", file=sys.stderr)
+        return 2
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(cli())

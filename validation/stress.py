@@ -501,7 +501,8 @@ def main(argv=None) -> int:
     L += ["", "(cells: eps_c / wavelength in h)", "", "## Reduced model", "",
           f"**{n_ok}/{len(rrows)} cases pass.** Each: box of a few theory wavelengths, eps_p = factor x eps_c; "
           "pass = every field file finite, energies finite and non-increasing within every stage, and the expected "
-          "outcome (wrinkled above onset, at the theory wavelength within 10 % up to 2 eps_c; deeper the wavelength "
+          "outcome (wrinkled above onset, at a wavelength inside the exact neutral curve's unstable band up to 2 eps_c; "
+          "deeper the wavelength "
           "is reported, not asserted, as period doubling / localisation is expected there; flat below; converged "
           "unless capped; or a clean error). Pattern labels are not asserted: a 4 x 4 wavelength box is too small "
           "to classify (mostly 'mixed').", "",

@@ -209,11 +209,13 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
     clock("peaks")
     n = len(pts)
     tess = None
-    if n >= 3:
+    if n >= (1 if grid.periodic else 3):  # periodic: the images give every site its neighbours
         try:
             tess = tessellate(pts, box, grid.periodic)
         except QhullError:  # all sites on a line (bounded domain)
             tess = None
+    if tess is not None and grid.periodic and n < 3 and dfx.euler_sum(tess.coordination(0.0), tess.counted):
+        tess = None  # 1-2 sites on a degenerate lattice (e.g. 1 site in a rectangle: 4-sided cell): no cells
     if tess is not None:
         raw = tess.coordination(0.0)
         flt = tess.coordination(RIDGE_TOL)
