@@ -37,8 +37,8 @@ import sys
 import time
 from pathlib import Path
 
-from wrinkletk.errors import InputError
 from wrinkletk import theory
+from wrinkletk.errors import InputError
 from wrinkletk.fe.loading import work_totals
 from wrinkletk.fe.model import FEModel
 from wrinkletk.fe.output import atomic_write_text, write_csv
