@@ -1,6 +1,7 @@
 """Compressible neo-Hookean material with isotropic expansion (paper Eq. 1-2).
 
-Strain energy per unit reference volume (Zhang 2021, Eq. 1-2; PHYSICS.md Sec. 1)::
+Strain energy per unit reference volume (Zhang 2021, Eq. 1-2; docs/physics.md,
+"Material and film constants")::
 
     W(F) = c [ mu/2 (J^(-2/3) tr(F^T F) - 3) + K/2 (J_el - 1)^2 ],
     J = det F,   J_el = J / g,   g = (1 + eps_p)^3  (film),  g = 1 (substrate),
@@ -44,7 +45,7 @@ def layer_constants(mu: float, K: float, eps_p: float = 0.0, energy_per: str = "
 
     ``eps_p`` is the isotropic expansion of the layer (0 for the substrate).
     ``energy_per="expanded"`` multiplies the moduli by g = (1 + eps_p)^3
-    (PHYSICS.md Sec. 1); ``"reference"`` leaves them as given.
+    (docs/physics.md, "Material and film constants"); ``"reference"`` leaves them as given.
     """
     if energy_per not in ENERGY_CONVENTIONS:
         raise InputError(f"material.energy_per = {energy_per!r}: must be one of 'reference', 'expanded'")

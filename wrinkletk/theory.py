@@ -1,11 +1,11 @@
-"""Homogeneous confined state and the exact onset of wrinkling (PHYSICS.md Sec. 3-4).
+"""Homogeneous confined state and the exact onset of wrinkling (docs/physics.md, "Exact onset theory").
 
 Bilayer: film 0 < Z < h (h = 1) on a substrate -H < Z < 0 (H may be inf), both
 compressible neo-Hookean (paper Eq. 1-2, :mod:`wrinkletk.material`), lengths in
 units of h and stresses in units of the substrate shear modulus mu_s.
 
 **Homogeneous confined state.**  Substrate F = I; film F = diag(1, 1, l) with l
-from zero vertical nominal stress (PHYSICS.md Sec. 3)::
+from zero vertical nominal stress (docs/physics.md, "Material and film constants")::
 
     (2/3) mu_f l^(-5/3) (l^2 - 1) + (K_f/g) (l/g - 1) = 0,          g = (1+eps_p)^3
     P11 = mu_f l^(-2/3) (1 - (2 + l^2)/3) + K_f (l/g - 1)(l/g)       (compressive)
@@ -114,7 +114,8 @@ def _check_inputs(mu_ratio: float, K_over_mu: float, depth: float, energy_per: s
 
 def homogeneous_state(eps_p: float, mu_ratio: float, K_over_mu: float = 20.0,
                       energy_per: str = "expanded") -> HomogeneousState:
-    """The homogeneous confined state (PHYSICS.md Sec. 3), l by Brent's method on [1, g]."""
+    """The homogeneous confined state (docs/physics.md, "Material and film constants"), l by Brent's
+    method on [1, g]."""
     if not (eps_p >= 0.0 and math.isfinite(eps_p)):
         raise InputError(f"eps_p = {eps_p!r}: must be a finite number >= 0")
     mu, K, g = material.layer_constants(mu_ratio, K_over_mu * mu_ratio, eps_p, energy_per)
@@ -277,7 +278,7 @@ def neutral_curve(k: float, mu_ratio: float, K_over_mu: float = 20.0, depth: flo
 
 
 def classical_onset(mu_ratio: float, K_over_mu: float = 20.0, energy_per: str = "expanded") -> tuple[float, float]:
-    """(eps_c_fvk, wavelength_fvk): thin-film FvK estimates (PHYSICS.md Sec. 4).
+    """(eps_c_fvk, wavelength_fvk): thin-film FvK estimates (docs/physics.md, "Material and film constants").
 
     Equal Poisson ratios in both layers, so Ebar_f/Ebar_s = mu_f/mu_s (times
     (1+eps)^3 in the expanded convention, which makes eps_c a fixed point).

@@ -15,7 +15,7 @@ third variation of the total strain energy along the critical triad: this is the
 standard weakly nonlinear (Landau) coefficient, here computed for the compressible
 neo-Hookean bilayer of paper Eq. 1-2 at any modulus ratio, film thickness and energy
 convention (cf. Cheewaruangroj & Biggins, Soft Matter 15 (2019) 3751, for the
-incompressible bilayer; shared/notes/reduced_model.md Sec. 4.2 for incompressible values).
+incompressible bilayer; docs/physics.md, "Weakly nonlinear (cubic) theory", for values).
 
 C3 > 0 lowers the energy of A < 0 triads: hexagonal dents (dimples) are favoured.
 

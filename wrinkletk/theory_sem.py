@@ -1,4 +1,4 @@
-"""Independent check of the exact onset: spectral elements in Z (PHYSICS.md Sec. 4).
+"""Independent check of the exact onset: spectral elements in Z (docs/physics.md, "Exact onset theory").
 
 Second method for :mod:`wrinkletk.theory`.  Instead of transfer matrices it
 discretises the second variation of the total energy about the homogeneous

@@ -4,7 +4,7 @@ The decision is a short tree on numbers computed elsewhere (every number is retu
 the label, so a surprising label can be traced):
 
 1. ``flat``: no pattern, i.e. the RMS height is at most ``flat_rms`` (default 0.02 h,
-   twice the default imperfection of DESIGN.md; checked for height fields only) or the
+   twice the default imperfection amplitude of a scene; checked for height fields only) or the
    radially averaged spectrum has no peak (``contrast`` < 10; white noise gives ~1-3).
 2. Striped or spotty, from the local stripe order (structure tensor, order.py):
    ``stripe_fraction`` >= 0.7 -> striped, <= 0.3 -> spots, in between -> ``mixed``.
@@ -23,9 +23,9 @@ the label, so a surprising label can be traced):
    The Euler characteristic of the caps (``chi(+1)``, about one per site) must also show
    isolated spots (chi(+1) lambda^2 >= 0.3); otherwise ``mixed``.
 
-The cut values are ours (no published wrinkling criteria were found,
-pattern_analysis.md Sec. 3); the synthetic cases of tests/test_analysis_classify.py sit far
-from them (see docs/analysis.md for the measured numbers).
+The cut values are ours (no published wrinkling criteria were found; docs/physics.md,
+"Pattern analysis"); the synthetic cases of tests/test_analysis_classify.py sit far from them
+(see docs/analysis.md for the measured numbers).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """analyze(): one call from a scalar field to wavelength, lattice, defects, order and pattern.
 
-Pipeline (PHYSICS.md Sec. 6; pattern_analysis.md Sec. 0):
+Pipeline (docs/physics.md, "Pattern analysis"; docs/analysis.md):
 
 1. validate the grid; RMS and peak-to-peak amplitude of ``w - <w>``;
 2. spectrum -> dominant wavelength lambda (spectrum.py);
@@ -53,7 +53,8 @@ MAX_PX = 8.0  # working resolution (pixels per wavelength) for periodic fields
 
 @dataclass
 class Analysis:
-    """The result of :func:`analyze`; :meth:`to_dict` gives the JSON keys of DESIGN.md."""
+    """The result of :func:`analyze`; :meth:`to_dict` gives the JSON keys of ``wrinkletk analyze --json``
+    (docs/architecture.md, "File contracts")."""
 
     pattern: str
     reason: str
@@ -91,7 +92,8 @@ class Analysis:
         return self.sites[self.counted & (self.sides != 6)]
 
     def to_dict(self, sites: bool = False) -> dict[str, Any]:
-        """JSON-ready dict: the DESIGN.md keys first, then the details (positions if ``sites``)."""
+        """JSON-ready dict: the summary keys first (pattern, wavelength, counts, defects, psi6, n_cells,
+        polarity, spectrum), then the details (positions if ``sites``)."""
 
         def num(v):
             return None if v is None or (isinstance(v, float) and math.isnan(v)) else v

@@ -1,6 +1,6 @@
 """Coordination counts and topological defects of a Voronoi tessellation.
 
-Method (pattern_analysis.md Sec. 1.2, 1.4): the topological charge of a cell with n sides
+Method (docs/physics.md, "Pattern analysis"): the topological charge of a cell with n sides
 is ``q = 6 - n`` (a 5-cell is a +60 deg disclination, a 7-cell a -60 deg one).  Defect
 cells (counted cells with n != 6) joined by a Voronoi neighbour bond form clusters; a
 cluster of size 2 and charge 0 (a bound 5-7 pair) is a dislocation (in a hexagonal wrinkle

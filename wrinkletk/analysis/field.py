@@ -1,6 +1,6 @@
 """Field files (npz) and grid checks: the contract between the models and the analysis.
 
-DESIGN.md, "Field file": ``x`` (nx,), ``y`` (ny,) grid coordinates in units of h;
+docs/architecture.md, "File contracts" (field npz): ``x`` (nx,), ``y`` (ny,) grid coordinates in units of h;
 ``w`` (ny, nx) top-surface height; ``periodic`` (bool); ``eps_p`` (float); optional
 ``von_mises`` (ny, nx); optional ``meta`` (JSON string).
 
@@ -138,7 +138,7 @@ def _scalar(key: str, a: np.ndarray, kind: type) -> Any:
 
 
 def load_field(path: str | Path) -> Field:
-    """Read and validate a field npz (DESIGN.md contract); raise InputError on any violation."""
+    """Read and validate a field npz (the contract above); raise InputError on any violation."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"FIELD.npz: {str(path)!r} does not exist or is not a file")

@@ -2,7 +2,7 @@
 
 - ``psi_k(i) = (1/n_i) sum_j exp(i k phi_ij)`` over the Voronoi neighbours j of site i, with
   phi_ij the angle of the bond to the x axis (Nelson & Halperin 1979; the freud
-  ``order.Hexatic`` definition, pattern_analysis.md Sec. 1.3).  Reported: the local mean
+  ``order.Hexatic`` definition; docs/physics.md, "Pattern analysis").  Reported: the local mean
   ``<|psi_k|>`` and the global ``|<psi_k>|`` (high local, low global = polycrystal).
 - Stripe order from the structure tensor ``J = G_sigma * (grad f grad f^T)`` (Bigun &
   Granlund 1987): ``z = (Jxx - Jyy) + 2 i Jxy`` is ``|grad f|^2 e^{2 i theta}``; the global

@@ -1,6 +1,6 @@
 """Lattice sites: local maxima of a scalar field with periodic wrap, plateaus merged, sub-pixel.
 
-Method (PHYSICS.md Sec. 6; pattern_analysis.md Sec. 1.1), on ``f`` already signed so that
+Method (docs/physics.md, "Pattern analysis"), on ``f`` already signed so that
 the sites are maxima (``-w`` for dimples):
 
 1. A pixel is a candidate if it equals the maximum of ``f`` over a rectangle of half-width

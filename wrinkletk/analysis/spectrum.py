@@ -1,6 +1,6 @@
 """Power spectrum of a field: dominant wavelength, spectral peaks, ring harmonics.
 
-Method (PHYSICS.md Sec. 6; pattern_analysis.md Sec. 1.5):
+Method (docs/physics.md, "Pattern analysis"):
 
 - ``P(k) = |FFT(w - <w>)|^2`` (real FFT; a Hann window first on bounded grids to limit
   leakage from the non-periodic edges).

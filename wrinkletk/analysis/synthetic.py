@@ -1,7 +1,7 @@
 """Synthetic fields with known answers, for tests, benchmarks and validation.
 
 All return ``(w, x, y)`` on a uniform grid (periodic unless said otherwise); lengths are in
-units of h.  Constructions (pattern_analysis.md Sec. 4):
+units of h.  Constructions (known answers in docs/analysis.md):
 
 - :func:`hexagons`: ``w = s sum_j cos(k e_j . r + phi_j)``, ``e_j`` at 90 + 120 j deg,
   ``k = 4 pi / (sqrt(3) a)``, in a box of ``n1 a`` by ``n2 sqrt(3) a``: a triangular lattice

@@ -1,6 +1,6 @@
 """Voronoi neighbours of lattice sites: periodic (torus) or bounded domains.
 
-Method (PHYSICS.md Sec. 6; pattern_analysis.md Sec. 1.2): the Voronoi cells of the sites
+Method (docs/physics.md, "Pattern analysis"): the Voronoi cells of the sites
 are the duals of their Delaunay triangulation (``scipy.spatial.Delaunay``, Qhull), so the
 number of sides of cell i is the number of Delaunay edges at i, and the Voronoi ridge
 dual to an edge joins the circumcentres of its two triangles.

@@ -3,10 +3,9 @@
 They evaluate exactly the expressions written in numpy in ``ReducedEnergy._energy_gradient_numpy``
 (kept as the readable reference and compared in the tests), without the temporaries.
 
-Serial on purpose: measured on the shared 2-core machine (576^2 Fig. 3c grid, load average 5.5),
-``parallel=True`` with prange over rows made fourier_u 8.1 ms instead of 5.6-6.1 ms and the membrane
-loop 7.7-8.1 ms instead of 1.0-1.1 ms (thread start-up and waiting for a busy core).  On an idle
-multi-core machine try it again (and reduced.threads for the FFTs).
+Serial on purpose: each loop is a few milliseconds, so a parallel region's thread start-up and
+the wait for a busy core cost more than they save on a shared machine (docs/architecture.md,
+"Performance habits").
 """
 
 import numpy as np

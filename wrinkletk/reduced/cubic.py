@@ -6,8 +6,9 @@ hexagonal dents.
 
 ``auto_C3`` (the default, ``reduced.cubic = "auto"``) is the EXACT weakly nonlinear triad
 coefficient of the compressible neo-Hookean bilayer at onset,
-``wrinkletk.theory_cubic.cubic_coefficient`` (on main: third variation of the total strain energy
-along the critical triad, exact in k_c h, any ratio, depth and energy convention).  Values
+``wrinkletk.theory_cubic.cubic_coefficient`` (third variation of the total strain energy along the
+critical triad, exact in k_c h, any ratio, depth and energy convention; docs/physics.md, "Weakly
+nonlinear (cubic) theory").  Values
 (K/mu = 20, half-space, expanded): 0.295 (r = 5), 0.264 (10), 0.205 (100), 0.189 (1000); 0.2501 for
 an incompressible pair at r = 1e5 (thin-film limit 1/4).  Using it as the coefficient of the
 Lambda^3 form makes the reduced model's cubic energy of a critical triad exact; off the critical
@@ -22,8 +23,9 @@ where theory_cubic tends to about 0.182 (r = 1e4: 0.1836, 1e5: 0.1819): a 5 % ga
 close as r grows, so the compressible bilayer keeps an O(1) contribution that the substrate-only
 estimate misses (the film's or the interface's; not resolved yet).
 
-Fallback without ``theory_cubic``: thin_film_C3(K/mu) x F(r), F the incompressible finite-r factor
-recorded in notes/reduced_model.md Sec. 4.2 (a lead, not re-derived).
+Fallback without ``theory_cubic``: thin_film_C3(K/mu) x F(r), F(r) = C3_inc(r) / (1/4) the
+finite-r factor of the incompressible neo-Hookean bilayer (top-surface amplitude; a planning
+calculation by the same finite-strain method, not re-derived here).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from functools import lru_cache
 
 import numpy as np
 
-# notes/reduced_model.md Sec. 4.2, incompressible, top-surface amplitude (lead, not re-derived)
+# C3 of the incompressible neo-Hookean bilayer, top-surface amplitude (planning value, not re-derived)
 _R_TABLE = np.array([2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 50.0, 100.0, 300.0, 1000.0])
 _C3_INC = np.array([0.391, 0.371, 0.346, 0.316, 0.293, 0.283, 0.274, 0.265, 0.257, 0.253])
 
