@@ -1,8 +1,9 @@
-"""``wrinkletk bench {reduced,fe,assembly} [--out DIR] [--json]`` (DESIGN.md, "Command line").
+"""``wrinkletk bench {reduced,fe,assembly} [--out DIR] [--json]``.
 
 ``assembly``: FE assembly throughput (energy + residual + tangent in one pass, and
-residual only) per element rule, printed as a table (or one JSON object with --json) and
-written to ``DIR/bench_assembly.csv`` + ``.json`` when --out is given.  ``reduced`` and
+residual only) per element rule (the rules of the element registry, elements with fewer
+nodes first), printed as a table (or one JSON object with --json) and written to
+``DIR/bench_assembly.csv`` + ``.json`` when --out is given.  ``reduced`` and
 ``fe`` are not implemented yet and exit with an input error.
 """
 
@@ -18,7 +19,14 @@ from wrinkletk.errors import InputError
 from .common import print_json
 
 TARGETS = ("reduced", "fe", "assembly")
-RULE_NAMES = ("hex8", "hex8fbar", "hex20", "hex20r")
+
+
+def rule_names() -> tuple[str, ...]:
+    """The registered element rules, elements with fewer nodes first (read when the command runs:
+    importing the element registry at parser set-up would load numpy for every command)."""
+    from wrinkletk.fe import elements
+
+    return tuple(sorted(elements.rule_names(), key=lambda r: elements.rule_element(r).npe))
 
 
 def register(sub) -> None:
@@ -28,9 +36,9 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", help="write bench_<target>.csv and .json here")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--elements", type=int, default=None, metavar="N",
-                   help="assembly: about N elements per mesh (default 20000 hex8, 5000 hex20)")
-    p.add_argument("--rules", default=",".join(RULE_NAMES), metavar="LIST",
-                   help=f"assembly: comma-separated element rules among {', '.join(RULE_NAMES)}")
+                   help="assembly: about N elements per mesh (default: each element's benchmark size)")
+    p.add_argument("--rules", default=None, metavar="LIST",
+                   help="assembly: comma-separated element rules (default: every registered rule)")
     p.add_argument("--repeats", type=int, default=3, help="assembly: timed repetitions (minimum is kept)")
     p.set_defaults(func=run)
 
@@ -40,19 +48,21 @@ def run(args) -> int:
         raise InputError(f"bench target = {args.target!r}: must be one of {', '.join(TARGETS)}")
     if args.target != "assembly":
         raise InputError(f"bench target = {args.target!r}: not implemented yet (available: 'assembly')")
-    rules = [r.strip() for r in args.rules.split(",") if r.strip()]
+    known = rule_names()
+    rules = list(known) if args.rules is None else [r.strip() for r in args.rules.split(",") if r.strip()]
     for r in rules:
-        if r not in RULE_NAMES:
-            raise InputError(f"--rules entry = {r!r}: must be one of {', '.join(RULE_NAMES)}")
+        if r not in known:
+            raise InputError(f"--rules entry = {r!r}: must be one of {', '.join(known)}")
     if args.elements is not None and not 8 <= args.elements <= 5_000_000:
         raise InputError(f"--elements = {args.elements}: must be between 8 and 5000000")
     if args.repeats < 1:
         raise InputError(f"--repeats = {args.repeats}: must be >= 1")
     from wrinkletk.fe.benchmark import assembly_benchmark
+    from wrinkletk.fe.elements import rule_element
 
     rows = []
     for r in rules:
-        n = args.elements or (20000 if r.startswith("hex8") else 5000)
+        n = args.elements or rule_element(r).bench_elements
         print(f"bench assembly: {r} (~{n} elements) ...", file=sys.stderr, flush=True)
         rows.append(assembly_benchmark(r, n, repeats=args.repeats))
     result = {"target": "assembly", "note": "wall-clock minimum; shared cores make these upper bounds",

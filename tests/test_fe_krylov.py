@@ -8,7 +8,8 @@ from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
-from wrinkletk.fe.krylov import BSROperator, corner_prolongation, pcg, smallest_eigenpairs
+from wrinkletk.fe.elements.hex20 import corner_prolongation
+from wrinkletk.fe.krylov import BSROperator, pcg, smallest_eigenpairs
 from wrinkletk.fe.linsolve import AMGSolver, DirectSolver, PMGSolver, make_solver
 from wrinkletk.fe.newton import newton
 from wrinkletk.fe.states import homogeneous_displacement

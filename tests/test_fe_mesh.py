@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from wrinkletk.errors import InputError
+from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
 from wrinkletk.scene import Scene
 
@@ -24,7 +25,7 @@ def test_counts_and_conformity(element):
     assert (nx, ny) == (3, 2)
     assert m.n_elements == nx * ny * nz
     assert m.n_nodes == n_nodes_expected(element, nx, ny, nz)
-    assert m.conn.dtype == np.int32 and m.conn.shape[1] == fm.ELEMENT_NODES[element]
+    assert m.conn.dtype == np.int32 and m.conn.shape[1] == el.get(element).npe
     # every node is used, no element repeats a node
     assert np.unique(m.conn).size == m.n_nodes
     assert all(np.unique(row).size == row.size for row in m.conn)

@@ -158,10 +158,9 @@ def warm_up(element: str) -> None:
     from wrinkletk.fe import assembly as fa
     from wrinkletk.fe import elements as el
     from wrinkletk.fe import mesh as fm
-    from wrinkletk.fe.model import RULE_OF
 
     m0 = fm.box_mesh(2.0, 2.0, 2.0, 1, 1, element=element)  # Numba cache load
-    a0 = fa.Assembler(m0, el.element_rule(RULE_OF[element]))
+    a0 = fa.Assembler(m0, el.scene_rule(element))
     a0.assemble(np.zeros((m0.n_nodes, 3)))
     a0.mass_data()
 

@@ -78,7 +78,6 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
     from wrinkletk.fe import elements as el
     from wrinkletk.fe import mesh as fm
     from wrinkletk.fe.distributed import DistributedAssembler
-    from wrinkletk.fe.model import RULE_OF
     from petsc4py import PETSc
 
     from wrinkletk.fe.petsc_solver import PETScSolver
@@ -100,7 +99,7 @@ def worker(n: int, element: str, mu_ratio: float, rtol: float, eps_fraction: flo
         return time.perf_counter()
 
     t0 = time.perf_counter()
-    rule = el.element_rule(RULE_OF[element])
+    rule = el.scene_rule(element)
     m = fm.box_mesh(2.0 * n, 2.0 * n, 12.0, n, n, element=element, film_layers=3, grading=1.3, max_aspect=1.0,
                     noise=0.01, seed=0)
     fixed = bcs.roller_dofs(m)
@@ -184,10 +183,9 @@ def study_matrix(n: int, element: str, mu_ratio: float, eps_fraction: float):
     from wrinkletk.fe import bcs
     from wrinkletk.fe import elements as el
     from wrinkletk.fe import mesh as fm
-    from wrinkletk.fe.model import RULE_OF
     from wrinkletk.fe.states import homogeneous_displacement
 
-    rule = el.element_rule(RULE_OF[element])
+    rule = el.scene_rule(element)
     m = fm.box_mesh(2.0 * n, 2.0 * n, 12.0, n, n, element=element, film_layers=3, grading=1.3, max_aspect=1.0,
                     noise=0.01, seed=0)
     fixed = bcs.roller_dofs(m)

@@ -416,55 +416,6 @@ class Chebyshev:
 
 
 # ---------------------------------------------------------------------------- p-multigrid
-def corner_prolongation(mesh, node_map=None) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
-    """Scalar Hex20 -> Hex8 prolongation on the unknown nodes.
-
-    Returns (P (n_fine, n_coarse) CSR, corner unknown-node ids per coarse node (n_coarse,),
-    coarse node coordinates (n_coarse, 3)).  Fine unknown nodes: ``node_map`` values (or the
-    mesh nodes); corner = all lattice indices even (on the doubled Hex20 lattice); a
-    mid-edge node (one odd index) takes 1/2 of each end corner of its edge.
-    """
-    if mesh.element != "hex20":
-        from ..errors import InputError
-
-        raise InputError(f"fe.solver = 'pmg' with fe.element = {mesh.element!r}: p-multigrid needs 'hex20' "
-                         "(use 'amg' for hex8)")
-    lat = mesh.lattice.astype(np.int64)
-    nnode = lat.shape[0]
-    nmap = np.arange(nnode) if node_map is None else np.asarray(node_map, dtype=np.int64)
-    n_fine = int(nmap.max()) + 1
-    rep = np.full(n_fine, -1, np.int64)
-    rep[nmap[::-1]] = np.arange(nnode)[::-1]  # first mesh node of every unknown node
-    shape = lat.max(axis=0) + 1
-    lookup = -np.ones(tuple(shape[::-1]), dtype=np.int64)
-    lookup[lat[:, 2], lat[:, 1], lat[:, 0]] = np.arange(nnode)
-    odd = lat % 2
-    is_corner_node = odd.sum(axis=1) == 0
-    corner_unknowns = np.unique(nmap[is_corner_node])
-    coarse_of = -np.ones(n_fine, np.int64)
-    coarse_of[corner_unknowns] = np.arange(corner_unknowns.size)
-    rl = lat[rep]
-    rodd = odd[rep]
-    rows, cols, vals = [], [], []
-    c = rodd.sum(axis=1) == 0
-    f_c = np.flatnonzero(c)
-    rows.append(f_c); cols.append(coarse_of[f_c]); vals.append(np.ones(f_c.size))
-    for ax in range(3):
-        f = np.flatnonzero((rodd[:, ax] == 1) & (rodd.sum(axis=1) == 1))
-        for sgn in (-1, 1):
-            l2 = rl[f].copy()
-            l2[:, ax] += sgn
-            ends = nmap[lookup[l2[:, 2], l2[:, 1], l2[:, 0]]]
-            rows.append(f); cols.append(coarse_of[ends]); vals.append(np.full(f.size, 0.5))
-    rows, cols, vals = map(np.concatenate, (rows, cols, vals))
-    if (cols < 0).any():
-        raise ValueError("p-multigrid: an edge end is not a corner node")
-    P = sp.csr_matrix((vals, (rows, cols)), shape=(n_fine, corner_unknowns.size))
-    P.sum_duplicates()  # periodic images can put both ends of an edge on one unknown
-    Xc = mesh.X[rep[corner_unknowns]]
-    return P, corner_unknowns, Xc
-
-
 @njit(cache=True)
 def _bsr_diag_and_abs_row_sums(indptr, indices, data):
     """Per scalar row of a BSR(3) matrix: the diagonal entry and the sum of |a_ij| (no copy of A)."""
@@ -527,7 +478,7 @@ class PMultigrid:
 
     def __init__(self, mesh, node_map=None, degree: int = 3, theta: float = 0.05, max_coarse: int = 500,
                  coarse_cycle: str = "V", coarse_direct_below: int = 0):
-        self.P_s, self.corner_nodes, self.Xc = corner_prolongation(mesh, node_map)
+        self.P_s, self.corner_nodes, self.Xc = mesh.element_type.coarse_prolongation(mesh, node_map)
         self.coarse_direct_below = int(coarse_direct_below)
         self.degree, self.theta, self.max_coarse, self.coarse_cycle = degree, theta, max_coarse, coarse_cycle
         self.P = None

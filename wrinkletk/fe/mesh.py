@@ -1,4 +1,4 @@
-"""Structured hexahedral mesh of the bilayer box (paper Sec. 2, Fig. 2b; PHYSICS.md Sec. 1, 7).
+"""Structured hexahedral mesh of the bilayer box (paper Sec. 2, Fig. 2b; docs/physics.md, "FE model").
 
 Geometry (lengths in units of h): the box [0, Lx] x [0, Ly] x [-H, h]; the film is
 0 <= Z <= h (``film_layers`` equal layers), the substrate -H <= Z <= 0.  The
@@ -9,22 +9,17 @@ dx = Lx / ceil(Lx / (wavelength / elements_per_wavelength)), so that at least
 ``elements_per_wavelength`` elements span one theory wavelength (paper: "more than ten
 elements per wrinkle").
 
-Elements:
-- ``hex8``: 8 corner nodes, VTK/ABAQUS C3D8 order.
-- ``hex20``: serendipity, 8 corners + 12 mid-edge nodes, VTK_QUADRATIC_HEXAHEDRON =
-  ABAQUS C3D20 order (corners 0-7, bottom-face edges 8-11, top-face edges 12-15,
-  vertical edges 16-19).
-
-Nodes live on a lattice: the plain (nx+1, ny+1, nz+1) lattice for hex8, the doubled
-(2nx+1, 2ny+1, 2nz+1) lattice for hex20 keeping points with at most one odd index
-(corners: none odd, mid-edge nodes: one odd; face and cell centres are not nodes).
-``Mesh.lattice`` stores these integer indices, numbering is lexicographic with the
-x index fastest.
+Elements (:mod:`wrinkletk.fe.elements`, found by the name ``element``): an element spans
+m x m x m cells of the node lattice (m = ``lattice_step``: 1 for hex8, 2 for the quadratic
+hex20), the nodes are the lattice points the element keeps (``is_node``: hex20 drops face and
+cell centres), local node a sits at lattice offset ``offsets[a]`` from the element's lowest
+corner.  ``Mesh.lattice`` stores the integer indices, numbering is lexicographic with the x
+index fastest.
 
 Imperfection (paper Sec. 2): Gaussian white noise of standard deviation ``amplitude``
-on the Z coordinate of the top-surface corner nodes (seeded); every mid-edge node is
-then put back at the midpoint of its edge, so element edges stay straight and the
-quadratic geometry carries no spurious curvature.
+on the Z coordinate of the top-surface corner nodes (seeded); the element then re-places its
+other nodes (``straighten_edges``: hex20 puts every mid-edge node back at the midpoint of its
+edge, so element edges stay straight).
 """
 
 from __future__ import annotations
@@ -35,20 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-
-ELEMENT_NODES = {"hex8": 8, "hex20": 20}
-
-# Local node -> lattice offset within the element (hex20 on the doubled lattice,
-# hex8 on the plain one).  Reference coordinates are offset - 1 (hex20) or 2 offset - 1 (hex8).
-HEX8_OFFSETS = np.array(
-    [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)], dtype=np.int64
-)
-HEX20_OFFSETS = np.array(
-    [(0, 0, 0), (2, 0, 0), (2, 2, 0), (0, 2, 0), (0, 0, 2), (2, 0, 2), (2, 2, 2), (0, 2, 2),
-     (1, 0, 0), (2, 1, 0), (1, 2, 0), (0, 1, 0),
-     (1, 0, 2), (2, 1, 2), (1, 2, 2), (0, 1, 2),
-     (0, 0, 1), (2, 0, 1), (2, 2, 1), (0, 2, 1)], dtype=np.int64
-)
+from .elements import get as get_element
 
 FILM, SUBSTRATE = 1, 0
 
@@ -57,7 +39,8 @@ FILM, SUBSTRATE = 1, 0
 class Mesh:
     """A structured bilayer mesh.
 
-    X (nnode, 3) float64 reference coordinates; conn (nel, npe) int32; element "hex8"|"hex20";
+    X (nnode, 3) float64 reference coordinates; conn (nel, npe) int32; element: the name of a
+    registered element (:func:`wrinkletk.fe.elements.get`, also :attr:`element_type`);
     layer (nel,) int8, FILM = 1 or SUBSTRATE = 0; cell (nel, 3) int32 element indices (i, j, k);
     lattice (nnode, 3) int32 node lattice indices; shape = (nx, ny, nz) elements;
     z_levels (nz+1,) element interface heights; n_sub substrate element layers;
@@ -80,6 +63,11 @@ class Mesh:
     sets: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
+    def element_type(self):
+        """The :class:`wrinkletk.fe.elements.Element` of this mesh."""
+        return get_element(self.element)
+
+    @property
     def n_nodes(self) -> int:
         return self.X.shape[0]
 
@@ -94,7 +82,7 @@ class Mesh:
     def top_grid(self) -> np.ndarray:
         """Node ids of the top surface on its lattice, shape (ny_l, nx_l) (row = y index).
 
-        hex20: corners and mid-edge nodes of the top face, the face centres are -1.
+        Lattice points of the face that are no nodes (hex20: the face centres) are -1.
         """
         top = self.sets["top"]
         lat = self.lattice[top]
@@ -163,8 +151,7 @@ def box_mesh(
     top-surface corner nodes (``numpy.random.default_rng(seed)``); ``periodic``: in-plane
     axes (0 = x, 1 = y) along which the noise is made periodic (see :func:`perturb_top`).
     """
-    if element not in ELEMENT_NODES:
-        raise InputError(f"fe.element = {element!r}: must be one of 'hex20', 'hex8'")
+    el = get_element(element)  # InputError for an unknown name
     if int(film_layers) < 1:
         raise InputError(f"fe.film_layers = {film_layers!r}: must be >= 1")
     if nx < 1 or ny < 1:
@@ -178,14 +165,12 @@ def box_mesh(
     n_sub = len(t_sub)
     nz = len(z_levels) - 1
 
-    quad = element == "hex20"
-    m = 2 if quad else 1
+    m = el.lattice_step
     NI, NJ, NK = m * nx + 1, m * ny + 1, m * nz + 1
     K, J, I = np.meshgrid(np.arange(NK), np.arange(NJ), np.arange(NI), indexing="ij")
     I, J, K = I.ravel(), J.ravel(), K.ravel()
-    if quad:
-        keep = (I % 2 + J % 2 + K % 2) <= 1
-        I, J, K = I[keep], J[keep], K[keep]
+    keep = el.is_node(I, J, K)
+    I, J, K = I[keep], J[keep], K[keep]
     nnode = I.size
     lookup = -np.ones((NK, NJ, NI), dtype=np.int64)
     lookup[K, J, I] = np.arange(nnode)
@@ -193,20 +178,14 @@ def box_mesh(
     X = np.empty((nnode, 3))
     X[:, 0] = I * (dx / m)
     X[:, 1] = J * (dy / m)
-    if quad:
-        zl = np.empty(NK)
-        zl[0::2] = z_levels
-        zl[1::2] = 0.5 * (z_levels[:-1] + z_levels[1:])
-        X[:, 2] = zl[K]
-    else:
-        X[:, 2] = z_levels[K]
+    X[:, 2] = el.lattice_levels(z_levels)[K]
     # exact side coordinates (no round-off on the walls)
     X[I == NI - 1, 0] = Lx
     X[J == NJ - 1, 1] = Ly
 
     ck, cj, ci = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
     cell = np.stack((ci.ravel(), cj.ravel(), ck.ravel()), axis=1)
-    off = HEX20_OFFSETS if quad else HEX8_OFFSETS
+    off = el.offsets
     li = m * cell[:, None, 0] + off[None, :, 0]
     lj = m * cell[:, None, 1] + off[None, :, 1]
     lk = m * cell[:, None, 2] + off[None, :, 2]
@@ -234,14 +213,15 @@ def box_mesh(
 
 
 def perturb_top(mesh: Mesh, amplitude: float, seed: int = 0, periodic: tuple[int, ...] = ()) -> np.ndarray:
-    """Add N(0, amplitude^2) noise to Z of the top-surface corner nodes; re-centre mid-edge nodes.
+    """Add N(0, amplitude^2) noise to Z of the top-surface corner nodes; the element re-places the others.
 
     ``periodic`` axes: corners on the max face (x = Lx for axis 0, y = Ly for axis 1) take
     the noise of their image on the min face, so the perturbed geometry is periodic.
     Returns the noise (one value per top corner node, in the order of the top corner ids).
     """
     lat = mesh.lattice
-    m = 2 if mesh.element == "hex20" else 1
+    el = mesh.element_type
+    m = el.lattice_step
     top = mesh.sets["top"]
     corners = top[(lat[top, 0] % m == 0) & (lat[top, 1] % m == 0)]
     dz = np.random.default_rng(seed).standard_normal(corners.size) * amplitude
@@ -255,27 +235,8 @@ def perturb_top(mesh: Mesh, amplitude: float, seed: int = 0, periodic: tuple[int
         pos[tl[:, 1], tl[:, 0]] = np.arange(corners.size)
         dz = dz[pos[img[:, 1], img[:, 0]]]
     mesh.X[corners, 2] += dz
-    if m == 2:
-        recentre_midside(mesh)
+    el.straighten_edges(mesh)
     return dz
-
-
-def recentre_midside(mesh: Mesh) -> None:
-    """Put every hex20 mid-edge node at the midpoint of its two edge end nodes (in place)."""
-    lat = mesh.lattice.astype(np.int64)
-    NI, NJ, NK = lat.max(axis=0) + 1
-    lookup = -np.ones((NK, NJ, NI), dtype=np.int64)
-    lookup[lat[:, 2], lat[:, 1], lat[:, 0]] = np.arange(lat.shape[0])
-    odd = lat % 2
-    for axis in range(3):
-        mid = np.flatnonzero(odd[:, axis] == 1)
-        lo = lat[mid].copy()
-        hi = lat[mid].copy()
-        lo[:, axis] -= 1
-        hi[:, axis] += 1
-        a = lookup[lo[:, 2], lo[:, 1], lo[:, 0]]
-        b = lookup[hi[:, 2], hi[:, 1], hi[:, 0]]
-        mesh.X[mid] = 0.5 * (mesh.X[a] + mesh.X[b])
 
 
 def bilayer_mesh(
@@ -321,11 +282,6 @@ def scene_mesh_size(scene, wavelength: float) -> dict:
     ny = in_plane_divisions(g.Ly, wavelength, fe.elements_per_wavelength)
     t_sub = substrate_levels(depth, g.h / fe.film_layers, fe.grading, fe.max_aspect * min(g.Lx / nx, g.Ly / ny))
     nz = len(t_sub) + int(fe.film_layers)
-    if fe.element == "hex20":
-        nodes = ((nx + 1) * (ny + 1) * (nz + 1) + nx * (ny + 1) * (nz + 1) + (nx + 1) * ny * (nz + 1)
-                 + (nx + 1) * (ny + 1) * nz)  # corners + mid-edge nodes
-        npe = 20
-    else:
-        nodes = (nx + 1) * (ny + 1) * (nz + 1)
-        npe = 8
-    return {"nx": nx, "ny": ny, "nz": nz, "elements": nx * ny * nz, "nodes": int(nodes), "npe": npe}
+    el = get_element(fe.element)
+    return {"nx": nx, "ny": ny, "nz": nz, "elements": nx * ny * nz, "nodes": int(el.node_count(nx, ny, nz)),
+            "npe": el.npe}

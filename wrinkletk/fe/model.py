@@ -48,7 +48,7 @@ from ..scene import Scene
 from . import output as fo
 from .assembly import Assembler
 from .bcs import expand_field, make_jump_assembler, periodic_dofs, periodic_node_map, reduce_field, roller_dofs
-from .elements import element_rule
+from .elements import by_nodes, get as get_element, pmg_names, scene_rule
 from .linsolve import make_solver
 from .loading import LoadPoint, march, work_totals
 from .mesh import scene_mesh, scene_mesh_size
@@ -57,7 +57,6 @@ from .states import homogeneous_displacement_stretched, layer_thickness_stretch
 
 DIRECT_BELOW = 60_000  # fe.solver = "auto": sparse LU below this many DOF (else pmg for hex20, amg for hex8)
 PMG_COARSE_DIRECT_BELOW = 30_000  # pmg: sparse LU of the Hex8 coarse operator below this many coarse DOF
-RULE_OF = {"hex20": "hex20", "hex8": "hex8fbar"}
 CHECKPOINT = "checkpoint.npz"
 
 
@@ -194,7 +193,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     cases and runs there; 1.5 - 2.6 on processes that only set up and solve once before the onset)
     and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
     """
-    bpr = 51 if npe == 20 else 27
+    bpr = by_nodes(npe).blocks_per_node
     nnzb = nodes * bpr
     n = 3 * nodes
     K = 72 * nnzb
@@ -288,18 +287,19 @@ class FEModel:
         self.onset = theory.onset_for_scene(scene)
         self.size = scene_mesh_size(scene, self.onset.wavelength)
         n_dof = 3 * self.size["nodes"]
-        iterative = "pmg" if fe.element == "hex20" else "amg"
-        self.solver_kind = fe.solver if fe.solver != "auto" else ("direct" if n_dof < DIRECT_BELOW else iterative)
-        if self.solver_kind == "pmg" and fe.element != "hex20":
-            raise InputError(f"fe.solver = 'pmg' with fe.element = {fe.element!r}: p-multigrid needs 'hex20' "
-                             "(allowed for hex8: 'auto', 'direct', 'amg')")
+        el = get_element(fe.element)
+        auto = "direct" if n_dof < DIRECT_BELOW else el.iterative_solver
+        self.solver_kind = fe.solver if fe.solver != "auto" else auto
+        if self.solver_kind == "pmg" and not el.supports_pmg:
+            raise InputError(f"fe.solver = 'pmg' with fe.element = {fe.element!r}: p-multigrid needs "
+                             f"{', '.join(map(repr, pmg_names()))} (allowed for {fe.element}: 'auto', 'direct', 'amg')")
         if fe.backend == "petsc":  # PETSc CG + GAMG replaces the scipy / pyamg solvers (docs/petsc.md)
             self.solver_kind = _petsc_solver_kind(fe)
         if fe.inertia and self.solver_kind != "direct":
             raise InputError("fe.inertia = true needs the direct solver (fe.solver = 'direct' or a small scene)")
         sz = self.size
         self.memory = memory_estimate(sz["nodes"], sz["elements"], sz["npe"], self.solver_kind, fe.stabilize > 0,
-                                      jump=self.jump, corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
+                                      jump=self.jump, corner_nodes=el.coarse_node_count(sz["nx"], sz["ny"], sz["nz"]),
                                       periodic=fe.boundary == "periodic", shape=(sz["nx"], sz["ny"], sz["nz"]))
         self.memory["available"] = available_memory()
         self.warm = None
@@ -333,7 +333,7 @@ class FEModel:
         """Mesh, element rule, periodic node map and constrained DOFs of the scene (no assembler)."""
         sc = self.scene
         self.mesh = scene_mesh(sc, self.onset.wavelength)
-        self.rule = element_rule(RULE_OF[sc.fe.element])
+        self.rule = scene_rule(sc.fe.element)
         self.periodic = sc.fe.boundary == "periodic"
         self.node_map = periodic_node_map(self.mesh) if self.periodic else None
         self.fixed = periodic_dofs(self.mesh, self.node_map) if self.periodic else self._roller_dofs()

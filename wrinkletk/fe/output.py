@@ -6,11 +6,12 @@ history CSV, checkpoint) are written here, every write to a temporary file in th
 folder renamed into place (``results.atomic_write``), so a killed run never leaves a
 half-written file.
 
-Surface fields.  Every film element of the top layer is evaluated at the nodes of its top
-face (xi_3 = +1): hex20 at the 3 x 3 points (corners, mid-edges, face centre), hex8 at its
-4 corners, so the values fill the regular lattice of the top face with spacing dx/2
-(hex20) or dx (hex8) in the reference in-plane coordinates (DESIGN.md: wavelengths on
-the reference coordinates).  Values at points shared by neighbouring elements are
+Surface fields.  Every film element of the top layer is evaluated at the points of its top
+face (xi_3 = +1) given by the element (``Element.top_face``: hex20 at the 3 x 3 points,
+corners, mid-edges and face centre, hex8 at its 4 corners), so the values fill the regular
+lattice of the top face with spacing dx / m (m = ``lattice_step``) in the reference in-plane
+coordinates (wavelengths are measured on the reference coordinates: docs/physics.md,
+"Conventions and units").  Values at points shared by neighbouring elements are
 averaged (the height is continuous, the stress is not).
 
 - height w(X, Y) = u_z(X, Y, top) - u_z^hom: the top-surface displacement relative to the
@@ -33,7 +34,6 @@ import numpy as np
 
 from .. import material
 from ..results import atomic_write, dumps  # noqa: F401  (dumps: strict JSON, shared with results.py)
-from .elements import shape_hex8, shape_hex20
 from .mesh import FILM, Mesh
 
 
@@ -63,19 +63,6 @@ def write_csv(path: str | Path, rows: list[dict]) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def _top_face_points(element: str):
-    """Local top-face evaluation points (xi, eta, +1) and their lattice offsets (0..m)."""
-    if element == "hex20":
-        offs = [(i, j) for j in range(3) for i in range(3)]
-        xi = np.array([(i - 1.0, j - 1.0, 1.0) for i, j in offs])
-        N, dN = shape_hex20(xi)
-        return np.array(offs), N, dN, 2
-    offs = [(i, j) for j in range(2) for i in range(2)]
-    xi = np.array([(2.0 * i - 1.0, 2.0 * j - 1.0, 1.0) for i, j in offs])
-    N, dN = shape_hex8(xi)
-    return np.array(offs), N, dN, 1
-
-
 def surface_fields(mesh: Mesh, u_full: np.ndarray, u_hom: np.ndarray | None = None,
                    moduli: tuple | None = None, periodic: bool = False):
     """(x, y, w, von_mises or None) on the regular top-face lattice (see module docstring).
@@ -85,7 +72,9 @@ def surface_fields(mesh: Mesh, u_full: np.ndarray, u_hom: np.ndarray | None = No
     """
     nx, ny, nz = mesh.shape
     top = np.flatnonzero((mesh.cell[:, 2] == nz - 1) & (mesh.layer == FILM))
-    offs, N, dN, m = _top_face_points(mesh.element)
+    el = mesh.element_type
+    offs, N, dN = el.top_face()
+    m = el.lattice_step
     NX, NY = m * nx + 1, m * ny + 1
     wsum = np.zeros((NY, NX))
     vsum = np.zeros((NY, NX)) if moduli is not None else None
@@ -121,8 +110,8 @@ def write_vtu(path: str | Path, mesh: Mesh, u_full: np.ndarray) -> None:
     """Reference mesh with point data 'u' and cell data 'layer' (meshio; VTK node order = ours)."""
     import meshio
 
-    kind = "hexahedron20" if mesh.element == "hex20" else "hexahedron"
-    mm = meshio.Mesh(mesh.X, [(kind, mesh.conn.astype(np.int64))], point_data={"u": u_full},
+    cells = [(mesh.element_type.vtk_cell, mesh.conn.astype(np.int64))]
+    mm = meshio.Mesh(mesh.X, cells, point_data={"u": u_full},
                      cell_data={"layer": [mesh.layer.astype(np.int32)]})
     tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}.vtu")
     meshio.write(str(tmp), mm, file_format="vtu")
