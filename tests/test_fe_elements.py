@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from wrinkletk import material
+from wrinkletk.errors import InputError
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
 
@@ -216,3 +217,67 @@ def test_rigid_rotation_is_stress_free(name):
     Re = np.empty((rule.npe, 3)); Ke = np.empty((rule.npe, rule.npe, 3, 3))
     E = el.element_kernel(Xe, ue, rule.dN, rule.w, 1.0, 20.0, 1.0, rule.mean_dilatation, True, Re, Ke)
     assert abs(E) < 1e-13 and np.abs(Re).max() < 1e-12
+
+
+# ------------------------------------------------------------------ the element registry and its contract
+@pytest.mark.parametrize("name", el.names())
+def test_registered_element_meets_the_contract(name):
+    """What every registered element must provide (wrinkletk.fe.elements.Element), checked on its own tables."""
+    e = el.get(name)
+    assert e.name == name and el.get(name) is e and el.by_nodes(e.npe) is e
+    m_ = e.lattice_step
+    assert e.offsets.shape == (e.npe, 3) and e.offsets.min() == 0 and e.offsets.max() == m_
+    assert np.unique(e.offsets, axis=0).shape[0] == e.npe and e.is_node(*e.offsets.T).all()
+    N, _ = e.shape(e.reference_nodes)
+    assert np.allclose(N, np.eye(e.npe), atol=1e-14)  # nodal basis at the reference nodes
+    # rules: the element's shape functions at its Gauss points; the scene rule is one of them
+    assert el.scene_rule(name).name == e.scene_rule and e.scene_rule in e.rules
+    for r in e.rules:
+        rule = el.element_rule(r)
+        assert rule.element is e and rule.npe == e.npe and np.isclose(rule.w.sum(), 8.0, rtol=1e-14)
+    # node layout: the mesh keeps the lattice points is_node says, node_count counts them
+    mesh = fm.box_mesh(3.0, 2.0, 2.0, 3, 2, element=name, film_layers=2, grading=1.5)
+    assert mesh.element_type is e and mesh.n_nodes == e.node_count(*mesh.shape)
+    lev = np.array([-2.0, -0.5, 0.0, 1.0])
+    assert np.array_equal(e.lattice_levels(lev)[::m_], lev) and e.lattice_levels(lev).size == 3 * m_ + 1
+    # top face: points on xi_3 = +1 interpolate a field linear in the reference coordinates exactly
+    offs, Nf, dNf = e.top_face()
+    assert offs.min() == 0 and offs.max() == m_ and Nf.shape == (offs.shape[0], e.npe)
+    f = e.reference_nodes @ np.array([0.3, -0.2, 0.7]) + 1.0
+    xi = np.column_stack((2.0 * offs / m_ - 1.0, np.ones(len(offs))))
+    assert np.allclose(Nf @ f, xi @ np.array([0.3, -0.2, 0.7]) + 1.0, atol=1e-14)
+    # VTK cell with npe nodes; solver defaults consistent with the p-multigrid support
+    import meshio
+
+    assert meshio._common.num_nodes_per_cell[e.vtk_cell] == e.npe
+    assert e.iterative_solver in ("pmg", "amg") and (e.iterative_solver != "pmg" or e.supports_pmg)
+    # memory model: blocks per node of the tangent pattern approach blocks_per_node from below
+    from wrinkletk.fe.assembly import build_pattern
+
+    big = fm.box_mesh(8.0, 8.0, 8.0, 8, 8, element=name, film_layers=1, grading=1.0, max_aspect=10.0)
+    bpn = build_pattern(big.conn, big.n_nodes)[1].size / big.n_nodes
+    assert 0.75 * e.blocks_per_node <= bpn <= 1.05 * e.blocks_per_node
+    # p-multigrid: the coarse prolongation reproduces constants, or the element refuses pmg
+    if e.supports_pmg:
+        P, coarse, Xc = e.coarse_prolongation(mesh)
+        assert P.shape == (mesh.n_nodes, coarse.size) and np.allclose(P @ np.ones(coarse.size), 1.0)
+        assert coarse.size == e.coarse_node_count(*mesh.shape) and np.array_equal(Xc, mesh.X[coarse])
+    else:
+        with pytest.raises(InputError, match="pmg"):
+            e.coarse_prolongation(mesh)
+
+
+def test_registry_lookups_and_refusals():
+    assert el.names() == ("hex20", "hex8") and el.RULES == ("hex20", "hex20r", "hex8", "hex8fbar")
+    assert el.pmg_names() == ("hex20",) and el.scene_rule("hex8").name == "hex8fbar"
+    with pytest.raises(InputError, match="fe.element = 'tet4': must be one of 'hex20', 'hex8'"):
+        el.get("tet4")
+    with pytest.raises(InputError, match="hex8fbar"):
+        el.element_rule("tet4")
+
+    class Twin(el.Hex8):
+        name = "hex8"
+
+    with pytest.raises(ValueError, match="registered twice"):
+        el.register(Twin)
+    assert el.get("hex8").__class__ is el.Hex8

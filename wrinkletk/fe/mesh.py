@@ -128,6 +128,26 @@ def in_plane_divisions(L: float, wavelength: float, elements_per_wavelength: flo
     return max(1, int(math.ceil(L * elements_per_wavelength / wavelength - 1e-9)))
 
 
+def _z_levels(depth: float, h: float, film_layers: int, grading: float, t_max: float) -> tuple[np.ndarray, int]:
+    """Element interface heights -depth ... 0 ... h (substrate graded, film uniform), substrate layer count."""
+    t_sub = substrate_levels(depth, h / film_layers, grading, t_max)
+    z_sub = -np.concatenate(([0.0], np.cumsum(t_sub)))[::-1]  # -depth ... 0
+    z_sub[0] = -depth
+    z_film = np.linspace(0.0, h, int(film_layers) + 1)
+    return np.concatenate((z_sub, z_film[1:])), len(t_sub)
+
+
+def _lattice_nodes(el, NI: int, NJ: int, NK: int):
+    """Lattice indices I, J, K of the nodes (x fastest) and lookup[k, j, i] -> node id (-1: no node)."""
+    K, J, I = np.meshgrid(np.arange(NK), np.arange(NJ), np.arange(NI), indexing="ij")
+    I, J, K = I.ravel(), J.ravel(), K.ravel()
+    keep = el.is_node(I, J, K)
+    I, J, K = I[keep], J[keep], K[keep]
+    lookup = -np.ones((NK, NJ, NI), dtype=np.int64)
+    lookup[K, J, I] = np.arange(I.size)
+    return I, J, K, lookup
+
+
 def box_mesh(
     Lx: float,
     Ly: float,
@@ -157,25 +177,14 @@ def box_mesh(
     if nx < 1 or ny < 1:
         raise InputError(f"mesh divisions nx = {nx!r}, ny = {ny!r}: must be >= 1")
     dx, dy = Lx / nx, Ly / ny
-    t_sub = substrate_levels(depth, h / film_layers, grading, max_aspect * min(dx, dy))
-    z_sub = -np.concatenate(([0.0], np.cumsum(t_sub)))[::-1]  # -depth ... 0
-    z_sub[0] = -depth
-    z_film = np.linspace(0.0, h, int(film_layers) + 1)
-    z_levels = np.concatenate((z_sub, z_film[1:]))
-    n_sub = len(t_sub)
+    z_levels, n_sub = _z_levels(depth, h, film_layers, grading, max_aspect * min(dx, dy))
     nz = len(z_levels) - 1
 
     m = el.lattice_step
     NI, NJ, NK = m * nx + 1, m * ny + 1, m * nz + 1
-    K, J, I = np.meshgrid(np.arange(NK), np.arange(NJ), np.arange(NI), indexing="ij")
-    I, J, K = I.ravel(), J.ravel(), K.ravel()
-    keep = el.is_node(I, J, K)
-    I, J, K = I[keep], J[keep], K[keep]
-    nnode = I.size
-    lookup = -np.ones((NK, NJ, NI), dtype=np.int64)
-    lookup[K, J, I] = np.arange(nnode)
+    I, J, K, lookup = _lattice_nodes(el, NI, NJ, NK)
 
-    X = np.empty((nnode, 3))
+    X = np.empty((I.size, 3))
     X[:, 0] = I * (dx / m)
     X[:, 1] = J * (dy / m)
     X[:, 2] = el.lattice_levels(z_levels)[K]

@@ -1,7 +1,7 @@
 """FE onset of wrinkling: loss of positive definiteness of the tangent at the homogeneous state.
 
-Linear bifurcation (PHYSICS.md Sec. 4; e.g. Hutchinson & Koiter, Appl. Mech. Rev. 23 (1970)
-1353): along the fundamental path u_0(eps_p) (here exact: film F = diag(1, 1, l(eps_p)),
+Linear bifurcation (docs/physics.md, "Exact onset theory"; e.g. Hutchinson & Koiter, Appl.
+Mech. Rev. 23 (1970) 1353): along the fundamental path u_0(eps_p) (here exact: film F = diag(1, 1, l(eps_p)),
 substrate F = I, :mod:`.states`) the structure is stable while the constrained tangent
 K_ff(u_0(eps_p); eps_p) is positive definite; the critical expansion eps_c is the smallest
 eps_p at which it becomes singular, the null vector is the wrinkling mode.
