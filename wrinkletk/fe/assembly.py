@@ -4,7 +4,7 @@ Global problem (total Lagrangian, nodal displacements u (nnode, 3)):
 
     E(u) = sum_e E_e(u_e),   R = dE/du = sum_e R_e,   K = dR/du = sum_e K_e
 
-with the element terms of :mod:`wrinkletk.fe.elements` and per-element moduli
+with the element terms of :mod:`wrinkletk.fe.elements.kernels` and per-element moduli
 (mu_e, K_e, g_e) from :func:`wrinkletk.material.layer_constants` (film: expansion
 g = (1 + eps_p)^3; substrate: g = 1).
 
@@ -31,7 +31,8 @@ import scipy.sparse as sp
 from numba import njit, prange
 
 from .. import material
-from .elements import ElementRule, _gradients, element_energy, element_kernel
+from .elements import ElementRule
+from .elements.kernels import _gradients, element_energy, element_kernel
 from .mesh import FILM, Mesh
 
 

@@ -19,11 +19,11 @@ from .base import (Element, ElementRule, by_nodes, element_rule, gauss_legendre_
                    register, rule_element, rule_names, scene_rule)
 from .hex8 import HEX8_OFFSETS, HEX8_REF, Hex8, shape_hex8
 from .hex20 import HEX20_OFFSETS, HEX20_REF, Hex20, corner_prolongation, shape_hex20
-from .kernels import _deformation_gradient, _gradients, element_energy, element_kernel, gradients
+from .kernels import element_energy, element_kernel, gradients
 
 RULES = rule_names()
 
 __all__ = ["Element", "ElementRule", "HEX8_OFFSETS", "HEX8_REF", "HEX20_OFFSETS", "HEX20_REF", "Hex8", "Hex20",
            "RULES", "by_nodes", "corner_prolongation", "element_energy", "element_kernel", "element_rule",
            "gauss_legendre_3d", "get", "gradients", "names", "pmg_names", "register", "rule_element",
-           "rule_names", "scene_rule", "shape_hex8", "shape_hex20", "_deformation_gradient", "_gradients"]
+           "rule_names", "scene_rule", "shape_hex8", "shape_hex20"]
