@@ -37,7 +37,7 @@ def _edges_between(graph, src_areas, dst_areas):
 def test_graph_sees_the_packages(graph):
     # the parser finds both packages and their known imports (guards against an empty graph)
     assert "wrinkletk.fe.model" in graph.files and "wrinkletk_cli.main" in graph.files
-    assert "wrinkletk.material" in graph.edges["wrinkletk.fe.elements"]
+    assert "wrinkletk.material" in graph.edges["wrinkletk.fe.elements.kernels"]
     assert ig.area("wrinkletk.theory") == "theory" and ig.area("wrinkletk_cli.cmd_fe") == "cli"
 
 
