@@ -10,6 +10,8 @@ from __future__ import annotations
 import sys
 import time
 
+from wrinkletk.reduced.model import Progress as ModelProgress
+
 from .common import add_scene_arguments, print_json, scene_from_args
 
 
@@ -24,8 +26,9 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-class Progress:
-    """One line on stderr at most every ``every`` seconds (stage, step, energy, residual)."""
+class Progress(ModelProgress):
+    """The reduced model's progress (:class:`wrinkletk.reduced.model.Progress`) on stderr: one line
+    at most every ``every`` seconds (stage, step, energy, residual) and the notes."""
 
     def __init__(self, enabled: bool = True, every: float = 1.0):
         self.enabled, self.every = enabled and sys.stderr is not None, every

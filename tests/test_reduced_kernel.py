@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from wrinkletk.reduced.kernel import SubstrateKernel, half_space_closed_form, lame_ratio, stiffness_nd, substrate_S
+from wrinkletk.substrate import SubstrateKernel, half_space_closed_form, lame_ratio, stiffness_nd, substrate_S
 
 
 @pytest.mark.parametrize("K_over_mu", [1.0, 5.0, 20.0, 1e3])

@@ -39,7 +39,7 @@ from pathlib import Path
 
 from wrinkletk import theory
 from wrinkletk.errors import InputError
-from wrinkletk.fe.loading import work_totals
+from wrinkletk.fe.loading import run_statistics
 from wrinkletk.fe.model import FEModel
 from wrinkletk.fe.output import atomic_write_text, write_csv
 from wrinkletk.scene import Scene
@@ -113,10 +113,7 @@ def summary_from_checkpoint(out: Path) -> dict:
     hist = meta["history"]
     return {"runtime_s": meta["runtime_s"], "t": meta["t"], "snapshots": meta["snapshots"],
             "mesh": {"dof": dof, "solver": meta["scene"]["fe"]["solver"]},
-            **work_totals(hist),
-            "solver_setups": -1,
-            "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in hist if h.get("ok")] or [0.0]),
-            "negative_curvature": any(h.get("negative") for h in hist)}
+            **run_statistics(hist), "solver_setups": -1}
 
 
 def main(argv=None) -> int:

@@ -100,9 +100,6 @@ def main(argv=None) -> int:
                     help="the scene: validation/cross_models.py's periodic Hex20 box (box_scene) at this mu_ratio, "
                          "snapshots at 1.05, 1.15, 1.30 eps_c (where the models agree: its report), then --set")
     ap.add_argument("--cross-cells", type=int, default=4, choices=(2, 4), help="hexagonal cells of the --cross-mu box")
-    ap.add_argument("--newton-first", action="store_true",
-                    help="warm start: a static Newton attempt before the relaxation (FEModel.warm_newton_first; "
-                         "the default until 16 Dec 2026)")
     ap.add_argument("--tag", default="", help="report names fe_warmstart_TAG.md/.csv (default: fe_warmstart.md)")
     ap.add_argument("--modified-newton", action="store_true",
                     help="iterative solvers: the modified-Newton direction on an indefinite tangent "
@@ -165,7 +162,6 @@ def main(argv=None) -> int:
     warm_dir = out / "fe_warm"
     t0, c0 = time.perf_counter(), time.process_time()
     m_warm = configure(FEModel(scene, progress=log, from_reduced=out / "reduced"))
-    m_warm.warm_newton_first = a.newton_first
     s_warm = m_warm.run(warm_dir)
     t_warm, c_warm = time.perf_counter() - t0, time.process_time() - c0
     warm_row = row_of("fe_warm", s_warm, t_warm, c_warm, int(m_warm.solver.info.get("krylov_iterations", 0)))
@@ -240,7 +236,7 @@ def main(argv=None) -> int:
         + (f" --flat-cpu {a.flat_cpu:g}" if a.flat_cpu is not None else "")
         + (" --modified-newton" if a.modified_newton else "")
         + (f" --cross-mu {a.cross_mu:g} --cross-cells {a.cross_cells}" if a.cross_mu is not None else "")
-        + (" --newton-first" if a.newton_first else "") + (f" --tag {a.tag}" if a.tag else "")
+        + (f" --tag {a.tag}" if a.tag else "")
         + "".join(f" --set {x}" for x in a.set) + "`",
         "",
         f"Scene: mu_ratio {sc['material']['mu_ratio']:g}, {sc['geometry']['Lx']:.4g} x {sc['geometry']['Ly']:.4g} h, "

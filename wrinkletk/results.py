@@ -1,63 +1,35 @@
-"""Result containers shared by the models, and their writers (DESIGN.md "Field file", summary.json).
+"""The result of a model run and its one writer (docs/architecture.md, "Data path", "File contracts").
 
-- :class:`Snapshot`: one recorded load state (top-surface height w on the grid, load, energy and
-  the pattern descriptors of DESIGN.md).
-- :class:`Result`: model name, resolved scene, snapshots, run time, files written.
-- :func:`write_field`, :func:`write_json`, :func:`save_checkpoint`: atomic writes (a temporary file
-  in the same folder, then ``os.replace``), so a crash never leaves a half-written file.
-- :func:`describe`: pattern descriptors of a field.  Uses ``wrinkletk.analysis.analyze`` when it
-  is available; until then it fills the wavelength and amplitudes itself and leaves
-  pattern/counts/defects/psi6 as None (one call to swap).
+Both models (:mod:`wrinkletk.reduced`, :mod:`wrinkletk.fe`) return a :class:`Result` and write it
+with the same functions:
+
+- :class:`Snapshot`: one recorded load state: the top-surface height w on the grid (x, y),
+  eps_p, stretch_y, energy, optional von Mises field, model-specific ``info`` (steps, residual,
+  static, ...), the pattern descriptors (:func:`describe`) and the files written for it.
+- :class:`Result`: model name, resolved scene, snapshots, run time, run statistics (``info``:
+  onset, resolution, work counts, ...), files.  :meth:`Result.summary` is the summary.json dict.
+- :class:`Layout`: the file names of a model's result folder (a stem per snapshot, the plot,
+  whether the summary names files relative to the folder): the only per-model part of writing.
+- :func:`write_snapshot` writes one snapshot (field npz, PNG) as soon as it exists (the FE run
+  checkpoints after every snapshot); :func:`write_summary` writes summary.json at the end;
+  :func:`write_result` does both for a finished run.  Every write is atomic
+  (:func:`wrinkletk.fileio.atomic_write`); the field npz is :mod:`wrinkletk.fieldfile`.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
+from .fieldfile import read_field, write_field  # noqa: F401  (read_field: the reader of what is written here)
+from .fileio import atomic_write, dumps, write_json  # noqa: F401  (shared by every writer of the library)
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    return obj
-
-
-def dumps(obj: Any) -> str:
-    return json.dumps(_json_safe(obj), indent=2, allow_nan=False)
-
-
-def atomic_write(path: Path, write) -> None:
-    """Call ``write(fh)`` on a temporary file beside ``path``, fsync, rename; remove it on failure."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+DESCRIPTOR_KEYS = ("amplitude_rms", "amplitude_ptp", "wavelength", "pattern", "counts", "defects", "psi6",
+                   "polarity")
 
 
 def require_new_folder(path: str | Path, option: str = "--out") -> Path:
@@ -70,11 +42,6 @@ def require_new_folder(path: str | Path, option: str = "--out") -> Path:
     if path.is_dir() and any(path.iterdir()):
         raise InputError(f"{option} = '{path}': exists and is not empty; choose a new folder (nothing is overwritten)")
     return path
-
-
-def write_json(path: str | Path, obj: Any) -> Path:
-    atomic_write(Path(path), lambda fh: fh.write((dumps(obj) + "\n").encode()))
-    return Path(path)
 
 
 def spectral_wavelength(w: np.ndarray, Lx: float, Ly: float) -> float:
@@ -92,68 +59,91 @@ def spectral_wavelength(w: np.ndarray, Lx: float, Ly: float) -> float:
     return float(2 * np.pi / ((P * K).sum() / tot))
 
 
-def _analysis_available():
-    try:
-        from .analysis import analyze  # noqa: F401
-        return analyze
-    except ImportError:
-        return None
+def analyse(w: np.ndarray, x: np.ndarray, y: np.ndarray, periodic: bool = True) -> tuple[dict, Any]:
+    """(descriptors, Analysis or None) of a height field: amplitudes, wavelength, pattern, counts,
+    defects, psi6, polarity (:func:`wrinkletk.analysis.analyze`, polarity "auto").  A failure of
+    the analysis leaves pattern/counts/defects/psi6 None and the spectral wavelength: it must not
+    lose a model run."""
+    from .analysis import analyze
 
-
-def describe(w: np.ndarray, x: np.ndarray, y: np.ndarray, periodic: bool = True) -> dict:
-    """Descriptors of a height field: amplitudes, wavelength, pattern, counts, defects, psi6."""
     w = np.asarray(w, dtype=float)
     dev = w - w.mean()
     Lx = float(x[1] - x[0]) * len(x) if len(x) > 1 else 1.0
     Ly = float(y[1] - y[0]) * len(y) if len(y) > 1 else 1.0
-    out = {
-        "amplitude_rms": float(np.sqrt(np.mean(dev ** 2))),
-        "amplitude_ptp": float(w.max() - w.min()),
-        "wavelength": spectral_wavelength(w, Lx, Ly),
-        "pattern": None, "counts": None, "defects": None, "psi6": None,
-    }
-    analyze = _analysis_available()
-    if analyze is not None:
-        try:
-            d = analyze(w, x, y, periodic=periodic).to_dict()
-        except Exception:  # noqa: BLE001 - analysis problems must not lose a model run
-            d = {}
-        for key in ("pattern", "wavelength", "counts", "defects", "psi6", "polarity"):
-            if key in d and d[key] is not None:
-                out[key] = d[key]
-    return out
+    out = {"amplitude_rms": float(np.sqrt(np.mean(dev ** 2))), "amplitude_ptp": float(w.max() - w.min()),
+           "wavelength": spectral_wavelength(w, Lx, Ly),
+           "pattern": None, "counts": None, "defects": None, "psi6": None}
+    try:
+        a = analyze(w, x, y, periodic=periodic, polarity="auto", field="height")
+        d = a.to_dict()
+    except Exception:  # noqa: BLE001 - analysis problems must not lose a model run
+        a, d = None, {}
+    for key in ("pattern", "wavelength", "counts", "defects", "psi6", "polarity"):
+        if key in d and d[key] is not None:
+            out[key] = d[key]
+    return out, a
+
+
+def describe(w: np.ndarray, x: np.ndarray, y: np.ndarray, periodic: bool = True) -> dict:
+    """The descriptors of :func:`analyse` alone."""
+    return analyse(w, x, y, periodic)[0]
 
 
 @dataclass
 class Snapshot:
-    """One recorded load state of a model (fields on the top surface, reference coordinates)."""
+    """One recorded load state of a model (fields on the top surface, reference coordinates).
+
+    ``t``: the model's pseudo time of the state (kept in checkpoints, not in summary.json);
+    ``files``: what :func:`write_snapshot` wrote for it (names as the summary lists them).
+    A snapshot read back from a record (:meth:`from_record`, FE resume) has no arrays."""
 
     eps_p: float
     stretch_y: float
-    x: np.ndarray
-    y: np.ndarray
-    w: np.ndarray  # (ny, nx)
+    x: np.ndarray | None
+    y: np.ndarray | None
+    w: np.ndarray | None  # (ny, nx)
     energy: float
     periodic: bool = True
     von_mises: np.ndarray | None = None
-    info: dict = field(default_factory=dict)  # model-specific (steps, residual, ...)
+    info: dict = field(default_factory=dict)  # model-specific (steps, residual, static, ...)
     descriptors: dict = field(default_factory=dict)
     field_path: str | None = None
+    t: float | None = None
+    files: list = field(default_factory=list)
+    analysis: Any = field(default=None, repr=False)
 
     def analyse(self) -> dict:
-        self.descriptors = describe(self.w, self.x, self.y, self.periodic)
+        self.descriptors, self.analysis = analyse(self.w, self.x, self.y, self.periodic)
         return self.descriptors
 
     def to_dict(self) -> dict:
+        """The summary.json entry: eps_p, stretch_y, energy, the descriptors, field, then info."""
         d = {"eps_p": self.eps_p, "stretch_y": self.stretch_y, "energy": self.energy}
         d.update(self.descriptors or describe(self.w, self.x, self.y, self.periodic))
         d["field"] = self.field_path
         d.update({k: v for k, v in self.info.items() if k not in d})
         return d
 
+    def record(self) -> dict:
+        """:meth:`to_dict` with ``t`` and ``files`` (the FE checkpoint's snapshot rows)."""
+        return {**self.to_dict(), "t": self.t, "files": list(self.files)}
+
+    @classmethod
+    def from_record(cls, rec: dict) -> "Snapshot":
+        """The snapshot of a :meth:`record` (no arrays; its files exist on disk)."""
+        rest = {k: v for k, v in rec.items() if k not in ("eps_p", "stretch_y", "energy", "field", "t", "files")}
+        desc = {k: rest.pop(k) for k in DESCRIPTOR_KEYS if k in rest}
+        return cls(eps_p=rec["eps_p"], stretch_y=rec["stretch_y"], x=None, y=None, w=None, energy=rec["energy"],
+                   info=rest, descriptors=desc, field_path=rec.get("field"), t=rec.get("t"),
+                   files=list(rec.get("files", [])))
+
 
 @dataclass
 class Result:
+    """A model run: ``info`` holds the run statistics (summary keys after model, scene, runtime_s,
+    snapshots, files); ``files`` the files besides the snapshots' (FE: history.csv) until
+    :func:`write_summary` sets it to every file written."""
+
     model: str
     scene: dict
     snapshots: list[Snapshot] = field(default_factory=list)
@@ -168,74 +158,92 @@ class Result:
         return d
 
 
-def write_field(path: str | Path, snap: Snapshot, meta: dict) -> Path:
-    """Field npz per DESIGN.md: x, y, w (ny, nx), periodic, eps_p, [von_mises], meta (JSON; has stretch_y)."""
-    meta = {**meta, "stretch_y": snap.stretch_y}  # the npz keys are fixed by DESIGN.md
-    arrays = {"x": snap.x, "y": snap.y, "w": snap.w, "periodic": np.bool_(snap.periodic),
-              "eps_p": np.float64(snap.eps_p), "meta": np.array(dumps(meta))}
-    if snap.von_mises is not None:
-        arrays["von_mises"] = snap.von_mises
-    atomic_write(Path(path), lambda fh: np.savez_compressed(fh, **arrays))
-    return Path(path)
-
-
-def read_field(path: str | Path) -> dict:
-    with np.load(path, allow_pickle=False) as z:
-        d = {k: z[k] for k in z.files}
-    d["meta"] = json.loads(str(d["meta"]))
-    d["periodic"] = bool(d["periodic"])
-    d["eps_p"] = float(d["eps_p"])
-    return d
-
-
-def save_checkpoint(path: str | Path, **arrays) -> Path:
-    """Atomic npz checkpoint of arbitrary arrays (restart data)."""
-    atomic_write(Path(path), lambda fh: np.savez(fh, **arrays))
-    return Path(path)
-
-
-def load_checkpoint(path: str | Path) -> dict:
-    with np.load(path, allow_pickle=False) as z:
-        return {k: z[k] for k in z.files}
-
-
 def snapshot_stem(i: int, snap: Snapshot) -> str:
+    """Reduced-model file stem: snap000_eps0.05000[_sy0.0500]."""
     s = f"snap{i:03d}_eps{snap.eps_p:.5f}"
     if snap.stretch_y:
         s += f"_sy{snap.stretch_y:.4f}"
     return s
 
 
-def write_result(result: Result, out: str | Path, fields: bool = True, plots: bool = True,
-                 meta: dict | None = None) -> Path:
-    """Write what is asked for into ``out``: field npz and PNG per snapshot, then summary.json.
+def plot_height(snap: Snapshot, model: str, path: Path) -> Path:
+    """Height map titled with the load and the descriptors (:func:`wrinkletk.plotting.height_map`)."""
+    from .plotting import height_map
 
-    Snapshot descriptors are computed once here (:meth:`Snapshot.analyse`).  Returns the path of
-    summary.json; ``result.files`` lists every file written.
-    """
+    d = snap.descriptors
+    title = (f"{model}: eps_p = {snap.eps_p:g}"
+             + (f", stretch_y = {snap.stretch_y:g}" if snap.stretch_y else "")
+             + f"  |  rms {d['amplitude_rms']:.3g} h, wavelength {d['wavelength']:.3g} h"
+             + (f", {d['pattern']}" if d.get("pattern") else ""))
+    return height_map(snap.w, snap.x, snap.y, path, title=title)
+
+
+def plot_pattern(snap: Snapshot, model: str, path: Path) -> Path:
+    """The analysis figure of the snapshot (:func:`wrinkletk.analysis.plot.plot_analysis`)."""
+    from .analysis.plot import plot_analysis
+
+    if snap.analysis is None:
+        return plot_height(snap, model, path)
+    plot_analysis(snap.analysis, path, title=f"{model.upper()} eps_p = {snap.eps_p:.4g}, "
+                                             f"stretch_y = {snap.stretch_y:.3g}")
+    return Path(path)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The file names of a model's result folder.
+
+    ``stem(i, snap)``: file stem of snapshot i (``.npz``, ``.png`` appended); ``plot(snap, model,
+    path)``: the PNG writer; ``relative``: the summary names files relative to the folder (else
+    as ``out / name``)."""
+
+    stem: Callable[[int, Snapshot], str] = snapshot_stem
+    plot: Callable[[Snapshot, str, Path], Path] = plot_height
+    relative: bool = False
+
+    def ref(self, path: Path) -> str:
+        return Path(path).name if self.relative else str(path)
+
+
+REDUCED_LAYOUT = Layout()
+
+
+def write_snapshot(out: str | Path, i: int, snap: Snapshot, model: str, meta: dict, layout: Layout = REDUCED_LAYOUT,
+                   fields: bool = True, plots: bool = True) -> Snapshot:
+    """Analyse snapshot ``i`` (once) and write its field npz (``meta`` + stretch_y as the npz meta)
+    and PNG into ``out``; sets ``snap.field_path`` and appends to ``snap.files``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    meta = dict(meta or {})
-    meta.setdefault("model", result.model)
-    for i, snap in enumerate(result.snapshots):
-        if not snap.descriptors:
-            snap.analyse()
-        stem = snapshot_stem(i, snap)
-        if fields:
-            p = write_field(out / f"{stem}.npz", snap, {**meta, "scene": result.scene, **result.info})
-            snap.field_path = str(p)
-            result.files.append(str(p))
-        if plots:
-            from .plotting import height_map
+    if not snap.descriptors:
+        snap.analyse()
+    stem = layout.stem(i, snap)
+    if fields:
+        p = write_field(out / f"{stem}.npz", snap.x, snap.y, snap.w, snap.periodic, snap.eps_p,
+                        von_mises=snap.von_mises, meta={**meta, "stretch_y": snap.stretch_y})
+        snap.field_path = layout.ref(p)
+        snap.files.append(layout.ref(p))
+    if plots:
+        snap.files.append(layout.ref(layout.plot(snap, model, out / f"{stem}.png")))
+    return snap
 
-            d = snap.descriptors
-            title = (f"{result.model}: eps_p = {snap.eps_p:g}"
-                     + (f", stretch_y = {snap.stretch_y:g}" if snap.stretch_y else "")
-                     + f"  |  rms {d['amplitude_rms']:.3g} h, wavelength {d['wavelength']:.3g} h"
-                     + (f", {d['pattern']}" if d.get("pattern") else ""))
-            p = height_map(snap.w, snap.x, snap.y, out / f"{stem}.png", title=title)
-            result.files.append(str(p))
+
+def write_summary(result: Result, out: str | Path, layout: Layout = REDUCED_LAYOUT) -> Path:
+    """Write summary.json (:meth:`Result.summary`) into ``out``; ``result.files`` becomes every file
+    of the run: the snapshots' files (sorted), the model's own (``result.files``), summary.json."""
+    out = Path(out)
     summary = out / "summary.json"
-    result.files.append(str(summary))
+    snap_files = sorted({f for s in result.snapshots for f in s.files})
+    result.files = snap_files + [f for f in result.files if f not in snap_files] + [layout.ref(summary)]
     write_json(summary, result.summary())
     return summary
+
+
+def write_result(result: Result, out: str | Path, fields: bool = True, plots: bool = True,
+                 meta: dict | None = None, layout: Layout = REDUCED_LAYOUT) -> Path:
+    """Write a finished run into ``out``: every snapshot (:func:`write_snapshot`, npz meta = ``meta``,
+    model, scene and the run statistics), then summary.json.  Returns the path of summary.json."""
+    meta = {"model": result.model, **(meta or {})}
+    meta = {**meta, "scene": result.scene, **result.info}
+    for i, snap in enumerate(result.snapshots):
+        write_snapshot(out, i, snap, result.model, meta, layout, fields=fields, plots=plots)
+    return write_summary(result, out, layout)

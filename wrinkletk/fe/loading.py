@@ -69,6 +69,14 @@ def work_totals(history: list) -> dict:
             "krylov_iterations": int(sum(h.get("krylov_iterations", 0) or 0 for h in history))}
 
 
+def run_statistics(history: list) -> dict:
+    """The run statistics of a history (summary.json): :func:`work_totals`, the largest ratio of
+    dissipated to internal energy of a converged increment, whether a negative curvature was met."""
+    return {**work_totals(history),
+            "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in history if h.get("ok")] or [0.0]),
+            "negative_curvature": any(h.get("negative") for h in history)}
+
+
 def _factor_negative(A, free) -> int:
     """Number of negative eigenvalues of the free-free block (symmetric LDL^T inertia)."""
     from .onset import _Factor

@@ -36,7 +36,6 @@ import math
 import sys
 import time
 import zipfile
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -44,13 +43,14 @@ import numpy as np
 
 from .. import material, theory
 from ..errors import InputError, SolverError
+from ..results import Layout, Result, Snapshot, plot_pattern, write_snapshot, write_summary
 from ..scene import Scene
 from . import output as fo
 from .assembly import Assembler
 from .bcs import expand_field, make_jump_assembler, periodic_dofs, periodic_node_map, reduce_field, roller_dofs
 from .elements import element_rule
 from .linsolve import make_solver
-from .loading import LoadPoint, march, work_totals
+from .loading import LoadPoint, march, run_statistics
 from .mesh import scene_mesh, scene_mesh_size
 from .stabilize import Stabilization
 from .states import homogeneous_displacement_stretched, layer_thickness_stretch
@@ -59,6 +59,7 @@ DIRECT_BELOW = 60_000  # fe.solver = "auto": sparse LU below this many DOF (else
 PMG_COARSE_DIRECT_BELOW = 30_000  # pmg: sparse LU of the Hex8 coarse operator below this many coarse DOF
 RULE_OF = {"hex20": "hex20", "hex8": "hex8fbar"}
 CHECKPOINT = "checkpoint.npz"
+FE_LAYOUT = Layout(stem=lambda i, snap: f"snapshot_{i:03d}", plot=plot_pattern, relative=True)  # names relative to out
 
 
 def available_memory() -> int:
@@ -261,25 +262,12 @@ def _petsc_solver_kind(fe) -> str:
 NEWTON_ATOL_PER_MU = 1e-11
 
 
-@dataclass
-class Snapshot:
-    eps_p: float
-    stretch_y: float
-    u: np.ndarray  # (nnode, 3) mesh-node displacement
-    energy: float
-    entry: dict = field(default_factory=dict)  # summary entry (DESIGN.md snapshot keys)
-
-
 class FEModel:
     """``FEModel(scene).run(out_dir)`` -> summary dict (DESIGN.md keys); files in out_dir."""
 
     def __init__(self, scene, progress: Callable[[str], None] | None = None, from_reduced: str | Path | None = None):
         self.scene = scene
         self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
-        # relax_warm_start: a static Newton solve before the relaxation (off: measured in fe_warmstart_cross_mu10.md,
-        # Newton from the mapped field failed after 15 iterations on the 4-cell box and converged in 15 on the
-        # 2-cell box, where the relaxation alone took 24 / 17 steps)
-        self.warm_newton_first = False
         fe, ld, mat = scene.fe, scene.loading, scene.material
         # periodic + sequential: the y-stretch is the imposed mean strain (periodic jump)
         self.jump = ld.protocol == "sequential" and fe.boundary == "periodic"
@@ -415,32 +403,20 @@ class FEModel:
     def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 200) -> np.ndarray:
         """Bring the mapped field to a stable equilibrium at the fixed load t.
 
-        If ``warm_newton_first`` (default False), a static Newton solve from the mapped field is tried
-        first.  Otherwise, or if it fails (the mapped state is not in Newton's basin: the tangent there
-        can be indefinite), pseudo-transient continuation (:func:`.relax.relax`, the relaxation of
-        the snapshots: one linear solve
-        per pseudo-time step of M* du/dtau = -R(u), shift s from 1e-2 x the median of
+        Pseudo-transient continuation (:func:`.relax.relax`, the relaxation of the snapshots: one
+        linear solve per pseudo-time step of M* du/dtau = -R(u), shift s from 1e-2 x the median of
         diag(K)/diag(M*) at the mapped state, trust-region update of the shift, energy line
-        search), at most ``max_steps`` steps.  SolverError if no static equilibrium is
-        reached: the returned field is an equilibrium at t.  History rows: kind "warm" (step 0).
+        search), at most ``max_steps`` steps; a static Newton solve from the mapped field is not
+        tried first (the mapped state is often outside Newton's basin: its tangent can be
+        indefinite).  SolverError if no static equilibrium is reached: the returned field is an
+        equilibrium at t.  History rows: kind "warm" (step 0).
         """
-        from .newton import newton
         from .relax import relax
 
         sc = self.scene
         lp = self.load(t)
         opts = {"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio}
         self.asm.set_layers(**lp.layer)
-        if self.warm_newton_first:
-            try:
-                r = newton(self.asm, u.copy(), self.fixed, self.solver, target=lp.target, max_iter=15, **opts)
-                ok, its, kits = bool(r.converged), r.iterations, r.krylov_iterations
-            except SolverError as exc:
-                r, ok, its, kits = None, False, getattr(exc, "iterations", -1), getattr(exc, "krylov_iterations", 0)
-            history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": ok, "shift": 0.0, "step": 0,
-                            "iterations": its, "krylov_iterations": kits, "static": ok})
-            if ok:
-                return r.u
         steps = [0]
 
         def report(row):
@@ -461,10 +437,10 @@ class FEModel:
         return rr.u
 
     # ------------------------------------------------------------------ snapshots
-    def snapshot(self, out: Path, t: float, u: np.ndarray, index: int) -> dict:
-        from ..analysis import analyze
-        from ..results import Snapshot as ResultSnapshot, write_field
-
+    def snapshot(self, out: Path, t: float, u: np.ndarray, index: int, static: bool = True) -> Snapshot:
+        """The state u at pseudo time t as snapshot ``index``: top-surface fields
+        (:func:`.output.surface_fields`), written by the shared writer
+        (:func:`wrinkletk.results.write_snapshot`, :data:`FE_LAYOUT`) and, if asked, as VTU."""
         sc = self.scene
         eps, s = self._stretch(t)
         self.asm.set_layers(**self.layer(eps, s))
@@ -472,35 +448,25 @@ class FEModel:
         energy = float(self.asm.energy(u))
         moduli = (self.asm.mu, self.asm.K, self.asm.g) if sc.output.von_mises else None
         x, y, w, vm = fo.surface_fields(self.mesh, uf, self.homogeneous(t), moduli, periodic=self.periodic)
-        a = analyze(w, x, y, periodic=self.periodic, polarity="auto", field="height")
-        ad = a.to_dict()
-        wd = w - w.mean()
-        entry = {"eps_p": eps, "stretch_y": s, "energy": energy, "amplitude_rms": float(np.sqrt(np.mean(wd**2))),
-                 "amplitude_ptp": float(w.max() - w.min()), "wavelength": ad["wavelength"],
-                 "pattern": ad["pattern"], "counts": ad["counts"], "defects": ad["defects"], "psi6": ad["psi6"],
-                 "field": None, "t": t}
-        files = []
-        stem = f"snapshot_{index:03d}"
-        if sc.output.fields:
-            p = out / f"{stem}.npz"
-            snap = ResultSnapshot(eps_p=eps, stretch_y=s, x=x, y=y, w=w, energy=energy, periodic=self.periodic,
-                                  von_mises=vm)
-            write_field(p, snap, {"model": "fe", "scene": sc.to_dict(),  # atomic, DESIGN.md contract
-                                  "resolution": {"element": sc.fe.element, "shape": list(self.mesh.shape)}})
-            entry["field"] = p.name
-            files.append(p.name)
+        snap = Snapshot(eps_p=eps, stretch_y=s, x=x, y=y, w=w, energy=energy, periodic=self.periodic, von_mises=vm,
+                        info={"static": bool(static)}, t=t)
+        meta = {"model": "fe", "scene": sc.to_dict(),
+                "resolution": {"element": sc.fe.element, "shape": list(self.mesh.shape)}}
+        write_snapshot(out, index, snap, "fe", meta, FE_LAYOUT, fields=sc.output.fields, plots=sc.output.plots)
         if sc.output.vtu:
-            p = out / f"{stem}.vtu"
+            p = out / f"{FE_LAYOUT.stem(index, snap)}.vtu"
             fo.write_vtu(p, self.mesh, uf)
-            files.append(p.name)
-        if sc.output.plots:
-            from ..analysis.plot import plot_analysis
+            snap.files.append(p.name)
+        return snap
 
-            p = out / f"{stem}.png"
-            plot_analysis(a, p, title=f"FE eps_p = {eps:.4g}, stretch_y = {s:.3g}")
-            files.append(p.name)
-        entry["files"] = files
-        return entry
+    def run_info(self, history: list) -> dict:
+        """The run statistics of summary.json (after model, scene, runtime_s, snapshots, files)."""
+        return {"onset": {"eps_c": self.onset.eps_c, "wavelength": self.onset.wavelength},
+                "mesh": {**self.size, "dof": self.asm.n_dof, "solver": self.solver_kind},
+                "memory_estimate_bytes": self.memory["total"],
+                **run_statistics(history),
+                "solver_setups": int(getattr(self.solver, "info", {}).get("setups", 0)),
+                "warm_start": self.warm.info() if self.warm is not None else None}
 
     # ------------------------------------------------------------------ run
     def run(self, out: str | Path, resume: bool = False, stop_after: int | None = None) -> dict:
@@ -516,7 +482,7 @@ class FEModel:
         self.build()
         state = self._load_checkpoint(out) if resume else None
         history: list = state["history"] if state else []
-        snaps: list = state["snapshots"] if state else []
+        snaps: list = [Snapshot.from_record(r) for r in state["snapshots"]] if state else []
         stab_state = state["stab"] if state else None
         step0 = state["step"] if state else 0
         t, u, d_next = (state["t"], state["u"], state["d_next"]) if state else (0.0, None, None)
@@ -545,7 +511,7 @@ class FEModel:
                 t0 = max(t0, t)
             else:
                 t0 = t
-            done_t = {s["t"] for s in snaps}
+            done_t = {s.t for s in snaps}
             targets = [x for x in st["targets"] if x > t0 or (x == t0 and x not in done_t)]
             if not targets:
                 stab_state = None
@@ -571,13 +537,12 @@ class FEModel:
                     raise SolverError(f"stopped after {stop_after} increments (stop_after)")
 
             def snap(tt, uu, last_row, k=k, stab=stab):
-                entry = self.snapshot(out, tt, uu, len(snaps))
-                entry["static"] = bool(last_row.get("static", True))
-                snaps.append(entry)
+                sn = self.snapshot(out, tt, uu, len(snaps), static=last_row.get("static", True))
+                snaps.append(sn)
                 self._save_checkpoint(out, k, tt, uu, stab, d_next_box[0], history, snaps,
                                       runtime0 + time.perf_counter() - t_start)
-                self.progress(f"fe: snapshot {len(snaps)} at eps_p {entry['eps_p']:.6g}, stretch_y "
-                              f"{entry['stretch_y']:.4g}: {entry['pattern']}, amplitude_ptp {entry['amplitude_ptp']:.3g}")
+                self.progress(f"fe: snapshot {len(snaps)} at eps_p {sn.eps_p:.6g}, stretch_y {sn.stretch_y:.4g}: "
+                              f"{sn.descriptors['pattern']}, amplitude_ptp {sn.descriptors['amplitude_ptp']:.3g}")
 
             def relaxing(uu, tt, row, k=k, stab=stab):
                 # the work of the unfinished settle goes into the checkpoint's history (not into the running
@@ -612,30 +577,18 @@ class FEModel:
             t, u = res.snapshots[-1][0], res.snapshots[-1][1]
             stab_state = None
             state = None
-        runtime = runtime0 + time.perf_counter() - t_start
-        files = sorted({f for s in snaps for f in s.get("files", [])})
         fo.write_csv(out / "history.csv", history)
-        files.append("history.csv")
-        summary = {"model": "fe", "scene": sc.to_dict(), "runtime_s": runtime,
-                   "snapshots": [{k: v for k, v in s.items() if k not in ("files", "t")} for s in snaps],
-                   "files": files + ["summary.json"],
-                   "onset": {"eps_c": self.onset.eps_c, "wavelength": self.onset.wavelength},
-                   "mesh": {**self.size, "dof": self.asm.n_dof, "solver": self.solver_kind},
-                   "memory_estimate_bytes": self.memory["total"],
-                   **work_totals(history),
-                   "solver_setups": int(getattr(self.solver, "info", {}).get("setups", 0)),
-                   "max_dissipation_ratio": max([h.get("ratio", 0.0) for h in history if h.get("ok")] or [0.0]),
-                   "negative_curvature": any(h.get("negative") for h in history),
-                   "warm_start": self.warm.info() if self.warm is not None else None}
-        fo.atomic_write_text(out / "summary.json", fo.dumps(summary))
-        return summary
+        result = Result(model="fe", scene=sc.to_dict(), snapshots=snaps, runtime_s=runtime0 + time.perf_counter() - t_start,
+                        files=["history.csv"], info=self.run_info(history))
+        write_summary(result, out, FE_LAYOUT)
+        return result.summary()
 
     # ------------------------------------------------------------------ checkpoints
     def _save_checkpoint(self, out, step, t, u, stab, d_next, history, snaps, runtime) -> None:
         st = None if stab is None else {"c": stab.c, "dissipated": stab.dissipated, "period": stab.period,
                                         "reductions": len(stab.history)}
         meta = {"scene": self.scene.to_dict(), "step": step, "t": t, "d_next": d_next, "stab": st,
-                "history": history, "snapshots": snaps, "runtime_s": runtime}
+                "history": history, "snapshots": [s.record() for s in snaps], "runtime_s": runtime}
         fo.atomic_savez(out / CHECKPOINT, u=np.asarray(u, dtype=np.float64), meta=np.str_(fo.dumps(meta)))
 
     def _load_checkpoint(self, out: Path) -> dict:

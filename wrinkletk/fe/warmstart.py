@@ -13,15 +13,15 @@ and the FE march starts at that snapshot's eps_p (a later snapshot would start t
 above a load it has to report).
 
 Mapping (per Fourier mode of w; :func:`mode_profiles`).  The reduced w is the FvK film
-deflection (DESIGN.md: top-surface height relative to the flat state).  With the wave vector
+deflection (the top-surface height relative to the flat state, docs/architecture.md, "File contracts").  With the wave vector
 k, kappa = |k|, the mode's amplitude w_k and Z the reference height (film 0 <= Z <= h,
 substrate Z <= 0):
 
 - film, Kirchhoff kinematics (normal inextensible): u_z = w_k, u_a = um_a + i k_a (h/2 - Z) w_k
   (a = x, y), with um the film mid-plane in-plane displacement; the top surface gets exactly
   w, the film/substrate interface u0_a = um_a + i k_a (h/2) w_k.  The reduced field files
-  store w only; um is recomputed from w by the reduced model's own exact elimination
-  (:func:`membrane_displacement`, the minimiser of the FvK membrane + substrate energy at
+  store w only; um is recomputed from w by the exact elimination shared with the reduced model
+  (:func:`wrinkletk.membrane.membrane_displacement`, the minimiser of the FvK membrane + substrate energy at
   fixed w; it is O(w^2) and relieves the film stretch w_,a w_,b / 2, which at wrinkle
   amplitudes ~ h is as large as the mismatch strain itself), or zero (``membrane=None``);
 - substrate: the exact decaying solution of linear isotropic elasticity (Navier) for this
@@ -71,6 +71,7 @@ import numpy as np
 
 from .. import material
 from ..errors import InputError
+from ..membrane import membrane_displacement, wavenumbers
 
 PHYSICS_KEYS = (("material", "mu_ratio"), ("material", "K_over_mu"), ("material", "energy_per"),
                 ("geometry", "Lx"), ("geometry", "Ly"))
@@ -106,44 +107,6 @@ def even_extension(w: np.ndarray) -> np.ndarray:
     return np.concatenate((wx, wx[-2:0:-1, :]), axis=0)  # (2 ny, 2 nx)
 
 
-def _wavenumbers(shape, Px, Py):
-    ny, nx = shape
-    return 2 * np.pi * np.fft.fftfreq(nx, d=Px / nx), 2 * np.pi * np.fft.fftfreq(ny, d=Py / ny)
-
-
-def membrane_displacement(w: np.ndarray, Px: float, Py: float, membrane: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Film mid-plane in-plane displacement (ux, uy) on the grid of w (periods Px, Py) that minimises
-    the FvK membrane + substrate energy at fixed w: the reduced model's exact elimination
-    (:mod:`wrinkletk.reduced.energy`; f = grad w grad w / 2, b = -i Ebar h [(1-nu) f^ k + nu tr(f^) k])::
-
-        (Ebar h k^2 + Kxx) u_L = -b_L + i Kxz w^,   (Ebar h k^2 (1-nu)/2 + KTT) u_T = -b_T,
-
-    substrate kernel of the half-space (:class:`wrinkletk.reduced.kernel.SubstrateKernel`).
-    ``membrane``: mu_ratio, K_over_mu, eps_p, energy_per."""
-    from ..reduced.kernel import SubstrateKernel
-    from ..reduced.onset import film_constants
-
-    Eh, nu, _ = film_constants(membrane["mu_ratio"], membrane["K_over_mu"], membrane["eps_p"], membrane["energy_per"])
-    kx, ky = _wavenumbers(w.shape, Px, Py)
-    KX, KY = np.meshgrid(kx, ky)
-    K = np.hypot(KX, KY)
-    pos = K > 0
-    Kh = np.where(pos, K, 1.0)
-    KXh, KYh = KX / Kh, KY / Kh
-    kern = SubstrateKernel(K, membrane["K_over_mu"])
-    wh = np.fft.fft2(w)
-    wx, wy = np.real(np.fft.ifft2(1j * KX * wh)), np.real(np.fft.ifft2(1j * KY * wh))
-    fxx, fxy, fyy = (np.fft.fft2(0.5 * a * b) for a, b in ((wx, wx), (wx, wy), (wy, wy)))
-    tr = fxx + fyy
-    bx = -1j * Eh * ((1 - nu) * (fxx * KX + fxy * KY) + nu * tr * KX)
-    by = -1j * Eh * ((1 - nu) * (fxy * KX + fyy * KY) + nu * tr * KY)
-    bL = bx * KXh + by * KYh
-    bT = -bx * KYh + by * KXh
-    uL = np.where(pos, (-bL + 1j * kern.Kxz * wh) / np.where(pos, Eh * K**2 + kern.Kxx, 1.0), 0.0)
-    uT = np.where(pos, -bT / np.where(pos, Eh * K**2 * (1 - nu) / 2 + kern.KTT, 1.0), 0.0)
-    return np.real(np.fft.ifft2(uL * KXh - uT * KYh)), np.real(np.fft.ifft2(uL * KYh + uT * KXh))
-
-
 def surface_modes(w: np.ndarray, Lx: float, Ly: float, even: bool = False, tol: float = 1e-13,
                   membrane: dict | None = None) -> SurfaceModes:
     """Fourier modes of a periodic grid field w (ny, nx) on [0, Lx) x [0, Ly) (x_i = i Lx/nx).
@@ -165,7 +128,7 @@ def surface_modes(w: np.ndarray, Lx: float, Ly: float, even: bool = False, tol: 
         cs += [np.fft.fft2(a) / (nx * ny) for a in membrane_displacement(f, Px, Py, membrane)]
     for c in cs:
         c[0, 0] = 0.0
-    kx, ky = _wavenumbers(f.shape, Px, Py)
+    kx, ky = wavenumbers(f.shape, Px, Py)
     big = np.zeros(f.shape, dtype=bool)
     for c in cs:
         big |= np.abs(c) > tol * max(np.abs(c).max(), 1e-300)

@@ -49,7 +49,7 @@ def finite_r_factor(mu_ratio: float) -> float:
 @lru_cache(maxsize=32)
 def thin_film_C3(K_over_mu: float, nz: int = 48, ncell: int = 24) -> float:
     """Thin-film C3 of the compressible neo-Hookean substrate (derivation in the module docstring)."""
-    from .kernel import lame_ratio
+    from ..substrate import lame_ratio
 
     lam = lame_ratio(K_over_mu)
     kap = (lam + 3.0) / (lam + 1.0)

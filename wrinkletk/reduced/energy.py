@@ -13,7 +13,7 @@ with E_ab the imposed mean strain (sequential loading: E_yy = stretch_y) and eps
 set so that the flat film carries the exact homogeneous prestress, Ebar h (1 + nu) eps_m = N0(eps_p)
 = -P11 h (:mod:`.onset`; both energy conventions enter through P11 and the g-scaled moduli).
 
-Substrate (:mod:`.kernel`): E_s = 1/2 sum_k [conj(u_L) t_L + conj(u_T) t_T + conj(w) t_z] with the
+Substrate (:mod:`wrinkletk.substrate`): E_s = 1/2 sum_k [conj(u_L) t_L + conj(u_T) t_T + conj(w) t_z] with the
 interface displacement (u, w) of the film mid-plane (HHS convention).
 
 In-plane displacement eliminated exactly: for every k != 0 the minimiser of the (quadratic in u)
@@ -91,7 +91,8 @@ from scipy.optimize import brentq, minimize_scalar
 from . import _nb
 from . import onset as onset_link
 from .grid import Grid
-from .kernel import SubstrateKernel, stiffness_nd
+from ..membrane import film_constants
+from ..substrate import SubstrateKernel, stiffness_nd
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ class Material:
 def fvk_stiffness(k, mat: Material, eps_p: float) -> np.ndarray:
     """FvK + exact substrate, u eliminated: D k^4 + Kzz - Kxz^2/(Ebar h k^2 + Kxx) (no prestress)."""
     k = np.asarray(k, dtype=float)
-    Ebar, nu, D = onset_link.film_constants(mat.mu_ratio, mat.K_over_mu, eps_p, mat.energy_per)
+    Ebar, nu, D = film_constants(mat.mu_ratio, mat.K_over_mu, eps_p, mat.energy_per)
     q = k * mat.depth if math.isfinite(mat.depth) else np.full_like(k, np.inf)
     S, _ = stiffness_nd(q, mat.K_over_mu)
     Kxx, Kxz, Kzz = k * S[..., 0, 0], k * S[..., 0, 1], k * S[..., 1, 1]
@@ -123,7 +124,7 @@ def fvk_neutral_eps(k: float, mat: Material) -> float:
 
 
 def fvk_onset(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str) -> tuple[float, float]:
-    """(eps_c, k_c) of plain FvK with the exact substrate kernel (the fallback onset)."""
+    """(eps_c, k_c) of plain FvK with the exact substrate kernel (for comparison with the exact onset)."""
     mat = Material(mu_ratio, K_over_mu, depth, energy_per)
     nu = (3 * K_over_mu - 2) / (2 * (3 * K_over_mu + 1))
     k0 = (3.0 / (mu_ratio)) ** (1 / 3) * (1.0 + 0 * nu)
@@ -205,7 +206,7 @@ class ReducedEnergy:
     def set_load(self, eps_p: float, Exx: float = 0.0, Eyy: float = 0.0) -> None:
         m, g = self.mat, self.grid
         self.eps_p, self.Exx, self.Eyy = float(eps_p), float(Exx), float(Eyy)
-        self.Ebar, self.nu, self.D = onset_link.film_constants(m.mu_ratio, m.K_over_mu, eps_p, m.energy_per)
+        self.Ebar, self.nu, self.D = film_constants(m.mu_ratio, m.K_over_mu, eps_p, m.energy_per)
         self.N0 = onset_link.prestress(eps_p, m.mu_ratio, m.K_over_mu, m.energy_per,
                                        exact=self.target.exact)
         self.eps_m = self.N0 / (self.Ebar * (1.0 + self.nu))

@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -65,7 +66,7 @@ from . import cubic
 from . import onset as onset_link
 from .energy import Material, ReducedEnergy
 from .grid import Grid, resample, size_for
-from .stepping import relax
+from .stepping import StepInfo, relax
 
 NOISE_PPW = 6.0  # resolution of the reference noise grid (points per theory wavelength)
 
@@ -112,6 +113,21 @@ def C3_of(scene, mat: Material) -> float:
     return cubic.auto_C3(mat)
 
 
+@runtime_checkable
+class Progress(Protocol):
+    """What the reduced model reports while it runs (``ReducedModel(progress=...)``, :func:`run_scene`).
+
+    ``__call__(label, info, E, res)``: after every relaxation step; ``label`` names the load stage
+    ("eps_p=0.05", "coarse eps_p=0.05", "release stretch_y=0.02"), ``info`` is the
+    :class:`~.stepping.StepInfo` so far (``info.steps``), ``E`` the energy and ``res`` the residual
+    of the step.  ``note(text)``: one line about the run (grid, onset, resolution) before it starts.
+    Both must be cheap (called every step) and must not raise."""
+
+    def __call__(self, label: str, info: StepInfo, E: float, res: float) -> None: ...
+
+    def note(self, text: str) -> None: ...
+
+
 class ReducedModel:
     """Spectral FvK screening model for one scene."""
 
@@ -128,7 +144,7 @@ class ReducedModel:
         self.C3 = C3_of(scene, self.mat)
         self.energy = ReducedEnergy(self.grid, self.mat, C3=self.C3, k_c=self.k_c,
                                     exact_onset=bool(scene.reduced.exact_onset))
-        self.progress = progress  # callable(stage_text, info, E, res) or None
+        self.progress = progress  # a Progress (or any callable(label, info, E, res)) or None
         self.permanent = scene.imperfection.kind == "permanent"
         self._given = None if imperfection is None else self._check_field(imperfection)
         self.w0h = self.initial_state()
@@ -290,8 +306,8 @@ class ReducedModel:
 
 def run_scene(scene, out=None, progress=None):
     """Run the reduced model on a scene, write what its [output] asks for in ``out`` (None: nothing
-    written); returns (Result, summary dict).  ``progress``: an object with ``__call__(label, info,
-    E, res)`` and ``note(text)`` (see wrinkletk_cli.cmd_screen.Progress) or None."""
+    written; :func:`wrinkletk.results.write_result`); returns (Result, summary dict).
+    ``progress``: a :class:`Progress` or None."""
     from ..errors import InputError
     from ..results import write_result
 
@@ -301,7 +317,7 @@ def run_scene(scene, out=None, progress=None):
     if scene.output.vtu:
         raise InputError("output.vtu = true: VTU output is FE only; set output.vtu = false")
     model = ReducedModel(scene, progress=progress)
-    if progress is not None and hasattr(progress, "note"):
+    if progress is not None:
         g, info = model.grid, model.meta()
         progress.note(f"reduced model: {g.nx} x {g.ny} grid ({info['resolution']['points_per_wavelength']:.1f} "
                       f"points per wavelength {model.wavelength:.3g} h), eps_c = {model.eps_c:.5g} "

@@ -35,7 +35,7 @@ Closed forms used as checks (tests): half-space S = [[4(1-nu)/(3-4nu), 2(1-2nu)/
 [2(1-2nu)/(3-4nu), 4(1-nu)/(3-4nu)]] (Huang, Hong & Suo, JMPS 53 (2005) 2101; PHYSICS.md Sec. 5);
 incompressible half-space diag(2, 2); thin roller layer k S_zz -> (lambda + 2 mu)/H (a Winkler
 foundation of modulus lambda + 2 mu, uniaxial strain); and ``wrinkletk.theory.substrate_stiffness``
-(an independent implementation on main).
+(an independent implementation).
 
 Complex form used by the spectral model (f = sum f^ e^{i k.x}, k^ = k/|k|, u^_L = k^.u^,
 u^_T = (-k^_y, k^_x).u^): u_x = a sin kx is u^_L = -i a, w = b cos kx is w^ = b, hence::
