@@ -24,6 +24,7 @@ from typing import Any, Iterable, Mapping
 
 
 from .errors import InputError
+from .loadpath import LOAD_PATHS
 
 
 class SceneError(InputError):
@@ -91,7 +92,7 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "protocol": Key("str", "monotonic",
                             "'monotonic': eps_p ramp under full confinement; 'sequential': y-stretch "
                             "held during the expansion, then released back to equibiaxial",
-                            choices=("monotonic", "sequential")),
+                            choices=tuple(LOAD_PATHS)),
             "eps_p": Key("float_list", [0.08],
                          "film expansion values at which snapshots are recorded (the last is final)",
                          lo=0.0, lo_open=True, hi=1.0, increasing=True),
@@ -440,16 +441,9 @@ class Scene:
     # -- cross-key rules ------------------------------------------------
     def _check_consistency(self) -> None:
         lo = self.data["loading"]
-        if lo["protocol"] == "sequential" and lo["stretch_y"] <= 0.0:
-            raise SceneError(
-                f"loading.stretch_y = {_fmt(lo['stretch_y'])}: protocol = \"sequential\" needs a "
-                "stretch_y > 0 (e.g. 0.1)"
-            )
-        if lo["protocol"] == "monotonic" and lo["stretch_y"] != 0.0:
-            raise SceneError(
-                f"loading.stretch_y = {_fmt(lo['stretch_y'])}: only used by protocol = \"sequential\"; "
-                "set it to 0 or choose the sequential protocol"
-            )
+        msg = LOAD_PATHS[lo["protocol"]].check(lo["eps_p"], lo["stretch_y"], fmt=_fmt)
+        if msg is not None:
+            raise SceneError(msg)
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:

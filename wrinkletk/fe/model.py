@@ -1,19 +1,14 @@
 """The FE model of a scene: Scene -> mesh, load path, stabilised incremental solution -> snapshots.
 
-Load protocols (paper Sec. 2-3; pseudo time t of :func:`.loading.march`):
+Load path (:mod:`wrinkletk.loadpath`, ``loading.protocol``): the pseudo time t of
+:func:`.loading.march` is mapped to (eps_p, stretch_y) by the scene's load path, whose analysis
+steps give the snapshot targets.  The y-stretch s moves the y walls, u_y(Ly) = s Ly; on a
+periodic box (``fe.boundary = "periodic"``) it is the imposed mean strain <du_y/dY> = s,
+applied through the periodic jump u(X, Ly, Z) = u(X, 0, Z) + s Ly e_y
+(:func:`.bcs.make_jump_assembler`), not through walls.  Side walls and bottom on rollers (or
+periodic sides).
 
-- ``monotonic``: t = eps_p from 0 to the last of ``loading.eps_p``, snapshots at every
-  listed eps_p; side walls and bottom on rollers (or periodic sides, ``fe.boundary``).
-- ``sequential`` (paper Fig. 5): step 1, t = eps_p in (0, eps_f]: the y walls move
-  outward with the expansion, u_y(Ly) = s(t) Ly with s = stretch_y t / eps_f (the y
-  confinement released, stripes normal to y form), snapshots at the listed eps_p;
-  step 2, t in (eps_f, eps_f + 1]: eps_p = eps_f held, the walls return,
-  s = stretch_y (eps_f + 1 - t), one more snapshot at s = 0 (equibiaxial again).
-  On a periodic box (``fe.boundary = "periodic"``) the stretch is the imposed mean strain
-  <du_y/dY> = s, applied through the periodic jump u(X, Ly, Z) = u(X, 0, Z) + s Ly e_y
-  (:func:`.bcs.make_jump_assembler`), not through walls.
-
-Warm start (``from_reduced``, issue 5 item 7; :mod:`.warmstart`): the run starts at the
+Warm start (``from_reduced``, :mod:`.warmstart`): the run starts at the
 eps_p of the reduced snapshot at or below the first of ``loading.eps_p`` with the reduced
 surface field mapped onto the mesh (decaying into the substrate with the exact half-space
 profile of each Fourier mode) on top of the homogeneous state of that load; the march then
@@ -44,6 +39,7 @@ import numpy as np
 from .. import material, theory
 from ..errors import InputError, SolverError
 from ..results import Layout, Result, Snapshot, plot_pattern, write_snapshot, write_summary
+from ..loadpath import load_path
 from ..scene import Scene
 from . import output as fo
 from .assembly import Assembler
@@ -269,10 +265,9 @@ class FEModel:
         self.scene = scene
         self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
         fe, ld, mat = scene.fe, scene.loading, scene.material
-        # periodic + sequential: the y-stretch is the imposed mean strain (periodic jump)
-        self.jump = ld.protocol == "sequential" and fe.boundary == "periodic"
-        if ld.protocol == "sequential" and not ld.stretch_y > 0:
-            raise InputError(f"loading.stretch_y = {ld.stretch_y!r}: must be > 0 for protocol 'sequential'")
+        self.path = load_path(ld)  # pseudo time -> (eps_p, stretch_y): wrinkletk.loadpath
+        # a stretching path on a periodic box: the y-stretch is the imposed mean strain (periodic jump)
+        self.jump = self.path.stretches and fe.boundary == "periodic"
         self.onset = theory.onset_for_scene(scene)
         self.size = scene_mesh_size(scene, self.onset.wavelength)
         n_dof = 3 * self.size["nodes"]
@@ -295,7 +290,7 @@ class FEModel:
             from .warmstart import load_reduced
 
             self.warm = load_reduced(from_reduced, scene, float(ld.eps_p[0]))
-            s_fe = self._stretch(self.warm.eps_p)[1]
+            s_fe = self.path.at(self.warm.eps_p).stretch_y
             if abs(self.warm.stretch_y - s_fe) > 1e-9 * max(1.0, abs(s_fe)):
                 raise InputError(f"--from-reduced: the reduced snapshot at eps_p {self.warm.eps_p:g} has stretch_y "
                                  f"{self.warm.stretch_y:g} but the FE load path has stretch_y {s_fe:g} there "
@@ -344,14 +339,9 @@ class FEModel:
 
     # ------------------------------------------------------------------ load path
     def _stretch(self, t: float) -> tuple[float, float]:
-        """(eps_p, s) at pseudo time t."""
-        ld = self.scene.loading
-        eps_f = ld.eps_p[-1]
-        if ld.protocol == "monotonic":
-            return t, 0.0
-        if t <= eps_f:
-            return t, ld.stretch_y * t / eps_f
-        return eps_f, ld.stretch_y * max(0.0, eps_f + 1.0 - t)
+        """(eps_p, stretch_y) at pseudo time t (:meth:`wrinkletk.loadpath.LoadPath.at`)."""
+        ls = self.path.at(t)
+        return ls.eps_p, ls.stretch_y
 
     def layer(self, eps: float, s: float = 0.0) -> dict:
         m = self.scene.material
@@ -390,15 +380,10 @@ class FEModel:
         uw = mapped_displacement(self.mesh, self.warm.w, m.K_over_mu, self.periodic, membrane=membrane)
         return apply_constraints(reduce_field(self.node_map, uh + uw), self.fixed, reduce_field(self.node_map, uh))
 
-    def steps(self) -> list[dict]:
-        """Analysis steps: pseudo-time targets, period and increment limits."""
-        ld, eps_c = self.scene.loading, self.onset.eps_c
-        d = self.scene.fe.max_increment * eps_c
-        out = [{"targets": list(ld.eps_p), "t0": 0.0, "period": ld.eps_p[-1], "d_max": d}]
-        if ld.protocol == "sequential":
-            e = ld.eps_p[-1]
-            out.append({"targets": [e + 1.0], "t0": e, "period": 1.0, "d_max": 0.1})
-        return out
+    def steps(self) -> list:
+        """Analysis steps of the load path (:meth:`wrinkletk.loadpath.LoadPath.steps`), the largest
+        increment of the expansion ``fe.max_increment`` x eps_c."""
+        return self.path.steps(self.scene.fe.max_increment * self.onset.eps_c)
 
     def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 200) -> np.ndarray:
         """Bring the mapped field to a stable equilibrium at the fixed load t.
@@ -501,29 +486,29 @@ class FEModel:
             stab = None
             if M_data is not None:
                 stab = Stabilization(M_data, fraction=sc.fe.stabilize, max_ratio=sc.fe.max_dissipation_ratio,
-                                     period=st["period"])
+                                     period=st.period)
                 if stab_state is not None:
                     stab.c, stab.dissipated = stab_state["c"], stab_state["dissipated"]
                     stab.period = stab_state["period"]
                     stab.history = ["reduced"] * stab_state.get("reductions", 0)
             if k > step0 or state is None:
-                t0 = st["t0"] if k > 0 else 0.0
+                t0 = st.t0 if k > 0 else 0.0
                 t0 = max(t0, t)
             else:
                 t0 = t
             done_t = {s.t for s in snaps}
-            targets = [x for x in st["targets"] if x > t0 or (x == t0 and x not in done_t)]
+            targets = [x for x in st.targets if x > t0 or (x == t0 and x not in done_t)]
             if not targets:
                 stab_state = None
                 continue
-            d0 = d_next if (d_next and k == step0 and state) else st["d_max"]
+            d0 = d_next if (d_next and k == step0 and state) else st.d_max
 
             def ckpt(row, uu, tt, k=k, stab=stab):
                 row = dict(row, step=k)
                 history.append(row)
-                d_next_box[0] = row.get("d_next", st["d_max"])
+                d_next_box[0] = row.get("d_next", st.d_max)
                 n_inc[0] += 1
-                self._save_checkpoint(out, k, tt, uu, stab, row.get("d_next", st["d_max"]), history, snaps,
+                self._save_checkpoint(out, k, tt, uu, stab, row.get("d_next", st.d_max), history, snaps,
                                       runtime0 + time.perf_counter() - t_start)
                 it = row.get("iterations")
                 eps, s = self._stretch(tt)
@@ -566,7 +551,7 @@ class FEModel:
                     continue
             base = len(history)
             res = march(self.asm, self.fixed, self.solver, self.load, targets, t0=t0, u0=u, stab=stab, d0=d0,
-                        d_max=st["d_max"], d_min=1e-6 * st["d_max"],
+                        d_max=st.d_max, d_min=1e-6 * st.d_max,
                         newton_options={"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio,
                                         "max_iter": 15},
                         inertia=sc.fe.inertia, on_increment=ckpt, on_snapshot=snap,

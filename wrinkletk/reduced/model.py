@@ -36,20 +36,17 @@ rule) are dropped, the amplitude is used as given).  ``imperfection.kind``:
   (zero energy) and the snapshots report the total deflection w.  Below onset w settles at the
   amplified imperfection w^(k) = w0^(k) / (1 - N0/N_n(k)) instead of decaying; nothing is re-added.
 
-Loading protocols (quasi-static: the gradient flow is relaxed to a steady state at every load):
-
-* ``monotonic``: for each eps_p of ``loading.eps_p`` (increasing) relax under full confinement
-  (mean in-plane strain 0) and record a snapshot.  The noise is the initial condition at the first
-  eps_p; below onset it decays (the flow is stopped as 'flat').  With ``kind = "initial"`` the
-  same imperfection is added again when a load starts from a flat state (the FE model's is
-  permanent); ``kind = "permanent"`` models that directly.
-* ``sequential`` (paper Sec. 3, Fig. 5): stage 1 holds the mean strain E_yy = stretch_y while the
-  expansion runs through ``loading.eps_p`` (a snapshot at each, stretch_y reported); stage 2
-  releases E_yy back to 0 in ``reduced.release_steps`` equal steps at the final eps_p, relaxing
-  each, and records the final equibiaxial snapshot (stretch_y = 0).  With ``kind = "initial"`` the
-  imperfection is added again when the release starts (it is permanent in the FE model; here the
-  part transverse to the stripes has decayed in stage 1, and perfect stripes can sit at a saddle).  The substrate is taken as
-  linear about its stress-free state in both stages (its pre-stretch is neglected).
+Loading (quasi-static: the gradient flow is relaxed to a steady state at every load): the stages
+of the scene's load path (:meth:`wrinkletk.loadpath.LoadPath.stages`; docs/physics.md, "Loading
+protocols"), a snapshot after each.  ``monotonic``: every eps_p of ``loading.eps_p`` under full
+confinement (mean in-plane strain 0); ``sequential``: the mean strain E_yy = stretch_y held
+through ``loading.eps_p``, then released to 0 in ``reduced.release_steps`` steps at the final
+eps_p.  The noise is the initial condition at the first load; below onset it decays (the flow
+is stopped as 'flat').  With ``kind = "initial"`` the same imperfection is added again when a
+load starts from a flat state and when the release starts (in the FE model it is permanent;
+here the part transverse to the stripes has decayed in stage 1, and perfect stripes can sit at a
+saddle); ``kind = "permanent"`` models that directly.  The substrate is taken as linear about
+its stress-free state in both stages (its pre-stretch is neglected).
 """
 
 from __future__ import annotations
@@ -61,6 +58,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..loadpath import load_path
 from ..results import Result, Snapshot
 from . import cubic
 from . import onset as onset_link
@@ -249,43 +247,38 @@ class ReducedModel:
                            "wall_s": time.perf_counter() - t0})
         return s
 
+    def _stage(self, wh, stage, reseed: bool):
+        """Relax the loads of one stage of the load path in turn; (w^, StepInfo of the last load with
+        the steps and coarse-grid totals of the stage)."""
+        if reseed and not self.permanent:
+            wh = wh + self.w0h  # the imperfection is still there (see module docstring)
+        steps = csteps = 0
+        cwall = 0.0
+        for ls, label in zip(stage.loads, stage.labels):
+            self.energy.set_load(ls.eps_p, 0.0, ls.stretch_y)
+            wh, info = self._relax(wh, label)
+            steps += info.steps
+            if info.coarse is not None:
+                csteps += info.coarse["steps"]
+                cwall += info.coarse["wall_s"]
+        info.steps = steps
+        if info.coarse is not None:  # totals over the loads of the stage
+            info.coarse = {**info.coarse, "steps": csteps, "wall_s": cwall}
+        return wh, info
+
     def run(self) -> Result:
+        """Relax the stages of the scene's load path (:meth:`wrinkletk.loadpath.LoadPath.stages`), one
+        snapshot after each; an ``initial`` imperfection is re-added when a stage asks for it
+        (``reseed``) or starts from a flat state."""
         t_start = time.perf_counter()
-        lo = self.scene.loading
         wh = self.w0h.copy()
         snaps = []
-        eps_list = [float(e) for e in lo.eps_p]
-        sy = float(lo.stretch_y) if lo.protocol == "sequential" else 0.0
-        for i, eps in enumerate(eps_list):
+        for stage in load_path(self.scene.loading).stages(int(self.scene.reduced.release_steps)):
             t0 = time.perf_counter()
-            if i > 0 and snaps[-1].info["stop"] == "flat" and not self.permanent:
-                wh = wh + self.w0h  # the imperfection is still there (see module docstring)
-            self.energy.set_load(eps, 0.0, sy)
-            wh, info = self._relax(wh, f"eps_p={eps:g}" + (f" stretch_y={sy:g}" if sy else ""))
-            snaps.append(self._snapshot(wh, eps, sy, info, t0))
-        if lo.protocol == "sequential":
-            n = int(self.scene.reduced.release_steps)
-            eps = eps_list[-1]
-            t0 = time.perf_counter()
-            steps = csteps = 0
-            cwall = 0.0
-            # The FE imperfection is permanent; here the noise transverse to the stripes has decayed
-            # in stage 1, and a perfect stripe state can sit at a saddle of the equibiaxial energy.
-            # Re-apply the seeded imperfection when the release starts.
-            if not self.permanent:
-                wh = wh + self.w0h
-            for j in range(1, n + 1):
-                s = sy * (1.0 - j / n)
-                self.energy.set_load(eps, 0.0, s)
-                wh, info = self._relax(wh, f"release stretch_y={s:g}")
-                steps += info.steps
-                if info.coarse is not None:
-                    csteps += info.coarse["steps"]
-                    cwall += info.coarse["wall_s"]
-            info.steps = steps
-            if info.coarse is not None:  # totals over the release steps
-                info.coarse = {**info.coarse, "steps": csteps, "wall_s": cwall}
-            snaps.append(self._snapshot(wh, eps, 0.0, info, t0))
+            flat = bool(snaps) and snaps[-1].info["stop"] == "flat"
+            wh, info = self._stage(wh, stage, reseed=stage.reseed or flat)
+            last = stage.loads[-1]
+            snaps.append(self._snapshot(wh, last.eps_p, last.stretch_y, info, t0))
         res = Result(model="reduced", scene=self.scene.to_dict(), snapshots=snaps,
                      runtime_s=time.perf_counter() - t_start)
         res.info = self.meta()
