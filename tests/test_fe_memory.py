@@ -1,4 +1,4 @@
-"""The pre-run memory estimate (wrinkletk.fe.model.memory_estimate) counts the arrays a run holds.
+"""The pre-run memory estimate (wrinkletk.fe.memory.memory_estimate) counts the arrays a run holds.
 
 Not an RSS test (RSS depends on the allocator and the machine; the measured peaks are in
 validation/report/fe/fe_memory.md): a solver is built on a small Fig. 4-like box (mu_ratio 5,
@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from wrinkletk.errors import SolverError
-from wrinkletk.fe import model as fm
+from wrinkletk.fe import memory as fm
+from wrinkletk.fe.model import FEModel
 from wrinkletk.fe.bcs import apply_dirichlet, fixed_mask
 
 _spec = importlib.util.spec_from_file_location(
@@ -27,7 +28,7 @@ _spec.loader.exec_module(fe_memory)
 
 def indefinite_solve(kind: str, L: float, epw: float = 6.0, coarse_direct_below=None):
     """(model, estimate, mass values) after one set-up + solve of the tangent at 1.1 eps_c."""
-    model = fm.FEModel(fe_memory.onset_scene(kind, L, epw), progress=lambda s: None)
+    model = FEModel(fe_memory.onset_scene(kind, L, epw), progress=lambda s: None)
     model.build()
     asm, s = model.asm, model.solver
     if coarse_direct_below is not None:

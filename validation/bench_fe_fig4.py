@@ -39,6 +39,7 @@ from pathlib import Path
 
 from wrinkletk import theory
 from wrinkletk.errors import InputError
+from wrinkletk.fe.checkpoint import CHECKPOINT, read_checkpoint
 from wrinkletk.fe.loading import run_statistics
 from wrinkletk.fe.model import FEModel
 from wrinkletk.fe.output import atomic_write_text, write_csv
@@ -105,11 +106,8 @@ def summary_from_checkpoint(out: Path) -> dict:
     """The summary fields of FEModel.run from a run's checkpoint (the history rows and snapshots
     written so far: failed attempts and relaxation rows are in it since 2026-12-16; an older
     checkpoint has only the converged increments of an unfinished step)."""
-    import numpy as np
-
-    with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"]))
-        dof = int(z["u"].size)
+    meta, u = read_checkpoint(out / CHECKPOINT)
+    dof = int(u.size)
     hist = meta["history"]
     return {"runtime_s": meta["runtime_s"], "t": meta["t"], "snapshots": meta["snapshots"],
             "mesh": {"dof": dof, "solver": meta["scene"]["fe"]["solver"]},

@@ -85,6 +85,176 @@ def _factor_negative(A, free) -> int:
     return _Factor(Ac[free][:, free].tocsc()).n_negative
 
 
+class _March:
+    """The state of one :func:`march` (the current t, u, increment d, last Newton / relaxation
+    result) and its steps: one attempted increment (:meth:`attempt`), the advance to a target
+    (:meth:`advance`), the relaxation and static check at a target (:meth:`finish`).
+
+    History rows: t_from, t_to, ok, iterations, kind ("increment", "settle", "static"),
+    shift (c/dt), dissipated (ALLSD), strain_energy (E), ratio (ALLSD/E), viscous_residual
+    (||c/dt M* du||_inf on the free DOFs: how far from static equilibrium), curvature
+    (Rayleigh quotient w^T K w / w^T M w of the static tangent along the inhomogeneous part
+    w of the increment; < 0: negative curvature), negative (True if curvature < 0 or the
+    inertia, if requested, is non-zero), n_negative (inertia of K_ff; direct LDL^T, only with
+    ``inertia=True``), min_newton_curvature, krylov_iterations / krylov_negative (iterative
+    linear solvers: Krylov iterations of the increment; a Krylov direction with p^T A p <= 0
+    on the (stabilised) tangent, which then also sets ``negative``).
+    """
+
+    def __init__(self, asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0):
+        self.asm, self.fixed_dofs, self.solver, self.load, self.stab = asm, fixed_dofs, solver, load, stab
+        self.opts, self.inertia, self.on_attempt = opts, inertia, on_attempt
+        self.n = n = asm.n_dof
+        self.fixed = np.zeros(n, dtype=bool)
+        self.fixed[fixed_dofs] = True
+        self.free = ~self.fixed
+        self.u = np.zeros((asm.n_nodes, 3)) if u0 is None else np.array(u0, dtype=np.float64).reshape(-1, 3)
+        self.Mv = asm.bsr(stab.M_data) if stab is not None else None
+        self.u_prev, self.d_prev = None, None
+        self.t, self.d = float(t0), float(d0)
+        self.lp_t = load(self.t)
+        self.out = RampResult()
+        self.last_shift = 0.0
+        self.res = None
+        self.failed_work = {}
+
+    def solve(self, lp, pred, shift, u_ref):
+        """Newton at the load ``lp`` from ``pred`` (viscous ``shift`` about ``u_ref``); (result, converged)."""
+        self.asm.set_layers(**lp.layer)
+        st = (shift, self.stab.M_data, u_ref) if shift > 0.0 else None
+        try:
+            r = newton(self.asm, pred, self.fixed_dofs, self.solver, target=lp.target, stab=st, **self.opts)
+            return r, r.converged
+        except SolverError as exc:
+            neg = bool(getattr(exc, "krylov_negative", False))
+            self.failed_work.update(iterations=getattr(exc, "iterations", -1),
+                                    krylov_iterations=getattr(exc, "krylov_iterations", 0), reason=str(exc),
+                                    krylov_negative=neg, negative=neg)
+            return None, False
+
+    def attempt_row(self, row):
+        self.out.history.append(row)
+        if self.on_attempt is not None:
+            self.on_attempt(row)
+
+    def account(self, kind, t_from, t_to, lp_from, lp_to, r, u_old, shift):
+        """Energies, dissipation, curvature of a converged increment; returns (row, dissipated energy)."""
+        n, Mv, stab, fixed = self.n, self.Mv, self.stab, self.fixed
+        du = (r.u - u_old).reshape(n)
+        row = {"kind": kind, "t_from": t_from, "t_to": t_to, "ok": True, "iterations": r.iterations,
+               "shift": shift, "min_newton_curvature": r.min_curvature,
+               "krylov_iterations": r.krylov_iterations, "krylov_negative": r.krylov_negative}
+        qM = float(du @ (Mv @ du)) if Mv is not None else float(du @ du)
+        diss = shift * qM
+        E = r.energy - 0.5 * diss  # Pi = E + shift/2 du^T M du
+        row["strain_energy"] = E
+        row["viscous_residual"] = float(np.abs(shift * (Mv @ du))[self.free].max()) if shift > 0 else 0.0
+        if stab is not None:
+            row["dissipated"] = stab.dissipated + diss
+            row["ratio"] = row["dissipated"] / abs(E) if E else 0.0
+        # curvature of the static tangent (asm.data = K at r.u on return) along the inhomogeneous increment
+        w = du.copy()
+        if lp_from.u_hom is not None and lp_to.u_hom is not None:
+            w -= (lp_to.u_hom - lp_from.u_hom).reshape(n)
+        w[fixed] = 0.0
+        K = self.asm.matrix()
+        ww = float(w @ (Mv @ w)) if Mv is not None else float(w @ w)
+        row["curvature"] = float(w @ (K @ w)) / ww if ww > 1e-300 else np.nan
+        row["n_negative"] = _factor_negative(K, self.free) if self.inertia else -1
+        row["negative"] = bool((row["curvature"] < 0) or row["n_negative"] > 0 or r.krylov_negative)
+        return row, diss
+
+    def predictor(self, lp, step):
+        """The start of Newton at the next load: u + the increment of the homogeneous state, else
+        the secant extrapolation, else u."""
+        if lp.u_hom is not None and self.lp_t.u_hom is not None:
+            return self.u + (lp.u_hom - self.lp_t.u_hom)
+        if self.u_prev is not None:
+            return self.u + (self.u - self.u_prev) * (step / self.d_prev)
+        return self.u.copy()
+
+    def _failed_row(self, to, res):
+        row = {"kind": "increment", "t_from": self.t, "t_to": to, "ok": False}
+        if res is not None:  # Newton did not converge in max_iter
+            row.update(iterations=res.iterations, krylov_iterations=res.krylov_iterations,
+                       reason="no convergence", krylov_negative=res.krylov_negative,
+                       negative=res.krylov_negative or res.min_curvature < 0)
+        else:
+            row.update(self.failed_work)
+        self.failed_work.clear()
+        return row
+
+    def attempt(self, lp, to, step):
+        """One attempt of the increment t -> to: (ok, row, shift, dissipated); ok None: the
+        dissipation ratio was too high, c was halved, retry the same increment."""
+        stab = self.stab
+        pred = self.predictor(lp, step)
+        calibrate = stab is not None and stab.c is None
+        shift = stab.shift(step) if (stab is not None and not calibrate) else 0.0
+        res, ok = self.solve(lp, pred, shift, self.u)
+        self.res = res
+        if not ok:
+            return False, self._failed_row(to, res), shift, 0.0
+        row, diss = self.account("increment", self.t, to, self.lp_t, lp, res, self.u, shift)
+        if calibrate:
+            stab.calibrate(row["strain_energy"], (res.u - self.u).reshape(self.n), self.Mv)
+            row["c"] = stab.c
+        if stab is not None and row["ratio"] > stab.max_ratio:
+            if len([h for h in stab.history if h == "reduced"]) < stab.max_reductions:
+                stab.c *= 0.5
+                stab.history.append("reduced")
+                row["ok"] = False
+                row["reason"] = "ALLSD/ALLIE above max_ratio: c halved"
+                self.attempt_row(row)
+                return None, row, shift, diss
+            row["ratio_exceeded"] = True
+        return True, row, shift, diss
+
+    def advance(self, target, d_min, d_max, cut, grow, easy_iterations, on_increment):
+        """Converged increments up to ``target`` (hit exactly, no sliver before it); a failed
+        increment is cut back by ``cut`` (SolverError below ``d_min``), an easy one grows by ``grow``."""
+        while self.t < target:
+            to = min(self.t + self.d, target)
+            if target - to < 0.25 * self.d:  # do not leave a sliver before a target
+                to = target
+            step = to - self.t
+            lp = self.load(to)
+            ok, row, shift, diss = self.attempt(lp, to, step)
+            if ok is None:
+                continue
+            if not ok:
+                self.attempt_row(row)
+                self.d = cut * step
+                if self.d < d_min:
+                    raise SolverError(f"load stepping: increment below d_min = {d_min:g} at t = {self.t:.6g}")
+                continue
+            if self.stab is not None:
+                self.stab.dissipated += diss
+            self.out.history.append(row)
+            self.u_prev, self.d_prev, self.u, self.t, self.lp_t = self.u, step, self.res.u, to, lp
+            self.last_shift = shift
+            self.d = min(grow * step, d_max) if self.res.iterations <= easy_iterations else step
+            row["d_next"] = self.d
+            if on_increment is not None:
+                on_increment(row, self.u, self.t)
+
+    def finish(self, settle_steps, settle_factor, on_relax):
+        """At a target: relax to a static equilibrium (stabilised runs, :func:`_settle`), or a
+        static Newton solve if no increment led here (a resumed run); record the snapshot."""
+        stab = self.stab
+        if stab is not None and stab.c and settle_steps > 0:
+            self.res = _settle(self.asm, self.fixed_dofs, self.solver, stab, self.lp_t, self.u, self.t,
+                               self.last_shift or stab.shift(self.d), settle_steps, settle_factor, self.opts,
+                               self.account, self.out.history, self.res, self.on_attempt, on_relax)
+            self.u = self.res.u
+        if self.res is None:  # started at the target (resumed run): equilibrium at the current load
+            res, ok = self.solve(self.lp_t, self.u.copy(), 0.0, self.u)
+            if not ok:
+                raise SolverError(f"no static equilibrium at t = {self.t:.6g}")
+            self.res, self.u = res, res.u
+        self.out.snapshots.append((self.t, self.u.copy(), self.res))
+
+
 def march(
     asm: Assembler,
     fixed_dofs: np.ndarray,
@@ -125,147 +295,20 @@ def march(
     the partly relaxed state at the snapshot load t and the step's row (checkpoints and progress
     of a long settle).
 
-    History rows: t_from, t_to, ok, iterations, kind ("increment", "settle", "static"),
-    shift (c/dt), dissipated (ALLSD), strain_energy (E), ratio (ALLSD/E), viscous_residual
-    (||c/dt M* du||_inf on the free DOFs: how far from static equilibrium), curvature
-    (Rayleigh quotient w^T K w / w^T M w of the static tangent along the inhomogeneous part
-    w of the increment; < 0: negative curvature), negative (True if curvature < 0 or the
-    inertia, if requested, is non-zero), n_negative (inertia of K_ff; direct LDL^T, only with
-    ``inertia=True``), min_newton_curvature, krylov_iterations / krylov_negative (iterative
-    linear solvers: Krylov iterations of the increment; a Krylov direction with p^T A p <= 0
-    on the (stabilised) tangent, which then also sets ``negative``).
+    History rows: :class:`_March`.
     ``on_increment(row, u, t)`` is called after every converged increment.
     """
-    n = asm.n_dof
     opts = {"rtol": 1e-10, "atol": 1e-12, "max_iter": 12} | (newton_options or {})
     targets = [float(x) for x in t_targets]
     if targets[0] < t0 or any(b <= a for a, b in zip(targets, targets[1:])):
         raise ValueError("t_targets must be increasing and not before t0")
-    fixed = np.zeros(n, dtype=bool)
-    fixed[fixed_dofs] = True
-    free = ~fixed
-    u = np.zeros((asm.n_nodes, 3)) if u0 is None else np.array(u0, dtype=np.float64).reshape(-1, 3)
-    Mv = asm.bsr(stab.M_data) if stab is not None else None
-    u_prev, d_prev = None, None
-    t, d = float(t0), float(d0)
-    lp_t = load(t)
-    out = RampResult()
-    last_shift = 0.0
-    res = None
-
-    failed_work = {}
-
-    def solve(lp, pred, shift, u_ref):
-        asm.set_layers(**lp.layer)
-        st = (shift, stab.M_data, u_ref) if shift > 0.0 else None
-        try:
-            r = newton(asm, pred, fixed_dofs, solver, target=lp.target, stab=st, **opts)
-            return r, r.converged
-        except SolverError as exc:
-            neg = bool(getattr(exc, "krylov_negative", False))
-            failed_work.update(iterations=getattr(exc, "iterations", -1),
-                               krylov_iterations=getattr(exc, "krylov_iterations", 0), reason=str(exc),
-                               krylov_negative=neg, negative=neg)
-            return None, False
-
-    def attempt_row(row):
-        out.history.append(row)
-        if on_attempt is not None:
-            on_attempt(row)
-
-    def account(kind, t_from, t_to, lp_from, lp_to, r, u_old, shift):
-        """Energies, dissipation, curvature of a converged increment; returns (row, accept)."""
-        du = (r.u - u_old).reshape(n)
-        row = {"kind": kind, "t_from": t_from, "t_to": t_to, "ok": True, "iterations": r.iterations,
-               "shift": shift, "min_newton_curvature": r.min_curvature,
-               "krylov_iterations": r.krylov_iterations, "krylov_negative": r.krylov_negative}
-        qM = float(du @ (Mv @ du)) if Mv is not None else float(du @ du)
-        diss = shift * qM
-        E = r.energy - 0.5 * diss  # Pi = E + shift/2 du^T M du
-        row["strain_energy"] = E
-        row["viscous_residual"] = float(np.abs(shift * (Mv @ du))[free].max()) if shift > 0 else 0.0
-        if stab is not None:
-            row["dissipated"] = stab.dissipated + diss
-            row["ratio"] = row["dissipated"] / abs(E) if E else 0.0
-        # curvature of the static tangent (asm.data = K at r.u on return) along the inhomogeneous increment
-        w = du.copy()
-        if lp_from.u_hom is not None and lp_to.u_hom is not None:
-            w -= (lp_to.u_hom - lp_from.u_hom).reshape(n)
-        w[fixed] = 0.0
-        K = asm.matrix()
-        ww = float(w @ (Mv @ w)) if Mv is not None else float(w @ w)
-        row["curvature"] = float(w @ (K @ w)) / ww if ww > 1e-300 else np.nan
-        row["n_negative"] = _factor_negative(K, free) if inertia else -1
-        row["negative"] = bool((row["curvature"] < 0) or row["n_negative"] > 0 or r.krylov_negative)
-        return row, diss
-
+    m = _March(asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0)
     for target in targets:
-        while t < target:
-            to = min(t + d, target)
-            if target - to < 0.25 * d:  # do not leave a sliver before a target
-                to = target
-            step = to - t
-            lp = load(to)
-            if lp.u_hom is not None and lp_t.u_hom is not None:
-                pred = u + (lp.u_hom - lp_t.u_hom)
-            elif u_prev is not None:
-                pred = u + (u - u_prev) * (step / d_prev)
-            else:
-                pred = u.copy()
-            calibrate = stab is not None and stab.c is None
-            shift = stab.shift(step) if (stab is not None and not calibrate) else 0.0
-            res, ok = solve(lp, pred, shift, u)
-            if ok:
-                row, diss = account("increment", t, to, lp_t, lp, res, u, shift)
-                if calibrate:
-                    stab.calibrate(row["strain_energy"], (res.u - u).reshape(n), Mv)
-                    row["c"] = stab.c
-                if stab is not None and row["ratio"] > stab.max_ratio:
-                    if len([h for h in stab.history if h == "reduced"]) < stab.max_reductions:
-                        stab.c *= 0.5
-                        stab.history.append("reduced")
-                        row["ok"] = False
-                        row["reason"] = "ALLSD/ALLIE above max_ratio: c halved"
-                        attempt_row(row)
-                        continue
-                    row["ratio_exceeded"] = True
-            else:
-                row = {"kind": "increment", "t_from": t, "t_to": to, "ok": False}
-                if res is not None:  # Newton did not converge in max_iter
-                    row.update(iterations=res.iterations, krylov_iterations=res.krylov_iterations,
-                               reason="no convergence", krylov_negative=res.krylov_negative,
-                               negative=res.krylov_negative or res.min_curvature < 0)
-                else:
-                    row.update(failed_work)
-                failed_work.clear()
-            if not ok:
-                attempt_row(row)
-                d = cut * step
-                if d < d_min:
-                    raise SolverError(f"load stepping: increment below d_min = {d_min:g} at t = {t:.6g}")
-                continue
-            if stab is not None:
-                stab.dissipated += diss
-            out.history.append(row)
-            u_prev, d_prev, u, t, lp_t = u, step, res.u, to, lp
-            last_shift = shift
-            d = min(grow * step, d_max) if res.iterations <= easy_iterations else step
-            row["d_next"] = d
-            if on_increment is not None:
-                on_increment(row, u, t)
-        if stab is not None and stab.c and settle_steps > 0:
-            res = _settle(asm, fixed_dofs, solver, stab, lp_t, u, t, last_shift or stab.shift(d), settle_steps,
-                          settle_factor, opts, account, out.history, res, on_attempt, on_relax)
-            u = res.u
-        if res is None:  # started at the target (resumed run): equilibrium at the current load
-            res, ok = solve(lp_t, u.copy(), 0.0, u)
-            if not ok:
-                raise SolverError(f"no static equilibrium at t = {t:.6g}")
-            u = res.u
-        out.snapshots.append((t, u.copy(), res))
+        m.advance(target, d_min, d_max, cut, grow, easy_iterations, on_increment)
+        m.finish(settle_steps, settle_factor, on_relax)
         if on_snapshot is not None:
-            on_snapshot(t, u, out.history[-1])
-    return out
+            on_snapshot(m.t, m.u, m.out.history[-1])
+    return m.out
 
 
 def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, opts, account, history, res,

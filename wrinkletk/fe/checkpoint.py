@@ -1,0 +1,89 @@
+"""FE checkpoint: the state of a run after every converged increment and every snapshot, so that a
+killed run continues from its last increment with the same state (docs/architecture.md, "File
+contracts", checkpoint).
+
+``checkpoint.npz`` (atomic write): ``u`` (n_unknown_nodes, 3) float64, the unknown-node
+displacement; ``meta`` a strict JSON string with ``scene`` (the resolved scene), ``step`` (index
+of the analysis step), ``t`` (pseudo time of u), ``d_next`` (next increment), ``stab`` (viscous
+stabilisation: c, dissipated, period, reductions; null without), ``history`` (the rows of
+history.csv so far), ``snapshots`` (the snapshot records, :meth:`wrinkletk.results.Snapshot.record`:
+summary entry + ``t`` + ``files``), ``runtime_s``.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..scene import Scene
+from . import output as fo
+
+CHECKPOINT = "checkpoint.npz"
+
+
+def stab_state(stab) -> dict | None:
+    """The JSON state of a :class:`.stabilize.Stabilization` (None: no stabilisation)."""
+    if stab is None:
+        return None
+    return {"c": stab.c, "dissipated": stab.dissipated, "period": stab.period, "reductions": len(stab.history)}
+
+
+def restore_stab(stab, state: dict | None) -> None:
+    """Set a new Stabilization to the state of :func:`stab_state` (nothing if ``state`` is None)."""
+    if stab is None or state is None:
+        return
+    stab.c, stab.dissipated = state["c"], state["dissipated"]
+    stab.period = state["period"]
+    stab.history = ["reduced"] * state.get("reductions", 0)
+
+
+def save_checkpoint(out: Path, scene_dict: dict, step: int, t: float, u, stab, d_next, history: list,
+                    snapshots: list, runtime: float) -> None:
+    meta = {"scene": scene_dict, "step": step, "t": t, "d_next": d_next, "stab": stab_state(stab),
+            "history": history, "snapshots": [s.record() for s in snapshots], "runtime_s": runtime}
+    fo.atomic_savez(Path(out) / CHECKPOINT, u=np.asarray(u, dtype=np.float64), meta=np.str_(fo.dumps(meta)))
+
+
+def read_checkpoint(path: str | Path) -> tuple[dict, np.ndarray]:
+    """(meta, u) of a checkpoint file; InputError if it is missing or unreadable."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--resume: no {CHECKPOINT} in {str(p.parent)!r}")
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            u = z["u"].copy()
+        meta["scene"]
+    except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError, TypeError) as exc:
+        raise InputError(f"--resume: checkpoint {str(p)!r} is unreadable ({type(exc).__name__}: {exc}); "
+                         "start the run again in a new folder") from None
+    return meta, u
+
+
+def _scene_difference(ours: dict, theirs: dict) -> list[str]:
+    return sorted(f"{sec}.{k}" for sec in set(ours) | set(theirs)
+                  for k in set(ours.get(sec, {})) | set(theirs.get(sec, {}))
+                  if ours.get(sec, {}).get(k, "<absent>") != theirs.get(sec, {}).get(k, "<absent>"))
+
+
+def load_checkpoint(out: Path, scene, n_nodes: int) -> dict:
+    """The checkpoint's meta with ``u``, after checking that it belongs to ``scene`` (keys added to
+    the scene since it was written take today's defaults) and to a mesh of ``n_nodes`` unknown nodes."""
+    p = Path(out) / CHECKPOINT
+    meta, u = read_checkpoint(p)
+    ours = json.loads(fo.dumps(scene.to_dict()))
+    try:
+        theirs = json.loads(fo.dumps(Scene.from_dict(meta["scene"], source=str(p)).to_dict()))
+    except InputError:
+        theirs = meta["scene"]
+    if ours != theirs:
+        raise InputError(f"--resume: the scene differs from the one of the checkpoint in {str(out)!r} "
+                         f"(keys: {', '.join(_scene_difference(ours, theirs))})")
+    if u.shape != (n_nodes, 3):
+        raise InputError(f"--resume: checkpoint field shape {u.shape} does not match the mesh")
+    meta["u"] = u
+    return meta

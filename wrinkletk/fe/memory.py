@@ -1,0 +1,181 @@
+"""Memory model of an FE run: an upper bound of the peak resident set size from the counts of the
+mesh, before anything is built (:func:`memory_estimate`, :func:`lu_fill`), and the memory the
+machine has (:func:`available_memory`).  The constants are measured and derived in
+validation/report/fe/fe_memory.md (validation/fe_memory.py); docs/architecture.md, "FE model".
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+PMG_COARSE_DIRECT_BELOW = 30_000  # pmg: sparse LU of the Hex8 coarse operator below this many coarse DOF
+
+
+def available_memory() -> int:
+    """MemAvailable of /proc/meminfo in bytes (Linux); a large number if unknown."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 1 << 50
+
+
+# Memory model (bytes), an upper bound of the peak resident set size measured by validation/fe_memory.py
+# (validation/report/fe/fe_memory.md: Hex20/Hex8, mu_ratio 5, L x L x 1.5 wavelengths, rollers, before
+# and past the onset).  B/blk = bytes per 3x3 block of the tangent's BSR pattern.
+BASE_BYTES = 280e6  # interpreter, numpy/scipy/numba/pyamg, the compiled kernels after their first use,
+#                     analysis and matplotlib for the snapshot PNGs (measured: 195 MB after the assembly
+#                     kernels, 211 MB after a tiny indefinite p-MG solve, 241 MB after the plot module drew a
+#                     figure, 255 MB peak of a whole 1.2k-DOF bench_fe_fig4.py run with its PNG)
+HEAP_FACTOR = 0.15  # a whole run holds more than the arrays counted: freed temporaries stay in the malloc heap
+#                     (fragmentation over thousands of set-ups and solves); measured: the non-base peak of the
+#                     full L = 10 h / 20 h Fig. 4-like runs is 1.14 / 1.10 x that of the two-solve case of
+#                     validation/fe_memory.py on the same mesh
+FIELD_BYTES_PER_NODE = 1024  # mesh, pattern pointers, per-element data, u / Newton / march copies (measured
+#                              0.7 - 1.1 kB per node in the build stage)
+VECTOR_BYTES_PER_DOF = 40 * 8  # ~40 float64 vectors of n: Newton, MINRES / CG, Chebyshev, the line search
+SHIFTED_BYTES_PER_BLOCK = 2 * 72  # iterative kinds: M_f on the pattern (_metric_data) + the values of
+#                                   A + sigma M_f (_set_operator), held once an indefinite tangent was met
+DIRICHLET_MASK_BYTES_PER_BLOCK = 1  # krylov.dirichlet_mask: two float64 vectors (read from the BSR blocks)
+GALERKIN_BYTES_PER_BLOCK = 60  # pmg build_coarse in BSR: A P (0.39 x the blocks of A, 76 B each) + R A P and its
+#                                symmetrisation (measured peak 57 B/blk at 31k DOF)
+METRIC_TRANSIENT_BYTES_PER_BLOCK = 72 + 8 + 24  # _metric_data: the copy of M, rows, one mask (products in place)
+PMG_FINE_BYTES_PER_NODE = 2 * 12 * 3 * 1.75 + 2 * 72  # P and R (1.75 corner entries per node and DOF) +
+#                                                     the Chebyshev block diagonal and its inverse
+AMG_HIERARCHY = 1.5  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data) / values of its finest
+#                      operator, without the coarsest level's dense solve (measured 1.0 on a Hex8 tangent,
+#                      1.3 on the p-MG Hex8 coarse operator)
+PYAMG_MAX_COARSE = 500  # max_coarse of AMGSolver / PMultigrid: pyamg stops at <= 500 aggregates of 6 rigid-body
+#                         modes, i.e. a coarsest level of up to 3000 DOF, solved by a dense pseudo-inverse
+PYAMG_COARSEST_FRACTION = 0.11  # coarse DOF / fine DOF of one aggregation (6 modes per ~27-node aggregate,
+#                                 more on small boxes (boundary aggregates): measured 0.086 on a 28k-DOF Hex8
+#                                 tangent, 0.092 on an 8.2k-DOF p-MG coarse operator, 0.103 - 0.105 at 2.7k - 4.6k)
+PINV_TRANSIENT = 6.0  # scipy.linalg.pinv of the dense coarsest level: SVD copies and work, in n_cs^2 float64
+#                       (measured 5.5: +260 MB for 2430 DOF; its result, n_cs^2 float64, is kept)
+LU_BYTES_PER_NNZ = 26.0  # SuperLU (scipy splu) of the Hex20 tangent during its factorisation, per nonzero of
+#                          L + U (24.2 - 26.1, incl. the CSC copy and the work space)
+LU_KEPT_BYTES_PER_NNZ = 17.0  # the previous factor, alive while the next Newton iteration refactorises
+#                               (measured 15.5 - 16.6: the peak of the 2nd set-up is 41 - 43 B per nonzero)
+LU_BYTES_PER_NNZ_COARSE = 15.0  # the same for the Hex8 coarse operator of pmg (14.9 at 20k coarse DOF)
+LU_KEPT_BYTES_PER_NNZ_COARSE = 10.0  # the previous coarse factor during a rebuild (2/3 as for the fine LU)
+LU_FILL = {20: (0.102, 2.0), 8: (1.9, 5.0 / 3.0)}  # nnz(L + U) = c n^p, n = DOF, COLAMD on a box mesh on
+#   rollers, the upper envelope of the measured fills over the box shapes (validation/report/fe/fe_memory.md):
+#   Hex20 tangents 1.14e6 at 3.7k DOF ... 16.0e6 at 12.6k (0.81 - 0.99 of the law), 39.8e6 at 24.8k, 120.8e6
+#   at 42.4k (tall boxes: 0.64 - 0.66); Hex8 (F-bar tangents, p-MG coarse operators; ~ n^(5/3) = n x the
+#   slice n^(2/3) of a cube) 0.71e6 at 2.7k, 1.42e6 at 3.4k (0.97), 5.3e6 - 5.5e6 at 8.2k, 10.7e6 at 12.9k,
+#   23.1e6 at 20.4k (0.72 - 0.86)
+LU_FILL_SLICE = {20: (0.52, 1.137)}  # Hex20 with the box shape: nnz(L + U) = c n F^a, F = n / max(nx, ny, nz)
+#   the DOF of a slice across the longest axis (the front of the elimination): the same measurements within
+#   1.00 - 1.06.  Not for Hex8: small tall boxes (7 x 7 x 13, 8 x 8 x 13) fill 1.3 - 1.6 x n F there, cubes 1.0
+LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
+#                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the old roller law)
+
+
+def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | None = None) -> float:
+    """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns
+    (npe 8 also for the p-MG Hex8 coarse operator), x LU_FILL_PERIODIC on a periodic box.
+
+    c n^p (LU_FILL[npe]): the upper envelope over the measured box shapes.  Hex20 with ``shape`` =
+    (nx, ny, nz) elements: the smaller of that and c n F^a (LU_FILL_SLICE[20]), F = n /
+    max(nx, ny, nz) the DOF of a slice across the longest axis: an elimination that sweeps a
+    grid along one axis with a front of one slice fills ~ n F (band/envelope orderings of grid
+    problems, George & Liu, *Computer Solution of Large Sparse Positive Definite Systems*, 1981);
+    a = 1.137 is fitted to the measured fills (validation/report/fe/fe_memory.md).  Both laws bound
+    every measured fill, so does the smaller one."""
+    k = 20 if npe == 20 else 8
+    c, p = LU_FILL[k]
+    n = float(n_dof)
+    fill = c * n ** p
+    if shape is not None and k in LU_FILL_SLICE:
+        c, a = LU_FILL_SLICE[k]
+        fill = min(fill, c * n * (n / max(1, *shape)) ** a)
+    return fill * (LU_FILL_PERIODIC if periodic else 1.0)
+
+
+def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
+                    corner_nodes: int | None = None, periodic: bool = False,
+                    coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW, shape: tuple | None = None) -> dict:
+    """Peak memory in bytes, from the counts of the mesh (before building anything): an upper
+    bound of the peak resident set size of a run, past the onset included.
+
+    Counts (measured and derived in validation/report/fe/fe_memory.md, validation/fe_memory.py):
+    n = 3 nodes DOF; nnzb = BSR blocks ~ 51 per node for Hex20 (measured 51.8 on 10.4k nodes),
+    27 for Hex8; K = 72 nnzb, the bytes of the tangent's values.  Parts:
+
+    - base: BASE_BYTES (the Python process, its libraries, the compiled kernels, matplotlib);
+    - tangent: K + 4 B index per block; mass (stabilised): K; scatter: the int32 map 4 npe^2 B
+      per element; mesh_fields: FIELD_BYTES_PER_NODE; jump (periodic box with a mean strain): one
+      more mesh-level tangent;
+    - direct: solver = LU factors during a refactorisation, (LU_BYTES_PER_NNZ +
+      LU_KEPT_BYTES_PER_NNZ) x :func:`lu_fill` (n) (the factor being built and the previous one:
+      every Newton iteration refactorises) + the vectors; ``shape`` = (nx, ny, nz) elements selects
+      the shape-aware fill law of :func:`lu_fill` (tighter), else the envelope over shapes;
+    - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
+      shifted = 2 K (M_f on the pattern of A and the values of A + sigma M_f); transient = the
+      largest temporary, max(Galerkin product (pmg: A P and R A P in BSR, 60 B/blk), dirichlet
+      mask (1 B/blk) - shifted, _metric_data (104 B/blk) - shifted) (the last two happen
+      before the shifted arrays exist); solver = the hierarchies, counted twice (a rebuild
+      builds the new one while the old one is alive) + the vectors:
+        pmg: P, R and Chebyshev data (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
+        Kc (27 blocks of 76 B per corner node) and either its LU, (LU_BYTES_PER_NNZ_COARSE +
+        LU_KEPT_BYTES_PER_NNZ_COARSE) x :func:`lu_fill` (coarse DOF, Hex8) (the factor being
+        built + the previous one; coarse DOF below ``coarse_direct_below``), or 2 x its SA
+        hierarchy (AMG_HIERARCHY x Kc + the dense
+        pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs = min(6 PYAMG_MAX_COARSE,
+        PYAMG_COARSEST_FRACTION x coarse DOF); + Kc for the pyamg set-up temporaries; the
+        pseudo-inverse's SVD, PINV_TRANSIENT x 8 n_cs^2 B, is one more candidate of transient);
+        amg: 2 x (the SA hierarchy of the fine operator, AMG_HIERARCHY x K, + the coarsest
+        level's pseudo-inverse, n_cs from n) + the rigid-body modes (6 n float64), transient
+        max(dirichlet mask - shifted, the pyamg set-up ~ K, the SVD of the coarsest level).
+    "petsc" (its solver part is replaced by :func:`.distributed.petsc_solver_bytes`): the SA
+    hierarchy once, 1.5 K + the CSR copy + the vectors (no shifted path: CG + GAMG).
+
+    - heap (direct, pmg, amg): HEAP_FACTOR x the sum of the parts above but base (what the malloc
+      heap keeps of the freed temporaries over a whole run).
+
+    Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, for pmg / amg also shifted
+    and transient, for direct / pmg / amg heap; total = their sum.  Checked against peak RSS in
+    validation/report/fe/fe_memory.md (estimate / measured peak 1.02 - 1.44 on the past-onset
+    cases and runs there; 1.5 - 2.6 on processes that only set up and solve once before the onset)
+    and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
+    """
+    bpr = 51 if npe == 20 else 27
+    nnzb = nodes * bpr
+    n = 3 * nodes
+    K = 72 * nnzb
+    parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": K if stabilized else 0,
+             "scatter": 4 * npe * npe * elements, "mesh_fields": FIELD_BYTES_PER_NODE * nodes}
+    if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
+        parts["jump"] = K + 4 * nnzb + 4 * npe * npe * elements
+    vectors = VECTOR_BYTES_PER_DOF * n
+    shifted = SHIFTED_BYTES_PER_BLOCK * nnzb
+    before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb - shifted
+    if solver == "direct":
+        parts["solver"] = (LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ) * lu_fill(n, periodic, npe, shape) + vectors
+    elif solver == "pmg":
+        nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
+        Kc = 72 * 27 * nc // 3
+        pinv = 0.0
+        if nc < coarse_direct_below:
+            coarse = (LU_BYTES_PER_NNZ_COARSE + LU_KEPT_BYTES_PER_NNZ_COARSE) * lu_fill(nc, periodic, 8, shape)
+        else:
+            n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * nc)
+            coarse = (2 * AMG_HIERARCHY + 1) * Kc + 2 * 8 * n_cs**2
+            pinv = PINV_TRANSIENT * 8 * n_cs**2
+        parts["shifted"] = shifted
+        parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb, before_shift, pinv)
+        parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + coarse + vectors
+    elif solver == "amg":
+        n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * n)
+        parts["shifted"] = shifted
+        parts["transient"] = max(K, before_shift, PINV_TRANSIENT * 8 * n_cs**2)
+        parts["solver"] = 2 * (AMG_HIERARCHY * K + 8 * n_cs**2) + 6 * n * 8 + vectors
+    else:  # "petsc": replaced by distributed.petsc_solver_bytes (the earlier single-hierarchy count)
+        parts["solver"] = 1.5 * K + 108 * nnzb + vectors
+    if solver in ("direct", "pmg", "amg"):
+        parts["heap"] = HEAP_FACTOR * sum(v for k, v in parts.items() if k != "base")
+    parts = {k: int(v) for k, v in parts.items()}
+    parts["total"] = int(sum(parts.values()))
+    return parts
