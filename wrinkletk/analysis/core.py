@@ -183,58 +183,18 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
     pol = polarity if polarity != "auto" else ("bumps" if skew >= 0 else "dimples")
     metrics: dict[str, float] = {"amplitude_rms": rms, "contrast": spec.contrast, "skewness": skew,
                                  "peak_fraction": spec.peak_fraction, **spec.harmonics}
-    empty = np.zeros(0, int)
     res = dict(w=w, grid=grid, box=box, spectrum=spec, polarity=pol, field=field,
                periodic=grid.periodic, amplitude_rms=rms, amplitude_ptp=ptp)
     flat_tol = flat_rms if field == "height" else None
     why = flat_reason(metrics, flat_tol)
     if why is not None:
-        return Analysis(pattern="flat", reason=why, wavelength=float("nan"),
-                        counts=dfx.counts(empty, empty.astype(bool)), defects=0, psi6=float("nan"),
-                        psi6_local=float("nan"), psi4=float("nan"), n_cells=0, n_sites=0,
-                        euler_sum=0, dislocations=0, clusters=[], metrics=metrics,
-                        sites=np.zeros((0, 2)), sides=empty, counted=empty.astype(bool),
-                        psi6_site=np.zeros(0, complex), **res)
-
-    s = 1.0 if pol == "bumps" else -1.0
-    if grid.periodic:  # smoothing (and coarsening) in Fourier space, from the spectrum's FFT
-        nx, ny = grid.nx, grid.ny
-        if max_px is not None and min(lam / grid.dx, lam / grid.dy) > max_px:
-            nx = min(nx, 2 * math.ceil(grid.Lx / lam * max_px / 2))
-            ny = min(ny, 2 * math.ceil(grid.Ly / lam * max_px / 2))
-        fs, wgrid = smooth_resample(s * F, grid, SMOOTH * lam, nx, ny)
-    else:
-        wgrid = grid
-        fs = ndi.gaussian_filter(s * f, (SMOOTH * lam / grid.dy, SMOOTH * lam / grid.dx), mode="reflect")
+        return _flat_analysis(why, metrics, res)
+    fs, wgrid = _working_field(F, f, grid, lam, 1.0 if pol == "bumps" else -1.0, max_px)
     del F
     pts, _ = find_sites(fs, wgrid, RADIUS * lam, threshold)
     clock("peaks")
     n = len(pts)
-    tess = None
-    if n >= (1 if grid.periodic else 3):  # periodic: the images give every site its neighbours
-        try:
-            tess = tessellate(pts, box, grid.periodic)
-        except QhullError:  # all sites on a line (bounded domain)
-            tess = None
-    if tess is not None and grid.periodic and n < 3 and dfx.euler_sum(tess.coordination(0.0), tess.counted):
-        tess = None  # 1-2 sites on a degenerate lattice (e.g. 1 site in a rectangle: 4-sided cell): no cells
-    if tess is not None:
-        raw = tess.coordination(0.0)
-        flt = tess.coordination(RIDGE_TOL)
-        counted = tess.counted
-        src, dst, vec = tess.edges(0.0)
-        p6 = psi(6, n, src, vec)
-        fsrc, _, fvec = tess.edges(RIDGE_TOL)
-        p4 = psi(4, n, fsrc, fvec)
-        esum_raw = dfx.euler_sum(raw, counted)
-        if grid.periodic and esum_raw != 0:
-            raise SolverError(f"Voronoi check failed: sum(6 - n) = {esum_raw} on a periodic domain "
-                              f"({n} sites); the periodic triangulation is inconsistent")
-    else:
-        raw = flt = np.zeros(n, int)
-        counted = np.zeros(n, bool)
-        p6 = p4 = np.zeros(n, complex)
-        src = dst = empty
+    tess, raw, flt, counted, p6, p4, src, dst = _cells(pts, box, grid.periodic)
     clock("voronoi")
     nc = int(counted.sum())
     psi6_g, psi6_l = psi_summary(p6[counted])
@@ -260,6 +220,64 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
                     dislocations=sum(1 for c in cl if c.size == 2 and c.charge == 0),
                     clusters=cl, metrics=metrics, sites=tess.points if tess else pts, sides=sides,
                     counted=counted, psi6_site=p6, tessellation=tess, **res)
+
+
+def _flat_analysis(why: str, metrics: dict, res: dict) -> Analysis:
+    """The Analysis of a field that is flat by amplitude or spectrum: no sites, no cells."""
+    empty = np.zeros(0, int)
+    return Analysis(pattern="flat", reason=why, wavelength=float("nan"),
+                    counts=dfx.counts(empty, empty.astype(bool)), defects=0, psi6=float("nan"),
+                    psi6_local=float("nan"), psi4=float("nan"), n_cells=0, n_sites=0,
+                    euler_sum=0, dislocations=0, clusters=[], metrics=metrics,
+                    sites=np.zeros((0, 2)), sides=empty, counted=empty.astype(bool),
+                    psi6_site=np.zeros(0, complex), **res)
+
+
+def _working_field(F, f, grid, lam: float, s: float, max_px):
+    """The smoothed field whose maxima are the sites, and its grid: periodic fields are smoothed
+    (and, finer than ``max_px`` pixels per wavelength, coarsened) in Fourier space from the
+    spectrum's FFT ``F``; bounded fields by a Gaussian filter with reflecting borders.  ``s``: +1
+    for bumps, -1 for dimples."""
+    if grid.periodic:
+        nx, ny = grid.nx, grid.ny
+        if max_px is not None and min(lam / grid.dx, lam / grid.dy) > max_px:
+            nx = min(nx, 2 * math.ceil(grid.Lx / lam * max_px / 2))
+            ny = min(ny, 2 * math.ceil(grid.Ly / lam * max_px / 2))
+        return smooth_resample(s * F, grid, SMOOTH * lam, nx, ny)
+    fs = ndi.gaussian_filter(s * f, (SMOOTH * lam / grid.dy, SMOOTH * lam / grid.dx), mode="reflect")
+    return fs, grid
+
+
+def _cells(pts: np.ndarray, box, periodic: bool):
+    """Voronoi cells of the sites: (tessellation or None, raw and ridge-filtered coordination,
+    counted mask, per-site psi6 and psi4, neighbour edges src/dst).  Periodic fields are tessellated
+    from one site (the images give every site its neighbours), bounded ones from three; 1-2 sites
+    on a degenerate periodic lattice (e.g. one site in a rectangle: a 4-sided cell) give no cells."""
+    n = len(pts)
+    tess = None
+    if n >= (1 if periodic else 3):
+        try:
+            tess = tessellate(pts, box, periodic)
+        except QhullError:  # all sites on a line (bounded domain)
+            tess = None
+    if tess is not None and periodic and n < 3 and dfx.euler_sum(tess.coordination(0.0), tess.counted):
+        tess = None
+    if tess is None:
+        empty = np.zeros(0, int)
+        zero = np.zeros(n, int)
+        return None, zero, zero, np.zeros(n, bool), np.zeros(n, complex), np.zeros(n, complex), empty, empty
+    raw = tess.coordination(0.0)
+    flt = tess.coordination(RIDGE_TOL)
+    counted = tess.counted
+    src, dst, vec = tess.edges(0.0)
+    p6 = psi(6, n, src, vec)
+    fsrc, _, fvec = tess.edges(RIDGE_TOL)
+    p4 = psi(4, n, fsrc, fvec)
+    esum_raw = dfx.euler_sum(raw, counted)
+    if periodic and esum_raw != 0:
+        raise SolverError(f"Voronoi check failed: sum(6 - n) = {esum_raw} on a periodic domain "
+                          f"({n} sites); the periodic triangulation is inconsistent")
+    return tess, raw, flt, counted, p6, p4, src, dst
 
 
 def analyze_file(path, field: str = "height", polarity: str = "auto", **kw) -> Analysis:
