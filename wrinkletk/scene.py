@@ -1,6 +1,6 @@
 """Scenes: TOML files describing one wrinkling problem, with complete defaults.
 
-A scene has the sections of DESIGN.md ("Scene file"): ``geometry``, ``material``,
+A scene has the sections of docs/architecture.md ("Scene file"): ``geometry``, ``material``,
 ``loading``, ``imperfection``, ``reduced``, ``fe`` and ``output``.  Every key has a
 default, a type and an allowed range, listed once in :data:`SCHEMA`; loading a
 file fills in the defaults, applies ``--set section.key=value`` overrides and

@@ -31,8 +31,9 @@ and the half-space is m1, m2 alone.  Stresses: sigma_xz = mu (U' - k W) sin kx,
 sigma_zz = [lambda (k U + W') + 2 mu W'] cos kx.  Anti-plane: u_y = c cosh(k(z+H))/cosh(kH)
 sin kx, so S_TT = tanh(kH) (roller; shear-free bottom), 1 for the half-space.
 
-Closed forms used as checks (tests): half-space S = [[4(1-nu)/(3-4nu), 2(1-2nu)/(3-4nu)],
-[2(1-2nu)/(3-4nu), 4(1-nu)/(3-4nu)]] (Huang, Hong & Suo, JMPS 53 (2005) 2101; PHYSICS.md Sec. 5);
+Closed forms used as checks (tests): half-space S = [[4(1-nu)/(3-4nu), -2(1-2nu)/(3-4nu)],
+[-2(1-2nu)/(3-4nu), 4(1-nu)/(3-4nu)]] in this real sin/cos basis (Huang, Hong & Suo, JMPS 53 (2005)
+2101, whose complex convention writes the coupling as +i 2(1-2nu)/(3-4nu); docs/physics.md, 'Exact onset theory');
 incompressible half-space diag(2, 2); thin roller layer k S_zz -> (lambda + 2 mu)/H (a Winkler
 foundation of modulus lambda + 2 mu, uniaxial strain); and ``wrinkletk.theory.substrate_stiffness``
 (an independent implementation).

@@ -1,8 +1,8 @@
 """FE outputs: top-surface fields on a regular grid, VTU, history CSV, atomic files, checkpoints.
 
-The snapshot field npz files are written by ``wrinkletk/results.py`` (``write_field``, the
-shared DESIGN.md writer) and JSON goes through ``results.dumps``; the FE-only files (VTU,
-history CSV, checkpoint) are written here, every write to a temporary file in the same
+The snapshot field npz files are written by the shared writer (``wrinkletk/results.py``,
+docs/architecture.md, 'File contracts') and JSON goes through ``results.dumps``; the FE-only
+files (VTU, history CSV, checkpoint) are written here, every write to a temporary file in the same
 folder renamed into place (``results.atomic_write``), so a killed run never leaves a
 half-written file.
 

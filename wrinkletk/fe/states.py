@@ -1,4 +1,4 @@
-"""Known displacement fields on a mesh: the homogeneous confined state (PHYSICS.md Sec. 3).
+"""Known displacement fields on a mesh: the homogeneous confined state (docs/physics.md, 'Material and film constants').
 
 Film F = diag(1, 1, l), substrate F = I, interface at Z = 0:
 u = (0, 0, (l - 1) Z) for Z > 0 and u = 0 below.  It is the exact discrete solution on an
@@ -23,8 +23,9 @@ def homogeneous_displacement(mesh: Mesh, l: float) -> np.ndarray:
 
 
 def layer_thickness_stretch(mu: float, K: float, g: float, a: float = 1.0) -> float:
-    """Stretch l of a layer with F = diag(1, a, l) and zero normal stress P_33 (PHYSICS.md Sec. 3
-    for a = 1; here a = 1 + stretch_y for the sequential protocol).
+    """Stretch l of a layer with F = diag(1, a, l) and zero normal stress P_33
+    (docs/physics.md, 'Material and film constants', for a = 1; here a = 1 + stretch_y for the
+    sequential protocol).
 
     P_33(l) = mu J^(-2/3) (l - I1/(3 l)) + K (J_el - 1) J_el / l with J = a l, J_el = J/g
     (material.stress) increases monotonically in l; Brent's method on a bracket grown

@@ -4,7 +4,7 @@ Energy per unit reference area, relative to the flat confined state (units mu_s 
 
     E[w] = min_u < D/2 (lap w)^2 + 1/2 N:e >  +  E_s[u, w]  +  E_corr[w]  +  E_3[w]  -  E_flat
 
-FvK film (Huang, Hong & Suo, JMPS 53 (2005) 2101; PHYSICS.md Sec. 5), <.> the domain mean::
+FvK film (Huang, Hong & Suo, JMPS 53 (2005) 2101; docs/physics.md, 'Reduced model'), <.> the domain mean::
 
     e_ab = E_ab - eps_m delta_ab + (u_a,b + u_b,a)/2 + w,a w,b / 2,
     N_ab = Ebar h [(1 - nu) e_ab + nu e_gg delta_ab],   D = Ebar h^3 / 12,   Ebar = 2 mu_f/(1 - nu)
@@ -35,7 +35,7 @@ the reduced model's neutral curve is the exact one: onset and wavelength agree w
 ``wrinkletk theory`` by construction (tested by measuring them from E itself).  Outside the
 tabulated band the ratio N_n / N_fvk is held at its edge value.  Delta = 0 reproduces plain FvK.
 
-Cubic symmetry-breaking term (issue 3 item 3; notes/reduced_model.md Sec. 4-5), translation
+Cubic symmetry-breaking term (docs/physics.md, 'Weakly nonlinear (cubic) theory'), translation
 invariant, Lambda = multiplier |k|::
 
     E_3 = (2/3) C3 mu_s / k_c < (Lambda w)^3 >,     f_3 = 2 C3 mu_s / k_c Lambda[(Lambda w)^2]

@@ -1,7 +1,7 @@
 """Semi-implicit gradient flow dw/dt = -dE/dw with an adaptive, energy-monitored step.
 
 Scheme (stabilised semi-implicit, linear stiff part implicit in Fourier space; cf. the spectral
-wrinkling flows of Huang & Im, PRE 74 (2006) 026214, and notes/reduced_model.md Sec. 2.5)::
+wrinkling flows of Huang & Im, PRE 74 (2006) 026214, and docs/physics.md, 'Reduced model')::
 
     w^{n+1} = [w^n - dt (G^n - A w^n)] / (1 + dt A),     A(k) = L_stiff(k) + s N0 k^2
 
