@@ -81,25 +81,15 @@ def log_solves(solver) -> None:
         solver.solve_descent = wrap(solver.solve_descent)
 
 
-def log_relax_steps() -> None:
-    """Print one line per Psi-tc pseudo-time step of the snapshot settle (fe.relax.relax history
-    row: shift, static residual before/after, forcing term eta, Krylov iterations, extra shift
-    sigma, step length alpha, trust-region ratio rho): the diagnostics of the settle's path."""
-    from wrinkletk.fe import loading
-
-    inner = loading.relax
-
-    def relax_logged(*args, on_step=None, **kw):
-        def step(row):
-            print(f"  relax: s {row['shift']:.3g} res {row['residual']:.3e} -> {row.get('residual_after', float('nan')):.3e} "
-                  f"eta {row['eta'] if row['eta'] is not None else float('nan'):.2e} its {row['krylov_iterations']} "
-                  f"sigma {row['sigma']:.3g} alpha {row.get('alpha', float('nan')):.3g} rho {row.get('rho', float('nan')):.3g} "
-                  f"curv {row.get('curvature', float('nan')):.3g} ok {row.get('ok')}", file=sys.stderr, flush=True)
-            if on_step is not None:
-                on_step(row)
-        return inner(*args, on_step=step, **kw)
-
-    loading.relax = relax_logged
+def print_settle_step(row: dict) -> None:
+    """One stderr line per Psi-tc pseudo-time step of a snapshot settle (the fe.relax.relax row:
+    shift, static residual before/after, forcing term eta, Krylov iterations, extra shift sigma,
+    step length alpha, trust-region ratio rho): FEModel's ``on_settle_step`` callback."""
+    nan = float("nan")
+    print(f"  relax: s {row['shift']:.3g} res {row['residual']:.3e} -> {row.get('residual_after', nan):.3e} "
+          f"eta {row['eta'] if row['eta'] is not None else nan:.2e} its {row['krylov_iterations']} "
+          f"sigma {row['sigma']:.3g} alpha {row.get('alpha', nan):.3g} rho {row.get('rho', nan):.3g} "
+          f"curv {row.get('curvature', nan):.3g} ok {row.get('ok')}", file=sys.stderr, flush=True)
 
 
 def summary_from_checkpoint(out: Path) -> dict:
@@ -142,7 +132,7 @@ def main(argv=None) -> int:
                          "(linsolve._IterativeSolver.solve_descent) instead of the exact step by shifted MINRES")
     a = ap.parse_args(argv)
     sc = scene_for(a)
-    model = FEModel(sc)
+    model = FEModel(sc, on_settle_step=print_settle_step if a.log_solves else None)
     size, mem = model.size, model.memory
     print(f"scene L = {a.L} h, epw {a.epw}, depth {sc.geometry.depth} h: mesh {size['nx']} x {size['ny']} x "
           f"{size['nz']} hex20 = {size['elements']} elements, {3 * size['nodes']} DOF, memory estimate "
@@ -159,7 +149,6 @@ def main(argv=None) -> int:
             model.solver.modified_newton = True
         if a.log_solves:
             log_solves(model.solver)
-            log_relax_steps()
 
     model.build = build_and_configure
     out = Path(a.out)

@@ -238,14 +238,15 @@ class _March:
             if on_increment is not None:
                 on_increment(row, self.u, self.t)
 
-    def finish(self, settle_steps, settle_factor, on_relax):
+    def finish(self, settle_steps, settle_factor, on_relax, on_settle_step=None):
         """At a target: relax to a static equilibrium (stabilised runs, :func:`_settle`), or a
         static Newton solve if no increment led here (a resumed run); record the snapshot."""
         stab = self.stab
         if stab is not None and stab.c and settle_steps > 0:
             self.res = _settle(self.asm, self.fixed_dofs, self.solver, stab, self.lp_t, self.u, self.t,
                                self.last_shift or stab.shift(self.d), settle_steps, settle_factor, self.opts,
-                               self.account, self.out.history, self.res, self.on_attempt, on_relax)
+                               self.account, self.out.history, self.res, self.on_attempt, on_relax,
+                               on_settle_step=on_settle_step)
             self.u = self.res.u
         if self.res is None:  # started at the target (resumed run): equilibrium at the current load
             res, ok = self.solve(self.lp_t, self.u.copy(), 0.0, self.u)
@@ -278,6 +279,7 @@ def march(
     on_snapshot: Callable[[float, np.ndarray, dict], None] | None = None,
     on_attempt: Callable[[dict], None] | None = None,
     on_relax: Callable[[np.ndarray, float, dict], None] | None = None,
+    on_settle_step: Callable[[dict], None] | None = None,
 ) -> RampResult:
     """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
 
@@ -293,7 +295,9 @@ def march(
     Krylov iterations they spent, relaxation rows), so that a checkpoint written at the next
     increment counts all the work; ``on_relax(u, t, row)`` every 5 accepted relaxation steps with
     the partly relaxed state at the snapshot load t and the step's row (checkpoints and progress
-    of a long settle).
+    of a long settle); ``on_settle_step(row)`` after every pseudo-time step of a settle, rejected
+    ones included, with the step's row of :func:`.relax.relax` (shift, residuals, Krylov
+    iterations, trust-region ratio: diagnostics of the settle's path).
 
     History rows: :class:`_March`.
     ``on_increment(row, u, t)`` is called after every converged increment.
@@ -305,14 +309,14 @@ def march(
     m = _March(asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0)
     for target in targets:
         m.advance(target, d_min, d_max, cut, grow, easy_iterations, on_increment)
-        m.finish(settle_steps, settle_factor, on_relax)
+        m.finish(settle_steps, settle_factor, on_relax, on_settle_step)
         if on_snapshot is not None:
             on_snapshot(m.t, m.u, m.out.history[-1])
     return m.out
 
 
 def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, opts, account, history, res,
-            on_attempt=None, on_relax=None, relax_every=5):
+            on_attempt=None, on_relax=None, relax_every=5, on_settle_step=None):
     """Relax at fixed load to a stable static equilibrium by pseudo-transient continuation
     (:func:`.relax.relax`: one linear solve per pseudo-time step, trust-region update of the
     shift from the last viscous shift c/dt of the ramp, energy line search,
@@ -322,7 +326,8 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     state that did not converge is returned flagged ``static = False``.  ``on_relax(u, t, row)`` every
     ``relax_every`` accepted steps (a checkpoint of the partly relaxed state at the target load:
     a resumed run relaxes on from it); ``row`` carries ``settle_steps`` / ``settle_krylov``, the
-    work of this settle so far (rejected steps included), for the checkpoint's accounting."""
+    work of this settle so far (rejected steps included), for the checkpoint's accounting;
+    ``on_settle_step(row)`` after every step (the row of :func:`.relax.relax`)."""
     asm.set_layers(**lp.layer)
     rows = []
     accepted = [0]
@@ -331,6 +336,8 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     def on_step(row):
         work["steps"] += 1
         work["krylov"] += int(row.get("krylov_iterations", 0) or 0)
+        if on_settle_step is not None:
+            on_settle_step(row)
 
     def on_state(uu, row):
         accepted[0] += 1

@@ -63,13 +63,17 @@ class FEModel:
     The model of a scene: mesh and solver (:mod:`.build`), the load at a pseudo time
     (:meth:`load`, from the load path), the warm start, the snapshots (:meth:`snapshot`); the run
     itself is :class:`.driver.ProtocolDriver`, checkpoints :mod:`.checkpoint`, the memory model
-    :mod:`.memory`."""
+    :mod:`.memory`.  ``progress(line)`` receives the run's progress lines; ``on_settle_step(row)``
+    (optional) every pseudo-time step of a snapshot settle with its :func:`.relax.relax` row (the
+    settle's diagnostics; ``fe.settle_steps`` caps the steps)."""
 
     layout = FE_LAYOUT
 
-    def __init__(self, scene, progress: Callable[[str], None] | None = None, from_reduced: str | Path | None = None):
+    def __init__(self, scene, progress: Callable[[str], None] | None = None, from_reduced: str | Path | None = None,
+                 on_settle_step: Callable[[dict], None] | None = None):
         self.scene = scene
         self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        self.on_settle_step = on_settle_step  # every Psi-tc step of a snapshot settle (.loading.march)
         fe, ld, mat = scene.fe, scene.loading, scene.material
         self.path = load_path(ld)  # pseudo time -> (eps_p, stretch_y): wrinkletk.loadpath
         # a stretching path on a periodic box: the y-stretch is the imposed mean strain (periodic jump)
@@ -246,7 +250,8 @@ class FEModel:
         sc = self.scene
         return march(self.asm, self.fixed, self.solver, self.load, targets,
                      newton_options={"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio,
-                                     "max_iter": 15}, **options)
+                                     "max_iter": 15},
+                     settle_steps=sc.fe.settle_steps, on_settle_step=self.on_settle_step, **options)
 
     def solve(self, out: str | Path, resume: bool = False, stop_after: int | None = None) -> Result:
         """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result.
