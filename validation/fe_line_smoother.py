@@ -1,0 +1,552 @@
+"""Vertical line smoothers in the Hex20 -> Hex8 p-multigrid: CG iterations vs size and modulus ratio.
+
+Research prototype for issue 16 item 1 (benchmark, not a test; the library is not changed).
+
+Matrices: the tangents of ``validation/fe_linear_solvers.py`` (:func:`fe_linear_solvers.tangent`:
+homogeneous confined state, graded Hex20 bilayer, 3 film layers, dx = 2 h, depth 12 h,
+rollers) at 0.9 eps_c (SPD) and, for ``--shifted``, at 1.1 eps_c: the flat state past the onset
+is a saddle, the library's shift rule (:class:`wrinkletk.fe.linsolve.PMGSolver`, krylov "auto":
+sigma = 2 max(-q, floor) from the first CG direction of negative curvature) gives sigma and
+B = A + sigma I_f, SPD; CG is run on B (the systems the hierarchy is built from) and MINRES on A
+with the cycle of B (the production "minres-shifted" path).  Right-hand side random, zero on the
+constraints; CG to rtol 1e-8 (relative 2-norm), as in fe_linear_solvers.py.
+
+Preconditioner: one cycle of the library's two-level p-multigrid
+(:class:`wrinkletk.fe.krylov.PMultigrid`: Galerkin Hex8 coarse operator A_c = P^T A P solved
+exactly by sparse LU, or by one SA-AMG V-cycle) with the fine smoother swapped:
+
+- ``jacobi-cheb3``: today's smoother, Chebyshev(3) of D^-1 A, D the 3x3 nodal blocks,
+  interval [0.1, 1.1] lambda_max (:class:`wrinkletk.fe.krylov.Chebyshev`);
+- ``line-cheb<k>``: Chebyshev(k) of L^-1 A, L the block diagonal of A over vertical node
+  lines (all DOFs of the nodes with one in-plane lattice position (I, J) of the doubled Hex20
+  lattice: corner lines hold the corner and vertical mid-edge nodes, 2 nz + 1 nodes; lines
+  with one odd in-plane index hold the horizontal mid-edge nodes, nz + 1 nodes).  Every line
+  block is banded (nodes couple only inside an element: bandwidth 3 x 2 + 2 DOFs on corner
+  lines, 3 + 2 on the others) and is Cholesky-factored once per set-up in band storage
+  (a Numba kernel over all lines); its application is one forward/backward band solve per line;
+- ``line-sgs``: block Gauss-Seidel over the lines (corner lines then mid-edge lines, lexicographic
+  in (I, J)), forward as pre-smoother and backward as post-smoother: the cycle is symmetric and,
+  for SPD A, positive definite (CG-safe).  One sweep costs one product with A plus the band solves.
+
+Recorded per case: DOF, mu, state, smoother, coarse solver, CG iterations, set-up times,
+solve time, time per smoother application and per product with A, memory of the line factors.
+
+    NUMBA_NUM_THREADS=1 python validation/fe_line_smoother.py [--sizes 8 13 19 29] [--mu 5 100 1000]
+        [--smoothers jacobi-cheb3 line-cheb2 line-sgs] [--coarse lu] [--shifted 13] [--out validation/report/fe]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numba import njit
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from fe_linear_solvers import tangent  # noqa: E402  (scene and tangent of the solver benchmark)
+
+from wrinkletk.fe.krylov import BSROperator, Chebyshev, PMultigrid, lanczos_lambda_max, pcg, pminres  # noqa: E402
+from wrinkletk.fe.linsolve import PMGSolver  # noqa: E402
+from wrinkletk.fe.output import atomic_write_text, write_csv  # noqa: E402
+
+
+# ---------------------------------------------------------------------------- line structure
+def vertical_lines(mesh) -> list[np.ndarray]:
+    """Node ids of the vertical lines, grouped by line length: a list of (n_lines, n_nodes) arrays,
+    each row one in-plane lattice position (I, J), nodes ordered bottom -> top."""
+    lat = mesh.lattice.astype(np.int64)
+    key = lat[:, 1] * (lat[:, 0].max() + 1) + lat[:, 0]
+    order = np.lexsort((lat[:, 2], key))
+    k_sorted = key[order]
+    starts = np.flatnonzero(np.r_[True, k_sorted[1:] != k_sorted[:-1]])
+    lengths = np.diff(np.r_[starts, order.size])
+    groups = []
+    for m in np.unique(lengths)[::-1]:
+        s = starts[lengths == m]
+        groups.append(order[s[:, None] + np.arange(m)[None, :]])
+    return groups
+
+
+def band_blocks(A: BSROperator, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lower band of the line blocks of A: (n_lines, 3 m, bw + 1) with Ab[l, k, d] = A_l[k, k - d],
+    and the DOF index array (n_lines, 3 m) of the lines."""
+    nl, m = nodes.shape
+    n_node = A.shape[0] // 3
+    line_of = -np.ones(n_node, np.int64)
+    pos_of = np.zeros(n_node, np.int64)
+    line_of[nodes.ravel()] = np.repeat(np.arange(nl), m)
+    pos_of[nodes.ravel()] = np.tile(np.arange(m), nl)
+    rows = np.repeat(np.arange(n_node), np.diff(A.indptr))
+    cols = A.indices.astype(np.int64)
+    sel = np.flatnonzero((line_of[rows] >= 0) & (line_of[rows] == line_of[cols]) & (pos_of[rows] >= pos_of[cols]))
+    pi, pj, li = pos_of[rows[sel]], pos_of[cols[sel]], line_of[rows[sel]]
+    bw = 3 * int((pi - pj).max()) + 2
+    Ab = np.zeros((nl, 3 * m, bw + 1))
+    for a in range(3):
+        for c in range(3):
+            k, col = 3 * pi + a, 3 * pj + c
+            ok = k >= col
+            Ab[li[ok], k[ok], (k - col)[ok]] = A.data[sel[ok], a, c]
+    dofs = (3 * nodes[:, :, None] + np.arange(3)[None, None, :]).reshape(nl, 3 * m)
+    return Ab, dofs
+
+
+@njit(cache=True)
+def band_cholesky(Ab):
+    """In-place Cholesky L L^T of every line block in lower band storage; returns the number of
+    blocks with a non-positive pivot (not SPD; their pivot is replaced by |pivot| + tiny)."""
+    nl, n, w = Ab.shape
+    bw = w - 1
+    bad = 0
+    for l in range(nl):
+        L = Ab[l]
+        for j in range(n):
+            s = L[j, 0]
+            for k in range(max(0, j - bw), j):
+                s -= L[j, j - k] * L[j, j - k]
+            if s <= 0.0:
+                bad += 1
+                s = abs(s) + 1e-300
+            d = np.sqrt(s)
+            L[j, 0] = d
+            for i in range(j + 1, min(n, j + bw + 1)):
+                t = L[i, i - j]
+                for k in range(max(0, i - bw), j):
+                    t -= L[i, i - k] * L[j, j - k]
+                L[i, i - j] = t / d
+    return bad
+
+
+@njit(cache=True)
+def _band_solve_one(L, v):
+    n, w = L.shape
+    bw = w - 1
+    for i in range(n):
+        s = v[i]
+        for k in range(max(0, i - bw), i):
+            s -= L[i, i - k] * v[k]
+        v[i] = s / L[i, 0]
+    for i in range(n - 1, -1, -1):
+        s = v[i]
+        for k in range(i + 1, min(n, i + bw + 1)):
+            s -= L[k, k - i] * v[k]
+        v[i] = s / L[i, 0]
+
+
+@njit(cache=True)
+def line_solve(Lb, dofs, r, y):
+    """y[dofs_l] = A_l^-1 r[dofs_l] for every line l (Cholesky factors Lb)."""
+    nl, n = dofs.shape
+    v = np.empty(n)
+    for l in range(nl):
+        for k in range(n):
+            v[k] = r[dofs[l, k]]
+        _band_solve_one(Lb[l], v)
+        for k in range(n):
+            y[dofs[l, k]] = v[k]
+
+
+@njit(cache=True)
+def line_gs_sweep(indptr, indices, data, Lb, dofs, b, x, backward):
+    """One block Gauss-Seidel sweep over the lines: x_l += A_l^-1 (b - A x)_l, line by line."""
+    nl, n = dofs.shape
+    v = np.empty(n)
+    for t in range(nl):
+        l = nl - 1 - t if backward else t
+        for k in range(0, n, 3):
+            i = dofs[l, k] // 3
+            s0 = b[3 * i]
+            s1 = b[3 * i + 1]
+            s2 = b[3 * i + 2]
+            for p in range(indptr[i], indptr[i + 1]):
+                j = 3 * indices[p]
+                x0, x1, x2 = x[j], x[j + 1], x[j + 2]
+                B = data[p]
+                s0 -= B[0, 0] * x0 + B[0, 1] * x1 + B[0, 2] * x2
+                s1 -= B[1, 0] * x0 + B[1, 1] * x1 + B[1, 2] * x2
+                s2 -= B[2, 0] * x0 + B[2, 1] * x1 + B[2, 2] * x2
+            v[k], v[k + 1], v[k + 2] = s0, s1, s2
+        _band_solve_one(Lb[l], v)
+        for k in range(n):
+            x[dofs[l, k]] += v[k]
+
+
+class LineBlocks:
+    """Band-Cholesky factors of the vertical line blocks of A (one group per line length)."""
+
+    def __init__(self, A: BSROperator, mesh):
+        self.groups = []
+        self.bad = 0
+        for nodes in vertical_lines(mesh):
+            Lb, dofs = band_blocks(A, nodes)
+            self.bad += band_cholesky(Lb)
+            self.groups.append((Lb, dofs))
+        self.nbytes = sum(Lb.nbytes + d.nbytes for Lb, d in self.groups)
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        y = np.empty_like(r)
+        r = np.ascontiguousarray(r)
+        for Lb, dofs in self.groups:
+            line_solve(Lb, dofs, r, y)
+        return y
+
+
+# ---------------------------------------------------------------------------- smoothers
+class LineChebyshev(Chebyshev):
+    """Chebyshev(degree) of L^-1 A (L: the line block diagonal); the library's recurrence."""
+
+    def __init__(self, A: BSROperator, mesh, degree: int = 2, lo: float = 0.1, hi: float = 1.1):
+        self.A, self.degree, self.n = A, int(degree), A.shape[0]
+        self.lines = LineBlocks(A, mesh)
+        self.lmax = lanczos_lambda_max(A, self.dinv, self.n, steps=12)
+        self.a, self.b = lo * self.lmax, hi * self.lmax
+
+    def dinv(self, r: np.ndarray) -> np.ndarray:
+        return self.lines.solve(r)
+
+
+class LineGaussSeidel:
+    """Block Gauss-Seidel over the vertical lines: forward sweep when called as pre-smoother
+    (x None, as in PMultigrid.__call__), backward sweep as post-smoother (symmetric cycle)."""
+
+    def __init__(self, A: BSROperator, mesh, sweeps: int = 1):
+        self.A, self.sweeps = A, int(sweeps)
+        self.lines = LineBlocks(A, mesh)
+        self.lmax = np.nan
+
+    def smooth(self, b: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
+        backward = x is not None
+        x = np.zeros_like(b) if x is None else x.copy()
+        b = np.ascontiguousarray(b)
+        A = self.A
+        groups = self.lines.groups[::-1] if backward else self.lines.groups
+        for _ in range(self.sweeps):
+            for Lb, dofs in groups:
+                line_gs_sweep(A.indptr, A.indices, A.data, Lb, dofs, b, x, backward)
+        return x
+
+
+def make_smoother(name: str, A: BSROperator, mesh):
+    if name.startswith("jacobi-cheb"):
+        return Chebyshev(A, int(name[len("jacobi-cheb"):]))
+    if name.startswith("line-cheb"):
+        return LineChebyshev(A, mesh, int(name[len("line-cheb"):]))
+    if name.startswith("line-sgs"):
+        return LineGaussSeidel(A, mesh, int(name[len("line-sgs"):] or 1))
+    raise ValueError(f"unknown smoother {name!r}")
+
+
+# ---------------------------------------------------------------------------- in-plane coarsening
+def inplane_prolongation(lat: np.ndarray):
+    """Scalar prolongation of a full (I, J, K) node lattice coarsened 2x in I and J only (K kept):
+    coarse indices 0, 2, 4, ... and the last one, linear interpolation in between (tensor product).
+    Returns (P (n_fine, n_coarse) CSR, coarse lattice (n_coarse, 3), fine node of every coarse node)."""
+    lat = lat.astype(np.int64)
+    n = lat.max(axis=0) + 1
+    lookup = -np.ones(tuple(n[::-1]), np.int64)
+    lookup[lat[:, 2], lat[:, 1], lat[:, 0]] = np.arange(lat.shape[0])
+
+    def axis_map(m):
+        c = np.unique(np.r_[np.arange(0, m, 2), m - 1])
+        pos = -np.ones(m, np.int64)
+        pos[c] = np.arange(c.size)
+        i = np.arange(m)
+        lo = np.where(pos >= 0, pos, pos[np.maximum(i - 1, 0)])
+        hi = np.where(pos >= 0, pos, pos[np.minimum(i + 1, m - 1)])
+        w = np.where(pos >= 0, 1.0, 0.5)
+        return c, lo, hi, w
+
+    cI, loI, hiI, wI = axis_map(n[0])
+    cJ, loJ, hiJ, wJ = axis_map(n[1])
+    ncI, ncJ = cI.size, cJ.size
+    rows, cols, vals = [], [], []
+    f = np.arange(lat.shape[0])
+    I, J, K = lat[:, 0], lat[:, 1], lat[:, 2]
+    for ci, wi in ((loI[I], wI[I]), (hiI[I], np.where(loI[I] == hiI[I], 0.0, wI[I]))):
+        for cj, wj in ((loJ[J], wJ[J]), (hiJ[J], np.where(loJ[J] == hiJ[J], 0.0, wJ[J]))):
+            w = wi * wj
+            ok = w > 0
+            rows.append(f[ok]); cols.append(((K * ncJ + cj) * ncI + ci)[ok]); vals.append(w[ok])
+    nc = ncI * ncJ * n[2]
+    P = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(lat.shape[0], nc))
+    kk, jj, ii = np.meshgrid(np.arange(n[2]), np.arange(ncJ), np.arange(ncI), indexing="ij")
+    clat = np.stack((ii.ravel(), jj.ravel(), kk.ravel()), axis=1)
+    fine_of = lookup[kk.ravel(), cJ[jj.ravel()], cI[ii.ravel()]]
+    return P, clat, fine_of
+
+
+SEMI = [3000, "line-sgs", 1]  # set by --semi-coarse-max, --semi-smoother, --semi-gamma
+
+
+class _Lattice:
+    def __init__(self, lattice):
+        self.lattice = lattice
+
+
+class SemiCoarseningMG:
+    """V-cycle Hex20 -> Hex8 (the p-MG transfer of :class:`PMultigrid`) -> Hex8 coarsened 2x in-plane
+    only, repeatedly, down to ``coarse_max`` DOF (sparse LU); Galerkin operators; on every level a
+    vertical line smoother (the fine one given, line-SGS on the Hex8 levels: the columns of nodes).
+    Pre-smoothing forward, post-smoothing backward: a symmetric cycle."""
+
+    def __init__(self, pmg: PMultigrid, mesh, A: BSROperator, fine_smoother, coarse_max: int = 6000,
+                 coarse_smoother: str = "line-sgs", gamma: int = 1):
+        from wrinkletk.fe.krylov import dof_prolongation
+
+        self.gamma = int(gamma)
+        self.levels = [(A, fine_smoother, pmg.P, pmg.R)]
+        Ac = pmg.Rb @ (A.A @ pmg.Pb)
+        lat = mesh.lattice[pmg.corner_nodes] // 2
+        cfix = pmg.fixed.reshape(-1, 3)[pmg.corner_nodes].reshape(-1)
+        while True:
+            Ac = (0.5 * (Ac + Ac.T)).tobsr(blocksize=(3, 3))
+            Aop = BSROperator(Ac)
+            if Ac.shape[0] <= coarse_max or min(lat[:, 0].max(), lat[:, 1].max()) < 2:
+                break
+            Ps, clat, fine_of = inplane_prolongation(lat)
+            P = dof_prolongation(Ps, cfix, fine_of)
+            Pb = P.tobsr(blocksize=(3, 3))
+            self.levels.append((Aop, make_smoother(coarse_smoother, Aop, _Lattice(lat)), P, P.T.tocsr()))
+            Ac = Pb.T.tobsr(blocksize=(3, 3)) @ (Ac @ Pb)
+            lat, cfix = clat, cfix.reshape(-1, 3)[fine_of].reshape(-1)
+        self.Ac = Ac
+        self.lu = spla.splu(Ac.tocsc())
+        self.smoother = fine_smoother
+
+    @property
+    def nbytes(self) -> int:
+        return sum(getattr(lv[1], "lines").nbytes for lv in self.levels if hasattr(lv[1], "lines"))
+
+    def _cycle(self, k: int, r: np.ndarray) -> np.ndarray:
+        if k == len(self.levels):
+            return self.lu.solve(r)
+        A, S, P, R = self.levels[k]
+        x = S.smooth(r)
+        rc = R @ (r - A @ x)
+        gamma = self.gamma if 0 < k < len(self.levels) - 1 else 1  # W-cycle below the Hex8 level
+        e = self._cycle(k + 1, rc)
+        for _ in range(gamma - 1):
+            e += self._cycle(k + 1, rc - self.levels[k + 1][0] @ e)
+        x += P @ e
+        return S.smooth(r, x)
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        return self._cycle(0, r)
+
+
+# ---------------------------------------------------------------------------- cases
+def shifted_operator(mesh, A) -> tuple[BSROperator, float]:
+    """The library's shift for an indefinite tangent: sigma and B = A + sigma I_f (PMGSolver, auto)."""
+    s = PMGSolver(mesh, rtol=1e-8, krylov="auto", coarse_direct_below=10**9)
+    s.setup(A)
+    b = np.random.default_rng(1).standard_normal(A.shape[0])
+    s.solve(b)
+    if s.sigma <= 0.0:
+        raise RuntimeError("the 1.1 eps_c tangent showed no negative curvature: no shift")
+    return s.P_op, float(s.sigma)
+
+
+def timed(f, reps=3):
+    """CPU seconds per call (one thread: less sensitive to the other jobs than the wall clock)."""
+    f()  # first call outside the timing (Numba dispatch, caches)
+    t0 = time.process_time()
+    for _ in range(reps):
+        f()
+    return (time.process_time() - t0) / reps
+
+
+def run_case(mesh, Aop: BSROperator, A_orig, pmg: PMultigrid, smoother: str, coarse: str, b, maxiter: int) -> dict:
+    """One smoother in the cycle: set-up, CPU time per application, CG (and MINRES when shifted)."""
+    t0 = time.process_time()
+    sm = make_smoother(smoother, Aop, mesh)
+    t_sm = time.process_time() - t0
+    row = {}
+    if coarse == "semi":
+        t0 = time.process_time()
+        prec = SemiCoarseningMG(pmg, mesh, Aop, sm, coarse_max=SEMI[0], coarse_smoother=SEMI[1], gamma=SEMI[2])
+        row.update(coarse_setup_s=round(time.process_time() - t0, 2), levels=len(prec.levels) + 1,
+                   coarse_dof=prec.Ac.shape[0], coarse_factor_MB=round((prec.nbytes - sm.lines.nbytes) / 2**20, 1))
+    else:
+        pmg.smoother = prec = sm
+        prec = pmg
+    t_apply = timed(lambda: sm.smooth(b))
+    t_cycle = timed(lambda: prec(b))
+    t0 = time.process_time()
+    x, ci = pcg(Aop, b, prec, rtol=1e-8, maxiter=maxiter, stop_on_negative=False)
+    row.update(cg_iterations=ci["iterations"], cg_converged=ci["converged"],
+               cg_solve_s=round(time.process_time() - t0, 2))
+    if A_orig is not None:  # shifted case: MINRES on A with the cycle of B (production path)
+        t0 = time.process_time()
+        x, mi = pminres(A_orig, b, prec, rtol=1e-8, maxiter=maxiter)
+        row.update(minres_iterations=mi["iterations"], minres_converged=mi["converged"],
+                   minres_solve_s=round(time.process_time() - t0, 2))
+    lines = getattr(sm, "lines", None)
+    row.update(smoother_setup_s=round(t_sm, 3), smoother_apply_s=round(t_apply, 4), cycle_s=round(t_cycle, 4),
+               factor_MB=round(lines.nbytes / 2**20, 1) if lines else 0.0,
+               non_spd_lines=lines.bad if lines else 0, lambda_max=round(float(sm.lmax), 3))
+    return row
+
+
+def run_size(n: int, mu: float, state: str, smoothers, coarse: str, maxiter: int) -> list[dict]:
+    """All smoothers on one tangent (size n, modulus ratio mu, state below|shifted)."""
+    t0 = time.perf_counter()
+    mesh, A, fixed = tangent(n, mu) if state == "below" else shifted_tangent(n, mu)
+    t_asm = time.perf_counter() - t0
+    A_orig, sigma, Aop = None, 0.0, BSROperator(A)
+    if state != "below":
+        A_orig = Aop
+        Aop, sigma = shifted_operator(mesh, A)
+    b = np.random.default_rng(1).standard_normal(A.shape[0])
+    b[fixed] = 0.0
+    pmg = PMultigrid(mesh, coarse_direct_below=10**9 if coarse == "lu" else 0)
+    t0 = time.process_time()
+    pmg.update(Aop)
+    if coarse != "semi":
+        pmg.build_coarse()
+    t_coarse = time.process_time() - t0
+    t_mv = timed(lambda: Aop @ b, reps=5)
+    rows = []
+    for name in smoothers:
+        if coarse == "semi" and name.startswith("jacobi"):
+            continue  # the semi-coarsening hierarchy is a line-smoother design
+        row = {"mu_ratio": mu, "n": n, "dof": A.shape[0], "nz": mesh.shape[2], "state": state,
+               "sigma": f"{sigma:.3g}", "smoother": name, "coarse": coarse,
+               "coarse_dof": pmg.Ac.shape[0] if coarse != "semi" else "", "levels": 2 if coarse == "lu" else "",
+               "coarse_setup_s": round(t_coarse, 2)}
+        row.update(run_case(mesh, Aop, A_orig, pmg, name, coarse, b, maxiter))
+        if coarse == "sa":
+            row["levels"] = pmg.info["levels"]
+        row.update(matvec_s=round(t_mv, 4), tangent_s=round(t_asm, 1), load_avg_1min=round(os.getloadavg()[0], 2))
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
+def shifted_tangent(n: int, mu: float, factor: float = 1.1):
+    """Tangent of the flat state at ``factor`` eps_c, past the onset (indefinite): the steps of
+    fe_linear_solvers.tangent (same mesh, assembler, state and constraints) with another strain."""
+    from wrinkletk import theory
+    from wrinkletk.fe import assembly as fa
+    from wrinkletk.fe import bcs
+    from wrinkletk.fe import elements as el
+    from wrinkletk.fe import mesh as fm
+    from wrinkletk.fe.states import homogeneous_displacement
+
+    dx, depth = 2.0, 12.0
+    m = fm.box_mesh(dx * n, dx * n, depth, n, n, element="hex20", film_layers=3, grading=1.3, max_aspect=1.0,
+                    noise=0.01, seed=0)
+    asm = fa.Assembler(m, el.element_rule("hex20"))
+    eps = factor * theory.onset(mu).eps_c
+    asm.set_layers(mu_f=mu, eps_p=eps)
+    asm.assemble(homogeneous_displacement(m, theory.homogeneous_state(eps, mu).l))
+    fixed = bcs.roller_dofs(m)
+    bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
+    return m, asm.matrix(), fixed
+
+
+# ---------------------------------------------------------------------------- report
+COLS = ["mu_ratio", "n", "dof", "nz", "state", "sigma", "smoother", "coarse", "levels", "coarse_dof", "cg_iterations",
+        "cg_converged", "cg_solve_s", "minres_iterations", "minres_converged", "minres_solve_s", "smoother_setup_s",
+        "smoother_apply_s", "cycle_s", "matvec_s", "factor_MB", "coarse_factor_MB", "non_spd_lines", "lambda_max", "tangent_s",
+        "coarse_setup_s", "load_avg_1min"]
+
+
+MARK = "<!-- measured table (rewritten by the script) -->"
+
+
+def write_report(rows: list[dict], out: Path, argv) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [{k: r.get(k, "") for k in COLS} for r in rows]
+    write_csv(out / "fe_line_smoother.csv", rows)
+    path = out / "fe_line_smoother.md"
+    head = ["# Vertical line smoothers in the Hex20 -> Hex8 p-multigrid", ""]
+    if path.exists() and MARK in path.read_text():  # keep the hand-written findings above the table
+        head = [path.read_text().split(MARK)[0].rstrip("\n"), ""]
+    md = head + [MARK, "",
+                 "Script: `validation/fe_line_smoother.py` (its docstring: matrices, smoothers, cycle).",
+                 "Command: `NUMBA_NUM_THREADS=1 python validation/fe_line_smoother.py " + " ".join(argv or []) + "`.",
+                 "One thread; wall-clock on 2 cores shared with other jobs (upper bounds; 1-min load average per "
+                 "row).", "", "| " + " | ".join(COLS) + " |", "|" + "---|" * len(COLS)]
+    md += ["| " + " | ".join(str(r[k]) for k in COLS) + " |" for r in rows]
+    atomic_write_text(path, "\n".join(md) + "\n")
+    plot(rows, out / "fe_line_smoother.png")
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    keys = sorted({(r["smoother"], r["mu_ratio"], r["coarse"]) for r in rows if r["state"] == "below"})
+    smoothers = sorted({k[0] for k in keys})
+    mus = sorted({k[1] for k in keys})
+    styles = ["-", "--", ":", "-."]
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for s, mu, c in keys:
+        pts = sorted((r["dof"], r["cg_iterations"]) for r in rows
+                     if (r["smoother"], r["mu_ratio"], r["coarse"], r["state"]) == (s, mu, c, "below"))
+        ax.plot(*zip(*pts), marker="o", ls=styles[mus.index(mu) % 4], color=colors[smoothers.index(s) % 10],
+                label=f"{s}, {c} coarse, mu {mu:g}")
+    ax.axhline(30, color="k", lw=0.8, alpha=0.5)
+    ax.set_xscale("log")
+    ax.set_xlabel("DOF (Hex20)")
+    ax.set_ylabel("CG iterations to rtol 1e-8")
+    ax.set_title("Two-level p-MG (Hex20 -> Hex8), 0.9 eps_c: fine smoother vs iterations")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def read_rows(path: Path) -> list[dict]:
+    import csv
+
+    with open(path) as f:
+        rows = [dict(r) for r in csv.DictReader(f)]
+    for r in rows:
+        r.update(mu_ratio=float(r["mu_ratio"]), dof=int(r["dof"]), cg_iterations=int(r["cg_iterations"]))
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[8, 13, 19, 29], help="none: no new runs")
+    ap.add_argument("--mu", type=float, nargs="+", default=[5.0, 100.0, 1000.0])
+    ap.add_argument("--smoothers", nargs="+", default=["jacobi-cheb3", "line-cheb2", "line-cheb3", "line-sgs"])
+    ap.add_argument("--coarse", nargs="+", default=["lu"], choices=["lu", "sa", "semi"])
+    ap.add_argument("--shifted", type=int, nargs="*", default=[], help="sizes n of the 1.1 eps_c shifted cases")
+    ap.add_argument("--maxiter", type=int, default=500)
+    ap.add_argument("--semi-coarse-max", type=int, default=3000, help="semi: sparse LU below this many DOF")
+    ap.add_argument("--semi-smoother", default="line-sgs", help="semi: smoother of the Hex8 levels")
+    ap.add_argument("--semi-gamma", type=int, default=1, help="semi: 1 V-cycle, 2 W-cycle below the Hex8 level")
+    ap.add_argument("--append", action="store_true", help="add the rows to the existing CSV")
+    ap.add_argument("--merge", nargs="*", default=[], help="CSV files of other runs whose rows are added first")
+    ap.add_argument("--out", default="validation/report/fe")
+    a = ap.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    SEMI[:] = [a.semi_coarse_max, a.semi_smoother, a.semi_gamma]
+    rows: list[dict] = []
+    sources = ([Path(a.out) / "fe_line_smoother.csv"] if a.append else []) + [Path(f) for f in a.merge]
+    for src in sources:
+        if src.exists():
+            rows += read_rows(src)
+    plan = [(n, mu, "below", c) for c in a.coarse for n in a.sizes for mu in a.mu]
+    plan += [(n, mu, "shifted", c) for c in a.coarse for n in a.shifted for mu in a.mu]
+    for n, mu, state, coarse in plan:
+        rows += run_size(n, mu, state, a.smoothers, coarse, a.maxiter)
+        write_report(rows, Path(a.out), argv)  # after every size: a killed run keeps its table
+    if not plan and rows:
+        write_report(rows, Path(a.out), argv)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
