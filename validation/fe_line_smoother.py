@@ -28,11 +28,23 @@ exactly by sparse LU, or by one SA-AMG V-cycle) with the fine smoother swapped:
   in (I, J)), forward as pre-smoother and backward as post-smoother: the cycle is symmetric and,
   for SPD A, positive definite (CG-safe).  One sweep costs one product with A plus the band solves.
 
-Recorded per case: DOF, mu, state, smoother, coarse solver, CG iterations, set-up times,
-solve time, time per smoother application and per product with A, memory of the line factors.
+Coarse solvers (``--coarse``): ``lu`` (exact Hex8 solve: isolates the smoother), ``sa`` (the
+library's SA-AMG V-cycle on Hex8), ``semi`` (:class:`SemiCoarseningMG`: the Hex8 level coarsened 2x
+in-plane only, bilinear in x, y and identity in z, line smoother on every level, LU at the bottom;
+``--semi-gamma 2`` W-cycle, ``--semi-smooth-p`` SA-smoothed prolongator, ``--semi-coarse-max``),
+``semi20`` (:class:`Hex20InPlaneMG`: the Hex20 box itself coarsened in-plane with the nested
+serendipity interpolation, line smoothers, LU at the bottom).  ``--eps`` sets eps_p / eps_c of the
+tangents below the onset.
+
+Recorded per case: DOF, mu, state, smoother, coarse solver, CG iterations, set-up times (CPU),
+solve time (CPU), CPU time per smoother application, per cycle and per product with A, memory of
+the line factors.  ``--merge`` adds the rows of other runs' CSVs to the report (runs made into
+separate folders); the report md keeps any text above its table marker.  Findings:
+validation/report/fe/fe_line_smoother.md.
 
     NUMBA_NUM_THREADS=1 python validation/fe_line_smoother.py [--sizes 8 13 19 29] [--mu 5 100 1000]
-        [--smoothers jacobi-cheb3 line-cheb2 line-sgs] [--coarse lu] [--shifted 13] [--out validation/report/fe]
+        [--smoothers jacobi-cheb3 line-cheb2 line-sgs] [--coarse lu sa semi semi20] [--shifted 13]
+        [--eps 0.9] [--merge other/fe_line_smoother.csv ...] [--out validation/report/fe]
 """
 
 from __future__ import annotations
@@ -281,7 +293,22 @@ def inplane_prolongation(lat: np.ndarray):
     return P, clat, fine_of
 
 
-SEMI = [3000, "line-sgs", 1]  # set by --semi-coarse-max, --semi-smoother, --semi-gamma
+EPS_BELOW = [0.9]  # set by --eps
+SEMI = [3000, "line-sgs", 1, False]  # set by --semi-coarse-max, --semi-smoother, --semi-gamma, --semi-smooth-p
+
+
+def smoothed_prolongation(A: BSROperator, P: sp.csr_matrix, ffix: np.ndarray, cfix: np.ndarray) -> sp.csr_matrix:
+    """P = (I - omega D^-1 A) P_0 (one block-Jacobi step on the prolongator, as in smoothed aggregation;
+    omega = 4 / (3 lambda_max(D^-1 A))); entries between a free and a constrained DOF are dropped."""
+    from wrinkletk.fe.krylov import block_inverse
+
+    ch = Chebyshev(A, 1)
+    Dinv = block_inverse(A.block_diagonal())
+    nb = Dinv.shape[0]
+    Db = sp.bsr_matrix((Dinv, np.arange(nb), np.arange(nb + 1)), shape=A.shape).tocsr()
+    P = (P - (4.0 / (3.0 * ch.lmax)) * (Db @ (A.A.tocsr() @ P))).tocoo()
+    keep = ffix[P.row] == cfix[P.col]
+    return sp.csr_matrix((P.data[keep], (P.row[keep], P.col[keep])), shape=P.shape)
 
 
 class _Lattice:
@@ -296,10 +323,10 @@ class SemiCoarseningMG:
     Pre-smoothing forward, post-smoothing backward: a symmetric cycle."""
 
     def __init__(self, pmg: PMultigrid, mesh, A: BSROperator, fine_smoother, coarse_max: int = 6000,
-                 coarse_smoother: str = "line-sgs", gamma: int = 1):
+                 coarse_smoother: str = "line-sgs", gamma: int = 1, smooth_p: bool = False):
         from wrinkletk.fe.krylov import dof_prolongation
 
-        self.gamma = int(gamma)
+        self.gamma, self.smooth_p = int(gamma), bool(smooth_p)
         self.levels = [(A, fine_smoother, pmg.P, pmg.R)]
         Ac = pmg.Rb @ (A.A @ pmg.Pb)
         lat = mesh.lattice[pmg.corner_nodes] // 2
@@ -311,6 +338,8 @@ class SemiCoarseningMG:
                 break
             Ps, clat, fine_of = inplane_prolongation(lat)
             P = dof_prolongation(Ps, cfix, fine_of)
+            if self.smooth_p:
+                P = smoothed_prolongation(Aop, P, cfix, cfix.reshape(-1, 3)[fine_of].reshape(-1))
             Pb = P.tobsr(blocksize=(3, 3))
             self.levels.append((Aop, make_smoother(coarse_smoother, Aop, _Lattice(lat)), P, P.T.tocsr()))
             Ac = Pb.T.tobsr(blocksize=(3, 3)) @ (Ac @ Pb)
@@ -340,16 +369,95 @@ class SemiCoarseningMG:
         return self._cycle(0, r)
 
 
+def hex20_inplane_prolongation(fine, coarse):
+    """Scalar Hex20 -> Hex20 prolongation, ``coarse`` the box with half the columns in x and y and the
+    same z levels: the coarse serendipity shape functions at the fine nodes (reference coordinates
+    from the lattice).  Nested: a serendipity function restricted to a half-size axis-aligned
+    sub-box is again serendipity there, so the coarse space is a subspace of the fine one and the
+    in-plane interpolation is quadratic (no added bending locking, unlike the bilinear Hex8 one).
+    Returns (P (n_fine, n_coarse) CSR, fine node of every coarse node)."""
+    from wrinkletk.fe.elements import shape_hex20
+    from wrinkletk.fe.mesh import HEX20_OFFSETS
+
+    fl = fine.lattice.astype(np.int64)
+    cl = coarse.lattice.astype(np.int64)
+    ncx, ncy, nz = coarse.shape
+    ex = np.minimum(fl[:, 0] // 4, ncx - 1)
+    ey = np.minimum(fl[:, 1] // 4, ncy - 1)
+    ez = np.minimum(fl[:, 2] // 2, nz - 1)
+    xi = np.stack(((fl[:, 0] - 4 * ex) / 2.0 - 1.0, (fl[:, 1] - 4 * ey) / 2.0 - 1.0, (fl[:, 2] - 2 * ez) - 1.0), axis=1)
+    N, _ = shape_hex20(xi)
+    cshape = cl.max(axis=0) + 1
+    clook = -np.ones(tuple(cshape[::-1]), np.int64)
+    clook[cl[:, 2], cl[:, 1], cl[:, 0]] = np.arange(cl.shape[0])
+    li = 2 * ex[:, None] + HEX20_OFFSETS[None, :, 0]
+    lj = 2 * ey[:, None] + HEX20_OFFSETS[None, :, 1]
+    lk = 2 * ez[:, None] + HEX20_OFFSETS[None, :, 2]
+    cols = clook[lk, lj, li]
+    rows = np.repeat(np.arange(fl.shape[0]), 20)
+    keep = np.abs(N.ravel()) > 1e-13
+    P = sp.csr_matrix((N.ravel()[keep], (rows[keep], cols.ravel()[keep])), shape=(fl.shape[0], cl.shape[0]))
+    fshape = fl.max(axis=0) + 1
+    flook = -np.ones(tuple(fshape[::-1]), np.int64)
+    flook[fl[:, 2], fl[:, 1], fl[:, 0]] = np.arange(fl.shape[0])
+    return P, flook[cl[:, 2], 2 * cl[:, 1], 2 * cl[:, 0]]
+
+
+class Hex20InPlaneMG:
+    """V-cycle over Hex20 boxes coarsened 2x in-plane only (quadratic interpolation,
+    :func:`hex20_inplane_prolongation`), Galerkin operators, the same line smoother on every
+    level, sparse LU on the coarsest (<= ``coarse_max`` DOF or an odd column count)."""
+
+    def __init__(self, mesh, A: BSROperator, fine_smoother, smoother_name: str, fixed: np.ndarray,
+                 coarse_max: int = 6000):
+        from wrinkletk.fe import mesh as fm
+        from wrinkletk.fe.krylov import dof_prolongation
+
+        self.levels, self.smoother = [], fine_smoother
+        m, S, Aop, ffix = mesh, fine_smoother, A, fixed
+        t_max = 1.0 * mesh.Lx / mesh.shape[0]  # the substrate layer cap of fe_linear_solvers.tangent (max_aspect 1)
+        while Aop.shape[0] > coarse_max and m.shape[0] % 2 == 0 and m.shape[1] % 2 == 0:
+            nx, ny = m.shape[0] // 2, m.shape[1] // 2
+            c = fm.box_mesh(m.Lx, m.Ly, m.depth, nx, ny, element="hex20", film_layers=m.shape[2] - m.n_sub,
+                            grading=1.3, max_aspect=t_max / (m.Lx / nx))
+            if not np.allclose(c.z_levels, m.z_levels):
+                raise ValueError("coarse box: z levels differ")
+            Ps, fine_of = hex20_inplane_prolongation(m, c)
+            P = dof_prolongation(Ps, ffix, fine_of)
+            Pb = P.tobsr(blocksize=(3, 3))
+            self.levels.append((Aop, S, P, P.T.tocsr()))
+            Ac = Pb.T.tobsr(blocksize=(3, 3)) @ (Aop.A @ Pb)
+            Aop = BSROperator((0.5 * (Ac + Ac.T)).tobsr(blocksize=(3, 3)))
+            m, ffix = c, ffix.reshape(-1, 3)[fine_of].reshape(-1)
+            S = make_smoother(smoother_name, Aop, m)
+        self.Ac = Aop.A
+        self.lu = spla.splu(Aop.A.tocsc())
+
+    @property
+    def nbytes(self) -> int:
+        return sum(lv[1].lines.nbytes for lv in self.levels if hasattr(lv[1], "lines"))
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        return self._v(0, r)
+
+    def _v(self, k: int, r: np.ndarray) -> np.ndarray:
+        if k == len(self.levels):
+            return self.lu.solve(r)
+        A, S, P, R = self.levels[k]
+        x = S.smooth(r)
+        x += P @ self._v(k + 1, R @ (r - A @ x))
+        return S.smooth(r, x)
+
+
 # ---------------------------------------------------------------------------- cases
 def shifted_operator(mesh, A) -> tuple[BSROperator, float]:
-    """The library's shift for an indefinite tangent: sigma and B = A + sigma I_f (PMGSolver, auto)."""
+    """The library's shift for an indefinite tangent: sigma and B = A + sigma I_f (PMGSolver, auto);
+    sigma 0 and B = A when its CG solve met no direction of negative curvature."""
     s = PMGSolver(mesh, rtol=1e-8, krylov="auto", coarse_direct_below=10**9)
     s.setup(A)
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     s.solve(b)
-    if s.sigma <= 0.0:
-        raise RuntimeError("the 1.1 eps_c tangent showed no negative curvature: no shift")
-    return s.P_op, float(s.sigma)
+    return s.P_op, float(s.sigma)  # sigma 0: CG met no negative curvature (production then solves A by CG)
 
 
 def timed(f, reps=3):
@@ -369,7 +477,12 @@ def run_case(mesh, Aop: BSROperator, A_orig, pmg: PMultigrid, smoother: str, coa
     row = {}
     if coarse == "semi":
         t0 = time.process_time()
-        prec = SemiCoarseningMG(pmg, mesh, Aop, sm, coarse_max=SEMI[0], coarse_smoother=SEMI[1], gamma=SEMI[2])
+        prec = SemiCoarseningMG(pmg, mesh, Aop, sm, coarse_max=SEMI[0], coarse_smoother=SEMI[1], gamma=SEMI[2], smooth_p=SEMI[3])
+        row.update(coarse_setup_s=round(time.process_time() - t0, 2), levels=len(prec.levels) + 1,
+                   coarse_dof=prec.Ac.shape[0], coarse_factor_MB=round((prec.nbytes - sm.lines.nbytes) / 2**20, 1))
+    elif coarse == "semi20":
+        t0 = time.process_time()
+        prec = Hex20InPlaneMG(mesh, Aop, sm, smoother, pmg.fixed, coarse_max=SEMI[0])
         row.update(coarse_setup_s=round(time.process_time() - t0, 2), levels=len(prec.levels) + 1,
                    coarse_dof=prec.Ac.shape[0], coarse_factor_MB=round((prec.nbytes - sm.lines.nbytes) / 2**20, 1))
     else:
@@ -393,31 +506,43 @@ def run_case(mesh, Aop: BSROperator, A_orig, pmg: PMultigrid, smoother: str, coa
     return row
 
 
+def coarse_label(coarse: str) -> str:
+    """The coarse solver with its non-default semi-coarsening options, e.g. semi-W, semi-sP, semi-c8000."""
+    if not coarse.startswith("semi"):
+        return coarse
+    cmax, sm, gamma, smooth_p = SEMI
+    return coarse + ("-W" if gamma == 2 else "") + ("-sP" if smooth_p else "") + \
+        (f"-c{cmax}" if cmax != 3000 else "") + (f"-{sm}" if sm != "line-sgs" else "")
+
+
 def run_size(n: int, mu: float, state: str, smoothers, coarse: str, maxiter: int) -> list[dict]:
     """All smoothers on one tangent (size n, modulus ratio mu, state below|shifted)."""
     t0 = time.perf_counter()
-    mesh, A, fixed = tangent(n, mu) if state == "below" else shifted_tangent(n, mu)
+    if state == "below":
+        mesh, A, fixed = tangent(n, mu) if EPS_BELOW[0] == 0.9 else shifted_tangent(n, mu, EPS_BELOW[0])
+    else:
+        mesh, A, fixed = shifted_tangent(n, mu)
     t_asm = time.perf_counter() - t0
     A_orig, sigma, Aop = None, 0.0, BSROperator(A)
     if state != "below":
-        A_orig = Aop
         Aop, sigma = shifted_operator(mesh, A)
+        A_orig = BSROperator(A) if sigma > 0.0 else None
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     b[fixed] = 0.0
     pmg = PMultigrid(mesh, coarse_direct_below=10**9 if coarse == "lu" else 0)
     t0 = time.process_time()
     pmg.update(Aop)
-    if coarse != "semi":
+    if coarse not in ("semi", "semi20"):
         pmg.build_coarse()
     t_coarse = time.process_time() - t0
     t_mv = timed(lambda: Aop @ b, reps=5)
     rows = []
     for name in smoothers:
-        if coarse == "semi" and name.startswith("jacobi"):
+        if coarse.startswith("semi") and name.startswith("jacobi"):
             continue  # the semi-coarsening hierarchy is a line-smoother design
-        row = {"mu_ratio": mu, "n": n, "dof": A.shape[0], "nz": mesh.shape[2], "state": state,
-               "sigma": f"{sigma:.3g}", "smoother": name, "coarse": coarse,
-               "coarse_dof": pmg.Ac.shape[0] if coarse != "semi" else "", "levels": 2 if coarse == "lu" else "",
+        row = {"mu_ratio": mu, "n": n, "dof": A.shape[0], "nz": mesh.shape[2], "eps_over_epsc": EPS_BELOW[0] if state == "below" else 1.1, "state": state,
+               "sigma": f"{sigma:.3g}", "smoother": name, "coarse": coarse_label(coarse),
+               "coarse_dof": pmg.Ac.shape[0] if not coarse.startswith("semi") else "", "levels": 2 if coarse == "lu" else "",
                "coarse_setup_s": round(t_coarse, 2)}
         row.update(run_case(mesh, Aop, A_orig, pmg, name, coarse, b, maxiter))
         if coarse == "sa":
@@ -451,7 +576,7 @@ def shifted_tangent(n: int, mu: float, factor: float = 1.1):
 
 
 # ---------------------------------------------------------------------------- report
-COLS = ["mu_ratio", "n", "dof", "nz", "state", "sigma", "smoother", "coarse", "levels", "coarse_dof", "cg_iterations",
+COLS = ["mu_ratio", "n", "dof", "nz", "eps_over_epsc", "state", "sigma", "smoother", "coarse", "levels", "coarse_dof", "cg_iterations",
         "cg_converged", "cg_solve_s", "minres_iterations", "minres_converged", "minres_solve_s", "smoother_setup_s",
         "smoother_apply_s", "cycle_s", "matvec_s", "factor_MB", "coarse_factor_MB", "non_spd_lines", "lambda_max", "tangent_s",
         "coarse_setup_s", "load_avg_1min"]
@@ -471,36 +596,66 @@ def write_report(rows: list[dict], out: Path, argv) -> None:
     md = head + [MARK, "",
                  "Script: `validation/fe_line_smoother.py` (its docstring: matrices, smoothers, cycle).",
                  "Command: `NUMBA_NUM_THREADS=1 python validation/fe_line_smoother.py " + " ".join(argv or []) + "`.",
-                 "One thread; wall-clock on 2 cores shared with other jobs (upper bounds; 1-min load average per "
-                 "row).", "", "| " + " | ".join(COLS) + " |", "|" + "---|" * len(COLS)]
+                 "Times: CPU seconds of the one thread (time.process_time; tangent_s is wall-clock) on 2 cores "
+                 "shared with other jobs (1-min load average per row): upper bounds, +-30 %.", ""] + pivot(rows) + ["", "All rows:", "", "| " + " | ".join(COLS) + " |",
+                                               "|" + "---|" * len(COLS)]
     md += ["| " + " | ".join(str(r[k]) for k in COLS) + " |" for r in rows]
     atomic_write_text(path, "\n".join(md) + "\n")
     plot(rows, out / "fe_line_smoother.png")
 
 
+def pivot(rows: list[dict]) -> list[str]:
+    """CG iterations (MINRES on A in brackets for the shifted rows), one line per
+    (eps/eps_c, coarse, smoother, mu), one column per DOF."""
+    def key(r):
+        return (str(r.get("eps_over_epsc") or (0.9 if r["state"] == "below" else 1.1)), r["state"], r["coarse"],
+                r["smoother"], float(r["mu_ratio"]))
+
+    dofs = sorted({int(r["dof"]) for r in rows})
+    table: dict = {}
+    for r in rows:
+        v = str(r["cg_iterations"]) + ("" if str(r.get("cg_converged")) == "True" else "*")
+        if r.get("minres_iterations") not in (None, ""):
+            v += f" ({r['minres_iterations']})"
+        table.setdefault(key(r), {})[int(r["dof"])] = v
+    out = ["CG iterations to rtol 1e-8 (shifted rows: CG on B = A + sigma I_f, in brackets MINRES on A with the "
+           "cycle of B; * not converged):", "",
+           "| eps/eps_c | state | coarse | smoother | mu | " + " | ".join(f"{d:,} DOF" for d in dofs) + " |",
+           "|" + "---|" * (5 + len(dofs))]
+    for k in sorted(table):
+        out.append("| " + " | ".join(str(x) for x in k[:4]) + f" | {k[4]:g} | "
+                   + " | ".join(table[k].get(d, "") for d in dofs) + " |")
+    return out
+
+
 def plot(rows: list[dict], path: Path) -> None:
+    """Iterations vs DOF at 0.9 eps_c: left the exact Hex8 coarse solve (the smoother alone), right the
+    scalable coarse solvers; colour = smoother, line style = mu, marker = coarse solver."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    keys = sorted({(r["smoother"], r["mu_ratio"], r["coarse"]) for r in rows if r["state"] == "below"})
-    smoothers = sorted({k[0] for k in keys})
-    mus = sorted({k[1] for k in keys})
-    styles = ["-", "--", ":", "-."]
+    below = [r for r in rows if r["state"] == "below" and str(r.get("eps_over_epsc") or 0.9) == "0.9"]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True)
+    smoothers = sorted({r["smoother"] for r in below})
+    mus = sorted({float(r["mu_ratio"]) for r in below})
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for s, mu, c in keys:
-        pts = sorted((r["dof"], r["cg_iterations"]) for r in rows
-                     if (r["smoother"], r["mu_ratio"], r["coarse"], r["state"]) == (s, mu, c, "below"))
-        ax.plot(*zip(*pts), marker="o", ls=styles[mus.index(mu) % 4], color=colors[smoothers.index(s) % 10],
-                label=f"{s}, {c} coarse, mu {mu:g}")
-    ax.axhline(30, color="k", lw=0.8, alpha=0.5)
-    ax.set_xscale("log")
-    ax.set_xlabel("DOF (Hex20)")
-    ax.set_ylabel("CG iterations to rtol 1e-8")
-    ax.set_title("Two-level p-MG (Hex20 -> Hex8), 0.9 eps_c: fine smoother vs iterations")
-    ax.legend(fontsize=7, ncol=2)
+    styles, markers = ["-", "--", ":", "-."], {"lu": "o", "sa": "s", "semi": "^", "semi20": "v"}
+    for ax, coarses, title in ((axes[0], ("lu",), "exact (LU) Hex8 coarse solve"),
+                               (axes[1], ("sa", "semi", "semi20"), "scalable coarse solvers")):
+        keys = sorted({(r["smoother"], float(r["mu_ratio"]), r["coarse"]) for r in below if r["coarse"] in coarses})
+        for sm, mu, c in keys:
+            pts = sorted((int(r["dof"]), int(r["cg_iterations"])) for r in below
+                         if (r["smoother"], float(r["mu_ratio"]), r["coarse"]) == (sm, mu, c))
+            ax.plot(*zip(*pts), marker=markers.get(c, "x"), ls=styles[mus.index(mu) % 4],
+                    color=colors[smoothers.index(sm) % 10], label=f"{sm}, {c}, mu {mu:g}")
+        ax.axhline(30, color="k", lw=0.8, alpha=0.5)
+        ax.set_xscale("log")
+        ax.set_xlabel("DOF (Hex20)")
+        ax.set_title(f"p-MG Hex20 -> Hex8, 0.9 eps_c: {title}", fontsize=10)
+        ax.legend(fontsize=6, ncol=2)
+    axes[0].set_ylabel("CG iterations to rtol 1e-8")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -521,18 +676,21 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="*", default=[8, 13, 19, 29], help="none: no new runs")
     ap.add_argument("--mu", type=float, nargs="+", default=[5.0, 100.0, 1000.0])
     ap.add_argument("--smoothers", nargs="+", default=["jacobi-cheb3", "line-cheb2", "line-cheb3", "line-sgs"])
-    ap.add_argument("--coarse", nargs="+", default=["lu"], choices=["lu", "sa", "semi"])
+    ap.add_argument("--coarse", nargs="+", default=["lu"], choices=["lu", "sa", "semi", "semi20"])
     ap.add_argument("--shifted", type=int, nargs="*", default=[], help="sizes n of the 1.1 eps_c shifted cases")
     ap.add_argument("--maxiter", type=int, default=500)
+    ap.add_argument("--eps", type=float, default=0.9, help="eps_p / eps_c of the 'below' tangents")
     ap.add_argument("--semi-coarse-max", type=int, default=3000, help="semi: sparse LU below this many DOF")
     ap.add_argument("--semi-smoother", default="line-sgs", help="semi: smoother of the Hex8 levels")
     ap.add_argument("--semi-gamma", type=int, default=1, help="semi: 1 V-cycle, 2 W-cycle below the Hex8 level")
+    ap.add_argument("--semi-smooth-p", action="store_true", help="semi: block-Jacobi-smoothed in-plane prolongation")
     ap.add_argument("--append", action="store_true", help="add the rows to the existing CSV")
     ap.add_argument("--merge", nargs="*", default=[], help="CSV files of other runs whose rows are added first")
     ap.add_argument("--out", default="validation/report/fe")
     a = ap.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
-    SEMI[:] = [a.semi_coarse_max, a.semi_smoother, a.semi_gamma]
+    EPS_BELOW[0] = a.eps
+    SEMI[:] = [a.semi_coarse_max, a.semi_smoother, a.semi_gamma, a.semi_smooth_p]
     rows: list[dict] = []
     sources = ([Path(a.out) / "fe_line_smoother.csv"] if a.append else []) + [Path(f) for f in a.merge]
     for src in sources:
