@@ -376,8 +376,7 @@ def hex20_inplane_prolongation(fine, coarse):
     sub-box is again serendipity there, so the coarse space is a subspace of the fine one and the
     in-plane interpolation is quadratic (no added bending locking, unlike the bilinear Hex8 one).
     Returns (P (n_fine, n_coarse) CSR, fine node of every coarse node)."""
-    from wrinkletk.fe.elements import shape_hex20
-    from wrinkletk.fe.mesh import HEX20_OFFSETS
+    from wrinkletk.fe.elements import HEX20_OFFSETS, shape_hex20
 
     fl = fine.lattice.astype(np.int64)
     cl = coarse.lattice.astype(np.int64)
