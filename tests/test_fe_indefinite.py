@@ -225,8 +225,7 @@ def test_newton_past_onset_with_the_iterative_solver_reaches_a_minimum():
     u0[top, 2] += 1e-3 * rng.standard_normal(top.size)  # a small imperfection of the unstable state
     fixed_dofs = np.flatnonzero(mask)
     target = u0.reshape(-1).copy()
-    s = PMGSolver(m, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
-    s.modified_newton = True
+    s = PMGSolver(m, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6, modified_newton=True)
     r = newton(asm, u0, fixed_dofs, s, target=target, rtol=1e-9, max_iter=60,
                stab=(0.01, asm.mass_data(), u0))
     assert r.converged and r.krylov_negative

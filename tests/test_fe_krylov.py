@@ -8,8 +8,9 @@ from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
+from wrinkletk.fe.bsr import BSROperator
 from wrinkletk.fe.elements.hex20 import corner_prolongation
-from wrinkletk.fe.krylov import BSROperator, pcg, smallest_eigenpairs
+from wrinkletk.fe.krylov import pcg, smallest_eigenpairs
 from wrinkletk.fe.linsolve import AMGSolver, DirectSolver, PMGSolver, make_solver
 from wrinkletk.fe.newton import newton
 from wrinkletk.fe.states import homogeneous_displacement
@@ -219,7 +220,7 @@ def test_pmg_rejects_hex8_and_unknown_krylov():
 def test_bsr_matvec_kernels_match_scipy():
     import scipy.sparse as sp
 
-    from wrinkletk.fe.krylov import _bsr_matvec, _bsr_matvec_par
+    from wrinkletk.fe.bsr import _bsr_matvec, _bsr_matvec_par
 
     A = sp.random(60, 60, 0.2, format="csr", random_state=0).tobsr(blocksize=(3, 3))
     A.sort_indices()
@@ -250,7 +251,7 @@ def test_maxiter_bounds_the_total_krylov_iterations_after_the_switch_to_gmres():
 def test_dirichlet_mask_finds_the_constrained_rows_from_the_bsr_blocks():
     """The BSR-block kernel gives the identity rows of apply_dirichlet exactly, and agrees with the
     definition on a CSR copy (diag 1, sum |a_ij| = 1) for a row that is 1 on the diagonal but not identity."""
-    from wrinkletk.fe.krylov import dirichlet_mask
+    from wrinkletk.fe.bsr import dirichlet_mask
 
     m, asm, fixed, mask, A = hex20_bilayer(n=2)
     op = BSROperator(A)

@@ -94,3 +94,91 @@ def test_newton_with_amg_reaches_the_homogeneous_state():
 def test_make_solver_rejects_unknown_kind():
     with pytest.raises(InputError, match="linear solver"):
         make_solver("mumps")
+
+
+def constrained_tangent(eps_p=0.01, n=6, name="hex20"):
+    m, asm = bilayer(name, mu_f=100.0, eps_p=eps_p, n=n)
+    asm.assemble(homogeneous_displacement(m, homogeneous_state(eps_p, 100.0)[0]))
+    fixed = bcs.roller_dofs(m)
+    bcs.apply_dirichlet(asm.indptr, asm.indices, asm.data, bcs.fixed_mask(asm.n_dof, fixed))
+    b = np.random.default_rng(2).standard_normal(asm.n_dof)
+    b[fixed] = 0.0
+    return m, asm, fixed, b
+
+
+def test_every_registered_backend_implements_the_linear_solver_protocol():
+    """The registry holds the four backends; each has the methods of the contract, and a built
+    one its attributes and the info keys Newton and the relaxation read, before and after a solve."""
+    from wrinkletk.fe.petsc_solver import petsc_available
+    from wrinkletk.fe.solver_protocol import INFO_KEYS, SOLVERS, LinearSolver
+
+    assert {"direct", "amg", "pmg", "petsc"} <= set(SOLVERS)
+    for kind, cls in SOLVERS.items():
+        assert cls.name == kind
+        for meth in ("available", "setup", "solve", "solve_descent", "set_shift_metric"):
+            assert callable(getattr(cls, meth)), (kind, meth)
+    m, asm, fixed, b = constrained_tangent(n=3)
+    options = {"direct": {}, "amg": {"X": m.X, "rtol": 1e-10}, "pmg": {"mesh": m, "rtol": 1e-10},
+               "petsc": {"X": m.X, "rtol": 1e-10}}
+    kinds = ["direct", "amg", "pmg"] + (["petsc"] if petsc_available()[0] else [])
+    for kind in kinds:
+        s = make_solver(kind, **options[kind])
+        assert isinstance(s, LinearSolver) and s.name == kind and s.modified_newton is False
+        assert (s.rtol is None) == (kind == "direct")
+        assert all(k in s.info for k in INFO_KEYS)
+        s.setup(asm.matrix())
+        assert all(k in s.info for k in INFO_KEYS) and s.info["iterations"] == 0
+        x = s.solve(b)
+        assert s.info["iterations"] >= 1 and s.info["sigma"] == 0.0 and not s.info["negative_curvature"]
+        assert np.linalg.norm(asm.matrix() @ x - b) <= 1e-8 * np.linalg.norm(b)
+        assert make_solver(kind, **options[kind], modified_newton=True).modified_newton is True
+
+
+def test_set_shift_metric_keeps_the_metric_of_the_same_key():
+    s = DirectSolver()
+    M1, M2 = object(), object()
+    s.set_shift_metric(M1, key=1)
+    s.set_shift_metric(M2, key=1)  # same values (key): kept
+    assert s.shift_metric is M1
+    s.set_shift_metric(M2, key=2)
+    assert s.shift_metric is M2
+
+
+def test_make_solver_reports_a_backend_whose_dependencies_are_missing():
+    from wrinkletk.fe.petsc_solver import petsc_available
+
+    if petsc_available()[0]:
+        pytest.skip("petsc4py is installed")
+    with pytest.raises(InputError, match="linear solver = 'petsc': .*install: docs/petsc.md"):
+        make_solver("petsc", rtol=1e-10)
+
+
+def test_symmetric_mode_direct_solver_gives_the_direct_solution():
+    """DirectSolver(symmetric=True) (SuperLU SymmetricMode, MMD on A^T + A, pivot threshold 0.1)
+    solves the constrained Hex20 tangent as the COLAMD LU does, and Newton with it reaches the
+    same state in the same iterations."""
+    m, asm, fixed, b = constrained_tangent()
+    A = asm.matrix()
+    ref, sym = DirectSolver(), make_solver("direct", symmetric=True)
+    for s in (ref, sym):
+        s.setup(A)
+    x_ref, x = ref.solve(b), sym.solve(b)
+    assert sym.symmetric and sym.info["iterations"] == 1 and sym.info["nnz_LU"] > 0
+    assert np.linalg.norm(x - x_ref) <= 1e-10 * np.linalg.norm(x_ref)
+    assert np.linalg.norm(A @ x - b) <= 1e-10 * np.linalg.norm(b)
+    m, asm = bilayer("hex20", mu_f=100.0, eps_p=0.01, n=4)
+    fixed = bcs.roller_dofs(m)
+    u0 = homogeneous_displacement(m, homogeneous_state(0.01, 100.0)[0])
+    r_ref = newton(asm, 0.9 * u0, fixed, DirectSolver(), rtol=1e-10)
+    r = newton(asm, 0.9 * u0, fixed, DirectSolver(symmetric=True), rtol=1e-10)
+    assert r.converged and r_ref.converged and r.iterations == r_ref.iterations
+    assert np.abs(r.u - r_ref.u).max() <= 1e-10 * np.abs(r_ref.u).max()
+
+
+def test_solver_error_carries_the_work_done():
+    from wrinkletk.errors import SolverError
+
+    exc = SolverError("no convergence")
+    assert (exc.iterations, exc.krylov_iterations, exc.krylov_negative) == (-1, 0, False)
+    exc = SolverError("x", iterations=3, krylov_iterations=40, krylov_negative=True)
+    assert (exc.iterations, exc.krylov_iterations, exc.krylov_negative, str(exc)) == (3, 40, True, "x")

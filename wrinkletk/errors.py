@@ -11,4 +11,15 @@ class InputError(ValueError):
 
 
 class SolverError(RuntimeError):
-    """A solver failed (no convergence, breakdown); the message says where and why."""
+    """A solver failed (no convergence, breakdown); the message says where and why.
+
+    The work done before the failure, set by the iteration that raised or passed it on (FE
+    Newton, :func:`wrinkletk.fe.newton.newton`): ``iterations`` (nonlinear iterations; -1 if
+    unknown), ``krylov_iterations`` (linear iterations, 0 if none or unknown) and
+    ``krylov_negative`` (a linear solve met a direction of negative curvature)."""
+
+    def __init__(self, *args, iterations: int = -1, krylov_iterations: int = 0, krylov_negative: bool = False):
+        super().__init__(*args)
+        self.iterations = iterations
+        self.krylov_iterations = krylov_iterations
+        self.krylov_negative = krylov_negative

@@ -1,131 +1,34 @@
-"""Krylov solvers, smoothers and the p-multigrid preconditioner for Hex20 tangents.
+"""Krylov methods on symmetric (possibly indefinite) operators, and the Hex20 -> Hex8 prolongations.
 
-Everything here works on the assembler's BSR(3) pattern (``indptr``, ``indices``,
-``data`` (nnzb, 3, 3)) with Dirichlet rows/columns set to the identity (:mod:`.bcs`), so
-the operator maps the free subspace to itself and is the identity on the constraints.
+The operators are anything with ``A @ x`` (usually a :class:`.bsr.BSROperator` of the assembler's
+BSR(3) tangent with identity Dirichlet rows); the preconditioners are callables ``M(r)``.
 
-Pieces (each cited where it is defined):
-
-- :func:`bsr_matvec`: y = A x, Numba ``prange`` over block rows (scipy's BSR product is
-  single-threaded).
-- :func:`pcg`: preconditioned conjugate gradients (Hestenes & Stiefel 1952; Saad,
-  *Iterative Methods for Sparse Linear Systems*, 2nd ed., Alg. 9.1) that records the
-  curvature p_k^T A p_k / p_k^T p_k of every search direction: A is SPD iff all such
-  quotients are positive for every Krylov space, so p^T A p <= 0 proves A indefinite
-  (Steihaug 1983; the "negative curvature" exit of truncated-Newton / trust-region CG).
-  The direction is returned so that a caller can use it (bifurcation indicator).
-- :class:`Chebyshev`: polynomial smoother for D^-1 A, D the 3x3 nodal block diagonal
-  (block Jacobi), on the interval [0.1, 1.1] lambda_max(D^-1 A) as in PETSc's
-  KSPCHEBYSHEV default (``-ksp_chebyshev_esteig 0,0.1,0,1.1``; Adams, Brezina, Hu &
-  Tuminaro, J. Comput. Phys. 188 (2003) 593).  lambda_max from the Lanczos tridiagonal of
-  a few block-Jacobi PCG steps (Saad Sec. 6.7.3: T_jj = 1/alpha_j + beta_{j-1}/alpha_{j-1},
-  T_j,j+1 = sqrt(beta_j)/alpha_j).
-- :class:`PMultigrid`: two-level p-multigrid Hex20 -> Hex8 (Ronquist & Patera 1987;
-  Brown et al., "Performance portable solid mechanics via matrix-free p-multigrid",
-  arXiv 2204.01722): the trilinear field on the corner nodes is contained in the 20-node
-  serendipity space (which holds 1, x, y, z, xy, yz, zx, xyz), its Hex20 nodal values are
-  u(corner) at corners and the mean of the two end corners at mid-edge nodes, so the
-  prolongation P is exact and the coarse operator is the Galerkin product
-  A_c = P^T A P (the Hex8 stiffness integrated with the Hex20 quadrature of the fine
-  tangent).  Constraints: a constrained coarse DOF only prolongs to constrained fine DOFs,
-  so A_c is again "identity on the constraints" (up to a positive diagonal scaling).
-  A_c is solved by one V-cycle of pyamg smoothed aggregation with the six rigid-body
-  modes of the corner nodes (Vanek, Mandel & Brezina, Computing 56 (1996) 179).  One
-  cycle: Chebyshev pre-smoothing, coarse correction P V(A_c) P^T r, Chebyshev
-  post-smoothing (same polynomial: the cycle is symmetric, usable in CG).
+- :func:`pcg`: preconditioned conjugate gradients (Hestenes & Stiefel 1952; Saad, *Iterative
+  Methods for Sparse Linear Systems*, 2nd ed., Alg. 9.1) that records the curvature
+  p_k^T A p_k / p_k^T p_k of every search direction: A is SPD iff all such quotients are positive
+  for every Krylov space, so p^T A p <= 0 proves A indefinite (Steihaug 1983; the "negative
+  curvature" exit of truncated-Newton / trust-region CG).  The direction is returned so that a
+  caller can use it (bifurcation indicator, initial shift).
+- :func:`krylov_solve`: CG, MINRES or GMRES, and "auto" (CG, then GMRES from the CG iterate at
+  negative curvature).
+- :func:`pminres`: preconditioned MINRES with the smallest Ritz value (inertia indicator).
+- :func:`lanczos_lambda_max`: lambda_max(D^-1 A) from the Lanczos tridiagonal of block-Jacobi
+  PCG (Saad Sec. 6.7.3: T_jj = 1/alpha_j + beta_{j-1}/alpha_{j-1}, T_j,j+1 = sqrt(beta_j)/alpha_j),
+  for the Chebyshev smoother (:mod:`.smoothers`).
 - :func:`smallest_eigenpairs`: LOBPCG (Knyazev, SIAM J. Sci. Comput. 23 (2001) 517) for the
-  smallest eigenvalues of the free-free block with the same preconditioner: a negative
-  one is the bifurcation indicator of the tangent.
+  smallest eigenvalues of the free-free block with a given preconditioner: a negative one is the
+  bifurcation indicator of the tangent.
+- :func:`dof_prolongation`: the DOF-level prolongation of the p-multigrid (:mod:`.multigrid`) from
+  the element's scalar one (``coarse_prolongation`` of the element class).
 """
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from numba import njit, prange
 
-
-# ---------------------------------------------------------------------------- BSR kernels
-PARALLEL_MATVEC_DOF = 2_000_000  # measured: serial is faster up to 1e5 DOF with the 2 cores shared
-def _bsr_matvec_kernel(indptr, indices, data, x, y):
-    """y = A x on BSR(3) arrays, one block row per (p)range iteration."""
-    nb = indptr.shape[0] - 1
-    for i in prange(nb):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = 3 * indices[p]
-            x0, x1, x2 = x[j], x[j + 1], x[j + 2]
-            b = data[p]
-            s0 += b[0, 0] * x0 + b[0, 1] * x1 + b[0, 2] * x2
-            s1 += b[1, 0] * x0 + b[1, 1] * x1 + b[1, 2] * x2
-            s2 += b[2, 0] * x0 + b[2, 1] * x1 + b[2, 2] * x2
-        y[3 * i] = s0
-        y[3 * i + 1] = s1
-        y[3 * i + 2] = s2
-
-
-_bsr_matvec = njit(cache=True)(_bsr_matvec_kernel)  # prange = range without parallel=True
-_bsr_matvec_par = njit(parallel=True)(_bsr_matvec_kernel)
-
-
-@njit(cache=True)
-def _block_apply(Dinv, x, y):
-    n = Dinv.shape[0]
-    for i in range(n):
-        b = Dinv[i]
-        x0, x1, x2 = x[3 * i], x[3 * i + 1], x[3 * i + 2]
-        y[3 * i] = b[0, 0] * x0 + b[0, 1] * x1 + b[0, 2] * x2
-        y[3 * i + 1] = b[1, 0] * x0 + b[1, 1] * x1 + b[1, 2] * x2
-        y[3 * i + 2] = b[2, 0] * x0 + b[2, 1] * x1 + b[2, 2] * x2
-
-
-class BSROperator:
-    """y = A x for a BSR(3) matrix (shares the arrays); counts the products in ``n_matvec``."""
-
-    def __init__(self, A: sp.spmatrix):
-        if not (sp.issparse(A) and A.format == "bsr" and A.blocksize == (3, 3)):
-            A = sp.bsr_matrix(A, blocksize=(3, 3))
-        A.sort_indices()
-        self.A = A
-        self.indptr = A.indptr.astype(np.int64) if A.indptr.dtype != np.int32 else A.indptr
-        self.indices = A.indices
-        self.data = np.ascontiguousarray(A.data)
-        self.shape = A.shape
-        self.n_matvec = 0
-        # threads pay off only on large matrices (and hurt on an oversubscribed machine)
-        self.parallel = self.shape[0] >= PARALLEL_MATVEC_DOF
-
-    def matvec(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        y = np.empty(self.shape[0]) if out is None else out
-        kern = _bsr_matvec_par if self.parallel else _bsr_matvec
-        kern(self.indptr, self.indices, self.data, np.ascontiguousarray(x, dtype=np.float64), y)
-        self.n_matvec += 1
-        return y
-
-    __matmul__ = matvec
-
-    def block_diagonal(self) -> np.ndarray:
-        """(nb, 3, 3) diagonal blocks."""
-        nb = self.shape[0] // 3
-        rows = np.repeat(np.arange(nb), np.diff(self.indptr))
-        pos = np.flatnonzero(self.indices == rows)
-        D = np.zeros((nb, 3, 3))
-        D[rows[pos]] = self.data[pos]
-        return D
-
-
-def block_inverse(D: np.ndarray) -> np.ndarray:
-    """Inverses of the 3x3 nodal blocks (a singular block -> pseudo-inverse, never a crash)."""
-    try:
-        return np.linalg.inv(D)
-    except np.linalg.LinAlgError:
-        return np.linalg.pinv(D)
-
+KRYLOV = ("auto", "cg", "minres", "gmres")  # the Krylov method names of the iterative backends
 
 # ---------------------------------------------------------------------------- CG
 def pcg(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000, stop_on_negative=True):
@@ -337,7 +240,7 @@ def pminres(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000):
     return x, info
 
 
-# ---------------------------------------------------------------------------- smoothers
+# ---------------------------------------------------------------------------- Lanczos
 def lanczos_lambda_max(A, Dinv_apply, n, steps=12, seed=0) -> float:
     """Largest eigenvalue of D^-1 A (A, D SPD) from the Lanczos tridiagonal of block-Jacobi PCG."""
     rng = np.random.default_rng(seed)
@@ -373,92 +276,7 @@ def lanczos_lambda_max(A, Dinv_apply, n, steps=12, seed=0) -> float:
     return float(np.linalg.eigvalsh(T)[-1])
 
 
-class Chebyshev:
-    """Chebyshev polynomial smoother of degree ``degree`` for D^-1 A (D: 3x3 block diagonal).
-
-    Eigenvalue interval [lo, hi] lambda_max with lambda_max estimated by Lanczos
-    (:func:`lanczos_lambda_max`); iteration of Saad, Alg. 12.1 (one A product per degree).
-    """
-
-    def __init__(self, A: BSROperator, degree: int = 3, lo: float = 0.1, hi: float = 1.1, lanczos_steps: int = 12):
-        self.A, self.degree = A, int(degree)
-        self.Dinv = block_inverse(A.block_diagonal())
-        self.n = A.shape[0]
-        lmax = lanczos_lambda_max(A, self.dinv, self.n, steps=lanczos_steps)
-        self.lmax = lmax
-        self.a, self.b = lo * lmax, hi * lmax
-
-    def dinv(self, r: np.ndarray) -> np.ndarray:
-        y = np.empty_like(r)
-        _block_apply(self.Dinv, np.ascontiguousarray(r), y)
-        return y
-
-    def smooth(self, b: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
-        theta, delta = 0.5 * (self.b + self.a), 0.5 * (self.b - self.a)
-        sigma = theta / delta
-        rho = 1.0 / sigma
-        if x is None:
-            x = np.zeros_like(b)
-            r = b.copy()
-        else:
-            x = x.copy()
-            r = b - self.A @ x
-        d = self.dinv(r) / theta
-        for k in range(self.degree):
-            x += d
-            if k == self.degree - 1:
-                break
-            r -= self.A @ d
-            rho_new = 1.0 / (2.0 * sigma - rho)
-            d = rho_new * rho * d + (2.0 * rho_new / delta) * self.dinv(r)
-            rho = rho_new
-        return x
-
-
 # ---------------------------------------------------------------------------- p-multigrid
-@njit(cache=True)
-def _bsr_diag_and_abs_row_sums(indptr, indices, data):
-    """Per scalar row of a BSR(3) matrix: the diagonal entry and the sum of |a_ij| (no copy of A)."""
-    nb = indptr.shape[0] - 1
-    diag = np.zeros(3 * nb)
-    absrow = np.zeros(3 * nb)
-    for i in range(nb):
-        for p in range(indptr[i], indptr[i + 1]):
-            b = data[p]
-            for r in range(3):
-                absrow[3 * i + r] += abs(b[r, 0]) + abs(b[r, 1]) + abs(b[r, 2])
-            if indices[p] == i:
-                for r in range(3):
-                    diag[3 * i + r] += b[r, r]
-    return diag, absrow
-
-
-def dirichlet_mask(A: BSROperator, tol: float = 0.0) -> np.ndarray:
-    """DOFs whose row is the identity row (diag 1, no off-diagonal entry): the constraints.
-
-    Read from the BSR blocks directly (a CSR copy and its abs() were 216 B per block, 0.9 GB
-    of the 1.9 GB peak at 248k Hex20 DOF)."""
-    diag, absrow = _bsr_diag_and_abs_row_sums(A.indptr, A.indices, A.data)
-    return (diag == 1.0) & (np.abs(absrow - 1.0) <= tol)
-
-
-def free_metric_blocks(indptr, indices, data, free: np.ndarray) -> np.ndarray:
-    """Block values of M_f, the metric M with the rows and columns of the constrained DOFs zeroed
-    (``free``: mask of the DOFs), on the block pattern (indptr, indices): ``data`` (nnzb, 3, 3) is
-    multiplied in place and returned; ``data`` None: M = the identity (on the block diagonal).  The
-    metric of the shifted operators A + sigma M_f (:mod:`.linsolve`, :mod:`.petsc_solver`)."""
-    nb = len(indptr) - 1
-    rows = np.repeat(np.arange(nb), np.diff(indptr))
-    if data is None:
-        data = np.zeros((len(indices), 3, 3))
-        data[np.flatnonzero(indices == rows)] = np.eye(3)
-    fr = np.asarray(free).reshape(-1, 3).astype(np.float64)
-    data *= fr[rows][:, :, None]  # in place: no (nnzb, 3, 3) temporaries
-    del rows
-    data *= fr[indices][:, None, :]
-    return data
-
-
 def dof_prolongation(P_s: sp.csr_matrix, fine_fixed: np.ndarray, coarse_corner_fine_node: np.ndarray) -> sp.csr_matrix:
     """DOF-level prolongation kron(P_s, I_3) with the entries (free fine DOF, constrained
     coarse DOF) removed; a coarse DOF is constrained iff its corner's fine DOF is."""
@@ -466,74 +284,6 @@ def dof_prolongation(P_s: sp.csr_matrix, fine_fixed: np.ndarray, coarse_corner_f
     cfix = fine_fixed.reshape(-1, 3)[coarse_corner_fine_node].reshape(-1)
     keep = ~(~fine_fixed[P.row] & cfix[P.col])
     return sp.csr_matrix((P.data[keep], (P.row[keep], P.col[keep])), shape=P.shape)
-
-
-class PMultigrid:
-    """Two-level p-multigrid preconditioner Hex20 -> Hex8 with SA-AMG (pyamg) on the coarse level.
-
-    ``update(A)`` refreshes the fine level (Chebyshev smoother of the current matrix);
-    ``build_coarse()`` recomputes A_c = P^T A P and its SA hierarchy (costly; reused across
-    Newton iterations by :class:`.linsolve.PMGSolver`).  ``__call__(r)`` applies one cycle.
-    """
-
-    def __init__(self, mesh, node_map=None, degree: int = 3, theta: float = 0.05, max_coarse: int = 500,
-                 coarse_cycle: str = "V", coarse_direct_below: int = 0):
-        self.P_s, self.corner_nodes, self.Xc = mesh.element_type.coarse_prolongation(mesh, node_map)
-        self.coarse_direct_below = int(coarse_direct_below)
-        self.degree, self.theta, self.max_coarse, self.coarse_cycle = degree, theta, max_coarse, coarse_cycle
-        self.P = None
-        self.ml = None
-        self.times = {"fine_setup": 0.0, "coarse_setup": 0.0}
-
-    def update(self, A: BSROperator) -> None:
-        t0 = time.perf_counter()
-        self.A = A
-        self.smoother = Chebyshev(A, self.degree)
-        if self.P is None:
-            fixed = dirichlet_mask(A)
-            self.fixed = fixed
-            self.P = dof_prolongation(self.P_s, fixed, self.corner_nodes)
-            self.R = self.P.T.tocsr()
-            # BSR(3) copies for the Galerkin product: BSR x BSR stays in BSR (sparsetools bsr_matmat), no
-            # CSR copy of the fine tangent (measured at 31k DOF: peak 31 MB instead of 81 MB, 0.20 s vs 0.33 s)
-            self.Pb = self.P.tobsr(blocksize=(3, 3))
-            self.Rb = self.Pb.T.tobsr(blocksize=(3, 3))
-        self.times["fine_setup"] = time.perf_counter() - t0
-
-    def build_coarse(self) -> None:
-        import pyamg
-
-        from .linsolve import rigid_body_modes
-
-        t0 = time.perf_counter()
-        self.ml = self._coarse = self.Ac = None  # the old hierarchy is not kept alive during the rebuild
-        Ac = (self.Rb @ (self.A.A @ self.Pb)).tobsr(blocksize=(3, 3))
-        Ac = 0.5 * (Ac + Ac.T)  # round-off symmetry of the triple product
-        Ac = Ac.tobsr(blocksize=(3, 3))
-        self.Ac = Ac
-        if Ac.shape[0] < self.coarse_direct_below:  # exact coarse solve (sparse LU of the Hex8 operator)
-            self.ml = None
-            self._coarse = spla.splu(Ac.tocsc()).solve
-        else:
-            self.ml = pyamg.smoothed_aggregation_solver(Ac, B=rigid_body_modes(self.Xc),
-                                                        strength=("symmetric", {"theta": self.theta}),
-                                                        max_coarse=self.max_coarse)
-            self._coarse = self.ml.aspreconditioner(cycle=self.coarse_cycle)
-        self.times["coarse_setup"] = time.perf_counter() - t0
-
-    @property
-    def info(self) -> dict:
-        oc = self.ml.operator_complexity() if self.ml is not None else 1.0
-        return {"levels": 1 + (len(self.ml.levels) if self.ml is not None else 1), "coarse_dof": int(self.Ac.shape[0]),
-                "coarse": "lu" if self.ml is None else "sa",
-                "operator_complexity": float(1.0 + oc * self.Ac.nnz / self.A.A.nnz),
-                "lambda_max": self.smoother.lmax}
-
-    def __call__(self, r: np.ndarray) -> np.ndarray:
-        x = self.smoother.smooth(r)
-        res = r - self.A @ x
-        x += self.P @ self._coarse(self.R @ res)
-        return self.smoother.smooth(r, x)
 
 
 # ---------------------------------------------------------------------------- eigenvalues

@@ -1,49 +1,52 @@
-"""Linear solvers behind one small interface, so that another backend (PETSc) can be added.
+"""The linear-solver backends of the FE model behind the :class:`.solver_protocol.LinearSolver` contract.
 
-A solver has ``setup(A)`` (A: scipy sparse, usually the BSR(3) tangent with the Dirichlet
-rows/columns already set to the identity) and ``solve(b) -> x``; ``info`` holds the last
-solve's diagnostics (iterations, residual, and for the iterative solvers
-``negative_curvature`` / ``min_curvature``: a CG search direction with p^T A p <= 0 proves
-the matrix indefinite, :func:`.krylov.pcg`).  Implemented:
-
-- :class:`DirectSolver` (SuperLU through scipy, for small problems and tests);
-- :class:`AMGSolver`: Krylov + pyamg smoothed aggregation with the six rigid-body modes
-  as near-nullspace, BSR 3x3 blocks (Vanek, Mandel & Brezina, Computing 56 (1996) 179);
-  good for Hex8, poor for Hex20 (notes: 359 vs 170 iterations at mu_ratio 100);
-- :class:`PMGSolver`: Krylov + two-level p-multigrid Hex20 -> Hex8 (Galerkin coarse
+- :class:`DirectSolver` ("direct"): sparse LU (SuperLU through scipy) for small problems and
+  tests; ``symmetric=True`` factorises in SuperLU's symmetric mode (MMD ordering of A^T + A,
+  diagonal pivots preferred), the choice for a structurally symmetric FE tangent;
+- :class:`AMGSolver` ("amg"): Krylov + pyamg smoothed aggregation with the six rigid-body modes
+  as near-nullspace, BSR 3x3 blocks (Vanek, Mandel & Brezina, Computing 56 (1996) 179); good
+  for Hex8, poor for Hex20;
+- :class:`PMGSolver` ("pmg"): Krylov + two-level p-multigrid Hex20 -> Hex8 (Galerkin coarse
   operator) with SA-AMG below and Chebyshev / block-Jacobi smoothing on the Hex20 level
-  (:class:`.krylov.PMultigrid`).
+  (:class:`.multigrid.PMultigrid`);
+- the PETSc backend ("petsc", :mod:`.petsc_solver`), registered when that module is imported
+  (it imports without petsc4py; :meth:`~.petsc_solver.PETScSolver.available` says whether it runs).
 
-Krylov method (``krylov``): "cg", "minres", "gmres" or "auto" (CG, switching to GMRES from
-the CG iterate when a direction of non-positive curvature shows the matrix indefinite;
-:func:`.krylov.krylov_solve`).  Hierarchy reuse across Newton iterations: the (expensive)
-AMG hierarchy is kept while solves converge within ``rebuild_iterations`` iterations;
-otherwise it is rebuilt from the current matrix and the solve continued from the iterate
-(the total stays within ``maxiter``).
+Krylov method (``krylov``): "cg", "minres", "gmres" or "auto" (CG, switching to the shifted
+MINRES path when a direction of non-positive curvature shows the matrix indefinite; see
+:class:`_IterativeSolver`).  Hierarchy reuse across Newton iterations: the (expensive) AMG
+hierarchy is kept while solves converge within ``rebuild_iterations`` iterations; otherwise it
+is rebuilt from the current matrix and the solve continued from the iterate (the total stays
+within ``maxiter``).  How to add a backend: docs/architecture.md, 'How to add a linear solver'.
 """
 
 from __future__ import annotations
 
 import time
-from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import InputError, SolverError
+from . import petsc_solver  # noqa: F401  (registers the "petsc" backend)
+from .bsr import BSROperator, dirichlet_mask, free_metric_blocks
+from .krylov import KRYLOV, krylov_solve, pcg, pminres
+from .multigrid import PMultigrid, rigid_body_modes
+from .solver_protocol import SOLVERS, LinearSolver, SolverBase, register_solver, solver_class
+
+__all__ = ["AMGSolver", "DirectSolver", "KRYLOV", "LinearSolver", "PMGSolver", "SOLVERS", "make_solver",
+           "rigid_body_modes"]
 
 
-class LinearSolver(Protocol):
-    info: dict
+@register_solver
+class DirectSolver(SolverBase):
+    """Sparse LU (scipy.sparse.linalg.splu); exact up to round-off.
 
-    def setup(self, A: sp.spmatrix) -> None: ...
-
-    def solve(self, b: np.ndarray) -> np.ndarray: ...
-
-
-class DirectSolver:
-    """Sparse LU (scipy.sparse.linalg.splu, COLAMD ordering); exact up to round-off.
+    Ordering: COLAMD (scipy's default), or with ``symmetric=True`` SuperLU's symmetric mode: MMD
+    ordering of A^T + A and diagonal pivots preferred (threshold 0.1; SuperLU user guide, Sec. 2.5
+    'SymmetricMode'), which fills less on a structurally symmetric FE tangent.  Both solve A x = b
+    exactly (to round-off).
 
     ``solve_descent(b)`` (used by :func:`.relax.relax`): the solution of (A + sigma M_f) x = b
     with the smallest sigma in {0, sigma_0 4^j} for which A + sigma M_f is positive definite,
@@ -54,27 +57,28 @@ class DirectSolver:
     rows/columns removed (identity if None).  Without it, a Psi-tc iteration with the direct
     solver could converge to a saddle: once the shift is below |lambda_min|, the Newton step
     along a negative-curvature direction points to the stationary point (the flat state past
-    the onset is one).  (The stress case mu_ratio 100 at 1.3 eps_c that prompted it turned
-    out to be wrinkled, ptp 1.1 h, with and without: its "flat" label came from the field
-    analysis of the thin strip, see validation/stress.py.)
+    the onset is one).
     """
 
     name = "direct"
+    rtol = None  # exact solves: no Krylov tolerance
 
-    def __init__(self):
+    def __init__(self, symmetric: bool = False, modified_newton: bool = False):
+        super().__init__(modified_newton)
+        self.symmetric = bool(symmetric)
         self._lu = None
         self._A = None
-        self.shift_metric = None
-        self.info: dict = {}
 
     def setup(self, A: sp.spmatrix) -> None:
         self._A = sp.csc_matrix(A)
         self._lu = None  # factorised on the first solve (solve_descent factorises its own)
-        self.info = {}
+        self.info = {"iterations": 0, "negative_curvature": False, "sigma": 0.0, "setups": 0}
 
     def _factor(self) -> None:
+        opts = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1, options={"SymmetricMode": True}) \
+            if self.symmetric else {}
         try:
-            self._lu = spla.splu(self._A)
+            self._lu = spla.splu(self._A, **opts)
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise SolverError(f"direct solver: LU factorisation failed ({exc})") from exc
         self.info["nnz_LU"] = int(self._lu.L.nnz + self._lu.U.nnz)
@@ -89,8 +93,6 @@ class DirectSolver:
         return x
 
     def solve_descent(self, b: np.ndarray, max_attempts: int = 12) -> np.ndarray:
-        from .krylov import BSROperator, dirichlet_mask
-
         A = self._A
         free = ~dirichlet_mask(BSROperator(sp.bsr_matrix(A, blocksize=(3, 3))))
         D = sp.diags(free.astype(np.float64))
@@ -126,28 +128,13 @@ class DirectSolver:
         return x
 
 
-def rigid_body_modes(X: np.ndarray) -> np.ndarray:
-    """(3 nnode, 6) near-nullspace of 3D elasticity at nodes X: 3 translations and the
-    3 infinitesimal rotations w x (X - Xc) about the centroid (centred for conditioning)."""
-    Xc = X - X.mean(axis=0)
-    n = X.shape[0]
-    B = np.zeros((3 * n, 6))
-    B[0::3, 0] = B[1::3, 1] = B[2::3, 2] = 1.0
-    x, y, z = Xc[:, 0], Xc[:, 1], Xc[:, 2]
-    B[0::3, 3], B[1::3, 3] = -y, x  # about z
-    B[0::3, 4], B[2::3, 4] = -z, x  # about y
-    B[1::3, 5], B[2::3, 5] = -z, y  # about x
-    return B
-
-
-class _IterativeSolver:
+class _IterativeSolver(SolverBase):
     """Shared Krylov driver: subclasses define ``_build()`` (hierarchy from ``self.P_op``) and
     ``_refresh()`` (cheap per-matrix update) and set ``self.prec``.
 
     Indefinite matrices (``krylov = "auto"``; past a bifurcation the stabilised tangent
     A = K + (c/dt) M* has eigenvalues below zero).  A multigrid cycle built from an
-    indefinite A is not SPD and neither CG nor GMRES converge with it (Fig. 4 benchmark:
-    GMRES + p-MG of A stalled > 6 min in one increment).  Instead the preconditioner is
+    indefinite A is not SPD and neither CG nor GMRES converge with it.  Instead the preconditioner is
     built from the shifted operator
 
         B_sigma = A + sigma M_f,  sigma > -lambda_min(A, M_f)  =>  B_sigma SPD,
@@ -172,14 +159,14 @@ class _IterativeSolver:
     rebuild (back to CG with the hierarchy of A) when the last MINRES showed no negative
     Ritz value.  The smallest Ritz value mu_min gives ``lambda_min_estimate`` = sigma mu_min /
     (1 - mu_min), only indicative: Ritz values lie inside the spectrum and the multigrid
-    cycle is not exactly B_sigma^-1 on the smooth wrinkling modes (measured: -0.0023 for
-    lambda_min = -0.038 on a 10 h bilayer at 1.3 eps_c), so it is not used to lower sigma.
+    cycle is not exactly B_sigma^-1 on the smooth wrinkling modes (it underestimates
+    |lambda_min|), so it is not used to lower sigma.
     Negative curvature is reported either way: a CG direction with p^T A p <= 0 or a
     negative Ritz value of MINRES (both prove A indefinite).
 
     Budget: the shifted MINRES of one solve gets at most ``shift_maxiter`` iterations (all
-    sigma attempts together).  Past the onset it either converges in ~150 iterations
-    (measured, Fig. 4 scene at L = 20 h) or stalls on the cluster of nearly singular
+    sigma attempts together).  Past the onset it either converges in a few hundred iterations
+    or stalls on the cluster of nearly singular
     wrinkling modes around zero; a failed solve then fails the Newton increment quickly and
     the load stepping cuts it, which doubles the viscous shift c/dt (ABAQUS: more damping
     where the structure is unstable) until K + (c/dt) M* is definite again.
@@ -197,7 +184,8 @@ class _IterativeSolver:
     def __init__(self, rtol: float = 1e-8, maxiter: int = 2000, rebuild_iterations: int = 200,
                  reuse: bool = True, krylov: str = "auto", shift_floor: float = 1e-4, shift_growth: float = 4.0,
                  shift_attempts: int = 6, stagnation_rtol: float = 1e-6, shift_maxiter: int = 500,
-                 descent_rtol: float = 1e-6):
+                 descent_rtol: float = 1e-6, modified_newton: bool = False):
+        super().__init__(modified_newton)
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
         self.rtol, self.maxiter, self.rebuild_iterations, self.reuse = rtol, maxiter, rebuild_iterations, reuse
@@ -206,25 +194,19 @@ class _IterativeSolver:
         self.stagnation_rtol = float(stagnation_rtol)
         self.shift_maxiter = int(shift_maxiter)
         self.descent_rtol = float(descent_rtol)
-        # fe.newton uses solve_descent (modified Newton) if True, else solve (the exact step).  Off by
-        # default: not yet validated on a full past-onset run (tests/test_fe_indefinite.py only)
-        self.modified_newton = False
         self.built = False
         self.A = None
         self.P_op = None
         self.sigma = 0.0  # shift of the operator the preconditioner is built from (0: A itself)
         self._built_sigma = None
         self._next_sigma = None
-        self.shift_metric = None  # optional SPD matrix M (e.g. M*) on the pattern of A; None = identity
-        self._metric_free = None
+        self._metric_free = None  # (id of shift_metric, M_f block values, free mask)
         self.direction = None
-        self.info: dict = {"setups": 0, "solves": 0, "krylov_iterations": 0}
+        self.info.update(solves=0, krylov_iterations=0)
 
     # ------------------------------------------------------------ shifted operator
     def _metric_data(self) -> np.ndarray:
         """BSR values of M_f (M with the constrained rows/columns zeroed) on the pattern of A."""
-        from .krylov import dirichlet_mask, free_metric_blocks
-
         key = id(self.shift_metric)
         if self._metric_free is not None and self._metric_free[0] == key:
             return self._metric_free[1]
@@ -258,8 +240,6 @@ class _IterativeSolver:
         return data
 
     def _metric_apply(self, x: np.ndarray) -> np.ndarray:
-        from .krylov import BSROperator
-
         data = self._metric_data()
         return BSROperator(sp.bsr_matrix((data, self.A.indices, self.A.indptr), shape=self.A.shape)) @ x
 
@@ -278,8 +258,6 @@ class _IterativeSolver:
 
     def _set_operator(self) -> None:
         """P_op = A + sigma M_f (a BSROperator on the pattern of A)."""
-        from .krylov import BSROperator
-
         if self.sigma > 0.0:
             data = self.A.data + self.sigma * self._metric_data()
             self.P_op = BSROperator(sp.bsr_matrix((data, self.A.indices, self.A.indptr), shape=self.A.shape))
@@ -288,13 +266,12 @@ class _IterativeSolver:
 
     # ------------------------------------------------------------ interface
     def setup(self, A: sp.spmatrix) -> None:
-        from .krylov import BSROperator
-
         t0 = time.perf_counter()
         self.A = BSROperator(A)
         self._set_operator()
         self._refresh()
         self._fresh = False
+        self._reset_solve_info()
         if not self.built or not self.reuse:
             self._rebuild()
         self.info["setup_time"] = time.perf_counter() - t0
@@ -316,8 +293,6 @@ class _IterativeSolver:
         self.info["setup_time"] = self.info.get("setup_time", 0.0) + time.perf_counter() - ts
 
     def _run(self, b, x0=None, method=None, maxiter=None):
-        from .krylov import krylov_solve, pcg, pminres
-
         method = method or ("minres-shifted" if self.sigma > 0.0 else self.krylov)
         maxiter = self.maxiter if maxiter is None else maxiter
         if method == "minres-shifted":
@@ -422,9 +397,7 @@ class _IterativeSolver:
         :func:`.newton.newton` applies and Newton moves to a minimum of the (stabilised) energy,
         never to a saddle.  (Solving the indefinite A x = b exactly, :meth:`solve`, gives the
         step to the nearest stationary point: past the wrinkling onset, with A nearly singular
-        along the wrinkle mode, that step is huge, the next tangent far more indefinite, and
-        the shifted MINRES of the next Newton iteration failed at sigma = 0.11 -> 457, Fig. 4
-        scene at L = 20 h, 6 el./wavelength: validation/report/fe/bench_fe_fig4.md.)
+        along the wrinkle mode, that step is huge and the next tangent far more indefinite.)
 
         Path: CG on A with the current hierarchy (stopped at the first direction p with
         p^T A p <= 0; the stale-hierarchy rule of :meth:`solve`).  Converged without negative
@@ -433,9 +406,8 @@ class _IterativeSolver:
         from the Rayleigh quotient q = p^T A p / p^T M_f p (:meth:`_initial_shift`; q >=
         lambda_min, so sigma_p can be too small); the hierarchy is rebuilt at sigma_p unless
         the current sigma lies in [sigma_p / 2, 4 sigma_p] (a larger shift shortens the steps
-        along the wrinkle mode; a smaller one is caught by the CG test below: the L = 20 h
-        relaxation rebuilt the hierarchy for sigma_p = 0.113 -> 0.114 -> 0.114 with the old
-        interval [sigma_p, 4 sigma_p]); then CG on B = A + sigma M_f with that hierarchy.  CG meeting
+        along the wrinkle mode; a smaller one is caught by the CG test below; the interval keeps
+        a hierarchy whose sigma differs from sigma_p by round-off); then CG on B = A + sigma M_f with that hierarchy.  CG meeting
         p^T B p <= 0 proves sigma too small: sigma = 2 (sigma - p^T B p / p^T M_f p)
         (> 2 |lambda_min| along p), rebuild, repeat (at most ``shift_attempts`` times).  Any CG
         iterate x_k of an SPD B from 0 satisfies b^T x_k = x_k^T B x_k > 0, so the shifted solve
@@ -443,8 +415,6 @@ class _IterativeSolver:
         or "cg+cg-shifted", sigma (0: exact Newton step), negative_curvature (A proven
         indefinite).
         """
-        from .krylov import pcg
-
         t0 = time.perf_counter()
         b = np.asarray(b, dtype=np.float64)
         stale = self.reuse and not self._fresh
@@ -467,33 +437,8 @@ class _IterativeSolver:
             method = "cg"
         else:
             method = "cg+cg-shifted"
-            sigma_p = self._initial_shift(ki["direction"])
-            if self.sigma == 0.0 or not (0.5 * sigma_p <= self.sigma <= 4.0 * sigma_p):
-                self._rebuild(sigma_p)
-                rebuilt = True
-            elif self._built_sigma != self.sigma:
-                self._rebuild(self.sigma)
-                rebuilt = True
-            rtol = max(self.rtol, self.descent_rtol)
-            for attempt in range(self.shift_attempts + 1):
-                x, ci = pcg(self.P_op, b, self.prec, rtol=rtol, maxiter=max(1, self.maxiter - its),
-                            stop_on_negative=True)
-                its += ci["iterations"]
-                if not ci["negative_curvature"]:
-                    ki = {"converged": ci["converged"], "residual": ci["residual"]}
-                    if ci["converged"] or self._fresh or its >= self.maxiter:
-                        break
-                    self._rebuild(self.sigma)  # a stale hierarchy too slow for B: rebuild, solve again
-                    rebuilt = True
-                    continue
-                p = ci["direction"]
-                pm = float(p @ self._metric_apply(p))
-                qB = float(p @ (self.P_op @ p)) / pm if pm > 0 else 0.0
-                ki = {"converged": False, "residual": ci["residual"]}
-                if attempt == self.shift_attempts or its >= self.maxiter:
-                    break
-                self._rebuild(max(2.0 * (self.sigma - qB), self.shift_growth * self.sigma))
-                rebuilt = True
+            x, ki, its, rebuilt_b = self._descent_shifted(b, ki["direction"], its)
+            rebuilt = rebuilt or rebuilt_b
             shift_used = self.sigma
         self.direction = None
         self.info.update(method=method, iterations=its, residual=ki["residual"], converged=ki["converged"],
@@ -506,7 +451,42 @@ class _IterativeSolver:
                               f"sigma {self.sigma:.3g}) in {self.maxiter} iterations")
         return x
 
+    def _descent_shifted(self, b, direction, its):
+        """CG on B = A + sigma M_f from 0, sigma from the CG direction ``direction`` of A and raised
+        while CG meets p^T B p <= 0 (:meth:`solve_descent`); returns (x, ki, its, rebuilt)."""
+        rebuilt = False
+        sigma_p = self._initial_shift(direction)
+        if self.sigma == 0.0 or not (0.5 * sigma_p <= self.sigma <= 4.0 * sigma_p):
+            self._rebuild(sigma_p)
+            rebuilt = True
+        elif self._built_sigma != self.sigma:
+            self._rebuild(self.sigma)
+            rebuilt = True
+        rtol = max(self.rtol, self.descent_rtol)
+        for attempt in range(self.shift_attempts + 1):
+            x, ci = pcg(self.P_op, b, self.prec, rtol=rtol, maxiter=max(1, self.maxiter - its),
+                        stop_on_negative=True)
+            its += ci["iterations"]
+            if not ci["negative_curvature"]:
+                ki = {"converged": ci["converged"], "residual": ci["residual"]}
+                if ci["converged"] or self._fresh or its >= self.maxiter:
+                    break
+                self._rebuild(self.sigma)  # a stale hierarchy too slow for B: rebuild, solve again
+                rebuilt = True
+                continue
+            p = ci["direction"]
+            pm = float(p @ self._metric_apply(p))
+            qB = float(p @ (self.P_op @ p)) / pm if pm > 0 else 0.0
+            ki = {"converged": False, "residual": ci["residual"]}
+            if attempt == self.shift_attempts or its >= self.maxiter:
+                break
+            self._rebuild(max(2.0 * (self.sigma - qB), self.shift_growth * self.sigma))
+            rebuilt = True
+        return x, ki, its, rebuilt
 
+
+
+@register_solver
 class AMGSolver(_IterativeSolver):
     """Krylov + pyamg smoothed-aggregation AMG (BSR 3x3, rigid-body modes, symmetric strength theta).
 
@@ -539,8 +519,9 @@ class AMGSolver(_IterativeSolver):
         self.info["operator_complexity"] = float(self.ml.operator_complexity())
 
 
+@register_solver
 class PMGSolver(_IterativeSolver):
-    """Krylov + p-multigrid Hex20 -> Hex8 (Galerkin) + SA-AMG on the Hex8 level (:class:`.krylov.PMultigrid`).
+    """Krylov + p-multigrid Hex20 -> Hex8 (Galerkin) + SA-AMG on the Hex8 level (:class:`.multigrid.PMultigrid`).
 
     Per ``setup`` (every Newton iteration) the Chebyshev smoother is refreshed for the new
     matrix (diagonal blocks, Lanczos lambda_max: ~12 products); the coarse Galerkin operator
@@ -552,8 +533,6 @@ class PMGSolver(_IterativeSolver):
     def __init__(self, mesh, node_map=None, rtol: float = 1e-8, maxiter: int = 2000, degree: int = 3,
                  theta: float = 0.05, max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True,
                  krylov: str = "auto", coarse_direct_below: int = 0, **shift_options):
-        from .krylov import PMultigrid
-
         super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov, **shift_options)
         self.pmg = PMultigrid(mesh, node_map, degree=degree, theta=theta, max_coarse=max_coarse,
                               coarse_direct_below=coarse_direct_below)
@@ -567,22 +546,12 @@ class PMGSolver(_IterativeSolver):
         self.info.update(self.pmg.info)
 
 
-KRYLOV = ("auto", "cg", "minres", "gmres")
-
-
-SOLVERS = {"direct": DirectSolver, "amg": AMGSolver, "pmg": PMGSolver}
-
-
 def make_solver(kind: str = "direct", **options) -> LinearSolver:
-    """Solver ``kind`` ("direct", "amg", "pmg" or "petsc": :class:`.petsc_solver.PETScSolver`,
-    KSP CG + GAMG, imported only when asked for) built with ``options``."""
-    if kind == "petsc":
-        from .petsc_solver import make_petsc_solver, petsc_available
-
-        ok, why = petsc_available()
-        if not ok:
-            raise InputError(f"linear solver = 'petsc': {why}; install: docs/petsc.md")
-        return make_petsc_solver(**options)
-    if kind not in SOLVERS:
-        raise InputError(f"linear solver = {kind!r}: must be one of {', '.join(SOLVERS)}, 'petsc'")
-    return SOLVERS[kind](**options)
+    """The backend registered as ``kind`` (:data:`.solver_protocol.SOLVERS`: "direct", "amg",
+    "pmg", "petsc") built with the keyword ``options`` of its constructor; InputError for an
+    unknown kind or a backend whose dependencies are missing (:meth:`LinearSolver.available`)."""
+    cls = solver_class(kind)
+    ok, why = cls.available()
+    if not ok:
+        raise InputError(f"linear solver = {kind!r}: {why}")
+    return cls(**options)

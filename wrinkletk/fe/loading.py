@@ -126,9 +126,9 @@ class _March:
             r = newton(self.asm, pred, self.fixed_dofs, self.solver, target=lp.target, stab=st, **self.opts)
             return r, r.converged
         except SolverError as exc:
-            neg = bool(getattr(exc, "krylov_negative", False))
-            self.failed_work.update(iterations=getattr(exc, "iterations", -1),
-                                    krylov_iterations=getattr(exc, "krylov_iterations", 0), reason=str(exc),
+            neg = bool(exc.krylov_negative)
+            self.failed_work.update(iterations=exc.iterations, krylov_iterations=exc.krylov_iterations,
+                                    reason=str(exc),
                                     krylov_negative=neg, negative=neg)
             return None, False
 
@@ -349,7 +349,7 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
                   atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_step=on_step, on_state=on_state)
     except SolverError as exc:
         row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),
-               "iterations": getattr(exc, "iterations", -1), "shift": shift}
+               "iterations": exc.iterations, "shift": shift}
         history.append(row)
         if on_attempt is not None:
             on_attempt(row)

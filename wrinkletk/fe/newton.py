@@ -26,22 +26,23 @@ Pi(u) = E(u) + s/2 (u - u_n)^T M* (u - u_n) with Jacobian K + s M*, so the same 
 line search apply to Pi.  On return ``asm.R`` and ``asm.data`` hold the static residual and
 tangent at the solution (without the viscous terms).
 
-Krylov solvers (:mod:`.linsolve`): with stabilisation the mass M* is handed to an iterative
-solver as its ``shift_metric`` (the preconditioner of an indefinite tangent is built from
-A + sigma M*, :class:`.linsolve._IterativeSolver`); the Krylov iteration count of every linear solve and
-whether it met a direction of non-positive curvature (p^T A p <= 0, a proof that the
-(stabilised) tangent is indefinite) are recorded per iteration and summed in the result.
+Linear solvers (:mod:`.solver_protocol`, the contract of every backend): with stabilisation
+the mass M* is handed to the solver as its shift metric (``set_shift_metric``: the
+preconditioner of an indefinite tangent is built from A + sigma M*); the linear iteration
+count of every solve and whether it met a direction of non-positive curvature (p^T A p <= 0,
+a proof that the (stabilised) tangent is indefinite) are recorded per iteration and summed in
+the result.
 
-Indefinite tangent (past a bifurcation).  An iterative solver with ``solve_descent``
-(:meth:`.linsolve._IterativeSolver.solve_descent`) and ``modified_newton`` true returns the exact Newton step while the
-(stabilised) tangent A is SPD and otherwise the modified-Newton direction (A + sigma M*)^-1 (-R)
-with A + sigma M* SPD (Nocedal & Wright, *Numerical Optimization*, Sec. 3.4): always a descent
-direction, so the Armijo line search drives the iteration to a minimum of the energy, not to
-a saddle; once the iterate is in the basin of a stable minimum (A SPD) the steps are exact
-Newton steps again (quadratic convergence).  The direct solver solves A du = -R as it is.
+Indefinite tangent (past a bifurcation).  A solver with ``modified_newton`` true is asked for
+``solve_descent``: the exact Newton step while the (stabilised) tangent A is SPD and otherwise
+the modified-Newton direction (A + sigma M*)^-1 (-R) with A + sigma M* SPD (Nocedal & Wright,
+*Numerical Optimization*, Sec. 3.4): always a descent direction, so the Armijo line search
+drives the iteration to a minimum of the energy, not to a saddle; once the iterate is in the
+basin of a stable minimum (A SPD) the steps are exact Newton steps again (quadratic
+convergence).  Otherwise ``solve`` solves A du = -R as it is.
 
-Inexact Newton (``forcing = "ew"``, the default; iterative linear solvers, i.e. a solver with
-an ``rtol`` attribute): the Krylov tolerance of iteration k is the forcing term eta_k of
+Inexact Newton (``forcing = "ew"``, the default; iterative linear solvers, i.e. a solver whose
+``rtol`` is not None): the Krylov tolerance of iteration k is the forcing term eta_k of
 Eisenstat & Walker (SIAM J. Sci. Comput. 17 (1996) 16, choice 2, gamma = 0.9, alpha = 2):
 
     eta_k = min(eta_max, gamma (||R_k|| / ||R_{k-1}||)^2),  eta_0 = eta_max = 1e-2,
@@ -54,14 +55,9 @@ nonlinear residual decides convergence, so the answer is unchanged; the early it
 far from the solution, get a few Krylov iterations instead of a solve to 1e-10.  eta_max is
 1e-2, not the customary 0.1-0.9: the relative 2-norm residual of a multigrid-preconditioned CG
 drops by 10 in one iteration by removing the stiff components, leaving the soft (wrinkling)
-components, which are what Newton needs, unresolved (measured on the 1.3 eps_c saddle of
-tests/test_fe_indefinite.py with modified Newton: eta_max 0.1 did not converge in 60
-iterations, a one-iteration step threw the residual from 5e-3 to 0.5; 1e-2: 47 iterations /
-2,428 Krylov; 1e-3: 53 / 2,672; exact solves: 56 / 3,271; the same minimum to 1e-15).
-``forcing = None`` solves every step to the solver's ``rtol``; so does the step after a
-modified-Newton direction (``solve_descent`` with a shift: linear, not Newton, convergence;
-measured on the 1.3 eps_c saddle of tests/test_fe_indefinite.py: with forcing terms there the
-escape needed > 60 iterations instead of 56).
+components, which are what Newton needs, unresolved.  ``forcing = None`` solves every step to
+the solver's ``rtol``; so does the step after a modified-Newton direction (``solve_descent``
+with a shift: linear, not Newton, convergence, for which the choice-2 ratio does not hold).
 
 Curvature: for every Newton direction (once the constraints hold) the Rayleigh quotient of
 the static tangent, q = du^T K du / du^T M du (M: ``curvature_metric``, default M* if
@@ -71,6 +67,7 @@ tangent is indefinite: past a bifurcation or on an unstable branch).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,7 +75,7 @@ import numpy as np
 from ..errors import SolverError
 from .assembly import Assembler
 from .bcs import apply_dirichlet, fixed_mask
-from .linsolve import LinearSolver
+from .solver_protocol import LinearSolver
 
 
 @dataclass
@@ -116,14 +113,14 @@ def forcing_term(res: float, res_prev: float | None, eta_prev: float | None, tol
 
 
 class linear_tolerance:
-    """Context manager: ``solver.rtol = eta`` inside, the solver's own rtol restored on exit
-    (no-op for solvers without an ``rtol``: direct solves are exact)."""
+    """Context manager: ``solver.rtol = max(eta, rtol)`` inside, the solver's own rtol restored on
+    exit (no-op for a solver whose ``rtol`` is None: direct solves are exact)."""
 
-    def __init__(self, solver, eta: float | None):
+    def __init__(self, solver: LinearSolver, eta: float | None):
         self.solver, self.eta = solver, eta
 
     def __enter__(self):
-        self.saved = getattr(self.solver, "rtol", None)
+        self.saved = self.solver.rtol
         if self.saved is not None and self.eta is not None:
             self.solver.rtol = max(float(self.eta), float(self.saved))
         return self
@@ -132,6 +129,80 @@ class linear_tolerance:
         if self.saved is not None:
             self.solver.rtol = self.saved
         return False
+
+
+class _Viscous:
+    """The viscous term s/2 (u - u_n)^T M* (u - u_n) of ``stab = (s, M_data, u_n)`` and its gradient."""
+
+    def __init__(self, asm: Assembler, stab: tuple | None):
+        self.s, self.M_data, self.Mv = 0.0, None, None
+        if stab is not None:
+            self.s, self.M_data, u_ref = stab
+            self.Mv = asm.bsr(self.M_data)
+            self.u_ref = np.asarray(u_ref, dtype=np.float64).reshape(asm.n_dof)
+
+    def __call__(self, w: np.ndarray) -> tuple[float, np.ndarray]:
+        v = w - self.u_ref
+        Mw = self.Mv @ v
+        return 0.5 * self.s * float(v @ Mw), self.s * Mw
+
+
+def _state(asm: Assembler, u: np.ndarray, visc: _Viscous, fixed: np.ndarray, tgt: np.ndarray, it: int):
+    """(E, R, d, res) at u: energy and residual (viscous terms included), the remaining prescribed
+    displacement d and ||R_f||_inf; SolverError if E is not finite (an inverted element)."""
+    E = asm.assemble(u, tangent=True)
+    if not np.isfinite(E):
+        raise SolverError(f"Newton: energy is not finite at iteration {it} (inverted element)")
+    R = asm.R.reshape(asm.n_dof)
+    if visc.s:
+        Ev, Rv = visc(u)
+        E, R = E + Ev, R + Rv
+    d = np.where(fixed, tgt - u, 0.0)
+    res = float(np.abs(R[~fixed]).max()) if (~fixed).any() else 0.0
+    return E, R, d, res
+
+
+def _linear_system(asm: Assembler, fixed: np.ndarray, d: np.ndarray, R: np.ndarray, visc: _Viscous):
+    """A = K + s M* with identity Dirichlet rows (sharing ``asm.data``) and rhs = -R - A d on the free
+    DOFs, d (the remaining prescribed displacement) on the constrained ones."""
+    A = asm.matrix()
+    if visc.s:
+        asm.data += visc.s * visc.M_data
+    rhs = -R - (A @ d if d.any() else 0.0)
+    apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
+    return A, np.where(fixed, d, rhs)
+
+
+def _solve(solver: LinearSolver, rhs: np.ndarray, eta: float | None, modified: bool) -> np.ndarray:
+    """The Newton direction: ``solve_descent`` (modified Newton) or ``solve``, at the tolerance eta."""
+    with linear_tolerance(solver, eta):
+        return solver.solve_descent(rhs) if modified else solver.solve(rhs)
+
+
+def _curvature(du: np.ndarray, A, visc: _Viscous, metric) -> float:
+    """du^T K du / du^T M du (K = A - s M* on the free DOFs; M = ``metric`` or the identity)."""
+    dd = float(du @ du)
+    if dd <= 0.0:
+        return np.nan
+    quad = float(du @ (A @ du))
+    if visc.s:
+        quad -= visc.s * float(du @ (visc.Mv @ du))
+    return quad / (float(du @ (metric @ du)) if metric is not None else dd)
+
+
+def _line_search(merit, u, du, E: float, slope: float, armijo: bool, max_cuts: int, e_floor: float):
+    """alpha = 1, 1/2, ... until ``merit(u + alpha du)`` is finite and (``armijo``) satisfies the
+    Armijo condition or changes E by less than its round-off floor; None if no alpha does."""
+    alpha = 1.0
+    for _ in range(max_cuts):
+        E1 = merit(u + alpha * du)
+        if np.isfinite(E1):
+            if not armijo:
+                return alpha
+            if E1 <= E + 1e-4 * alpha * slope or abs(E1 - E) <= e_floor:
+                return alpha
+        alpha *= 0.5
+    return None
 
 
 def newton(
@@ -153,53 +224,25 @@ def newton(
     ``stab = (s, M_data, u_n)``: solve R(u) + s M*(u - u_n) = 0 instead (M_data: BSR values of
     M* on the assembler's pattern, :meth:`Assembler.mass_data`).  ``energy`` is then E + viscous term.
     ``forcing``: "ew" (inexact Newton, module docstring) or None.  A SolverError raised inside
-    carries the work done so far as ``iterations`` and ``krylov_iterations`` attributes and
-    ``krylov_negative`` (a negative curvature met on the way).
+    carries the work done so far (``iterations``, ``krylov_iterations``, ``krylov_negative``).
     """
     if forcing not in ("ew", None):
         raise ValueError(f"forcing = {forcing!r}: must be 'ew' or None")
     n = asm.n_dof
-    u = np.array(u0, dtype=np.float64).reshape(n).copy()
-    fixed = fixed_mask(n, fixed_dofs)
+    u, fixed = np.array(u0, dtype=np.float64).reshape(n).copy(), fixed_mask(n, fixed_dofs)
     tgt = np.zeros(n) if target is None else np.asarray(target, dtype=np.float64).reshape(n)
-    hist: list = []
-    r0 = None
-    E = np.nan
-    e_floor = 64.0 * np.finfo(float).eps * asm.energy_scale
+    visc = _Viscous(asm, stab)
     if stab is not None:
-        s_visc, M_data, u_ref = stab
-        Mv = asm.bsr(M_data)
-        u_ref = np.asarray(u_ref, dtype=np.float64).reshape(n)
-        if hasattr(solver, "shift_metric") and getattr(solver, "_metric_key", None) != id(M_data):
-            solver.shift_metric = Mv  # iterative solvers: shift metric of the indefinite path (M*)
-            solver._metric_key = id(M_data)
-    else:
-        s_visc = 0.0
-    metric = curvature_metric if curvature_metric is not None else (Mv if stab is not None else None)
-    kmin = np.inf
-    kits, kneg = 0, False
-    eta_min = getattr(solver, "rtol", None)
+        solver.set_shift_metric(visc.Mv, key=id(visc.M_data))  # M*: the metric of the shifted solves
+    metric = curvature_metric if curvature_metric is not None else visc.Mv
+    e_floor, eta_min = 64.0 * np.finfo(float).eps * asm.energy_scale, solver.rtol
     inexact = forcing == "ew" and eta_min is not None
-    res_prev = eta_prev = None
-    shifted_last = False
-    it = 0
-
-    def viscous(w):
-        v = w - u_ref
-        Mw = Mv @ v
-        return 0.5 * s_visc * float(v @ Mw), s_visc * Mw
-
+    merit, hist = functools.partial(_merit, asm, visc), []
+    r0 = res_prev = eta_prev = None
+    E, kmin, kits, kneg, shifted_last, it = np.nan, np.inf, 0, False, False, 0
     try:
         for it in range(max_iter + 1):
-            E = asm.assemble(u, tangent=True)
-            if not np.isfinite(E):
-                raise SolverError(f"Newton: energy is not finite at iteration {it} (inverted element)")
-            R = asm.R.reshape(n)
-            if s_visc:
-                Ev, Rv = viscous(u)
-                E, R = E + Ev, R + Rv
-            d = np.where(fixed, tgt - u, 0.0)  # remaining prescribed displacement
-            res = float(np.abs(R[~fixed]).max()) if (~fixed).any() else 0.0
+            E, R, d, res = _state(asm, u, visc, fixed, tgt, it)
             if r0 is None and not d.any():
                 r0 = res
             if r0 is not None and not d.any() and res <= max(atol, rtol * r0):
@@ -207,62 +250,43 @@ def newton(
                 return NewtonResult(u.reshape(-1, 3), True, it, E, res, hist, R[fixed].copy(), kmin, kits, kneg)
             if it == max_iter:
                 break
-            A = asm.matrix()
-            if s_visc:
-                asm.data += s_visc * M_data
-            rhs = -R - (A @ d if d.any() else 0.0)
-            apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
-            rhs = np.where(fixed, d, rhs)
+            A, rhs = _linear_system(asm, fixed, d, R, visc)
             solver.setup(A)
-            modified = getattr(solver, "modified_newton", False) and hasattr(solver, "solve_descent")
-            eta = None
+            modified, eta = solver.modified_newton, None
             if inexact and r0 is not None and not d.any() and not shifted_last:
                 eta = forcing_term(res, res_prev, eta_prev, max(atol, rtol * r0), eta_min)
                 res_prev, eta_prev = res, eta
             try:
-                with linear_tolerance(solver, eta):
-                    du = solver.solve_descent(rhs) if modified else solver.solve(rhs)
-            except SolverError:
-                kits += int(solver.info.get("iterations", 0) or 0)  # the failed solve's work
-                raise
-            kits += int(solver.info.get("iterations", 0) or 0)
-            kneg = kneg or bool(solver.info.get("negative_curvature", False))
+                du = _solve(solver, rhs, eta, modified)
+            finally:
+                kits += int(solver.info["iterations"])  # also the work of a failed solve
+            kneg = kneg or bool(solver.info["negative_curvature"])
             # a modified-Newton direction (shifted operator) converges linearly, not as Newton: the
             # forcing terms do not apply; the next solves use the solver's rtol until an exact step
-            shifted_last = modified and float(solver.info.get("sigma", 0.0) or 0.0) > 0.0
+            shifted_last = modified and float(solver.info["sigma"]) > 0.0
             if shifted_last:
                 res_prev = eta_prev = None
             du[fixed] = d[fixed]  # exact on the constraints (an iterative solve leaves round-off there)
-            curv = np.nan
-            if not d.any():  # du_c = 0: the free-free block of A is the (stabilised) tangent
-                dd = float(du @ du)
-                if dd > 0.0:
-                    quad = float(du @ (A @ du))
-                    if s_visc:
-                        quad -= s_visc * float(du @ (Mv @ du))
-                    curv = quad / (float(du @ (metric @ du)) if metric is not None else dd)
-                    kmin = min(kmin, curv)
+            curv = _curvature(du, A, visc, metric) if not d.any() else np.nan  # du_c = 0: A_ff is the tangent
+            kmin = min(kmin, curv)
             slope = float(R @ du)
-            descent = slope < 0.0
-            alpha = 1.0
-            for _ in range(max_cuts):
-                E1 = asm.energy(u + alpha * du)
-                if s_visc and np.isfinite(E1):
-                    E1 += viscous(u + alpha * du)[0]
-                if np.isfinite(E1):
-                    if not descent or d.any():
-                        break
-                    if E1 <= E + 1e-4 * alpha * slope or abs(E1 - E) <= e_floor:
-                        break
-                alpha *= 0.5
-            else:
+            alpha = _line_search(merit, u, du, E, slope, slope < 0.0 and not d.any(), max_cuts, e_floor)
+            if alpha is None:
                 raise SolverError(f"Newton: line search failed at iteration {it} (residual {res:.3e})")
-            hist.append({"res": res, "energy": E, "alpha": alpha, "descent": descent, "curvature": curv,
-                         "krylov": solver.info.get("iterations"), "eta": eta,
-                         "krylov_negative": bool(solver.info.get("negative_curvature", False))})
+            hist.append({"res": res, "energy": E, "alpha": alpha, "descent": slope < 0.0, "curvature": curv,
+                         "krylov": solver.info["iterations"], "eta": eta,
+                         "krylov_negative": bool(solver.info["negative_curvature"])})
             u += alpha * du
     except SolverError as exc:
         exc.iterations, exc.krylov_iterations = it, kits
-        exc.krylov_negative = kneg or bool(solver.info.get("negative_curvature", False))
+        exc.krylov_negative = kneg or bool(solver.info["negative_curvature"])
         raise
     return NewtonResult(u.reshape(-1, 3), False, max_iter, E, res, hist, None, kmin, kits, kneg)
+
+
+def _merit(asm: Assembler, visc: _Viscous, w: np.ndarray) -> float:
+    """E(w), plus the viscous term if stabilised: the function the line search decreases."""
+    E1 = asm.energy(w)
+    if visc.s and np.isfinite(E1):
+        E1 += visc(w)[0]
+    return E1

@@ -1,7 +1,8 @@
 """PETSc linear-solver backend: KSP (CG / GMRES / MINRES) + GAMG with the rigid-body near-nullspace.
 
-Implements the :class:`.linsolve.LinearSolver` protocol (``setup(A)``, ``solve(b)``, ``info``)
-on PETSc (petsc4py; Balay et al., *PETSc/TAO Users Manual*, ANL-21/39, Rev. 3.18):
+Implements the :class:`.solver_protocol.LinearSolver` contract (``setup``, ``solve``,
+``solve_descent``, ``set_shift_metric``, ``rtol``, ``modified_newton``, ``info``), registered as
+"petsc", on PETSc (petsc4py; Balay et al., *PETSc/TAO Users Manual*, ANL-21/39, Rev. 3.18):
 
 - the assembled tangent (scipy sparse, any format; BSR 3x3 from :class:`.assembly.Assembler`
   is used as is, others are converted) is copied into a PETSc ``aij`` matrix (the default;
@@ -18,6 +19,9 @@ on PETSc (petsc4py; Balay et al., *PETSc/TAO Users Manual*, ANL-21/39, Rev. 3.18
   "auto" (CG; when PETSc's CG meets p^T A p <= 0 or an indefinite preconditioner,
   ``KSP_DIVERGED_INDEFINITE_MAT/PC``, the solve continues from the CG iterate with GMRES and
   ``negative_curvature`` is reported, as :func:`.krylov.krylov_solve` does);
+- ``solve_descent``: CG on A, and at negative curvature CG on A + sigma M_f with a GAMG
+  hierarchy of the shifted matrix (the counterpart of
+  :meth:`.linsolve._IterativeSolver.solve_descent`);
 - tolerance as our iterative solvers: the true (unpreconditioned) residual
   ||b - A x||_2 <= rtol ||b||_2 (CG and right-preconditioned GMRES monitor it directly; the
   final true residual is recomputed and reported in ``info["residual"]``);
@@ -47,8 +51,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
+from .bsr import dirichlet_mask, free_metric_blocks
+from .krylov import KRYLOV
+from .solver_protocol import SolverBase, register_solver
 
-KRYLOV = ("auto", "cg", "minres", "gmres")
 # GAMG options set unless ``options`` says otherwise (validation/report-full/fe/scaling_gamg.md): no
 # graph squaring (PETSc 3.18 squares the graph on the first level by default: aggregates ~27 nodes,
 # operator complexity 1.09, 758 CG iterations at 26 k DOF, Hex8, 0.9 eps_c, mu_ratio 100) and a strength
@@ -123,19 +129,23 @@ def _as_bsr3(A) -> sp.bsr_matrix:
     return sp.bsr_matrix(A, blocksize=(3, 3)).sorted_indices()
 
 
-class PETScSolver:
+@register_solver
+class PETScSolver(SolverBase):
     """KSP + GAMG (rigid-body near-nullspace) on a PETSc AIJ/BAIJ copy of the tangent.
 
     ``X``: (n_nodes, 3) coordinates of the unknown nodes (serial use; a distributed operator
     brings its own in its layout).  ``mat_type``: "aij" (block size 3) or "baij" (+ AIJ copy for GAMG).
+    ``rtol`` 1e-10 by default, the tolerance the model gives its pyamg solvers.
     """
 
     name = "petsc"
 
-    def __init__(self, X: np.ndarray | None = None, rtol: float = 1e-8, maxiter: int = 2000,
+    def __init__(self, X: np.ndarray | None = None, rtol: float = 1e-10, maxiter: int = 2000,
                  krylov: str = "auto", mat_type: str = "aij", rebuild_iterations: int = 200,
                  reuse: bool = True, options: dict | None = None, shift_floor: float = 1e-4,
-                 shift_growth: float = 4.0, shift_attempts: int = 8, descent_rtol: float = 1e-6):
+                 shift_growth: float = 4.0, shift_attempts: int = 8, descent_rtol: float = 1e-6,
+                 modified_newton: bool = False):
+        super().__init__(modified_newton)
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
         if mat_type not in MAT_TYPES:
@@ -156,16 +166,20 @@ class PETScSolver:
         self._key = None
         self._fresh = False
         self.direction = None
-        # solve_descent (Psi-tc relaxation, .relax): metric M of the shift (set by the caller, on the pattern
-        # of the matrix), the shifted copy B = A + sigma M_f, the last shift that gave an SPD B
-        self.shift_metric = None
+        # solve_descent (Psi-tc relaxation, .relax): the shifted copy B = A + sigma M_f (M: shift_metric, on
+        # the pattern of the matrix), the last shift that gave an SPD B
         self.shift_floor, self.shift_growth, self.shift_attempts = shift_floor, shift_growth, int(shift_attempts)
         self.descent_rtol = float(descent_rtol)
         self.sigma = 0.0
         self._A = None
         self.bmat = self.bpmat = None
         self._mf_cache = None
-        self.info: dict = {"setups": 0, "solves": 0, "krylov_iterations": 0}
+        self.info.update(solves=0, krylov_iterations=0)
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        ok, why = petsc_available()
+        return (True, "") if ok else (False, f"{why}; install: docs/petsc.md")
 
     # ------------------------------------------------------------------ matrix
     def _new_mat(self, lay: Layout):
@@ -288,6 +302,7 @@ class PETScSolver:
         self._fill(data)
         self._A = A
         self._fresh = False
+        self._reset_solve_info()
         if self.ksp is None or not self.reuse:
             if self.ksp is None:
                 self._make_ksp()
@@ -372,7 +387,7 @@ class PETScSolver:
         bnorm = self._b.norm()
         if bnorm == 0.0:
             self.info.update(method=self.krylov, iterations=0, residual=0.0, converged=True, rebuilt=False,
-                             negative_curvature=False, min_curvature=np.nan, solve_time=0.0)
+                             negative_curvature=False, min_curvature=np.nan, solve_time=0.0, sigma=0.0)
             self.info["solves"] += 1
             return np.zeros_like(b)
         ki = self._run(bnorm)
@@ -399,10 +414,8 @@ class PETScSolver:
         order of the current matrix's blocks, and the mean over the free DOFs of diag(A) / diag(M_f)
         (the scale of the pencil's spectrum, as :meth:`.linsolve._IterativeSolver._shift_scale`).
 
-        Constrained DOFs: identity rows of this rank's blocks (:func:`.krylov.dirichlet_mask`;
+        Constrained DOFs: identity rows of this rank's blocks (:func:`.bsr.dirichlet_mask`;
         distributed: a DOF is constrained if it is on any rank).  ``shift_metric`` None: identity."""
-        from .krylov import dirichlet_mask, free_metric_blocks
-
         A = self._A
         dist = hasattr(A, "layout")
         local = A._local() if dist else A
@@ -529,5 +542,5 @@ class PETScSolver:
 
 
 def make_petsc_solver(X: np.ndarray | None = None, rtol: float = 1e-10, **options) -> PETScSolver:
-    """Factory the model uses for ``fe.backend = "petsc"`` (same rtol as its pyamg solvers)."""
+    """``PETScSolver(X, rtol, **options)``: the factory of the distributed driver (:mod:`.distributed`)."""
     return PETScSolver(X=X, rtol=rtol, **options)

@@ -25,52 +25,33 @@ energy, with the quadratic model of the static energy along the step,
 place of the trust radius), so s -> 0 and (1) becomes Newton's method (quadratic convergence)
 where the quadratic model is good, while s stays large, i.e. the gradient flow is followed with
 short pseudo-time steps, where it is not.  s is set to 0 below 1e-10 of the spectral scale of K
-(median of diag K / diag M*); raised from at least 1e-6 of it.  The first version used switched
-evolution relaxation, s_{k+1} = s_k ||R_{k+1}|| / ||R_k|| (Mulder & van Leer, J. Comput. Phys. 59
-(1985) 232): on the stabilised strip of tests/test_fe_stabilize.py it locked into a period-2
-cycle (residual x9 / x0.1, shift x9 / x0.1) and took 73 steps; (2) takes 13 to the same minimum
-(energy equal to 1e-15; the earlier relaxation, a converged Newton solve per pseudo-time step and a
-static Newton solve, took 40 linear solves).  The gentle re-growth after a raise (r): with f = 10
-always, the shift of the settles of large boxes locked into a cycle "good step, s / 10, step cut by
-the line search (alpha 1/8 - 1/2, the most Krylov iterations of the cycle), s x 4": at the L = 20 h
-Fig. 4-like snapshot (31k DOF) 7 of 23 steps were cut, s falling by only 2.5 per cycle (at L = 60 h
-the same, 100-200 CG iterations per cut step); with r = 2, 2 and 4 of 21 and 22 steps were cut, 737
-and 714 instead of 816 and 788 Krylov iterations in two runs (the same minimum, |du| 1e-10 - 2e-10;
-validation/report/fe/fe_settle_rules_L20e6.md is the second).  Round-off alone moves such counts by ~15 %
-(the same L = 20 h settle took 27 steps / 899 iterations before an unrelated round-off-level change),
-so the gain is the removed cut steps, not the totals; on the mu 1000 cross-model box (direct solver):
-12 steps instead of 13 (16 Dec 2026; rerun: validation/fe_settle_rules.py, report/fe/
-fe_settle_rules_*.md).  At the L = 20 h Fig. 4 snapshot: 28 steps / 905
-Krylov iterations instead of 70 Newton iterations / 7,654 (validation/report/fe/bench_fe_fig4.md).
+(median of diag K / diag M*); raised from at least 1e-6 of it.  Switched evolution relaxation,
+s_{k+1} = s_k ||R_{k+1}|| / ||R_k|| (Mulder & van Leer, J. Comput. Phys. 59 (1985) 232), can lock
+into a period-2 cycle of residual and shift; (2) follows the energy instead.  The gentle re-growth
+after a raise (r) avoids the cycle "good step, s / F, step cut by the line search, s x 4" on large
+boxes (the rules are compared by validation/fe_settle_rules.py).
 
 Globalisation on the energy E: if K + s M* is SPD, delta is a descent direction of E and pred < 0;
 the step length alpha comes from Armijo backtracking on E (c1 = 1e-4; an energy change below its
 round-off floor accepts alpha = 1, as in :func:`.newton.newton`); a direction that is not a
-descent direction, or no acceptable alpha, rejects the step (s x4, same state).  With an iterative
-pyamg solver (``solve_descent``) a direction of negative curvature of K + s M* found by CG makes
-the solver add its own shift sigma (K + (s + sigma) M* SPD, :meth:`.linsolve._IterativeSolver.
-solve_descent`), and s + sigma is the shift of the update: the iteration descends to a minimum,
-never to a saddle.  Other solvers (direct, PETSc) solve (1) as it is; a non-descent direction
-is rejected.
+descent direction, or no acceptable alpha, rejects the step (s x4, same state).  (1) is solved by
+the solver's ``solve_descent`` (:class:`.solver_protocol.LinearSolver`): where K + s M* is
+indefinite the solver adds its own shift sigma (K + (s + sigma) M* SPD; the pyamg solvers from a
+CG direction of negative curvature, the direct solver from the inertia of an LDL^T factorisation,
+PETSc from CG's indefinite exit), and s + sigma is the shift of the update: the iteration descends
+to a minimum, never to a saddle.
 
 Inexact solves: the Krylov tolerance of each step is the Eisenstat-Walker forcing term
 (:func:`.newton.forcing_term`) with the ratio taken against the best earlier residual,
 
     eta_k = min(eta_max, gamma (||R_k|| / min_{j<k} ||R_j||)^2)  (+ the safeguards of fe.newton),     (3)
 
-not against ||R_{k-1}||: the max-norm residual of an energy-descent iteration is not monotone
-(at L = 60 h it rose 0.008 -> 0.2 -> 0.6 in the first steps while the energy fell), and a step
-that only recovers from such a rise got the choice-2 ratio of a quadratic convergence: at the
-L = 10 h snapshot 4.6e-3 -> 0.275 -> 2.8e-3 gave eta = 9e-5 for the third step, whose residual
-then did not fall (3.1e-3).  (The alternation of ~690- and 5-iteration CG solves, eta 1e-4 /
-1e-2, at the end of the L = 60 h settles has another cause, not removed by (3): a loose solve
-drops the max-norm residual to a true new best (2.0e-4 -> 1.6e-6 in 11 iterations: the stiff
-components dominate that norm), the next, tight solve (333 iterations) then barely lowers it
-(2.8e-4 -> 2.0e-4: the soft modes, curvature ~2e-3, converge linearly).  Choice 1 of Eisenstat &
-Walker, which measures how well the linear model predicted the new residual, is the next thing
-to try; ``forcing="choice1"`` is that experiment: eta_{k+1} = | ||R_{k+1}|| - ||R_k + alpha_k K_k
-delta_k|| | / ||R_k|| (2-norms, safeguard eta_k^((1+sqrt 5)/2) when above 0.1; Eisenstat & Walker
-1996, choice 1), measured with validation/fe_settle_rules.py; the default stays (3).)
+not against ||R_{k-1}||: the max-norm residual of an energy-descent iteration is not monotone,
+and a step that only recovers from a rise would get the choice-2 ratio of a quadratic convergence
+(a tolerance far tighter than the step deserves).  ``forcing="choice1"``: Eisenstat & Walker's
+choice 1, which measures how well the linear model predicted the new residual,
+eta_{k+1} = | ||R_{k+1}|| - ||R_k + alpha_k K_k delta_k|| | / ||R_k|| (2-norms, safeguard
+eta_k^((1+sqrt 5)/2) when above 0.1; Eisenstat & Walker 1996, choice 1); the default is (3).
 A truncated CG iterate of an SPD system is a descent direction, so loose solves are safe while s
 is large.
 
@@ -80,11 +61,9 @@ caller's curvature / inertia checks report); or at the attainable accuracy: ``fl
 consecutive full Newton steps (s = 0, alpha = 1) that change E by less than its round-off floor
 and do not halve the best residual, with the best residual <= ``floor_rtol`` ||R_f(u_0)||
 (``at_floor``; the residual of a sum of O(mu_f) element forces carries a round-off error that
-grows with mu_f / mu_s and K/mu: the mu_ratio 1000 stress strip stagnated at 7e-10, atol 1e-10,
-for 80 Newton steps with |dE| at round-off).  History rows (one per step): kind, shift s,
-alpha, residual, energy, eta,
-krylov_iterations, descent, curvature (delta^T K delta / delta^T M* delta), rho, sigma (the
-solver's extra shift, 0 if none).
+grows with mu_f / mu_s and K/mu).  History rows (one per step): kind, shift s, alpha, residual,
+energy, eta, krylov_iterations, descent, curvature (delta^T K delta / delta^T M* delta), rho,
+sigma (the solver's extra shift, 0 if none).
 """
 
 from __future__ import annotations
@@ -97,6 +76,7 @@ from ..errors import SolverError
 from .assembly import Assembler
 from .bcs import apply_dirichlet, fixed_mask
 from .newton import EW_ETA_MAX, forcing_term, linear_tolerance
+from .solver_protocol import LinearSolver
 
 EW1_ALPHA = 0.5 * (1.0 + 5.0 ** 0.5)  # safeguard exponent of Eisenstat-Walker choice 1
 
@@ -131,160 +111,62 @@ def spectral_scale(asm: Assembler, M_data: np.ndarray, free: np.ndarray) -> floa
     return float(np.median(np.abs(dK[ok]) / dM[ok])) if ok.any() else 1.0
 
 
-def relax(
-    asm: Assembler,
-    u0: np.ndarray,
-    fixed_dofs: np.ndarray,
-    solver,
-    M_data: np.ndarray,
-    s0: float | None = None,
-    target: np.ndarray | None = None,
-    rtol: float = 1e-8,
-    atol: float = 1e-14,
-    max_steps: int = 200,
-    s0_fraction: float = 1e-2,
-    max_cuts: int = 12,
-    shrink: float = 10.0,
-    floor_patience: int = 5,
-    floor_rtol: float = 1e-6,
-    on_step=None,
-    on_state=None,
-    regrow: float | None = 2.0,
-    forcing: str = "best",
-) -> RelaxResult:
+def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: LinearSolver, M_data: np.ndarray,
+          s0: float | None = None, target: np.ndarray | None = None, rtol: float = 1e-8, atol: float = 1e-14,
+          max_steps: int = 200, s0_fraction: float = 1e-2, max_cuts: int = 12, shrink: float = 10.0,
+          floor_patience: int = 5, floor_rtol: float = 1e-6, on_step=None, on_state=None,
+          regrow: float | None = 2.0, forcing: str = "best") -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
     ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
     x the spectral scale of K at u0 (:func:`spectral_scale`).  ``target``: the prescribed
     displacements (full size; None = 0), imposed on u0.  ``shrink``, ``regrow``: F and r of (2)
-    (``regrow`` None: f = F always, the rule before 16 Dec 2026).
+    (``regrow`` None: f = F always).  ``forcing``: "best" (3) or "choice1".
     ``on_step(row)`` after every step, ``on_state(u, row)`` after every accepted step (u: the
     current state, a view: copy to keep; e.g. a checkpoint of a long relaxation).  Returns a
     :class:`RelaxResult`; ``converged`` False after ``max_steps`` steps (the last state is
     returned, not raised; failed linear solves and rejected steps raise the shift).
     SolverError only if the energy of the initial state is not finite (an inverted element).
     """
-    n = asm.n_dof
-    fixed = fixed_mask(n, fixed_dofs)
-    free = ~fixed
-    u = np.array(u0, dtype=np.float64).reshape(n).copy()
-    if target is not None:
-        u[fixed] = np.asarray(target, dtype=np.float64).reshape(n)[fixed]
-    else:
-        u[fixed] = 0.0
-    Mv = asm.bsr(M_data)
-    if hasattr(solver, "shift_metric") and getattr(solver, "_metric_key", None) != id(M_data):
-        solver.shift_metric = Mv
-        solver._metric_key = id(M_data)
-    descent_solve = hasattr(solver, "solve_descent")
-    eta_min = getattr(solver, "rtol", None)
-    e_floor = 64.0 * np.finfo(float).eps * asm.energy_scale
-
-    E = asm.assemble(u, tangent=True)
-    if not np.isfinite(E):
-        raise SolverError("relax: energy is not finite at the initial state (inverted element)")
-    R = asm.R.reshape(n).copy()
-    res = float(np.abs(R[free]).max()) if free.any() else 0.0
-    r0 = res
-    tol = max(atol, rtol * r0)
-    scale = spectral_scale(asm, M_data, free)
-    s = float(s0) if s0 is not None and s0 > 0 else s0_fraction * scale
-    s_zero, s_floor = 1e-10 * scale, 1e-6 * scale
-    out = RelaxResult(u.reshape(-1, 3), False, 0, E, res)
-    res_ref = eta_prev = None
-    steps = floor_steps = 0
-    best = res
-    raised, good = False, 0  # the shift was raised since the last full shrink; good steps since
-    eta1 = None  # forcing "choice1": the next forcing term
     if forcing not in ("best", "choice1"):
         raise ValueError(f"relax: forcing = {forcing!r}: must be 'best' or 'choice1'")
-    while steps < max_steps:
-        if res <= tol:
-            out.converged = True
-            break
+    fixed = fixed_mask(asm.n_dof, fixed_dofs)
+    free = ~fixed
+    u, E, R, res = _initial_state(asm, u0, fixed, target)
+    Mv = asm.bsr(M_data)
+    solver.set_shift_metric(Mv, key=id(M_data))
+    eta_min, e_floor = solver.rtol, 64.0 * np.finfo(float).eps * asm.energy_scale
+    r0 = best = res
+    tol = max(atol, rtol * r0)
+    scale = spectral_scale(asm, M_data, free)
+    sh = _Shift(float(s0) if s0 is not None and s0 > 0 else s0_fraction * scale, 1e-10 * scale, 1e-6 * scale,
+                shrink, regrow)
+    out = RelaxResult(u.reshape(-1, 3), False, 0, E, res)
+    res_ref = eta_prev = eta1 = None  # eta1: forcing "choice1", the next forcing term
+    steps = floor_steps = 0
+    while steps < max_steps and res > tol:  # res <= tol: converged (set below)
         steps += 1
-        A = asm.matrix()
-        if s > 0.0:
-            asm.data += s * M_data
-        apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
-        rhs = np.where(fixed, 0.0, -R)
-        if eta_min is None:
-            eta = None
-        elif forcing == "choice1" and eta1 is not None:  # Eisenstat-Walker choice 1 (experimental, see below)
-            eta = eta1
-            if eta_prev is not None and eta_prev ** EW1_ALPHA > 0.1:
-                eta = max(eta, eta_prev ** EW1_ALPHA)
-            eta = max(min(eta, EW_ETA_MAX), min(EW_ETA_MAX, 0.5 * tol / res) if res > 0 else 0.0, eta_min)
-        else:  # Eisenstat-Walker ratio against the best earlier residual (3): not fooled by a recovery
-            eta = forcing_term(res, res_ref, eta_prev, tol, eta_min)
-        row = {"kind": "relax", "shift": s, "residual": res, "energy": E, "eta": eta}
-        try:
-            solver.setup(A)
-            with linear_tolerance(solver, eta):
-                du = solver.solve_descent(rhs) if descent_solve else solver.solve(rhs)
-            ok = True
-        except SolverError as exc:
-            ok, row["reason"] = False, str(exc)
-        info = getattr(solver, "info", {})
-        kits = int(info.get("iterations", 0) or 0)
-        out.krylov_iterations += kits
-        row["krylov_iterations"] = kits
-        sigma = float(info.get("sigma", 0.0) or 0.0) if descent_solve else 0.0
-        row["sigma"] = sigma
-        if info.get("negative_curvature"):
+        eta = _forcing(forcing, eta_min, eta1, eta_prev, res, res_ref, tol)
+        row = {"kind": "relax", "shift": sh.s, "residual": res, "energy": E, "eta": eta}
+        A, du = _shifted_solve(asm, solver, fixed, R, sh.s, M_data, eta, row)
+        out.krylov_iterations += row["krylov_iterations"]
+        if solver.info["negative_curvature"]:
             out.negative_curvature = True
-        if not ok:  # linear solve failed: a larger shift is better conditioned
-            row.update(ok=False, alpha=0.0)
-            out.history.append(row)
-            s = 4.0 * max(s, s_floor)
-            raised, good = True, 0
-            asm.assemble(u, tangent=True)  # asm.data was shifted and constrained in place
-            if on_step is not None:
-                on_step(row)
+        if du is None:  # linear solve failed: a larger shift is better conditioned
+            sh.increase(sh.s)
+            _reject(asm, u, row, out, on_step)
             continue
         du[fixed] = 0.0
-        slope = float(R @ du)
-        Mdu = Mv @ du
-        qM = float(du @ Mdu)
-        Kdu = A @ du - s * Mdu  # K du (A = K + s M* on the free DOFs, du_c = 0)
-        qK = float(du @ Kdu)
-        pred = slope + 0.5 * qK  # quadratic model of the energy change, (2)
-        row.update(descent=slope < 0.0, curvature=qK / qM if qM > 0 else np.nan)
-        alpha, rho = 1.0, -np.inf
-        if slope < 0.0 and pred < 0.0:
-            for _ in range(max_cuts):
-                E1 = asm.energy(u + alpha * du)
-                if np.isfinite(E1):
-                    if abs(E1 - E) <= e_floor:  # below the round-off floor of E: trust Newton
-                        rho = 1.0
-                        break
-                    if E1 <= E + 1e-4 * alpha * slope:  # Armijo
-                        if alpha == 1.0:
-                            rho = (E1 - E) / pred
-                        break
-                alpha *= 0.5
-            else:
-                alpha = 0.0
-        else:
-            alpha = 0.0
-        s_eff = s + sigma
+        slope, Kdu, pred = _quadratic_model(R, du, A, Mv, sh.s, row)
+        alpha, rho = _line_search(asm, u, du, E, slope, pred, max_cuts, e_floor)
+        s_eff = sh.s + row["sigma"]
         if alpha == 0.0:  # reject: shorter pseudo-time step, same state
-            row.update(ok=False, alpha=0.0)
-            out.history.append(row)
-            s = 4.0 * max(s_eff, s_floor)
-            raised, good = True, 0
-            asm.assemble(u, tangent=True)
-            if on_step is not None:
-                on_step(row)
+            sh.increase(s_eff)
+            _reject(asm, u, row, out, on_step)
             continue
         u += alpha * du
-        E = asm.assemble(u, tangent=True)
-        R_old, R = R, asm.R.reshape(n).copy()
-        res_new = float(np.abs(R[free]).max())
-        if forcing == "choice1":  # | ||R_new|| - ||R_old + alpha K du|| | / ||R_old||: how well the linear model predicted
-            r2_old = float(np.linalg.norm(R_old[free]))
-            lin2 = float(np.linalg.norm((R_old + alpha * Kdu)[free]))
-            eta1 = abs(float(np.linalg.norm(R[free])) - lin2) / r2_old if r2_old > 0 else None
+        R_old, (E, R, res_new) = R, _assemble(asm, u, free)
+        eta1 = _choice1_eta(R_old, R, alpha * Kdu, free) if forcing == "choice1" else eta1
         row.update(ok=True, alpha=alpha, rho=rho, residual_after=res_new)
         out.history.append(row)
         if on_step is not None:
@@ -294,31 +176,149 @@ def relax(
         res_ref, eta_prev = (res if res_ref is None else min(res_ref, res)), eta
         # round-off floor: full Newton steps (s = 0, alpha = 1) that change E by less than its
         # round-off and no longer halve the best residual
-        if s == 0.0 and alpha == 1.0 and abs(E - row["energy"]) <= e_floor and res_new > 0.5 * best:
-            floor_steps += 1
-        else:
-            floor_steps = 0
+        at_floor = sh.s == 0.0 and alpha == 1.0 and abs(E - row["energy"]) <= e_floor and res_new > 0.5 * best
+        floor_steps = floor_steps + 1 if at_floor else 0
         best = min(best, res_new)
         if floor_steps >= floor_patience and best <= floor_rtol * r0:
             res = res_new
             out.converged = out.at_floor = True
             break
-        if alpha < 1.0 or rho < 0.25:  # the quadratic model was poor: more damping
-            s = 4.0 * max(s_eff, s_floor)
-            raised, good = True, 0
-        elif rho > 0.75:  # good model: longer pseudo-time step (towards Newton)
-            if regrow is not None and raised:  # after a raise: shrink by regrow, regrow^2, ... up to shrink
-                good += 1
-                f = min(shrink, regrow ** good)
-                raised = f < shrink
-            else:
-                f = shrink
-            s = s_eff / f if s_eff / f > s_zero else 0.0
-        else:
-            s = s_eff
+        sh.update(s_eff, alpha, rho)
         res = res_new
     # on return asm.R / asm.data hold the static residual and tangent at u (as after newton())
     out.u, out.steps, out.energy, out.residual = u.reshape(-1, 3), steps, E, res
     if not out.converged and res <= tol:
         out.converged = True
     return out
+
+
+def _assemble(asm: Assembler, u: np.ndarray, free: np.ndarray):
+    """(E, R, ||R_f||_inf) at u (R a copy); asm then holds the tangent at u."""
+    E = asm.assemble(u, tangent=True)
+    R = asm.R.reshape(asm.n_dof).copy()
+    return E, R, float(np.abs(R[free]).max())
+
+
+def _initial_state(asm: Assembler, u0, fixed: np.ndarray, target):
+    """u0 with the prescribed displacements imposed, its energy, residual and ||R_f||_inf."""
+    n = asm.n_dof
+    u = np.array(u0, dtype=np.float64).reshape(n).copy()
+    u[fixed] = np.asarray(target, dtype=np.float64).reshape(n)[fixed] if target is not None else 0.0
+    E = asm.assemble(u, tangent=True)
+    if not np.isfinite(E):
+        raise SolverError("relax: energy is not finite at the initial state (inverted element)")
+    R = asm.R.reshape(n).copy()
+    res = float(np.abs(R[~fixed]).max()) if (~fixed).any() else 0.0
+    return u, E, R, res
+
+
+@dataclass
+class _Shift:
+    """The shift s of (1) and its update rule (2)."""
+
+    s: float
+    s_zero: float  # below: s = 0 (Newton)
+    s_floor: float  # a raise starts from at least this
+    shrink: float  # F
+    regrow: float | None  # r
+    raised: bool = False  # the shift was raised since the last full shrink
+    good: int = 0  # good steps since
+
+    def increase(self, base: float) -> None:
+        self.s = 4.0 * max(base, self.s_floor)
+        self.raised, self.good = True, 0
+
+    def update(self, s_eff: float, alpha: float, rho: float) -> None:
+        """After an accepted step with shift s_eff = s + sigma, step length alpha and ratio rho."""
+        if alpha < 1.0 or rho < 0.25:  # the quadratic model was poor: more damping
+            self.increase(s_eff)
+        elif rho > 0.75:  # good model: longer pseudo-time step (towards Newton)
+            if self.regrow is not None and self.raised:  # after a raise: shrink by r, r^2, ... up to F
+                self.good += 1
+                f = min(self.shrink, self.regrow ** self.good)
+                self.raised = f < self.shrink
+            else:
+                f = self.shrink
+            self.s = s_eff / f if s_eff / f > self.s_zero else 0.0
+        else:
+            self.s = s_eff
+
+
+def _forcing(forcing: str, eta_min, eta1, eta_prev, res: float, res_ref, tol: float):
+    """The Krylov tolerance of the next step: None (direct solver), Eisenstat-Walker choice 1
+    (``forcing = "choice1"`` once eta1 is known) or (3)."""
+    if eta_min is None:
+        return None
+    if forcing == "choice1" and eta1 is not None:
+        eta = eta1
+        if eta_prev is not None and eta_prev ** EW1_ALPHA > 0.1:
+            eta = max(eta, eta_prev ** EW1_ALPHA)
+        return max(min(eta, EW_ETA_MAX), min(EW_ETA_MAX, 0.5 * tol / res) if res > 0 else 0.0, eta_min)
+    return forcing_term(res, res_ref, eta_prev, tol, eta_min)  # (3): not fooled by a recovery
+
+
+def _choice1_eta(R_old: np.ndarray, R: np.ndarray, step_KR: np.ndarray, free: np.ndarray):
+    """| ||R_new|| - ||R_old + alpha K du|| | / ||R_old|| (free 2-norms): how well the linear model
+    predicted the new residual (Eisenstat & Walker 1996, choice 1); None if R_old = 0."""
+    r2_old = float(np.linalg.norm(R_old[free]))
+    lin2 = float(np.linalg.norm((R_old + step_KR)[free]))
+    return abs(float(np.linalg.norm(R[free])) - lin2) / r2_old if r2_old > 0 else None
+
+
+def _shifted_solve(asm: Assembler, solver: LinearSolver, fixed, R, s: float, M_data, eta, row: dict):
+    """Solve (1) at shift s with ``solve_descent``: (A, delta), A = K + s M* with identity Dirichlet
+    rows (sharing ``asm.data``), delta None if the linear solve failed (``row["reason"]``); ``row``
+    gets the solver's iterations and extra shift sigma."""
+    A = asm.matrix()
+    if s > 0.0:
+        asm.data += s * M_data
+    apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
+    rhs = np.where(fixed, 0.0, -R)
+    du = None
+    try:
+        solver.setup(A)
+        with linear_tolerance(solver, eta):
+            du = solver.solve_descent(rhs)
+    except SolverError as exc:
+        row["reason"] = str(exc)
+    row["krylov_iterations"] = int(solver.info["iterations"])
+    row["sigma"] = float(solver.info["sigma"])
+    return A, du
+
+
+def _quadratic_model(R, du, A, Mv, s: float, row: dict):
+    """slope R.du, K du and the predicted energy change pred of (2); ``row`` gets descent, curvature."""
+    slope = float(R @ du)
+    Mdu = Mv @ du
+    qM = float(du @ Mdu)
+    Kdu = A @ du - s * Mdu  # K du (A = K + s M* on the free DOFs, du_c = 0)
+    qK = float(du @ Kdu)
+    row.update(descent=slope < 0.0, curvature=qK / qM if qM > 0 else np.nan)
+    return slope, Kdu, slope + 0.5 * qK
+
+
+def _line_search(asm: Assembler, u, du, E: float, slope: float, pred: float, max_cuts: int, e_floor: float):
+    """Armijo backtracking on E along a descent direction: (alpha, rho), alpha 0 = reject; rho of (2)
+    for a full step (1 at the round-off floor of E, -inf for a cut step)."""
+    alpha, rho = 1.0, -np.inf
+    if not (slope < 0.0 and pred < 0.0):
+        return 0.0, rho
+    for _ in range(max_cuts):
+        E1 = asm.energy(u + alpha * du)
+        if np.isfinite(E1):
+            if abs(E1 - E) <= e_floor:  # below the round-off floor of E: trust Newton
+                return alpha, 1.0
+            if E1 <= E + 1e-4 * alpha * slope:  # Armijo
+                return alpha, ((E1 - E) / pred if alpha == 1.0 else rho)
+        alpha *= 0.5
+    return 0.0, rho
+
+
+def _reject(asm: Assembler, u, row: dict, out: RelaxResult, on_step) -> None:
+    """A rejected step: recorded, the tangent at the unchanged state reassembled (asm.data was
+    shifted and constrained in place)."""
+    row.update(ok=False, alpha=0.0)
+    out.history.append(row)
+    asm.assemble(u, tangent=True)
+    if on_step is not None:
+        on_step(row)
