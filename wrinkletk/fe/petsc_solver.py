@@ -55,18 +55,14 @@ from .bsr import dirichlet_mask, free_metric_blocks
 from .krylov import KRYLOV
 from .solver_protocol import SolverBase, register_solver
 
-# GAMG options set unless ``options`` says otherwise (validation/report-full/fe/scaling_gamg.md): no
-# graph squaring (PETSc 3.18 squares the graph on the first level by default: aggregates ~27 nodes,
-# operator complexity 1.09, 758 CG iterations at 26 k DOF, Hex8, 0.9 eps_c, mu_ratio 100) and a strength
-# threshold 0.05 (pyamg's theta): 279 iterations, operator complexity 2.3, 15 % less solve time, and
-# iterations that grow more slowly with the mesh
+# GAMG options set unless ``options`` says otherwise: no graph squaring (PETSc 3.18 squares the graph on
+# the first level by default: large aggregates, a weak hierarchy for the film/substrate tangent) and a
+# strength threshold 0.05 (pyamg's theta); the comparison: validation/report-full/fe/scaling_gamg.md
 GAMG_DEFAULTS = {"pc_gamg_square_graph": 0, "pc_gamg_threshold": 0.05}
 # Global (unprefixed: PETSc reads them without the solver's prefix) options set unless already given.
-# mat_product_clear: free the intermediate data of GAMG's Galerkin products P^T A P after each product.
-# On 2 ranks the MPIAIJ PtAP otherwise keeps them for a numeric reuse that GAMG (no interpolation
-# reuse) never makes: measured (validation/report-full/fe/scaling_mpi_memory.md), 45.7 k DOF
-# Hex8: PETSc set-up 9.2 -> 6.1 kB/DOF (RSS, summed over ranks), PetscMalloc peak 430 -> 292 MB, same
-# 301 CG iterations and GAMG set-up time; no change on 1 rank (3.15 kB/DOF)
+# mat_product_clear: free the intermediate data of GAMG's Galerkin products P^T A P after each product
+# (on several ranks the MPIAIJ PtAP otherwise keeps them for a numeric reuse that GAMG, without
+# interpolation reuse, never makes; validation/report-full/fe/scaling_mpi_memory.md)
 GLOBAL_DEFAULTS = {"mat_product_clear": 1}
 MAT_TYPES = ("aij", "baij")
 _ids = itertools.count()

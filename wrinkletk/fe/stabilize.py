@@ -1,4 +1,4 @@
-"""Viscous stabilisation as ABAQUS/Standard's "automatic stabilization" (PHYSICS.md Sec. 7).
+"""Viscous stabilisation as ABAQUS/Standard's "automatic stabilization" (docs/physics.md, 'FE model').
 
 Viscous forces F_v = c M* v, v = (u - u_n)/dt, M* the mass matrix with unit density,
 are added to the equilibrium equations of every increment (pseudo time t, step period T):
