@@ -191,46 +191,9 @@ def pminres(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000):
         if beta1 == 0.0:
             break
         stop = rtol * bn * beta1 / float(np.linalg.norm(r1))
-        oldb, beta, dbar, epsln, phibar = 0.0, beta1, 0.0, 0.0, beta1
-        cs, sn = -1.0, 0.0
-        w = np.zeros(n)
-        w2 = np.zeros(n)
-        r2 = r1.copy()
-        alphas, betas = [], []
-        k = 0
-        while total < maxiter:
-            v = y / beta
-            y = A @ v
-            if k > 0:
-                y -= (beta / oldb) * r1
-            alfa = float(v @ y)
-            y -= (alfa / beta) * r2
-            r1, r2 = r2, y
-            y = apply_m(r2)
-            oldb = beta
-            beta2 = float(r2 @ y)
-            if beta2 < 0.0:
-                info["indefinite_preconditioner"] = True
-                break
-            beta = np.sqrt(beta2)
-            alphas.append(alfa)
-            betas.append(beta)
-            oldeps = epsln
-            delta = cs * dbar + sn * alfa
-            gbar = sn * dbar - cs * alfa
-            epsln = sn * beta
-            dbar = -cs * beta
-            gamma = max(np.hypot(gbar, beta), np.finfo(float).eps)
-            cs, sn = gbar / gamma, beta / gamma
-            phi = cs * phibar
-            phibar = sn * phibar
-            w1, w2 = w2, w
-            w = (v - oldeps * w1 - delta * w2) / gamma
-            x += phi * w
-            k += 1
-            total += 1
-            if phibar <= stop or beta == 0.0:
-                break
+        k, alphas, betas, indefinite = _minres_cycle(A, apply_m, x, r1, y, beta1, stop, maxiter - total)
+        total += k
+        info["indefinite_preconditioner"] = indefinite
         if alphas:
             ev = eigvalsh_tridiagonal(np.array(alphas), np.array(betas[:-1]), select="i", select_range=(0, 0))
             info["min_ritz"] = float(ev[0]) if np.isnan(info["min_ritz"]) else min(info["min_ritz"], float(ev[0]))
@@ -238,6 +201,53 @@ def pminres(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000):
     info.update(iterations=total, residual=res, converged=res <= rtol,
                 negative_curvature=bool(info["min_ritz"] < 0.0), restarts=max(info["restarts"], 0))
     return x, info
+
+
+
+def _minres_cycle(A, apply_m, x, r1, y, beta1, stop, budget):
+    """One MINRES run of :func:`pminres` from the residual r1 (y = M r1, beta1 = sqrt(r1^T y)),
+    x updated in place, until the recurred residual falls below ``stop`` or ``budget`` iterations;
+    returns (iterations, Lanczos alphas, betas, r^T M r < 0 met)."""
+    n = x.shape[0]
+    oldb, beta, dbar, epsln, phibar = 0.0, beta1, 0.0, 0.0, beta1
+    cs, sn = -1.0, 0.0
+    w = np.zeros(n)
+    w2 = np.zeros(n)
+    r2 = r1.copy()
+    alphas, betas = [], []
+    k = 0
+    while k < budget:
+        v = y / beta
+        y = A @ v
+        if k > 0:
+            y -= (beta / oldb) * r1
+        alfa = float(v @ y)
+        y -= (alfa / beta) * r2
+        r1, r2 = r2, y
+        y = apply_m(r2)
+        oldb = beta
+        beta2 = float(r2 @ y)
+        if beta2 < 0.0:
+            return k, alphas, betas, True
+        beta = np.sqrt(beta2)
+        alphas.append(alfa)
+        betas.append(beta)
+        oldeps = epsln
+        delta = cs * dbar + sn * alfa
+        gbar = sn * dbar - cs * alfa
+        epsln = sn * beta
+        dbar = -cs * beta
+        gamma = max(np.hypot(gbar, beta), np.finfo(float).eps)
+        cs, sn = gbar / gamma, beta / gamma
+        phi = cs * phibar
+        phibar = sn * phibar
+        w1, w2 = w2, w
+        w = (v - oldeps * w1 - delta * w2) / gamma
+        x += phi * w
+        k += 1
+        if phibar <= stop or beta == 0.0:
+            break
+    return k, alphas, betas, False
 
 
 # ---------------------------------------------------------------------------- Lanczos
