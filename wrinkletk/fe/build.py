@@ -19,8 +19,7 @@ from ..errors import InputError
 from .assembly import Assembler
 from .bcs import make_jump_assembler, periodic_dofs, periodic_node_map, roller_dofs
 from .elements import get as get_element, pmg_names, scene_rule
-from .linsolve import make_solver
-from .memory import PMG_COARSE_DIRECT_BELOW
+from .linsolve import solver_for_mesh
 from .mesh import scene_mesh
 
 DIRECT_BELOW = 60_000  # fe.solver = "auto": sparse LU below this many DOF (else the element's iterative_solver)
@@ -89,13 +88,8 @@ def make_assembler(geo: Geometry, jump: bool):
 
 
 def make_model_solver(kind: str, asm, geo: Geometry):
-    """The linear solver of ``kind`` with the mesh data it needs (AMG / PETSc: the coordinates of
-    the unknown nodes for the rigid-body modes; pmg: the mesh and the node map)."""
-    opts = {}
-    if kind in ("amg", "petsc"):  # fe.backend = "petsc": KSP CG + GAMG (make_solver("petsc"))
-        opts = {"X": asm.X[np.unique(geo.node_map, return_index=True)[1]] if geo.periodic else asm.X,
-                "rtol": 1e-10}
-    elif kind == "pmg":
-        opts = {"mesh": geo.mesh, "node_map": geo.node_map, "rtol": 1e-10,
-                "coarse_direct_below": PMG_COARSE_DIRECT_BELOW}
-    return make_solver(kind, **opts)
+    """The linear solver of ``kind`` for this mesh: the backend's :meth:`for_mesh` takes what it
+    needs (AMG / PETSc: the coordinates of the unknown nodes for the rigid-body modes; pmg: the
+    mesh and the node map; :mod:`.solver_protocol`)."""
+    X = asm.X[np.unique(geo.node_map, return_index=True)[1]] if geo.periodic else asm.X
+    return solver_for_mesh(kind, geo.mesh, geo.node_map, X)

@@ -32,11 +32,12 @@ from ..errors import InputError, SolverError
 from . import petsc_solver  # noqa: F401  (registers the "petsc" backend)
 from .bsr import BSROperator, dirichlet_mask, free_metric_blocks
 from .krylov import KRYLOV, krylov_solve, pcg, pminres
+from .memory import PMG_COARSE_DIRECT_BELOW
 from .multigrid import PMultigrid, rigid_body_modes
 from .solver_protocol import SOLVERS, LinearSolver, SolverBase, register_solver, solver_class
 
 __all__ = ["AMGSolver", "DirectSolver", "KRYLOV", "LinearSolver", "PMGSolver", "SOLVERS", "make_solver",
-           "rigid_body_modes"]
+           "rigid_body_modes", "solver_for_mesh"]
 
 
 @register_solver
@@ -505,6 +506,11 @@ class AMGSolver(_IterativeSolver):
         self.theta, self.max_coarse = theta, max_coarse
         self.ml = None
 
+    @classmethod
+    def for_mesh(cls, mesh, node_map, X_unknown, **options):
+        """The rigid-body modes of the unknown nodes; the Newton tolerance's Krylov rtol 1e-10."""
+        return cls(X=X_unknown, **({"rtol": 1e-10} | options))
+
     def _refresh(self) -> None:
         pass
 
@@ -538,6 +544,13 @@ class PMGSolver(_IterativeSolver):
                               coarse_direct_below=coarse_direct_below)
         self.prec = self.pmg
 
+    @classmethod
+    def for_mesh(cls, mesh, node_map, X_unknown, **options):
+        """The Hex20 mesh and node map; the coarse Hex8 level factorised below
+        ``memory.PMG_COARSE_DIRECT_BELOW`` coarse DOF; Krylov rtol 1e-10."""
+        defaults = {"rtol": 1e-10, "coarse_direct_below": PMG_COARSE_DIRECT_BELOW}
+        return cls(mesh=mesh, node_map=node_map, **(defaults | options))
+
     def _refresh(self) -> None:
         self.pmg.update(self.P_op)
 
@@ -546,12 +559,23 @@ class PMGSolver(_IterativeSolver):
         self.info.update(self.pmg.info)
 
 
-def make_solver(kind: str = "direct", **options) -> LinearSolver:
-    """The backend registered as ``kind`` (:data:`.solver_protocol.SOLVERS`: "direct", "amg",
-    "pmg", "petsc") built with the keyword ``options`` of its constructor; InputError for an
-    unknown kind or a backend whose dependencies are missing (:meth:`LinearSolver.available`)."""
+def _available_class(kind: str) -> type:
     cls = solver_class(kind)
     ok, why = cls.available()
     if not ok:
         raise InputError(f"linear solver = {kind!r}: {why}")
-    return cls(**options)
+    return cls
+
+
+def make_solver(kind: str = "direct", **options) -> LinearSolver:
+    """The backend registered as ``kind`` (:data:`.solver_protocol.SOLVERS`: "direct", "amg",
+    "pmg", "petsc") built with the keyword ``options`` of its constructor; InputError for an
+    unknown kind or a backend whose dependencies are missing (:meth:`LinearSolver.available`)."""
+    return _available_class(kind)(**options)
+
+
+def solver_for_mesh(kind: str, mesh, node_map, X_unknown) -> LinearSolver:
+    """The backend ``kind`` for an FE model's mesh, built by its
+    :meth:`~.solver_protocol.SolverBase.for_mesh` (each backend takes what it needs: the mesh,
+    the periodic ``node_map`` or None, the unknown nodes' coordinates ``X_unknown``)."""
+    return _available_class(kind).for_mesh(mesh, node_map, X_unknown)

@@ -173,6 +173,11 @@ class PETScSolver(SolverBase):
         self.info.update(solves=0, krylov_iterations=0)
 
     @classmethod
+    def for_mesh(cls, mesh, node_map, X_unknown, **options):
+        """The rigid-body modes of the unknown nodes (GAMG's near-nullspace)."""
+        return cls(X=X_unknown, **options)
+
+    @classmethod
     def available(cls) -> tuple[bool, str]:
         ok, why = petsc_available()
         return (True, "") if ok else (False, f"{why}; install: docs/petsc.md")

@@ -109,6 +109,13 @@ class SolverBase:
     def available(cls) -> tuple[bool, str]:
         return True, ""
 
+    @classmethod
+    def for_mesh(cls, mesh, node_map, X_unknown, **options):
+        """The backend for an FE model's mesh (:func:`.build.make_model_solver`): ``node_map`` the
+        periodic node map (or None), ``X_unknown`` the reference coordinates of the unknown nodes;
+        each backend takes what it needs (default: nothing but ``options``)."""
+        return cls(**options)
+
     def set_shift_metric(self, M, key=None) -> None:
         if key is not None and key == self._shift_key:
             return

@@ -1,0 +1,36 @@
+"""The FE model's linear solver is built by the backend's ``for_mesh`` (wrinkletk.fe.build
+make_model_solver -> linsolve.solver_for_mesh): each kind gets the mesh data and the settings the
+model has always given it (Krylov rtol 1e-10; pmg: the Hex20 mesh, node map and an exact coarse
+solve below memory.PMG_COARSE_DIRECT_BELOW coarse DOF; amg: the rigid-body modes of the unknown
+nodes), and the direct solver its defaults."""
+
+import numpy as np
+import pytest
+
+from wrinkletk import theory
+from wrinkletk.fe.build import build_geometry, make_assembler, make_model_solver
+from wrinkletk.fe.linsolve import AMGSolver, DirectSolver, PMGSolver, rigid_body_modes
+from wrinkletk.fe.memory import PMG_COARSE_DIRECT_BELOW
+from wrinkletk.scene import Scene
+
+from test_fe_cli import SMALL
+
+
+@pytest.fixture(scope="module")
+def geometry():
+    sc = Scene.default().with_overrides(SMALL[1::2] + ['fe.boundary="periodic"'])
+    geo = build_geometry(sc, theory.onset_for_scene(sc).wavelength)
+    return geo, make_assembler(geo, jump=False)
+
+
+def test_each_backend_gets_what_the_model_gave_it(geometry):
+    geo, asm = geometry
+    d = make_model_solver("direct", asm, geo)
+    assert type(d) is DirectSolver and not d.modified_newton
+    p = make_model_solver("pmg", asm, geo)
+    assert type(p) is PMGSolver and p.rtol == 1e-10
+    assert p.pmg.coarse_direct_below == PMG_COARSE_DIRECT_BELOW
+    a = make_model_solver("amg", asm, geo)
+    assert type(a) is AMGSolver and a.rtol == 1e-10
+    unknown = asm.X[np.unique(geo.node_map, return_index=True)[1]]  # periodic: one node per image class
+    assert a.B.shape == rigid_body_modes(unknown).shape and np.array_equal(a.B, rigid_body_modes(unknown))
