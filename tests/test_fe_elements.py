@@ -281,3 +281,15 @@ def test_registry_lookups_and_refusals():
     with pytest.raises(ValueError, match="registered twice"):
         el.register(Twin)
     assert el.get("hex8").__class__ is el.Hex8
+
+
+def test_every_element_module_of_the_package_is_registered():
+    """Adding an element is one new module in wrinkletk/fe/elements/: the package imports every module
+    (so its @register runs); every module but the contract and the kernels holds a registered element."""
+    import pkgutil
+
+    from wrinkletk.fe import elements as el
+
+    modules = {m.name for m in pkgutil.iter_modules(el.__path__)} - {"base", "kernels"}
+    holders = {type(el.get(n)).__module__.rsplit(".", 1)[1] for n in el.names()}
+    assert modules == holders

@@ -10,9 +10,13 @@
 - :mod:`.kernels`: the Numba energy / residual / tangent kernels, generic over the rule's
   shape-function tables.
 
-Adding an element: a new module with a registered :class:`Element` subclass, imported below
-(docs/architecture.md, "How to add an element / a linear solver / a load path / a classifier").
+Adding an element: a new module in this package with a registered :class:`Element` subclass;
+every module of the package is imported (and so registered) here (docs/architecture.md, "How to
+add an element / a linear solver / a load path / a classifier").
 """
+
+import importlib
+import pkgutil
 
 from . import hex20, hex8  # noqa: F401  (registration, in this order: hex20 is the default element)
 from .base import (Element, ElementRule, by_nodes, element_rule, gauss_legendre_3d, get, names, pmg_names,
@@ -20,6 +24,10 @@ from .base import (Element, ElementRule, by_nodes, element_rule, gauss_legendre_
 from .hex8 import HEX8_OFFSETS, HEX8_REF, Hex8, shape_hex8
 from .hex20 import HEX20_OFFSETS, HEX20_REF, Hex20, corner_prolongation, shape_hex20
 from .kernels import element_energy, element_kernel, gradients
+
+for _module in pkgutil.iter_modules(__path__):  # any further element module registers itself on import
+    if _module.name not in ("base", "kernels", "hex20", "hex8"):
+        importlib.import_module(f"{__name__}.{_module.name}")
 
 RULES = rule_names()
 
