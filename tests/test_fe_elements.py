@@ -293,3 +293,11 @@ def test_every_element_module_of_the_package_is_registered():
     modules = {m.name for m in pkgutil.iter_modules(el.__path__)} - {"base", "kernels"}
     holders = {type(el.get(n)).__module__.rsplit(".", 1)[1] for n in el.names()}
     assert modules == holders
+
+
+def test_the_scene_offers_exactly_the_registered_elements():
+    """scene.py's fe.element choices (checked before any work) are the registry's names."""
+    from wrinkletk.fe import elements as el
+    from wrinkletk.scene import SCHEMA
+
+    assert tuple(SCHEMA["fe"][1]["element"].choices) == el.names()
