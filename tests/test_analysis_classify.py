@@ -153,3 +153,31 @@ def test_one_site_periodic_rectangle_gives_no_cells_not_an_error():
     w = -np.exp(-((X - c) ** 2 + (Y - c) ** 2) / (0.2 * LAM) ** 2)
     a = analyze(w, x, x, periodic=True, polarity="dimples")
     assert a.n_sites == 1 and a.n_cells == 0
+
+
+def test_classifiers_are_a_registry_and_analyze_uses_the_one_named():
+    """analyze(..., classifier=NAME) labels with the registered classifier NAME; the default "tree" is
+    the decision tree; an unknown name is refused before any work."""
+    from wrinkletk.analysis.classify import CLASSIFIERS, classify, register_classifier
+    from wrinkletk.errors import InputError
+
+    w, x, y = S.hexagons()
+    a = analyze(w, x, y)
+    assert a.pattern == classify(a.metrics, 0.02)[0] == "hexagons"
+
+    @register_classifier
+    class AlwaysStripes:
+        name = "test-always-stripes"
+        patterns = ("stripes",)
+
+        def classify(self, metrics, flat_rms):
+            return "stripes", f"psi6_local {metrics['psi6_local']:.2f} ignored"
+
+    try:
+        b = analyze(w, x, y, classifier="test-always-stripes")
+        assert b.pattern == "stripes" and b.reason.startswith("psi6_local")
+        assert b.psi6 == a.psi6  # the numbers are the analysis's, only the label is the classifier's
+    finally:
+        CLASSIFIERS.pop("test-always-stripes")
+    with pytest.raises(InputError, match="classifier: 'nope' is not allowed; allowed: tree"):
+        analyze(w, x, y, classifier="nope")

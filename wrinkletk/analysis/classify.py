@@ -31,6 +31,9 @@ The cut values are ours (no published wrinkling criteria were found; docs/physic
 from __future__ import annotations
 
 import math
+from typing import Protocol
+
+from ..errors import InputError
 
 PATTERNS = ("flat", "stripes", "hexagons", "squares", "labyrinth", "herringbone", "mixed")
 
@@ -85,3 +88,46 @@ def classify(m: dict, flat_rms: float | None) -> tuple[str, str]:
                            f"{PSI_MIN}, f4 {m['f4']:.2f} >= {FRACTION_MIN}")
     return "mixed", (f"spots without six- or four-fold order: psi6_local {m['psi6_local']:.2f}, "
                      f"psi4_local {m['psi4_local']:.2f}, f6 {m['f6']:.2f}, f4 {m['f4']:.2f}")
+
+
+class Classifier(Protocol):
+    """The contract of a pattern classifier (an extension point; docs/architecture.md, "Extension
+    points").  ``name``: the registry key (``analyze(..., classifier=name)``); ``patterns``: the
+    labels it can return; ``classify(metrics, flat_rms) -> (pattern, reason)``: a label and a
+    one-line reason from the metrics dict that :func:`.core.analyze` computes (amplitude_rms,
+    contrast, peak_fraction, the spectral harmonics, stripe_fraction, S_global, two_orientations,
+    psi6_local/global, psi4_local, f6, f4, chi(+1), ...; every value may be nan), ``flat_rms`` the
+    RMS height at or below which a height field is flat (None: never by amplitude).  It sees
+    numbers only, never a field or a model."""
+
+    name: str
+    patterns: tuple[str, ...]
+
+    def classify(self, metrics: dict, flat_rms: float | None) -> tuple[str, str]: ...
+
+
+CLASSIFIERS: dict[str, Classifier] = {}
+
+
+def register_classifier(cls: type) -> type:
+    """Class decorator: register an instance of the :class:`Classifier` ``cls`` under ``cls.name``."""
+    CLASSIFIERS[cls.name] = cls()
+    return cls
+
+
+def get_classifier(name: str) -> Classifier:
+    """The registered classifier ``name``; InputError naming the registered ones otherwise."""
+    if name not in CLASSIFIERS:
+        raise InputError(f"classifier: {name!r} is not allowed; allowed: {', '.join(CLASSIFIERS)}")
+    return CLASSIFIERS[name]
+
+
+@register_classifier
+class DecisionTree:
+    """The default: the decision tree of this module's docstring (:func:`classify`)."""
+
+    name = "tree"
+    patterns = PATTERNS
+
+    def classify(self, metrics: dict, flat_rms: float | None) -> tuple[str, str]:
+        return classify(metrics, flat_rms)

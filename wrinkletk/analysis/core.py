@@ -36,7 +36,7 @@ from scipy.spatial import QhullError
 
 from ..errors import InputError, SolverError
 from . import defects as dfx
-from .classify import classify, flat_reason
+from .classify import flat_reason, get_classifier
 from .field import FIELD_NAMES, Grid, check_grid
 from .order import euler_profile, psi, psi_summary, stripe_order
 from .peaks import find_sites
@@ -151,7 +151,7 @@ def _skewness(f: np.ndarray) -> float:
 def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
             field: str = "height", wavelength: float | None = None,
             threshold: float = 0.5, flat_rms: float | None = FLAT_RMS,
-            max_px: float | None = MAX_PX) -> Analysis:
+            max_px: float | None = MAX_PX, classifier: str = "tree") -> Analysis:
     """Analyse a scalar field ``w`` (ny, nx) on the grid ``x`` (nx,), ``y`` (ny,).
 
     periodic: the grid is one period of a periodic field (period nx*dx by ny*dy), else a
@@ -163,11 +163,13 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
     height field is "flat" (None: never flat by amplitude).  max_px: periodic fields finer
     than this many pixels per wavelength are analysed on a spectrally resampled grid of
     max_px per wavelength (None: always the full grid); bounded fields keep their grid.
+    classifier: the registered :class:`.classify.Classifier` that labels the metrics ("tree").
     """
     if polarity not in POLARITIES:
         raise InputError(f"polarity: {polarity!r} is not allowed; allowed: {', '.join(POLARITIES)}")
     if field not in FIELD_NAMES:
         raise InputError(f"field: {field!r} is not allowed; allowed: {', '.join(FIELD_NAMES)}")
+    labeller = get_classifier(classifier)
     w, grid = check_grid(w, x, y, periodic)
     box = (grid.x0, grid.y0, grid.Lx, grid.Ly)
     f = w - w.mean()
@@ -206,7 +208,7 @@ def analyze(w, x=None, y=None, periodic: bool = True, polarity: str = "auto",
     metrics.update(euler_profile(fs, wgrid, lam))
     metrics["working_grid"] = f"{wgrid.nx}x{wgrid.ny}"
     clock("order")
-    pattern, reason = classify(metrics, flat_tol)
+    pattern, reason = labeller.classify(metrics, flat_tol)
     sides = flt if pattern == "squares" else raw
     cl = dfx.clusters(sides, counted, src, dst, tess.points if tess else pts, box, grid.periodic) \
         if tess is not None else []
