@@ -11,18 +11,15 @@ same mu_ratio, K_over_mu, energy_per, Lx, Ly; the snapshot at or below the first
 
 Under MPI (``mpirun -n N wrinkletk fe ...`` with ``fe.backend = "petsc"``; detected from the
 launcher's environment, OMPI_COMM_WORLD_SIZE or PMI_SIZE > 1, mpi4py is imported only then)
-the run is the distributed model (:func:`wrinkletk.fe.distributed.run_mpi`): each rank assembles
+the run is the distributed model (:func:`wrinkletk_cli.mpi.run_mpi`): each rank assembles
 its slab of elements, PETSc solves; same outputs, only rank 0 writes and prints.
 """
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 from wrinkletk.errors import InputError
 
-from .common import add_scene_arguments, print_json, scene_from_args
+from .common import add_scene_arguments, check_out, print_json, scene_from_args
 
 
 def register(sub) -> None:
@@ -43,29 +40,23 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from wrinkletk.fe.distributed import mpi_world_size, run_mpi
+    from wrinkletk.fe.distributed import mpi_world_size
 
     if mpi_world_size() > 1:
+        from .mpi import run_mpi
+
         return run_mpi(args)  # collective; prints its own errors on rank 0 only
     scene = scene_from_args(args)
     if args.from_reduced and args.resume:
         raise InputError(f"--from-reduced = {args.from_reduced!r} with --resume: a resumed run continues from its "
                          "checkpoint; give one of the two")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out = {str(out)!r}: exists and is not a folder")
-    if args.resume:
-        if not (out / "checkpoint.npz").is_file():
-            raise InputError(f"--resume: no checkpoint.npz in {str(out)!r}")
-    elif out.is_dir() and any(out.iterdir()):
-        raise InputError(f"--out = {str(out)!r}: folder is not empty (use a new folder, or --resume)")
+    out = check_out(args.out, resume=args.resume, resume_file="checkpoint.npz")
     from wrinkletk.fe.model import FEModel
 
     model = FEModel(scene, from_reduced=args.from_reduced)
     model.check_memory()  # before creating anything
     out.mkdir(parents=True, exist_ok=True)
-    stop = os.environ.get("WRINKLETK_FE_STOP_AFTER")  # testing hook: simulate a killed run
-    summary = model.run(out, resume=args.resume, stop_after=int(stop) if stop else None)
+    summary = model.run(out, resume=args.resume)
     summary["files"] = [str(out / f) for f in summary["files"]]
     if args.json:
         print_json(summary)

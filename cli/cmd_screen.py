@@ -12,7 +12,7 @@ import time
 
 from wrinkletk.reduced.model import Progress as ModelProgress
 
-from .common import add_scene_arguments, print_json, scene_from_args
+from .common import add_scene_arguments, check_out, print_json, scene_from_args
 
 
 def register(sub) -> None:
@@ -58,10 +58,8 @@ def run_scene(scene, out=None, progress: Progress | None = None):
 
 def run(args) -> int:
     scene = scene_from_args(args)
-    if args.out:
-        from wrinkletk.results import require_new_folder
-
-        require_new_folder(args.out)
+    if args.out is not None:
+        check_out(args.out)
     progress = Progress(not args.quiet)
     result, summary = run_scene(scene, args.out, progress)
     if args.json:

@@ -27,13 +27,11 @@ is refused).  Exit code 1 when a point failed, 0 when every point ran.  The swee
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from wrinkletk.errors import InputError
-from wrinkletk.results import require_new_folder
 from wrinkletk.scene import parse_override
 
-from .common import add_scene_arguments, print_json, scene_from_args
+from .common import add_scene_arguments, check_out, print_json, scene_from_args
 
 from wrinkletk.sweep import ROW_KEYS  # noqa: F401  (re-exported)
 
@@ -114,12 +112,10 @@ def run(args) -> int:
     base = scene_from_args(args)
     points = sweep.expand(base, parse_vary(args.vary))  # validates every point before anything runs
     done = 0
+    out = check_out(args.out, resume=args.resume)
     if args.resume:
-        out = Path(args.out)
         sweep.check_resume(out, points, args.model)
         done = sum(r.get("status") == "ok" for r in sweep.read_journal(out).values())
-    else:
-        out = require_new_folder(args.out)
     if args.model == "fe":
         from wrinkletk.fe.model import FEModel
 

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fault_injection import StopAfter
 from wrinkletk.errors import InputError
 from wrinkletk.fe.petsc_solver import petsc_available
 from wrinkletk.scene import Scene
@@ -32,6 +33,7 @@ from wrinkletk.scene import Scene
 OK, WHY = petsc_available()
 WHY = f"{WHY}; install: docs/petsc.md"
 MPIRUN = shutil.which("mpirun")
+FAULTS = Path(__file__).resolve().parent / "fault_injection.py"
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1",
            "OMP_NUM_THREADS": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMPI_MCA_mpi_yield_when_idle": "1"}
 needs_petsc = pytest.mark.skipif(not OK, reason=WHY)
@@ -59,22 +61,25 @@ def mpirun(n: int, args: list[str], cwd=None, env=None, timeout: float = 1800):
 
 
 def run_fe(backend: str, out: Path, extra=(), resume: bool = False, stop_after: int | None = None):
-    """One ``wrinkletk fe`` run of SCENE + extra on a backend; returns (exit code, summary or None, stderr)."""
+    """One ``wrinkletk fe`` run of SCENE + extra on a backend; returns (exit code, summary or None, stderr).
+    ``stop_after``: the run is cut by a fault the test injects after that many increments
+    (:class:`fault_injection.StopAfter` around the model's progress)."""
     ov = overrides(backend, extra)
     if backend == "petsc-2ranks":
-        args = ["-m", "wrinkletk_cli.main", "fe", "--out", str(out), "--json"] + (["--resume"] if resume else [])
+        cli = ["-m", "wrinkletk_cli.main"] if not stop_after else [str(FAULTS), "stop-after", str(stop_after)]
+        args = cli + ["fe", "--out", str(out), "--json"] + (["--resume"] if resume else [])
         for kv in ov:
             args += ["--set", kv]
-        r = mpirun(2, args, cwd=out.parent,
-                   env={"WRINKLETK_FE_STOP_AFTER": str(stop_after)} if stop_after else None)
+        r = mpirun(2, args, cwd=out.parent)
         return r.returncode, (json.loads(r.stdout) if r.returncode == 0 else None), r.stderr
     from wrinkletk.errors import SolverError
     from wrinkletk.fe.model import FEModel
 
     out.mkdir(exist_ok=True)
+    quiet = (lambda m: None)
     try:
-        s = FEModel(Scene.default().with_overrides(ov), progress=lambda m: None).run(
-            out, resume=resume, stop_after=stop_after)
+        s = FEModel(Scene.default().with_overrides(ov),
+                    progress=StopAfter(stop_after, quiet) if stop_after else quiet).run(out, resume=resume)
     except SolverError as exc:
         return 1, None, str(exc)
     s["files"] = [str(out / f) for f in s["files"]]

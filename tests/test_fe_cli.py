@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,12 +16,17 @@ SMALL = ["--set", "geometry.Lx=12.0", "--set", "geometry.Ly=3.0", "--set", "geom
          "--set", "output.plots=false"]
 
 
-def fe(args, env=None):
+FAULTS = Path(__file__).resolve().parent / "fault_injection.py"
+
+
+def fe(args, env=None, stop_after=None):
+    """``wrinkletk fe ARGS`` in a subprocess; ``stop_after``: cut by a fault the test injects after that
+    many increments (tests/fault_injection.py)."""
     import os
 
     e = dict(os.environ, **(env or {}))
-    return subprocess.run([sys.executable, "-m", "wrinkletk_cli.main", "fe", *args], capture_output=True, text=True,
-                          env=e)
+    cli = ["-m", "wrinkletk_cli.main"] if stop_after is None else [str(FAULTS), "stop-after", str(stop_after)]
+    return subprocess.run([sys.executable, *cli, "fe", *args], capture_output=True, text=True, env=e)
 
 
 def test_fe_run_writes_the_contract_files(tmp_path):
@@ -52,7 +58,7 @@ def test_fe_run_writes_the_contract_files(tmp_path):
 def test_resume_after_a_kill_gives_the_same_result(tmp_path):
     ref, cut = tmp_path / "ref", tmp_path / "cut"
     assert fe([*SMALL, "--out", str(ref)]).returncode == 0
-    r = fe([*SMALL, "--out", str(cut)], env={"WRINKLETK_FE_STOP_AFTER": "3"})
+    r = fe([*SMALL, "--out", str(cut)], stop_after=3)
     assert r.returncode == 1 and "stopped after 3" in r.stderr
     assert (cut / "checkpoint.npz").is_file() and not (cut / "summary.json").exists()
     # a checkpoint written before a scene key existed (here fe.backend, at its default) still resumes

@@ -6,6 +6,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
+from fault_injection import DieAt, StopAfter
 from wrinkletk import sweep
 from wrinkletk.scene import Scene
 from wrinkletk_cli.main import main
@@ -74,9 +75,8 @@ def test_cli_sweep_reports_failed_point_in_csv_and_exits_1(tmp_path, capsys):
 def test_pool_worker_killed_every_time_is_reported_and_the_others_are_present(tmp_path, monkeypatch):
     """Own spawn pool, 2 workers, retries 0: point_001's worker dies every time; it is charged once
     (alone: at once; beside another point: after an uncharged rerun alone), the others are ok."""
-    monkeypatch.setenv(sweep.TEST_EXIT_ENV, "point_001")
     pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0, 11.0, 12.0])])
-    rows = sweep.run_sweep(pts, tmp_path / "kill", workers=2, retries=0)
+    rows = sweep.run_sweep(pts, tmp_path / "kill", workers=2, retries=0, point_runner=DieAt("point_001"))
     assert [rows[0]["status"], rows[2]["status"]] == ["ok", "ok"]
     assert rows[1]["status"].startswith("error: worker died (BrokenProcessPool") and rows[1]["attempts"] in (1, 2)
     lines = (tmp_path / "kill" / "journal.jsonl").read_text().splitlines()
@@ -87,10 +87,10 @@ def test_pool_worker_killed_every_time_is_reported_and_the_others_are_present(tm
 def test_pool_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_present(tmp_path, monkeypatch):
     """Own spawn pool, 2 workers: point_001's worker dies once (ok on attempt 2), point_002's every
     time (reported after 1 + retries attempts); the broken pool is rebuilt and nothing else is lost."""
-    monkeypatch.setenv(sweep.TEST_EXIT_ENV, "point_001:once,point_002")
     pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0, 11.0, 12.0, 13.0])])
     notes = []
-    rows = sweep.run_sweep(pts, tmp_path / "kill", workers=2, retries=1, notify=notes.append)
+    rows = sweep.run_sweep(pts, tmp_path / "kill", workers=2, retries=1, notify=notes.append,
+                           point_runner=DieAt("point_001:once", "point_002"))
     assert [r["status"] for r in rows][::3] == ["ok", "ok"] and rows[1]["status"] == "ok"
     assert rows[1]["attempts"] == 2
     assert rows[2]["status"].startswith("error: worker died (BrokenProcessPool") and rows[2]["attempts"] in (2, 3)
@@ -128,9 +128,8 @@ def test_an_error_is_retried_but_an_input_error_is_not(tmp_path, monkeypatch):
 
 
 def test_retries_zero_reports_a_dead_worker_at_once(tmp_path, monkeypatch):
-    monkeypatch.setenv(sweep.TEST_EXIT_ENV, "point_000")
     pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0])])
-    rows = sweep.run_sweep(pts, tmp_path / "k0", workers=1, retries=0)
+    rows = sweep.run_sweep(pts, tmp_path / "k0", workers=1, retries=0, point_runner=DieAt("point_000"))
     assert rows[0]["status"].startswith("error: worker died") and rows[0]["attempts"] == 1
 
 
@@ -165,15 +164,14 @@ def test_resume_after_sigkill_runs_only_the_missing_points(tmp_path, capsys):
     import time
 
     out = tmp_path / "sw"
-    env = dict(os.environ, **{sweep.TEST_EXIT_ENV: "point_003:hang"})  # the kill lands while 003 runs
     proc = subprocess.Popen(_cli("--out", str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True, env=env)
+                            start_new_session=True)
     journal = out / "journal.jsonl"
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 120 and proc.poll() is None:
-        if journal.is_file() and len(journal.read_text().splitlines()) >= 3:
+    while time.monotonic() - t0 < 120 and proc.poll() is None:  # the kill lands while point_003 runs
+        if (out / "point_003").is_dir() and journal.is_file() and len(journal.read_text().splitlines()) >= 3:
             break
-        time.sleep(0.05)
+        time.sleep(0.005)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = {json.loads(x)["point"]: json.loads(x) for x in journal.read_text().splitlines()}
@@ -262,7 +260,7 @@ def test_fe_point_continues_from_its_checkpoint(tmp_path):
     cut = tmp_path / "cut"
     cut.mkdir()
     with pytest.raises(SolverError, match="stopped after 2"):
-        FEModel(sc, progress=lambda m: None).run(cut, stop_after=2)
+        FEModel(sc, progress=StopAfter(2)).run(cut)
     assert (cut / "checkpoint.npz").is_file() and not (cut / "summary.json").exists()
     res = sweep.run_point(sc.to_dict(), str(cut), "fe")
     assert ref["status"] == res["status"] == "ok"

@@ -3,13 +3,13 @@ a worker killed mid-point is retried / reported and nothing else is lost.  Skipp
 
 import csv
 import json
-import os
 
 import pytest
 
 distributed = pytest.importorskip("distributed", reason="dask.distributed not installed "
                                   "(pip install 'dask[distributed]'): Dask sweeps not tested")
 
+from fault_injection import DieAt  # noqa: E402
 from wrinkletk import sweep  # noqa: E402
 from wrinkletk.errors import InputError  # noqa: E402
 from wrinkletk.scene import Scene  # noqa: E402
@@ -27,18 +27,9 @@ def comparable(rows):
 
 @pytest.fixture(scope="module")
 def cluster_executor():
-    """One LocalCluster (2 single-threaded worker processes) for the module; its workers inherit the
-    test-only exit hook, which only acts on folders ending in kill/point_001 (once) and kill/point_002."""
-    old = os.environ.get(sweep.TEST_EXIT_ENV)
-    os.environ[sweep.TEST_EXIT_ENV] = "kill/point_001:once,kill/point_002"
-    try:
-        with sweep.dask_executor("local", workers=2) as ex:
-            yield ex
-    finally:
-        if old is None:
-            os.environ.pop(sweep.TEST_EXIT_ENV, None)
-        else:
-            os.environ[sweep.TEST_EXIT_ENV] = old
+    """One LocalCluster (2 single-threaded worker processes) for the module."""
+    with sweep.dask_executor("local", workers=2) as ex:
+        yield ex
 
 
 def test_local_cluster_gives_the_same_rows_as_the_process_pool(tmp_path, cluster_executor):
@@ -65,7 +56,9 @@ def test_worker_killed_mid_point_is_retried_or_reported_and_the_others_are_prese
     (also those the dead worker held queued or had finished: resubmitted without a charge)."""
     pts = sweep.expand(Scene.default().with_overrides(SMALL), [("material.mu_ratio", [10.0, 11.0, 12.0, 13.0])])
     notes = []
-    rows = sweep.run_sweep(pts, tmp_path / "kill", executor=cluster_executor, retries=retries, notify=notes.append)
+    # the test's point runner kills the worker on kill/point_001 (once) and kill/point_002 (every time)
+    rows = sweep.run_sweep(pts, tmp_path / "kill", executor=cluster_executor, retries=retries, notify=notes.append,
+                           point_runner=DieAt("kill/point_001:once", "kill/point_002"))
     assert [r["status"] for r in rows][::3] == ["ok", "ok"]
     if retries:
         assert rows[1]["status"] == "ok" and rows[1]["attempts"] == 2

@@ -116,7 +116,7 @@ class CrossFE(FEModel):
         if self.solver_kind == "direct":
             self.solver = SymmetricDirect()
 
-    def run(self, out, resume=False, stop_after=None):
+    def run(self, out, resume=False):
         import functools
 
         import wrinkletk.fe.model as fm
@@ -124,7 +124,7 @@ class CrossFE(FEModel):
         orig = fm.march
         fm.march = functools.partial(orig, settle_steps=SETTLE_STEPS)
         try:
-            return super().run(out, resume=resume, stop_after=stop_after)
+            return super().run(out, resume=resume)
         finally:
             fm.march = orig
 

@@ -521,9 +521,15 @@ def same_as_reference(ref: Path, cut: Path) -> tuple[bool, str]:
 def fe_stop_then_resume(o, w):
     ref = fe_reference(w)
     a1 = ["fe", *FE, "--out", "cut"]
-    o.command = show(a1) + " with WRINKLETK_FE_STOP_AFTER=3, then again with --resume"
+    o.command = show(a1) + " cut after 3 increments (a progress callback that raises), then again with --resume"
     o.expect = (1,)
-    judge(o, cli(a1, w, env={"WRINKLETK_FE_STOP_AFTER": "3"}))
+    stop3 = ("from wrinkletk.errors import SolverError\nfrom wrinkletk.fe import model as _m\n_init = _m.FEModel.__init__\n"
+             "def _patched(self, scene, progress=None, **kw):\n    n = [0]\n"
+             "    def p(msg):\n        print(msg, file=__import__('sys').stderr)\n"
+             "        n[0] += msg.startswith('fe: step ')\n"
+             "        if n[0] >= 3: raise SolverError('stopped after 3 increments')\n"
+             "    _init(self, scene, progress=p, **kw)\n_m.FEModel.__init__ = _patched\n")
+    judge(o, cli(a1, w, wrapper=stop3))
     o.files_ok, o.files_note = check_files({}, w)
     has_ckpt = (w / "cut" / "checkpoint.npz").is_file() and not (w / "cut" / "summary.json").exists()
     r = cli([*a1, "--resume"], w)

@@ -7,7 +7,7 @@ The same reduced-model sweep (default 2 modulus ratios x 3 loads = 6 points, a 1
 2. on a ``dask.distributed`` LocalCluster of as many single-threaded worker processes
    (:func:`wrinkletk.sweep.dask_executor`; cluster start-up timed separately),
 3. (``--inject-death``, default on) on the LocalCluster again with the worker running one point
-   killed once mid-point (the test-only hook ``WRINKLETK_SWEEP_TEST_EXIT``, ``os._exit`` in the
+   killed once mid-point (this script's point runner :class:`KillOnce` calls ``os._exit`` in the
    worker): the point is retried and every point is present.
 
 Acceptance: runs 1, 2 (and 3) give identical rows (every column but runtime_s and, for run 3, the
@@ -31,6 +31,22 @@ from wrinkletk import sweep
 from wrinkletk.scene import Scene
 
 NOT_COMPARED = ("runtime_s",)
+
+
+class KillOnce:
+    """Point runner (``run_sweep(point_runner=...)``): the worker of the point whose folder ends with
+    ``suffix`` dies (``os._exit``) on its first run; every point then runs as usual.  Defined in the
+    script, so Dask (cloudpickle) ships it by value."""
+
+    def __init__(self, suffix):
+        self.suffix = suffix
+
+    def __call__(self, scene, folder, model):
+        flag = Path(folder) / ".killed-once"
+        if str(folder).replace(os.sep, "/").endswith(self.suffix) and not flag.exists():
+            flag.touch()
+            os._exit(17)
+        return sweep.run_model(scene, folder, model)
 
 
 def comparable(rows, skip=NOT_COMPARED):
@@ -102,14 +118,11 @@ def main(argv=None) -> int:
             lines.append(f"| (LocalCluster start-up; start + sweep + close) | {start:.1f}; {total:.1f} | | | | |")
             if args.inject:
                 victim = f"dask_killed/point_{len(points) // 2:03d}"
-                os.environ[sweep.TEST_EXIT_ENV] = f"{victim}:once"
                 notes = []
-                try:
-                    with sweep.dask_executor("local", workers=args.workers) as ex:
-                        rows, wall, load = timed(lambda: sweep.run_sweep(points, work / "dask_killed", executor=ex,
-                                                                         retries=1, notify=notes.append))
-                finally:
-                    os.environ.pop(sweep.TEST_EXIT_ENV, None)
+                with sweep.dask_executor("local", workers=args.workers) as ex:
+                    rows, wall, load = timed(lambda: sweep.run_sweep(points, work / "dask_killed", executor=ex,
+                                                                     retries=1, notify=notes.append,
+                                                                     point_runner=KillOnce(victim)))
                 sweep.write_csv(rows, out / "sweep_dask_killed.csv")
                 same = comparable(rows, NOT_COMPARED + ("attempts",)) == comparable(pool_rows, NOT_COMPARED + ("attempts",))
                 attempts = [r["attempts"] for r in rows]

@@ -64,7 +64,6 @@ DEFINITION = "sweep.json"
 JOURNAL = "journal.jsonl"
 CSV_NAME = "sweep.csv"
 FREE_RESUBMITS = 3  # a point lost by a dead worker before it started is resubmitted free this often
-TEST_EXIT_ENV = "WRINKLETK_SWEEP_TEST_EXIT"  # test-only hook: "point_NNN" or "point_NNN:once"
 
 
 @dataclass
@@ -123,25 +122,6 @@ def _finished_summary(folder: Path, scene_dict: dict) -> dict | None:
     return s
 
 
-def _test_exit(folder: Path) -> None:
-    """Test-only hook: env ``WRINKLETK_SWEEP_TEST_EXIT`` = comma-separated ``SUFFIX[:once|:hang]``; the
-    worker running a point whose folder path ends with ``/SUFFIX`` (e.g. ``point_002`` or
-    ``kill/point_002``) dies with ``os._exit`` (``:once``: only the first time, a flag file in the
-    point folder; ``:hang``: sleeps instead, for a test that kills the whole sweep there)."""
-    for spec in filter(None, os.environ.get(TEST_EXIT_ENV, "").split(",")):
-        suffix, _, mode = spec.strip().partition(":")
-        if not ("/" + str(folder).replace(os.sep, "/")).endswith("/" + suffix.strip("/")):
-            continue
-        if mode == "hang":
-            time.sleep(600)
-            return
-        flag = folder / ".test-exit-done"
-        if mode == "once" and flag.exists():
-            return
-        flag.touch()
-        os._exit(17)
-
-
 def _run_fe(scene, folder: Path | None) -> dict:
     import tempfile
 
@@ -157,12 +137,26 @@ def _run_fe(scene, folder: Path | None) -> dict:
     return model.run(folder, resume=resume)
 
 
-def run_point(scene_dict: dict, out: str | None, model: str = "reduced", token: str | None = None) -> dict:
+def run_model(scene, folder: Path | None, model: str = "reduced") -> dict:
+    """The default point runner: run ``model`` on ``scene`` (outputs in ``folder``, None: nothing
+    written); returns the run's summary dict.  Raises what the model raises."""
+    if model == "fe":
+        return _run_fe(scene, folder)
+    from .reduced.model import run_scene
+
+    _, summary = run_scene(scene, None if folder is None else str(folder))
+    return summary
+
+
+def run_point(scene_dict: dict, out: str | None, model: str = "reduced", token: str | None = None,
+              runner: Callable | None = None) -> dict:
     """Run one point (in a worker).  Never raises: returns {"status", "summary", "retry"}.
 
     ``token`` (one per submission) names the start marker ``out/.started-<token>``, present only while
     the point runs; it tells the parent which points were running when their worker died.  ``retry`` is
-    False for an InputError (a wrong scene fails again).
+    False for an InputError (a wrong scene fails again).  ``runner(scene, folder, model) -> summary``
+    runs the model once the marker is written and no finished summary of the same scene is in the
+    folder (default :func:`run_model`; see ``point_runner`` of :func:`run_sweep`).
     """
     folder = Path(out) if out is not None else None
     started = folder / f".started-{token}" if (folder is not None and token) else None
@@ -171,7 +165,6 @@ def run_point(scene_dict: dict, out: str | None, model: str = "reduced", token: 
             folder.mkdir(parents=True, exist_ok=True)
             if started is not None:
                 started.touch()
-            _test_exit(folder)
         if model not in MODELS:
             raise ValueError(f"model {model!r}: allowed {', '.join(MODELS)}")
         from .scene import Scene
@@ -180,12 +173,7 @@ def run_point(scene_dict: dict, out: str | None, model: str = "reduced", token: 
         done = _finished_summary(folder, scene_dict) if folder is not None else None
         if done is not None:
             return {"status": "ok", "summary": done, "retry": False}
-        if model == "fe":
-            summary = _run_fe(scene, folder)
-        else:
-            from .reduced.model import run_scene
-
-            _, summary = run_scene(scene, None if folder is None else str(folder))
+        summary = (runner or run_model)(scene, folder, model)
         return {"status": "ok", "summary": summary, "retry": False}
     except Exception as exc:  # noqa: BLE001 - the point fails, the sweep goes on
         from .errors import InputError
@@ -302,7 +290,7 @@ def _charge_or_quarantine(broken: list[tuple[int, str]], started: Callable[[int,
 def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str = "reduced",
               executor: Executor | None = None, progress: Callable[[int, dict], None] | None = None,
               retries: int = 1, resume: bool = False, notify: Callable[[str], None] | None = None,
-              csv_every_s: float = 1.0) -> list[dict]:
+              csv_every_s: float = 1.0, point_runner: Callable | None = None) -> list[dict]:
     """Run every point (outputs in out/point_NNN/); returns the rows in point order.
 
     ``progress(i, row)`` is called as each point finishes (in completion order; not for points
@@ -311,6 +299,10 @@ def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str
     process pool of ``workers`` (0: cores), rebuilt if a worker dies.  ``retries``: charged failures
     allowed per point before its error is final (InputError: never retried).  Column ``attempts``:
     runs started (a run lost in an ambiguous pool break counts, without a charge).
+    ``point_runner(scene, folder, model) -> summary``: what a worker runs for one point once its
+    start marker is written (default :func:`run_model`); it must be picklable (a module-level
+    function, or an instance of a module-level class) to reach process and Dask workers, and may
+    add per-point work around :func:`run_model` (logging, limits, fault injection in tests).
     """
     from .errors import InputError
 
@@ -318,139 +310,177 @@ def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str
         raise InputError(f"model = {model!r}: allowed {', '.join(MODELS)}")
     if retries < 0:
         raise InputError(f"retries = {retries}: must be >= 0")
-    out = Path(out).resolve()
-    names = point_names(len(points))
-    done = start_journal(out, points, model, resume)
-    rows: list[dict] = [dict(done[nm]) if nm in done else pending_row(p, nm) for p, nm in zip(points, names)]
-    todo = deque(i for i, nm in enumerate(names) if nm not in done)
-    failures = [0] * len(points)
-    free = [0] * len(points)
-    runs = [0] * len(points)  # runs started (the attempts column), charged or not
-    quarantine: deque = deque()  # own pool: points to rerun one at a time (nothing else running)
-    say = notify or (lambda text: None)
+    run = _SweepRun(points, Path(out).resolve(), model, retries, progress, notify, csv_every_s, point_runner)
+    run.start(resume)
     own = executor is None
-    n_workers = max(1, min(workers or os.cpu_count() or 1, max(1, len(todo))))
+    if own:
+        n_workers = max(1, min(workers or os.cpu_count() or 1, max(1, len(run.todo))))
+        run.executor = _spawn_pool(n_workers) if run.todo else None
+    else:
+        run.executor = executor
+    try:
+        run.loop(pool_workers=n_workers if own else 0)
+    finally:
+        if own and run.executor is not None:
+            run.executor.shutdown(wait=True, cancel_futures=True)
+    run.save_csv(force=True)
+    return run.rows
 
-    def new_pool():
-        # spawn, not fork: the parent may hold FFTW/Numba thread pools, which fork does not copy safely
-        return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"))
 
-    def marker(i, tok):
-        return out / names[i] / f".started-{tok}"
+def _spawn_pool(n_workers: int) -> ProcessPoolExecutor:
+    # spawn, not fork: the parent may hold FFTW/Numba thread pools, which fork does not copy safely
+    return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"))
 
-    last_csv = [0.0]
 
-    def save_csv(force=False):
+class _SweepRun:
+    """The state of one :func:`run_sweep` call: rows, the queue, attempt counts, pending futures.
+
+    ``todo``: points to submit; ``quarantine``: points to rerun one at a time with nothing else
+    running (own pool only: after a pool break with several points running); ``failures``: charged
+    failed attempts; ``free``: free resubmissions after a foreign worker's death; ``runs``: runs started.
+    """
+
+    def __init__(self, points, out: Path, model, retries, progress, notify, csv_every_s, point_runner):
+        self.points, self.out, self.model, self.retries = points, out, model, retries
+        self.progress, self.say = progress, notify or (lambda text: None)
+        self.csv_every_s, self.point_runner = csv_every_s, point_runner
+        self.names = point_names(len(points))
+        n = len(points)
+        self.failures, self.free, self.runs = [0] * n, [0] * n, [0] * n
+        self.quarantine: deque = deque()
+        self.pending: dict = {}
+        self.executor = None
+        self.own = False
+        self._last_csv = 0.0
+
+    def start(self, resume: bool) -> None:
+        done = start_journal(self.out, self.points, self.model, resume)
+        self.rows = [dict(done[nm]) if nm in done else pending_row(p, nm) for p, nm in zip(self.points, self.names)]
+        self.todo = deque(i for i, nm in enumerate(self.names) if nm not in done)
+
+    # ------------------------------------------------------------------ bookkeeping
+    def marker(self, i: int, tok: str) -> Path:
+        return self.out / self.names[i] / f".started-{tok}"
+
+    def save_csv(self, force: bool = False) -> None:
         now = time.monotonic()
-        if force or now - last_csv[0] >= csv_every_s:
-            write_csv(rows, out / CSV_NAME)
-            last_csv[0] = now
+        if force or now - self._last_csv >= self.csv_every_s:
+            write_csv(self.rows, self.out / CSV_NAME)
+            self._last_csv = now
 
-    def record(i, res, attempts):
+    def record(self, i: int, res: dict, attempts: int) -> None:
         """A point's final row: journal line (fsync'ed), CSV, progress."""
-        rows[i] = row_of(points[i], dict(res, attempts=attempts), names[i])
-        append_journal(out, rows[i])
-        for m in (out / names[i]).glob(".started-*"):
+        self.rows[i] = row_of(self.points[i], dict(res, attempts=attempts), self.names[i])
+        append_journal(self.out, self.rows[i])
+        for m in (self.out / self.names[i]).glob(".started-*"):
             with contextlib.suppress(OSError):
                 m.unlink()
-        save_csv()
-        if progress is not None:
-            progress(i, rows[i])
+        self.save_csv()
+        if self.progress is not None:
+            self.progress(i, self.rows[i])
 
-    def finish(i, res):
-        runs[i] += 1
+    def finish(self, i: int, res: dict) -> None:
+        self.runs[i] += 1
         if res["status"] == "ok":
-            record(i, res, runs[i])
+            self.record(i, res, self.runs[i])
             return
-        failures[i] += 1  # a charged failed attempt: resubmit if allowed, else final
-        if res.get("retry", True) and failures[i] <= retries:
-            say(f"{names[i]} {points[i].values}: {res['status']}; retry {failures[i]} of {retries}")
+        self.failures[i] += 1  # a charged failed attempt: resubmit if allowed, else final
+        if res.get("retry", True) and self.failures[i] <= self.retries:
+            self.say(f"{self.names[i]} {self.points[i].values}: {res['status']}; retry {self.failures[i]} of "
+                     f"{self.retries}")
             # after a death in the own pool: rerun alone, so that a second death is surely its own
-            (quarantine if res.get("died") and own else todo).append(i)
+            (self.quarantine if res.get("died") and self.own else self.todo).append(i)
         else:
-            record(i, res, runs[i])
+            self.record(i, res, self.runs[i])
 
-    def lost(i, tok, exc):
+    def lost(self, i: int, tok: str, exc: BaseException) -> None:
         """A foreign executor's worker died holding point i: charged if the point had started (its
         marker exists), else resubmitted free (at most FREE_RESUBMITS times: a cluster without a shared
         folder shows no markers)."""
-        if marker(i, tok).exists() or free[i] >= FREE_RESUBMITS:
-            finish(i, died(exc))
+        if self.marker(i, tok).exists() or self.free[i] >= FREE_RESUBMITS:
+            self.finish(i, _died(exc))
         else:
-            free[i] += 1
-            todo.append(i)
+            self.free[i] += 1
+            self.todo.append(i)
 
-    def died(exc):
-        why = one_line(exc)[7:]
-        why = why if len(why) <= 160 else why[:157] + "..."
-        return {"status": f"error: worker died ({why})", "summary": None, "retry": True,
-                "died": True}
-
-    if own:
-        executor = new_pool() if todo else None
-    pending: dict = {}
-
-    def submit(i):
+    # ------------------------------------------------------------------ scheduling
+    def submit(self, i: int) -> None:
         tok = uuid.uuid4().hex[:12]
-        fut = executor.submit(run_point, points[i].scene.to_dict(), str(out / names[i]), model, tok)
-        pending[fut] = (i, tok)
+        args = (self.points[i].scene.to_dict(), str(self.out / self.names[i]), self.model, tok)
+        if self.point_runner is not None:
+            args += (self.point_runner,)
+        fut = self.executor.submit(run_point, *args)
+        self.pending[fut] = (i, tok)
 
-    save_csv(force=True)
-    try:
-        while todo or pending or quarantine:
-            if quarantine:
-                if not pending:
-                    submit(quarantine.popleft())  # alone: a death is its own
+    def loop(self, pool_workers: int) -> None:
+        """Submit, wait, sort the results until every point has its final row (``pool_workers`` > 0:
+        the executor is the own process pool of that size, rebuilt when it breaks)."""
+        self.own = pool_workers > 0
+        self.save_csv(force=True)
+        while self.todo or self.pending or self.quarantine:
+            if self.quarantine:
+                if not self.pending:
+                    self.submit(self.quarantine.popleft())  # alone: a death is its own
             else:
-                while todo:
-                    submit(todo.popleft())
-            if not pending:
+                while self.todo:
+                    self.submit(self.todo.popleft())
+            if not self.pending:
                 continue
-            ready, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-            broken = []
-            for fut in ready:
-                i, tok = pending.pop(fut)
-                try:
-                    res = fut.result()
-                except BrokenProcessPool as exc:
-                    if own:  # rebuilt below; others (a caller's pool) are charged as any dead worker
-                        broken.append((i, tok, exc))
-                        continue
-                    lost(i, tok, exc)
-                    continue
-                except Exception as exc:  # noqa: BLE001 - the worker died (e.g. dask KilledWorker)
-                    lost(i, tok, exc)
-                    continue
-                finish(i, res)
+            ready, _ = wait(list(self.pending), return_when=FIRST_COMPLETED)
+            broken = self.collect(ready)
             if broken:
-                # the whole pool is gone: every other pending future fails the same way
-                wait(list(pending))
-                for fut in list(pending):
-                    i, tok = pending.pop(fut)
-                    try:
-                        res = fut.result()
-                    except Exception as exc:  # noqa: BLE001
-                        broken.append((i, tok, exc))
-                        continue
-                    finish(i, res)
-                executor.shutdown(wait=True, cancel_futures=True)
-                executor = new_pool()
-                exc_of = {i: e for i, _, e in broken}
-                queued, charge, suspects = _charge_or_quarantine([(i, t) for i, t, _ in broken],
-                                                               lambda i, t: marker(i, t).exists())
-                for i in suspects:
-                    runs[i] += 1  # it ran, and is rerun alone without a charge
-                todo.extendleft(reversed(queued))
-                for i in charge:
-                    finish(i, died(exc_of[i]))
-                if suspects:
-                    say(f"a worker died running {', '.join(names[i] for i in suspects)}: each rerun alone")
-                    quarantine.extend(suspects)
-    finally:
-        if own and executor is not None:
-            executor.shutdown(wait=True, cancel_futures=True)
-    save_csv(force=True)
-    return rows
+                self.rebuild_pool(broken, pool_workers)
+
+    def collect(self, futures) -> list[tuple[int, str, BaseException]]:
+        """Take the results of finished futures; returns the points lost in a break of the own pool."""
+        broken = []
+        for fut in futures:
+            i, tok = self.pending.pop(fut)
+            try:
+                res = fut.result()
+            except BrokenProcessPool as exc:
+                if self.own:  # rebuilt by the caller; others (a caller's pool) are charged as any dead worker
+                    broken.append((i, tok, exc))
+                else:
+                    self.lost(i, tok, exc)
+                continue
+            except Exception as exc:  # noqa: BLE001 - the worker died (e.g. dask KilledWorker)
+                self.lost(i, tok, exc)
+                continue
+            self.finish(i, res)
+        return broken
+
+    def rebuild_pool(self, broken: list, pool_workers: int) -> None:
+        """The own pool is gone: every other pending future fails the same way.  New pool; the lost
+        points are resubmitted free (queued), charged (the one that was running) or quarantined."""
+        wait(list(self.pending))
+        for fut in list(self.pending):
+            i, tok = self.pending.pop(fut)
+            try:
+                res = fut.result()
+            except Exception as exc:  # noqa: BLE001
+                broken.append((i, tok, exc))
+                continue
+            self.finish(i, res)
+        self.executor.shutdown(wait=True, cancel_futures=True)
+        self.executor = _spawn_pool(pool_workers)
+        exc_of = {i: e for i, _, e in broken}
+        queued, charge, suspects = _charge_or_quarantine([(i, t) for i, t, _ in broken],
+                                                         lambda i, t: self.marker(i, t).exists())
+        for i in suspects:
+            self.runs[i] += 1  # it ran, and is rerun alone without a charge
+        self.todo.extendleft(reversed(queued))
+        for i in charge:
+            self.finish(i, _died(exc_of[i]))
+        if suspects:
+            self.say(f"a worker died running {', '.join(self.names[i] for i in suspects)}: each rerun alone")
+            self.quarantine.extend(suspects)
+
+
+def _died(exc: BaseException) -> dict:
+    why = one_line(exc)[7:]
+    why = why if len(why) <= 160 else why[:157] + "..."
+    return {"status": f"error: worker died ({why})", "summary": None, "retry": True, "died": True}
 
 
 @contextlib.contextmanager

@@ -1,8 +1,8 @@
 """MPI prototype of the FE model: elements partitioned by rank, distributed PETSc tangent.
 
-Run: ``mpirun -n N python -m wrinkletk.fe.distributed SCENE.toml --out DIR [--set k=v]...
-[--json] [--resume]`` (see docs/petsc.md).  Same scene, same algorithm, same output files
-as ``wrinkletk fe`` (:class:`.model.FEModel`); only rank 0 writes into DIR.
+The library half of the FE model under MPI (the command line, ``mpirun -n N wrinkletk fe``, is in
+the CLI; docs/petsc.md).  Same scene, same algorithm, same output files as the serial
+:class:`.model.FEModel`; only rank 0 writes into the output folder.
 
 Decomposition (every rank builds the structured mesh, cheap next to the tangent):
 
@@ -46,9 +46,7 @@ vector and the layout are already in place for it).
 
 from __future__ import annotations
 
-import argparse
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -56,7 +54,7 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
-from ..errors import InputError, SolverError
+from ..errors import InputError
 from .assembly import Assembler, _node_elements
 from .mesh import Mesh
 
@@ -353,8 +351,8 @@ def _fe_model_class():
             self.root = self.comm.Get_rank() == 0
             if scene.fe.backend != "petsc":
                 raise InputError(f"fe.backend = {scene.fe.backend!r} under MPI ({self.comm.Get_size()} ranks): "
-                                 "only 'petsc' runs on several processes; set fe.backend = 'petsc' "
-                                 "(--set fe.backend=\"'petsc'\") or run without mpirun")
+                                 "only 'petsc' runs on several processes; set fe.backend = 'petsc' in the scene, "
+                                 "or run in one process")
             quiet = (lambda msg: None)
             super().__init__(scene, progress=progress if self.root else quiet, from_reduced=from_reduced)
             self.solver_kind = "petsc"
@@ -377,13 +375,13 @@ def _fe_model_class():
             self.asm = DistributedAssembler(self.mesh, self.rule, self.node_map, self.fixed, comm=self.comm)
             self.solver = make_petsc_solver(**self.solver_options)
 
-        def run(self, out, resume: bool = False, stop_after: int | None = None) -> dict:
+        def run(self, out, resume: bool = False) -> dict:
             if self.root:
-                summary = super().run(out, resume=resume, stop_after=stop_after)
+                summary = super().run(out, resume=resume)
             else:
                 with tempfile.TemporaryDirectory(prefix=f"wrinkletk-rank{self.comm.Get_rank()}-") as tmp:
                     self._resume_dir = Path(out)
-                    summary = super().run(tmp, resume=resume, stop_after=stop_after)
+                    summary = super().run(tmp, resume=resume)
             summary["mpi_ranks"] = self.comm.Get_size()
             return summary
 
@@ -411,7 +409,7 @@ def DistributedFEModel(scene, **kw):
     return _fe_model_class()(scene, **kw)
 
 
-# ---------------------------------------------------------------------------- driver
+# ---------------------------------------------------------------------------- launcher
 WORLD_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE")  # Open MPI; MPICH / Intel MPI / srun --mpi=pmi2
 WORLD_RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK")
 
@@ -449,83 +447,3 @@ def mpi_world_rank(environ=None) -> int:
     """This process's rank from the launcher's environment (0 if not started by mpirun)."""
     r = _env_int(WORLD_RANK_VARIABLES, environ)
     return 0 if r is None else r
-
-
-def run_mpi(args, prog: str = "wrinkletk fe") -> int:
-    """``wrinkletk fe`` on every rank of MPI_COMM_WORLD (collective; called by the CLI when
-    :func:`mpi_world_size` > 1, and by ``python -m wrinkletk.fe.distributed``).
-
-    ``args``: scene, overrides, out, json, resume, and optionally from_reduced, petsc_mat_type,
-    krylov.  The output-folder checks of rank 0 are broadcast so that all ranks stop together;
-    only rank 0 prints errors and the summary and writes into ``out``.  Returns the exit code:
-    0, 2 (InputError), 1 (SolverError, also ``WRINKLETK_FE_STOP_AFTER``, the test hook of the CLI).
-    """
-    from mpi4py import MPI
-
-    from ..scene import Scene
-    from . import output as fo
-
-    comm = MPI.COMM_WORLD
-    root = comm.Get_rank() == 0
-    try:
-        scene = Scene.load(args.scene, args.overrides) if args.scene else Scene.default().with_overrides(args.overrides)
-        out = Path(args.out)
-        from_reduced = getattr(args, "from_reduced", None)
-        err = None
-        if root:
-            if from_reduced and args.resume:
-                err = (f"--from-reduced = {from_reduced!r} with --resume: a resumed run continues from its "
-                       "checkpoint; give one of the two")
-            elif out.exists() and not out.is_dir():
-                err = f"--out = {str(out)!r}: exists and is not a folder"
-            elif args.resume and not (out / "checkpoint.npz").is_file():
-                err = f"--resume: no checkpoint.npz in {str(out)!r}"
-            elif not args.resume and out.is_dir() and any(out.iterdir()):
-                err = f"--out = {str(out)!r}: folder is not empty (use a new folder, or --resume)"
-        err = comm.bcast(err, root=0)
-        if err:
-            raise InputError(err)
-        options = {"mat_type": getattr(args, "petsc_mat_type", "aij"), "krylov": getattr(args, "krylov", "auto")}
-        model = DistributedFEModel(scene, comm=comm, solver_options=options, from_reduced=from_reduced)
-        model.check_memory()
-        if root:
-            out.mkdir(parents=True, exist_ok=True)
-        comm.Barrier()
-        stop = os.environ.get("WRINKLETK_FE_STOP_AFTER")  # testing hook of the CLI: simulate a killed run
-        summary = model.run(out, resume=args.resume, stop_after=int(stop) if stop else None)
-    except InputError as exc:
-        if root:
-            print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except SolverError as exc:
-        if root:
-            print(f"{prog}: solver failed: {exc}", file=sys.stderr)
-        return 1
-    summary["files"] = [str(out / f) for f in summary["files"]]
-    if root and args.json:
-        sys.stdout.write(fo.dumps(summary) + "\n")
-        sys.stdout.flush()
-    return 0
-
-
-def main(argv=None) -> int:
-    """``mpirun -n N python -m wrinkletk.fe.distributed [SCENE.toml] --out DIR``: the same as
-    ``mpirun -n N wrinkletk fe`` (with fe.backend = 'petsc' set), plus the PETSc matrix type and
-    Krylov method; exit 2 on bad input."""
-    p = argparse.ArgumentParser(prog="python -m wrinkletk.fe.distributed",
-                                description="FE model of a scene under MPI (PETSc GAMG); rank 0 writes DIR.")
-    p.add_argument("scene", nargs="?", metavar="SCENE.toml", help="scene file (default: the built-in scene)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--out", metavar="DIR", default="fe-out")
-    p.add_argument("--json", action="store_true", help="rank 0 prints summary.json on stdout")
-    p.add_argument("--resume", action="store_true")
-    p.add_argument("--from-reduced", metavar="DIR")
-    p.add_argument("--petsc-mat-type", default="aij", choices=["aij", "baij"])
-    p.add_argument("--krylov", default="auto", choices=["auto", "cg", "gmres", "minres"])
-    args = p.parse_args(argv)
-    args.overrides = ["fe.backend='petsc'"] + args.overrides
-    return run_mpi(args, prog="wrinkletk.fe.distributed")
-
-
-if __name__ == "__main__":
-    sys.exit(main())

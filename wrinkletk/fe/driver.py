@@ -15,7 +15,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..errors import SolverError
 from ..results import Result, Snapshot, write_summary
 from . import output as fo
 from .checkpoint import restore_stab
@@ -23,13 +22,11 @@ from .stabilize import Stabilization
 
 
 class ProtocolDriver:
-    """One run of ``model`` into ``out``; ``stop_after``: raise SolverError after that many converged
-    increments (simulates a killed run, for the checkpoint tests)."""
+    """One run of ``model`` into ``out``."""
 
-    def __init__(self, model, out: str | Path, stop_after: int | None = None):
-        self.model, self.out, self.stop_after = model, Path(out), stop_after
+    def __init__(self, model, out: str | Path):
+        self.model, self.out = model, Path(out)
         self.t_start = time.perf_counter()
-        self.n_inc = 0
 
     # ------------------------------------------------------------------ start
     def _start(self, resume: bool) -> None:
@@ -58,11 +55,10 @@ class ProtocolDriver:
 
     # ------------------------------------------------------------------ march callbacks
     def on_increment(self, row, u, t) -> None:
-        """After a converged increment: history row, checkpoint, progress line (``stop_after``)."""
+        """After a converged increment: history row, checkpoint, progress line."""
         row = dict(row, step=self.k)
         self.history.append(row)
         self.d_next = row.get("d_next", self.st.d_max)
-        self.n_inc += 1
         self.checkpoint(t, u, self.d_next)
         eps, s = self.model._stretch(t)
         msg = f"fe: step {self.k + 1} t {t:.6g} eps_p {eps:.6g} stretch_y {s:.4g}: {row.get('iterations')} Newton its"
@@ -71,8 +67,6 @@ class ProtocolDriver:
         if row.get("negative"):
             msg += ", negative curvature"
         self.model.progress(msg)
-        if self.stop_after is not None and self.n_inc >= self.stop_after:
-            raise SolverError(f"stopped after {self.stop_after} increments (stop_after)")
 
     def on_snapshot(self, t, u, last_row) -> None:
         """At a target: write the snapshot, checkpoint, progress line."""

@@ -253,17 +253,13 @@ class FEModel:
                                      "max_iter": 15},
                      settle_steps=sc.fe.settle_steps, on_settle_step=self.on_settle_step, **options)
 
-    def solve(self, out: str | Path, resume: bool = False, stop_after: int | None = None) -> Result:
-        """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result.
+    def solve(self, out: str | Path, resume: bool = False) -> Result:
+        """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result."""
+        return ProtocolDriver(self, out).run(resume)
 
-        ``stop_after``: raise SolverError after that many converged increments (simulates a
-        killed run, for the checkpoint tests).
-        """
-        return ProtocolDriver(self, out, stop_after).run(resume)
-
-    def run(self, out: str | Path, resume: bool = False, stop_after: int | None = None) -> dict:
+    def run(self, out: str | Path, resume: bool = False) -> dict:
         """:meth:`solve`; returns the summary dict (summary.json)."""
-        return self.solve(out, resume=resume, stop_after=stop_after).summary()
+        return self.solve(out, resume=resume).summary()
 
     # ------------------------------------------------------------------ checkpoints
     def _save_checkpoint(self, out, step, t, u, stab, d_next, history, snaps, runtime) -> None:
