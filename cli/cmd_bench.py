@@ -16,7 +16,7 @@ from pathlib import Path
 
 from wrinkletk.errors import InputError
 
-from .common import print_json
+from .common import check_out, print_json
 
 TARGETS = ("reduced", "fe", "assembly")
 
@@ -57,6 +57,8 @@ def run(args) -> int:
         raise InputError(f"--elements = {args.elements}: must be between 8 and 5000000")
     if args.repeats < 1:
         raise InputError(f"--repeats = {args.repeats}: must be >= 1")
+    if args.out is not None:
+        check_out(args.out)
     from wrinkletk.fe.benchmark import assembly_benchmark
     from wrinkletk.fe.elements import rule_element
 
@@ -68,7 +70,7 @@ def run(args) -> int:
     result = {"target": "assembly", "note": "wall-clock minimum; shared cores make these upper bounds",
               "results": rows}
     if args.out:
-        out = Path(args.out)
+        out = Path(args.out)  # checked above, before the benchmark
         out.mkdir(parents=True, exist_ok=True)
         with open(out / "bench_assembly.csv", "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from wrinkletk.errors import InputError
 
-from .common import add_scene_arguments, check_out, print_json, scene_from_args
+from .common import add_scene_arguments, check_out, print_json, print_summary, scene_from_args, warn_box
 
 
 def register(sub) -> None:
@@ -51,6 +51,7 @@ def run(args) -> int:
         raise InputError(f"--from-reduced = {args.from_reduced!r} with --resume: a resumed run continues from its "
                          "checkpoint; give one of the two")
     out = check_out(args.out, resume=args.resume, resume_file="checkpoint.npz")
+    warn_box(scene, "wrinkletk fe")
     from wrinkletk.fe.model import FEModel
 
     model = FEModel(scene, from_reduced=args.from_reduced)
@@ -60,4 +61,6 @@ def run(args) -> int:
     summary["files"] = [str(out / f) for f in summary["files"]]
     if args.json:
         print_json(summary)
+    else:
+        print_summary(summary, out)
     return 0

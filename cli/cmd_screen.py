@@ -12,7 +12,7 @@ import time
 
 from wrinkletk.reduced.model import Progress as ModelProgress
 
-from .common import add_scene_arguments, check_out, print_json, scene_from_args
+from .common import add_scene_arguments, check_out, print_json, print_summary, scene_from_args, warn_box
 
 
 def register(sub) -> None:
@@ -49,25 +49,46 @@ class Progress(ModelProgress):
             print(text, file=sys.stderr, flush=True)
 
 
+def _size(n: int) -> str:
+    return f"{n:,}" if n < 10**9 else f"~1e{len(str(n)) - 1}"
+
+
+def check_memory(scene) -> None:
+    """Refuse (InputError, exit 2), before anything is allocated, a scene whose reduced-model grid
+    would need more than 80 % of the available memory (:func:`wrinkletk.reduced.grid.memory_estimate`
+    on the grid of :func:`wrinkletk.reduced.model.grid_shape`)."""
+    from wrinkletk.errors import InputError
+    from wrinkletk.fe.model import available_memory
+    from wrinkletk.reduced.grid import memory_estimate
+    from wrinkletk.reduced.model import grid_shape
+
+    ny, nx = grid_shape(scene)
+    need, have = memory_estimate(nx, ny), available_memory()
+    if need > 0.8 * have:
+        gib = f"about {need / 2**30:.3g}" if need < 2**30 * 10**15 else "more than 1e15"
+        raise InputError(f"scene needs {gib} GiB (reduced-model grid {_size(nx)} x {_size(ny)} points), more "
+                         f"than 80 % of the available {have / 2**30:.1f} GiB: reduce geometry.Lx/Ly or "
+                         "reduced.points_per_wavelength")
+
+
 def run_scene(scene, out=None, progress: Progress | None = None):
-    """Run the reduced model, write the requested outputs; returns (Result, summary dict)."""
+    """Run the reduced model (output folder and memory checked first), write the requested outputs;
+    returns (Result, summary dict)."""
     from wrinkletk.reduced.model import run_scene as _run
 
+    if out is not None:
+        check_out(out)
+    warn_box(scene, "wrinkletk")
+    check_memory(scene)
     return _run(scene, out, progress or Progress(False))
 
 
 def run(args) -> int:
     scene = scene_from_args(args)
-    if args.out is not None:
-        check_out(args.out)
     progress = Progress(not args.quiet)
-    result, summary = run_scene(scene, args.out, progress)
+    result, summary = run_scene(scene, args.out, progress)  # checks --out, the box and the memory first
     if args.json:
         print_json(summary)
     else:
-        for s in summary["snapshots"]:
-            print(f"eps_p = {s['eps_p']:.5g}  stretch_y = {s['stretch_y']:g}  energy = {s['energy']:.4g}  "
-                  f"rms = {s['amplitude_rms']:.3g} h  wavelength = {s['wavelength']:.4g} h  "
-                  f"pattern = {s['pattern']}  ({s['stop']}, {s['steps']} steps)")
-        print(f"runtime {summary['runtime_s']:.1f} s" + (f"; wrote {args.out}/summary.json" if args.out else ""))
+        print_summary(summary, args.out)
     return 0

@@ -67,6 +67,9 @@ def parse_vary(texts: list[str]) -> list[tuple[str, list]]:
         name, sep, raw = t.partition("=")
         if not sep or not raw.strip():
             raise InputError(f"--vary {t!r}: expected section.key=v1,v2,... (e.g. material.mu_ratio=10,100)")
+        if any(name.strip() == n for n, _ in out):
+            raise InputError(f"--vary {name.strip()}: the key is given twice; give all its values in one "
+                             f"--vary (e.g. {name.strip()}=v1,v2,v3)")
         values = []
         for item in _split(raw):
             _, _, v = parse_override(f"{name}={item}")
@@ -121,6 +124,11 @@ def run(args) -> int:
 
         for p in points:  # refuse a point that would not fit before anything runs
             FEModel(p.scene, progress=lambda msg: None).check_memory()
+    else:
+        from .cmd_screen import check_memory
+
+        for p in points:
+            check_memory(p.scene)
     from tqdm import tqdm
 
     executor = (sweep.dask_executor(args.scheduler, args.workers) if args.scheduler

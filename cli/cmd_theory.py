@@ -50,7 +50,7 @@ def run(args) -> int:
     except InputError as exc:
         msg = str(exc)
         for key, opt in _OPTION.items():
-            msg = msg.replace(key + " =", opt)
+            msg = msg.replace(key + " =", opt).replace(key, opt)
         raise InputError(msg) from None
     d = o.to_dict()
     keys = ["mu_ratio", "K_over_mu", "depth", "energy_per", "eps_c", "wavelength", "k_c", "eps_c_fvk",

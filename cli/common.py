@@ -6,6 +6,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,28 @@ def dumps(obj: Any) -> str:
 def print_json(obj: Any) -> None:
     """Print one JSON object on stdout and nothing else."""
     sys.stdout.write(dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def _num(v, fmt: str) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+
+
+def print_summary(summary: dict, out=None) -> None:
+    """The human summary of a model run on stdout (``screen``, ``fe``): one line per snapshot, then the
+    runtime and the written paths."""
+    for s in summary["snapshots"]:
+        how = ", ".join(x for x in (s.get("stop"), f"{s['steps']} steps" if s.get("steps") is not None else None,
+                                    None if s.get("static", True) else "not static") if x)
+        print(f"eps_p = {_num(s.get('eps_p'), '.5g')}  stretch_y = {_num(s.get('stretch_y'), 'g')}  "
+              f"energy = {_num(s.get('energy'), '.4g')}  rms = {_num(s.get('amplitude_rms'), '.3g')} h  "
+              f"wavelength = {_num(s.get('wavelength'), '.4g')} h  pattern = {s.get('pattern')}"
+              + (f"  ({how})" if how else ""))
+    line = f"runtime {_num(summary.get('runtime_s'), '.1f')} s"
+    if out is not None:
+        files = [str(f) for f in summary.get("files", [])]
+        line += f"; wrote {Path(out) / 'summary.json'}" + (f" and {len(files)} files in {out}" if files else "")
+    print(line)
     sys.stdout.flush()
 
 
@@ -68,9 +91,11 @@ def check_out(path, option: str = "--out", resume: bool = False, resume_file: st
         existing = existing.parent
     if not existing.is_dir():
         raise InputError(f"{option} = {text!r}: {str(existing)!r} is a file, so no folder can be made under it")
-    if not os.access(existing, os.W_OK | os.X_OK):
+    try:  # can this user create a folder there?  (a probe, removed at once: os.access is blind for root)
+        os.rmdir(tempfile.mkdtemp(prefix=".wrinkletk-probe-", dir=existing))
+    except OSError as exc:
         where = "folder" if existing == out.absolute() else f"parent folder {str(existing)!r}"
-        raise InputError(f"{option} = {text!r}: no permission to write into the {where}")
+        raise InputError(f"{option} = {text!r}: cannot write into the {where} ({exc.strerror or exc})") from None
     if resume:
         if resume_file and not (out / resume_file).is_file():
             raise InputError(f"--resume: no {resume_file} in {text!r}")
@@ -78,3 +103,31 @@ def check_out(path, option: str = "--out", resume: bool = False, resume_file: st
         raise InputError(f"{option} = {text!r}: folder is not empty (use a new folder"
                          + (", or --resume)" if resume_file else "; nothing is overwritten)"))
     return out
+
+
+def check_box(scene) -> list[str]:
+    """Refuse a box that cannot hold one theory wavelength along its longer side (its result would be
+    'flat', or a label, for a box that has no room for a wrinkle); returns the warnings of a box that
+    holds fewer than two wavelengths along a side (printed on stderr by :func:`warn_box`)."""
+    from wrinkletk.theory import onset_for_scene
+
+    g = scene.geometry
+    lam = onset_for_scene(scene).wavelength
+    Lx, Ly = float(g.Lx), float(g.Ly)
+    if max(Lx, Ly) < lam:
+        raise InputError(f"geometry.Lx = {Lx:g}, geometry.Ly = {Ly:g}: the box cannot hold one wrinkle "
+                         f"wavelength ({lam:.4g} h at onset for mu_ratio {scene.material.mu_ratio:g}); make the "
+                         f"longer side at least {lam:.4g} h (several wavelengths for a pattern)")
+    notes = []
+    for name, L in (("Lx", Lx), ("Ly", Ly)):
+        if L < 2 * lam:
+            notes.append(f"geometry.{name} = {L:g} h holds {L / lam:.2g} onset wavelengths ({lam:.4g} h): "
+                         + ("no wrinkle fits along it (a strip: only ridges across it)" if L < lam else
+                            "fewer than two; the pattern label rests on one period"))
+    return notes
+
+
+def warn_box(scene, prog: str) -> None:
+    """:func:`check_box`, its warnings on stderr (one line each)."""
+    for note in check_box(scene):
+        print(f"{prog}: warning: {note}", file=sys.stderr, flush=True)

@@ -598,6 +598,82 @@ def fe_resume_corrupt_checkpoint(o, w):
     simple(o, w, a1)
 
 
+# --- issue 17 (face helper): refusals before work -------------------------------------------------------
+@case("issue17")
+def screen_box_too_large_for_memory(o, w):
+    args = ["screen", "--set", "geometry.Lx=1e6", "--set", "geometry.Ly=1e6", "--out", "r"]
+    o.command, o.expect = show(args) + "   # a grid of ~1e12 points: refused before any allocation", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_box_1e300(o, w):
+    args = ["screen", "--set", "geometry.Lx=1e300", "--set", "geometry.Ly=1e300"]
+    o.command, o.expect = show(args) + "   # was a hang in fft_friendly", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_out_empty_name(o, w):
+    (w / "keep.txt").write_text("x\n")
+    args = ["screen", *SCREEN, "--out", ""]
+    o.command, o.expect = show(args) + "   # an empty --out in a non-empty folder", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_out_under_a_file(o, w):
+    (w / "f").write_text("a file\n")
+    args = ["screen", *SCREEN, "--out", "f/sub"]
+    o.command, o.expect = show(args), (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_out_unwritable(o, w):
+    args = ["screen", *SCREEN, "--out", "/proc/wrinkletk-out"]
+    o.command, o.expect = show(args) + "   # nowhere to write: refused before the run", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def demo_out_not_empty(o, w):
+    (w / "d").mkdir()
+    (w / "d" / "precious.txt").write_text("x\n")
+    args = ["demo", "--out", "d", "--quiet"]
+    o.command, o.expect = show(args), (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def sweep_key_given_twice(o, w):
+    args = ["sweep", *SCREEN[:-1], "--vary", "material.mu_ratio=5,10", "--vary", "material.mu_ratio=20",
+            "--workers", "1", "--out", "sw"]
+    o.command, o.expect = show(args), (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_box_smaller_than_a_wavelength(o, w):
+    args = ["screen", "--set", "geometry.Lx=40", "--set", "geometry.Ly=40", "--set", "material.mu_ratio=1e6"]
+    o.command, o.expect = show(args) + "   # the onset wavelength is 435 h", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def theory_no_onset_soft_film(o, w):
+    args = ["theory", "--mu-ratio", "1.5", "--K-over-mu", "1.1"]
+    o.command, o.expect = show(args) + "   # says what to change", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def theory_no_onset_thin_substrate(o, w):
+    args = ["theory", "--mu-ratio", "1e6", "--depth", "0.5"]
+    o.command, o.expect = show(args) + "   # says what to change", (2,)
+    simple(o, w, args)
+
+
 # ----------------------------------------------------------------------------------------------- driver
 def run_cases(names=None, full=False, scratch: Path | None = None, progress=True) -> list[Outcome]:
     scratch = Path(scratch or tempfile.mkdtemp(prefix="wrinkletk_faults_"))

@@ -86,7 +86,14 @@ def format_override(name: str, v) -> str:
 
 
 def expand(base, vary: list[tuple[str, list]]) -> list[Point]:
-    """The product grid of ``vary`` [(key, values), ...] over ``base``; every scene validated first."""
+    """The product grid of ``vary`` [(key, values), ...] over ``base``; every scene validated first.
+    A key given twice is an InputError (its second list would silently replace the first)."""
+    names = [n for n, _ in vary]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        from .errors import InputError
+
+        raise InputError(f"sweep keys given twice: {', '.join(twice)}; give each key once with all its values")
     points = []
     for combo in itertools.product(*[vals for _, vals in vary]):
         overrides = [format_override(name, v) for (name, _), v in zip(vary, combo)]
@@ -329,7 +336,30 @@ def run_sweep(points: list[Point], out: str | Path, workers: int = 0, model: str
 
 def _spawn_pool(n_workers: int) -> ProcessPoolExecutor:
     # spawn, not fork: the parent may hold FFTW/Numba thread pools, which fork does not copy safely
-    return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"))
+    return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+
+def _exit_with_parent(parent: int, every_s: float = 0.5) -> None:
+    """Worker initializer: a daemon thread ends the worker (``os._exit``) as soon as the sweep process
+    that started it is gone (killed: its pool can no longer collect the worker), so that no worker
+    outlives a killed sweep mid-point."""
+    import threading
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(every_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="wrinkletk-parent-watch", daemon=True).start()
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """The temporary files of atomic writes (``.NAME.*.tmp``) that a killed sweep left in ``out``."""
+    for name in (CSV_NAME, DEFINITION):
+        for t in out.glob(f".{name}.*.tmp"):
+            with contextlib.suppress(OSError):
+                t.unlink()
 
 
 class _SweepRun:
@@ -355,6 +385,7 @@ class _SweepRun:
 
     def start(self, resume: bool) -> None:
         done = start_journal(self.out, self.points, self.model, resume)
+        _remove_stale_temporaries(self.out)
         self.rows = [dict(done[nm]) if nm in done else pending_row(p, nm) for p, nm in zip(self.points, self.names)]
         self.todo = deque(i for i, nm in enumerate(self.names) if nm not in done)
 

@@ -307,7 +307,29 @@ def onset(mu_ratio: float, K_over_mu: float = 20.0, depth: float = math.inf,
     analysis, CLI) may ask repeatedly without cost.
     """
     _check_inputs(mu_ratio, K_over_mu, depth, energy_per)
-    return _onset(float(mu_ratio), float(K_over_mu), float(depth), str(energy_per))
+    try:
+        return _onset(float(mu_ratio), float(K_over_mu), float(depth), str(energy_per))
+    except SolverError as exc:
+        raise InputError(_no_onset_advice(float(mu_ratio), float(K_over_mu), float(depth), energy_per, exc)) from None
+
+
+def _no_onset_advice(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str, exc: Exception) -> str:
+    """The input-error text of an onset that does not exist in the searched range, with what to change.
+
+    Two regions of the allowed keys have no onset found by :func:`_onset`: a film barely stiffer than the
+    substrate and very compressible (small mu_ratio with K_over_mu below about 2: no wrinkling below
+    eps_p = 2), and a substrate much thinner than the thin-film wavelength (depth below about 1 % of it:
+    the minimum over k leaves the searched band).  Both are answered as bad input, naming the keys.
+    """
+    lam = classical_onset(mu_ratio, K_over_mu, energy_per)[1]
+    if "bracketed" in str(exc) and math.isfinite(depth):
+        return (f"geometry.depth = {depth:g}: the substrate is thin against the thin-film wavelength {lam:.3g} h "
+                f"at mu_ratio {mu_ratio:g}, and no wrinkling onset is found; use a depth of at least "
+                f"{0.02 * lam:.3g} h (2 % of the wavelength), or depth = inf")
+    return (f"material.mu_ratio = {mu_ratio:g} with material.K_over_mu = {K_over_mu:g}"
+            + (f" and geometry.depth = {depth:g}" if math.isfinite(depth) else "")
+            + f": the bilayer does not wrinkle below eps_p = {_EPS_MAX} (a soft, compressible film); raise "
+            "material.K_over_mu to 2 or more, or material.mu_ratio to 3 or more")
 
 
 @lru_cache(maxsize=256)

@@ -27,21 +27,54 @@ _THREADS = os.cpu_count() or 1
 
 
 def fft_friendly(n: int) -> int:
-    """Smallest even m >= n whose prime factors are 2, 3, 5, 7."""
-    m = max(int(math.ceil(n)), 4)
-    while True:
-        if m % 2 == 0:
-            r = m
-            for p in (2, 3, 5, 7):
-                while r % p == 0:
-                    r //= p
-            if r == 1:
-                return m
-        m += 1
+    """Smallest even m >= max(n, 4) whose prime factors are 2, 3, 5, 7.
+
+    Enumerates the products 3^b 5^c 7^d <= m0 and, for each, the least power of two (at least 2) that
+    lifts it to m0 or above: O(log^3 n) products instead of a search through the integers.  Above
+    2^62 (far beyond any grid that fits in memory) the next power of two is returned.
+    """
+    m0 = max(int(math.ceil(n)), 4)
+    if m0 > 1 << 62:
+        return 1 << (m0 - 1).bit_length()
+    best = 1 << (m0 - 1).bit_length()  # a power of two >= m0 (even: m0 >= 4)
+    p7 = 1
+    while p7 < best:
+        p5 = p7
+        while p5 < best:
+            p3 = p5
+            while p3 < best:
+                q = -(-m0 // p3)  # ceil(m0 / p3): the power of two must reach it
+                m = p3 * max(2, 1 << (q - 1).bit_length())
+                best = min(best, m)
+                p3 *= 3
+            p5 *= 5
+        p7 *= 7
+    return best
 
 
 def size_for(L: float, wavelength: float, points_per_wavelength: float) -> int:
-    return fft_friendly(int(math.ceil(L / wavelength * points_per_wavelength - 1e-9)))
+    """Grid points along a side of length L: fft_friendly(L / wavelength * points_per_wavelength)."""
+    n = L / wavelength * points_per_wavelength
+    if not math.isfinite(n):
+        from ..errors import InputError
+
+        raise InputError(f"a box side of {L:g} h is {L / wavelength:.3g} wavelengths: too long for any grid")
+    return fft_friendly(int(math.ceil(n - 1e-9)))
+
+
+# Peak resident memory of a reduced-model run (bytes): the process base (interpreter, numpy, pyFFTW,
+# the Numba kernels, analysis and plotting) plus a cost per point of the model grid that covers the
+# spectral arrays (wave numbers, masks, FFT buffers), the relaxation's fields and the coarse-start grid
+# (a quarter of the points at the default coarse_ppw); measured peaks of the default scene on 432^2 and
+# 1296^2 grids: 490 B per point above a 200 MB base.
+BASE_BYTES = 250e6
+BYTES_PER_POINT = 640
+
+
+def memory_estimate(nx: int, ny: int) -> int:
+    """Upper bound of the peak resident bytes of a reduced-model run on an nx x ny grid (exact
+    integer arithmetic: any size, no overflow)."""
+    return int(BASE_BYTES) + BYTES_PER_POINT * int(nx) * int(ny)
 
 
 class Grid:
