@@ -51,10 +51,11 @@ def run(args) -> int:
         raise InputError(f"--from-reduced = {args.from_reduced!r} with --resume: a resumed run continues from its "
                          "checkpoint; give one of the two")
     out = check_out(args.out, resume=args.resume, resume_file="checkpoint.npz")
-    warn_box(scene, "wrinkletk fe")
     from wrinkletk.fe.model import FEModel
 
-    model = FEModel(scene, from_reduced=args.from_reduced)
+    model = FEModel(scene, from_reduced=args.from_reduced)  # checks the warm-start source first
+    if not args.resume:  # a resumed run is refused by the checkpoint if its scene differs
+        warn_box(scene, "wrinkletk fe")
     model.check_memory()  # before creating anything
     out.mkdir(parents=True, exist_ok=True)
     summary = model.run(out, resume=args.resume)

@@ -105,6 +105,9 @@ def check_out(path, option: str = "--out", resume: bool = False, resume_file: st
     return out
 
 
+MIN_SIDE = 1e-3  # shortest box side (units of h) that a grid spacing of a model can still divide
+
+
 def check_box(scene) -> list[str]:
     """Refuse a box that cannot hold one theory wavelength along its longer side (its result would be
     'flat', or a label, for a box that has no room for a wrinkle); returns the warnings of a box that
@@ -112,8 +115,12 @@ def check_box(scene) -> list[str]:
     from wrinkletk.theory import onset_for_scene
 
     g = scene.geometry
-    lam = onset_for_scene(scene).wavelength
     Lx, Ly = float(g.Lx), float(g.Ly)
+    for name, L in (("Lx", Lx), ("Ly", Ly)):
+        if L < MIN_SIDE:
+            raise InputError(f"geometry.{name} = {L:g}: shorter than {MIN_SIDE:g} h; no grid or mesh resolves it "
+                             "(lengths are in units of the film thickness h)")
+    lam = onset_for_scene(scene).wavelength
     if max(Lx, Ly) < lam:
         raise InputError(f"geometry.Lx = {Lx:g}, geometry.Ly = {Ly:g}: the box cannot hold one wrinkle "
                          f"wavelength ({lam:.4g} h at onset for mu_ratio {scene.material.mu_ratio:g}); make the "

@@ -311,6 +311,12 @@ def onset(mu_ratio: float, K_over_mu: float = 20.0, depth: float = math.inf,
         return _onset(float(mu_ratio), float(K_over_mu), float(depth), str(energy_per))
     except SolverError as exc:
         raise InputError(_no_onset_advice(float(mu_ratio), float(K_over_mu), float(depth), energy_per, exc)) from None
+    except (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError) as exc:
+        # the layer matrices of an extreme (e.g. denormal) depth: singular; a bad input, not a solver failure
+        if math.isfinite(depth) and depth < 0.02 * classical_onset(mu_ratio, K_over_mu, energy_per)[1]:
+            raise InputError(_no_onset_advice(float(mu_ratio), float(K_over_mu), float(depth), energy_per,
+                                              SolverError("not bracketed"))) from None
+        raise SolverError(f"onset: {type(exc).__name__}: {exc}") from None
 
 
 def _no_onset_advice(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str, exc: Exception) -> str:
