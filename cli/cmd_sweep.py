@@ -27,13 +27,11 @@ is refused).  Exit code 1 when a point failed, 0 when every point ran.  The swee
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from wrinkletk.errors import InputError
-from wrinkletk.results import require_new_folder
 from wrinkletk.scene import parse_override
 
-from .common import add_scene_arguments, print_json, scene_from_args
+from .common import add_scene_arguments, check_out, print_json, scene_from_args
 
 from wrinkletk.sweep import ROW_KEYS  # noqa: F401  (re-exported)
 
@@ -69,6 +67,9 @@ def parse_vary(texts: list[str]) -> list[tuple[str, list]]:
         name, sep, raw = t.partition("=")
         if not sep or not raw.strip():
             raise InputError(f"--vary {t!r}: expected section.key=v1,v2,... (e.g. material.mu_ratio=10,100)")
+        if any(name.strip() == n for n, _ in out):
+            raise InputError(f"--vary {name.strip()}: the key is given twice; give all its values in one "
+                             f"--vary (e.g. {name.strip()}=v1,v2,v3)")
         values = []
         for item in _split(raw):
             _, _, v = parse_override(f"{name}={item}")
@@ -114,17 +115,20 @@ def run(args) -> int:
     base = scene_from_args(args)
     points = sweep.expand(base, parse_vary(args.vary))  # validates every point before anything runs
     done = 0
+    out = check_out(args.out, resume=args.resume)
     if args.resume:
-        out = Path(args.out)
         sweep.check_resume(out, points, args.model)
         done = sum(r.get("status") == "ok" for r in sweep.read_journal(out).values())
-    else:
-        out = require_new_folder(args.out)
     if args.model == "fe":
         from wrinkletk.fe.model import FEModel
 
         for p in points:  # refuse a point that would not fit before anything runs
             FEModel(p.scene, progress=lambda msg: None).check_memory()
+    else:
+        from .cmd_screen import check_memory
+
+        for p in points:
+            check_memory(p.scene)
     from tqdm import tqdm
 
     executor = (sweep.dask_executor(args.scheduler, args.workers) if args.scheduler

@@ -521,9 +521,15 @@ def same_as_reference(ref: Path, cut: Path) -> tuple[bool, str]:
 def fe_stop_then_resume(o, w):
     ref = fe_reference(w)
     a1 = ["fe", *FE, "--out", "cut"]
-    o.command = show(a1) + " with WRINKLETK_FE_STOP_AFTER=3, then again with --resume"
+    o.command = show(a1) + " cut after 3 increments (a progress callback that raises), then again with --resume"
     o.expect = (1,)
-    judge(o, cli(a1, w, env={"WRINKLETK_FE_STOP_AFTER": "3"}))
+    stop3 = ("from wrinkletk.errors import SolverError\nfrom wrinkletk.fe import model as _m\n_init = _m.FEModel.__init__\n"
+             "def _patched(self, scene, progress=None, **kw):\n    n = [0]\n"
+             "    def p(msg):\n        print(msg, file=__import__('sys').stderr)\n"
+             "        n[0] += msg.startswith('fe: step ')\n"
+             "        if n[0] >= 3: raise SolverError('stopped after 3 increments')\n"
+             "    _init(self, scene, progress=p, **kw)\n_m.FEModel.__init__ = _patched\n")
+    judge(o, cli(a1, w, wrapper=stop3))
     o.files_ok, o.files_note = check_files({}, w)
     has_ckpt = (w / "cut" / "checkpoint.npz").is_file() and not (w / "cut" / "summary.json").exists()
     r = cli([*a1, "--resume"], w)
@@ -590,6 +596,82 @@ def fe_resume_corrupt_checkpoint(o, w):
     a1 = ["fe", *FE, "--out", "cut", "--resume"]
     o.command, o.expect = show(a1) + "   # checkpoint.npz corrupt", (2,)
     simple(o, w, a1)
+
+
+# --- issue 17 (face helper): refusals before work -------------------------------------------------------
+@case("issue17")
+def screen_box_too_large_for_memory(o, w):
+    args = ["screen", "--set", "geometry.Lx=1e6", "--set", "geometry.Ly=1e6", "--out", "r"]
+    o.command, o.expect = show(args) + "   # a grid of ~1e12 points: refused before any allocation", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_box_1e300(o, w):
+    args = ["screen", "--set", "geometry.Lx=1e300", "--set", "geometry.Ly=1e300"]
+    o.command, o.expect = show(args) + "   # was a hang in fft_friendly", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_out_empty_name(o, w):
+    (w / "keep.txt").write_text("x\n")
+    args = ["screen", *SCREEN, "--out", ""]
+    o.command, o.expect = show(args) + "   # an empty --out in a non-empty folder", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_out_under_a_file(o, w):
+    (w / "f").write_text("a file\n")
+    args = ["screen", *SCREEN, "--out", "f/sub"]
+    o.command, o.expect = show(args), (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_out_unwritable(o, w):
+    args = ["screen", *SCREEN, "--out", "/proc/wrinkletk-out"]
+    o.command, o.expect = show(args) + "   # nowhere to write: refused before the run", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def demo_out_not_empty(o, w):
+    (w / "d").mkdir()
+    (w / "d" / "precious.txt").write_text("x\n")
+    args = ["demo", "--out", "d", "--quiet"]
+    o.command, o.expect = show(args), (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def sweep_key_given_twice(o, w):
+    args = ["sweep", *SCREEN[:-1], "--vary", "material.mu_ratio=5,10", "--vary", "material.mu_ratio=20",
+            "--workers", "1", "--out", "sw"]
+    o.command, o.expect = show(args), (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def screen_box_smaller_than_a_wavelength(o, w):
+    args = ["screen", "--set", "geometry.Lx=40", "--set", "geometry.Ly=40", "--set", "material.mu_ratio=1e6"]
+    o.command, o.expect = show(args) + "   # the onset wavelength is 435 h", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def theory_no_onset_soft_film(o, w):
+    args = ["theory", "--mu-ratio", "1.5", "--K-over-mu", "1.1"]
+    o.command, o.expect = show(args) + "   # says what to change", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def theory_no_onset_thin_substrate(o, w):
+    args = ["theory", "--mu-ratio", "1e6", "--depth", "0.5"]
+    o.command, o.expect = show(args) + "   # says what to change", (2,)
+    simple(o, w, args)
 
 
 # ----------------------------------------------------------------------------------------------- driver
