@@ -1,6 +1,6 @@
 """``wrinkletk analyze FIELD.npz [--json] [--plot PNG]``: pattern analysis of one field file.
 
-Reads the field npz of DESIGN.md, analyses the height (or ``--field von_mises``, the
+Reads a field npz (docs/architecture.md, 'File contracts'), analyses the height (or ``--field von_mises``, the
 paper's stress maxima with ``--polarity bumps``) and prints a short summary, or with
 ``--json`` exactly one JSON object with the keys ``pattern``, ``wavelength``, ``counts``,
 ``defects``, ``psi6``, ``n_cells``, ``polarity``, ``spectrum`` (plus details).
@@ -27,7 +27,7 @@ def register(sub) -> None:
                        description="Pattern analysis of a top-surface field (npz with x, y, w, periodic, "
                        "eps_p[, von_mises, meta]): dominant wavelength, lattice sites at local extrema, "
                        "Voronoi coordination counts and defects, psi6, pattern class.")
-    p.add_argument("field_file", metavar="FIELD.npz", help="field file (DESIGN.md field contract)")
+    p.add_argument("field_file", metavar="FIELD.npz", help="field file (docs/architecture.md, File contracts)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--plot", metavar="PNG", help="write the defect map and counts histogram to PNG")
     p.add_argument("--field", default="height", help=f"field to analyse: {', '.join(FIELD_NAMES)} "

@@ -2,7 +2,7 @@
 
 Runs the 3D finite-element model of a scene (:class:`wrinkletk.fe.model.FEModel`): prints a
 memory estimate first and refuses a scene that would not fit (exit 2), then writes into
-DIR the snapshot fields (npz, DESIGN.md contract), VTU/PNG if the scene asks for them,
+DIR the snapshot fields (npz, docs/architecture.md 'File contracts'), VTU/PNG if the scene asks for them,
 history.csv, a checkpoint after every converged increment and summary.json.  Progress on
 stderr; ``--json`` prints the summary as one JSON object on stdout.  A non-empty DIR is
 refused unless ``--resume`` (continue from DIR/checkpoint.npz with the same scene).

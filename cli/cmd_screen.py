@@ -1,4 +1,4 @@
-"""``wrinkletk screen``: run the reduced (spectral FvK) model on a scene (DESIGN.md, Command line).
+"""``wrinkletk screen``: run the reduced (spectral FvK) model on a scene (docs/architecture.md, Command line).
 
 Writes, in --out (only what the scene's [output] asks for): a field npz and a PNG per snapshot and
 summary.json.  Without --out nothing is written to disk.  --json prints the summary on stdout;

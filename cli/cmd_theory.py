@@ -25,7 +25,7 @@ def register(sub) -> None:
     p = sub.add_parser(
         "theory", help="exact onset strain and wavelength of wrinkling (and classical estimates)",
         description="Exact finite-strain onset of wrinkling of the compressible neo-Hookean bilayer "
-        "under confined film expansion (PHYSICS.md Sec. 4), with the classical thin-film estimates.",
+        "under confined film expansion (docs/physics.md, Exact onset theory), with the classical thin-film estimates.",
     )
     p.add_argument("--mu-ratio", required=True, type=str, metavar="R", help="film/substrate shear modulus ratio (> 1)")
     p.add_argument("--K-over-mu", default="20", type=str, metavar="K", help="bulk/shear ratio of both layers (default 20)")

@@ -1,4 +1,4 @@
-"""Entry point of the ``wrinkletk`` command (DESIGN.md, "Command line").
+"""Entry point of the ``wrinkletk`` command (docs/architecture.md, "Command line").
 
 Each subcommand lives in its own module ``cmd_<name>.py`` exposing
 ``register(subparsers)``, which adds its parser and sets ``func`` to a function

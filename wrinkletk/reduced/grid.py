@@ -10,7 +10,7 @@ domain mean of f g is sum_k conj(f^_k) g^_k (Parseval, counting the half-plane w
 Real-field projection: after updating f^ in Fourier space, ``project`` maps f^ -> rfft(irfft(f^)),
 which makes the Hermitian symmetry of the kx = 0 (and Nyquist) column exact.  Without it the
 anti-Hermitian part of that column, invisible to irfft2, can grow in the unstable band
-(notes/reduced_model.md, Sec. 2.5).  Nyquist modes are removed (``mask``) because their
+(docs/physics.md, 'Reduced model').  Nyquist modes are removed (``mask``) because their
 derivative multipliers i k are not those of a real field, and the 2/3 rule removes aliasing of
 the quadratic products.
 """
