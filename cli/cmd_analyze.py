@@ -1,7 +1,7 @@
 """``wrinkletk analyze FIELD.npz [--json] [--plot PNG]``: pattern analysis of one field file.
 
-Reads a field npz (docs/architecture.md, 'File contracts'), analyses the height (or ``--field von_mises``, the
-paper's stress maxima with ``--polarity bumps``) and prints a short summary, or with
+Reads a field npz (docs/architecture.md, 'File contracts'), analyses the height (or
+``--field von_mises``, the paper's stress maxima with ``--polarity bumps``) and prints a short summary, or with
 ``--json`` exactly one JSON object with the keys ``pattern``, ``wavelength``, ``counts``,
 ``defects``, ``psi6``, ``n_cells``, ``polarity``, ``spectrum`` (plus details).
 """
