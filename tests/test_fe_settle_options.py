@@ -50,3 +50,18 @@ def test_scene_key_settle_steps():
     sc = Scene.default()
     assert sc.fe.settle_steps == 100
     assert Scene.default().with_overrides(["fe.settle_steps=7"]).fe.settle_steps == 7
+
+
+def test_the_settle_relaxer_is_injectable():
+    """march's ``relaxer`` replaces fe.relax.relax at the settle (the hook of validation/fe_settle_rules.py)."""
+    from wrinkletk.fe.relax import relax
+
+    calls = []
+
+    def counting(*args, **kw):
+        calls.append(kw.get("max_steps"))
+        return relax(*args, **kw)
+
+    out = _settle_on_strip(relaxer=counting, settle_steps=3)
+    assert calls == [3]
+    assert [h["kind"] for h in out.history].count("settle") == 1

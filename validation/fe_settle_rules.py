@@ -51,8 +51,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     import bench_fe_fig4 as bench
-    from wrinkletk.fe import loading
     from wrinkletk.fe.model import FEModel
+    from wrinkletk.fe.relax import relax
 
     if a.cross_mu:
         import cross_models as cm
@@ -69,7 +69,7 @@ def main(argv=None) -> int:
         return (None if rg.lower() == "none" else float(rg)), (fc or "best")
 
     variants = [variant(v) for v in a.regrow.split(",")]
-    inner = loading.relax
+    inner = relax
     rows, calls = [], [0]
 
     def relax_variants(asm, u0, fixed, solver, M_data, *rest, **kw):
@@ -100,15 +100,12 @@ def main(argv=None) -> int:
             raise StopIteration
         return ref
 
-    loading.relax = relax_variants
-    model = FEModel(sc, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    model = FEModel(sc, progress=lambda m: print(m, file=sys.stderr, flush=True), relaxer=relax_variants)
     with tempfile.TemporaryDirectory() as tmp:
         try:
             model.run(Path(tmp))
         except StopIteration:
             pass
-        finally:
-            loading.relax = inner
     if not rows:
         print("no settle was run (no snapshot above the onset?)", file=sys.stderr)
         return 1

@@ -238,7 +238,7 @@ class _March:
             if on_increment is not None:
                 on_increment(row, self.u, self.t)
 
-    def finish(self, settle_steps, settle_factor, on_relax, on_settle_step=None):
+    def finish(self, settle_steps, settle_factor, on_relax, on_settle_step=None, relaxer=None):
         """At a target: relax to a static equilibrium (stabilised runs, :func:`_settle`), or a
         static Newton solve if no increment led here (a resumed run); record the snapshot."""
         stab = self.stab
@@ -246,7 +246,7 @@ class _March:
             self.res = _settle(self.asm, self.fixed_dofs, self.solver, stab, self.lp_t, self.u, self.t,
                                self.last_shift or stab.shift(self.d), settle_steps, settle_factor, self.opts,
                                self.account, self.out.history, self.res, self.on_attempt, on_relax,
-                               on_settle_step=on_settle_step)
+                               on_settle_step=on_settle_step, relaxer=relaxer)
             self.u = self.res.u
         if self.res is None:  # started at the target (resumed run): equilibrium at the current load
             res, ok = self.solve(self.lp_t, self.u.copy(), 0.0, self.u)
@@ -280,6 +280,7 @@ def march(
     on_attempt: Callable[[dict], None] | None = None,
     on_relax: Callable[[np.ndarray, float, dict], None] | None = None,
     on_settle_step: Callable[[dict], None] | None = None,
+    relaxer: Callable | None = None,
 ) -> RampResult:
     """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
 
@@ -297,7 +298,9 @@ def march(
     the partly relaxed state at the snapshot load t and the step's row (checkpoints and progress
     of a long settle); ``on_settle_step(row)`` after every pseudo-time step of a settle, rejected
     ones included, with the step's row of :func:`.relax.relax` (shift, residuals, Krylov
-    iterations, trust-region ratio: diagnostics of the settle's path).
+    iterations, trust-region ratio: diagnostics of the settle's path).  ``relaxer``: the function
+    that relaxes at a target, with the signature and result of :func:`.relax.relax` (default
+    ``relax``; validation/fe_settle_rules.py compares relaxation rules through it).
 
     History rows: :class:`_March`.
     ``on_increment(row, u, t)`` is called after every converged increment.
@@ -309,14 +312,14 @@ def march(
     m = _March(asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0)
     for target in targets:
         m.advance(target, d_min, d_max, cut, grow, easy_iterations, on_increment)
-        m.finish(settle_steps, settle_factor, on_relax, on_settle_step)
+        m.finish(settle_steps, settle_factor, on_relax, on_settle_step, relaxer)
         if on_snapshot is not None:
             on_snapshot(m.t, m.u, m.out.history[-1])
     return m.out
 
 
 def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, opts, account, history, res,
-            on_attempt=None, on_relax=None, relax_every=5, on_settle_step=None):
+            on_attempt=None, on_relax=None, relax_every=5, on_settle_step=None, relaxer=None):
     """Relax at fixed load to a stable static equilibrium by pseudo-transient continuation
     (:func:`.relax.relax`: one linear solve per pseudo-time step, trust-region update of the
     shift from the last viscous shift c/dt of the ramp, energy line search,
@@ -345,7 +348,7 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
             on_relax(uu, t, dict(row, step=accepted[0], settle_steps=work["steps"], settle_krylov=work["krylov"]))
 
     try:
-        r = relax(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
+        r = (relaxer or relax)(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
                   atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_step=on_step, on_state=on_state)
     except SolverError as exc:
         row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),

@@ -65,15 +65,18 @@ class FEModel:
     itself is :class:`.driver.ProtocolDriver`, checkpoints :mod:`.checkpoint`, the memory model
     :mod:`.memory`.  ``progress(line)`` receives the run's progress lines; ``on_settle_step(row)``
     (optional) every pseudo-time step of a snapshot settle with its :func:`.relax.relax` row (the
-    settle's diagnostics; ``fe.settle_steps`` caps the steps)."""
+    settle's diagnostics; ``fe.settle_steps`` caps the steps); ``relaxer`` (optional) replaces
+    :func:`.relax.relax` in the settle (same signature and result: experiments with relaxation
+    rules)."""
 
     layout = FE_LAYOUT
 
     def __init__(self, scene, progress: Callable[[str], None] | None = None, from_reduced: str | Path | None = None,
-                 on_settle_step: Callable[[dict], None] | None = None):
+                 on_settle_step: Callable[[dict], None] | None = None, relaxer: Callable | None = None):
         self.scene = scene
         self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
         self.on_settle_step = on_settle_step  # every Psi-tc step of a snapshot settle (.loading.march)
+        self.relaxer = relaxer  # the settle's relaxation (None: .relax.relax)
         fe, ld, mat = scene.fe, scene.loading, scene.material
         self.path = load_path(ld)  # pseudo time -> (eps_p, stretch_y): wrinkletk.loadpath
         # a stretching path on a periodic box: the y-stretch is the imposed mean strain (periodic jump)
@@ -251,7 +254,8 @@ class FEModel:
         return march(self.asm, self.fixed, self.solver, self.load, targets,
                      newton_options={"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio,
                                      "max_iter": 15},
-                     settle_steps=sc.fe.settle_steps, on_settle_step=self.on_settle_step, **options)
+                     settle_steps=sc.fe.settle_steps, on_settle_step=self.on_settle_step,
+                     relaxer=self.relaxer, **options)
 
     def solve(self, out: str | Path, resume: bool = False) -> Result:
         """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result."""
