@@ -34,3 +34,18 @@ def test_each_backend_gets_what_the_model_gave_it(geometry):
     assert type(a) is AMGSolver and a.rtol == 1e-10
     unknown = asm.X[np.unique(geo.node_map, return_index=True)[1]]  # periodic: one node per image class
     assert a.B.shape == rigid_body_modes(unknown).shape and np.array_equal(a.B, rigid_body_modes(unknown))
+
+
+def test_scene_key_modified_newton_reaches_the_solver(geometry):
+    """fe.modified_newton (default false) is the solver's modified_newton option (Newton then steps
+    along solve_descent's direction on an indefinite tangent: tests/test_fe_indefinite.py)."""
+    from wrinkletk.fe.model import FEModel
+
+    geo, asm = geometry
+    assert not make_model_solver("pmg", asm, geo).modified_newton
+    assert make_model_solver("pmg", asm, geo, modified_newton=True).modified_newton
+    sc = Scene.default().with_overrides(SMALL[1::2] + ["fe.modified_newton=true"])
+    m = FEModel(sc, progress=lambda msg: None)
+    m.build()
+    assert m.solver.modified_newton is True
+    assert Scene.default().fe.modified_newton is False

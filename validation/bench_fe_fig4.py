@@ -54,7 +54,8 @@ def scene_for(a) -> Scene:
         "loading": {"protocol": "monotonic", "eps_p": a.eps},
         "imperfection": {"amplitude": 0.01, "seed": a.seed},
         "fe": {"element": "hex20", "boundary": "rollers", "elements_per_wavelength": a.epw, "film_layers": 3,
-               "max_aspect": a.max_aspect, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol},
+               "max_aspect": a.max_aspect, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol,
+               "modified_newton": a.modified_newton},
         "output": {"fields": True, "plots": True, "von_mises": a.von_mises, "vtu": False},
     }, source="bench_fe_fig4")
 
@@ -79,6 +80,14 @@ def log_solves(solver) -> None:
     solver.solve = wrap(solver.solve)
     if hasattr(solver, "solve_descent"):
         solver.solve_descent = wrap(solver.solve_descent)
+
+
+class LoggedFE(FEModel):
+    """FEModel whose linear solver prints every solve (:func:`log_solves`)."""
+
+    def build(self) -> None:
+        super().build()
+        log_solves(self.solver)
 
 
 def print_settle_step(row: dict) -> None:
@@ -129,10 +138,10 @@ def main(argv=None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="delete a non-empty --out first (else refused)")
     ap.add_argument("--modified-newton", action="store_true",
                     help="on an indefinite tangent the modified-Newton direction (A + sigma M*)^-1 (-R) "
-                         "(linsolve._IterativeSolver.solve_descent) instead of the exact step by shifted MINRES")
+                         "(fe.modified_newton = true) instead of the exact step by shifted MINRES")
     a = ap.parse_args(argv)
     sc = scene_for(a)
-    model = FEModel(sc, on_settle_step=print_settle_step if a.log_solves else None)
+    model = (LoggedFE if a.log_solves else FEModel)(sc, on_settle_step=print_settle_step if a.log_solves else None)
     size, mem = model.size, model.memory
     print(f"scene L = {a.L} h, epw {a.epw}, depth {sc.geometry.depth} h: mesh {size['nx']} x {size['ny']} x "
           f"{size['nz']} hex20 = {size['elements']} elements, {3 * size['nodes']} DOF, memory estimate "
@@ -141,16 +150,6 @@ def main(argv=None) -> int:
     if a.dry_run:
         return 0
     model.check_memory()  # refuse a scene that does not fit before --out is touched
-    build = model.build  # the solver is made in model.build() (called by run())
-
-    def build_and_configure():
-        build()
-        if a.modified_newton:
-            model.solver.modified_newton = True
-        if a.log_solves:
-            log_solves(model.solver)
-
-    model.build = build_and_configure
     out = Path(a.out)
     load0 = os.getloadavg()
     if a.from_checkpoint:

@@ -61,7 +61,8 @@ def main(argv=None) -> int:
         what = f"cross_models box, mu {a.cross_mu:g}, {a.cells} cells, {a.epw:g} Hex20/wavelength, eps/eps_c {a.eps}"
     else:
         ns = argparse.Namespace(L=a.L, epw=a.epw, depth_wavelengths=1.5, max_aspect=2.0, eps=a.eps, solver="pmg",
-                                max_increment=0.2, rtol=1e-8, seed=0, von_mises=False)
+                                max_increment=0.2, rtol=1e-8, seed=0, von_mises=False,
+                                modified_newton=False)
         sc = bench.scene_for(ns)
         what = f"bench_fe_fig4 scene, L {a.L:g} h, {a.epw:g} Hex20/wavelength, eps_p {a.eps}"
     def variant(v):

@@ -132,18 +132,9 @@ def main(argv=None) -> int:
         scene = cm.box_scene(a.cross_mu, factors=(1.05, 1.15, 1.30), cells=a.cross_cells)[0].with_overrides(a.set)
     else:
         scene = Scene.default().with_overrides(DEFAULTS + a.set)
+    if a.modified_newton:
+        scene = scene.with_overrides(["fe.modified_newton=true"])
     out = require_new_folder(a.out)
-
-    def configure(model):
-        build = model.build
-
-        def build_and_configure():
-            build()
-            if a.modified_newton:
-                model.solver.modified_newton = True
-
-        model.build = build_and_configure
-        return model
     out.mkdir(parents=True)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     rows = []
@@ -161,7 +152,7 @@ def main(argv=None) -> int:
 
     warm_dir = out / "fe_warm"
     t0, c0 = time.perf_counter(), time.process_time()
-    m_warm = configure(FEModel(scene, progress=log, from_reduced=out / "reduced"))
+    m_warm = FEModel(scene, progress=log, from_reduced=out / "reduced")
     s_warm = m_warm.run(warm_dir)
     t_warm, c_warm = time.perf_counter() - t0, time.process_time() - c0
     warm_row = row_of("fe_warm", s_warm, t_warm, c_warm, int(m_warm.solver.info.get("krylov_iterations", 0)))
@@ -181,7 +172,7 @@ def main(argv=None) -> int:
     else:
         flat_dir = out / "fe_flat"
         t0, c0 = time.perf_counter(), time.process_time()
-        m_flat = configure(FEModel(scene, progress=log))
+        m_flat = FEModel(scene, progress=log)
         s_flat = m_flat.run(flat_dir)
         t_flat, c_flat = time.perf_counter() - t0, time.process_time() - c0
         kry_flat = int(m_flat.solver.info.get("krylov_iterations", 0))

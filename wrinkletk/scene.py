@@ -183,6 +183,9 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                                          "(c is halved above it)", lo=0.0, lo_open=True, hi=1.0),
             "max_increment": Key("float", 0.1, "largest load increment as a fraction of the theory eps_c",
                                  lo=1e-4, hi=10.0),
+            "modified_newton": Key("bool", False, "on an indefinite tangent (past the onset) Newton steps along "
+                                   "the modified direction (K + sigma M*)^-1 (-R) with an SPD shift instead of "
+                                   "the exact Newton step by shifted MINRES (iterative solvers)"),
             "settle_steps": Key("int", 100, "at most this many pseudo-transient relaxation steps (one linear "
                                 "solve each) to a static equilibrium at every snapshot; a snapshot that "
                                 "is not static by then is flagged static = false", lo=0, hi=10**6),

@@ -574,8 +574,9 @@ def make_solver(kind: str = "direct", **options) -> LinearSolver:
     return _available_class(kind)(**options)
 
 
-def solver_for_mesh(kind: str, mesh, node_map, X_unknown) -> LinearSolver:
+def solver_for_mesh(kind: str, mesh, node_map, X_unknown, **options) -> LinearSolver:
     """The backend ``kind`` for an FE model's mesh, built by its
     :meth:`~.solver_protocol.SolverBase.for_mesh` (each backend takes what it needs: the mesh,
-    the periodic ``node_map`` or None, the unknown nodes' coordinates ``X_unknown``)."""
-    return _available_class(kind).for_mesh(mesh, node_map, X_unknown)
+    the periodic ``node_map`` or None, the unknown nodes' coordinates ``X_unknown``; ``options``:
+    constructor options every backend has, e.g. ``modified_newton``)."""
+    return _available_class(kind).for_mesh(mesh, node_map, X_unknown, **options)
