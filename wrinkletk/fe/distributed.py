@@ -299,11 +299,10 @@ REPLICATED_VECTOR_BYTES = 20 * 8  # per DOF: ~20 Newton / load-stepping vectors 
 PETSC_BYTES_PER_BLOCK = 9 * (8 + 4)
 GAMG_HIERARCHY_FACTOR = 3.2
 PETSC_VECTOR_BYTES_PER_DOF = 64
-# with 2 ranks the RSS increment of fill + GAMG set-up is larger than with 1 (same matrix): 10.7 vs 3.45
-# kB/DOF at 177 k DOF while the parallel PtAP kept its intermediate data; with mat_product_clear (the
-# default since 2026-12-16, petsc_solver.GLOBAL_DEFAULTS; validation/report-full/fe/scaling_mpi_memory.md)
-# 6.15 vs 3.16 kB/DOF at 46 k DOF and 6.05 vs 3.85 at 499 k DOF (scaling.md): the larger excess, 3.0
-# kB/DOF, is counted, divided over the ranks, whenever ranks > 1, so that the pre-run check errs safe
+# with several ranks the RSS increment of fill + GAMG set-up is larger than with one (same matrix, with
+# mat_product_clear, petsc_solver.GLOBAL_DEFAULTS): the largest measured excess, 3.0 kB/DOF
+# (validation/report-full/fe/scaling_mpi_memory.md, scaling.md), is counted, divided over the ranks,
+# whenever ranks > 1, so that the pre-run check errs safe
 PETSC_MPI_EXTRA_BYTES_PER_DOF = 3000
 
 

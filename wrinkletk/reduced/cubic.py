@@ -22,10 +22,6 @@ W(I + s H) over the triad cell and depth, odd part in s by Richardson extrapolat
 where theory_cubic tends to about 0.182 (r = 1e4: 0.1836, 1e5: 0.1819): a 5 % gap that does not
 close as r grows, so the compressible bilayer keeps an O(1) contribution that the substrate-only
 estimate misses (the film's or the interface's; not resolved yet).
-
-Fallback without ``theory_cubic``: thin_film_C3(K/mu) x F(r), F(r) = C3_inc(r) / (1/4) the
-finite-r factor of the incompressible neo-Hookean bilayer (top-surface amplitude; a planning
-calculation by the same finite-strain method, not re-derived here).
 """
 
 from __future__ import annotations
@@ -35,15 +31,7 @@ from functools import lru_cache
 
 import numpy as np
 
-# C3 of the incompressible neo-Hookean bilayer, top-surface amplitude (planning value, not re-derived)
-_R_TABLE = np.array([2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 50.0, 100.0, 300.0, 1000.0])
-_C3_INC = np.array([0.391, 0.371, 0.346, 0.316, 0.293, 0.283, 0.274, 0.265, 0.257, 0.253])
-
-
-def finite_r_factor(mu_ratio: float) -> float:
-    lr = np.log(_R_TABLE)
-    c = float(np.interp(math.log(mu_ratio), lr, _C3_INC))
-    return c / 0.25
+from ..theory_cubic import cubic_coefficient
 
 
 @lru_cache(maxsize=32)
@@ -109,17 +97,10 @@ def thin_film_C3(K_over_mu: float, nz: int = 48, ncell: int = 24) -> float:
 
 
 @lru_cache(maxsize=64)
-def _exact_C3(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str) -> float | None:
-    try:
-        from ..theory_cubic import cubic_coefficient
-    except ImportError:  # pragma: no cover - main has it
-        return None
+def _exact_C3(mu_ratio: float, K_over_mu: float, depth: float, energy_per: str) -> float:
     return float(cubic_coefficient(mu_ratio, K_over_mu, depth, energy_per=energy_per))
 
 
 def auto_C3(mat) -> float:
-    """C3 for a material (see module docstring): exact (theory_cubic), else the approximation."""
-    c = _exact_C3(float(mat.mu_ratio), float(mat.K_over_mu), float(mat.depth), mat.energy_per)
-    if c is not None:
-        return c
-    return thin_film_C3(float(mat.K_over_mu)) * finite_r_factor(float(mat.mu_ratio))
+    """C3 for a material (see module docstring): the exact coefficient of theory_cubic."""
+    return _exact_C3(float(mat.mu_ratio), float(mat.K_over_mu), float(mat.depth), mat.energy_per)

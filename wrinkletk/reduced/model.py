@@ -85,9 +85,8 @@ def grid_for(scene, wavelength: float, ppw: float | None = None) -> Grid:
     nx, ny = size_for(Lx, wavelength, ppw), size_for(Ly, wavelength, ppw)
     threads = int(r.threads) or None
     if threads is None:
-        # measured on the shared 2-core machine (a real FFT pair, other jobs running): 150^2: 0.11 ms
-        # with 1 thread vs 6.9 ms with 2; 512^2: 1.3 vs 0.9 ms; 720^2: 8.5 vs 34 ms.  With the cores
-        # shared, FFTW threads mostly wait; 1 thread unless reduced.threads asks for more.
+        # 1 FFTW thread unless reduced.threads asks for more: on shared cores FFTW threads mostly wait
+        # (the measured FFT times: docs/architecture.md, "Performance habits")
         threads = 1
     return Grid(Lx, Ly, nx, ny, threads=threads)
 
