@@ -3,8 +3,11 @@
 Runs the checks listed in the repository's ``validation/suite.toml`` (each a script that
 writes its own report and exits non-zero when an acceptance check fails), logs each
 run, and writes an index ``README.md`` plus ``summary.json`` into the report folder
-(default ``validation/report`` for --quick, the committed report; ``validation/report-full``
-for --full).  Exit code 0 when every check passed, 1 otherwise.
+(default ``./wrinkletk-validate`` for --quick, ``./wrinkletk-validate-full`` for --full, both
+ignored by git; the committed reference reports ``validation/report`` and ``validation/report-full``
+are refreshed only when named with --out).  What the checks reuse between runs (FE equilibria,
+FE onset rows) is cached outside the report, in ``validation/.cache`` (validation/README.md,
+"Caches").  Exit code 0 when every check passed, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 from wrinkletk.errors import InputError
 
 MARKER = ".wrinkletk-report"  # identifies a folder written by this command (safe to refresh)
+DEFAULT_OUT = {"quick": "wrinkletk-validate", "full": "wrinkletk-validate-full"}  # in the working directory
 
 
 def register(sub) -> None:
@@ -28,8 +32,9 @@ def register(sub) -> None:
     mode = p.add_mutually_exclusive_group(required=True)
     mode.add_argument("--quick", action="store_true", help="the quick suite (about 15 minutes here)")
     mode.add_argument("--full", action="store_true", help="the paper-size suite (hours)")
-    p.add_argument("--out", metavar="DIR", help="report folder (default: SUITE/report for --quick, "
-                   "SUITE/report-full for --full)")
+    p.add_argument("--out", metavar="DIR", help=f"report folder (default: ./{DEFAULT_OUT['quick']} for --quick, "
+                   f"./{DEFAULT_OUT['full']} for --full; the committed reports are SUITE/report and "
+                   "SUITE/report-full)")
     p.add_argument("--suite", metavar="DIR", help="folder with suite.toml (default: ./validation or the "
                    "repository's validation/ folder)")
     p.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this check (repeatable)")
@@ -70,7 +75,7 @@ def run(args) -> int:
             if n not in names:
                 raise InputError(f"--only {n!r}: no such check in {mode} mode (available: {', '.join(sorted(names))})")
         checks = [c for c in checks if c["name"] in args.only]
-    out = Path(args.out) if args.out else suite / ("report" if mode == "quick" else "report-full")
+    out = Path(args.out or DEFAULT_OUT[mode])
     if out.exists() and any(out.iterdir()) and not (out / MARKER).exists():
         raise InputError(f"--out = '{out}': exists and was not written by 'wrinkletk validate'; "
                          "choose a new or empty folder")

@@ -34,15 +34,27 @@ def test_fe_boxes_are_at_the_papers_eps_p_and_the_cross_model_box():
     assert pt.fe_box_scene("fe_fig5_one_step").loading.protocol == "monotonic"
 
 
-def test_committed_fe_caches_are_reused():
-    """A committed cache folder is reused by the quick suite (no --fe-run) only if its scene is the box's."""
-    out = VAL / "report" / "paper"
+def write_entry(folder, scene, **more):
+    """A cache entry as cross_models.fe_run writes it: summary.json with the scene and the settle rule."""
+    folder.mkdir(parents=True)
+    (folder / "summary.json").write_text(json.dumps({"scene": scene.to_dict(), "settle_steps": cm.SETTLE_STEPS,
+                                                     "settle_method": cm.SETTLE_METHOD, **more}))
+
+
+def test_committed_fe_caches_are_reused(tmp_path):
+    """A cache folder is reused by the quick suite (no --fe-run) only if its scene is the box's."""
+    out = tmp_path / "paper"
+    for name in pt.FE_BOXES:
+        write_entry(out / name, pt.fe_box_scene(name))
+    write_entry(out / "fe_fig4_other", pt.fe_box_scene("fe_fig5_one_step"))
     have = [n for n in pt.FE_BOXES if (out / n / "summary.json").is_file()]
     assert "fe_fig4" in have
     for name in have:
         s = pt.fe_box(out, name, run=False)
         assert s is not None, f"{name}: committed cache does not match its scene"
         assert s["scene"] == json.loads(json.dumps(pt.fe_box_scene(name).to_dict()))
+    (out / "fe_fig4" / "summary.json").write_text((out / "fe_fig4_other" / "summary.json").read_text())
+    assert pt.fe_box(out, "fe_fig4", run=False) is None  # another box's scene: not reused, not run
 
 
 def test_two_cell_box_holds_only_one_triad_at_the_critical_wave_number():
@@ -61,8 +73,30 @@ def test_two_cell_box_holds_only_one_triad_at_the_critical_wave_number():
             assert (1 / lam, 0.0) in [(round(kx, 12), round(ky, 12)) for kx, ky in modes]
 
 
-def test_fig3b_uses_the_cross_snapshot_nearest_the_papers_eps_p():
-    fe, folder = pt.fe_entry("Fig. 3b", VAL / "report" / "paper", {})
+def fake_cross_run(cross, mu):
+    """A cross_models cache entry fe_mu{mu} with hexagonal top fields at the box's snapshots (no FE solve)."""
+    import numpy as np
+
+    from wrinkletk.analysis import save_field
+
+    sc, ec, lam = cm.box_scene(mu)
+    Lx, Ly = sc.geometry.Lx, sc.geometry.Ly
+    ny, nx = 20, 12
+    y, x = np.meshgrid(np.arange(ny) * Ly / ny, np.arange(nx) * Lx / nx, indexing="ij")
+    k = 2 * math.pi / lam
+    w = sum(np.cos(k * (math.cos(math.radians(a)) * x + math.sin(math.radians(a)) * y)) for a in (90, -30, 210))
+    folder = cross / f"fe_mu{mu:g}"
+    snaps = [dict(eps_p=e, field=f"snapshot_{i:03d}.npz", amplitude_rms=0.3, pattern="hexagons")
+             for i, e in enumerate(sc.loading.eps_p)]
+    write_entry(folder, sc, snapshots=snaps, mesh={"dof": 1, "nx": 6, "ny": 10, "nz": 8}, runtime_s=1.0,
+                onset={"eps_c": ec})
+    for s in snaps:
+        save_field(folder / s["field"], x[0], y[:, 0], 0.3 * w, True, s["eps_p"])
+
+
+def test_fig3b_uses_the_cross_snapshot_nearest_the_papers_eps_p(tmp_path):
+    fake_cross_run(tmp_path, 100.0)
+    fe, folder = pt.fe_entry("Fig. 3b", {}, cross=tmp_path)
     if fe is None:
         pytest.skip("no report/cross/fe_mu100 cache")
     assert abs(fe["eps_p"] / 0.0173 - 1) < 0.005

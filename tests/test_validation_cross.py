@@ -104,7 +104,11 @@ def test_fe_cache_is_reused_only_for_the_same_scene_and_settle_rule(box, tmp_pat
     import shutil
 
     sc = cm.box_scene(10.0)[0]
-    committed = Path(__file__).resolve().parents[1] / "validation" / "report" / "cross" / "fe_mu10" / "summary.json"
+    # a cache entry as fe_run writes it (summary.json with the scene and the settle rule), made here
+    committed = tmp_path / "made" / "summary.json"
+    committed.parent.mkdir()
+    committed.write_text(json.dumps({"scene": sc.to_dict(), "settle_steps": cm.SETTLE_STEPS,
+                                     "settle_method": cm.SETTLE_METHOD, "snapshots": []}))
     folder = tmp_path / "fe_mu10"
     folder.mkdir()
     shutil.copy(committed, folder / "summary.json")
@@ -118,6 +122,25 @@ def test_fe_cache_is_reused_only_for_the_same_scene_and_settle_rule(box, tmp_pat
     shutil.copy(committed, folder / "summary.json")
     assert cm.cached_fe(cm.box_scene(5.0)[0], folder) is None  # another scene
     assert cm.cached_fe(sc, tmp_path / "missing") is None
+
+
+def test_fe_cache_key_tolerates_the_last_digits_of_the_box(tmp_path):
+    """A box whose size (from the computed theory wavelength) differs in the 8th digit hits the cache; one
+    that differs by 1e-4 does not (validation/cache.py, RTOL)."""
+    import json
+
+    sc = cm.box_scene(10.0)[0]
+    folder = tmp_path / "fe_mu10"
+    folder.mkdir()
+    (folder / "summary.json").write_text(json.dumps({"scene": sc.to_dict(), "settle_steps": cm.SETTLE_STEPS,
+                                                     "settle_method": cm.SETTLE_METHOD}))
+    near = sc.with_overrides([f"geometry.Lx={sc.geometry.Lx * (1 + 3e-8)}",
+                              f"geometry.depth={sc.geometry.depth * (1 - 2e-8)}"])
+    assert cm.cached_fe(near, folder) is not None
+    far = sc.with_overrides([f"geometry.Lx={sc.geometry.Lx * (1 + 1e-4)}"])
+    assert cm.cached_fe(far, folder) is None
+    (folder / "summary.json").write_text("{not json")
+    assert cm.cached_fe(sc, folder) is None  # a truncated entry is rebuilt, not an error
 
 
 def test_stress_wavelength_criterion_is_the_unstable_band():

@@ -32,8 +32,9 @@ interpolation between snapshots).  FE runs: ``wrinkletk.fe.model.FEModel`` (Hex2
 direct solver) with the LU factorisation in symmetric mode with an MMD ordering on A^T + A
 (:class:`SymmetricDirect`; scipy's default COLAMD ordering fills 2-4x more on these meshes and
 factors 2-5x slower here; measured, see the report).  FE results are cached in
-``{out}/fe_mu{R}/`` (summary.json + fields) and reused when the scene is identical (``--rerun-fe``
-to force), so the quick suite does not repeat the FE runs.
+``validation/.cache/cross/fe_mu{R}/`` (summary.json + fields + checkpoint; ``cache.py``) and reused
+when the scene equals this run's (floats to a relative 1e-6) and the settle rule is the same
+(``--rerun-fe`` to force), so the quick suite does not repeat the FE runs; a missing entry is rebuilt.
 
 Acceptance (exit 1): every field finite; FE and reduced converge (steady/static snapshots);
 the FE onset (take-off) within 5 % of the exact onset; the reduced model wrinkled above
@@ -59,7 +60,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from wrinkletk import theory
-from wrinkletk.analysis import analyze, load_field
+from wrinkletk.analysis import analyze, load_field, triad_cell
 from wrinkletk.errors import SolverError
 from wrinkletk.fe.linsolve import DirectSolver
 from wrinkletk.fe.mesh import scene_mesh
@@ -68,6 +69,8 @@ from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.fe.output import write_csv
 from wrinkletk.results import write_json
 from wrinkletk.scene import Scene
+
+import cache
 
 # "permanent": ReducedModel(scene, imperfection=noise) with imperfection.kind = "permanent" (as the FE's);
 # "initial": the FE noise is only the initial condition of the reduced flow
@@ -129,16 +132,18 @@ class CrossFE(FEModel):
             fm.march = orig
 
 
+FE_CACHE = cache.folder("cross")  # fe_mu{R}/ (the FE runs) and fe_mesh_onset.csv: validation/cache.py
 MESH_ONSET: dict = {}  # mu -> (eps_c error, wavelength error) of the box's FE mesh on a strip (main fills it)
 
 
 def fe_mesh_onset(mu: float, epw: float, out: Path) -> tuple[float, float]:
     """Relative onset and wavelength errors of the FE mesh of this box (Hex20, ``epw`` per wavelength,
     depth 0.75 wavelength, grading 1.5, aspect 3) on a periodic strip (wrinkletk.fe.onset.fe_onset)
-    against the exact theory at the same depth; cached in out/fe_mesh_onset.csv (a minute per ratio)."""
+    against the exact theory at the same depth; cached in FE_CACHE/fe_mesh_onset.csv (a minute per ratio, keyed
+    on (mu, epw)), the rows written to out/fe_mesh_onset.csv for the report."""
     from wrinkletk.fe.onset import fe_onset
 
-    path = out / "fe_mesh_onset.csv"
+    path = FE_CACHE / "fe_mesh_onset.csv"
     have = {}
     if path.is_file():
         with open(path, newline="") as fh:
@@ -149,7 +154,15 @@ def fe_mesh_onset(mu: float, epw: float, out: Path) -> tuple[float, float]:
         r = {"mu": mu, "epw": epw, "eps_c_theory": f["eps_c_theory"], "eps_c_fe": f["eps_c_fe"],
              "wavelength_theory": f["wavelength_theory"], "wavelength_fe": f["wavelength_fe"]}
         have[(float(mu), float(epw))] = r
+        path.parent.mkdir(parents=True, exist_ok=True)
         write_csv(path, list(have.values()))
+    report = out / "fe_mesh_onset.csv"  # this run's ratios, for the report
+    rows = {}
+    if report.is_file():
+        with open(report, newline="") as fh:
+            rows = {(float(q["mu"]), float(q["epw"])): q for q in csv.DictReader(fh)}
+    rows[(float(mu), float(epw))] = r
+    write_csv(report, list(rows.values()))
     return (float(r["eps_c_fe"]) / float(r["eps_c_theory"]) - 1.0,
             float(r["wavelength_fe"]) / float(r["wavelength_theory"]) - 1.0)
 
@@ -201,13 +214,16 @@ def reduced_model(scene, noise):
 
 
 def cached_fe(scene, folder: Path) -> dict | None:
-    """The cached FE summary in ``folder`` if it was made for ``scene`` with this settle (SETTLE_STEPS,
-    SETTLE_METHOD), else None."""
+    """The cached FE summary in ``folder`` if it was made for ``scene`` (floats to a relative cache.RTOL) with
+    this settle (SETTLE_STEPS, SETTLE_METHOD), else None."""
     p = folder / "summary.json"
     if not p.is_file():
         return None
-    s = json.loads(p.read_text())
-    if (s.get("scene") == json.loads(json.dumps(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS
+    try:
+        s = json.loads(p.read_text())
+    except ValueError:
+        return None
+    if (cache.same_inputs(s.get("scene"), cache.canonical(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS
             and s.get("settle_method") == SETTLE_METHOD):
         s["cached"] = True
         return s
@@ -273,31 +289,6 @@ def describe_field(w, x, y) -> dict:
             "polarity": d.get("polarity"), "psi6": d.get("psi6")}
 
 
-def triad_cell(w, Lx, Ly, lam) -> dict:
-    """Cell shape on a hexagon-commensurate box from the three triad modes at |k| = 2 pi / lam.
-
-    The modes k1 = (0, k), k2,3 = (+-k sqrt(3)/2, -k/2) (cells = 2; for cells = 4 the triad is rotated by 90
-    degrees) are Fourier modes of the box; their amplitudes |w_k| give the balance b = min / max: hexagons when
-    b >= 0.5 (three comparable waves), stripes when the second largest is < 0.25 x the largest, else 'rhombic'
-    (two or three unequal waves).  A 2-cell box holds too few sites for the analysis' Voronoi labels; this is
-    the label used for comparing the two models there."""
-    ny, nx = w.shape
-    F = np.fft.fft2(w - w.mean()) / w.size
-    amps = []
-    for ang in (90.0, -30.0, 210.0) if Ly > Lx else (0.0, 120.0, 240.0):
-        kx, ky = math.cos(math.radians(ang)) / lam, math.sin(math.radians(ang)) / lam
-        ix, iy = round(kx * Lx), round(ky * Ly)
-        if abs(kx * Lx - ix) > 1e-6 or abs(ky * Ly - iy) > 1e-6:
-            raise ValueError("box not commensurate with the hexagonal triad")
-        amps.append(2 * abs(F[iy % ny, ix % nx]))
-    a = sorted(amps)
-    if a[2] <= 0:
-        return {"triad": amps, "balance": 0.0, "cell": "flat"}
-    b = a[0] / a[2]
-    cell = "hexagons" if b >= 0.5 else ("stripes" if a[1] / a[2] < 0.25 else "rhombic")
-    return {"triad": amps, "balance": b, "cell": cell}
-
-
 def counts_text(c) -> str:
     return " ".join(f"{k}:{v}" for k, v in sorted(c.items(), key=lambda kv: int(kv[0])) if v) or "-"
 
@@ -310,7 +301,8 @@ def compare(mu, a, out: Path, log):
     sc = scene_of(mu, a)
     on = theory.onset_for_scene(sc)
     ec, lam = on.eps_c, on.wavelength
-    fe = fe_run(sc, out / f"fe_mu{mu:g}", a.rerun_fe, log)
+    folder = FE_CACHE / f"fe_mu{mu:g}"
+    fe = fe_run(sc, folder, a.rerun_fe, log)
     log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} ({fe['runtime_s']:.0f} s, {fe['mesh']['dof']} DOF)")
     noise = fe_noise_on_lattice(sc)
     c0 = time.process_time()
@@ -324,9 +316,9 @@ def compare(mu, a, out: Path, log):
     # compare deflections: FE w = u_z - u_z^hom on the top (the mesh noise not included); the reduced model with a
     # permanent imperfection reports the total shape w, so its imperfection w0 (as the model holds it) is removed
     w0 = model.grid.inverse(model.w0h) if model.permanent else 0.0
-    stat = fe_static_rows(out / f"fe_mu{mu:g}")
+    stat = fe_static_rows(folder)
     for fs, rs, ra in zip(fe["snapshots"], res.snapshots, res_alt.snapshots):
-        f = load_field(out / f"fe_mu{mu:g}" / fs["field"])
+        f = load_field(folder / fs["field"])
         d_fe = describe_field(f.w, f.x, f.y)
         d_rd = describe_field(rs.w - w0, rs.x, rs.y)
         c_fe = triad_cell(f.w, sc.geometry.Lx, sc.geometry.Ly, lam)
@@ -445,7 +437,7 @@ def main(argv=None) -> int:
     mus = [float(v) for v in a.mu.split(",")]
     if a.fe_only:
         for mu in mus:
-            fe = fe_run(scene_of(mu, a), out / f"fe_mu{mu:g}", a.rerun_fe, log)
+            fe = fe_run(scene_of(mu, a), FE_CACHE / f"fe_mu{mu:g}", a.rerun_fe, log)
             log(f"mu {mu:g}: FE {'cached' if fe['cached'] else 'ran'} in {fe['runtime_s']:.0f} s")
         return 0
     extra = [float(v) for v in a.extra_mu.split(",")] if a.extra_mu else []
@@ -484,7 +476,7 @@ def main(argv=None) -> int:
     plot(all_rows, metas, all_fields, out / "cross_models.png")
     L = ["# Reduced model vs FE on the same scene (issue 6 item 3)", "",
          f"Command: `validation/cross_models.py --out {a.out} --mu {a.mu}"
-         + (f" --extra-mu {a.extra_mu}" if a.extra_mu else "") + "` (FE results cached in `fe_mu*/`, rerun with `--rerun-fe`). Scene and method: the docstring of "
+         + (f" --extra-mu {a.extra_mu}" if a.extra_mu else "") + "` (FE results cached in `validation/.cache/cross/fe_mu*/`, rebuilt when missing, rerun with `--rerun-fe`). Scene and method: the docstring of "
          "`validation/cross_models.py`. Same box, depth, loading and noise field for both models; the reduced grid "
          f"is the FE top-node lattice. Reduced imperfection: **{IMPERFECTION_KIND}**, {IMPERFECTION_SCALE:g} x the FE's "
          "top-surface noise dz, node by node, as the reduced film's stress-free shape: the FE noise moves the top "

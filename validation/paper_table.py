@@ -9,20 +9,21 @@ allows (12 M DOF in the paper; here Hex20 boxes of 7-10k DOF with the direct sol
 boxes of ``validation/cross_models.py`` (same code; depth 0.75 wavelength, roller bottom, 1 % h
 noise): 2 cells = 1.15 x 2 theory wavelengths (the smallest that holds a hexagonal lattice), for
 Fig. 5 transposed (2 x 1.15 wavelengths, triad k1 along x, so that x-stripes fit at k_c). Fig. 3b and 3c from
-the cross-model runs (report/cross/fe_mu100 and fe_mu10, their 1.05 eps_c snapshots: 0.01736 and
+the cross-model runs (cross_models' cache fe_mu100 and fe_mu10, their 1.05 eps_c snapshots: 0.01736 and
 0.0805, the paper's 0.0173 and 0.08 within 0.6 %); the runs of ``FE_BOXES`` (``--fe-run`` runs the
-missing ones, cached in {out}/{name}/, reused when the scene matches): Fig. 4a/4b (mu 5, 0.13 and
+missing ones, cached in validation/.cache/paper/{name}/ (validation/cache.py), reused when the scene matches
+to a relative 1e-6): Fig. 4a/4b (mu 5, 0.13 and
 0.17, 5 Hex20 per wavelength), Fig. 5 (mu 10
 assumed, 0.08, transposed 2-cell box: one-step monotonic vs sequential with a y-stretch of 0.008 held during
 the expansion and then released, as ``validation/reduced_paper.py``).  Fig. 3a (mu 1000, 0.004):
-the cross-model box (report/cross/fe_mu1000, 5 Hex20 per wavelength, +10 % stiff in eps_c),
+the cross-model box (cross_models' fe_mu1000, 5 Hex20 per wavelength, +10 % stiff in eps_c),
 flagged; the accurate box (9 per wavelength, the coarsest with a strip onset error <= 2 %:
 ``cross_models.fe_mesh_onset``, {out}/fe_mesh_onset.csv) was measured not to fit in ~15 min CPU
 (``FE_BOXES_TOO_SLOW``, its measured cost in the verdict).  Per FE row: eps_p over the exact
 onset at the box's depth and over the strip onset of the box's own mesh; the cell from the triad
-balance (``cross_models.triad_cell``).  The FE onset (``wrinkletk.fe.onset.fe_onset``, periodic
+balance (``wrinkletk.analysis.triad_cell``).  The FE onset (``wrinkletk.fe.onset.fe_onset``, periodic
 plane-strain strips, Hex20, 10 elements per wavelength, depth 3 wavelengths; cached in
-{out}/fe_onset.csv) next to the exact one.  Writes paper_table.md and paper_table.csv into --out.
+validation/.cache/paper/fe_onset.csv, written to {out}/fe_onset.csv) next to the exact one.  Writes paper_table.md and paper_table.csv into --out.
 
 Acceptance (exit 1 on failure): the exact onset is finite for every row, the convention verdict is
 computed from it (the paper's Fig. 4a and Fig. 5 hexagons at eps_p 0.13 / 0.08 must lie above eps_c in
@@ -43,15 +44,19 @@ import sys
 import time
 from pathlib import Path
 
+from wrinkletk.analysis import triad_cell
 from wrinkletk.reduced import onset as onset_link
+
+import cache
 
 HERE = Path(__file__).resolve().parent
 FULL = HERE / "report-full" / "reduced"
-CROSS = HERE / "report" / "cross"
+CROSS = HERE / "report" / "cross"  # cross_models' report: its fe_mesh_onset.csv
+BOX_CACHE = cache.folder("paper")  # FE_BOXES runs and fe_onset.csv (validation/cache.py)
 FE_ONSET_MU = (5.0, 10.0, 100.0, 1000.0)
 
-# FE source per row: (cache folder relative to CROSS or --out (a FE_BOXES name), snapshot: the eps_p it is taken
-# nearest to, or its index)
+# FE source per row: (cache folder: "cross:" in cross_models.FE_CACHE, "out:" a FE_BOXES name in BOX_CACHE;
+# snapshot: the eps_p it is taken nearest to, or its index)
 FE_ROWS = {# mu 1000: the cross box at 5 Hex20 per wavelength (+10 % stiff); the accurate mesh did not fit (FE_NOTE)
            "Fig. 3a": ("cross:fe_mu1000", 0.004),
            # cross-model mu 100 box: its 1.05 eps_c snapshot (0.017359) is the paper's 0.0173 within 0.3 %
@@ -102,7 +107,7 @@ VERDICT = {
 
 def fe_verdict(scene, fe, over_c_mesh=None) -> str:
     """What the small FE box says about the paper's state (2 cells: the cell shape from the triad balance,
-    ``cross_models.triad_cell``; the Voronoi label rests on 2 sites); FE_NOTE's caveat appended."""
+    ``wrinkletk.analysis.triad_cell``; the Voronoi label rests on 2 sites); FE_NOTE's caveat appended."""
     v = _fe_verdict(scene, fe)
     if scene in FE_NOTE:
         exact = onset_link.onset(float(fe["mu"]), 20.0, math.inf, "expanded")[0]
@@ -192,14 +197,14 @@ def fig5_lines(rows, boxes, out: Path) -> list:
 
 def fe_over_c_mesh(fe, out: Path, cross: Path = CROSS):
     """eps_p / the FE strip onset of this box's mesh (``cross_models.fe_mesh_onset``, read from
-    out/fe_mesh_onset.csv or cross/fe_mesh_onset.csv; None when not measured): how far above its own onset
-    the FE box is (the mesh is stiff: this is below eps_p / eps_c exact)."""
-    for path in (out / "fe_mesh_onset.csv", cross / "fe_mesh_onset.csv"):
+    out/fe_mesh_onset.csv, cross/fe_mesh_onset.csv or cross_models' cache; None when not measured): how far
+    above its own onset the FE box is (the mesh is stiff: this is below eps_p / eps_c exact)."""
+    for path in (out / "fe_mesh_onset.csv", cross / "fe_mesh_onset.csv", cache.folder("cross", "fe_mesh_onset.csv")):
         if path.is_file():
             with open(path, newline="") as fh:
                 for r in csv.DictReader(fh):
                     if (float(r["mu"]) == float(fe["mu"]) and float(r["epw"]) == float(fe["epw"])
-                            and abs(float(r["eps_c_theory"]) / fe["eps_c_box"] - 1) < 1e-9):
+                            and cache.same_inputs(float(r["eps_c_theory"]), float(fe["eps_c_box"]))):
                         return fe["eps_p"] / float(r["eps_c_fe"])
     return None
 
@@ -211,10 +216,10 @@ def snapshot_of(summary, which):
     return snaps[which]
 
 
-def fe_onsets(out: Path, run: bool) -> dict:
-    """FE onset (strips, Hex20, 10 el./wavelength) per mu_ratio: cached in out/fe_onset.csv, computed if
-    missing and ``run``; {mu: row}."""
-    path = out / "fe_onset.csv"
+def fe_onsets(out: Path, run: bool, cache_dir: Path = BOX_CACHE) -> dict:
+    """FE onset (strips, Hex20, 10 el./wavelength) per mu_ratio: cached in cache_dir/fe_onset.csv (keyed on
+    mu_ratio), computed if missing and ``run``, written to out/fe_onset.csv for the report; {mu: row}."""
+    path = cache_dir / "fe_onset.csv"
     have = {}
     if path.is_file():
         with open(path) as fh:
@@ -230,15 +235,23 @@ def fe_onsets(out: Path, run: bool) -> dict:
             have[mu] = dict(mu_ratio=mu, eps_c_fe=d["eps_c_fe"], eps_c_theory=d["eps_c_theory"],
                             wavelength_fe=d["wavelength_fe"], wavelength_theory=d["wavelength_theory"],
                             seconds=time.perf_counter() - t0)
-        with open(path, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(next(iter(have.values()))))
-            w.writeheader()
-            for mu in sorted(have):
-                w.writerow(have[mu])
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_rows(path, have)
+    if have:
+        write_rows(out / "fe_onset.csv", have)
     return have
 
 
-# FE box runs of this table, cached in {out}/{name}/ (run with --fe-run): the cross_models box
+def write_rows(path: Path, have: dict) -> None:
+    """The FE onset rows {mu: row} as CSV, sorted by mu."""
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(next(iter(have.values()))))
+        w.writeheader()
+        for mu in sorted(have):
+            w.writerow(have[mu])
+
+
+# FE box runs of this table, cached in BOX_CACHE/{name}/ (run with --fe-run): the cross_models box
 # (cross_models.box_scene) at the paper's eps_p; epw = Hex20 per wavelength, cells = 2 (1.15 x 2 wavelengths, triad
 # k1 along y) or 4 (2 x 2.31 wavelengths, k1 along x), transpose = swap Lx and Ly (2 cells: 2 x 1.15 wavelengths,
 # k1 along x, so stripes along x fit at k_c), extra = scene overrides.
@@ -294,14 +307,14 @@ def fe_box_scene(name: str):
     return sc
 
 
-def fe_box(out: Path, name: str, run: bool):
-    """Summary of the FE box run FE_BOXES[name], cached in out/name (reused when the scene matches; run only
-    with ``run``, else None)."""
+def fe_box(cache_dir: Path, name: str, run: bool):
+    """Summary of the FE box run FE_BOXES[name], cached in cache_dir/name (reused when the scene matches,
+    ``cross_models.cached_fe``; run only with ``run``, else None)."""
     sys.path.insert(0, str(HERE))
     import cross_models as cm
 
     sc = fe_box_scene(name)
-    folder = out / name
+    folder = cache_dir / name
     s = cm.cached_fe(sc, folder)  # same scene and settle rule as cross_models' caches
     if s is not None:
         return s
@@ -310,40 +323,43 @@ def fe_box(out: Path, name: str, run: bool):
     return cm.fe_run(sc, folder, True, lambda m: print(m, file=sys.stderr, flush=True))
 
 
-def fe_fig4(out: Path, run: bool):
-    """The mu 5 FE box run with snapshots at the paper's 0.13 and 0.17 (cached in out/fe_fig4)."""
-    return fe_box(out, "fe_fig4", run)
+def fe_fig4(cache_dir: Path, run: bool):
+    """The mu 5 FE box run with snapshots at the paper's 0.13 and 0.17 (cached in cache_dir/fe_fig4)."""
+    return fe_box(cache_dir, "fe_fig4", run)
 
 
-def fe_entry(row_scene, out: Path, boxes: dict, cross: Path = CROSS) -> tuple[dict | None, Path | None]:
+def fe_entry(row_scene, boxes: dict, cross: Path | None = None,
+             box_cache: Path = BOX_CACHE) -> tuple[dict | None, Path | None]:
     """The FE snapshot of a table row (FE_ROWS) with its triad cell and polarity; boxes = {FE_BOXES name:
-    summary or None}; (None, None) when the row has no FE source or its run is not cached."""
+    summary or None} (their fields in box_cache/name); cross = the folder of cross_models' FE runs (default
+    its cache, ``cross_models.FE_CACHE``); (None, None) when the row has no FE source or its run is not cached."""
     src = FE_ROWS.get(row_scene)
     if src is None:
         return None, None
     where, which = src
     kind, name = where.split(":")
+    sys.path.insert(0, str(HERE))
+    import cross_models as cm
+
     if kind == "cross":
-        p = cross / name / "summary.json"
+        p = (cross or cm.FE_CACHE) / name / "summary.json"
         summ = json.loads(p.read_text()) if p.is_file() else None
         folder = p.parent
     else:
-        summ, folder = boxes.get(name), out / name
+        summ, folder = boxes.get(name), box_cache / name
     if not summ:
         return None, None
     snap = (min(summ["snapshots"], key=lambda s: abs(s["eps_p"] - which)) if isinstance(which, float)
             else summ["snapshots"][which])
-    sys.path.insert(0, str(HERE))
-    import cross_models as cm
     from wrinkletk.analysis import load_field
 
     g = summ["scene"]["geometry"]
     lam = cm.box_scene(float(summ["scene"]["material"]["mu_ratio"]))[2]
     f = load_field(folder / snap["field"])
-    c = cm.triad_cell(f.w, g["Lx"], g["Ly"], lam)
+    c = triad_cell(f.w, g["Lx"], g["Ly"], lam)
     snap = {**snap, "polarity": cm.describe_field(f.w, f.x, f.y)["polarity"]}
     every = [{"eps_p": s["eps_p"], "stretch_y": s.get("stretch_y", 0.0), "field": s["field"],
-              "rms": s.get("amplitude_rms"), **cm.triad_cell(load_field(folder / s["field"]).w, g["Lx"], g["Ly"], lam)}
+              "rms": s.get("amplitude_rms"), **triad_cell(load_field(folder / s["field"]).w, g["Lx"], g["Ly"], lam)}
              for s in summ["snapshots"]]
     stretched = [e for e in every if e["stretch_y"] > 0]  # sequential: the state before the release
     others = [e for e in every if e["field"] != snap["field"]]  # the same box at its other loads
@@ -351,6 +367,11 @@ def fe_entry(row_scene, out: Path, boxes: dict, cross: Path = CROSS) -> tuple[di
             "epw": summ["scene"]["fe"]["elements_per_wavelength"], "mu": summ["scene"]["material"]["mu_ratio"], "protocol": summ["scene"]["loading"]["protocol"],
             "Lx": g["Lx"], "Ly": g["Ly"], "depth": g["depth"], "cell": c["cell"], "balance": c["balance"],
             "triad": c["triad"], "stretched": stretched, "others": others, "eps_c_box": summ["onset"]["eps_c"]}, folder
+
+
+def field_name(path: Path) -> str:
+    """A cached FE field as the report names it: relative to validation/ when the cache is there."""
+    return str(path.relative_to(HERE)) if path.is_relative_to(HERE) else str(path)
 
 
 def fe_convention_line(rows, fe_on) -> str:
@@ -379,14 +400,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="validation/report/paper")
     ap.add_argument("--runs", default=str(FULL), help="folder of the full-size reduced runs")
     ap.add_argument("--fe-run", action="store_true", help="run the FE results that are not cached (else: said so)")
-    ap.add_argument("--cross", default=str(CROSS), help="folder of validation/cross_models.py (its fe_mu10 run: Fig. 3c)")
+    ap.add_argument("--cross", default=str(CROSS), help="report folder of validation/cross_models.py (its "
+                    "fe_mesh_onset.csv; its FE runs are read from its cache)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     runs = Path(a.runs)
     bad, rows = [], []
     fe_on = fe_onsets(out, a.fe_run)
-    boxes = {name: fe_box(out, name, a.fe_run) for name in FE_BOXES}
+    boxes = {name: fe_box(BOX_CACHE, name, a.fe_run) for name in FE_BOXES}
     for r in ROWS:
         mu = r["mu"] or 10.0
         on = {ep: onset_link.onset(mu, 20.0, math.inf, ep) for ep in ("reference", "expanded")}
@@ -424,7 +446,7 @@ def main(argv=None) -> int:
                            "`wrinkletk validate --full --only reduced_paper`")
             if eps:
                 row.update(eps_over_c_reference=eps / on["reference"][0], eps_over_c_expanded=eps / on["expanded"][0])
-        fe, folder = fe_entry(r["scene"], out, boxes, Path(a.cross))
+        fe, folder = fe_entry(r["scene"], boxes)
         if fe:
             row.update(fe_eps_p=fe["eps_p"], fe_pattern=fe["pattern"], fe_counts=" ".join(
                 f"{n}:{c}" for n, c in (fe.get("counts") or {}).items() if c), fe_defects=fe.get("defects"),
@@ -441,7 +463,7 @@ def main(argv=None) -> int:
                 fe_cell=fe["cell"], fe_balance=fe["balance"], fe_polarity=fe.get("polarity"),
                 fe_cpu=fe.get("cpu_s"),
                 fe_static=fe.get("static"),
-                fe_field=os.path.relpath(folder / fe["field"], out) if fe.get("field") else "")
+                fe_field=field_name(folder / fe["field"]) if fe.get("field") else "")
             row["fe_verdict"] = fe_verdict(r["scene"], fe, row.get("fe_over_c_mesh"))
         else:
             src = FE_ROWS.get(r["scene"], ("", None))[0]

@@ -28,8 +28,9 @@ C. FE post-buckled field: a periodic strip Lx = lambda_c, 2 (hex20) or 4 (hex8) 
 The defaults of both models are marked (reduced.points_per_wavelength 16 with reduced.coarse_ppw 8,
 reduced.rtol 1e-4; fe.element hex20, fe.elements_per_wavelength 10, fe.rtol 1e-8) and the Pareto front
 (no other point both faster and more accurate) is drawn.  The FE rows are written to ``pareto_fe.csv``
-in --out (``--fe-only`` fills it); quick mode runs a smaller reduced sweep and reuses that file when it
-is there (else it runs an FE subset).
+in --out and cached in validation/.cache/pareto/pareto_fe.csv (validation/cache.py; ``--fe-only`` fills
+it); quick mode runs a smaller reduced sweep and reuses the cached rows when they are there (else it runs
+an FE subset and caches it; a full run replaces them).
 
 Acceptance (exit 1): every run finite and converged (reduced stop steady, FE snapshot static); errors
 decrease from the coarsest to the finest resolution at the tightest tolerance in each sweep.
@@ -54,6 +55,8 @@ from wrinkletk import theory
 from wrinkletk.fe.onset import fe_onset
 from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.scene import Scene
+
+import cache
 
 DEFAULTS = {"reduced": {"ppw": 16.0, "coarse": 8.0, "rtol": 1e-4}, "fe": {"epw": 10.0, "element": "hex20", "rtol": 1e-8}}
 
@@ -380,7 +383,8 @@ def main(argv=None) -> int:
     else:
         red, ref = reduced_sweep((4, 6, 8, 12, 16, 24), (1e-3, 1e-4, 1e-5, 1e-6, 1e-8), 32, 1e-10,
                                  direct_ppws=(12, 16, 24))
-    fe_csv = out / "pareto_fe.csv"
+    fe_csv = cache.folder("pareto", "pareto_fe.csv")  # the FE rows' cache; a copy goes to out
+    fe_csv.parent.mkdir(parents=True, exist_ok=True)
     fe_source = "run now"
     if fe_csv.is_file() and not a.rerun_fe and a.quick and not a.fe_only:
         fe_rows = [r for r in read_csv(fe_csv) if isinstance(r.get("error"), float)]
@@ -410,9 +414,10 @@ def main(argv=None) -> int:
         for r in fe_rows:
             r["mode"] = "quick" if a.quick else "full"
         write_csv(fe_csv, fe_rows)
-        if a.fe_only:
-            print(f"pareto: {len(fe_rows)} FE rows in {fe_csv}")
-            return 0
+    write_csv(out / "pareto_fe.csv", fe_rows)
+    if a.fe_only:
+        print(f"pareto: {len(fe_rows)} FE rows in {fe_csv}")
+        return 0
     for r in red + fe_rows:
         r["default"] = is_default(r)
         r["pareto"] = False

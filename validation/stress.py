@@ -32,7 +32,8 @@ unstable to at that eps_p by the exact neutral curve, up to 2 eps_c: a 2-wavelen
 does pick n = 3, k = 1.5 k_c, far above onset or from large noise; the mode is the profile's dominant
 Fourier mode, reported with its share of the power), or a clean InputError/SolverError with its message;
 CPU and wall time are recorded.  Quick mode reruns the 3 quick FE cases and shows the others from
-``stress_fe.csv`` (every FE case run updates it; ``--fe-all --fe-only`` runs all 19), marked 'cached';
+``stress_fe.csv`` (cached in validation/.cache/stress/, validation/cache.py, a copy in --out; every FE case
+run updates it; ``--fe-all --fe-only`` runs all 19), marked 'cached';
 the exit code judges the cases run now (cached failures are shown, not re-judged).
 Writes stress.md and stress.csv into --out.
 
@@ -45,6 +46,7 @@ import argparse
 import csv
 import math
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -59,6 +61,8 @@ from wrinkletk.reduced import onset as onset_link
 from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.results import write_result
 from wrinkletk.scene import Scene
+
+import cache
 
 
 def theory_rows(full: bool):
@@ -453,10 +457,11 @@ def main(argv=None) -> int:
         print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
               f"({r['seconds']} s)", file=sys.stderr, flush=True)
     frows = []
-    fe_csv = out / "stress_fe.csv"
+    fe_csv = cache.folder("stress", "stress_fe.csv")  # FE rows by case; a copy goes to out
+    fe_csv.parent.mkdir(parents=True, exist_ok=True)
     fe_list = [] if a.no_fe else fe_cases(a.full or a.fe_all)
     if a.missing_first:
-        cached = {r["case"] for r in read_fe_cache(out / "stress_fe.csv")}
+        cached = {r["case"] for r in read_fe_cache(fe_csv)}
         fe_list.sort(key=lambda c: c["name"] in cached)
     for c in fe_list:
         if (a.only and a.only not in c["name"]) or (a.skip_quick and c["quick"]):
@@ -474,6 +479,8 @@ def main(argv=None) -> int:
         frows += [dict(r, source=f"cached ({fe_csv.name})") for r in read_fe_cache(fe_csv) if r["case"] not in have]
         order = [c["name"] for c in fe_cases(True)]
         frows.sort(key=lambda r: order.index(r["case"]) if r["case"] in order else len(order))
+    if fe_csv.is_file():
+        shutil.copyfile(fe_csv, out / "stress_fe.csv")
     have = {r["case"] for r in frows}
     fe_missing = [] if a.no_fe or a.only else [c["name"] for c in fe_cases(True) if c["name"] not in have]
     if a.fe_only:

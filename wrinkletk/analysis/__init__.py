@@ -9,11 +9,13 @@ One entry point for every snapshot of either model::
 Modules, one job each: field (npz contract, grid checks), spectrum (power spectrum,
 wavelength, peaks), peaks (lattice sites), voronoi (periodic/bounded neighbours), defects
 (counts, clusters), order (psi_k, stripe order, Euler characteristic), classify (pattern
-label), core (analyze), plot (defect map, counts histogram), synthetic (test fields).
+label), core (analyze), plot (defect map, counts histogram), synthetic (test fields),
+triad (cell shape of a 2-cell hexagon-commensurate box from its triad amplitudes).
 """
 
 from .core import Analysis, analyze, analyze_file
 from .field import Field, Grid, check_grid, load_field, save_field
+from .triad import triad_cell
 
 __all__ = ["Analysis", "analyze", "analyze_file", "Field", "Grid", "check_grid", "load_field",
-           "save_field"]
+           "save_field", "triad_cell"]
