@@ -176,7 +176,7 @@ def fig5_lines(rows, boxes, out: Path) -> list:
                  "pair against 83 defects, cannot show in it; only the path can.")
     s = boxes.get("fe_fig5_sequential_s004")
     if s:
-        fe, _ = fe_entry("_fig5_s004", out, boxes)
+        fe, _ = fe_entry("_fig5_s004", boxes)
         st = fe["stretched"][-1] if fe["stretched"] else None
         two = r.get("Fig. 5 two-step")
         st2 = (two or {}).get("fe_stretched") or []
