@@ -4,6 +4,8 @@ The caches are not part of any report and git does not see them: they live under
 ``validation/.cache/`` (ignored by git; ``WRINKLETK_VALIDATION_CACHE`` moves them), one folder
 per script (``cross/``, ``paper/``, ``pareto/``, ``stress/``), and every script rebuilds an entry
 that is missing or made for other inputs.  Deleting the folder costs one slow run, nothing else.
+The CSV row caches start, when missing, from the committed reference report's CSV of the same rows
+(:func:`seed`); the FE equilibria (fields, checkpoints) are not committed and are rebuilt.
 
 Key rule: an entry stores the inputs that define its run (the scene as a dict, plus the
 settle rule of the FE relaxation, or the parameters of a row) and is reused when those inputs
@@ -19,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -57,3 +60,14 @@ def same_inputs(a, b, rtol: float = RTOL) -> bool:
     if isinstance(a, list) and isinstance(b, list):
         return len(a) == len(b) and all(same_inputs(x, y, rtol) for x, y in zip(a, b))
     return a == b
+
+
+def seed(entry: Path, reference: Path) -> Path:
+    """``entry`` (a cached CSV of rows keyed inside the file); when it is missing, first a copy of the
+    committed reference report's CSV of the same rows (``reference``, if there is one), so that a fresh
+    clone starts from the rows the reference report shows instead of recomputing them.  The script still
+    computes every row it needs and does not find there."""
+    if not entry.is_file() and reference.is_file():
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(reference, entry)
+    return entry

@@ -219,7 +219,7 @@ def snapshot_of(summary, which):
 def fe_onsets(out: Path, run: bool, cache_dir: Path = BOX_CACHE) -> dict:
     """FE onset (strips, Hex20, 10 el./wavelength) per mu_ratio: cached in cache_dir/fe_onset.csv (keyed on
     mu_ratio), computed if missing and ``run``, written to out/fe_onset.csv for the report; {mu: row}."""
-    path = cache_dir / "fe_onset.csv"
+    path = cache.seed(cache_dir / "fe_onset.csv", HERE / "report" / "paper" / "fe_onset.csv")
     have = {}
     if path.is_file():
         with open(path) as fh:

@@ -383,7 +383,8 @@ def main(argv=None) -> int:
     else:
         red, ref = reduced_sweep((4, 6, 8, 12, 16, 24), (1e-3, 1e-4, 1e-5, 1e-6, 1e-8), 32, 1e-10,
                                  direct_ppws=(12, 16, 24))
-    fe_csv = cache.folder("pareto", "pareto_fe.csv")  # the FE rows' cache; a copy goes to out
+    fe_csv = cache.seed(cache.folder("pareto", "pareto_fe.csv"),  # the FE rows' cache; a copy goes to out
+                        Path(__file__).resolve().parent / "report" / "pareto" / "pareto_fe.csv")
     fe_csv.parent.mkdir(parents=True, exist_ok=True)
     fe_source = "run now"
     if fe_csv.is_file() and not a.rerun_fe and a.quick and not a.fe_only:

@@ -457,7 +457,8 @@ def main(argv=None) -> int:
         print(f"  {r['case']}: {'ok' if r['ok'] else 'FAIL'} {r['outcome']} {r.get('message', '')} {r.get('note', '')} "
               f"({r['seconds']} s)", file=sys.stderr, flush=True)
     frows = []
-    fe_csv = cache.folder("stress", "stress_fe.csv")  # FE rows by case; a copy goes to out
+    fe_csv = cache.seed(cache.folder("stress", "stress_fe.csv"),  # FE rows by case; a copy goes to out
+                        Path(__file__).resolve().parent / "report" / "stress" / "stress_fe.csv")
     fe_csv.parent.mkdir(parents=True, exist_ok=True)
     fe_list = [] if a.no_fe else fe_cases(a.full or a.fe_all)
     if a.missing_first:
