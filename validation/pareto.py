@@ -44,6 +44,7 @@ import argparse
 import csv
 import math
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -415,7 +416,7 @@ def main(argv=None) -> int:
         for r in fe_rows:
             r["mode"] = "quick" if a.quick else "full"
         write_csv(fe_csv, fe_rows)
-    write_csv(out / "pareto_fe.csv", fe_rows)
+    shutil.copyfile(fe_csv, out / "pareto_fe.csv")  # the rows used, byte for byte
     if a.fe_only:
         print(f"pareto: {len(fe_rows)} FE rows in {fe_csv}")
         return 0
