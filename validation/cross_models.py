@@ -30,7 +30,7 @@ wavelength, pattern label and defect counts (``wrinkletk.analysis.analyze``, the
 fields); onset as the eps_p where the rms amplitude takes off (crosses ``--takeoff`` x h, linear
 interpolation between snapshots).  FE runs: ``wrinkletk.fe.model.FEModel`` (Hex20, periodic,
 direct solver) with the LU factorisation in symmetric mode with an MMD ordering on A^T + A
-(:class:`SymmetricDirect`; scipy's default COLAMD ordering fills 2-4x more on these meshes and
+(``DirectSolver(symmetric=True)``; scipy's default COLAMD ordering fills 2-4x more on these meshes and
 factors 2-5x slower here; measured, see the report).  FE results are cached in
 ``validation/.cache/cross/fe_mu{R}/`` (summary.json + fields + checkpoint; ``cache.py``) and reused
 when the scene equals this run's (floats to a relative 1e-6) and the settle rule is the same
@@ -57,11 +57,9 @@ from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from wrinkletk import theory
 from wrinkletk.analysis import analyze, load_field, triad_cell
-from wrinkletk.errors import SolverError
 from wrinkletk.fe.linsolve import DirectSolver
 from wrinkletk.fe.mesh import scene_mesh
 from wrinkletk.fe.model import FEModel
@@ -83,20 +81,6 @@ FACTORS = (0.9, 1.05, 1.15, 1.3)
 IMPERFECTION_SCALE = 0.5
 
 
-class SymmetricDirect(DirectSolver):
-    """Sparse LU in SuperLU's symmetric mode: MMD ordering of A^T + A, diagonal pivots preferred
-    (threshold 0.1), the choice for a structurally symmetric FE tangent (SuperLU user guide,
-    Sec. 2.5 'SymmetricMode'); same interface as :class:`wrinkletk.fe.linsolve.DirectSolver`."""
-
-    def _factor(self) -> None:  # DirectSolver.setup stores the matrix, the first solve factorises it
-        try:
-            self._lu = spla.splu(self._A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
-                                 options={"SymmetricMode": True})
-        except RuntimeError as exc:
-            raise SolverError(f"direct solver: LU factorisation failed ({exc})") from exc
-        self.info["nnz_LU"] = int(self._lu.L.nnz + self._lu.U.nnz)
-
-
 SETTLE_STEPS = 100  # Psi-tc relaxation steps (one linear solve each) at a snapshot (= the library default)
 # wrinkletk.fe.relax and its rule; cached FE results of an older relaxation are rerun ("psi-tc": session-3
 # rule, s/10 after every good step; "psi-tc-regrow2": after a raise of the shift s/2, /4, /8, then /10, and
@@ -105,31 +89,19 @@ SETTLE_METHOD = "psi-tc-regrow2"
 
 
 class CrossFE(FEModel):
-    """FEModel with the symmetric-mode direct solver and at most SETTLE_STEPS relaxation steps per
-    snapshot (the snapshot says whether it reached a static equilibrium).
-
-    The library's march() relaxes every snapshot by pseudo-transient continuation
-    (wrinkletk.fe.relax, at most 100 steps of one linear solve each).  Until 2026-12-16 the
-    relaxation solved every pseudo-time increment to convergence, ~1 hour per snapshot on these
-    boxes at load 12-18, and this script capped it at 6 increments (the mu 100 snapshots were then
-    not static); the cap is still applied by binding march's ``settle_steps`` (``--settle``)."""
+    """FEModel with the sparse LU in SuperLU's symmetric mode (``DirectSolver(symmetric=True)``: MMD
+    ordering of A^T + A, diagonal pivots preferred) when the scene's solver is the direct one; the
+    settle cap is the scene key ``fe.settle_steps`` (:func:`fe_scene`)."""
 
     def build(self) -> None:
         super().build()
         if self.solver_kind == "direct":
-            self.solver = SymmetricDirect()
+            self.solver = DirectSolver(symmetric=True, modified_newton=self.scene.fe.modified_newton)
 
-    def run(self, out, resume=False):
-        import functools
 
-        import wrinkletk.fe.model as fm
-
-        orig = fm.march
-        fm.march = functools.partial(orig, settle_steps=SETTLE_STEPS)
-        try:
-            return super().run(out, resume=resume)
-        finally:
-            fm.march = orig
+def fe_scene(scene):
+    """The box scene as the FE runs it: at most SETTLE_STEPS relaxation steps per snapshot (``--settle``)."""
+    return scene.with_overrides([f"fe.settle_steps={SETTLE_STEPS}"])
 
 
 FE_CACHE = cache.folder("cross")  # fe_mu{R}/ (the FE runs) and fe_mesh_onset.csv: validation/cache.py
@@ -224,7 +196,8 @@ def cached_fe(scene, folder: Path) -> dict | None:
         s = json.loads(p.read_text())
     except ValueError:
         return None
-    if (cache.same_inputs(s.get("scene"), cache.canonical(scene.to_dict())) and s.get("settle_steps", 6) == SETTLE_STEPS
+    if (cache.same_inputs(s.get("scene"), cache.canonical(fe_scene(scene).to_dict()))
+            and s.get("settle_steps", 6) == SETTLE_STEPS
             and s.get("settle_method") == SETTLE_METHOD):
         s["cached"] = True
         return s
@@ -244,7 +217,7 @@ def fe_run(scene, folder: Path, rerun: bool, log) -> dict:
     for f in folder.iterdir():
         if f.is_file() and (f.suffix in (".npz", ".csv", ".json", ".png")):
             f.unlink()
-    m = CrossFE(scene, progress=log)
+    m = CrossFE(fe_scene(scene), progress=log)
     c0 = time.process_time()
     s = m.run(folder)
     s["cpu_s"] = time.process_time() - c0  # process CPU time (all threads): the machine is shared
