@@ -143,6 +143,23 @@ def test_fe_cache_key_tolerates_the_last_digits_of_the_box(tmp_path):
     assert cm.cached_fe(sc, folder) is None  # a truncated entry is rebuilt, not an error
 
 
+def test_fe_cache_entry_written_before_a_scene_key_was_added_still_hits(tmp_path):
+    """An entry whose stored scene lacks keys added to the schema since (here fe.settle_steps and
+    fe.modified_newton, at their defaults) is the same run: cache.scene_key fills today's defaults."""
+    import json
+
+    sc = cm.box_scene(10.0)[0]
+    old = sc.to_dict()
+    for k in ("settle_steps", "modified_newton"):
+        old["fe"].pop(k)
+    folder = tmp_path / "fe_mu10"
+    folder.mkdir()
+    (folder / "summary.json").write_text(json.dumps({"scene": old, "settle_steps": cm.SETTLE_STEPS,
+                                                     "settle_method": cm.SETTLE_METHOD}))
+    assert cm.cached_fe(sc, folder) is not None
+    assert cm.cached_fe(sc.with_overrides(["fe.modified_newton=true"]), folder) is None
+
+
 def test_stress_wavelength_criterion_is_the_unstable_band():
     """validation/stress.py: a reduced run's wavelength passes iff the flat state is unstable to it at
     the applied eps_p (the measured full-mode cases at 2 eps_c pass; near onset the band is narrow)."""

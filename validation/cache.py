@@ -45,6 +45,19 @@ def canonical(obj):
     return json.loads(json.dumps(obj, default=float))
 
 
+def scene_key(scene_dict) -> dict | None:
+    """A scene dict stored with a cache entry, completed with today's defaults for the keys added to
+    the schema since it was written (as a resumed FE checkpoint is), in canonical form; None if it is
+    no longer a valid scene (the entry is then rebuilt)."""
+    from wrinkletk.errors import InputError
+    from wrinkletk.scene import Scene
+
+    try:
+        return canonical(Scene.from_dict(scene_dict, source="cache entry").to_dict())
+    except (InputError, TypeError, AttributeError):
+        return None
+
+
 def same_inputs(a, b, rtol: float = RTOL) -> bool:
     """True when two canonical key objects are equal, floats within ``rtol`` (relative)."""
     if isinstance(a, bool) or isinstance(b, bool):
