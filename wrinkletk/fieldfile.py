@@ -27,6 +27,12 @@ from .fileio import atomic_write, dumps
 REQUIRED_KEYS = ("x", "y", "w", "periodic", "eps_p")
 OPTIONAL_KEYS = ("von_mises", "meta")
 FIELD_NAMES = ("height", "von_mises")  # "height" is the array w
+EXPECTED = ("expected an npz archive of the arrays x, y, w, periodic, eps_p "
+            "[, von_mises, meta], as `screen` and `fe` write them (docs/architecture.md, 'File contracts')")
+
+
+def _not_a_field(path: Path, why: str) -> InputError:
+    return InputError(f"FIELD.npz: {str(path)!r} is not a wrinkletk field file ({why}); {EXPECTED}")
 
 
 @dataclass(frozen=True)
@@ -147,15 +153,17 @@ def load_field(path: str | Path) -> Field:
     try:
         data = np.load(path, allow_pickle=False)
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise InputError(f"FIELD.npz: {str(path)!r} is not a readable npz file ({exc or 'empty file'})") from None
+        why = ("empty file" if path.stat().st_size == 0 else
+               "neither a zip archive nor a numpy array" if isinstance(exc, ValueError) and "pickle" in str(exc)
+               else f"{type(exc).__name__}: {exc}")
+        raise _not_a_field(path, f"not a readable npz archive: {why}") from None
     if not isinstance(data, np.lib.npyio.NpzFile):
-        raise InputError(f"FIELD.npz: {str(path)!r} holds a single array, not an npz archive of named arrays")
+        raise _not_a_field(path, "it holds a single array, not an npz archive of named arrays")
     with data:
         keys = set(data.files)
         missing = [k for k in REQUIRED_KEYS if k not in keys]
         if missing:
-            raise InputError(f"FIELD.npz: missing key {missing[0]!r} in {path.name}; required: "
-                             f"{', '.join(REQUIRED_KEYS)}")
+            raise _not_a_field(path, f"missing key {missing[0]!r}; it holds {', '.join(sorted(keys)) or 'no arrays'}")
         unknown = sorted(keys - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
         if unknown:
             raise InputError(f"FIELD.npz: unknown key {unknown[0]!r} in {path.name}; allowed: "
@@ -163,8 +171,8 @@ def load_field(path: str | Path) -> Field:
         try:
             arrays = {k: data[k] for k in keys}
         except ValueError as exc:  # object arrays need pickle
-            raise InputError(f"FIELD.npz: {path.name} holds an object array ({exc}); "
-                             "store plain numeric arrays and meta as a string") from None
+            raise _not_a_field(path, "it holds an object array, which needs pickle; store plain numeric arrays "
+                                     "and meta as a string") from None
     periodic = _scalar("periodic", arrays["periodic"], bool)
     eps_p = _scalar("eps_p", arrays["eps_p"], float)
     w, grid = check_grid(arrays["w"], arrays["x"], arrays["y"], periodic, name="w")

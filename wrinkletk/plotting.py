@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .fileio import file_mode
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -24,6 +26,7 @@ def _save(fig, path: Path, dpi: int) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.stem + ".", suffix=".png")
+    os.fchmod(fd, file_mode())  # mkstemp makes 0600; the user's umask like every file of the library
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight")

@@ -26,7 +26,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .fieldfile import read_field, write_field  # noqa: F401  (read_field: the reader of what is written here)
-from .fileio import atomic_write, dumps, write_json  # noqa: F401  (shared by every writer of the library)
+from .fileio import atomic_write, dumps, nan_to_null, write_json  # noqa: F401  (shared by every writer of the library)
 
 DESCRIPTOR_KEYS = ("amplitude_rms", "amplitude_ptp", "wavelength", "pattern", "counts", "defects", "psi6",
                    "polarity")
@@ -122,7 +122,7 @@ class Snapshot:
         d.update(self.descriptors or describe(self.w, self.x, self.y, self.periodic))
         d["field"] = self.field_path
         d.update({k: v for k, v in self.info.items() if k not in d})
-        return d
+        return nan_to_null(d)  # an undefined value (residual of a flat end, wavelength of a flat field) is null
 
     def record(self) -> dict:
         """:meth:`to_dict` with ``t`` and ``files`` (the FE checkpoint's snapshot rows)."""
@@ -155,7 +155,7 @@ class Result:
         d = {"model": self.model, "scene": self.scene, "runtime_s": self.runtime_s,
              "snapshots": [s.to_dict() for s in self.snapshots], "files": list(self.files)}
         d.update({k: v for k, v in self.info.items() if k not in d})
-        return d
+        return nan_to_null(d)
 
 
 def snapshot_stem(i: int, snap: Snapshot) -> str:

@@ -70,6 +70,21 @@ def _scene_difference(ours: dict, theirs: dict) -> list[str]:
                   if ours.get(sec, {}).get(k, "<absent>") != theirs.get(sec, {}).get(k, "<absent>"))
 
 
+def check_state(out: Path, meta: dict, u: np.ndarray) -> None:
+    """Refuse (InputError) a checkpoint that a resumed run cannot continue honestly: non-finite
+    displacements, or a recorded snapshot whose files are not in ``out`` any more (the summary
+    would list files that do not exist)."""
+    bad = int(np.count_nonzero(~np.isfinite(u)))
+    if bad:
+        raise InputError(f"--resume: the checkpoint in {str(out)!r} holds {bad} NaN or inf displacement values; "
+                         "it cannot be continued, start the run again in a new folder")
+    for rec in meta.get("snapshots", []):
+        for name in rec.get("files", []):
+            if not (Path(out) / name).is_file():
+                raise InputError(f"--resume: snapshot file {name!r} of the checkpoint is missing from {str(out)!r}; "
+                                 "restore it, or start the run again in a new folder")
+
+
 def load_checkpoint(out: Path, scene, n_nodes: int) -> dict:
     """The checkpoint's meta with ``u``, after checking that it belongs to ``scene`` (keys added to
     the scene since it was written take today's defaults) and to a mesh of ``n_nodes`` unknown nodes."""
@@ -85,5 +100,6 @@ def load_checkpoint(out: Path, scene, n_nodes: int) -> dict:
                          f"(keys: {', '.join(_scene_difference(ours, theirs))})")
     if u.shape != (n_nodes, 3):
         raise InputError(f"--resume: checkpoint field shape {u.shape} does not match the mesh")
+    check_state(out, meta, u)
     meta["u"] = u
     return meta

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import material
-from ..results import atomic_write, dumps  # noqa: F401  (dumps: strict JSON, shared with results.py)
+from ..results import atomic_write, dumps, nan_to_null  # noqa: F401  (dumps: strict JSON, shared with results.py)
 from .mesh import FILM, Mesh
 
 
@@ -53,6 +53,10 @@ def atomic_savez(path: str | Path, **arrays) -> None:
 
 
 def write_csv(path: str | Path, rows: list[dict]) -> None:
+    """history.csv: the union of the row keys in first-seen order; a value that is not defined for a
+    row (absent, None or NaN, e.g. ``min_newton_curvature`` of a row without a Newton solve) is an
+    empty cell (docs/architecture.md, "File contracts")."""
+    rows = [nan_to_null(r) for r in rows]
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
