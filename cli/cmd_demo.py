@@ -14,7 +14,7 @@ from pathlib import Path
 from wrinkletk.scene import Scene
 
 from .cmd_screen import Progress, run_scene
-from .common import print_json
+from .common import print_json, steps_text
 
 DEMO_OVERRIDES = [
     "material.mu_ratio=10", "geometry.Lx=140", "geometry.Ly=140", "loading.eps_p=[0.08]",
@@ -53,7 +53,8 @@ def run(args) -> int:
     print(f"  pattern {s['pattern'] or 'n/a (analysis not installed)'}, wavelength {s['wavelength']:.3g} h "
           f"(theory {onset['wavelength']:.3g} h), rms {s['amplitude_rms']:.3g} h, "
           f"min/max w {s.get('w_min', float('nan')):.3g}/{s.get('w_max', float('nan')):.3g} h")
-    print(f"  {s['steps']} steps, {summary['runtime_s']:.1f} s")
+    print(f"  {steps_text(s)}; runtime {summary['runtime_s']:.1f} s (relaxation {summary['relax_s']:.1f} s, "
+          "the rest set-up, analysis and files)")
     if pngs:
         print(f"  PNG: {Path(pngs[-1]).resolve()}")
     return 0

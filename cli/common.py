@@ -40,17 +40,34 @@ def _num(v, fmt: str) -> str:
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
 
 
+def steps_text(snap: dict) -> str | None:
+    """The relaxation steps of a reduced snapshot: on the grid, and on the coarse grid first if any."""
+    if snap.get("steps") is None:
+        return None
+    c = snap.get("coarse") or {}
+    return f"{snap['steps']} steps" + (f" after {c['steps']} on the coarse {c['grid'][0]} x {c['grid'][1]} grid"
+                                       if c.get("steps") else "")
+
+
 def print_summary(summary: dict, out=None) -> None:
     """The human summary of a model run on stdout (``screen``, ``fe``): one line per snapshot, then the
     runtime and the written paths."""
     for s in summary["snapshots"]:
-        how = ", ".join(x for x in (s.get("stop"), f"{s['steps']} steps" if s.get("steps") is not None else None,
-                                    None if s.get("static", True) else "not static") if x)
+        how = ", ".join(x for x in (s.get("stop"), steps_text(s), None if s.get("static", True) else "not static") if x)
         print(f"eps_p = {_num(s.get('eps_p'), '.5g')}  stretch_y = {_num(s.get('stretch_y'), 'g')}  "
               f"energy = {_num(s.get('energy'), '.4g')}  rms = {_num(s.get('amplitude_rms'), '.3g')} h  "
               f"wavelength = {_num(s.get('wavelength'), '.4g')} h  pattern = {s.get('pattern')}"
               + (f"  ({how})" if how else ""))
     line = f"runtime {_num(summary.get('runtime_s'), '.1f')} s"
+    parts = []
+    if summary.get("relax_s") is not None:
+        parts.append(f"relaxation {summary['relax_s']:.1f} s, the rest set-up, analysis and files")
+    mesh = summary.get("mesh") or {}
+    if mesh.get("dof") is not None:
+        parts.append(f"{mesh['dof']:,} unknowns" + (f" of {mesh['node_dof']:,} mesh-node DOF (periodic images share "
+                                                    "their node's)" if mesh.get("node_dof") else ""))
+    if parts:
+        line += f" ({'; '.join(parts)})"
     if out is not None:
         files = [str(f) for f in summary.get("files", [])]
         line += f"; wrote {Path(out) / 'summary.json'}" + (f" and {len(files)} files in {out}" if files else "")

@@ -138,3 +138,37 @@ def test_analyze_names_a_file_that_is_not_a_field_file(tmp_path, capsys):
         assert main(["analyze", str(p)]) == 2
         err = one_error(capsys, "is not a wrinkletk field file", "x, y, w, periodic, eps_p", "File contracts")
         assert "allow_pickle" not in err
+
+
+def test_screen_runtime_counts_what_the_user_waited_for(tmp_path, capsys):
+    import time
+
+    out = tmp_path / "r"
+    t0 = time.perf_counter()
+    assert main(["screen", *REDUCED, "--set", "loading.eps_p=[0.085]", "--quiet", "--out", str(out)]) == 0
+    waited = time.perf_counter() - t0
+    lines = capsys.readouterr().out.splitlines()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["relax_s"] <= s["runtime_s"] <= waited
+    assert s["runtime_s"] >= s["relax_s"] + 0.5 * (waited - s["relax_s"]) - 0.5  # set-up, analysis and files counted
+    assert lines[-1].startswith(f"runtime {s['runtime_s']:.1f} s (relaxation {s['relax_s']:.1f} s")
+
+
+def test_demo_counts_the_coarse_steps(tmp_path, capsys):
+    out = tmp_path / "d"
+    assert main(["demo", "--out", str(out), "--set", "geometry.Lx=45", "--set", "geometry.Ly=45", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    snap = json.loads((out / "summary.json").read_text())["snapshots"][-1]
+    if snap.get("coarse"):
+        assert f"{snap['steps']} steps after {snap['coarse']['steps']} on the coarse" in text
+    assert "relaxation" in text and "runtime" in text
+
+
+def test_fe_says_what_each_dof_number_counts(fe_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["fe", *FE_SMALL, "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    mesh = json.loads((out / "summary.json").read_text())["mesh"]
+    assert mesh["node_dof"] == 3 * mesh["nodes"] >= mesh["dof"]
+    assert f"{mesh['node_dof']:,} mesh-node DOF" in cap.err
+    assert f"{mesh['dof']:,} unknowns of {mesh['node_dof']:,} mesh-node DOF" in cap.out.splitlines()[-1]

@@ -19,6 +19,7 @@ with the same functions:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -227,9 +228,14 @@ def write_snapshot(out: str | Path, i: int, snap: Snapshot, model: str, meta: di
     return snap
 
 
-def write_summary(result: Result, out: str | Path, layout: Layout = REDUCED_LAYOUT) -> Path:
+def write_summary(result: Result, out: str | Path, layout: Layout = REDUCED_LAYOUT,
+                  t_start: float | None = None) -> Path:
     """Write summary.json (:meth:`Result.summary`) into ``out``; ``result.files`` becomes every file
-    of the run: the snapshots' files (sorted), the model's own (``result.files``), summary.json."""
+    of the run: the snapshots' files (sorted), the model's own (``result.files``), summary.json.
+    ``t_start`` (a ``time.perf_counter()`` value): ``result.runtime_s`` becomes the time since then,
+    so that it counts the set-up, the analysis and the files written, not only the model's march."""
+    if t_start is not None:
+        result.runtime_s = time.perf_counter() - t_start
     out = Path(out)
     summary = out / "summary.json"
     snap_files = sorted({f for s in result.snapshots for f in s.files})
@@ -239,11 +245,12 @@ def write_summary(result: Result, out: str | Path, layout: Layout = REDUCED_LAYO
 
 
 def write_result(result: Result, out: str | Path, fields: bool = True, plots: bool = True,
-                 meta: dict | None = None, layout: Layout = REDUCED_LAYOUT) -> Path:
+                 meta: dict | None = None, layout: Layout = REDUCED_LAYOUT, t_start: float | None = None) -> Path:
     """Write a finished run into ``out``: every snapshot (:func:`write_snapshot`, npz meta = ``meta``,
-    model, scene and the run statistics), then summary.json.  Returns the path of summary.json."""
+    model, scene and the run statistics), then summary.json (``t_start``: :func:`write_summary`).
+    Returns the path of summary.json."""
     meta = {"model": result.model, **(meta or {})}
     meta = {**meta, "scene": result.scene, **result.info}
     for i, snap in enumerate(result.snapshots):
         write_snapshot(out, i, snap, result.model, meta, layout, fields=fields, plots=plots)
-    return write_summary(result, out, layout)
+    return write_summary(result, out, layout, t_start)

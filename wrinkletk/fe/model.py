@@ -108,7 +108,7 @@ class FEModel:
             return
         self._memory_checked = True
         need, have = self.memory["total"], self.memory["available"]
-        self.progress(f"fe: {self.size['elements']} {self.scene.fe.element} elements, {3 * self.size['nodes']} DOF, "
+        self.progress(f"fe: {self.size['elements']} {self.scene.fe.element} elements, {3 * self.size['nodes']:,} mesh-node DOF, "
                       f"solver {self.solver_kind}; memory estimate {need / 2**30:.2f} GiB "
                       f"(available {have / 2**30:.1f} GiB)")
         if need > 0.8 * have:

@@ -298,11 +298,14 @@ class ReducedModel:
 
 def run_scene(scene, out=None, progress=None):
     """Run the reduced model on a scene, write what its [output] asks for in ``out`` (None: nothing
-    written; :func:`wrinkletk.results.write_result`); returns (Result, summary dict).
+    written; :func:`wrinkletk.results.write_result`); returns (Result, summary dict).  ``runtime_s``
+    counts all of it (onset, grid and operator set-up, relaxation, analysis, files); ``relax_s`` the
+    relaxation of the load path alone.
     ``progress``: a :class:`Progress` or None."""
     from ..errors import InputError
     from ..results import write_result
 
+    t_start = time.perf_counter()
     if scene.output.von_mises:
         raise InputError("output.von_mises = true: the reduced model has no 3D stress field (use it with fe); "
                          "set output.von_mises = false")
@@ -317,9 +320,11 @@ def run_scene(scene, out=None, progress=None):
                       + (f", coarse start on {model.coarse[0].nx} x {model.coarse[0].ny}" if model.coarse else "")
                       + (", permanent imperfection" if model.permanent else ""))
     result = model.run()
+    result.info["relax_s"] = result.runtime_s  # the relaxation alone; runtime_s: everything run_scene did
     if out is not None:
-        write_result(result, out, fields=bool(scene.output.fields), plots=bool(scene.output.plots))
+        write_result(result, out, fields=bool(scene.output.fields), plots=bool(scene.output.plots), t_start=t_start)
     else:
         for s in result.snapshots:
             s.analyse()
+        result.runtime_s = time.perf_counter() - t_start
     return result, result.summary()
