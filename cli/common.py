@@ -142,13 +142,9 @@ def check_box(scene) -> list[str]:
         raise InputError(f"geometry.Lx = {Lx:g}, geometry.Ly = {Ly:g}: the box cannot hold one wrinkle "
                          f"wavelength ({lam:.4g} h at onset for mu_ratio {scene.material.mu_ratio:g}); make the "
                          f"longer side at least {lam:.4g} h (several wavelengths for a pattern)")
-    notes = []
-    for name, L in (("Lx", Lx), ("Ly", Ly)):
-        if L < 2 * lam:
-            notes.append(f"geometry.{name} = {L:g} h holds {L / lam:.2g} onset wavelengths ({lam:.4g} h): "
-                         + ("no wrinkle fits along it (a strip: only ridges across it)" if L < lam else
-                            "fewer than two; the pattern label rests on one period"))
-    return notes
+    from wrinkletk.results import small_box
+
+    return small_box(Lx, Ly, lam)[0]
 
 
 def warn_box(scene, prog: str) -> None:

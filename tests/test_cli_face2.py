@@ -172,3 +172,28 @@ def test_fe_says_what_each_dof_number_counts(fe_run, tmp_path, capsys):
     assert mesh["node_dof"] == 3 * mesh["nodes"] >= mesh["dof"]
     assert f"{mesh['node_dof']:,} mesh-node DOF" in cap.err
     assert f"{mesh['dof']:,} unknowns of {mesh['node_dof']:,} mesh-node DOF" in cap.out.splitlines()[-1]
+
+
+@pytest.mark.parametrize("Ly, n_notes", [(15, 2), (30, 1), (45, 0)])
+def test_a_small_box_is_recorded_and_never_labelled(Ly, n_notes, tmp_path, capsys):
+    out = tmp_path / "r"
+    args = ["screen", "--set", "geometry.Lx=15" if n_notes else "geometry.Lx=45", "--set", f"geometry.Ly={Ly}",
+            "--set", "loading.eps_p=[0.085]", "--set", "reduced.points_per_wavelength=8",
+            "--set", "output.plots=false", "--quiet", "--out", str(out), "--json"]
+    assert main(args) == 0
+    cap = capsys.readouterr()
+    s = json.loads((out / "summary.json").read_text())
+    assert json.loads(cap.out) == s
+    assert len(s.get("warnings", [])) == n_notes
+    for note in s.get("warnings", []):
+        assert f"warning: {note}" in cap.err
+    snap = s["snapshots"][-1]
+    if n_notes == 2:
+        assert snap["amplitude_rms"] > 0.01 and snap["pattern"] is None and "fewer than two" in snap["pattern_note"]
+    else:
+        assert snap["pattern"] not in (None, "flat") and "pattern_note" not in snap
+
+
+def test_fe_summary_records_a_small_box(fe_run):
+    s = json.loads((fe_run / "summary.json").read_text())
+    assert len(s["warnings"]) == 2 and all(x["pattern"] in (None, "flat") for x in s["snapshots"])

@@ -153,10 +153,34 @@ class Result:
     info: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
+        """The summary.json dict; a box that is small against the onset wavelength adds ``warnings``
+        and loses its pattern labels (:func:`small_box`)."""
         d = {"model": self.model, "scene": self.scene, "runtime_s": self.runtime_s,
              "snapshots": [s.to_dict() for s in self.snapshots], "files": list(self.files)}
         d.update({k: v for k, v in self.info.items() if k not in d})
+        g, lam = self.scene.get("geometry", {}), (self.info.get("onset") or {}).get("wavelength")
+        if lam and "Lx" in g and "Ly" in g:
+            notes, unlabelled = small_box(float(g["Lx"]), float(g["Ly"]), float(lam))
+            if notes:
+                d["warnings"] = [*d.get("warnings", []), *notes]
+            for snap in d["snapshots"] if unlabelled else ():
+                if snap.get("pattern") not in (None, "flat"):
+                    snap["pattern"], snap["pattern_note"] = None, unlabelled
         return nan_to_null(d)
+
+
+def small_box(Lx: float, Ly: float, wavelength: float) -> tuple[list[str], str | None]:
+    """(notes, reason): a note for each side shorter than two onset wavelengths, and the reason why
+    no pattern label is given when both sides are (the Voronoi cells of fewer than two periods each
+    way do not tell a lattice; "flat", an amplitude verdict, stays).  docs/architecture.md, "File
+    contracts", summary.json ``warnings``."""
+    notes = [f"geometry.{name} = {L:g} h holds {L / wavelength:.2g} onset wavelengths ({wavelength:.4g} h): "
+             + ("no wrinkle fits along it (a strip: only ridges across it)" if L < wavelength else
+                "fewer than two; the pattern label rests on one period")
+             for name, L in (("Lx", Lx), ("Ly", Ly)) if L < 2 * wavelength]
+    reason = (f"no pattern label: the box ({Lx:g} h x {Ly:g} h) holds fewer than two onset wavelengths "
+              f"({wavelength:.4g} h) along both sides" if len(notes) == 2 else None)
+    return notes, reason
 
 
 def snapshot_stem(i: int, snap: Snapshot) -> str:
