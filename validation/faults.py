@@ -674,6 +674,46 @@ def theory_no_onset_thin_substrate(o, w):
     simple(o, w, args)
 
 
+
+# --- issue 17 (face2 helper): resume of a broken checkpoint, a file that is not a field file -------------
+def _broken_copy(w: Path, name: str) -> Path:
+    """A finished FE reference run copied to ``w/name`` without its summary (a run to resume)."""
+    import shutil
+
+    cut = w / name
+    shutil.copytree(fe_reference(w), cut)
+    (cut / "summary.json").unlink()
+    return cut
+
+
+@case("issue17")
+def fe_resume_nonfinite_checkpoint(o, w):
+    cut = _broken_copy(w, "cut")
+    with np.load(cut / "checkpoint.npz") as z:
+        u, meta = z["u"].copy(), z["meta"]
+    u[0, 2] = np.nan
+    np.savez(cut / "checkpoint.npz", u=u, meta=meta)
+    args = ["fe", *FE, "--out", "cut", "--resume"]
+    o.command, o.expect = show(args) + "   # a NaN in the checkpoint's u", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def fe_resume_missing_snapshot_file(o, w):
+    cut = _broken_copy(w, "cut")
+    (cut / "snapshot_000.npz").unlink()
+    args = ["fe", *FE, "--out", "cut", "--resume"]
+    o.command, o.expect = show(args) + "   # snapshot_000.npz of the checkpoint deleted", (2,)
+    simple(o, w, args)
+
+
+@case("issue17")
+def analyze_a_text_file(o, w):
+    (w / "notes.txt").write_text("not a field file\n")
+    args = ["analyze", "notes.txt"]
+    o.command, o.expect = show(args) + "   # says it is not a wrinkletk field file", (2,)
+    simple(o, w, args)
+
 # ----------------------------------------------------------------------------------------------- driver
 def run_cases(names=None, full=False, scratch: Path | None = None, progress=True) -> list[Outcome]:
     scratch = Path(scratch or tempfile.mkdtemp(prefix="wrinkletk_faults_"))
