@@ -14,7 +14,7 @@ from pathlib import Path
 from wrinkletk.scene import Scene
 
 from .cmd_screen import Progress, run_scene
-from .common import print_json, steps_text
+from .common import number_text, print_json, steps_text
 
 DEMO_OVERRIDES = [
     "material.mu_ratio=10", "geometry.Lx=140", "geometry.Ly=140", "loading.eps_p=[0.08]",
@@ -50,9 +50,9 @@ def run(args) -> int:
     print(f"wrinkletk demo: mu_f/mu_s = {scene.material.mu_ratio:g}, eps_p = {s['eps_p']:g} "
           f"({s['eps_p'] / onset['eps_c']:.3f} x exact onset {onset['eps_c']:.4g}), "
           f"{scene.geometry.Lx:g} x {scene.geometry.Ly:g} h")
-    print(f"  pattern {s['pattern'] or 'n/a (analysis not installed)'}, wavelength {s['wavelength']:.3g} h "
+    print(f"  pattern {s['pattern'] or s.get('pattern_note') or 'n/a'}, wavelength {number_text(s['wavelength'], '.3g')} h "
           f"(theory {onset['wavelength']:.3g} h), rms {s['amplitude_rms']:.3g} h, "
-          f"min/max w {s.get('w_min', float('nan')):.3g}/{s.get('w_max', float('nan')):.3g} h")
+          f"min/max w {number_text(s.get('w_min'), '.3g')}/{number_text(s.get('w_max'), '.3g')} h")
     print(f"  {steps_text(s)}; runtime {summary['runtime_s']:.1f} s (relaxation {summary['relax_s']:.1f} s, "
           "the rest set-up, analysis and files)")
     if pngs:

@@ -36,7 +36,7 @@ def print_json(obj: Any) -> None:
     sys.stdout.flush()
 
 
-def _num(v, fmt: str) -> str:
+def number_text(v, fmt: str) -> str:
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
 
 
@@ -54,11 +54,11 @@ def print_summary(summary: dict, out=None) -> None:
     runtime and the written paths."""
     for s in summary["snapshots"]:
         how = ", ".join(x for x in (s.get("stop"), steps_text(s), None if s.get("static", True) else "not static") if x)
-        print(f"eps_p = {_num(s.get('eps_p'), '.5g')}  stretch_y = {_num(s.get('stretch_y'), 'g')}  "
-              f"energy = {_num(s.get('energy'), '.4g')}  rms = {_num(s.get('amplitude_rms'), '.3g')} h  "
-              f"wavelength = {_num(s.get('wavelength'), '.4g')} h  pattern = {s.get('pattern')}"
+        print(f"eps_p = {number_text(s.get('eps_p'), '.5g')}  stretch_y = {number_text(s.get('stretch_y'), 'g')}  "
+              f"energy = {number_text(s.get('energy'), '.4g')}  rms = {number_text(s.get('amplitude_rms'), '.3g')} h  "
+              f"wavelength = {number_text(s.get('wavelength'), '.4g')} h  pattern = {s.get('pattern')}"
               + (f"  ({how})" if how else ""))
-    line = f"runtime {_num(summary.get('runtime_s'), '.1f')} s"
+    line = f"runtime {number_text(summary.get('runtime_s'), '.1f')} s"
     parts = []
     if summary.get("relax_s") is not None:
         parts.append(f"relaxation {summary['relax_s']:.1f} s, the rest set-up, analysis and files")

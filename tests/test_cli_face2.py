@@ -197,3 +197,11 @@ def test_a_small_box_is_recorded_and_never_labelled(Ly, n_notes, tmp_path, capsy
 def test_fe_summary_records_a_small_box(fe_run):
     s = json.loads((fe_run / "summary.json").read_text())
     assert len(s["warnings"]) == 2 and all(x["pattern"] in (None, "flat") for x in s["snapshots"])
+
+
+def test_demo_prints_a_flat_small_box(tmp_path, capsys):
+    out = tmp_path / "d"
+    assert main(["demo", "--out", str(out), "--set", "geometry.Lx=15", "--set", "geometry.Ly=15",
+                 "--set", "loading.eps_p=[0.02]", "--quiet"]) == 0
+    cap = capsys.readouterr()
+    assert "pattern flat" in cap.out and "no pattern label is given" in cap.err

@@ -174,9 +174,11 @@ def small_box(Lx: float, Ly: float, wavelength: float) -> tuple[list[str], str |
     no pattern label is given when both sides are (the Voronoi cells of fewer than two periods each
     way do not tell a lattice; "flat", an amplitude verdict, stays).  docs/architecture.md, "File
     contracts", summary.json ``warnings``."""
+    both = max(Lx, Ly) < 2 * wavelength
     notes = [f"geometry.{name} = {L:g} h holds {L / wavelength:.2g} onset wavelengths ({wavelength:.4g} h): "
              + ("no wrinkle fits along it (a strip: only ridges across it)" if L < wavelength else
-                "fewer than two; the pattern label rests on one period")
+                "fewer than two" + ("" if both else "; the pattern label rests on one period"))
+             + ("; no pattern label is given (fewer than two along both sides)" if both else "")
              for name, L in (("Lx", Lx), ("Ly", Ly)) if L < 2 * wavelength]
     reason = (f"no pattern label: the box ({Lx:g} h x {Ly:g} h) holds fewer than two onset wavelengths "
               f"({wavelength:.4g} h) along both sides" if len(notes) == 2 else None)
