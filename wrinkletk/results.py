@@ -19,6 +19,7 @@ with the same functions:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -26,7 +27,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .fieldfile import read_field, write_field  # noqa: F401  (read_field: the reader of what is written here)
-from .fileio import atomic_write, dumps, write_json  # noqa: F401  (shared by every writer of the library)
+from .fileio import atomic_write, dumps, nan_to_null, write_json  # noqa: F401  (shared by every writer of the library)
 
 DESCRIPTOR_KEYS = ("amplitude_rms", "amplitude_ptp", "wavelength", "pattern", "counts", "defects", "psi6",
                    "polarity")
@@ -122,7 +123,7 @@ class Snapshot:
         d.update(self.descriptors or describe(self.w, self.x, self.y, self.periodic))
         d["field"] = self.field_path
         d.update({k: v for k, v in self.info.items() if k not in d})
-        return d
+        return nan_to_null(d)  # an undefined value (residual of a flat end, wavelength of a flat field) is null
 
     def record(self) -> dict:
         """:meth:`to_dict` with ``t`` and ``files`` (the FE checkpoint's snapshot rows)."""
@@ -152,10 +153,36 @@ class Result:
     info: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
+        """The summary.json dict; a box that is small against the onset wavelength adds ``warnings``
+        and loses its pattern labels (:func:`small_box`)."""
         d = {"model": self.model, "scene": self.scene, "runtime_s": self.runtime_s,
              "snapshots": [s.to_dict() for s in self.snapshots], "files": list(self.files)}
         d.update({k: v for k, v in self.info.items() if k not in d})
-        return d
+        g, lam = self.scene.get("geometry", {}), (self.info.get("onset") or {}).get("wavelength")
+        if lam and "Lx" in g and "Ly" in g:
+            notes, unlabelled = small_box(float(g["Lx"]), float(g["Ly"]), float(lam))
+            if notes:
+                d["warnings"] = [*d.get("warnings", []), *notes]
+            for snap in d["snapshots"] if unlabelled else ():
+                if snap.get("pattern") not in (None, "flat"):
+                    snap["pattern"], snap["pattern_note"] = None, unlabelled
+        return nan_to_null(d)
+
+
+def small_box(Lx: float, Ly: float, wavelength: float) -> tuple[list[str], str | None]:
+    """(notes, reason): a note for each side shorter than two onset wavelengths, and the reason why
+    no pattern label is given when both sides are (the Voronoi cells of fewer than two periods each
+    way do not tell a lattice; "flat", an amplitude verdict, stays).  docs/architecture.md, "File
+    contracts", summary.json ``warnings``."""
+    both = max(Lx, Ly) < 2 * wavelength
+    notes = [f"geometry.{name} = {L:g} h holds {L / wavelength:.2g} onset wavelengths ({wavelength:.4g} h): "
+             + ("no wrinkle fits along it (a strip: only ridges across it)" if L < wavelength else
+                "fewer than two" + ("" if both else "; the pattern label rests on one period"))
+             + ("; no pattern label is given (fewer than two along both sides)" if both else "")
+             for name, L in (("Lx", Lx), ("Ly", Ly)) if L < 2 * wavelength]
+    reason = (f"no pattern label: the box ({Lx:g} h x {Ly:g} h) holds fewer than two onset wavelengths "
+              f"({wavelength:.4g} h) along both sides" if len(notes) == 2 else None)
+    return notes, reason
 
 
 def snapshot_stem(i: int, snap: Snapshot) -> str:
@@ -227,9 +254,14 @@ def write_snapshot(out: str | Path, i: int, snap: Snapshot, model: str, meta: di
     return snap
 
 
-def write_summary(result: Result, out: str | Path, layout: Layout = REDUCED_LAYOUT) -> Path:
+def write_summary(result: Result, out: str | Path, layout: Layout = REDUCED_LAYOUT,
+                  t_start: float | None = None) -> Path:
     """Write summary.json (:meth:`Result.summary`) into ``out``; ``result.files`` becomes every file
-    of the run: the snapshots' files (sorted), the model's own (``result.files``), summary.json."""
+    of the run: the snapshots' files (sorted), the model's own (``result.files``), summary.json.
+    ``t_start`` (a ``time.perf_counter()`` value): ``result.runtime_s`` becomes the time since then,
+    so that it counts the set-up, the analysis and the files written, not only the model's march."""
+    if t_start is not None:
+        result.runtime_s = time.perf_counter() - t_start
     out = Path(out)
     summary = out / "summary.json"
     snap_files = sorted({f for s in result.snapshots for f in s.files})
@@ -239,11 +271,12 @@ def write_summary(result: Result, out: str | Path, layout: Layout = REDUCED_LAYO
 
 
 def write_result(result: Result, out: str | Path, fields: bool = True, plots: bool = True,
-                 meta: dict | None = None, layout: Layout = REDUCED_LAYOUT) -> Path:
+                 meta: dict | None = None, layout: Layout = REDUCED_LAYOUT, t_start: float | None = None) -> Path:
     """Write a finished run into ``out``: every snapshot (:func:`write_snapshot`, npz meta = ``meta``,
-    model, scene and the run statistics), then summary.json.  Returns the path of summary.json."""
+    model, scene and the run statistics), then summary.json (``t_start``: :func:`write_summary`).
+    Returns the path of summary.json."""
     meta = {"model": result.model, **(meta or {})}
     meta = {**meta, "scene": result.scene, **result.info}
     for i, snap in enumerate(result.snapshots):
         write_snapshot(out, i, snap, result.model, meta, layout, fields=fields, plots=plots)
-    return write_summary(result, out, layout)
+    return write_summary(result, out, layout, t_start)
