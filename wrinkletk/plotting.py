@@ -19,6 +19,39 @@ import matplotlib.pyplot as plt  # noqa: E402
 PATTERN_COLOURS = {"flat": "#d9d9d9", "unclassified": "#7f7f7f", "stripes": "#1f77b4", "hexagons": "#d62728", "squares": "#2ca02c",
                    "labyrinth": "#9467bd", "herringbone": "#8c564b", "mixed": "#ff7f0e", None: "#ffffff"}
 
+# Axis labels of sweep keys: physical symbols, lengths in units of the film thickness h
+# (docs/physics.md, 'Conventions and units').  Keys may be dotted scene paths (material.mu_ratio).
+SYMBOLS = {"mu_ratio": r"$\mu_f/\mu_s$", "eps_p": r"$\varepsilon_p$", "eps_over_epsc": r"$\varepsilon_p/\varepsilon_c$",
+           "eps_c": r"$\varepsilon_c$", "stretch_y": "stretch_y", "K_over_mu": r"$K_s/\mu_s$", "Lx": r"$L_x$ / h",
+           "Ly": r"$L_y$ / h", "depth": "substrate depth / h", "wavelength": r"$\lambda$ / h",
+           "amplitude_rms": "rms amplitude / h"}
+
+
+def axis_label(key: str) -> str:
+    """The physical symbol of sweep key ``key`` (the last part of a dotted path), else the key."""
+    return SYMBOLS.get(str(key).rsplit(".", 1)[-1], str(key))
+
+
+def load_line(model: str, eps_p: float, stretch_y: float, eps_c: float | None = None) -> str:
+    """The load of a snapshot: model, \u03b5_p (and \u03b5_p/\u03b5_c if ``eps_c``), stretch_y."""
+    s = f"{model}: \u03b5_p = {eps_p:.4g}"
+    if eps_c:
+        s += f" (\u03b5_p/\u03b5_c = {eps_p / eps_c:.3g})"
+    return s + f", stretch_y = {stretch_y:.3g}"
+
+
+def snapshot_title(model: str, eps_p: float, stretch_y: float, descriptors: dict, eps_c: float | None = None) -> str:
+    """Two-line picture title: model, \u03b5_p (and \u03b5_p/\u03b5_c if ``eps_c``), stretch_y;
+    pattern, rms amplitude and wavelength (in h) from ``descriptors``."""
+    load = load_line(model, eps_p, stretch_y, eps_c)
+    d = descriptors or {}
+    parts = [str(d.get("pattern") or "no pattern analysis")]
+    if d.get("amplitude_rms") is not None:
+        parts.append(f"rms {d['amplitude_rms']:.3g} h")
+    if d.get("wavelength") is not None and d.get("pattern") != "flat":
+        parts.append(f"\u03bb = {d['wavelength']:.3g} h")
+    return load + "\n" + ", ".join(parts)
+
 
 def _save(fig, path: Path, dpi: int) -> Path:
     path = Path(path)
@@ -50,7 +83,7 @@ def height_map(w: np.ndarray, x: np.ndarray, y: np.ndarray, path: str | Path, ti
     ax.set_ylabel("y / h")
     if title:
         ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=ax, shrink=0.8, label="w / h")
+    fig.colorbar(im, ax=ax, shrink=0.8, label="w / h (mean removed)")
     return _save(fig, path, dpi)
 
 
@@ -73,10 +106,11 @@ def phase_diagram(rows: list[dict], path: str | Path, x: str = "mu_ratio", y: st
     xs = [float(r[x]) for r in rows]
     if xs and min(xs) > 0 and max(xs) / min(xs) >= 10:
         ax.set_xscale("log")
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    ax.set_xlabel(axis_label(x))
+    ax.set_ylabel(axis_label(y))
+    ax.grid(alpha=0.3)
     if title:
-        ax.set_title(title, fontsize=9)
+        ax.set_title(title, fontsize=10)
     if seen or curves:
-        ax.legend(fontsize=8, title="pattern")
+        ax.legend(fontsize=8, title="pattern", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     return _save(fig, path, dpi)

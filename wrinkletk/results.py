@@ -168,24 +168,20 @@ def snapshot_stem(i: int, snap: Snapshot) -> str:
 
 def plot_height(snap: Snapshot, model: str, path: Path) -> Path:
     """Height map titled with the load and the descriptors (:func:`wrinkletk.plotting.height_map`)."""
-    from .plotting import height_map
+    from .plotting import height_map, snapshot_title
 
-    d = snap.descriptors
-    title = (f"{model}: eps_p = {snap.eps_p:g}"
-             + (f", stretch_y = {snap.stretch_y:g}" if snap.stretch_y else "")
-             + f"  |  rms {d['amplitude_rms']:.3g} h, wavelength {d['wavelength']:.3g} h"
-             + (f", {d['pattern']}" if d.get("pattern") else ""))
+    title = snapshot_title(model, snap.eps_p, snap.stretch_y, snap.descriptors, snap.info.get("eps_c"))
     return height_map(snap.w, snap.x, snap.y, path, title=title)
 
 
 def plot_pattern(snap: Snapshot, model: str, path: Path) -> Path:
     """The analysis figure of the snapshot (:func:`wrinkletk.analysis.plot.plot_analysis`)."""
     from .analysis.plot import plot_analysis
+    from .plotting import load_line
 
     if snap.analysis is None:
         return plot_height(snap, model, path)
-    plot_analysis(snap.analysis, path, title=f"{model.upper()} eps_p = {snap.eps_p:.4g}, "
-                                             f"stretch_y = {snap.stretch_y:.3g}")
+    plot_analysis(snap.analysis, path, title=load_line(model, snap.eps_p, snap.stretch_y, snap.info.get("eps_c")))
     return Path(path)
 
 
