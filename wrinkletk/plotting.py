@@ -21,10 +21,10 @@ PATTERN_COLOURS = {"flat": "#d9d9d9", "unclassified": "#7f7f7f", "stripes": "#1f
 
 # Axis labels of sweep keys: physical symbols, lengths in units of the film thickness h
 # (docs/physics.md, 'Conventions and units').  Keys may be dotted scene paths (material.mu_ratio).
-SYMBOLS = {"mu_ratio": r"$\mu_f/\mu_s$", "eps_p": r"$\varepsilon_p$", "eps_over_epsc": r"$\varepsilon_p/\varepsilon_c$",
-           "eps_c": r"$\varepsilon_c$", "stretch_y": "stretch_y", "K_over_mu": r"$K_s/\mu_s$", "Lx": r"$L_x$ / h",
-           "Ly": r"$L_y$ / h", "depth": "substrate depth / h", "wavelength": r"$\lambda$ / h",
-           "amplitude_rms": "rms amplitude / h"}
+SYMBOLS = {"mu_ratio": r"stiffness ratio $\mu_f/\mu_s$", "eps_p": r"prestrain $\varepsilon_p$",
+           "eps_over_epsc": r"$\varepsilon_p/\varepsilon_c$", "eps_c": r"$\varepsilon_c$",
+           "stretch_y": "stretch_y", "K_over_mu": r"$K_s/\mu_s$", "Lx": r"$L_x$ / h", "Ly": r"$L_y$ / h",
+           "depth": "substrate depth / h", "wavelength": r"$\lambda$ / h", "amplitude_rms": "rms amplitude / h"}
 
 
 def axis_label(key: str) -> str:
