@@ -51,8 +51,8 @@ def summary_line(a: Analysis) -> str:
     """Pattern, rms amplitude, wavelength, cells, defects and psi6 of ``a`` in one line."""
     s = f"{a.pattern}  |  rms {a.amplitude_rms:.3g} h"
     if a.pattern != "flat":
-        s += (f", \u03bb = {a.wavelength:.3g} h  |  {a.n_cells} cell{'' if a.n_cells == 1 else 's'}, {a.defects} defects, "
-              f"\u03c8\u2086 = {a.psi6:.2f}")
+        cells = f"{a.n_cells} cell" + ("" if a.n_cells == 1 else "s")
+        s += f", \u03bb = {a.wavelength:.3g} h  |  {cells}, {a.defects} defects, \u03c8\u2086 = {a.psi6:.2f}"
     return s
 
 
