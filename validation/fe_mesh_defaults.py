@@ -148,16 +148,22 @@ def acceptable(r: dict, base: dict, tol: float = SHIFT_TOL) -> bool:
 
 
 def propose(rows: list[dict], epw: float = 10.0) -> tuple[tuple | None, list]:
-    """The (depth, grading, aspect) with the fewest mu-10 box DOF that is :func:`acceptable` at every
-    mu measured (at ``epw``), and the sorted list of all such (box DOF, config)."""
-    sel = [r for r in rows if r["elements_per_wavelength"] == epw]
-    mus = sorted({r["mu_ratio"] for r in sel})
-    base = {r["mu_ratio"]: r for r in sel if (r["depth_wavelengths"], r["grading"], r["max_aspect"]) == BASE}
-    by_cfg: dict[tuple, dict] = {}
-    for r in sel:
-        by_cfg.setdefault((r["depth_wavelengths"], r["grading"], r["max_aspect"]), {})[r["mu_ratio"]] = r
-    ok = [(box_size(10.0, *cfg, epw)["nodes"] * 3, cfg) for cfg, per in by_cfg.items()
-          if len(per) == len(mus) and all(acceptable(per[m], base[m]) for m in mus)]
+    """The (depth, grading, aspect) with the fewest mu-10 box DOF that is measured at every mu at
+    ``epw`` and :func:`acceptable` at every (mu, elements per wavelength) where it is measured; and
+    the sorted list of all such (box DOF, config)."""
+    mus = sorted({r["mu_ratio"] for r in rows if r["elements_per_wavelength"] == epw})
+    base = {(r["mu_ratio"], r["elements_per_wavelength"]): r for r in rows
+            if (r["depth_wavelengths"], r["grading"], r["max_aspect"]) == BASE}
+    by_cfg: dict[tuple, list] = {}
+    for r in rows:
+        by_cfg.setdefault((r["depth_wavelengths"], r["grading"], r["max_aspect"]), []).append(r)
+    ok = []
+    for cfg, per in by_cfg.items():
+        covered = {r["mu_ratio"] for r in per if r["elements_per_wavelength"] == epw} == set(mus)
+        fine = all(acceptable(r, base[(r["mu_ratio"], r["elements_per_wavelength"])]) for r in per
+                   if (r["mu_ratio"], r["elements_per_wavelength"]) in base)
+        if covered and fine:
+            ok.append((box_size(10.0, *cfg, epw)["nodes"] * 3, cfg))
     ok.sort()
     return (ok[0][1] if ok else None), ok
 
@@ -230,9 +236,10 @@ def report(rows: list[dict], out: Path, fe_runs: list[str], cmds: list[str], not
             "lambda err (inf) | theory depth effect | s |", "|" + "---|" * 16]
     lines = ["# FE mesh defaults sized from the physics (issue 16, item 2)", "", "Commands:", ""]
     lines += [f"    {c}" for c in cmds] + [""] + ([notes, ""] if notes else [])
-    lines += ["Proposal (fewest mu-10 box DOF among the meshes measured at every mu that move eps_c^FE by "
-              "<= 1e-3 from today's mesh and stay within the threshold of the half-space value wherever "
-              f"today's mesh does): **depth_wavelengths, grading, max_aspect = {cfg}**", "",
+    lines += ["Proposal (fewest mu-10 box DOF among the meshes measured at every mu at 10 el./lambda that move "
+              f"eps_c^FE and lambda^FE by <= {SHIFT_TOL:g} from today's mesh at every (mu, el./lambda) measured and "
+              f"stay within {THRESHOLD:g} of the half-space value wherever today's mesh does): "
+              f"**depth_wavelengths, grading, max_aspect = {cfg}**", "",
               "Candidates passing (mu-10 box DOF, config): " + ", ".join(f"{n} {c}" for n, c in ok[:12]), ""]
     lines += ["## All runs", ""] + head
     lines += [fmt_row(r, base.get((r["mu_ratio"], r["elements_per_wavelength"]))) for r in rows]
