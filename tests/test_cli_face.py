@@ -192,3 +192,15 @@ def test_theory_says_what_to_change_when_there_is_no_onset(args, words, capsys):
     assert main(["theory", *args]) == 2
     one_error(capsys, *words)
     assert main(["theory", "--mu-ratio", "3", "--K-over-mu", "2", "--depth", "0.1", "--json"]) == 0
+
+
+@pytest.mark.parametrize("command", ["screen", "fe"])
+def test_a_bulk_modulus_the_onset_cannot_handle_is_refused_before_work(command, tmp_path, capsys):
+    """material.K_over_mu below 1e-3 (nu < -0.998; the fuzz found 5e-324 ending in a ZeroDivisionError of
+    the onset solve, exit 1) is bad input: exit 2, one line naming the key and the allowed range."""
+    out = tmp_path / "o"
+    assert main([command, "--set", "material.K_over_mu=5e-324", "--set", "material.mu_ratio=418632.77",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "material.K_over_mu" in err[0] and ">= 0.001" in err[0]
+    assert not out.exists()

@@ -233,13 +233,17 @@ def run_example(text: str, counts: Counter, screen: bool = True) -> str | None:
 def fuzz(examples: int, seed: int = 0, screen: bool = True) -> tuple[Counter, list[dict]]:
     counts: Counter = Counter()
     failures: list[dict] = []
+    solver_failures: list[str] = []  # scenes whose screen exited 1 (allowed; kept so that they can be looked at)
 
     @settings(max_examples=examples, deadline=None, database=None, derandomize=False,
               suppress_health_check=list(HealthCheck))
     @given(scene_texts())
     def one(text):
         counts["examples"] += 1
+        before = counts["screen_exit_1"]
         why = run_example(text, counts, screen)
+        if counts["screen_exit_1"] > before and len(solver_failures) < 5:
+            solver_failures.append(text)
         if why:
             counts["failures"] += 1
             if len(failures) < 20:
@@ -248,20 +252,27 @@ def fuzz(examples: int, seed: int = 0, screen: bool = True) -> tuple[Counter, li
     from hypothesis import seed as hseed
 
     hseed(seed)(one)()
-    return counts, failures
+    return counts, failures, solver_failures
 
 
-def write_report(out: Path, counts: Counter, failures: list[dict], wall: float, args) -> None:
+def write_report(out: Path, counts: Counter, failures: list[dict], wall: float, args,
+                 solver_failures: list[str] = ()) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "fuzz_face.json").write_text(json.dumps({"examples": args.examples, "seed": args.seed,
                                                     "wall_s": round(wall, 1), "counts": dict(sorted(counts.items())),
-                                                    "failures": failures}, indent=2) + "\n")
+                                                    "failures": failures, "solver_failures": list(solver_failures)},
+                                                   indent=2) + "\n")
     lines = ["# Fuzz of the command line (scene check + capped screen)", "",
              f"`python validation/fuzz_face.py --examples {args.examples} --seed {args.seed}`: "
              f"{counts['examples']} scenes in {wall:.0f} s, {counts['failures']} breaking the property.", "",
              "| count | n |", "|---|---|"] + [f"| {k} | {v} |" for k, v in sorted(counts.items())]
     for f in failures:
         lines += ["", f"- {f['why']}", "", "```toml", f["scene"].rstrip(), "```"]
+    if solver_failures:
+        lines += ["", "Scenes whose capped screen exited 1 (a solver failure with its reason; allowed by the "
+                  "property, listed to be looked at):"]
+    for text in solver_failures:
+        lines += ["", "```toml", text.rstrip(), "```"]
     (out / "fuzz_face.md").write_text("\n".join(lines) + "\n")
 
 
@@ -273,8 +284,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="validation/report-full/fuzz")
     args = p.parse_args(argv)
     t = time.perf_counter()
-    counts, failures = fuzz(args.examples, args.seed, screen=not args.no_screen)
-    write_report(Path(args.out), counts, failures, time.perf_counter() - t, args)
+    counts, failures, solver_failures = fuzz(args.examples, args.seed, screen=not args.no_screen)
+    write_report(Path(args.out), counts, failures, time.perf_counter() - t, args, solver_failures)
     print(f"fuzz_face: {counts['examples']} examples, {counts['failures']} failures; {dict(sorted(counts.items()))}")
     return 1 if counts["failures"] else 0
 

@@ -74,8 +74,9 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
         "Neo-Hookean film on a neo-Hookean substrate (paper Eq. 1-2).",
         {
             "mu_ratio": Key("float", 10.0, "film/substrate shear modulus ratio mu_f/mu_s", lo=1.0, lo_open=True, hi=1e6),
-            "K_over_mu": Key("float", 20.0, "bulk/shear modulus ratio K/mu of both layers (20 -> nu = 0.475)",
-                             lo=0.0, lo_open=True, hi=1e6),
+            "K_over_mu": Key("float", 20.0, "bulk/shear modulus ratio K/mu of both layers (20 -> nu = 0.475; "
+                             "the lower bound 1e-3 is nu = -0.998, below it the onset solve underflows)",
+                             lo=1e-3, hi=1e6),
             # Default "expanded": the paper's ABAQUS "Expansion" weights the film energy by
             # (1+eps_p)^3; with "reference" the paper's eps_p = 0.13 (Fig. 4, mu_ratio 5) and
             # 0.08 (Fig. 5, mu_ratio 10) would lie below the exact onset (0.160, 0.091).
