@@ -370,8 +370,11 @@ def fe_entry(row_scene, boxes: dict, cross: Path | None = None,
 
 
 def field_name(path: Path) -> str:
-    """A cached FE field as the report names it: relative to validation/ when the cache is there."""
-    return str(path.relative_to(HERE)) if path.is_relative_to(HERE) else str(path)
+    """A cached FE field as the report names it, relative to the cache root (validation/cache.py:
+    validation/.cache or $WRINKLETK_VALIDATION_CACHE), so that the report does not depend on where the
+    cache lives."""
+    base = cache.root()
+    return "cache:" + str(path.relative_to(base)) if path.is_relative_to(base) else str(path)
 
 
 def fe_convention_line(rows, fe_on) -> str:
