@@ -70,3 +70,33 @@ def test_phase_diagram_axes_use_physical_symbols(tmp_path, monkeypatch):
     assert "\\varepsilon_p" in ax.get_ylabel()
     assert axis_label("loading.eps_p") == axis_label("eps_p")
     assert "h" in axis_label("geometry.Lx")
+
+
+def test_analyze_plot_through_the_cli_draws_the_same_figure(tmp_path, monkeypatch):
+    """``wrinkletk analyze FIELD.npz --plot PNG`` draws the analysis figure: the three panels (height
+    map with colorbar, Voronoi cells, counts) side by side, titled with the pattern and rms."""
+    import matplotlib.image as mpimg
+
+    import wrinkletk.analysis.plot as plot_module
+    from wrinkletk.fieldfile import write_field
+    from wrinkletk_cli.main import main
+
+    w, x, y = hexagons(n1=8, n2=4, wavelength=10.0, px=10.0, noise=0.05, seed=1,
+                       windings=[(30.0, 30.0, (1, -1, 0))])
+    a = analyze(0.1 * w, x, y, periodic=True)
+    field = write_field(tmp_path / "f.npz", x, y, 0.1 * w, True, 0.1)
+    seen = []
+    real = plot_module.analysis_figure
+
+    def spy(an, title=""):
+        fig = real(an, title)
+        seen.append(fig)
+        return fig
+
+    monkeypatch.setattr(plot_module, "analysis_figure", spy)
+    png = tmp_path / "a.png"
+    assert main(["analyze", str(field), "--plot", str(png)]) == 0
+    img = mpimg.imread(png)
+    assert img.shape[1] > 2 * img.shape[0]  # three panels in a row for this square box
+    assert len(seen) == 1 and "rms" in seen[0]._suptitle.get_text()
+    assert a.pattern in seen[0]._suptitle.get_text()
