@@ -204,3 +204,14 @@ def test_a_bulk_modulus_the_onset_cannot_handle_is_refused_before_work(command, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "material.K_over_mu" in err[0] and ">= 0.001" in err[0]
     assert not out.exists()
+
+
+def test_a_substrate_depth_that_overflows_the_onset_solve_is_refused(tmp_path, capsys):
+    """geometry.depth = 1.1e-304 (the 10,000-example fuzz found it ending in a traceback: the layer matrices
+    overflow and the root finder meets a NaN): exit 2, one stderr line naming the depth and what to use."""
+    out = tmp_path / "o"
+    assert main(["screen", "--set", "geometry.depth=1.1086258695573804e-304", "--set", "geometry.Ly=30",
+                 "--set", 'reduced.cubic="value"', "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "geometry.depth" in err[0] and "depth = inf" in err[0]
+    assert not out.exists()

@@ -308,11 +308,13 @@ def onset(mu_ratio: float, K_over_mu: float = 20.0, depth: float = math.inf,
     """
     _check_inputs(mu_ratio, K_over_mu, depth, energy_per)
     try:
-        return _onset(float(mu_ratio), float(K_over_mu), float(depth), str(energy_per))
+        with np.errstate(over="ignore", invalid="ignore"):  # extreme layers overflow; caught below
+            return _onset(float(mu_ratio), float(K_over_mu), float(depth), str(energy_per))
     except SolverError as exc:
         raise InputError(_no_onset_advice(float(mu_ratio), float(K_over_mu), float(depth), energy_per, exc)) from None
-    except (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError) as exc:
-        # the layer matrices of an extreme (e.g. denormal) depth: singular; a bad input, not a solver failure
+    except (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError, ValueError) as exc:
+        # the layer matrices of an extreme (e.g. denormal) depth: singular or overflowing (a NaN that the
+        # root finder refuses with a ValueError); a bad input, not a solver failure
         if math.isfinite(depth) and depth < 0.02 * classical_onset(mu_ratio, K_over_mu, energy_per)[1]:
             raise InputError(_no_onset_advice(float(mu_ratio), float(K_over_mu), float(depth), energy_per,
                                               SolverError("not bracketed"))) from None
