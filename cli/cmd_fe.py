@@ -28,20 +28,15 @@ def register(sub) -> None:
                                    "snapshots, analysis. Under `mpirun -n N` (with --set fe.backend=\"'petsc'\") "
                                    "the elements are split over the ranks; same outputs, rank 0 writes "
                                    "(docs/petsc.md).")
-    add_fe_run_arguments(p)
-    p.set_defaults(func=run)
-
-
-def add_fe_run_arguments(p) -> None:
-    """The arguments of an FE run, shared by ``wrinkletk fe`` and the MPI driver (:mod:`.mpi`)."""
     add_scene_arguments(p)
     p.add_argument("--out", metavar="DIR", default="fe-out", help="output folder (default ./fe-out)")
-    p.add_argument("--json", action="store_true", help="print summary.json on stdout (under MPI: rank 0)")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument("--resume", action="store_true", help="continue a killed run from DIR/checkpoint.npz")
     p.add_argument("--from-reduced", metavar="DIR",
                    help="warm start from a reduced-model result of the same scene (the --out folder of "
                         "`wrinkletk screen`): its snapshot at or below the first loading.eps_p is mapped onto "
                         "the mesh and the FE march starts at that load")
+    p.set_defaults(func=run)
 
 
 def run(args) -> int:

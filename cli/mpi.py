@@ -17,8 +17,7 @@ import sys
 
 from wrinkletk.errors import InputError, SolverError
 
-from .cmd_fe import add_fe_run_arguments
-from .common import check_out, dumps, scene_from_args
+from .common import add_scene_arguments, check_out, dumps, scene_from_args
 
 
 def _check_args(args) -> str | None:
@@ -80,7 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
                                 description="FE model of a scene under MPI (PETSc GAMG); rank 0 writes DIR. "
                                             "The same as `mpirun -n N wrinkletk fe` with fe.backend = 'petsc', "
                                             "plus the PETSc matrix type and Krylov method.")
-    add_fe_run_arguments(p)
+    add_scene_arguments(p)
+    p.add_argument("--out", metavar="DIR", default="fe-out", help="output folder (default ./fe-out)")
+    p.add_argument("--json", action="store_true", help="rank 0 prints summary.json on stdout")
+    p.add_argument("--resume", action="store_true", help="continue a killed run from DIR/checkpoint.npz")
+    p.add_argument("--from-reduced", metavar="DIR", help="warm start from a reduced-model result (as `wrinkletk fe`)")
     p.add_argument("--petsc-mat-type", default="aij", choices=["aij", "baij"])
     p.add_argument("--krylov", default="auto", choices=["auto", "cg", "gmres", "minres"])
     return p
