@@ -97,6 +97,7 @@ def krylov_solve(A, b, M, method="auto", rtol=1e-8, maxiter=2000, x0=None):
     n = b.shape[0]
     info = {"min_curvature": np.nan, "negative_curvature": False, "direction": None}
     total = 0
+    cg_first = method == "auto"  # CG ran first (even if its first direction already had p^T A p <= 0)
     if method in ("cg", "auto"):
         x, ci = pcg(A, b, M, x0=x0, rtol=rtol, maxiter=maxiter, stop_on_negative=(method == "auto"))
         info.update(min_curvature=ci["min_curvature"], negative_curvature=ci["negative_curvature"],
@@ -135,7 +136,7 @@ def krylov_solve(A, b, M, method="auto", rtol=1e-8, maxiter=2000, x0=None):
     else:
         raise ValueError(f"unknown Krylov method {method!r}")
     resid = float(np.linalg.norm(b - A @ x)) / bn
-    info.update(method=("cg+" if total and not method.startswith("minres") else "") + method, iterations=total + count[0], residual=resid,
+    info.update(method=("cg+" if cg_first else "") + method, iterations=total + count[0], residual=resid,
                 converged=flag == 0 or resid <= rtol)
     return x, info
 

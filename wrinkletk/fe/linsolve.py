@@ -7,8 +7,8 @@
   as near-nullspace, BSR 3x3 blocks (Vanek, Mandel & Brezina, Computing 56 (1996) 179); good
   for Hex8, poor for Hex20;
 - :class:`PMGSolver` ("pmg"): Krylov + two-level p-multigrid Hex20 -> Hex8 (Galerkin coarse
-  operator) with SA-AMG below and Chebyshev / block-Jacobi smoothing on the Hex20 level
-  (:class:`.multigrid.PMultigrid`);
+  operator) with SA-AMG (or sparse LU) below and Chebyshev smoothing of a vertical-line (default)
+  or nodal block relaxation on the Hex20 level (:class:`.multigrid.PMultigrid`, :mod:`.smoothers`);
 - the PETSc backend ("petsc", :mod:`.petsc_solver`), registered when that module is imported
   (it imports without petsc4py; :meth:`~.petsc_solver.PETScSolver.available` says whether it runs).
 
@@ -530,18 +530,20 @@ class PMGSolver(_IterativeSolver):
     """Krylov + p-multigrid Hex20 -> Hex8 (Galerkin) + SA-AMG on the Hex8 level (:class:`.multigrid.PMultigrid`).
 
     Per ``setup`` (every Newton iteration) the Chebyshev smoother is refreshed for the new
-    matrix (diagonal blocks, Lanczos lambda_max: ~12 products); the coarse Galerkin operator
-    and its SA hierarchy are rebuilt only when the reuse rule asks for it.
+    matrix (its relaxation: line-block Cholesky factors or nodal block inverses, and the Lanczos
+    lambda_max: ~12 products); the coarse Galerkin operator and its SA hierarchy (or LU) are
+    rebuilt only when the reuse rule asks for it.  ``smoother``: a name of
+    :data:`.smoothers.RELAXATIONS` ("line": vertical node lines, needs the box lattice; "node").
     """
 
     name = "pmg"
 
     def __init__(self, mesh, node_map=None, rtol: float = 1e-8, maxiter: int = 2000, degree: int = 3,
                  theta: float = 0.05, max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True,
-                 krylov: str = "auto", coarse_direct_below: int = 0, **shift_options):
+                 krylov: str = "auto", coarse_direct_below: int = 0, smoother: str = "line", **shift_options):
         super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov, **shift_options)
         self.pmg = PMultigrid(mesh, node_map, degree=degree, theta=theta, max_coarse=max_coarse,
-                              coarse_direct_below=coarse_direct_below)
+                              coarse_direct_below=coarse_direct_below, smoother=smoother)
         self.prec = self.pmg
 
     @classmethod

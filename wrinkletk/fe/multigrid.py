@@ -13,8 +13,9 @@
   "identity on the constraints" (up to a positive diagonal scaling).  A_c is solved by one
   V-cycle of pyamg smoothed aggregation with the six rigid-body modes of the corner nodes (or by
   a sparse LU below ``coarse_direct_below`` DOF).  One cycle: Chebyshev pre-smoothing
-  (:class:`.smoothers.Chebyshev`), coarse correction P V(A_c) P^T r, Chebyshev post-smoothing
-  (same polynomial: the cycle is symmetric, usable in CG).
+  (:class:`.smoothers.Chebyshev` of a relaxation: ``smoother`` "line", the vertical node lines of
+  the box, or "node", the 3x3 nodal blocks; :data:`.smoothers.RELAXATIONS`), coarse correction
+  P V(A_c) P^T r, Chebyshev post-smoothing (same polynomial: the cycle is symmetric, usable in CG).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import scipy.sparse.linalg as spla
 
 from .bsr import BSROperator, dirichlet_mask
 from .krylov import dof_prolongation
-from .smoothers import Chebyshev
+from .smoothers import Chebyshev, get_relaxation
 
 
 def rigid_body_modes(X: np.ndarray) -> np.ndarray:
@@ -52,8 +53,10 @@ class PMultigrid:
     """
 
     def __init__(self, mesh, node_map=None, degree: int = 3, theta: float = 0.05, max_coarse: int = 500,
-                 coarse_cycle: str = "V", coarse_direct_below: int = 0):
+                 coarse_cycle: str = "V", coarse_direct_below: int = 0, smoother: str = "line"):
         self.P_s, self.corner_nodes, self.Xc = mesh.element_type.coarse_prolongation(mesh, node_map)
+        self.relaxation = get_relaxation(smoother)
+        self.structure = self.relaxation.structure(mesh, node_map)  # once per mesh (the lines)
         self.coarse_direct_below = int(coarse_direct_below)
         self.degree, self.theta, self.max_coarse, self.coarse_cycle = degree, theta, max_coarse, coarse_cycle
         self.P = None
@@ -63,7 +66,7 @@ class PMultigrid:
     def update(self, A: BSROperator) -> None:
         t0 = time.perf_counter()
         self.A = A
-        self.smoother = Chebyshev(A, self.degree)
+        self.smoother = Chebyshev(A, self.degree, relaxation=self.relaxation(A, self.structure))
         if self.P is None:
             fixed = dirichlet_mask(A)
             self.fixed = fixed
@@ -100,7 +103,8 @@ class PMultigrid:
         return {"levels": 1 + (len(self.ml.levels) if self.ml is not None else 1), "coarse_dof": int(self.Ac.shape[0]),
                 "coarse": "lu" if self.ml is None else "sa",
                 "operator_complexity": float(1.0 + oc * self.Ac.nnz / self.A.A.nnz),
-                "lambda_max": self.smoother.lmax}
+                "lambda_max": self.smoother.lmax, "smoother": self.relaxation.name,
+                "smoother_bytes": self.smoother.nbytes}
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
         x = self.smoother.smooth(r)
