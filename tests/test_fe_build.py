@@ -20,17 +20,17 @@ from test_fe_cli import SMALL
 def geometry():
     sc = Scene.default().with_overrides(SMALL[1::2] + ['fe.boundary="periodic"'])
     geo = build_geometry(sc, theory.onset_for_scene(sc).wavelength)
-    return geo, make_assembler(geo, jump=False)
+    return geo, make_assembler(geo, jump=False), sc
 
 
 def test_each_backend_gets_what_the_model_gave_it(geometry):
-    geo, asm = geometry
-    d = make_model_solver("direct", asm, geo)
+    geo, asm, sc = geometry
+    d = make_model_solver("direct", asm, geo, sc.fe)
     assert type(d) is DirectSolver and not d.modified_newton
-    p = make_model_solver("pmg", asm, geo)
+    p = make_model_solver("pmg", asm, geo, sc.fe)
     assert type(p) is PMGSolver and p.rtol == 1e-10
     assert p.pmg.coarse_direct_below == PMG_COARSE_DIRECT_BELOW
-    a = make_model_solver("amg", asm, geo)
+    a = make_model_solver("amg", asm, geo, sc.fe)
     assert type(a) is AMGSolver and a.rtol == 1e-10
     unknown = asm.X[np.unique(geo.node_map, return_index=True)[1]]  # periodic: one node per image class
     assert a.B.shape == rigid_body_modes(unknown).shape and np.array_equal(a.B, rigid_body_modes(unknown))
@@ -41,11 +41,25 @@ def test_scene_key_modified_newton_reaches_the_solver(geometry):
     along solve_descent's direction on an indefinite tangent: tests/test_fe_indefinite.py)."""
     from wrinkletk.fe.model import FEModel
 
-    geo, asm = geometry
-    assert not make_model_solver("pmg", asm, geo).modified_newton
-    assert make_model_solver("pmg", asm, geo, modified_newton=True).modified_newton
+    geo, asm, sc = geometry
+    assert not make_model_solver("pmg", asm, geo, sc.fe).modified_newton
+    assert make_model_solver("pmg", asm, geo, sc.with_overrides(["fe.modified_newton=true"]).fe).modified_newton
     sc = Scene.default().with_overrides(SMALL[1::2] + ["fe.modified_newton=true"])
     m = FEModel(sc, progress=lambda msg: None)
     m.build()
     assert m.solver.modified_newton is True
     assert Scene.default().fe.modified_newton is False
+
+
+def test_scene_key_smoother_reaches_the_pmg_relaxation(geometry):
+    """fe.smoother (default 'line') picks the relaxation of pmg's fine-level Chebyshev smoother;
+    its choices are the registered relaxations."""
+    from wrinkletk.fe.smoothers import RELAXATIONS
+    from wrinkletk.scene import SCHEMA
+
+    geo, asm, sc = geometry
+    assert sc.fe.smoother == "line"
+    assert make_model_solver("pmg", asm, geo, sc.fe).pmg.relaxation.name == "line"
+    node = sc.with_overrides(['fe.smoother="node"']).fe
+    assert make_model_solver("pmg", asm, geo, node).pmg.relaxation.name == "node"
+    assert set(SCHEMA["fe"][1]["smoother"].choices) == set(RELAXATIONS)

@@ -184,6 +184,10 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                                          "(c is halved above it)", lo=0.0, lo_open=True, hi=1.0),
             "max_increment": Key("float", 0.1, "largest load increment as a fraction of the theory eps_c",
                                  lo=1e-4, hi=10.0),
+            "smoother": Key("str", "line", "fine-level smoother of the p-multigrid (fe.solver 'pmg'): 'line' "
+                            "(Chebyshev of the blocks of whole vertical node lines: iteration counts flat in "
+                            "size and modulus ratio) or 'node' (Chebyshev of the 3x3 nodal blocks)",
+                            choices=("line", "node")),
             "modified_newton": Key("bool", False, "on an indefinite tangent (past the onset) Newton steps along "
                                    "the modified direction (K + sigma M*)^-1 (-R) with an SPD shift instead of "
                                    "the exact Newton step by shifted MINRES (iterative solvers)"),

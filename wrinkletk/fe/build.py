@@ -87,10 +87,10 @@ def make_assembler(geo: Geometry, jump: bool):
     return Assembler(geo.mesh, geo.rule, node_map=geo.node_map)
 
 
-def make_model_solver(kind: str, asm, geo: Geometry, modified_newton: bool = False):
+def make_model_solver(kind: str, asm, geo: Geometry, fe):
     """The linear solver of ``kind`` for this mesh: the backend's :meth:`for_mesh` takes what it
     needs (AMG / PETSc: the coordinates of the unknown nodes for the rigid-body modes; pmg: the
-    mesh and the node map; :mod:`.solver_protocol`); ``modified_newton``: the scene's
-    ``fe.modified_newton``."""
+    mesh and the node map; :mod:`.solver_protocol`) and its ``scene_options`` of the scene's [fe]
+    section ``fe`` (e.g. ``fe.modified_newton``, pmg's ``fe.smoother``)."""
     X = asm.X[np.unique(geo.node_map, return_index=True)[1]] if geo.periodic else asm.X
-    return solver_for_mesh(kind, geo.mesh, geo.node_map, X, modified_newton=modified_newton)
+    return solver_for_mesh(kind, geo.mesh, geo.node_map, X, fe=fe)

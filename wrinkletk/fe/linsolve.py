@@ -553,6 +553,11 @@ class PMGSolver(_IterativeSolver):
         defaults = {"rtol": 1e-10, "coarse_direct_below": PMG_COARSE_DIRECT_BELOW}
         return cls(mesh=mesh, node_map=node_map, **(defaults | options))
 
+    @classmethod
+    def scene_options(cls, fe) -> dict:
+        """``fe.modified_newton`` and the fine-level smoother ``fe.smoother``."""
+        return super().scene_options(fe) | {"smoother": fe.smoother}
+
     def _refresh(self) -> None:
         self.pmg.update(self.P_op)
 
@@ -576,9 +581,11 @@ def make_solver(kind: str = "direct", **options) -> LinearSolver:
     return _available_class(kind)(**options)
 
 
-def solver_for_mesh(kind: str, mesh, node_map, X_unknown, **options) -> LinearSolver:
+def solver_for_mesh(kind: str, mesh, node_map, X_unknown, fe=None, **options) -> LinearSolver:
     """The backend ``kind`` for an FE model's mesh, built by its
     :meth:`~.solver_protocol.SolverBase.for_mesh` (each backend takes what it needs: the mesh,
-    the periodic ``node_map`` or None, the unknown nodes' coordinates ``X_unknown``; ``options``:
-    constructor options every backend has, e.g. ``modified_newton``)."""
-    return _available_class(kind).for_mesh(mesh, node_map, X_unknown, **options)
+    the periodic ``node_map`` or None, the unknown nodes' coordinates ``X_unknown``); ``fe``: a
+    scene's [fe] section, of which the backend reads its
+    :meth:`~.solver_protocol.SolverBase.scene_options`; ``options``: constructor options on top."""
+    cls = _available_class(kind)
+    return cls.for_mesh(mesh, node_map, X_unknown, **((cls.scene_options(fe) if fe is not None else {}) | options))

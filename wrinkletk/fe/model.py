@@ -128,8 +128,7 @@ class FEModel:
         """Geometry, assembler and linear solver (:mod:`.build`)."""
         self._build_geometry()
         self.asm = make_assembler(self._geometry, self.jump)
-        self.solver = make_model_solver(self.solver_kind, self.asm, self._geometry,
-                                        modified_newton=self.scene.fe.modified_newton)
+        self.solver = make_model_solver(self.solver_kind, self.asm, self._geometry, self.scene.fe)
 
     # ------------------------------------------------------------------ load path
     def _stretch(self, t: float) -> tuple[float, float]:

@@ -116,6 +116,12 @@ class SolverBase:
         each backend takes what it needs (default: nothing but ``options``)."""
         return cls(**options)
 
+    @classmethod
+    def scene_options(cls, fe) -> dict:
+        """The constructor options this backend reads from a scene's [fe] section (default: the
+        Newton variant ``fe.modified_newton``, which every backend has)."""
+        return {"modified_newton": bool(fe.modified_newton)}
+
     def set_shift_metric(self, M, key=None) -> None:
         if key is not None and key == self._shift_key:
             return
