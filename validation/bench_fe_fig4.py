@@ -55,7 +55,7 @@ def scene_for(a) -> Scene:
         "imperfection": {"amplitude": 0.01, "seed": a.seed},
         "fe": {"element": "hex20", "boundary": "rollers", "elements_per_wavelength": a.epw, "film_layers": 3,
                "max_aspect": a.max_aspect, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol,
-               "modified_newton": a.modified_newton},
+               "modified_newton": a.modified_newton, "smoother": a.smoother},
         "output": {"fields": True, "plots": True, "von_mises": a.von_mises, "vtu": False},
     }, source="bench_fe_fig4")
 
@@ -121,6 +121,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-aspect", type=float, default=2.0)
     ap.add_argument("--eps", type=float, nargs="+", default=[0.13, 0.15, 0.17])
     ap.add_argument("--solver", default="pmg")
+    ap.add_argument("--smoother", default="line", help="fe.smoother of pmg: 'line' (default) or 'node' (the "
+                    "nodal-block smoother before the line smoother)")
     ap.add_argument("--max-increment", type=float, default=0.1)
     ap.add_argument("--rtol", type=float, default=1e-8)
     ap.add_argument("--seed", type=int, default=0)
@@ -169,7 +171,7 @@ def main(argv=None) -> int:
         partial = False
     load1 = os.getloadavg()
     wall = summary["runtime_s"]  # includes the time before a resume
-    row = {"L": a.L, "epw": a.epw, "depth": sc.geometry.depth, "mesh": f"{size['nx']}x{size['ny']}x{size['nz']}",
+    row = {"L": a.L, "epw": a.epw, "smoother": a.smoother, "depth": sc.geometry.depth, "mesh": f"{size['nx']}x{size['ny']}x{size['nz']}",
            "elements": size["elements"], "dof": summary["mesh"]["dof"], "solver": summary["mesh"]["solver"],
            "complete": not partial, "eps_p_reached": round(summary.get("t", summary["snapshots"][-1]["eps_p"]
                                                                if summary["snapshots"] else float("nan")), 5),

@@ -36,6 +36,7 @@ from .. import material, theory
 from ..errors import InputError, SolverError
 from ..loadpath import load_path
 from ..results import Layout, Result, Snapshot, plot_pattern, write_snapshot
+from ..threads import blas_threads
 from . import output as fo
 from .bcs import expand_field, reduce_field
 from .build import DIRECT_BELOW, build_geometry, make_assembler, make_model_solver, solver_kind  # noqa: F401
@@ -258,8 +259,10 @@ class FEModel:
                      relaxer=self.relaxer, **options)
 
     def solve(self, out: str | Path, resume: bool = False) -> Result:
-        """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result."""
-        return ProtocolDriver(self, out).run(resume)
+        """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result.
+        BLAS runs on :data:`wrinkletk.threads.BLAS_THREADS` threads meanwhile (:mod:`wrinkletk.threads`)."""
+        with blas_threads():
+            return ProtocolDriver(self, out).run(resume)
 
     def run(self, out: str | Path, resume: bool = False) -> dict:
         """:meth:`solve`; returns the summary dict (summary.json)."""

@@ -25,6 +25,7 @@ import time
 import numpy as np
 import scipy.sparse.linalg as spla
 
+from ..threads import factor_threads
 from .bsr import BSROperator, dirichlet_mask
 from .krylov import dof_prolongation
 from .smoothers import Chebyshev, get_relaxation
@@ -89,7 +90,8 @@ class PMultigrid:
         self.Ac = Ac
         if Ac.shape[0] < self.coarse_direct_below:  # exact coarse solve (sparse LU of the Hex8 operator)
             self.ml = None
-            self._coarse = spla.splu(Ac.tocsc()).solve
+            with factor_threads():
+                self._coarse = spla.splu(Ac.tocsc()).solve
         else:
             self.ml = pyamg.smoothed_aggregation_solver(Ac, B=rigid_body_modes(self.Xc),
                                                         strength=("symmetric", {"theta": self.theta}),
