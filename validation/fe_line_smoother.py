@@ -330,7 +330,7 @@ class SemiCoarseningMG:
         self.levels = [(A, fine_smoother, pmg.P, pmg.R)]
         Ac = pmg.Rb @ (A.A @ pmg.Pb)
         lat = mesh.lattice[pmg.corner_nodes] // 2
-        cfix = pmg.fixed.reshape(-1, 3)[pmg.corner_nodes].reshape(-1)
+        cfix = pmg.fixed_dofs.reshape(-1, 3)[pmg.corner_nodes].reshape(-1)
         while True:
             Ac = (0.5 * (Ac + Ac.T)).tobsr(blocksize=(3, 3))
             Aop = BSROperator(Ac)
@@ -481,7 +481,7 @@ def run_case(mesh, Aop: BSROperator, A_orig, pmg: PMultigrid, smoother: str, coa
                    coarse_dof=prec.Ac.shape[0], coarse_factor_MB=round((prec.nbytes - sm.lines.nbytes) / 2**20, 1))
     elif coarse == "semi20":
         t0 = time.process_time()
-        prec = Hex20InPlaneMG(mesh, Aop, sm, smoother, pmg.fixed, coarse_max=SEMI[0])
+        prec = Hex20InPlaneMG(mesh, Aop, sm, smoother, pmg.fixed_dofs, coarse_max=SEMI[0])
         row.update(coarse_setup_s=round(time.process_time() - t0, 2), levels=len(prec.levels) + 1,
                    coarse_dof=prec.Ac.shape[0], coarse_factor_MB=round((prec.nbytes - sm.lines.nbytes) / 2**20, 1))
     else:

@@ -31,8 +31,14 @@ import scipy.sparse.linalg as spla
 KRYLOV = ("auto", "cg", "minres", "gmres")  # the Krylov method names of the iterative backends
 
 # ---------------------------------------------------------------------------- CG
-def pcg(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000, stop_on_negative=True):
+def pcg(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000, stop_on_negative=True, flexible=False):
     """Preconditioned CG on A x = b; returns (x, info).
+
+    ``flexible``: the Polak-Ribiere form beta_k = r_k^T (z_k - z_{k-1}) / r_{k-1}^T z_{k-1}
+    (flexible CG; Notay, SIAM J. Sci. Comput. 22 (2000) 1444), equal to the usual
+    r_k^T z_k / r_{k-1}^T z_{k-1} for a fixed SPD preconditioner (r_k^T z_{k-1} = 0 then) and
+    robust for a preconditioner that varies from one application to the next (an inner
+    Krylov solve), where the usual beta loses the conjugacy.
 
     info: iterations, residual (||r|| / ||b||, 2-norm), converged, residuals (list),
     min_curvature = min_k p_k^T A p_k / p_k^T p_k, negative_curvature (bool),
@@ -70,9 +76,11 @@ def pcg(A, b, M=None, x0=None, rtol=1e-8, maxiter=2000, stop_on_negative=True):
         res.append(float(np.linalg.norm(r)) / bnorm)
         if res[-1] <= rtol:
             break
+        z_prev = z
         z = M(r) if M is not None else r
         rz_new = float(r @ z)
-        p *= rz_new / rz
+        beta = (rz_new - float(r @ z_prev)) / rz if flexible and M is not None else rz_new / rz
+        p *= beta
         p += z
         rz = rz_new
     info.update(iterations=k, residual=res[-1], converged=res[-1] <= rtol, residuals=res)

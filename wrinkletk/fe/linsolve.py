@@ -23,6 +23,7 @@ within ``maxiter``).  How to add a backend: docs/architecture.md, 'How to add a 
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 
 import numpy as np
 import scipy.sparse as sp
@@ -293,19 +294,30 @@ class _IterativeSolver(SolverBase):
         self.info["setups"] += 1
         self.info["setup_time"] = self.info.get("setup_time", 0.0) + time.perf_counter() - ts
 
+    def _variable_prec(self) -> bool:
+        """Whether ``prec`` varies between applications (then CG runs in its flexible form)."""
+        return False
+
+    def _fixed_prec(self):
+        """Context in which ``prec`` is a fixed linear operator (for MINRES, GMRES)."""
+        return nullcontext()
+
     def _run(self, b, x0=None, method=None, maxiter=None):
         method = method or ("minres-shifted" if self.sigma > 0.0 else self.krylov)
         maxiter = self.maxiter if maxiter is None else maxiter
         if method == "minres-shifted":
-            x, ki = pminres(self.A, b, self.prec, x0=x0, rtol=self.rtol, maxiter=maxiter)
+            with self._fixed_prec():
+                x, ki = pminres(self.A, b, self.prec, x0=x0, rtol=self.rtol, maxiter=maxiter)
             ki.update(method="minres-shifted", min_curvature=np.nan, direction=None)
             return x, ki
-        if method == "auto":  # CG, stopped at negative curvature (handled by the shifted path in solve())
-            x, ci = pcg(self.A, b, self.prec, x0=x0, rtol=self.rtol, maxiter=maxiter, stop_on_negative=True)
+        if method in ("auto", "cg"):  # auto: CG stopped at negative curvature (the shifted path in solve())
+            x, ci = pcg(self.A, b, self.prec, x0=x0, rtol=self.rtol, maxiter=maxiter,
+                        stop_on_negative=method == "auto", flexible=self._variable_prec())
             return x, {"method": "cg", "iterations": ci["iterations"], "residual": ci["residual"],
                        "converged": ci["converged"], "min_curvature": ci["min_curvature"],
                        "negative_curvature": ci["negative_curvature"], "direction": ci["direction"]}
-        return krylov_solve(self.A, b, self.prec, method=method, rtol=self.rtol, maxiter=maxiter, x0=x0)
+        with self._fixed_prec():
+            return krylov_solve(self.A, b, self.prec, method=method, rtol=self.rtol, maxiter=maxiter, x0=x0)
 
     def _initial_shift(self, direction) -> float:
         """2 max(-q, floor): q the Rayleigh quotient p^T A p / p^T M_f p of the CG direction."""
@@ -466,7 +478,7 @@ class _IterativeSolver(SolverBase):
         rtol = max(self.rtol, self.descent_rtol)
         for attempt in range(self.shift_attempts + 1):
             x, ci = pcg(self.P_op, b, self.prec, rtol=rtol, maxiter=max(1, self.maxiter - its),
-                        stop_on_negative=True)
+                        stop_on_negative=True, flexible=self._variable_prec())
             its += ci["iterations"]
             if not ci["negative_curvature"]:
                 ki = {"converged": ci["converged"], "residual": ci["residual"]}
@@ -534,16 +546,21 @@ class PMGSolver(_IterativeSolver):
     lambda_max: ~12 products); the coarse Galerkin operator and its SA hierarchy (or LU) are
     rebuilt only when the reuse rule asks for it.  ``smoother``: a name of
     :data:`.smoothers.RELAXATIONS` ("line": vertical node lines, needs the box lattice; "node").
+    ``coarse_krylov`` / ``coarse_rtol``: the Hex8 level above ``coarse_direct_below`` DOF solved by
+    CG with the SA cycle to that tolerance (CG outside then runs flexible; MINRES and GMRES get the
+    fixed SA cycle), see :class:`.multigrid.PMultigrid`.
     """
 
     name = "pmg"
 
     def __init__(self, mesh, node_map=None, rtol: float = 1e-8, maxiter: int = 2000, degree: int = 3,
                  theta: float = 0.05, max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True,
-                 krylov: str = "auto", coarse_direct_below: int = 0, smoother: str = "line", **shift_options):
+                 krylov: str = "auto", coarse_direct_below: int = 0, smoother: str = "line",
+                 coarse_krylov: bool = True, coarse_rtol: float = 0.1, **shift_options):
         super().__init__(rtol, maxiter, rebuild_iterations, reuse, krylov, **shift_options)
         self.pmg = PMultigrid(mesh, node_map, degree=degree, theta=theta, max_coarse=max_coarse,
-                              coarse_direct_below=coarse_direct_below, smoother=smoother)
+                              coarse_direct_below=coarse_direct_below, smoother=smoother,
+                              coarse_krylov=coarse_krylov, coarse_rtol=coarse_rtol)
         self.prec = self.pmg
 
     @classmethod
@@ -564,6 +581,12 @@ class PMGSolver(_IterativeSolver):
     def _build(self) -> None:
         self.pmg.build_coarse()
         self.info.update(self.pmg.info)
+
+    def _variable_prec(self) -> bool:
+        return self.pmg.variable
+
+    def _fixed_prec(self):
+        return self.pmg.fixed()
 
 
 def _available_class(kind: str) -> type:

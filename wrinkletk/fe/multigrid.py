@@ -21,13 +21,14 @@
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 
 import numpy as np
 import scipy.sparse.linalg as spla
 
 from ..threads import factor_threads
 from .bsr import BSROperator, dirichlet_mask
-from .krylov import dof_prolongation
+from .krylov import dof_prolongation, pcg
 from .smoothers import Chebyshev, get_relaxation
 
 
@@ -46,22 +47,47 @@ def rigid_body_modes(X: np.ndarray) -> np.ndarray:
 
 
 class PMultigrid:
-    """Two-level p-multigrid preconditioner Hex20 -> Hex8 with SA-AMG (pyamg) on the coarse level.
+    """Two-level p-multigrid preconditioner Hex20 -> Hex8; the Hex8 level solved exactly (sparse LU)
+    or by a Krylov-accelerated smoothed-aggregation cycle.
 
     ``update(A)`` refreshes the fine level (Chebyshev smoother of the current matrix);
-    ``build_coarse()`` recomputes A_c = P^T A P and its SA hierarchy (costly; reused across
-    Newton iterations by :class:`.linsolve.PMGSolver`).  ``__call__(r)`` applies one cycle.
+    ``build_coarse()`` recomputes A_c = P^T A P and its solver (costly; reused across Newton
+    iterations by :class:`.linsolve.PMGSolver`).  ``__call__(r)`` applies one cycle.
+
+    Coarse solve (``coarse``): below ``coarse_direct_below`` coarse DOF a sparse LU of A_c; above
+    it, pyamg smoothed aggregation on A_c (rigid-body modes) whose finest-level smoother is the
+    same Chebyshev-of-a-relaxation as the fine level (``smoother``: the Hex8 level has the vertical
+    lines of the corner nodes), and
+
+    - ``coarse_krylov = True`` (default): CG on A_c preconditioned by that SA V-cycle, to the
+      relative residual ``coarse_rtol`` (at most ``coarse_maxiter`` iterations).  The coarse solve
+      then adapts to the small eigenvalues that the confined film gives the wrinkle-like modes
+      near the onset, which a fixed SA cycle resolves poorly (the two-level iteration count with
+      it stays that of the exact coarse solve).  The preconditioner is then not a fixed linear
+      operator (``variable``): the outer CG must be flexible (:func:`.krylov.pcg` with
+      ``flexible=True``: the Polak-Ribiere beta; Notay, SIAM J. Sci. Comput. 22 (2000) 1444;
+      the K-cycle of Notay & Vassilevski, Numer. Linear Algebra Appl. 15 (2008) 123), and
+      methods that need a fixed preconditioner (MINRES, GMRES, Lanczos) use :meth:`fixed`;
+    - ``coarse_krylov = False`` or inside :meth:`fixed`: one SA V-cycle (linear, symmetric).
+
+    measurements: validation/report/fe/fe_coarse_solvers.md.
     """
 
     def __init__(self, mesh, node_map=None, degree: int = 3, theta: float = 0.05, max_coarse: int = 500,
-                 coarse_cycle: str = "V", coarse_direct_below: int = 0, smoother: str = "line"):
+                 coarse_cycle: str = "V", coarse_direct_below: int = 0, smoother: str = "line",
+                 coarse_krylov: bool = True, coarse_rtol: float = 0.1, coarse_maxiter: int = 60):
         self.P_s, self.corner_nodes, self.Xc = mesh.element_type.coarse_prolongation(mesh, node_map)
         self.relaxation = get_relaxation(smoother)
         self.structure = self.relaxation.structure(mesh, node_map)  # once per mesh (the lines)
+        self.coarse_structure = self.relaxation.structure(_CoarseLattice(mesh, node_map, self.corner_nodes), None)
         self.coarse_direct_below = int(coarse_direct_below)
         self.degree, self.theta, self.max_coarse, self.coarse_cycle = degree, theta, max_coarse, coarse_cycle
+        self.coarse_krylov, self.coarse_rtol, self.coarse_maxiter = bool(coarse_krylov), float(coarse_rtol), int(coarse_maxiter)
         self.P = None
         self.ml = None
+        self._lu = None
+        self._fixed = False
+        self.coarse_iterations = 0  # inner CG iterations of the Krylov coarse solves so far
         self.times = {"fine_setup": 0.0, "coarse_setup": 0.0}
 
     def update(self, A: BSROperator) -> None:
@@ -70,7 +96,7 @@ class PMultigrid:
         self.smoother = Chebyshev(A, self.degree, relaxation=self.relaxation(A, self.structure))
         if self.P is None:
             fixed = dirichlet_mask(A)
-            self.fixed = fixed
+            self.fixed_dofs = fixed
             self.P = dof_prolongation(self.P_s, fixed, self.corner_nodes)
             self.R = self.P.T.tocsr()
             # BSR(3) copies for the Galerkin product: BSR x BSR stays in BSR (sparsetools bsr_matmat), no
@@ -80,31 +106,64 @@ class PMultigrid:
         self.times["fine_setup"] = time.perf_counter() - t0
 
     def build_coarse(self) -> None:
-        import pyamg
-
         t0 = time.perf_counter()
-        self.ml = self._coarse = self.Ac = None  # the old hierarchy is not kept alive during the rebuild
+        self.ml = self._lu = self._sa = self.Ac = None  # the old hierarchy is not kept alive during the rebuild
         Ac = (self.Rb @ (self.A.A @ self.Pb)).tobsr(blocksize=(3, 3))
         Ac = 0.5 * (Ac + Ac.T)  # round-off symmetry of the triple product
         Ac = Ac.tobsr(blocksize=(3, 3))
         self.Ac = Ac
         if Ac.shape[0] < self.coarse_direct_below:  # exact coarse solve (sparse LU of the Hex8 operator)
-            self.ml = None
             with factor_threads():
-                self._coarse = spla.splu(Ac.tocsc()).solve
+                self._lu = spla.splu(Ac.tocsc()).solve
         else:
-            self.ml = pyamg.smoothed_aggregation_solver(Ac, B=rigid_body_modes(self.Xc),
-                                                        strength=("symmetric", {"theta": self.theta}),
-                                                        max_coarse=self.max_coarse)
-            self._coarse = self.ml.aspreconditioner(cycle=self.coarse_cycle)
+            self._build_sa(Ac)
         self.times["coarse_setup"] = time.perf_counter() - t0
+
+    def _build_sa(self, Ac) -> None:
+        """SA hierarchy of A_c with the relaxation's Chebyshev smoother on its finest level."""
+        import pyamg
+
+        self.ml = pyamg.smoothed_aggregation_solver(Ac, B=rigid_body_modes(self.Xc),
+                                                    strength=("symmetric", {"theta": self.theta}),
+                                                    max_coarse=self.max_coarse)
+        self.Ac_op = BSROperator(self.ml.levels[0].A)
+        cheb = Chebyshev(self.Ac_op, 2, relaxation=self.relaxation(self.Ac_op, self.coarse_structure))
+
+        def smooth(A, x, b):  # pyamg's smoother signature: x updated in place
+            x[:] = cheb.smooth(b, x if x.any() else None)
+
+        self.ml.levels[0].presmoother = self.ml.levels[0].postsmoother = smooth
+        self._sa = self.ml.aspreconditioner(cycle=self.coarse_cycle)
+
+    @property
+    def variable(self) -> bool:
+        """Whether a cycle is a non-linear function of r (the Krylov coarse solve)."""
+        return self._lu is None and self.coarse_krylov and not self._fixed
+
+    @contextmanager
+    def fixed(self):
+        """Inside the block the cycle is a fixed linear operator (the SA V-cycle coarse solve)."""
+        old, self._fixed = self._fixed, True
+        try:
+            yield self
+        finally:
+            self._fixed = old
+
+    def _coarse(self, rc: np.ndarray) -> np.ndarray:
+        if self._lu is not None:
+            return self._lu(rc)
+        if not self.variable:
+            return self._sa(rc)
+        x, ci = pcg(self.Ac_op, rc, self._sa, rtol=self.coarse_rtol, maxiter=self.coarse_maxiter)
+        self.coarse_iterations += ci["iterations"]
+        return x
 
     @property
     def info(self) -> dict:
         oc = self.ml.operator_complexity() if self.ml is not None else 1.0
+        kind = "lu" if self._lu is not None else ("sa-cg" if self.coarse_krylov else "sa")
         return {"levels": 1 + (len(self.ml.levels) if self.ml is not None else 1), "coarse_dof": int(self.Ac.shape[0]),
-                "coarse": "lu" if self.ml is None else "sa",
-                "operator_complexity": float(1.0 + oc * self.Ac.nnz / self.A.A.nnz),
+                "coarse": kind, "operator_complexity": float(1.0 + oc * self.Ac.nnz / self.A.A.nnz),
                 "lambda_max": self.smoother.lmax, "smoother": self.relaxation.name,
                 "smoother_bytes": self.smoother.nbytes}
 
@@ -114,3 +173,14 @@ class PMultigrid:
         x += self.P @ self._coarse(self.R @ res)
         return self.smoother.smooth(r, x)
 
+
+class _CoarseLattice:
+    """The lattice of the Hex8 level's unknowns (corner nodes), as a relaxation's ``structure`` sees a
+    mesh: ``lattice`` of the first mesh node of every coarse unknown (periodic images share it)."""
+
+    def __init__(self, mesh, node_map, corner_nodes):
+        nnode = mesh.lattice.shape[0]
+        nmap = np.arange(nnode) if node_map is None else np.asarray(node_map, dtype=np.int64)
+        rep = np.full(int(nmap.max()) + 1, -1, np.int64)
+        rep[nmap[::-1]] = np.arange(nnode)[::-1]
+        self.lattice = mesh.lattice[rep[corner_nodes]]

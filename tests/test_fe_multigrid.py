@@ -1,0 +1,76 @@
+"""The p-multigrid's coarse level: exact LU, fixed SA cycle, or CG with the SA cycle (flexible outer CG)."""
+
+import numpy as np
+import pytest
+
+from wrinkletk.fe.bsr import BSROperator
+from wrinkletk.fe.krylov import pcg
+from wrinkletk.fe.linsolve import DirectSolver, PMGSolver
+
+from test_fe_smoothers import bilayer_tangent
+
+
+def test_flexible_cg_equals_cg_for_a_fixed_preconditioner_and_survives_a_variable_one():
+    rng = np.random.default_rng(0)
+    n = 300
+    Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    A = Q @ np.diag(np.logspace(0, 2, n)) @ Q.T
+    b = rng.standard_normal(n)
+    d = 1.0 / np.diag(A)
+    x1, i1 = pcg(A, b, lambda r: d * r, rtol=1e-10, maxiter=500)
+    x2, i2 = pcg(A, b, lambda r: d * r, rtol=1e-10, maxiter=500, flexible=True)
+    # the same method in exact arithmetic (r_k . z_{k-1} = 0): the same count up to round-off
+    assert i1["converged"] and i2["converged"] and abs(i1["iterations"] - i2["iterations"]) <= 0.05 * i1["iterations"]
+    assert np.allclose(x1, x2, rtol=1e-8, atol=1e-12)
+    # a preconditioner that changes at every application: a few CG steps on A from zero (an inner solve)
+    inner = lambda r: pcg(A, r, lambda s: d * s, rtol=0.3, maxiter=50)[0]  # noqa: E731
+    x3, i3 = pcg(A, b, inner, rtol=1e-10, maxiter=500, flexible=True)
+    assert i3["converged"] and np.linalg.norm(A @ x3 - b) <= 1e-9 * np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("mu_f,periodic", [(1000.0, False), (100.0, True)])
+def test_krylov_coarse_solve_matches_direct_with_the_iterations_of_the_exact_coarse_solve(mu_f, periodic):
+    """Below the onset: the coarse level by CG with the SA cycle (rtol 0.1) gives the direct solution
+    with at most 3 outer iterations more than the exact coarse LU and no more than with the fixed SA
+    cycle (which needs clearly more on large boxes at high modulus ratio:
+    validation/report/fe/fe_coarse_solvers.md)."""
+    m, nmap, fixed, A = bilayer_tangent(mu_f=mu_f, n=6, periodic=periodic)
+    b = np.random.default_rng(1).standard_normal(A.shape[0])
+    b[fixed] = 0.0
+    d = DirectSolver()
+    d.setup(A)
+    x_ref = d.solve(b)
+    its = {}
+    for name, kw in {"lu": dict(coarse_direct_below=10**7), "sa": dict(coarse_krylov=False), "sa-cg": {}}.items():
+        s = PMGSolver(m, nmap, rtol=1e-10, krylov="cg", **kw)
+        s.setup(A)
+        x = s.solve(b)
+        its[name] = s.info["iterations"]
+        assert s.info["coarse"] == name
+        assert np.linalg.norm(x - x_ref) <= 1e-7 * np.linalg.norm(x_ref)
+        assert s.pmg.variable == (name == "sa-cg")
+        with s.pmg.fixed():
+            assert not s.pmg.variable
+        if name == "sa-cg":
+            assert s.pmg.coarse_iterations > 0
+    assert its["sa-cg"] <= its["lu"] + 3 and its["sa-cg"] <= its["sa"]
+
+
+def test_krylov_coarse_solve_past_the_onset_minres_gets_the_fixed_cycle():
+    """1.1 eps_c (indefinite): CG meets negative curvature, the shifted MINRES runs with the fixed
+    SA coarse cycle (a linear preconditioner) and reaches the direct solution."""
+    m, nmap, fixed, A = bilayer_tangent(mu_f=100.0, factor=1.1, n=5)
+    b = np.random.default_rng(5).standard_normal(A.shape[0])
+    b[fixed] = 0.0
+    d = DirectSolver()
+    d.setup(A)
+    x_ref = d.solve(b)
+    s = PMGSolver(m, rtol=1e-10, maxiter=3000)
+    s.setup(A)
+    seen = []
+    cycle = s.pmg.__call__
+    s.prec = lambda r: (seen.append(s.pmg.variable), cycle(r))[1]
+    x = s.solve(b)
+    assert s.info["method"] == "cg+minres-shifted"
+    assert np.linalg.norm(x - x_ref) <= 1e-6 * np.linalg.norm(x_ref)
+    assert seen[0] and not seen[-1]  # CG with the Krylov coarse solve, MINRES with the fixed cycle
