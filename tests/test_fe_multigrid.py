@@ -74,3 +74,25 @@ def test_krylov_coarse_solve_past_the_onset_minres_gets_the_fixed_cycle():
     assert s.info["method"] == "cg+minres-shifted"
     assert np.linalg.norm(x - x_ref) <= 1e-6 * np.linalg.norm(x_ref)
     assert seen[0] and not seen[-1]  # CG with the Krylov coarse solve, MINRES with the fixed cycle
+
+
+def test_a_slow_solve_with_a_reused_hierarchy_schedules_a_rebuild():
+    """Reuse rule on the rate: iterations per decade of residual above rebuild_ratio (2) x those of the
+    last solve with a fresh hierarchy -> the next setup rebuilds; otherwise the hierarchy is kept."""
+    m, nmap, fixed, A = bilayer_tangent(mu_f=100.0, n=3)
+    s = PMGSolver(m, rtol=1e-10)
+    s.setup(A)
+    s._track_rate(True, 20, 1e-10)  # fresh: 2 iterations per decade
+    s._track_rate(False, 30, 1e-10)  # 3 per decade: keep
+    assert not s._rebuild_next
+    s._track_rate(False, 50, 1e-10)  # 5 per decade > 2 x 2: rebuild
+    assert s._rebuild_next
+    setups = s.info["setups"]
+    s.setup(A)
+    assert s.info["setups"] == setups + 1 and not s._rebuild_next
+    s.setup(A)  # no flag: reused
+    assert s.info["setups"] == setups + 1
+    b = np.random.default_rng(0).standard_normal(A.shape[0])
+    b[fixed] = 0.0
+    s.solve(b)  # a stale solve as fast as the fresh one does not schedule a rebuild
+    assert not s._rebuild_next

@@ -17,7 +17,9 @@ MINRES path when a direction of non-positive curvature shows the matrix indefini
 :class:`_IterativeSolver`).  Hierarchy reuse across Newton iterations: the (expensive) AMG
 hierarchy is kept while solves converge within ``rebuild_iterations`` iterations; otherwise it
 is rebuilt from the current matrix and the solve continued from the iterate (the total stays
-within ``maxiter``).  How to add a backend: docs/architecture.md, 'How to add a linear solver'.
+within ``maxiter``); a converged CG solve whose iterations per decade of residual exceed
+``rebuild_ratio`` times those of the last solve with a fresh hierarchy schedules a rebuild at the
+next set-up (:meth:`_IterativeSolver._track_rate`).  How to add a backend: docs/architecture.md, 'How to add a linear solver'.
 """
 
 from __future__ import annotations
@@ -186,7 +188,7 @@ class _IterativeSolver(SolverBase):
     def __init__(self, rtol: float = 1e-8, maxiter: int = 2000, rebuild_iterations: int = 200,
                  reuse: bool = True, krylov: str = "auto", shift_floor: float = 1e-4, shift_growth: float = 4.0,
                  shift_attempts: int = 6, stagnation_rtol: float = 1e-6, shift_maxiter: int = 500,
-                 descent_rtol: float = 1e-6, modified_newton: bool = False):
+                 descent_rtol: float = 1e-6, modified_newton: bool = False, rebuild_ratio: float = 2.0):
         super().__init__(modified_newton)
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
@@ -196,6 +198,9 @@ class _IterativeSolver(SolverBase):
         self.stagnation_rtol = float(stagnation_rtol)
         self.shift_maxiter = int(shift_maxiter)
         self.descent_rtol = float(descent_rtol)
+        self.rebuild_ratio = float(rebuild_ratio)
+        self._fresh_rate = None  # CG iterations per decade of residual with the hierarchy of its own matrix
+        self._rebuild_next = False
         self.built = False
         self.A = None
         self.P_op = None
@@ -274,9 +279,21 @@ class _IterativeSolver(SolverBase):
         self._refresh()
         self._fresh = False
         self._reset_solve_info()
-        if not self.built or not self.reuse:
+        if not self.built or not self.reuse or self._rebuild_next:
             self._rebuild()
         self.info["setup_time"] = time.perf_counter() - t0
+
+    def _track_rate(self, fresh: bool, its: int, residual: float) -> None:
+        """Reuse rule on the convergence rate: a CG solve with a reused (stale) hierarchy that needs
+        more than ``rebuild_ratio`` times the iterations per decade of residual reduction of the
+        last solve with a fresh one schedules a rebuild at the next ``setup`` (a hierarchy built
+        far from the current matrix, e.g. the flat state's on the way to the onset, costs more
+        iterations than its rebuild)."""
+        rate = its / max(-np.log10(min(max(residual, 1e-16), 0.5)), 0.3)
+        if fresh:
+            self._fresh_rate = rate
+        elif self._fresh_rate is not None and its >= 10 and rate > self.rebuild_ratio * self._fresh_rate:
+            self._rebuild_next = True
 
     def _rebuild(self, sigma: float | None = None) -> None:
         """New hierarchy from A + sigma M_f (sigma None: the pending re-estimate, else unchanged)."""
@@ -289,6 +306,7 @@ class _IterativeSolver(SolverBase):
             self._set_operator()
             self._refresh()
         self._build()
+        self._rebuild_next = False
         self.built = self._fresh = True
         self._built_sigma = self.sigma
         self.info["setups"] += 1
@@ -353,6 +371,7 @@ class _IterativeSolver(SolverBase):
     def solve(self, b: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
         b = np.asarray(b, dtype=np.float64)
+        fresh = self._fresh
         stale = self.reuse and not self._fresh
         # a reused hierarchy gets rebuild_iterations; then a new one continues from the iterate
         x, ki = self._run(b, maxiter=min(self.maxiter, self.rebuild_iterations) if stale else None)
@@ -387,6 +406,8 @@ class _IterativeSolver(SolverBase):
             if np.isfinite(mu) and mu >= 0.0:
                 self._next_sigma = 0.0
             ki["lambda_min_estimate"] = lam
+        if ki.get("method") == "cg" and not rebuilt and ki["converged"]:
+            self._track_rate(fresh, ki["iterations"], ki["residual"])
         self.direction = ki.pop("direction", None)
         self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0, sigma=self.sigma)
         self.info["solves"] += 1
@@ -430,6 +451,7 @@ class _IterativeSolver(SolverBase):
         """
         t0 = time.perf_counter()
         b = np.asarray(b, dtype=np.float64)
+        fresh = self._fresh
         stale = self.reuse and not self._fresh
         x, ki = self._run(b, method="auto", maxiter=min(self.maxiter, self.rebuild_iterations) if stale else None)
         its, rebuilt = ki["iterations"], False
@@ -453,6 +475,8 @@ class _IterativeSolver(SolverBase):
             x, ki, its, rebuilt_b = self._descent_shifted(b, ki["direction"], its)
             rebuilt = rebuilt or rebuilt_b
             shift_used = self.sigma
+        if method == "cg" and not rebuilt and ki["converged"]:
+            self._track_rate(fresh, its, ki["residual"])
         self.direction = None
         self.info.update(method=method, iterations=its, residual=ki["residual"], converged=ki["converged"],
                          negative_curvature=neg, min_curvature=mc, rebuilt=rebuilt, sigma=shift_used,
