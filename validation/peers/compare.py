@@ -33,11 +33,12 @@ from pathlib import Path
 import numpy as np
 
 from wrinkletk import material, theory
+from wrinkletk.threads import blas_threads
 from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
-from wrinkletk.fe.linsolve import make_solver
+from wrinkletk.fe.linsolve import solver_for_mesh
 from wrinkletk.fe.newton import newton
 from wrinkletk.fe.output import atomic_write_text, write_csv
 from wrinkletk.fe.states import homogeneous_displacement
@@ -105,8 +106,9 @@ def main(argv=None) -> int:
     dz[lat[corner, 1] // 2, lat[corner, 0] // 2] = m.X[top[corner], 2] - 1.0
     rows = []
     # ---------------------------------------------------------------- ours
-    solver = Timed(make_solver(a.solver, **({"mesh": m, "rtol": a.ksp_rtol, "krylov": "cg"} if a.solver == "pmg" else
-                                            {"X": m.X, "rtol": a.ksp_rtol, "krylov": "cg"} if a.solver == "amg" else {})))
+    # the FE model's configuration of the backend (for_mesh: pmg's coarse LU threshold, line smoother), CG
+    solver = Timed(solver_for_mesh(a.solver, m, None, m.X, **({"rtol": a.ksp_rtol, "krylov": "cg"}
+                                                             if a.solver in ("pmg", "amg") else {})))
     asm_t = []
     orig = asm.assemble
 
@@ -121,6 +123,8 @@ def main(argv=None) -> int:
     u = np.zeros((m.n_nodes, 3))
     l_prev = 1.0
     t_ours = time.perf_counter()
+    limits = blas_threads()  # as in an FE model run (wrinkletk.threads)
+    limits.__enter__()
     for s, (eps, *_c, l) in enumerate(steps):
         asm.set_layers(mu_f=a.mu, K_over_mu=Kr, eps_p=eps, energy_per=ep)
         u = u + homogeneous_displacement(m, l) - homogeneous_displacement(m, l_prev)
@@ -137,6 +141,7 @@ def main(argv=None) -> int:
                          "residual": r.history[it]["res"], "assembly_s": round(tang[it], 4),
                          "pc_setup_s": round(solver.setup_t[n0 + it], 4), "solve_s": round(solver.solve_t[n0 + it], 4),
                          "krylov_its": solver.its[n0 + it]})
+    limits.__exit__(None, None, None)
     t_ours = time.perf_counter() - t_ours
     ours_dof = asm.n_dof
     # ---------------------------------------------------------------- peer
