@@ -26,11 +26,14 @@ fe_memory = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(fe_memory)
 
 
-def indefinite_solve(kind: str, L: float, epw: float = 6.0, coarse_direct_below=None):
-    """(model, estimate, mass values) after one set-up + solve of the tangent at 1.1 eps_c."""
+def indefinite_solve(kind: str, L: float, epw: float = 6.0, coarse_direct_below=None, colamd: bool = False):
+    """(model, estimate, mass values) after one set-up + solve of the tangent at 1.1 eps_c
+    (``colamd``: the direct solver with COLAMD instead of its symmetric-mode default)."""
     model = FEModel(fe_memory.onset_scene(kind, L, epw), progress=lambda s: None)
     model.build()
     asm, s = model.asm, model.solver
+    if colamd:
+        s.symmetric = False
     if coarse_direct_below is not None:
         s.pmg.coarse_direct_below = coarse_direct_below
     lp = model.load(1.1 * model.onset.eps_c)
@@ -122,8 +125,10 @@ def test_amg_estimate_counts_the_shifted_path_and_the_hierarchy():
 @pytest.mark.parametrize("kind,L", [("direct", 6.0), ("direct8", 12.0)])
 def test_direct_estimate_counts_the_lu_factors(kind, L):
     """nnz(L + U) of the tangent within the fill law (its envelope), both factors of a
-    refactorisation counted."""
-    model, est, M = indefinite_solve(kind, L)
+    refactorisation counted.  COLAMD pinned: the law here is the COLAMD one (the p-MG coarse LU,
+    DirectSolver(symmetric=False)); the symmetric-mode law of the FE model's default direct solver
+    is checked in tests/test_fe_direct_symmetric.py."""
+    model, est, M = indefinite_solve(kind, L, colamd=True)
     check_common(model, est, M)
     nnz = model.solver.info["nnz_LU"]
     n, sz = model.asm.n_dof, model.size

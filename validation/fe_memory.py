@@ -130,7 +130,8 @@ def scene_for(kind: str, L: float):
     from wrinkletk.scene import Scene
 
     return Scene.default().with_overrides([f"geometry.Lx={L}", f"geometry.Ly={L}", "material.mu_ratio=5.0",
-                                           "fe.depth_wavelengths=1.5", f"fe.solver='{kind}'",
+                                           "fe.depth_wavelengths=1.5", "fe.grading=1.3", "fe.max_aspect=1.0",
+                                           f"fe.solver='{kind}'",
                                            "loading.eps_p=[0.05]", "output.plots=false"])
 
 
@@ -147,7 +148,7 @@ def onset_scene(kind: str, L: float, epw: float):
         "loading": {"protocol": "monotonic", "eps_p": [0.13]},
         "imperfection": {"amplitude": 0.01, "seed": 0},
         "fe": {"element": element, "boundary": "rollers", "elements_per_wavelength": epw, "film_layers": 3,
-               "max_aspect": 2.0, "solver": kind.rstrip("8")},
+               "grading": 1.3, "max_aspect": 2.0, "solver": kind.rstrip("8")},
         "output": {"fields": True, "plots": False, "vtu": False},
     }, source="fe_memory")
 
@@ -291,6 +292,7 @@ def estimate_for(model, coarse: str = "auto", shape: bool = True) -> dict:
                            corner_nodes=(sz["nx"] + 1) * (sz["ny"] + 1) * (sz["nz"] + 1),
                            periodic=model.scene.fe.boundary == "periodic",
                            shape=(sz["nx"], sz["ny"], sz["nz"]) if shape else None,
+                           symmetric=getattr(model.solver, "symmetric", True) if hasattr(model, "solver") else True,
                            **({"coarse_direct_below": 0} if coarse == "sa" else {}))
 
 

@@ -161,13 +161,14 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "elements_per_wavelength": Key("float", 10.0, "in-plane elements per theory wavelength",
                                            lo=2.0, hi=200.0),
             "boundary": Key("str", "rollers", "side walls: 'rollers' or 'periodic'", choices=("rollers", "periodic")),
-            "depth_wavelengths": Key("float", 4.0,
-                                     "substrate depth in theory wavelengths when geometry.depth = inf",
+            "depth_wavelengths": Key("float", 1.5,
+                                     "substrate depth in theory wavelengths when geometry.depth = inf "
+                                     "(the wrinkle field decays like exp(-2 pi z / lambda): 8e-5 at 1.5)",
                                      lo=0.5, hi=1000.0),
             "rtol": Key("float", 1e-8, "Newton tolerance on the relative residual", lo=0.0, lo_open=True, hi=1.0),
-            "grading": Key("float", 1.3, "growth ratio of the substrate layer thickness downwards "
+            "grading": Key("float", 1.5, "growth ratio of the substrate layer thickness downwards "
                            "(first layer = film layer thickness)", lo=1.0, hi=3.0),
-            "max_aspect": Key("float", 1.0, "largest substrate layer thickness in units of the in-plane "
+            "max_aspect": Key("float", 8.0, "largest substrate layer thickness in units of the in-plane "
                               "element size", lo=0.01, hi=100.0),
             "solver": Key("str", "auto", "linear solver: 'direct' (sparse LU), 'amg' (CG + smoothed "
                           "aggregation, rigid-body modes), 'pmg' (CG + p-multigrid Hex20 -> Hex8 + smoothed "

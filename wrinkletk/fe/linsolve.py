@@ -1,8 +1,8 @@
 """The linear-solver backends of the FE model behind the :class:`.solver_protocol.LinearSolver` contract.
 
 - :class:`DirectSolver` ("direct"): sparse LU (SuperLU through scipy) for small problems and
-  tests; ``symmetric=True`` factorises in SuperLU's symmetric mode (MMD ordering of A^T + A,
-  diagonal pivots preferred), the choice for a structurally symmetric FE tangent;
+  tests; by default in SuperLU's symmetric mode (MMD ordering of A^T + A, diagonal pivots
+  preferred), the choice for a structurally symmetric FE tangent; ``symmetric=False``: COLAMD;
 - :class:`AMGSolver` ("amg"): Krylov + pyamg smoothed aggregation with the six rigid-body modes
   as near-nullspace, BSR 3x3 blocks (Vanek, Mandel & Brezina, Computing 56 (1996) 179); good
   for Hex8, poor for Hex20;
@@ -47,10 +47,11 @@ __all__ = ["AMGSolver", "DirectSolver", "KRYLOV", "LinearSolver", "PMGSolver", "
 class DirectSolver(SolverBase):
     """Sparse LU (scipy.sparse.linalg.splu); exact up to round-off.
 
-    Ordering: COLAMD (scipy's default), or with ``symmetric=True`` SuperLU's symmetric mode: MMD
-    ordering of A^T + A and diagonal pivots preferred (threshold 0.1; SuperLU user guide, Sec. 2.5
-    'SymmetricMode'), which fills less on a structurally symmetric FE tangent.  Both solve A x = b
-    exactly (to round-off).
+    Ordering: ``symmetric=True`` (the default) SuperLU's symmetric mode: MMD ordering of A^T + A
+    and diagonal pivots preferred (threshold 0.1; SuperLU user guide, Sec. 2.5 'SymmetricMode'),
+    which on the structurally symmetric FE tangent of a box mesh fills less than COLAMD from
+    ~10k DOF on, and factorises faster (:func:`.memory.lu_fill`, validation/report/fe/fe_memory.md);
+    ``symmetric=False``: COLAMD (scipy's default).  Both solve A x = b exactly (to round-off).
 
     ``solve_descent(b)`` (used by :func:`.relax.relax`): the solution of (A + sigma M_f) x = b
     with the smallest sigma in {0, sigma_0 4^j} for which A + sigma M_f is positive definite,
@@ -67,7 +68,7 @@ class DirectSolver(SolverBase):
     name = "direct"
     rtol = None  # exact solves: no Krylov tolerance
 
-    def __init__(self, symmetric: bool = False, modified_newton: bool = False):
+    def __init__(self, symmetric: bool = True, modified_newton: bool = False):
         super().__init__(modified_newton)
         self.symmetric = bool(symmetric)
         self._lu = None

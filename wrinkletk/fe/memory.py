@@ -60,6 +60,10 @@ LU_BYTES_PER_NNZ = 26.0  # SuperLU (scipy splu) of the Hex20 tangent during its 
 #                          L + U (24.2 - 26.1, incl. the CSC copy and the work space)
 LU_KEPT_BYTES_PER_NNZ = 17.0  # the previous factor, alive while the next Newton iteration refactorises
 #                               (measured 15.5 - 16.6: the peak of the 2nd set-up is 41 - 43 B per nonzero)
+LU_BYTES_PER_NNZ_SYM = 28.0  # the symmetric-mode LU (DirectSolver's default) per nonzero of L + U: the factor and
+#                              the scipy copies of L and U that the nnz count builds, one factor alive
+#                              (DirectSolver.setup drops the previous one before the next factorisation); measured
+#                              (peak RSS of two set-ups - 0.2 GB) / nnz = 24.2 - 27.1 B at 20k - 55k DOF
 LU_BYTES_PER_NNZ_COARSE = 15.0  # the same for the Hex8 coarse operator of pmg (14.9 at 20k coarse DOF)
 LU_KEPT_BYTES_PER_NNZ_COARSE = 10.0  # the previous coarse factor during a rebuild (2/3 as for the fine LU)
 LU_FILL = {20: (0.102, 2.0), 8: (1.9, 5.0 / 3.0)}  # nnz(L + U) = c n^p, n = DOF, COLAMD on a box mesh on
@@ -71,13 +75,32 @@ LU_FILL = {20: (0.102, 2.0), 8: (1.9, 5.0 / 3.0)}  # nnz(L + U) = c n^p, n = DOF
 LU_FILL_SLICE = {20: (0.52, 1.137)}  # Hex20 with the box shape: nnz(L + U) = c n F^a, F = n / max(nx, ny, nz)
 #   the DOF of a slice across the longest axis (the front of the elimination): the same measurements within
 #   1.00 - 1.06.  Not for Hex8: small tall boxes (7 x 7 x 13, 8 x 8 x 13) fill 1.3 - 1.6 x n F there, cubes 1.0
+LU_FILL_SYM = {20: (1.3, 1.75)}  # nnz(L + U) = c n^p, n = mesh DOF (3 x nodes), SuperLU's symmetric mode (MMD
+#   on A^T + A, DirectSolver's default) on the default meshes (fe.depth_wavelengths 1.5, grading 1.5, max_aspect 8;
+#   mu 10, L x L boxes, 11 element layers), rollers and periodic alike (validation/fe_mesh_direct.py,
+#   validation/report/fe/fe_memory.md): 2.27e6 - 2.64e6 at n = 4.6k, 10.5e6 - 13.3e6 at 10.8k, 39.1e6 - 40.6e6
+#   at 22.9k, 89.8e6 - 92.6e6 at 39.5k, 208.7e6 at 55.0k (periodic): 0.62 - 0.90 of the law, the last the
+#   steepest step: MMD's fill does not grow smoothly, hence the envelope's exponent 1.75)
+LU_FILL_SYM_PERIODIC = LU_FILL_SYM  # periodic / rollers fill at the same n measured 0.92 - 1.16 in this mode
+LU_FILL_SYM_HEX8 = 1.2  # Hex8 in symmetric mode (not measured): 1.2 x the COLAMD law (the symmetric mode filled
+#                         up to 1.19 x COLAMD on the smallest Hex20 boxes, 0.70 x at 23k DOF)
+FILL_SYM_SLACK = 2.0  # the law is at most this factor above a measured symmetric-mode fill in 4.6k - 55k DOF
 LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
 #                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the old roller law)
 
 
-def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | None = None) -> float:
-    """Nonzeros of L + U of a sparse LU (COLAMD) of a box-mesh tangent with n_dof unknowns
-    (npe 8 also for the p-MG Hex8 coarse operator), x LU_FILL_PERIODIC on a periodic box.
+def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | None = None,
+            symmetric: bool = False) -> float:
+    """Nonzeros of L + U of a sparse LU of a box-mesh tangent with n_dof unknowns (npe 8 also for
+    the p-MG Hex8 coarse operator).
+
+    ``symmetric``: SuperLU's symmetric mode (MMD on A^T + A, the FE model's direct solver):
+    Hex20 c n^p (LU_FILL_SYM[20], LU_FILL_SYM_PERIODIC on a periodic box), the upper envelope of
+    the fills measured on the default meshes (validation/report/fe/fe_memory.md; ``shape``
+    unused); Hex8 LU_FILL_SYM_HEX8 x the COLAMD law.
+
+    Otherwise COLAMD (scipy's default ordering; the p-MG coarse LU), x LU_FILL_PERIODIC on a
+    periodic box:
 
     c n^p (LU_FILL[npe]): the upper envelope over the measured box shapes.  Hex20 with ``shape`` =
     (nx, ny, nz) elements: the smaller of that and c n F^a (LU_FILL_SLICE[20]), F = n /
@@ -87,8 +110,13 @@ def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | 
     a = 1.137 is fitted to the measured fills (validation/report/fe/fe_memory.md).  Both laws bound
     every measured fill, so does the smaller one."""
     k = 20 if npe == 20 else 8
-    c, p = LU_FILL[k]
     n = float(n_dof)
+    if symmetric:
+        if k != 20:
+            return LU_FILL_SYM_HEX8 * lu_fill(n, periodic, npe, shape)
+        c, p = (LU_FILL_SYM_PERIODIC if periodic else LU_FILL_SYM)[k]
+        return c * n**p
+    c, p = LU_FILL[k]
     fill = c * n ** p
     if shape is not None and k in LU_FILL_SLICE:
         c, a = LU_FILL_SLICE[k]
@@ -98,7 +126,8 @@ def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | 
 
 def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
                     corner_nodes: int | None = None, periodic: bool = False,
-                    coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW, shape: tuple | None = None) -> dict:
+                    coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW, shape: tuple | None = None,
+                    symmetric: bool = True) -> dict:
     """Peak memory in bytes, from the counts of the mesh (before building anything): an upper
     bound of the peak resident set size of a run, past the onset included.
 
@@ -110,10 +139,11 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     - tangent: K + 4 B index per block; mass (stabilised): K; scatter: the int32 map 4 npe^2 B
       per element; mesh_fields: FIELD_BYTES_PER_NODE; jump (periodic box with a mean strain): one
       more mesh-level tangent;
-    - direct: solver = LU factors during a refactorisation, (LU_BYTES_PER_NNZ +
-      LU_KEPT_BYTES_PER_NNZ) x :func:`lu_fill` (n) (the factor being built and the previous one:
-      every Newton iteration refactorises) + the vectors; ``shape`` = (nx, ny, nz) elements selects
-      the shape-aware fill law of :func:`lu_fill` (tighter), else the envelope over shapes;
+    - direct: solver = the LU factor, ``symmetric`` (DirectSolver's default symmetric mode):
+      LU_BYTES_PER_NNZ_SYM x :func:`lu_fill` (n, symmetric=True); COLAMD (``symmetric=False``):
+      (LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ) x :func:`lu_fill` (n) (measured with the factor
+      and the scipy copies of L and U); + the vectors; ``shape`` = (nx, ny, nz) elements selects
+      the shape-aware COLAMD fill law of :func:`lu_fill` (tighter), else the envelope over shapes;
     - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
       shifted = 2 K (M_f on the pattern of A and the values of A + sigma M_f); transient = the
       largest temporary, max(Galerkin product (pmg: A P and R A P in BSR, 60 B/blk), dirichlet
@@ -155,7 +185,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     shifted = SHIFTED_BYTES_PER_BLOCK * nnzb
     before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb - shifted
     if solver == "direct":
-        parts["solver"] = (LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ) * lu_fill(n, periodic, npe, shape) + vectors
+        per_nnz = LU_BYTES_PER_NNZ_SYM if symmetric else LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ
+        parts["solver"] = per_nnz * lu_fill(n, periodic, npe, shape, symmetric) + vectors
     elif solver == "pmg":
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
