@@ -172,7 +172,7 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                               "element size", lo=0.01, hi=100.0),
             "solver": Key("str", "auto", "linear solver: 'direct' (sparse LU), 'amg' (CG + smoothed "
                           "aggregation, rigid-body modes), 'pmg' (CG + p-multigrid Hex20 -> Hex8 + smoothed "
-                          "aggregation; hex20 only) or 'auto' (direct below 60000 DOF, else pmg for hex20, "
+                          "aggregation; hex20 only) or 'auto' (direct below 12000 DOF, else pmg for hex20, "
                           "amg for hex8)",
                           choices=("auto", "direct", "amg", "pmg")),
             "backend": Key("str", "pyamg", "linear-solver backend: 'pyamg' (the scipy / pyamg solvers of "

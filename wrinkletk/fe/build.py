@@ -22,7 +22,10 @@ from .elements import get as get_element, pmg_names, scene_rule
 from .linsolve import solver_for_mesh
 from .mesh import scene_mesh
 
-DIRECT_BELOW = 60_000  # fe.solver = "auto": sparse LU below this many DOF (else the element's iterative_solver)
+DIRECT_BELOW = 12_000  # fe.solver = "auto": sparse LU below this many DOF (else the element's iterative_solver).
+#   One symmetric-mode LU factorisation + solve per Newton iteration costs 0.2-0.3 s at 4.6k DOF, 2.3-4.5 s at
+#   10.8k, 15-30 s at 22.9k (validation/report/fe/fe_memory.md, fe_mesh_direct.csv); a line-smoothed p-MG
+#   solve ~1 s at 12.6k and ~1.5-3 s at 31k, set-up included (fe_coarse_solvers_a.md): the LU loses above ~10k
 
 
 def _petsc_solver_kind(fe) -> str:

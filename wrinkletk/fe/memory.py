@@ -44,8 +44,13 @@ DIRICHLET_MASK_BYTES_PER_BLOCK = 1  # krylov.dirichlet_mask: two float64 vectors
 GALERKIN_BYTES_PER_BLOCK = 60  # pmg build_coarse in BSR: A P (0.39 x the blocks of A, 76 B each) + R A P and its
 #                                symmetrisation (measured peak 57 B/blk at 31k DOF)
 METRIC_TRANSIENT_BYTES_PER_BLOCK = 72 + 8 + 24  # _metric_data: the copy of M, rows, one mask (products in place)
-PMG_FINE_BYTES_PER_NODE = 2 * 12 * 3 * 1.75 + 2 * 72  # P and R (1.75 corner entries per node and DOF) +
-#                                                     the Chebyshev block diagonal and its inverse
+LINE_FACTOR_BYTES_PER_NODE = 3 * 9 * 8  # line relaxation (fe/lines.py): band Cholesky factors, 3 DOF x (half
+#                                         bandwidth 8 + 1) doubles on the Hex20 corner lines (6 on the mid-edge lines)
+LINE_INDEX_BYTES_PER_NODE = 3 * 8 + 2 * 2 * 8  # the lines' DOF ids (int64) and the line / position of every node
+#                                                 for each of the two line lengths (LineStructure)
+PMG_FINE_BYTES_PER_NODE = 2 * 12 * 3 * 1.75 + 2 * LINE_FACTOR_BYTES_PER_NODE + LINE_INDEX_BYTES_PER_NODE
+#   P and R (1.75 corner entries per node and DOF) + the line factors of this matrix and of the previous one
+#   (alive while the new smoother is built) + the line indices; the nodal-block smoother ("node": 2 x 72 B) needs less
 AMG_HIERARCHY = 1.5  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data) / values of its finest
 #                      operator, without the coarsest level's dense solve (measured 1.0 on a Hex8 tangent,
 #                      1.3 on the p-MG Hex8 coarse operator)
@@ -150,7 +155,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       mask (1 B/blk) - shifted, _metric_data (104 B/blk) - shifted) (the last two happen
       before the shifted arrays exist); solver = the hierarchies, counted twice (a rebuild
       builds the new one while the old one is alive) + the vectors:
-        pmg: P, R and Chebyshev data (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
+        pmg: P, R and the line smoother (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
         Kc (27 blocks of 76 B per corner node) and either its LU, (LU_BYTES_PER_NNZ_COARSE +
         LU_KEPT_BYTES_PER_NNZ_COARSE) x :func:`lu_fill` (coarse DOF, Hex8) (the factor being
         built + the previous one; coarse DOF below ``coarse_direct_below``), or 2 x its SA
