@@ -13,7 +13,7 @@ Mesh from the physics (wrinkletk.theory.onset(5)): eps_c = 0.1205, lambda_c = 9.
   substrate of depth H (theory.onset(5, depth=H)) differs from the half-space value by
   1.5e-6 relative at H = 10 h and by < 1e-10 at 15 h: the wrinkle field decays as
   exp(-k z), k = 2 pi / lambda, i.e. by exp(-2 pi 1.5) = 8e-5 at 1.5 lambda;
-- substrate layers x1.3 downwards up to ``--max-aspect`` x dx (default 2).
+- substrate layers x ``--grading`` (default 1.3) downwards up to ``--max-aspect`` x dx (default 2).
 
 Reports (stdout, CSV + markdown under --report): wall time, DOF, elements, increments, Newton
 and Krylov iterations, linear-solver set-ups, peak RSS (resource.getrusage), memory estimate,
@@ -54,7 +54,7 @@ def scene_for(a) -> Scene:
         "loading": {"protocol": "monotonic", "eps_p": a.eps},
         "imperfection": {"amplitude": 0.01, "seed": a.seed},
         "fe": {"element": "hex20", "boundary": "rollers", "elements_per_wavelength": a.epw, "film_layers": 3,
-               "max_aspect": a.max_aspect, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol,
+               "max_aspect": a.max_aspect, "grading": a.grading, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol,
                "modified_newton": a.modified_newton, "smoother": a.smoother},
         "output": {"fields": True, "plots": True, "von_mises": a.von_mises, "vtu": False},
     }, source="bench_fe_fig4")
@@ -119,6 +119,8 @@ def main(argv=None) -> int:
     ap.add_argument("--epw", type=float, default=10.0)
     ap.add_argument("--depth-wavelengths", type=float, default=1.5)
     ap.add_argument("--max-aspect", type=float, default=2.0)
+    ap.add_argument("--grading", type=float, default=1.3, help="fe.grading (1.3: the mesh of the earlier reports; "
+                    "the scene default is 1.5)")
     ap.add_argument("--eps", type=float, nargs="+", default=[0.13, 0.15, 0.17])
     ap.add_argument("--solver", default="pmg")
     ap.add_argument("--smoother", default="line", help="fe.smoother of pmg: 'line' (default) or 'node' (the "

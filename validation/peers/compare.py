@@ -57,6 +57,17 @@ class Timed:
     def info(self):
         return self.s.info
 
+    @property
+    def rtol(self):  # Newton's inexact steps raise the Krylov tolerance temporarily (newton.linear_tolerance)
+        return self.s.rtol
+
+    @rtol.setter
+    def rtol(self, value):
+        self.s.rtol = value
+
+    def __getattr__(self, name):  # the rest of the LinearSolver contract: the wrapped solver's
+        return getattr(self.s, name)
+
     def setup(self, A):
         t = time.perf_counter()
         self.s.setup(A)
