@@ -51,8 +51,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
-from .bsr import dirichlet_mask, free_metric_blocks
+from .bsr import BSROperator, dirichlet_mask, free_metric_blocks
 from .krylov import KRYLOV
+from .memory import PMG_COARSE_DIRECT_BELOW
+from .petsc_pmg import PMGShell, check_pc, release_at_exit
 from .solver_protocol import SolverBase, register_solver
 
 # GAMG options set unless ``options`` says otherwise: no graph squaring (PETSc 3.18 squares the graph on
@@ -127,11 +129,22 @@ def _as_bsr3(A) -> sp.bsr_matrix:
 
 @register_solver
 class PETScSolver(SolverBase):
-    """KSP + GAMG (rigid-body near-nullspace) on a PETSc AIJ/BAIJ copy of the tangent.
+    """KSP + GAMG (rigid-body near-nullspace) or the library's p-multigrid on a PETSc AIJ/BAIJ copy of the tangent.
 
     ``X``: (n_nodes, 3) coordinates of the unknown nodes (serial use; a distributed operator
     brings its own in its layout).  ``mat_type``: "aij" (block size 3) or "baij" (+ AIJ copy for GAMG).
     ``rtol`` 1e-10 by default, the tolerance the model gives its pyamg solvers.
+
+    ``pc``: "gamg" (default) or "pmg": the two-level p-multigrid Hex20 -> Hex8 of
+    :class:`.multigrid.PMultigrid` on ``mesh`` / ``node_map`` as a shell preconditioner
+    (:mod:`.petsc_pmg`; one process only), with ``pmg_options`` (PMultigrid keywords: smoother,
+    coarse_direct_below, coarse_rtol, ...).  Its fine smoother is refreshed at every ``setup``
+    (as :class:`.linsolve.PMGSolver`), the Galerkin coarse level rebuilt by the reuse rule.  The
+    cycle is applied as a fixed linear operator (SA V-cycle on the Hex8 level above
+    ``coarse_direct_below``); ``flexible`` = True lets ``krylov = "cg"`` run KSPFCG with the
+    variable Krylov coarse solve instead (PETSc's FCG has no test of p^T A p <= 0, so the paths
+    that must detect an indefinite matrix, "auto" and ``solve_descent``, keep the fixed cycle;
+    measurements: validation/report/fe/fe_petsc_pmg.md).
     """
 
     name = "petsc"
@@ -140,7 +153,8 @@ class PETScSolver(SolverBase):
                  krylov: str = "auto", mat_type: str = "aij", rebuild_iterations: int = 200,
                  reuse: bool = True, options: dict | None = None, shift_floor: float = 1e-4,
                  shift_growth: float = 4.0, shift_attempts: int = 8, descent_rtol: float = 1e-6,
-                 modified_newton: bool = False):
+                 modified_newton: bool = False, pc: str = "gamg", mesh=None, node_map=None,
+                 pmg_options: dict | None = None, flexible: bool = False):
         super().__init__(modified_newton)
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
@@ -151,7 +165,14 @@ class PETScSolver(SolverBase):
             raise InputError(f"PETSc solver: {why}; install: docs/petsc.md")
         from petsc4py import PETSc
 
+        check_pc(pc, PETSc.COMM_WORLD.getSize())
         self.PETSc = PETSc
+        self.pc_type, self.flexible = pc, bool(flexible)
+        self.pmg = self.shell = None
+        self._pmg_sigma = 0.0  # the shift of the operator the p-multigrid hierarchy was built from
+        if pc == "pmg":
+            self.pmg, self.shell = _pmg_for(mesh, node_map, pmg_options)
+            release_at_exit(self)
         self.X = None if X is None else np.ascontiguousarray(X, dtype=np.float64)
         self.rtol, self.maxiter, self.krylov, self.mat_type = rtol, maxiter, krylov, mat_type
         self.rebuild_iterations, self.reuse = rebuild_iterations, reuse
@@ -174,8 +195,21 @@ class PETScSolver(SolverBase):
 
     @classmethod
     def for_mesh(cls, mesh, node_map, X_unknown, **options):
-        """The rigid-body modes of the unknown nodes (GAMG's near-nullspace)."""
+        """The rigid-body modes of the unknown nodes (GAMG's near-nullspace); for ``pc = "pmg"`` also
+        the mesh and node map, the Hex8 level factorised below ``memory.PMG_COARSE_DIRECT_BELOW``
+        coarse DOF (as :meth:`.linsolve.PMGSolver.for_mesh`)."""
+        if options.get("pc") == "pmg":
+            pmg = {"coarse_direct_below": PMG_COARSE_DIRECT_BELOW} | dict(options.pop("pmg_options", None) or {})
+            return cls(X=X_unknown, mesh=mesh, node_map=node_map, pmg_options=pmg, **options)
+        options.pop("pmg_options", None)
         return cls(X=X_unknown, **options)
+
+    @classmethod
+    def scene_options(cls, fe) -> dict:
+        """``fe.modified_newton``, the preconditioner ``fe.petsc_pc`` and, for "pmg", its fine-level
+        smoother ``fe.smoother``."""
+        opts = super().scene_options(fe) | {"pc": fe.petsc_pc}
+        return opts | ({"pmg_options": {"smoother": fe.smoother}} if fe.petsc_pc == "pmg" else {})
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -237,7 +271,9 @@ class PETScSolver(SolverBase):
 
     def _fill(self, data: np.ndarray) -> None:
         self._fill_into(self.mat, data)
-        if self.mat_type == "baij":  # GAMG (PETSc 3.18) builds its graph from AIJ only: an AIJ copy for the PC
+        if self.shell is not None:  # the p-multigrid works on the scipy BSR tangent: no copy for the PC
+            self.pmat = self.mat
+        elif self.mat_type == "baij":  # GAMG (PETSc 3.18) builds its graph from AIJ only: an AIJ copy for the PC
             self.pmat = self.mat.convert("aij", out=self.pmat)
         else:
             self.pmat = self.mat
@@ -259,32 +295,45 @@ class PETScSolver(SolverBase):
                 glob[k] = val
         ksp.setOperators(self.mat, self.pmat)
         pc = ksp.getPC()
-        pc.setType("gamg")
+        if self.shell is not None:
+            pc.setType(PETSc.PC.Type.PYTHON)
+            pc.setPythonContext(self.shell)
+        else:
+            pc.setType("gamg")
         ksp.setInitialGuessNonzero(False)
         self.ksp = ksp
         self._set_method("gmres" if self.krylov == "gmres" else ("minres" if self.krylov == "minres" else "cg"))
         ksp.setFromOptions()
 
-    def _set_method(self, method: str) -> None:
+    def _set_method(self, method: str, flexible: bool = False) -> None:
+        """KSP type, PC side and norm of ``method``; ``flexible`` (CG with pc "pmg"): KSPFCG with the
+        variable cycle when the p-multigrid's coarse solve is a Krylov one."""
         PETSc = self.PETSc
         ksp = self.ksp
+        if self.shell is not None:  # the p-multigrid cycle: variable (Krylov coarse solve) only in FCG
+            self.shell.variable = flexible and method == "cg" and self.pmg.variable
+            if self.shell.variable:
+                method = "fcg"
         ksp.setType(method)
         if method == "gmres":
             ksp.setGMRESRestart(100)
             ksp.setPCSide(PETSc.PC.Side.RIGHT)
             ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
-        elif method == "cg":
+        elif method in ("cg", "fcg"):
             ksp.setPCSide(PETSc.PC.Side.LEFT)
             ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
         else:  # MINRES monitors the preconditioned residual (the only norm PETSc 3.18 offers for it)
             ksp.setPCSide(PETSc.PC.Side.LEFT)
             ksp.setNormType(PETSc.KSP.NormType.PRECONDITIONED)
-        self._method = method
+        self._method = "cg" if method == "fcg" else method
 
     def setup(self, A) -> None:
         """Copy A's values into the PETSc matrix (created at the first call or when the pattern changes)."""
         t0 = time.perf_counter()
         if hasattr(A, "layout"):  # distributed operator (.distributed.DistributedOperator)
+            if self.shell is not None:
+                raise InputError("pc = 'pmg' with a distributed tangent: the p-multigrid preconditioner runs on "
+                                 "the serial BSR tangent of one process; allowed: pc = 'gamg'")
             lay, data = A.layout, A.data
         else:
             A = _as_bsr3(A)
@@ -311,11 +360,27 @@ class PETScSolver(SolverBase):
         else:
             self.ksp.setOperators(self.mat, self.pmat)
             self.ksp.getPC().setReusePreconditioner(True)
+            if self.pmg is not None:  # the fine smoother follows the matrix, the coarse level is kept
+                self.pmg.update(self._pmg_operator(self._pmg_sigma))
         self.info["setup_time"] = time.perf_counter() - t0
 
-    def _rebuild(self, ops=None) -> None:
-        """New GAMG hierarchy from ``ops`` = (operator, preconditioning matrix), default (A, its AIJ)."""
+    def _pmg_operator(self, sigma: float) -> BSROperator:
+        """The serial tangent A (sigma 0) or A + sigma M_f as the p-multigrid's BSR operator."""
+        if sigma == 0.0:
+            return BSROperator(self._A)
+        Mf = self._metric_free()[0]
+        return BSROperator(sp.bsr_matrix((np.asarray(self._A.data) + sigma * Mf, self._A.indices, self._A.indptr),
+                                         shape=self._A.shape))
+
+    def _rebuild(self, ops=None, sigma: float = 0.0) -> None:
+        """New hierarchy from ``ops`` = (operator, preconditioning matrix), default (A, its AIJ): GAMG's,
+        or the p-multigrid's (fine smoother and Galerkin coarse level) of A + ``sigma`` M_f."""
         t0 = time.perf_counter()
+        if self.pmg is not None:
+            self.pmg.update(self._pmg_operator(sigma))
+            self.pmg.build_coarse()
+            self._pmg_sigma = float(sigma)
+            self.info.update(self.pmg.info)
         self.ksp.getPC().setReusePreconditioner(False)
         self.ksp.setOperators(*(ops or (self.mat, self.pmat)))
         self.ksp.setUp()
@@ -356,7 +421,8 @@ class PETScSolver(SolverBase):
         KSPR = self.PETSc.KSP.ConvergedReason
         indefinite = (KSPR.DIVERGED_INDEFINITE_MAT, KSPR.DIVERGED_INDEFINITE_PC)
         total, negative, method = 0, False, self.krylov if self.krylov != "auto" else "cg"
-        self._set_method(method if method != "auto" else "cg")
+        # FCG only for krylov "cg": it has no p^T A p <= 0 test, which "auto" needs
+        self._set_method(method, flexible=self.flexible and self.krylov == "cg")
         self._x.set(0.0)
         its, reason = self._ksp_run(bnorm, self.maxiter, False)
         total += its
@@ -451,12 +517,12 @@ class PETScSolver(SolverBase):
         if self.bmat is None:
             self.bmat = self._new_mat(self.layout)
         self._fill_into(self.bmat, np.asarray(self._A.data) + sigma * Mf)
-        if self.mat_type == "baij":
+        if self.mat_type == "baij" and self.shell is None:
             self.bpmat = self.bmat.convert("aij", out=self.bpmat)
         else:
             self.bpmat = self.bmat
         self.bpmat.setNearNullSpace(self._nullspace)
-        self._rebuild((self.bmat, self.bpmat))
+        self._rebuild((self.bmat, self.bpmat), sigma)
 
     def solve_descent(self, b: np.ndarray) -> np.ndarray:
         """A descent direction for an energy with Hessian A (used by :func:`.relax.relax`):
@@ -535,11 +601,27 @@ class PETScSolver(SolverBase):
         return x
 
     def hierarchy_info(self) -> dict:
-        """Levels and operator complexity of the current GAMG hierarchy (after a setup)."""
+        """Levels and operator complexity of the current GAMG or p-multigrid hierarchy (after a setup)."""
+        if self.pmg is not None:
+            return {k: self.pmg.info[k] for k in ("levels", "operator_complexity")}
         pc = self.ksp.getPC()
         levels = pc.getMGLevels()
         nnz = [pc.getMGSmoother(k).getOperators()[0].getInfo()["nz_used"] for k in range(levels)]
         return {"levels": levels, "operator_complexity": float(sum(nnz) / nnz[-1]) if nnz[-1] else np.nan}
+
+
+def _pmg_for(mesh, node_map, pmg_options: dict | None):
+    """(PMultigrid of the mesh, its shell-PC context); InputError without a mesh of a p-multigrid element."""
+    from .multigrid import PMultigrid
+
+    if mesh is None:
+        raise InputError("pc = 'pmg': the p-multigrid needs the mesh (PETScSolver.for_mesh, or mesh=...); "
+                         "allowed without one: pc = 'gamg'")
+    if not mesh.element_type.supports_pmg:
+        raise InputError(f"pc = 'pmg' with a {mesh.element_type.name} mesh: the p-multigrid needs a Hex20 mesh; "
+                         "allowed: pc = 'gamg'")
+    pmg = PMultigrid(mesh, node_map, **(pmg_options or {}))
+    return pmg, PMGShell(pmg)
 
 
 def make_petsc_solver(X: np.ndarray | None = None, rtol: float = 1e-10, **options) -> PETScSolver:
