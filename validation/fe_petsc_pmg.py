@@ -41,7 +41,7 @@ from wrinkletk.fe.petsc_solver import PETScSolver  # noqa: E402
 RTOL = 1e-10
 SA = {"coarse_direct_below": 0}
 SOLVERS = {
-    "petsc-gamg": lambda m: PETScSolver(m.X, rtol=RTOL, krylov="cg", maxiter=3000),
+    "petsc-gamg": lambda m: PETScSolver(m.X, rtol=RTOL, krylov="cg", maxiter=1500),
     "petsc-pmg": lambda m: PETScSolver.for_mesh(m, None, m.X, pc="pmg", rtol=RTOL, krylov="cg"),
     "lib-pmg": lambda m: PMGSolver.for_mesh(m, None, m.X, rtol=RTOL, krylov="cg"),
     "petsc-pmg-fixed-sa": lambda m: PETScSolver.for_mesh(m, None, m.X, pc="pmg", pmg_options=SA, rtol=RTOL,

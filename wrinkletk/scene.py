@@ -179,6 +179,9 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                            "fe.solver, one process) or 'petsc' (PETSc CG + GAMG with the rigid-body modes, "
                            "one process or `mpirun -n N wrinkletk fe`; fe.solver 'auto' or 'amg'; needs petsc4py "
                            "and mpi4py, see docs/petsc.md)", choices=("pyamg", "petsc")),
+            "petsc_pc": Key("str", "gamg", "preconditioner of fe.backend 'petsc': 'gamg' (PETSc smoothed "
+                            "aggregation, one process or MPI) or 'pmg' (the p-multigrid of fe.solver 'pmg' as a "
+                            "PETSc shell preconditioner; hex20, one process only)", choices=("gamg", "pmg")),
             "stabilize": Key("float", 2e-4, "viscous stabilisation: dissipated-energy fraction (ABAQUS "
                              "default 2e-4); 0 = off", lo=0.0, hi=0.1),
             "max_dissipation_ratio": Key("float", 0.05, "largest allowed dissipated/strain energy ratio "

@@ -372,8 +372,8 @@ def _fe_model_class():
 
             self._build_geometry()
             self.asm = DistributedAssembler(self.mesh, self.rule, self.node_map, self.fixed, comm=self.comm)
-            self.solver = make_petsc_solver(**({"modified_newton": self.scene.fe.modified_newton}
-                                               | self.solver_options))
+            self.solver = make_petsc_solver(**({"modified_newton": self.scene.fe.modified_newton,
+                                                "pc": self.scene.fe.petsc_pc} | self.solver_options))
 
         def run(self, out, resume: bool = False) -> dict:
             if self.root:

@@ -615,11 +615,11 @@ def _pmg_for(mesh, node_map, pmg_options: dict | None):
     from .multigrid import PMultigrid
 
     if mesh is None:
-        raise InputError("pc = 'pmg': the p-multigrid needs the mesh (PETScSolver.for_mesh, or mesh=...); "
-                         "allowed without one: pc = 'gamg'")
+        raise InputError("pc = 'pmg' (fe.petsc_pc) without a mesh: the p-multigrid needs the Hex20 mesh of a "
+                         "one-process run (PETScSolver.for_mesh); allowed otherwise (the MPI model): pc = 'gamg'")
     if not mesh.element_type.supports_pmg:
-        raise InputError(f"pc = 'pmg' with a {mesh.element_type.name} mesh: the p-multigrid needs a Hex20 mesh; "
-                         "allowed: pc = 'gamg'")
+        raise InputError(f"pc = 'pmg' (fe.petsc_pc) with a {mesh.element_type.name} mesh: the p-multigrid needs "
+                         "a hex20 mesh; allowed: pc = 'gamg'")
     pmg = PMultigrid(mesh, node_map, **(pmg_options or {}))
     return pmg, PMGShell(pmg)
 
