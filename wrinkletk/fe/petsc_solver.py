@@ -12,13 +12,16 @@ Implements the :class:`.solver_protocol.LinearSolver` contract (``setup``, ``sol
   exactly from the block pattern; later ``setup`` calls with the same pattern refill the
   values in place (``MatZeroEntries`` + ``MatSetValuesBlockedLocal`` from the block CSR, no
   new allocation);
-- preconditioner: PCGAMG (smoothed aggregation; Adams, Bayraktar, Brown & Gerlach, SC 2004)
-  with the six rigid-body modes as near-nullspace (``MatNullSpaceCreateRigidBody`` from the
-  node coordinates), the PETSc analogue of :class:`.linsolve.AMGSolver`;
+- preconditioner ``pc``: "gamg", PCGAMG (smoothed aggregation; Adams, Bayraktar, Brown & Gerlach,
+  SC 2004) with the six rigid-body modes as near-nullspace (``MatNullSpaceCreateRigidBody`` from
+  the node coordinates), the PETSc analogue of :class:`.linsolve.AMGSolver`; or "pmg" (Hex20,
+  one process): the library's two-level p-multigrid :class:`.multigrid.PMultigrid` as a
+  ``PCPYTHON`` shell (:mod:`.petsc_pmg`), the PETSc analogue of :class:`.linsolve.PMGSolver`;
 - Krylov method ``krylov``: "cg", "gmres" (restart 100, right preconditioning), "minres" or
   "auto" (CG; when PETSc's CG meets p^T A p <= 0 or an indefinite preconditioner,
   ``KSP_DIVERGED_INDEFINITE_MAT/PC``, the solve continues from the CG iterate with GMRES and
-  ``negative_curvature`` is reported, as :func:`.krylov.krylov_solve` does);
+  ``negative_curvature`` is reported, as :func:`.krylov.krylov_solve` does); with pc "pmg" all
+  of them apply the cycle as a fixed linear operator, except KSPFCG (``flexible``, krylov "cg");
 - ``solve_descent``: CG on A, and at negative curvature CG on A + sigma M_f with a GAMG
   hierarchy of the shifted matrix (the counterpart of
   :meth:`.linsolve._IterativeSolver.solve_descent`);
