@@ -1,6 +1,8 @@
 """Vertical line smoothers in the Hex20 -> Hex8 p-multigrid: CG iterations vs size and modulus ratio.
 
-Research prototype for issue 16 item 1 (benchmark, not a test; the library is not changed).
+Research prototype for issue 16 item 1 (benchmark, not a test).  The line relaxation and its
+Chebyshev smoother are now the library's (wrinkletk/fe/lines.py, smoothers.py); this script keeps
+the variants that were measured and not adopted (line-SGS, in-plane semi-coarsening).
 
 Matrices: the tangents of ``validation/fe_linear_solvers.py`` (:func:`fe_linear_solvers.tangent`:
 homogeneous confined state, graded Hex20 bilayer, 3 film layers, dx = 2 h, depth 12 h,
@@ -63,80 +65,21 @@ from numba import njit
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fe_linear_solvers import tangent  # noqa: E402  (scene and tangent of the solver benchmark)
 
-from wrinkletk.fe.krylov import BSROperator, Chebyshev, PMultigrid, lanczos_lambda_max, pcg, pminres  # noqa: E402
+from wrinkletk.fe.bsr import BSROperator  # noqa: E402
+from wrinkletk.fe.krylov import pcg, pminres  # noqa: E402
+from wrinkletk.fe.lines import LineBlocks as _LibLineBlocks, LineStructure  # noqa: E402
+from wrinkletk.fe.multigrid import PMultigrid  # noqa: E402
+from wrinkletk.fe.smoothers import Chebyshev, LineBlockJacobi  # noqa: E402
 from wrinkletk.fe.linsolve import PMGSolver  # noqa: E402
 from wrinkletk.fe.output import atomic_write_text, write_csv  # noqa: E402
 
 
 # ---------------------------------------------------------------------------- line structure
-def vertical_lines(mesh) -> list[np.ndarray]:
-    """Node ids of the vertical lines, grouped by line length: a list of (n_lines, n_nodes) arrays,
-    each row one in-plane lattice position (I, J), nodes ordered bottom -> top."""
-    lat = mesh.lattice.astype(np.int64)
-    key = lat[:, 1] * (lat[:, 0].max() + 1) + lat[:, 0]
-    order = np.lexsort((lat[:, 2], key))
-    k_sorted = key[order]
-    starts = np.flatnonzero(np.r_[True, k_sorted[1:] != k_sorted[:-1]])
-    lengths = np.diff(np.r_[starts, order.size])
-    groups = []
-    for m in np.unique(lengths)[::-1]:
-        s = starts[lengths == m]
-        groups.append(order[s[:, None] + np.arange(m)[None, :]])
-    return groups
-
-
-def band_blocks(A: BSROperator, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lower band of the line blocks of A: (n_lines, 3 m, bw + 1) with Ab[l, k, d] = A_l[k, k - d],
-    and the DOF index array (n_lines, 3 m) of the lines."""
-    nl, m = nodes.shape
-    n_node = A.shape[0] // 3
-    line_of = -np.ones(n_node, np.int64)
-    pos_of = np.zeros(n_node, np.int64)
-    line_of[nodes.ravel()] = np.repeat(np.arange(nl), m)
-    pos_of[nodes.ravel()] = np.tile(np.arange(m), nl)
-    rows = np.repeat(np.arange(n_node), np.diff(A.indptr))
-    cols = A.indices.astype(np.int64)
-    sel = np.flatnonzero((line_of[rows] >= 0) & (line_of[rows] == line_of[cols]) & (pos_of[rows] >= pos_of[cols]))
-    pi, pj, li = pos_of[rows[sel]], pos_of[cols[sel]], line_of[rows[sel]]
-    bw = 3 * int((pi - pj).max()) + 2
-    Ab = np.zeros((nl, 3 * m, bw + 1))
-    for a in range(3):
-        for c in range(3):
-            k, col = 3 * pi + a, 3 * pj + c
-            ok = k >= col
-            Ab[li[ok], k[ok], (k - col)[ok]] = A.data[sel[ok], a, c]
-    dofs = (3 * nodes[:, :, None] + np.arange(3)[None, None, :]).reshape(nl, 3 * m)
-    return Ab, dofs
-
-
-@njit(cache=True)
-def band_cholesky(Ab):
-    """In-place Cholesky L L^T of every line block in lower band storage; returns the number of
-    blocks with a non-positive pivot (not SPD; their pivot is replaced by |pivot| + tiny)."""
-    nl, n, w = Ab.shape
-    bw = w - 1
-    bad = 0
-    for l in range(nl):
-        L = Ab[l]
-        for j in range(n):
-            s = L[j, 0]
-            for k in range(max(0, j - bw), j):
-                s -= L[j, j - k] * L[j, j - k]
-            if s <= 0.0:
-                bad += 1
-                s = abs(s) + 1e-300
-            d = np.sqrt(s)
-            L[j, 0] = d
-            for i in range(j + 1, min(n, j + bw + 1)):
-                t = L[i, i - j]
-                for k in range(max(0, i - bw), j):
-                    t -= L[i, i - k] * L[j, j - k]
-                L[i, i - j] = t / d
-    return bad
-
-
+# The line blocks are the library's (wrinkletk/fe/lines.py, from this prototype); the block Gauss-Seidel
+# sweep below is measured here only.
 @njit(cache=True)
 def _band_solve_one(L, v):
+    """v <- (C C^T)^-1 v for one line's band Cholesky factor C (lower band storage)."""
     n, w = L.shape
     bw = w - 1
     for i in range(n):
@@ -149,19 +92,6 @@ def _band_solve_one(L, v):
         for k in range(i + 1, min(n, i + bw + 1)):
             s -= L[k, k - i] * v[k]
         v[i] = s / L[i, 0]
-
-
-@njit(cache=True)
-def line_solve(Lb, dofs, r, y):
-    """y[dofs_l] = A_l^-1 r[dofs_l] for every line l (Cholesky factors Lb)."""
-    nl, n = dofs.shape
-    v = np.empty(n)
-    for l in range(nl):
-        for k in range(n):
-            v[k] = r[dofs[l, k]]
-        _band_solve_one(Lb[l], v)
-        for k in range(n):
-            y[dofs[l, k]] = v[k]
 
 
 @njit(cache=True)
@@ -189,38 +119,22 @@ def line_gs_sweep(indptr, indices, data, Lb, dofs, b, x, backward):
             x[dofs[l, k]] += v[k]
 
 
-class LineBlocks:
-    """Band-Cholesky factors of the vertical line blocks of A (one group per line length)."""
+class LineBlocks(_LibLineBlocks):
+    """The library's line blocks of a mesh (no periodic map here), with the factors as ``groups``."""
 
     def __init__(self, A: BSROperator, mesh):
-        self.groups = []
-        self.bad = 0
-        for nodes in vertical_lines(mesh):
-            Lb, dofs = band_blocks(A, nodes)
-            self.bad += band_cholesky(Lb)
-            self.groups.append((Lb, dofs))
-        self.nbytes = sum(Lb.nbytes + d.nbytes for Lb, d in self.groups)
-
-    def solve(self, r: np.ndarray) -> np.ndarray:
-        y = np.empty_like(r)
-        r = np.ascontiguousarray(r)
-        for Lb, dofs in self.groups:
-            line_solve(Lb, dofs, r, y)
-        return y
+        super().__init__(A, LineStructure(mesh.lattice))
+        self.groups = self.factors
 
 
 # ---------------------------------------------------------------------------- smoothers
 class LineChebyshev(Chebyshev):
-    """Chebyshev(degree) of L^-1 A (L: the line block diagonal); the library's recurrence."""
+    """Chebyshev(degree) of L^-1 A (L: the line block diagonal): the library's smoother and relaxation."""
 
-    def __init__(self, A: BSROperator, mesh, degree: int = 2, lo: float = 0.1, hi: float = 1.1):
-        self.A, self.degree, self.n = A, int(degree), A.shape[0]
-        self.lines = LineBlocks(A, mesh)
-        self.lmax = lanczos_lambda_max(A, self.dinv, self.n, steps=12)
-        self.a, self.b = lo * self.lmax, hi * self.lmax
-
-    def dinv(self, r: np.ndarray) -> np.ndarray:
-        return self.lines.solve(r)
+    def __init__(self, A: BSROperator, mesh, degree: int = 2):
+        relax = LineBlockJacobi(A, LineStructure(mesh.lattice))
+        super().__init__(A, degree, relaxation=relax)
+        self.lines = relax.blocks
 
 
 class LineGaussSeidel:
@@ -300,7 +214,7 @@ SEMI = [3000, "line-sgs", 1, False]  # set by --semi-coarse-max, --semi-smoother
 def smoothed_prolongation(A: BSROperator, P: sp.csr_matrix, ffix: np.ndarray, cfix: np.ndarray) -> sp.csr_matrix:
     """P = (I - omega D^-1 A) P_0 (one block-Jacobi step on the prolongator, as in smoothed aggregation;
     omega = 4 / (3 lambda_max(D^-1 A))); entries between a free and a constrained DOF are dropped."""
-    from wrinkletk.fe.krylov import block_inverse
+    from wrinkletk.fe.smoothers import block_inverse
 
     ch = Chebyshev(A, 1)
     Dinv = block_inverse(A.block_diagonal())
@@ -528,7 +442,7 @@ def run_size(n: int, mu: float, state: str, smoothers, coarse: str, maxiter: int
         A_orig = BSROperator(A) if sigma > 0.0 else None
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     b[fixed] = 0.0
-    pmg = PMultigrid(mesh, coarse_direct_below=10**9 if coarse == "lu" else 0)
+    pmg = PMultigrid(mesh, coarse_direct_below=10**9 if coarse == "lu" else 0, coarse_krylov=False)
     t0 = time.process_time()
     pmg.update(Aop)
     if coarse not in ("semi", "semi20"):
