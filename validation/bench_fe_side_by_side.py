@@ -34,8 +34,8 @@ def run_bench(code_root: Path, bench_args: list[str], out: Path, report: Path, t
         subprocess.run(cmd, cwd=code_root, env=env, check=True, stdout=fh, stderr=subprocess.STDOUT)
     row = next(csv.DictReader(open(report / f"bench_fe_fig4_{tag}.csv")))
     snap = list(csv.DictReader(open(report / f"bench_fe_fig4_{tag}_snapshots.csv")))
-    row["snapshots"] = "; ".join(f"{s['eps_p']}: {s['pattern']} psi6 {float(s['psi6']):.6f} ptp "
-                                 f"{float(s['amplitude_ptp']):.6f}" for s in snap)
+    row["snapshots"] = "; ".join(f"{s['eps_p']}: {s['pattern']} psi6 {s['psi6'] or 'n/a'} ptp {s['amplitude_ptp']}"
+                                 for s in snap)
     return row
 
 
