@@ -70,7 +70,7 @@ class PMultigrid:
       methods that need a fixed preconditioner (MINRES, GMRES, Lanczos) use :meth:`fixed`;
     - ``coarse_krylov = False`` or inside :meth:`fixed`: one SA V-cycle (linear, symmetric).
 
-    measurements: validation/report/fe/fe_coarse_solvers.md.
+    Measurements: validation/report/fe/fe_coarse_solvers_a.md, fe_at_scale.md.
     """
 
     def __init__(self, mesh, node_map=None, degree: int = 3, theta: float = 0.05, max_coarse: int = 500,
