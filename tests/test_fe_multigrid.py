@@ -33,7 +33,7 @@ def test_krylov_coarse_solve_matches_direct_with_the_iterations_of_the_exact_coa
     """Below the onset: the coarse level by CG with the SA cycle (rtol 0.1) gives the direct solution
     with at most 3 outer iterations more than the exact coarse LU and no more than with the fixed SA
     cycle (which needs clearly more on large boxes at high modulus ratio:
-    validation/report/fe/fe_coarse_solvers.md)."""
+    validation/report/fe/fe_coarse_solvers_a.md)."""
     m, nmap, fixed, A = bilayer_tangent(mu_f=mu_f, n=6, periodic=periodic)
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     b[fixed] = 0.0
