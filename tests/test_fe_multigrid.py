@@ -5,9 +5,9 @@ import pytest
 
 from wrinkletk.fe.bsr import BSROperator
 from wrinkletk.fe.krylov import pcg
-from wrinkletk.fe.linsolve import DirectSolver, PMGSolver
+from wrinkletk.fe.linsolve import PMGSolver
 
-from test_fe_smoothers import bilayer_tangent
+from test_fe_smoothers import bilayer_tangent, direct_reference
 
 
 def test_flexible_cg_equals_cg_for_a_fixed_preconditioner_and_survives_a_variable_one():
@@ -35,11 +35,7 @@ def test_krylov_coarse_solve_matches_direct_with_the_iterations_of_the_exact_coa
     cycle (which needs clearly more on large boxes at high modulus ratio:
     validation/report/fe/fe_coarse_solvers_a.md)."""
     m, nmap, fixed, A = bilayer_tangent(mu_f=mu_f, n=6, periodic=periodic)
-    b = np.random.default_rng(1).standard_normal(A.shape[0])
-    b[fixed] = 0.0
-    d = DirectSolver()
-    d.setup(A)
-    x_ref = d.solve(b)
+    b, x_ref = direct_reference(A, fixed, 1)
     its = {}
     for name, kw in {"lu": dict(coarse_direct_below=10**7), "sa": dict(coarse_krylov=False), "sa-cg": {}}.items():
         s = PMGSolver(m, nmap, rtol=1e-10, krylov="cg", **kw)
@@ -60,11 +56,7 @@ def test_krylov_coarse_solve_past_the_onset_minres_gets_the_fixed_cycle():
     """1.1 eps_c (indefinite): CG meets negative curvature, the shifted MINRES runs with the fixed
     SA coarse cycle (a linear preconditioner) and reaches the direct solution."""
     m, nmap, fixed, A = bilayer_tangent(mu_f=100.0, factor=1.1, n=5)
-    b = np.random.default_rng(5).standard_normal(A.shape[0])
-    b[fixed] = 0.0
-    d = DirectSolver()
-    d.setup(A)
-    x_ref = d.solve(b)
+    b, x_ref = direct_reference(A, fixed, 5)
     s = PMGSolver(m, rtol=1e-10, maxiter=3000)
     s.setup(A)
     seen = []

@@ -31,6 +31,15 @@ def bilayer_tangent(mu_f=100.0, factor=0.9, n=4, periodic=False, element="hex20"
     return m, nmap, fixed, asm.matrix()
 
 
+def direct_reference(A, fixed, seed):
+    """A random right-hand side (zero on the constraints) and its sparse-LU solution."""
+    b = np.random.default_rng(seed).standard_normal(A.shape[0])
+    b[fixed] = 0.0
+    d = DirectSolver()
+    d.setup(A)
+    return b, d.solve(b)
+
+
 @pytest.mark.parametrize("element,periodic", [("hex20", False), ("hex20", True), ("hex8", False), ("hex8", True)])
 def test_vertical_lines_partition_the_unknown_nodes_bottom_to_top(element, periodic):
     m = fm.box_mesh(6.0, 4.0, 5.0, 3, 2, element=element, film_layers=2, periodic=(0, 1) if periodic else ())
@@ -87,11 +96,7 @@ def test_pmg_with_the_line_smoother_matches_direct_in_few_iterations(mu_f, perio
     """Below the onset (0.9 eps_c) CG with the line-smoothed p-multigrid reaches the direct
     solution in at most 30 iterations (rtol 1e-8), fewer than with the nodal blocks."""
     m, nmap, fixed, A = bilayer_tangent(mu_f=mu_f, n=4, periodic=periodic)
-    b = np.random.default_rng(1).standard_normal(A.shape[0])
-    b[fixed] = 0.0
-    d = DirectSolver()
-    d.setup(A)
-    x_ref = d.solve(b)
+    b, x_ref = direct_reference(A, fixed, 1)
     its = {}
     for sm in ("line", "node"):
         s = PMGSolver(m, nmap, rtol=1e-8, krylov="cg", smoother=sm, coarse_direct_below=10**6)
@@ -110,11 +115,7 @@ def test_pmg_with_the_line_smoother_past_the_onset_matches_direct():
     free = np.ones(A.shape[0], bool)
     free[fixed] = False
     assert np.linalg.eigvalsh(A.toarray()[np.ix_(free, free)])[0] < 0
-    b = np.random.default_rng(5).standard_normal(A.shape[0])
-    b[fixed] = 0.0
-    d = DirectSolver()
-    d.setup(A)
-    x_ref = d.solve(b)
+    b, x_ref = direct_reference(A, fixed, 5)
     s = PMGSolver(m, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
     s.setup(A)
     x = s.solve(b)

@@ -67,7 +67,7 @@ from fe_linear_solvers import tangent  # noqa: E402  (scene and tangent of the s
 
 from wrinkletk.fe.bsr import BSROperator  # noqa: E402
 from wrinkletk.fe.krylov import pcg, pminres  # noqa: E402
-from wrinkletk.fe.lines import LineBlocks as _LibLineBlocks, LineStructure  # noqa: E402
+from wrinkletk.fe.lines import LineBlocks as _LibLineBlocks, LineStructure, band_solve  # noqa: E402
 from wrinkletk.fe.multigrid import PMultigrid  # noqa: E402
 from wrinkletk.fe.smoothers import Chebyshev, LineBlockJacobi  # noqa: E402
 from wrinkletk.fe.linsolve import PMGSolver  # noqa: E402
@@ -77,23 +77,6 @@ from wrinkletk.fe.output import atomic_write_text, write_csv  # noqa: E402
 # ---------------------------------------------------------------------------- line structure
 # The line blocks are the library's (wrinkletk/fe/lines.py, from this prototype); the block Gauss-Seidel
 # sweep below is measured here only.
-@njit(cache=True)
-def _band_solve_one(L, v):
-    """v <- (C C^T)^-1 v for one line's band Cholesky factor C (lower band storage)."""
-    n, w = L.shape
-    bw = w - 1
-    for i in range(n):
-        s = v[i]
-        for k in range(max(0, i - bw), i):
-            s -= L[i, i - k] * v[k]
-        v[i] = s / L[i, 0]
-    for i in range(n - 1, -1, -1):
-        s = v[i]
-        for k in range(i + 1, min(n, i + bw + 1)):
-            s -= L[k, k - i] * v[k]
-        v[i] = s / L[i, 0]
-
-
 @njit(cache=True)
 def line_gs_sweep(indptr, indices, data, Lb, dofs, b, x, backward):
     """One block Gauss-Seidel sweep over the lines: x_l += A_l^-1 (b - A x)_l, line by line."""
@@ -114,7 +97,7 @@ def line_gs_sweep(indptr, indices, data, Lb, dofs, b, x, backward):
                 s1 -= B[1, 0] * x0 + B[1, 1] * x1 + B[1, 2] * x2
                 s2 -= B[2, 0] * x0 + B[2, 1] * x1 + B[2, 2] * x2
             v[k], v[k + 1], v[k + 2] = s0, s1, s2
-        _band_solve_one(Lb[l], v)
+        band_solve(Lb[l], v)
         for k in range(n):
             x[dofs[l, k]] += v[k]
 

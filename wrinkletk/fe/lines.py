@@ -111,25 +111,32 @@ def _band_cholesky_kernel(Ab, bad):
                 L[i, i - j] = t / d
 
 
+@njit(cache=True)
+def band_solve(L, v):
+    """v <- (C C^T)^-1 v in place, C one line's Cholesky factor in lower band storage (L[i, d] = C[i, i - d]):
+    forward and backward band substitution."""
+    n, w = L.shape
+    bw = w - 1
+    for i in range(n):
+        s = v[i]
+        for k in range(max(0, i - bw), i):
+            s -= L[i, i - k] * v[k]
+        v[i] = s / L[i, 0]
+    for i in range(n - 1, -1, -1):
+        s = v[i]
+        for k in range(i + 1, min(n, i + bw + 1)):
+            s -= L[k, k - i] * v[k]
+        v[i] = s / L[i, 0]
+
+
 def _line_solve_kernel(Lb, dofs, r, y):
-    """y[dofs_l] = (C_l C_l^T)^-1 r[dofs_l] for every line l: forward and backward band substitution."""
+    """y[dofs_l] = (C_l C_l^T)^-1 r[dofs_l] for every line l (:func:`band_solve`)."""
     nl, n = dofs.shape
-    bw = Lb.shape[2] - 1
     for l in prange(nl):
-        L = Lb[l]
         v = np.empty(n)
         for k in range(n):
             v[k] = r[dofs[l, k]]
-        for i in range(n):
-            s = v[i]
-            for k in range(max(0, i - bw), i):
-                s -= L[i, i - k] * v[k]
-            v[i] = s / L[i, 0]
-        for i in range(n - 1, -1, -1):
-            s = v[i]
-            for k in range(i + 1, min(n, i + bw + 1)):
-                s -= L[k, k - i] * v[k]
-            v[i] = s / L[i, 0]
+        band_solve(Lb[l], v)
         for k in range(n):
             y[dofs[l, k]] = v[k]
 
