@@ -1,15 +1,21 @@
 """Side-by-side FE benchmark: the same Fig. 4-like run with a baseline commit's code and with this tree's.
 
-Runs ``validation/bench_fe_fig4.py`` twice, one after the other, with the same arguments: first
-from a detached git worktree of ``--baseline`` (default 0070cb6, the solver before the line
-smoother: Chebyshev of nodal blocks, fixed SA coarse cycle, multi-threaded BLAS), imported
-through PYTHONPATH, then from this tree.  Both use the same Python environment.  Merges the two
+Runs ``validation/bench_fe_fig4.py`` twice, one after the other, with the same arguments: from a
+detached git worktree of ``--baseline`` (default 0070cb6, the solver before the line smoother:
+Chebyshev of nodal blocks, fixed SA coarse cycle, multi-threaded BLAS) and from a detached worktree
+of ``--candidate`` (default HEAD: this tree's last commit, so that edits made while a long run goes
+on do not reach it), each imported through PYTHONPATH, in the order ``--order`` (``new-first``
+gives this tree's figure first on a run that may not finish).  ``--new-args`` are passed to the
+candidate only (options the baseline does not have, or this tree's recommended settings; the
+table says which).  Both use the same Python environment.  Merges the two
 rows into ``bench_side_by_side_<tag>.csv`` / ``.md`` / ``.png`` (wall and CPU seconds, Newton,
 relaxation and Krylov iterations, peak memory, the snapshot's pattern, psi6 and amplitude, which
 must agree) in ``--report``.  Timings on a shared machine are upper bounds; the load average at
 start and end of each run is in the table.
 
     python validation/bench_fe_side_by_side.py --tag L20e6 -- --L 20 --epw 6 --max-increment 0.2 --eps 0.13
+    python validation/bench_fe_side_by_side.py --tag L60e6 --order new-first --new-args "--modified-newton" \
+        -- --L 60 --epw 6 --max-increment 0.2 --eps 0.13
 """
 
 from __future__ import annotations
@@ -57,6 +63,9 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline", default="0070cb6", help="git commit of the code to compare with")
     ap.add_argument("--tag", required=True)
     ap.add_argument("--report", default="validation/report/fe")
+    ap.add_argument("--candidate", default="HEAD", help="git commit of this tree's code (default: the last commit)")
+    ap.add_argument("--new-args", default="", help="extra bench_fe_fig4.py arguments for the candidate only")
+    ap.add_argument("--order", default="baseline-first", choices=["baseline-first", "new-first"])
     ap.add_argument("--work", default=None, help="folder for the run outputs (default: a temporary one)")
     ap.add_argument("bench_args", nargs=argparse.REMAINDER, help="arguments of bench_fe_fig4.py after --")
     a = ap.parse_args(argv)
@@ -65,15 +74,30 @@ def main(argv=None) -> int:
     report.mkdir(parents=True, exist_ok=True)
     work = Path(a.work or tempfile.mkdtemp(prefix="wtk_sbs_")).resolve()
     work.mkdir(parents=True, exist_ok=True)
-    base = work / "baseline_tree"
-    if not base.exists():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), a.baseline], check=True)
+    base, new = work / "baseline_tree", work / "candidate_tree"
+    cand = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", a.candidate], check=True,
+                          capture_output=True, text=True).stdout.strip()
+    for tree, commit in ((base, a.baseline), (new, cand)):
+        if not tree.exists():
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), commit], check=True)
+    extra = a.new_args.split()
+    runs = [("baseline " + a.baseline, base, "base", []), (f"this tree {cand} {a.new_args}".strip(), new, "new", extra)]
+    if a.order == "new-first":
+        runs.reverse()
     rows = []
-    for code, root in (("baseline " + a.baseline, base), ("this tree", ROOT)):
-        t = f"{a.tag}_{'base' if root == base else 'new'}"
-        r = run_bench(root, bench, work / t, work, t, work / f"{t}.log")
+    for code, root, which, more in runs:
+        t = f"{a.tag}_{which}"
+        r = run_bench(root, bench + more, work / t, work, t, work / f"{t}.log")
         rows.append({"code": code} | r)
         print(rows[-1], flush=True)
+        write_report(rows, report, a, bench)
+    for tree in (base, new):
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
+    return 0
+
+
+def write_report(rows: list[dict], report: Path, a, bench: list[str]) -> None:
+    """CSV / md / PNG of the rows so far (rewritten after each run: a killed benchmark keeps the first)."""
     keys = ["code", "dof", "wall_s", "cpu_s_this_process", "increments", "newton_iterations", "relax_steps",
             "krylov_iterations", "solver_setups", "peak_rss_GiB", "load_avg_start", "load_avg_end", "snapshots"]
     with open(report / f"bench_side_by_side_{a.tag}.csv", "w", newline="") as fh:
@@ -81,14 +105,13 @@ def main(argv=None) -> int:
         w.writeheader()
         w.writerows(rows)
     md = [f"# Side by side: bench_fe_fig4 {' '.join(bench)}", "",
-          f"Command: `python validation/bench_fe_side_by_side.py --tag {a.tag} -- {' '.join(bench)}` "
+          f"Command: `python validation/bench_fe_side_by_side.py --tag {a.tag} --order {a.order}"
+          + (f' --new-args "{a.new_args}"' if a.new_args else "") + f" -- {' '.join(bench)}` "
           f"(baseline {a.baseline}; both runs in one invocation, one after the other, on {os.cpu_count()} cores).", "",
           "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     md += ["| " + " | ".join(str(r.get(k, "")) for k in keys) + " |" for r in rows]
     (report / f"bench_side_by_side_{a.tag}.md").write_text("\n".join(md) + "\n")
     plot(rows, report / f"bench_side_by_side_{a.tag}.png")
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], check=False)
-    return 0
 
 
 if __name__ == "__main__":

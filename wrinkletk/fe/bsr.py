@@ -6,6 +6,7 @@ maps the free subspace to itself and is the identity on the constraints.
 
 - :class:`BSROperator`: y = A x, a Numba kernel over block rows (``prange`` for large matrices;
   scipy's BSR product is single-threaded), and the 3x3 block diagonal.
+- :func:`add_scaled`: data += a other in place (the shift K + s M* on the shared pattern).
 - :func:`dirichlet_mask`: the constrained DOFs, read from the identity rows of the blocks.
 - :func:`free_metric_blocks`: the metric M_f of the shifted operators A + sigma M_f
   (docs/architecture.md, 'Extension points': linear solvers).
@@ -41,6 +42,21 @@ def _bsr_matvec_kernel(indptr, indices, data, x, y):
 
 _bsr_matvec = njit(cache=True)(_bsr_matvec_kernel)  # prange = range without parallel=True
 _bsr_matvec_par = njit(parallel=True)(_bsr_matvec_kernel)
+
+
+@njit(cache=True)
+def _add_scaled_kernel(y, a, x):
+    for i in range(y.shape[0]):
+        y[i] += a * x[i]
+
+
+def add_scaled(data: np.ndarray, a: float, other: np.ndarray) -> None:
+    """data += a * other in place, without the temporary ``a * other`` (the BSR values of the
+    tangent and of M*: ~80 MB each on a 56k-DOF box, whose temporary costs a page fault per page at
+    every Newton iteration).  Both arrays C-contiguous float64 of the same shape."""
+    if data.shape != other.shape or not (data.flags.c_contiguous and other.flags.c_contiguous):
+        raise ValueError("add_scaled: two C-contiguous arrays of the same shape")
+    _add_scaled_kernel(data.reshape(-1), float(a), other.reshape(-1))
 
 
 class BSROperator:

@@ -38,6 +38,7 @@ from .krylov import KRYLOV, krylov_solve, pcg, pminres
 from .memory import PMG_COARSE_DIRECT_BELOW
 from .multigrid import PMultigrid, rigid_body_modes
 from .solver_protocol import SOLVERS, LinearSolver, SolverBase, register_solver, solver_class
+from .sparse_lu import symmetric_lu
 
 __all__ = ["AMGSolver", "DirectSolver", "KRYLOV", "LinearSolver", "PMGSolver", "SOLVERS", "make_solver",
            "rigid_body_modes", "solver_for_mesh"]
@@ -80,10 +81,8 @@ class DirectSolver(SolverBase):
         self.info = {"iterations": 0, "negative_curvature": False, "sigma": 0.0, "setups": 0}
 
     def _factor(self) -> None:
-        opts = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1, options={"SymmetricMode": True}) \
-            if self.symmetric else {}
         try:
-            self._lu = spla.splu(self._A, **opts)
+            self._lu = symmetric_lu(self._A) if self.symmetric else spla.splu(self._A)
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise SolverError(f"direct solver: LU factorisation failed ({exc})") from exc
         self.info["nnz_LU"] = int(self._lu.L.nnz + self._lu.U.nnz)
@@ -110,8 +109,7 @@ class DirectSolver(SolverBase):
         for attempt in range(max_attempts):
             B = A + sigma * Mf if sigma > 0 else A
             try:
-                lu = spla.splu(sp.csc_matrix(B), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                               options=dict(SymmetricMode=True))
+                lu = symmetric_lu(B, diag_pivot_thresh=0.0)
             except RuntimeError:  # singular: shift
                 neg_seen = True
                 sigma = sigma0 if sigma == 0 else 4.0 * sigma

@@ -24,12 +24,12 @@ import time
 from contextlib import contextmanager
 
 import numpy as np
-import scipy.sparse.linalg as spla
 
 from ..threads import factor_threads
 from .bsr import BSROperator, dirichlet_mask
 from .krylov import dof_prolongation, pcg
 from .smoothers import Chebyshev, get_relaxation
+from .sparse_lu import symmetric_lu
 
 
 def rigid_body_modes(X: np.ndarray) -> np.ndarray:
@@ -114,7 +114,7 @@ class PMultigrid:
         self.Ac = Ac
         if Ac.shape[0] < self.coarse_direct_below:  # exact coarse solve (sparse LU of the Hex8 operator)
             with factor_threads():
-                self._lu = spla.splu(Ac.tocsc()).solve
+                self._lu = symmetric_lu(Ac).solve
         else:
             self._build_sa(Ac)
         self.times["coarse_setup"] = time.perf_counter() - t0

@@ -75,6 +75,7 @@ import numpy as np
 from ..errors import SolverError
 from .assembly import Assembler
 from .bcs import apply_dirichlet, fixed_mask
+from .bsr import add_scaled
 from .solver_protocol import LinearSolver
 
 
@@ -167,7 +168,7 @@ def _linear_system(asm: Assembler, fixed: np.ndarray, d: np.ndarray, R: np.ndarr
     DOFs, d (the remaining prescribed displacement) on the constrained ones."""
     A = asm.matrix()
     if visc.s:
-        asm.data += visc.s * visc.M_data
+        add_scaled(asm.data, visc.s, visc.M_data)
     rhs = -R - (A @ d if d.any() else 0.0)
     apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
     return A, np.where(fixed, d, rhs)

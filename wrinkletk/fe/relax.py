@@ -75,6 +75,7 @@ import numpy as np
 from ..errors import SolverError
 from .assembly import Assembler
 from .bcs import apply_dirichlet, fixed_mask
+from .bsr import add_scaled
 from .newton import EW_ETA_MAX, forcing_term, linear_tolerance
 from .solver_protocol import LinearSolver
 
@@ -271,7 +272,7 @@ def _shifted_solve(asm: Assembler, solver: LinearSolver, fixed, R, s: float, M_d
     gets the solver's iterations and extra shift sigma."""
     A = asm.matrix()
     if s > 0.0:
-        asm.data += s * M_data
+        add_scaled(asm.data, s, M_data)
     apply_dirichlet(asm.indptr, asm.indices, asm.data, fixed)
     rhs = np.where(fixed, 0.0, -R)
     du = None
