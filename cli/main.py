@@ -18,7 +18,7 @@ from wrinkletk.errors import InputError, SolverError
 
 # Subcommand modules, in the order shown by --help.  A module that is not there
 # yet is skipped, so the command line grows with the library.
-COMMANDS = ["demo", "theory", "screen", "fe", "analyze", "sweep", "bench", "scene", "validate"]
+COMMANDS = ["demo", "theory", "screen", "fe", "analyze", "sweep", "design", "bench", "scene", "validate"]
 
 
 def build_parser() -> argparse.ArgumentParser:
