@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import bisect
-from .outputs import spread_row
+from .rows import spread_row
 
 
 def _panel(ax, lines, title: str, fe_points=None) -> set:

@@ -74,23 +74,28 @@ class Hexagons:
                 and _at_most(m.get("defects_per_100"), DEFECTS_MAX))
 
 
+class PatternLabel:
+    """A target that is one pattern label of the classifier (``name``), nothing more."""
+
+    name = ""
+
+    @property
+    def rule(self) -> str:
+        return f"pattern {self.name!r}"
+
+    def hit(self, m: dict) -> bool:
+        return m.get("pattern") == self.name
+
+
 @register_target
-class Stripes:
+class Stripes(PatternLabel):
     """Straight stripes: label ``stripes`` (one orientation, S_global >= 0.9 in the classifier)."""
 
     name = "stripes"
-    rule = "pattern 'stripes'"
-
-    def hit(self, m: dict) -> bool:
-        return m.get("pattern") == "stripes"
 
 
 @register_target
-class Labyrinth:
+class Labyrinth(PatternLabel):
     """Labyrinths: label ``labyrinth`` (locally striped, continuously turning)."""
 
     name = "labyrinth"
-    rule = "pattern 'labyrinth'"
-
-    def hit(self, m: dict) -> bool:
-        return m.get("pattern") == "labyrinth"
