@@ -10,7 +10,7 @@ request at mu 1000, one worker, and writes into --out:
   Fig. 4 (hexagons at eps_p 0.13, broken up by 0.17), and what the map shows of the issue's
   three expectations (the window narrows as mu grows, closes at large expansion, sequential loading
   widens it), stated from the numbers, not asserted;
-- ``design_map.png``: the map of all four materials; ``default_recommendation.json`` and
+- ``design_map.png``: the map of all four materials (FE points of report/cross/cross_models.csv marked); ``default_recommendation.json`` and
   ``design_points.csv`` of the maps.
 
 The maps' run folders are kept in ``validation/.cache/design/`` (``--work``; cache.py) and resumed:
@@ -38,7 +38,7 @@ sys.path.insert(0, str(HERE))
 
 import cache  # noqa: E402
 
-from wrinkletk.design import Request, base_scene, run_design, write_outputs  # noqa: E402
+from wrinkletk.design import Request, base_scene, read_fe_points, run_design, write_outputs  # noqa: E402
 from wrinkletk.design.plot import design_map  # noqa: E402
 from wrinkletk.errors import InputError  # noqa: E402
 
@@ -113,11 +113,35 @@ def findings(rows: list[dict]) -> list[str]:
     out.append(f"- Closes at large expansion (an upper edge inside the mapped range): at mu "
                f"{', '.join(f'{m:g}' for m in closed) or 'none'}"
                + ("" if len(closed) == len([m for m in mus if one[m]["found"]]) else "; open at the others") + ".")
-    wider = [m for m in mus if m in seq and (seq[m]["width"] or 0.0) > (one[m]["width"] or 0.0) + 1e-12]
-    same = [m for m in mus if m in seq and abs((seq[m]["width"] or 0.0) - (one[m]["width"] or 0.0)) <= 1e-12]
-    out.append(f"- Sequential loading widens the window at mu {', '.join(f'{m:g}' for m in wider) or 'none'}; "
-               f"same width at {', '.join(f'{m:g}' for m in same) or 'none'}; narrower at the others.")
+    def width(r):
+        return r["width"] or 0.0
+
+    both = [m for m in mus if m in seq]
+    none = [m for m in both if not one[m]["found"] and not seq[m]["found"]]
+    wider = [m for m in both if width(seq[m]) > width(one[m]) + 1e-12]
+    same = [m for m in both if m not in none and abs(width(seq[m]) - width(one[m])) <= 1e-12]
+    narrower = [m for m in both if m not in none + wider + same]
+    out.append(f"- Sequential loading widens the window at mu {_mus(wider)}; same width at {_mus(same)}; "
+               f"narrower at {_mus(narrower)}; no window with either protocol at {_mus(none)}.")
     return out
+
+
+def _mus(ms) -> str:
+    return ", ".join(f"{m:g}" for m in ms) or "none"
+
+
+def after_release(points: list[dict], rows: list[dict]) -> str:
+    """What the sequential seeds above their window's upper edge (or all, without a window) end as."""
+    edge = {r["mu_ratio"]: (r["upper_eps_over_c"] if r["found"] else 1.0) for r in rows if r["protocol"] == "sequential"}
+    seen = {}
+    for p in points:
+        mu = float(p["mu_ratio"])
+        if (p["kind"] == "seed" and p["protocol"] == "sequential" and mu in edge and p["status"] == "ok"
+                and float(p["eps_over_c"]) > edge[mu]):
+            seen[p["pattern"]] = seen.get(p["pattern"], 0) + 1
+    n = sum(seen.values())
+    return (f"- Sequential seeds above their window (all candidate stretches): {n}, ending as "
+            + ", ".join(f"{k} {v}" for k, v in sorted(seen.items(), key=lambda kv: -kv[1])) + ".")
 
 
 def fig4_check(rows: list[dict]) -> tuple[bool, str]:
@@ -131,7 +155,7 @@ def fig4_check(rows: list[dict]) -> tuple[bool, str]:
                 f"({FIG4[0] / r['eps_c']:.3f} eps_c), broken up at {FIG4[1]} ({FIG4[1] / r['eps_c']:.3f} eps_c)")
 
 
-def write_md(path: Path, rows, timing, rec, fig4, failed) -> None:
+def write_md(path: Path, rows, timing, rec, fig4, failed, points) -> None:
     req = rec["request"]
     lines = ["# Design map: the hexagon window (issue 18 item 2)", "",
              f"Written by `validation/design_map.py`. Target: {rec['target']} ({rec['rule']}); a point is in the "
@@ -151,7 +175,14 @@ def write_md(path: Path, rows, timing, rec, fig4, failed) -> None:
                      + (f"{side_text(r, 'lower')} | {side_text(r, 'upper')} | {fmt(r['width'])}" if r["found"]
                         else "no window | no window | -") + f" | {fmt(r['stretch_fraction'], 'g')} |")
     lines += ["", "## Fig. 4 (mu 5)", "", ("**match**: " if fig4[0] else "**MISMATCH**: ") + fig4[1] + ".", "",
-              "## What the map shows", "", *findings(rows), "",
+              "## What the map shows", "", *findings(rows), after_release(points, rows), "",
+              "Reading (not computed): the reduced model's paper-size Fig. 4 run (240 h box, the label alone; "
+              "report/paper/paper_table.md) loses its hexagons between eps_p 0.15 and 0.16; the window here "
+              "also asks for psi6 >= 0.9 and few defects in an 8-wavelength box, a stricter verdict. After the "
+              "release, the stripes of the sequential stage 1 stay stripes above about 1.1 eps_c instead of "
+              "turning into hexagons, so the sequential window closes earlier; below that, in these "
+              "commensurate boxes the one-step runs are already defect free, leaving nothing to heal (the "
+              "paper's Fig. 5 contrast is in a 22-wavelength box at 1.045 eps_c).", "",
               f"Failed runs: {failed}.", ""]
     path.write_text("\n".join(lines))
 
@@ -179,7 +210,7 @@ def main(argv=None) -> int:
         w.writeheader()
         w.writerows(rows)
     merged = {"refined": default["refined"] + big["refined"], "recommendation": rec}
-    design_map(merged, out / "design_map.png", fe_points=[])
+    design_map(merged, out / "design_map.png", fe_points=read_fe_points(HERE / "report" / "cross" / "cross_models.csv"))
     shutil.copy(work / "default" / "recommendation.json", out / "default_recommendation.json")
     points = [r for src in ("default", "mu1000") for r in csv.DictReader(open(work / src / "design_points.csv"))]
     fields = list(dict.fromkeys(k for r in points for k in r))
@@ -189,7 +220,7 @@ def main(argv=None) -> int:
         w.writerows(points)
     failed = default["failed"] + big["failed"]
     fig4 = fig4_check(rows)
-    write_md(out / "design_map.md", rows, timing, rec, fig4, failed)
+    write_md(out / "design_map.md", rows, timing, rec, fig4, failed, points)
     print((out / "design_map.md").read_text())
     return 0 if (fig4[0] and not failed) else 1
 
