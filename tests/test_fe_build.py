@@ -1,7 +1,7 @@
 """The FE model's linear solver is built by the backend's ``for_mesh`` (wrinkletk.fe.build
 make_model_solver -> linsolve.solver_for_mesh): each kind gets the mesh data and the settings the
 model has always given it (Krylov rtol 1e-10; pmg: the Hex20 mesh, node map and an exact coarse
-solve below memory.PMG_COARSE_DIRECT_BELOW coarse DOF; amg: the rigid-body modes of the unknown
+solve below memory.coarse_lu_threshold coarse DOF (periodic or rollers); amg: the rigid-body modes of the unknown
 nodes), and the direct solver its defaults."""
 
 import numpy as np
@@ -10,7 +10,7 @@ import pytest
 from wrinkletk import theory
 from wrinkletk.fe.build import build_geometry, make_assembler, make_model_solver
 from wrinkletk.fe.linsolve import AMGSolver, DirectSolver, PMGSolver, rigid_body_modes
-from wrinkletk.fe.memory import PMG_COARSE_DIRECT_BELOW
+from wrinkletk.fe.memory import coarse_lu_threshold
 from wrinkletk.scene import Scene
 
 from test_fe_cli import SMALL
@@ -29,7 +29,7 @@ def test_each_backend_gets_what_the_model_gave_it(geometry):
     assert type(d) is DirectSolver and not d.modified_newton
     p = make_model_solver("pmg", asm, geo, sc.fe)
     assert type(p) is PMGSolver and p.rtol == 1e-10
-    assert p.pmg.coarse_direct_below == PMG_COARSE_DIRECT_BELOW
+    assert p.pmg.coarse_direct_below == coarse_lu_threshold(periodic=True)  # the geometry is periodic
     a = make_model_solver("amg", asm, geo, sc.fe)
     assert type(a) is AMGSolver and a.rtol == 1e-10
     unknown = asm.X[np.unique(geo.node_map, return_index=True)[1]]  # periodic: one node per image class

@@ -62,3 +62,21 @@ def test_cut_back_on_failure():
     assert not out.history[0]["ok"] and out.history[-1]["ok"]
     with pytest.raises(SolverError, match="d_min"):
         ramp(asm, fixed, DirectSolver(), [0.06], layer, d0=0.06, d_min=0.02, newton_options={"max_iter": 1})
+
+
+def test_increments_below_free_below_are_not_capped():
+    """march's free_below: below it easy increments grow past d_max (fewer increments, the same
+    snapshots); beyond it no increment exceeds d_max, and the crossing one ends at free_below."""
+    m, asm, fixed = setup()
+    targets = [0.05, 0.06]
+    capped = ramp(asm, fixed, DirectSolver(), targets, layer, d0=0.004, d_max=0.004)
+    free = ramp(asm, fixed, DirectSolver(), targets, layer, d0=0.004, d_max=0.004, free_below=0.045)
+    check_snapshots(m, capped, targets)
+    check_snapshots(m, free, targets)
+    ok = [h for h in free.history if h["ok"] and h.get("kind") == "increment"]
+    n_capped = len([h for h in capped.history if h["ok"] and h.get("kind") == "increment"])
+    assert len(ok) < n_capped
+    below = [h for h in ok if h["t_to"] <= 0.045 + 1e-15]
+    assert max(h["t_to"] - h["t_from"] for h in below) > 0.004  # grew past the cap
+    assert any(abs(h["t_to"] - 0.045) < 1e-15 for h in ok)  # the crossing increment stops at free_below
+    assert all(h["t_to"] - h["t_from"] <= 0.004 + 1e-15 for h in ok if h["t_from"] >= 0.045 - 1e-15)

@@ -1,6 +1,6 @@
 """Where the p-multigrid's coarse level should switch from the sparse LU to the Krylov (SA-CG) solve.
 
-Benchmark (not a test) behind ``memory.PMG_COARSE_DIRECT_BELOW``.  The trade: the exact LU of the
+Benchmark (not a test) behind ``memory.coarse_lu_threshold`` (rollers and periodic).  The trade: the exact LU of the
 Hex8 operator costs a factorisation at every rebuild of the hierarchy and cheap, iteration-free
 coarse solves; SA-CG costs a cheap set-up and a few inner CG iterations per outer iteration.  For a
 hierarchy that serves s solves,

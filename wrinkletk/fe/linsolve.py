@@ -35,7 +35,7 @@ from ..errors import InputError, SolverError
 from . import petsc_solver  # noqa: F401  (registers the "petsc" backend)
 from .bsr import BSROperator, dirichlet_mask, free_metric_blocks
 from .krylov import KRYLOV, krylov_solve, pcg, pminres
-from .memory import PMG_COARSE_DIRECT_BELOW
+from .memory import coarse_lu_threshold
 from .multigrid import PMultigrid, rigid_body_modes
 from .solver_protocol import SOLVERS, LinearSolver, SolverBase, register_solver, solver_class
 from .sparse_lu import symmetric_lu
@@ -589,8 +589,8 @@ class PMGSolver(_IterativeSolver):
     @classmethod
     def for_mesh(cls, mesh, node_map, X_unknown, **options):
         """The Hex20 mesh and node map; the coarse Hex8 level factorised below
-        ``memory.PMG_COARSE_DIRECT_BELOW`` coarse DOF; Krylov rtol 1e-10."""
-        defaults = {"rtol": 1e-10, "coarse_direct_below": PMG_COARSE_DIRECT_BELOW}
+        :func:`.memory.coarse_lu_threshold` coarse DOF (periodic or rollers); Krylov rtol 1e-10."""
+        defaults = {"rtol": 1e-10, "coarse_direct_below": coarse_lu_threshold(node_map is not None)}
         return cls(mesh=mesh, node_map=node_map, **(defaults | options))
 
     @classmethod

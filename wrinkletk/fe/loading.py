@@ -210,12 +210,16 @@ class _March:
             row["ratio_exceeded"] = True
         return True, row, shift, diss
 
-    def advance(self, target, d_min, d_max, cut, grow, easy_iterations, on_increment):
+    def advance(self, target, d_min, d_max, cut, grow, easy_iterations, on_increment, free_below=0.0):
         """Converged increments up to ``target`` (hit exactly, no sliver before it); a failed
-        increment is cut back by ``cut`` (SolverError below ``d_min``), an easy one grows by ``grow``."""
+        increment is cut back by ``cut`` (SolverError below ``d_min``), an easy one grows by ``grow``;
+        increments that end at or below ``free_below`` are not capped by ``d_max``, and none that
+        starts below it ends beyond max(free_below, t + d_max)."""
         while self.t < target:
             to = min(self.t + self.d, target)
-            if target - to < 0.25 * self.d:  # do not leave a sliver before a target
+            if to > free_below:
+                to = min(to, max(free_below, self.t + d_max))
+            if target - to < 0.25 * min(self.d, d_max):  # do not leave a sliver before a target
                 to = target
             step = to - self.t
             lp = self.load(to)
@@ -233,7 +237,8 @@ class _March:
             self.out.history.append(row)
             self.u_prev, self.d_prev, self.u, self.t, self.lp_t = self.u, step, self.res.u, to, lp
             self.last_shift = shift
-            self.d = min(grow * step, d_max) if self.res.iterations <= easy_iterations else step
+            cap = d_max if to >= free_below else np.inf
+            self.d = min(grow * step, cap) if self.res.iterations <= easy_iterations else step
             row["d_next"] = self.d
             if on_increment is not None:
                 on_increment(row, self.u, self.t)
@@ -281,6 +286,7 @@ def march(
     on_relax: Callable[[np.ndarray, float, dict], None] | None = None,
     on_settle_step: Callable[[dict], None] | None = None,
     relaxer: Callable | None = None,
+    free_below: float = 0.0,
 ) -> RampResult:
     """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
 
@@ -304,6 +310,13 @@ def march(
 
     History rows: :class:`_March`.
     ``on_increment(row, u, t)`` is called after every converged increment.
+
+    Increments: the first is ``d0``; an easy one (at most ``easy_iterations`` Newton iterations)
+    lets the next grow by ``grow``, up to ``d_max``; a failed one is cut by ``cut``.  Below
+    ``free_below`` (the FE model passes its sub-critical load, :data:`.model.SUBCRITICAL_FRACTION`
+    x eps_c) the growth is not capped by ``d_max``: there the equilibrium branch is unique and
+    stable, so the equilibrium reached does not depend on the increments (docs/physics.md, 'FE
+    model').
     """
     opts = {"rtol": 1e-10, "atol": 1e-12, "max_iter": 12} | (newton_options or {})
     targets = [float(x) for x in t_targets]
@@ -311,7 +324,7 @@ def march(
         raise ValueError("t_targets must be increasing and not before t0")
     m = _March(asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0)
     for target in targets:
-        m.advance(target, d_min, d_max, cut, grow, easy_iterations, on_increment)
+        m.advance(target, d_min, d_max, cut, grow, easy_iterations, on_increment, free_below)
         m.finish(settle_steps, settle_factor, on_relax, on_settle_step, relaxer)
         if on_snapshot is not None:
             on_snapshot(m.t, m.u, m.out.history[-1])

@@ -10,7 +10,18 @@ from pathlib import Path
 
 from .elements import by_nodes
 
-PMG_COARSE_DIRECT_BELOW = 30_000  # pmg: sparse LU of the Hex8 coarse operator below this many coarse DOF
+# pmg: sparse LU (symmetric mode) of the Hex8 coarse operator below this many coarse DOF, else SA-CG.  The
+# break-even of LU set-up against the cheaper LU solves (validation/fe_coarse_threshold.py, ~5 solves per
+# hierarchy in the FE runs): on rollers the LU still wins at 49k coarse DOF (set-up 14.8 s, solve 10.7 s
+# against 3.3 s and 32.3 s, mu 10); on a periodic box the torus fills more and SA-CG wins by 47k (LU set-up
+# 48 s, solve 24 s against 1.7 s and 14 s), while at 26k the two tie
+PMG_COARSE_DIRECT_BELOW = 60_000
+PMG_COARSE_DIRECT_BELOW_PERIODIC = 30_000
+
+
+def coarse_lu_threshold(periodic: bool) -> int:
+    """The p-multigrid's coarse LU threshold (coarse DOF) on a periodic box or on rollers."""
+    return PMG_COARSE_DIRECT_BELOW_PERIODIC if periodic else PMG_COARSE_DIRECT_BELOW
 
 
 def available_memory() -> int:
@@ -131,7 +142,7 @@ def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | 
 
 def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
                     corner_nodes: int | None = None, periodic: bool = False,
-                    coarse_direct_below: int = PMG_COARSE_DIRECT_BELOW, shape: tuple | None = None,
+                    coarse_direct_below: int | None = None, shape: tuple | None = None,
                     symmetric: bool = True) -> dict:
     """Peak memory in bytes, from the counts of the mesh (before building anything): an upper
     bound of the peak resident set size of a run, past the onset included.
@@ -158,7 +169,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         pmg: P, R and the line smoother (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
         Kc (27 blocks of 76 B per corner node) and either its LU, (LU_BYTES_PER_NNZ_COARSE +
         LU_KEPT_BYTES_PER_NNZ_COARSE) x :func:`lu_fill` (coarse DOF, Hex8) (the factor being
-        built + the previous one; coarse DOF below ``coarse_direct_below``), or 2 x its SA
+        built + the previous one; coarse DOF below ``coarse_direct_below``, default
+        :func:`coarse_lu_threshold`), or 2 x its SA
         hierarchy (AMG_HIERARCHY x Kc + the dense
         pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs = min(6 PYAMG_MAX_COARSE,
         PYAMG_COARSEST_FRACTION x coarse DOF); + Kc for the pyamg set-up temporaries; the
@@ -196,7 +208,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
         pinv = 0.0
-        if nc < coarse_direct_below:
+        if nc < (coarse_direct_below if coarse_direct_below is not None else coarse_lu_threshold(periodic)):
             coarse = (LU_BYTES_PER_NNZ_COARSE + LU_KEPT_BYTES_PER_NNZ_COARSE) * lu_fill(nc, periodic, 8, shape)
         else:
             n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * nc)

@@ -57,6 +57,13 @@ FE_LAYOUT = Layout(stem=lambda i, snap: f"snapshot_{i:03d}", plot=plot_pattern, 
 # the floor of the exact homogeneous predictor and every first increment was cut to d_min).
 NEWTON_ATOL_PER_MU = 1e-11
 
+# Below this fraction of the exact onset strain the increments are not capped by fe.max_increment
+# (:func:`.loading.march` ``free_below``): the homogeneous branch is unique and stable there (the
+# imperfection's response is amplified at most 1 / (1 - 0.8) = 5 times), so the equilibrium does
+# not depend on the increments; the cap is kept where the path-following matters, near and past the
+# onset (docs/physics.md, 'FE model').
+SUBCRITICAL_FRACTION = 0.8
+
 
 class FEModel:
     """``FEModel(scene).run(out_dir)`` -> summary dict (summary.json); files in out_dir.
@@ -256,7 +263,13 @@ class FEModel:
                      newton_options={"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio,
                                      "max_iter": 15},
                      settle_steps=sc.fe.settle_steps, on_settle_step=self.on_settle_step,
-                     relaxer=self.relaxer, **options)
+                     relaxer=self.relaxer, free_below=self.subcritical_t(), **options)
+
+    def subcritical_t(self) -> float:
+        """The pseudo time below which the load is sub-critical: SUBCRITICAL_FRACTION x eps_c of
+        eps_p while the path's pseudo time is eps_p there (both registered protocols), else 0."""
+        t = SUBCRITICAL_FRACTION * self.onset.eps_c
+        return t if self.path.at(t).eps_p == t else 0.0
 
     def solve(self, out: str | Path, resume: bool = False) -> Result:
         """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result.

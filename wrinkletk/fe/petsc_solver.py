@@ -56,7 +56,7 @@ import scipy.sparse as sp
 from ..errors import InputError, SolverError
 from .bsr import BSROperator, dirichlet_mask, free_metric_blocks
 from .krylov import KRYLOV
-from .memory import PMG_COARSE_DIRECT_BELOW
+from .memory import coarse_lu_threshold
 from .petsc_pmg import PMGShell, check_pc, release_at_exit
 from .solver_protocol import SolverBase, register_solver
 
@@ -199,10 +199,11 @@ class PETScSolver(SolverBase):
     @classmethod
     def for_mesh(cls, mesh, node_map, X_unknown, **options):
         """The rigid-body modes of the unknown nodes (GAMG's near-nullspace); for ``pc = "pmg"`` also
-        the mesh and node map, the Hex8 level factorised below ``memory.PMG_COARSE_DIRECT_BELOW``
+        the mesh and node map, the Hex8 level factorised below :func:`.memory.coarse_lu_threshold`
         coarse DOF (as :meth:`.linsolve.PMGSolver.for_mesh`)."""
         if options.get("pc") == "pmg":
-            pmg = {"coarse_direct_below": PMG_COARSE_DIRECT_BELOW} | dict(options.pop("pmg_options", None) or {})
+            pmg = {"coarse_direct_below": coarse_lu_threshold(node_map is not None)} \
+                | dict(options.pop("pmg_options", None) or {})
             return cls(X=X_unknown, mesh=mesh, node_map=node_map, pmg_options=pmg, **options)
         options.pop("pmg_options", None)
         return cls(X=X_unknown, **options)
