@@ -1,6 +1,7 @@
 """Side-by-side FE benchmark: the same Fig. 4-like run with a baseline commit's code and with this tree's.
 
-Runs ``validation/bench_fe_fig4.py`` twice, one after the other, with the same arguments: from a
+Runs ``validation/bench_fe_fig4.py`` twice, one after the other (or both at once with
+``--parallel``, one process each), with the same arguments: from a
 detached git worktree of ``--baseline`` (default 0070cb6, the solver before the line smoother:
 Chebyshev of nodal blocks, fixed SA coarse cycle, multi-threaded BLAS) and from a detached worktree
 of ``--candidate`` (default HEAD: this tree's last commit, so that edits made while a long run goes
@@ -31,13 +32,26 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_bench(code_root: Path, bench_args: list[str], out: Path, report: Path, tag: str, log: Path) -> dict:
+def worktree(commit: str, path: Path) -> Path:
+    """A detached git worktree of ``commit`` at ``path`` (made once); ``worktree.last`` is the short hash."""
+    worktree.last = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", commit], check=True,
+                                   capture_output=True, text=True).stdout.strip()
+    if not path.exists():
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), worktree.last], check=True)
+    return path
+
+
+def start_bench(code_root: Path, bench_args: list[str], out: Path, report: Path, tag: str, log: Path):
+    """The bench_fe_fig4.py process of one code tree (its output in ``log``)."""
     env = dict(os.environ, PYTHONPATH=str(code_root), NUMBA_NUM_THREADS=os.environ.get("NUMBA_NUM_THREADS", "1"),
                MPLBACKEND="Agg")
     cmd = [sys.executable, str(code_root / "validation" / "bench_fe_fig4.py"), *bench_args, "--out", str(out),
            "--overwrite", "--report", str(report), "--tag", tag]
-    with open(log, "w") as fh:
-        subprocess.run(cmd, cwd=code_root, env=env, check=True, stdout=fh, stderr=subprocess.STDOUT)
+    return subprocess.Popen(cmd, cwd=code_root, env=env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+
+
+def read_bench(report: Path, tag: str) -> dict:
+    """The benchmark row of one finished run, with its snapshots in one column."""
     row = next(csv.DictReader(open(report / f"bench_fe_fig4_{tag}.csv")))
     snap = list(csv.DictReader(open(report / f"bench_fe_fig4_{tag}_snapshots.csv")))
     row["snapshots"] = "; ".join(f"{s['eps_p']}: {s['pattern']} psi6 {s['psi6'] or 'n/a'} ptp {s['amplitude_ptp']}"
@@ -66,6 +80,8 @@ def main(argv=None) -> int:
     ap.add_argument("--candidate", default="HEAD", help="git commit of this tree's code (default: the last commit)")
     ap.add_argument("--new-args", default="", help="extra bench_fe_fig4.py arguments for the candidate only")
     ap.add_argument("--order", default="baseline-first", choices=["baseline-first", "new-first"])
+    ap.add_argument("--parallel", action="store_true", help="run both at once (one process each; for a 2-core "
+                    "machine, where one after the other would not fit in the time)")
     ap.add_argument("--work", default=None, help="folder for the run outputs (default: a temporary one)")
     ap.add_argument("bench_args", nargs=argparse.REMAINDER, help="arguments of bench_fe_fig4.py after --")
     a = ap.parse_args(argv)
@@ -74,21 +90,29 @@ def main(argv=None) -> int:
     report.mkdir(parents=True, exist_ok=True)
     work = Path(a.work or tempfile.mkdtemp(prefix="wtk_sbs_")).resolve()
     work.mkdir(parents=True, exist_ok=True)
-    base, new = work / "baseline_tree", work / "candidate_tree"
-    cand = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", a.candidate], check=True,
-                          capture_output=True, text=True).stdout.strip()
-    for tree, commit in ((base, a.baseline), (new, cand)):
-        if not tree.exists():
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), commit], check=True)
+    base = worktree(a.baseline, work / "baseline_tree")
+    new = worktree(a.candidate, work / "candidate_tree")
+    cand = worktree.last
     extra = a.new_args.split()
     runs = [("baseline " + a.baseline, base, "base", []), (f"this tree {cand} {a.new_args}".strip(), new, "new", extra)]
     if a.order == "new-first":
         runs.reverse()
     rows = []
-    for code, root, which, more in runs:
+    if a.parallel:  # both at once, one process each: the same machine state for both
+        procs = [(code, f"{a.tag}_{which}", start_bench(root, bench + more, work / f"{a.tag}_{which}", work,
+                                                         f"{a.tag}_{which}", work / f"{a.tag}_{which}.log"))
+                 for code, root, which, more in runs]
+        for code, t, p in procs:
+            if p.wait() != 0:
+                raise SystemExit(f"{code}: bench_fe_fig4.py failed (log {work / (t + '.log')})")
+            rows.append({"code": code} | read_bench(work, t))
+            print(rows[-1], flush=True)
+            write_report(rows, report, a, bench)
+    for code, root, which, more in ([] if a.parallel else runs):
         t = f"{a.tag}_{which}"
-        r = run_bench(root, bench + more, work / t, work, t, work / f"{t}.log")
-        rows.append({"code": code} | r)
+        if start_bench(root, bench + more, work / t, work, t, work / f"{t}.log").wait() != 0:
+            raise SystemExit(f"{code}: bench_fe_fig4.py failed (log {work / (t + '.log')})")
+        rows.append({"code": code} | read_bench(work, t))
         print(rows[-1], flush=True)
         write_report(rows, report, a, bench)
     for tree in (base, new):
@@ -106,8 +130,9 @@ def write_report(rows: list[dict], report: Path, a, bench: list[str]) -> None:
         w.writerows(rows)
     md = [f"# Side by side: bench_fe_fig4 {' '.join(bench)}", "",
           f"Command: `python validation/bench_fe_side_by_side.py --tag {a.tag} --order {a.order}"
-          + (f' --new-args "{a.new_args}"' if a.new_args else "") + f" -- {' '.join(bench)}` "
-          f"(baseline {a.baseline}; both runs in one invocation, one after the other, on {os.cpu_count()} cores).", "",
+          + (" --parallel" if a.parallel else "") + (f' --new-args "{a.new_args}"' if a.new_args else "")
+          + f" -- {' '.join(bench)}` (baseline {a.baseline}; both runs in one invocation, "
+          + ("at the same time" if a.parallel else "one after the other") + f", on {os.cpu_count()} cores).", "",
           "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     md += ["| " + " | ".join(str(r.get(k, "")) for k in keys) + " |" for r in rows]
     (report / f"bench_side_by_side_{a.tag}.md").write_text("\n".join(md) + "\n")

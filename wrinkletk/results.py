@@ -169,13 +169,20 @@ class Result:
         return nan_to_null(d)
 
 
+def _count(x: float) -> str:
+    """x to 2 significant digits, rounded down to 3 decimals where that would show 2 (a side of
+    1.99998 wavelengths is 'fewer than two', and says so)."""
+    text = f"{x:.2g}"
+    return f"{math.floor(x * 1000) / 1000:g}" if x < 2.0 <= float(text) else text
+
+
 def small_box(Lx: float, Ly: float, wavelength: float) -> tuple[list[str], str | None]:
     """(notes, reason): a note for each side shorter than two onset wavelengths, and the reason why
     no pattern label is given when both sides are (the Voronoi cells of fewer than two periods each
     way do not tell a lattice; "flat", an amplitude verdict, stays).  docs/architecture.md, "File
     contracts", summary.json ``warnings``."""
     both = max(Lx, Ly) < 2 * wavelength
-    notes = [f"geometry.{name} = {L:g} h holds {L / wavelength:.2g} onset wavelengths ({wavelength:.4g} h): "
+    notes = [f"geometry.{name} = {L:g} h holds {_count(L / wavelength)} onset wavelengths ({wavelength:.6g} h): "
              + ("no wrinkle fits along it (a strip: only ridges across it)" if L < wavelength else
                 "fewer than two" + ("" if both else "; the pattern label rests on one period"))
              + ("; no pattern label is given (fewer than two along both sides)" if both else "")

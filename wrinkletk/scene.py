@@ -168,7 +168,7 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "rtol": Key("float", 1e-8, "Newton tolerance on the relative residual", lo=0.0, lo_open=True, hi=1.0),
             "grading": Key("float", 1.5, "growth ratio of the substrate layer thickness downwards "
                            "(first layer = film layer thickness)", lo=1.0, hi=3.0),
-            "max_aspect": Key("float", 8.0, "largest substrate layer thickness in units of the in-plane "
+            "max_aspect": Key("float", 3.0, "largest substrate layer thickness in units of the in-plane "
                               "element size", lo=0.01, hi=100.0),
             "solver": Key("str", "auto", "linear solver: 'direct' (sparse LU), 'amg' (CG + smoothed "
                           "aggregation, rigid-body modes), 'pmg' (CG + p-multigrid Hex20 -> Hex8 + smoothed "
