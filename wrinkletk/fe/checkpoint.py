@@ -29,7 +29,8 @@ def stab_state(stab) -> dict | None:
     """The JSON state of a :class:`.stabilize.Stabilization` (None: no stabilisation)."""
     if stab is None:
         return None
-    return {"c": stab.c, "dissipated": stab.dissipated, "period": stab.period, "reductions": len(stab.history)}
+    return {"c": stab.c, "dissipated": stab.dissipated, "period": stab.period, "reductions": len(stab.history),
+            "last_shift": stab.last_shift}
 
 
 def restore_stab(stab, state: dict | None) -> None:
@@ -39,6 +40,7 @@ def restore_stab(stab, state: dict | None) -> None:
     stab.c, stab.dissipated = state["c"], state["dissipated"]
     stab.period = state["period"]
     stab.history = ["reduced"] * state.get("reductions", 0)
+    stab.last_shift = float(state.get("last_shift", 0.0))  # absent in older checkpoints
 
 
 def save_checkpoint(out: Path, scene_dict: dict, step: int, t: float, u, stab, d_next, history: list,

@@ -237,6 +237,8 @@ class _March:
             self.out.history.append(row)
             self.u_prev, self.d_prev, self.u, self.t, self.lp_t = self.u, step, self.res.u, to, lp
             self.last_shift = shift
+            if self.stab is not None:
+                self.stab.last_shift = shift  # checkpointed: a run resumed at a target settles from it
             cap = d_max if to >= free_below else np.inf
             self.d = min(grow * step, cap) if self.res.iterations <= easy_iterations else step
             row["d_next"] = self.d
@@ -249,7 +251,8 @@ class _March:
         stab = self.stab
         if stab is not None and stab.c and settle_steps > 0:
             self.res = _settle(self.asm, self.fixed_dofs, self.solver, stab, self.lp_t, self.u, self.t,
-                               self.last_shift or stab.shift(self.d), settle_steps, settle_factor, self.opts,
+                               self.last_shift or stab.last_shift or stab.shift(self.d), settle_steps,
+                               settle_factor, self.opts,
                                self.account, self.out.history, self.res, self.on_attempt, on_relax,
                                on_settle_step=on_settle_step, relaxer=relaxer)
             self.u = self.res.u

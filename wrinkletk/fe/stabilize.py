@@ -51,6 +51,7 @@ class Stabilization:
     period: float = 1.0  # T, pseudo-time length of the step (same units as dt)
     dissipated: float = 0.0  # ALLSD, accumulated over the analysis
     history: list = field(default_factory=list)
+    last_shift: float = 0.0  # c/dt of the last accepted increment: the start of the settle at a target
 
     def calibrate(self, strain_energy: float, du1: np.ndarray, Mv) -> float:
         """Equation (2); returns c (0 if the first increment did not move: nothing to scale by)."""
