@@ -15,7 +15,7 @@ must agree) in ``--report``.  Timings on a shared machine are upper bounds; the 
 start and end of each run is in the table.
 
     python validation/bench_fe_side_by_side.py --tag L20e6 -- --L 20 --epw 6 --max-increment 0.2 --eps 0.13
-    python validation/bench_fe_side_by_side.py --tag L60e6 --order new-first --new-args "--modified-newton" \
+    python validation/bench_fe_side_by_side.py --tag L60e6 --order new-first --new-args=--modified-newton \
         -- --L 60 --epw 6 --max-increment 0.2 --eps 0.13
 """
 
@@ -130,7 +130,7 @@ def write_report(rows: list[dict], report: Path, a, bench: list[str]) -> None:
         w.writerows(rows)
     md = [f"# Side by side: bench_fe_fig4 {' '.join(bench)}", "",
           f"Command: `python validation/bench_fe_side_by_side.py --tag {a.tag} --order {a.order}"
-          + (" --parallel" if a.parallel else "") + (f' --new-args "{a.new_args}"' if a.new_args else "")
+          + (" --parallel" if a.parallel else "") + (f" --new-args={a.new_args}" if a.new_args else "")
           + f" -- {' '.join(bench)}` (baseline {a.baseline}; both runs in one invocation, "
           + ("at the same time" if a.parallel else "one after the other") + f", on {os.cpu_count()} cores).", "",
           "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]

@@ -19,7 +19,7 @@ the COLAMD factor time (the ordering before) is recorded beside it.  CPU seconds
 (BLAS on one thread).  Writes fe_coarse_threshold.csv / .md / .png into ``--out``.
 
     NUMBA_NUM_THREADS=1 python validation/fe_coarse_threshold.py [--L 15 22.3613 30 40] [--mu 10 1000]
-        [--boundary rollers periodic] [--out DIR]
+        [--boundary rollers periodic] [--set KEY=VALUE ...] [--tag T] [--out DIR]
 """
 
 from __future__ import annotations
@@ -41,10 +41,10 @@ from wrinkletk.fe.output import atomic_write_text, write_csv
 from wrinkletk.scene import Scene
 
 
-def tangent(L: float, mu: float, boundary: str, factor: float = 0.9):
+def tangent(L: float, mu: float, boundary: str, factor: float = 0.9, overrides=()):
     """(model, tangent with identity constrained rows, constrained mask) at factor x eps_c."""
     sc = Scene.default().with_overrides([f"geometry.Lx={L}", f"geometry.Ly={L}", f'fe.boundary="{boundary}"',
-                                         f"material.mu_ratio={mu}"])
+                                         f"material.mu_ratio={mu}", *overrides])
     m = FEModel(sc, progress=lambda s: None)
     m.build()
     lp = m.load(factor * m.onset.eps_c)
@@ -109,8 +109,12 @@ def main(argv=None) -> int:
     ap.add_argument("--L", type=float, nargs="+", default=[15.0, 22.3613, 30.0, 40.0])
     ap.add_argument("--mu", type=float, nargs="+", default=[10.0, 1000.0])
     ap.add_argument("--boundary", nargs="+", default=["rollers", "periodic"], choices=["rollers", "periodic"])
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="scene override for every case (e.g. fe.elements_per_wavelength=6)")
+    ap.add_argument("--tag", default="")
     ap.add_argument("--out", default="validation/report/fe")
     a = ap.parse_args(argv)
+    stem = "fe_coarse_threshold" + (f"_{a.tag}" if a.tag else "")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -118,11 +122,11 @@ def main(argv=None) -> int:
         for L in a.L:
             for mu in a.mu:
                 for bnd in a.boundary:
-                    m, A, fixed = tangent(L, mu, bnd)
+                    m, A, fixed = tangent(L, mu, bnd, overrides=a.overrides)
                     r = {"L": L, "mu": mu, "boundary": bnd, "unknowns": A.shape[0]} | run_case(m, A, fixed)
                     rows.append(r)
                     print(r, flush=True)
-                    write_csv(out / "fe_coarse_threshold.csv", rows)
+                    write_csv(out / f"{stem}.csv", rows)
     keys = list(rows[0])
     cmd = "NUMBA_NUM_THREADS=1 python validation/fe_coarse_threshold.py " + " ".join(sys.argv[1:] if argv is None else argv)
     md = ["# p-multigrid coarse level: sparse LU (symmetric mode) against SA-CG", "", f"Command: `{cmd}`", "",
@@ -130,8 +134,8 @@ def main(argv=None) -> int:
           "average per row (a shared 2-core machine: upper bounds).", "",
           "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    atomic_write_text(out / "fe_coarse_threshold.md", "\n".join(md) + "\n")
-    plot(rows, out / "fe_coarse_threshold.png")
+    atomic_write_text(out / f"{stem}.md", "\n".join(md) + "\n")
+    plot(rows, out / f"{stem}.png")
     return 0
 
 
