@@ -74,14 +74,18 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+EXAMPLES = {"--mu": "5,10,100 or LO:HI:N such as 5:1000:4", "--grid": "0.9,1.02,1.1,1.25,1.5",
+            "--stretch-fractions": "0.6,0.8"}
+
+
 def floats(option: str, text: str) -> list[float]:
-    """A comma list of numbers; InputError naming the option otherwise."""
+    """A comma list of numbers; InputError naming the option (and an example of it) otherwise."""
     try:
         vals = [float(t) for t in text.split(",") if t.strip()]
     except ValueError:
         vals = []
     if not vals or not all(math.isfinite(v) for v in vals):
-        raise InputError(f"{option} {text!r}: expected comma-separated numbers (e.g. 0.9,1.05,1.2)")
+        raise InputError(f"{option} {text!r}: expected comma-separated numbers (e.g. {EXAMPLES.get(option, '1,2,3')})")
     return vals
 
 

@@ -36,13 +36,14 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from bench_common import write_table_md
 from wrinkletk import theory
 from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
 from wrinkletk.fe.linsolve import PMGSolver
-from wrinkletk.fe.output import atomic_write_text, write_csv
+from wrinkletk.fe.output import write_csv
 from wrinkletk.fe.states import homogeneous_displacement
 
 COARSE = {"lu": dict(coarse_direct_below=10**9), "sa": dict(coarse_krylov=False), "sa-cg": {}}
@@ -128,14 +129,10 @@ def main(argv=None) -> int:
                             rows.append(r)
                             print(r, flush=True)
                             write_csv(out / f"{stem}.csv", rows)
-    keys = list(rows[0])
     cmd = "NUMBA_NUM_THREADS=1 python validation/fe_coarse_solvers.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    md = ["# p-multigrid coarse level: Krylov iterations vs size and modulus ratio", "",
-          f"Command: `{cmd}`", "Script docstring: matrices, preconditioners.  CPU seconds of one thread on a shared "
-          "2-core machine (load average per row): upper bounds.", "",
-          "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    atomic_write_text(out / f"{stem}.md", "\n".join(md) + "\n")
+    write_table_md(out / f"{stem}.md", "p-multigrid coarse level: Krylov iterations vs size and modulus ratio", cmd,
+                   "Script docstring: matrices, preconditioners.  CPU seconds of one thread on a shared "
+                   "2-core machine (load average per row): upper bounds.", rows)
     plot(rows, out / f"{stem}.png")
     return 0
 

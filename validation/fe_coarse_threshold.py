@@ -34,26 +34,15 @@ import numpy as np
 import scipy.sparse.linalg as spla
 from threadpoolctl import threadpool_limits
 
-from wrinkletk.fe.bcs import apply_dirichlet, fixed_mask
+from bench_common import scene_tangent, write_table_md
 from wrinkletk.fe.linsolve import PMGSolver
-from wrinkletk.fe.model import FEModel
-from wrinkletk.fe.output import atomic_write_text, write_csv
-from wrinkletk.scene import Scene
+from wrinkletk.fe.output import write_csv
 
 
 def tangent(L: float, mu: float, boundary: str, factor: float = 0.9, overrides=()):
     """(model, tangent with identity constrained rows, constrained mask) at factor x eps_c."""
-    sc = Scene.default().with_overrides([f"geometry.Lx={L}", f"geometry.Ly={L}", f'fe.boundary="{boundary}"',
-                                         f"material.mu_ratio={mu}", *overrides])
-    m = FEModel(sc, progress=lambda s: None)
-    m.build()
-    lp = m.load(factor * m.onset.eps_c)
-    m.asm.set_layers(**lp.layer)
-    m.asm.assemble(lp.u_hom, tangent=True)
-    A = m.asm.matrix()
-    fixed = fixed_mask(m.asm.n_dof, m.fixed)
-    apply_dirichlet(m.asm.indptr, m.asm.indices, m.asm.data, fixed)
-    return m, A, fixed
+    return scene_tangent([f"geometry.Lx={L}", f"geometry.Ly={L}", f'fe.boundary="{boundary}"',
+                          f"material.mu_ratio={mu}", *overrides], factor)
 
 
 def run_case(m, A, fixed) -> dict:
@@ -127,14 +116,10 @@ def main(argv=None) -> int:
                     rows.append(r)
                     print(r, flush=True)
                     write_csv(out / f"{stem}.csv", rows)
-    keys = list(rows[0])
     cmd = "NUMBA_NUM_THREADS=1 python validation/fe_coarse_threshold.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    md = ["# p-multigrid coarse level: sparse LU (symmetric mode) against SA-CG", "", f"Command: `{cmd}`", "",
-          "The script's docstring gives the trade and the break-even count.  CPU seconds of one thread; load "
-          "average per row (a shared 2-core machine: upper bounds).", "",
-          "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    atomic_write_text(out / f"{stem}.md", "\n".join(md) + "\n")
+    write_table_md(out / f"{stem}.md", "p-multigrid coarse level: sparse LU (symmetric mode) against SA-CG", cmd,
+                   "The script's docstring gives the trade and the break-even count.  CPU seconds of one thread; "
+                   "load average per row (a shared 2-core machine: upper bounds).", rows)
     plot(rows, out / f"{stem}.png")
     return 0
 

@@ -5,7 +5,7 @@ Benchmark (not a test) behind the default of ``fe.max_aspect``.  A graded substr
 in-plane directions strongly, which neither the vertical line relaxation nor the Hex20 -> Hex8 level
 (no in-plane coarsening) removes: the outer CG count grows.  Measured per mesh: unknowns, mesh
 shape, outer CG iterations to rtol 1e-10 on the tangent at 0.9 eps_c (random right-hand side),
-and the CPU seconds of one assembly, one solver set-up and that solve (one thread, BLAS on one
+and the CPU seconds of the model's build with one assembly, one solver set-up and that solve (one thread, BLAS on one
 thread).  The accuracy side (a finer substrate is at least as accurate) is in
 validation/report/fe/fe_mesh_defaults.md.
 
@@ -27,11 +27,9 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from wrinkletk.fe.bcs import apply_dirichlet, fixed_mask
+from bench_common import scene_tangent, write_table_md
 from wrinkletk.fe.linsolve import PMGSolver
-from wrinkletk.fe.model import FEModel
-from wrinkletk.fe.output import atomic_write_text, write_csv
-from wrinkletk.scene import Scene
+from wrinkletk.fe.output import write_csv
 
 CELL = ["geometry.Lx=22.3613", "geometry.Ly=22.3613", 'fe.boundary="periodic"']
 CASES = {"cell": CELL, "cell1000": CELL + ["material.mu_ratio=1000"],
@@ -40,16 +38,9 @@ CASES = {"cell": CELL, "cell1000": CELL + ["material.mu_ratio=1000"],
 
 
 def measure(overrides: list[str]) -> dict:
-    m = FEModel(Scene.default().with_overrides(overrides), progress=lambda s: None)
-    m.build()
-    lp = m.load(0.9 * m.onset.eps_c)
-    m.asm.set_layers(**lp.layer)
     c0 = time.process_time()
-    m.asm.assemble(lp.u_hom, tangent=True)
+    m, A, fixed = scene_tangent(overrides)  # one assembly (and the build, not timed apart)
     c1 = time.process_time()
-    A = m.asm.matrix()
-    fixed = fixed_mask(m.asm.n_dof, m.fixed)
-    apply_dirichlet(m.asm.indptr, m.asm.indices, m.asm.data, fixed)
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     b[fixed] = 0.0
     s = PMGSolver.for_mesh(m.mesh, m.node_map, None, maxiter=1000)
@@ -60,7 +51,7 @@ def measure(overrides: list[str]) -> dict:
     c4 = time.process_time()
     sz = m.size
     return {"unknowns": A.shape[0], "shape": f"{sz['nx']}x{sz['ny']}x{sz['nz']}", "coarse": s.info["coarse"],
-            "its": s.info["iterations"], "assemble_s": round(c1 - c0, 2), "setup_s": round(c3 - c2, 2),
+            "its": s.info["iterations"], "build_assemble_s": round(c1 - c0, 2), "setup_s": round(c3 - c2, 2),
             "solve_s": round(c4 - c3, 2), "per_iteration_ms": round(1e3 * (c4 - c3) / max(1, s.info["iterations"]), 1),
             "load": round(os.getloadavg()[0], 2)}
 
@@ -72,9 +63,9 @@ def plot(rows, path: Path) -> None:
     for case in dict.fromkeys(r["case"] for r in rows):
         rr = [r for r in rows if r["case"] == case]
         axes[0].plot([r["max_aspect"] for r in rr], [r["its"] for r in rr], "o-", label=case)
-        axes[1].plot([r["max_aspect"] for r in rr], [r["solve_s"] + r["assemble_s"] for r in rr], "o-", label=case)
+        axes[1].plot([r["max_aspect"] for r in rr], [r["solve_s"] for r in rr], "o-", label=case)
     axes[0].set_ylabel("outer CG iterations (rtol 1e-10)")
-    axes[1].set_ylabel("assembly + solve CPU s")
+    axes[1].set_ylabel("solve CPU s")
     for ax in axes:
         ax.set_xlabel("fe.max_aspect")
         ax.legend(fontsize=7)
@@ -99,14 +90,10 @@ def main(argv=None) -> int:
                 rows.append(r)
                 print(r, flush=True)
                 write_csv(out / "fe_mesh_aspect.csv", rows)
-    keys = list(rows[0])
     cmd = "NUMBA_NUM_THREADS=1 python validation/fe_mesh_aspect.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    md = ["# Substrate element aspect against the p-multigrid's cost", "", f"Command: `{cmd}`", "",
-          "Script docstring: scenes and what is measured.  CPU seconds of one thread, load average per row "
-          "(a shared 2-core machine: upper bounds).", "",
-          "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    atomic_write_text(out / "fe_mesh_aspect.md", "\n".join(md) + "\n")
+    write_table_md(out / "fe_mesh_aspect.md", "Substrate element aspect against the p-multigrid's cost", cmd,
+                   "Script docstring: scenes and what is measured.  CPU seconds of one thread, load average per "
+                   "row (a shared 2-core machine: upper bounds).", rows)
     plot(rows, out / "fe_mesh_aspect.png")
     return 0
 
