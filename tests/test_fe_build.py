@@ -63,3 +63,13 @@ def test_scene_key_smoother_reaches_the_pmg_relaxation(geometry):
     node = sc.with_overrides(['fe.smoother="node"']).fe
     assert make_model_solver("pmg", asm, geo, node).pmg.relaxation.name == "node"
     assert set(SCHEMA["fe"][1]["smoother"].choices) == set(RELAXATIONS)
+
+
+def test_the_coarse_lu_threshold_follows_the_boundary():
+    """pmg factorises the Hex8 level below memory.coarse_lu_threshold coarse DOF, which is higher on
+    rollers than on a periodic box (whose torus fills more: validation/fe_coarse_threshold.py)."""
+    sc = Scene.default().with_overrides(SMALL[1::2] + ['fe.boundary="rollers"'])
+    geo = build_geometry(sc, theory.onset_for_scene(sc).wavelength)
+    p = make_model_solver("pmg", make_assembler(geo, jump=False), geo, sc.fe)
+    assert p.pmg.coarse_direct_below == coarse_lu_threshold(periodic=False)
+    assert coarse_lu_threshold(periodic=False) > coarse_lu_threshold(periodic=True)
