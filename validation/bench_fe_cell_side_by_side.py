@@ -32,7 +32,7 @@ import json, os, resource, sys, time
 from wrinkletk.scene import Scene
 from wrinkletk.fe.model import FEModel
 t0 = time.perf_counter()
-load0 = os.getloadavg()[0]
+load0 = round(os.getloadavg()[0], 2)
 s = FEModel(Scene.default().with_overrides(json.loads(sys.argv[1])), progress=lambda m: None).run(sys.argv[2])
 ru = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"wall_s": round(time.perf_counter() - t0, 1), "cpu_s": round(ru.ru_utime + ru.ru_stime, 1),
@@ -90,8 +90,9 @@ def main(argv=None) -> int:
     report = Path(a.report).resolve()
     report.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="wtk_cell_"))
-    trees = [(f"baseline {a.baseline}", worktree(a.baseline, work / "base"), "base"),
-             (f"this tree {worktree.last}", worktree(a.candidate, work / "new"), "new")]
+    base = worktree(a.baseline, work / "base")
+    new = worktree(a.candidate, work / "new")  # worktree.last: the candidate's short hash
+    trees = [(f"baseline {a.baseline}", base, "base"), (f"this tree {worktree.last}", new, "new")]
     command = "python validation/bench_fe_cell_side_by_side.py " + " ".join(sys.argv[1:] if argv is None else argv)
     rows = []
     runs = [(code, start(tree, overrides, work / f"out_{w}", work / f"{w}.log"), work / f"out_{w}") for code, tree, w in
