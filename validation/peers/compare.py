@@ -222,7 +222,7 @@ def main(argv=None) -> int:
           f"{a.rtol}, Krylov rtol {a.ksp_rtol}; dolfinx {z['version']}, PETSc {z['petsc']}, serial.", "",
           "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     md += ["| " + " | ".join(str(s_[k]) for k in keys) + " |" for s_ in summ]
-    md += ["", f"Time per Newton iteration wrinkletk / FEniCSx: **{ratio:.2f}** (issue target <= 0.33).",
+    md += ["", f"Time per Newton iteration wrinkletk / FEniCSx: **{ratio:.2f}** (targets: <= 0.05 at L >= 20 h, issue 16; <= 0.33, issue 5).",
            f"Final top-surface displacement difference (Hex20 vs Q2): max {diff.max():.3e} h, rms "
            f"{np.sqrt(np.mean(diff**2)):.3e} h; largest inhomogeneous deflection {scale:.3e} h.",
            "2 shared cores: times are upper bounds."]
