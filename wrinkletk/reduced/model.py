@@ -214,7 +214,7 @@ class ReducedModel:
         as the direct run is shown in validation/reduced_bench.py (part C)."""
         r = self.scene.reduced
         kw = dict(rtol=float(r.rtol), max_steps=int(r.max_steps), stab=float(r.stabilizer),
-                  accelerate=bool(r.accelerate))
+                  accelerate=bool(r.accelerate), scheme=str(r.scheme))
 
         def cb_for(lab):
             if self.progress is None:

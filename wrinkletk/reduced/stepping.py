@@ -30,6 +30,11 @@ arbitrary stage of the annealing.  The default 1e-4 (``reduced.rtol``) converges
 and the wavelength, not the defect count (Fig. 3c: 391 defects at 1e-4 after 775 steps, 242 at 1e-6
 after 11,869, 238 at 18,125); defect counts are reported at rtol 1e-6 (the paper protocol).
 
+Schemes (extension point, ``reduced.scheme``): a :class:`Scheme` subclass registered in
+:data:`SCHEMES` by its ``name``; :func:`relax` builds it with the common options and runs it.
+``semi_implicit`` is the scheme above (default); ``lbfgs`` (:mod:`.lbfgs`) is preconditioned L-BFGS
+with A(k) as the initial inverse Hessian, same stop rule, same fixed points, energy non-increasing.
+
 Observing a run: ``callback(info, E, res)`` after every accepted step (progress); ``monitor(info, wh,
 E, res)`` likewise but with the current field w^ (the stepper never writes into an array it has handed
 out), so a caller can measure the pattern along the run (validation/reduced_stopping.py); a true return
@@ -63,11 +68,99 @@ def rms(grid, wh) -> float:
     return math.sqrt(max(grid.mean_product(wh, wh), 0.0))
 
 
-def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt: float | None = None,
-          dt_max: float | None = None, stab: float = 0.5, grow: float = 1.3, flat_tol: float = 1e-7,
-          t_max: float = math.inf, record_every: int = 0, callback=None, accelerate: bool = False,
-          beta_max: float = 0.95, monitor=None) -> tuple[np.ndarray, StepInfo]:
-    """Relax w^ at the energy's current load to a steady state.  Returns (w^, StepInfo).
+SCHEMES: dict[str, type] = {}
+
+
+def register(cls):
+    """Class decorator: add a :class:`Scheme` subclass to :data:`SCHEMES` under ``cls.name``."""
+    SCHEMES[cls.name] = cls
+    return cls
+
+
+class Scheme:
+    """A steady-state solver of the reduced energy at fixed load (the contract of ``reduced.scheme``).
+
+    An implementation provides ``name`` (the scene key's value), a docstring with its update and
+    sources, and ``run(energy, wh) -> (wh, StepInfo)``: from the masked half-plane coefficients w^,
+    minimise ``energy`` (``energy_gradient(wh) -> (E, G)``) and return the final w^ and a
+    :class:`StepInfo` (steps, rejected, time, reason, residual, energy, dt).  It must (a) accept only
+    steps that do not raise the energy beyond round-off (or say in its docstring why a non-monotone
+    path is safe), (b) stop by the common rule: :meth:`stop_before_step` before each step and
+    :meth:`after_step` after each accepted one (residual ||G|| / ||A w|| with A from
+    :meth:`operator`), so that every scheme's ``rtol`` means the same, and (c) never write into an
+    array it has handed to ``monitor``.
+    """
+
+    name = ""
+
+    def __init__(self, rtol: float = 1e-6, max_steps: int = 20000, dt: float | None = None,
+                 dt_max: float | None = None, stab: float = 0.5, grow: float = 1.3, flat_tol: float = 1e-7,
+                 t_max: float = math.inf, record_every: int = 0, callback=None, accelerate: bool = False,
+                 beta_max: float = 0.95, monitor=None):
+        self.rtol, self.max_steps, self.dt, self.dt_max = rtol, max_steps, dt, dt_max
+        self.stab, self.grow, self.flat_tol, self.t_max = stab, grow, flat_tol, t_max
+        self.record_every, self.callback, self.monitor = record_every, callback, monitor
+        self.accelerate, self.beta_max = accelerate, beta_max
+
+    def operator(self, energy):
+        """(A, rate): the stabilised stiff operator A(k) = L_stiff + s N0 k^2 (0 off the mask) and the
+        growth-rate scale N0 k_c^2 that sets the default dt and dt_max."""
+        g = energy.grid
+        A = energy.L_stiff + self.stab * energy.N0 * g.K2
+        A = np.ascontiguousarray(np.where(g.mask, A, 0.0))
+        return A, max(energy.N0 * energy.k_c ** 2, 1e-12)
+
+    @staticmethod
+    def flat_stable(energy) -> bool:
+        """'flat' is a valid stop only if the flat state is linearly stable at this load (never with a
+        permanent imperfection w0: then w -> 0 is not a steady state)."""
+        g = energy.grid
+        return bool(np.all(energy.L[g.mask] > 0)) and getattr(energy, "w0h", None) is None
+
+    def stop_before_step(self, info, amp: float, flat_stable: bool) -> bool:
+        """The 'flat' and 't_max' stops (``amp`` = RMS of w); sets ``info.reason``."""
+        if amp < self.flat_tol and flat_stable:
+            info.reason = "flat"
+            return True
+        if info.time >= self.t_max:
+            info.reason = "t_max"
+            return True
+        return False
+
+    def after_step(self, info, wh, E, res, dE, amp) -> bool:
+        """Record (``amp`` = RMS of w), call the hooks, and test the steady-state rule after an
+        accepted step; sets ``info.reason`` when the run stops."""
+        info.residual = res
+        if self.record_every and info.steps % self.record_every == 0:
+            info.history.append((info.steps, info.time, E, res, amp))
+        if self.callback is not None:
+            self.callback(info, E, res)
+        if self.monitor is not None and self.monitor(info, wh, E, res):
+            info.reason = "monitor"
+            return True
+        if res < self.rtol and abs(dE) <= self.rtol * max(abs(E), 1e-300):
+            info.reason = "steady"
+            return True
+        return False
+
+    def run(self, energy, wh):  # pragma: no cover - the contract
+        raise NotImplementedError
+
+
+def relax(energy, wh: np.ndarray, scheme: str = "semi_implicit", **options) -> tuple[np.ndarray, StepInfo]:
+    """Relax w^ at the energy's current load to a steady state with the scheme named ``scheme``
+    (:data:`SCHEMES`); ``options`` are the common ones of :class:`Scheme` plus the scheme's own.
+    Returns (w^, StepInfo)."""
+    try:
+        cls = SCHEMES[scheme]
+    except KeyError:
+        raise ValueError(f"unknown reduced scheme {scheme!r}: expected one of {sorted(SCHEMES)}") from None
+    return cls(**options).run(energy, wh)
+
+
+@register
+class SemiImplicit(Scheme):
+    """The stabilised semi-implicit gradient flow of the module docstring.
 
     ``accelerate``: heavy-ball momentum on top of the semi-implicit step, w^{n+1} = S(w^n) +
     beta_n (w^n - w^{n-1}), beta_n = min(beta_max, (m - 1)/(m + 2)) with m the steps since the last
@@ -75,69 +168,61 @@ def relax(energy, wh: np.ndarray, rtol: float = 1e-6, max_steps: int = 20000, dt
     without it (adaptive restart, O'Donoghue & Candes, Found. Comput. Math. 15 (2015) 715).  Same
     steady states and the same energy monotonicity; the path is no longer the gradient flow.
     """
-    g = energy.grid
-    A = energy.L_stiff + stab * energy.N0 * g.K2
-    A = np.ascontiguousarray(np.where(g.mask, A, 0.0))
-    rate = max(energy.N0 * energy.k_c ** 2, 1e-12)
-    if dt is None:
-        dt = 0.5 / rate
-    if dt_max is None:
-        dt_max = 2000.0 / rate
-    info = StepInfo()
-    # 'flat' is a valid stop only if the flat state is linearly stable at this load
-    # (never with a permanent imperfection w0: then w -> 0 is not a steady state)
-    flat_stable = bool(np.all(energy.L[g.mask] > 0)) and getattr(energy, "w0h", None) is None
-    wh = g.hermitian(np.where(g.mask, wh, 0.0))
-    E, G = energy.energy_gradient(wh)
-    tiny = 1e-12
-    prev = wh.copy()
-    m = 0
-    w2, _, _ = _nb.step_norms(wh, G, A, g.weight)
-    while info.steps < max_steps:
-        amp = math.sqrt(max(w2, 0.0))
-        if amp < flat_tol and flat_stable:
-            info.reason = "flat"
-            break
-        if info.time >= t_max:
-            info.reason = "t_max"
-            break
+
+    name = "semi_implicit"
+
+    def run(self, energy, wh):
+        g = energy.grid
+        A, rate = self.operator(energy)
+        dt = 0.5 / rate if self.dt is None else self.dt
+        dt_max = 2000.0 / rate if self.dt_max is None else self.dt_max
+        info = StepInfo()
+        flat_stable = self.flat_stable(energy)
+        wh = g.hermitian(np.where(g.mask, wh, 0.0))
+        E, G = energy.energy_gradient(wh)
+        prev = wh.copy()
+        m = 0
+        w2, _, _ = _nb.step_norms(wh, G, A, g.weight)
+        while info.steps < self.max_steps:
+            if self.stop_before_step(info, math.sqrt(max(w2, 0.0)), flat_stable):
+                break
+            new, E1, G1, dt, m = self._try_step(energy, A, wh, G, E, prev, dt, m, info)
+            dE = E - E1
+            prev = wh
+            wh, E, G = new, E1, G1
+            m += 1
+            info.steps += 1
+            info.time += dt
+            w2, aw2, gg = _nb.step_norms(wh, G, A, g.weight)
+            res = math.sqrt(max(gg, 0.0)) / math.sqrt(max(aw2, 1e-300))
+            if self.after_step(info, wh, E, res, dE, math.sqrt(max(w2, 0.0))):
+                break
+            dt = min(dt * self.grow, dt_max)
+        else:
+            info.reason = "max_steps"
+        info.energy, info.dt = E, dt
+        return wh, info
+
+    def _try_step(self, energy, A, wh, G, E, prev, dt, m, info):
+        """One accepted step: retry without momentum, then with dt halved, until the energy does not
+        increase.  Returns (w^, E, G, dt, m) of the new state."""
+        g = energy.grid
+        tiny = 1e-12
         for _ in range(60):
-            beta = min(beta_max, (m - 1.0) / (m + 2.0)) if (accelerate and m > 0) else 0.0
+            beta = min(self.beta_max, (m - 1.0) / (m + 2.0)) if (self.accelerate and m > 0) else 0.0
             new = np.empty_like(wh)
             _nb.step_update(wh, G, A, dt, g.mask, prev, beta, new)
             g.hermitian(new)
             E1, G1 = energy.energy_gradient(new)
             if np.isfinite(E1) and E1 <= E + tiny * abs(E) + 1e-30:
-                break
+                return new, E1, G1, dt, m
             if beta > 0.0:
                 m = 0  # restart the momentum, retry the plain step
             else:
                 dt *= 0.5
             info.rejected += 1
-        else:
-            raise SolverError(f"time step collapsed (dt = {dt:.3g}) at eps_p = {energy.eps_p:g}: "
-                              "energy could not be decreased")
-        dE = E - E1
-        prev = wh
-        wh, E, G = new, E1, G1
-        m += 1
-        info.steps += 1
-        info.time += dt
-        w2, aw2, gg = _nb.step_norms(wh, G, A, g.weight)
-        res = math.sqrt(max(gg, 0.0)) / math.sqrt(max(aw2, 1e-300))
-        info.residual = res
-        if record_every and info.steps % record_every == 0:
-            info.history.append((info.steps, info.time, E, res, math.sqrt(max(w2, 0.0))))
-        if callback is not None:
-            callback(info, E, res)
-        if monitor is not None and monitor(info, wh, E, res):
-            info.reason = "monitor"
-            break
-        if res < rtol and abs(dE) <= rtol * max(abs(E), 1e-300):
-            info.reason = "steady"
-            break
-        dt = min(dt * grow, dt_max)
-    else:
-        info.reason = "max_steps"
-    info.energy, info.dt = E, dt
-    return wh, info
+        raise SolverError(f"time step collapsed (dt = {dt:.3g}) at eps_p = {energy.eps_p:g}: "
+                          "energy could not be decreased")
+
+
+from . import lbfgs  # noqa: E402,F401  (registers the L-BFGS scheme)

@@ -1,0 +1,156 @@
+"""Side-by-side benchmark of the reduced model's steady-state schemes (issue 18 item 3).
+
+Runs the scenes below with every scheme of ``--schemes`` (default: semi_implicit = the stepper before
+issue 18, and lbfgs) in ONE invocation, alternating the order per scene so that a drift of the
+machine's load hits both, and reports per run: coarse + fine steps, wall and CPU seconds, load
+average, CPU ms per coarse step against the FFT floor (the FFTs of one step on the same grid, timed
+separately with the energy's own plans), and the answer (energy, pattern, defects, psi6, wavelength).
+
+Scenes (Fig. 3c box, 800 x 800 h, mu_ratio 10, K/mu 20, seed 0, 1 % h noise, the screen defaults:
+16 points per wavelength, coarse start at 8):
+
+* ``fig3c``: eps_p 0.08, energy per expanded volume (1.045 eps_c), reduced.rtol 1e-4;
+* ``above``: 1.1 eps_c with energy_per = reference, rtol 1e-4;
+* ``fig3c_1e-6``: the fig3c scene at rtol 1e-6 (the defect-count protocol, stopping_rule.md).
+
+``--seeds`` adds runs of the rtol-1e-6 scene with other noise seeds (all schemes) for the
+seed-to-seed spread of the defect count.  ``--box`` shrinks the box (development).  Writes
+schemes.csv, schemes.md (tables, command, load averages) and schemes.png in --out.
+
+    python validation/reduced_schemes.py --seeds 1,2 --out validation/report/reduced
+"""
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wrinkletk.reduced import onset as onset_link
+from wrinkletk.reduced.model import ReducedModel
+from wrinkletk.results import describe
+from wrinkletk.scene import Scene
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from reduced_bench import fft_time  # noqa: E402
+
+
+def scenes(box):
+    base = ["material.mu_ratio=10", f"geometry.Lx={box}", f"geometry.Ly={box}"]
+    eps_ref, _, _ = onset_link.onset(10.0, 20.0, math.inf, "reference")
+    return {
+        "fig3c": base + ["loading.eps_p=[0.08]", "reduced.rtol=1e-4"],
+        "above": base + ["material.energy_per=reference", f"loading.eps_p=[{1.1 * eps_ref}]", "reduced.rtol=1e-4"],
+        "fig3c_1e-6": base + ["loading.eps_p=[0.08]", "reduced.rtol=1e-6"],
+    }
+
+
+def run(name, overrides, scheme, seed):
+    s = Scene.default().with_overrides(overrides + [f"reduced.scheme={scheme}", f"imperfection.seed={seed}"])
+    la0 = os.getloadavg()[0]
+    t0, c0 = time.perf_counter(), time.process_time()
+    m = ReducedModel(s)
+    grids = [m.grid] + ([m.coarse[0]] if m.coarse else [])
+    n0 = [g.n_fft for g in grids]
+    r = m.run()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    la1 = os.getloadavg()[0]
+    snap = r.snapshots[-1]
+    d = describe(snap.w, snap.x, snap.y, True)
+    c = snap.info.get("coarse") or {"steps": 0, "wall_s": 0.0}
+    gc, ec = m.coarse if m.coarse else (m.grid, m.energy)
+    nfft_c = gc.n_fft - n0[-1]
+    floor = fft_time(ec) * nfft_c / max(c["steps"], 1)
+    return {"scene": name, "scheme": scheme, "seed": seed, "eps_p": float(s.loading.eps_p[-1]),
+            "eps_over_eps_c": float(s.loading.eps_p[-1]) / m.eps_c, "rtol": float(s.reduced.rtol),
+            "grid": f"{m.grid.nx}x{m.grid.ny}", "coarse_grid": f"{gc.nx}x{gc.ny}",
+            "coarse_steps": c["steps"], "fine_steps": snap.info["steps"], "rejected": snap.info["rejected_steps"],
+            "wall_s": wall, "cpu_s": cpu, "coarse_wall_s": c["wall_s"],
+            "coarse_ms_per_step": 1e3 * c["wall_s"] / max(c["steps"], 1), "fft_floor_ms_per_step": 1e3 * floor,
+            "stop": snap.info["stop"], "energy": snap.energy, "pattern": d["pattern"], "defects": d["defects"],
+            "psi6": d["psi6"], "wavelength": d["wavelength"], "load_before": la0, "load_after": la1}
+
+
+def spread(rows, scheme):
+    v = [r["defects"] for r in rows if r["scheme"] == scheme and r["scene"] == "fig3c_1e-6"]
+    return (min(v), max(v), float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else math.nan, len(v))
+
+
+def write_md(out, rows, command, schemes):
+    hdr = ["scene", "scheme", "seed", "eps/eps_c", "rtol", "coarse + fine steps", "wall s", "CPU s",
+           "ms/coarse step (FFT floor)", "stop", "energy", "pattern", "defects", "psi6", "wavelength h", "load"]
+    lines = ["# Reduced model: steady-state schemes side by side (issue 18 item 3)", "",
+             "Command (one invocation, schemes alternating per scene):", "", "```bash", command, "```", "",
+             f"Machine: {os.cpu_count()} cores shared with other jobs; NUMBA_NUM_THREADS=1, 1 FFTW thread; "
+             "wall and process CPU seconds and the 1-min load average before/after each run are given.", "",
+             "| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
+    for r in rows:
+        lines.append("| " + " | ".join([
+            r["scene"], r["scheme"], str(r["seed"]), f"{r['eps_over_eps_c']:.3f}", f"{r['rtol']:g}",
+            f"{r['coarse_steps']} + {r['fine_steps']}", f"{r['wall_s']:.1f}", f"{r['cpu_s']:.1f}",
+            f"{r['coarse_ms_per_step']:.1f} ({r['fft_floor_ms_per_step']:.1f})", r["stop"], f"{r['energy']:.7g}",
+            r["pattern"], str(r["defects"]), f"{r['psi6']:.3f}", f"{r['wavelength']:.3f}",
+            f"{r['load_before']:.1f}/{r['load_after']:.1f}"]) + " |")
+    lines += ["", "Defect count at rtol 1e-6 over seeds (min, max, mean, sd, runs):", ""]
+    for s in schemes:
+        lo, hi, mu, sd, n = spread(rows, s)
+        lines.append(f"- {s}: {lo}..{hi}, mean {mu:.1f}, sd {sd:.1f} ({n} runs)")
+    (out / "schemes_table.md").write_text("\n".join(lines) + "\n")
+
+
+def plot(out, rows, schemes):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(r["scene"] for r in rows if r["seed"] == rows[0]["seed"]))
+    fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
+    w = 0.8 / len(schemes)
+    for i, s in enumerate(schemes):
+        t = [next((r["wall_s"] for r in rows if r["scene"] == n and r["scheme"] == s and r["seed"] == rows[0]["seed"]),
+                  0) for n in names]
+        axs[0].bar(np.arange(len(names)) + i * w, t, w, label=s)
+        d = [r["defects"] for r in rows if r["scheme"] == s and r["scene"] == "fig3c_1e-6"]
+        axs[1].plot([i] * len(d), d, "o", label=s)
+    axs[0].set_xticks(np.arange(len(names)) + 0.4 - w / 2, names)
+    axs[0].set_ylabel("wall s")
+    axs[0].legend()
+    axs[1].set_xticks(range(len(schemes)), schemes)
+    axs[1].set_ylabel("defects at rtol 1e-6 (seeds)")
+    fig.tight_layout()
+    fig.savefig(out / "schemes.png", dpi=110)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--schemes", default="semi_implicit,lbfgs")
+    ap.add_argument("--scenes", default="fig3c,above,fig3c_1e-6")
+    ap.add_argument("--seeds", default="", help="extra noise seeds of the rtol-1e-6 scene (spread)")
+    ap.add_argument("--box", type=float, default=800.0)
+    ap.add_argument("--out", type=Path, default=Path("validation/report/reduced"))
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    schemes = a.schemes.split(",")
+    sc = scenes(a.box)
+    jobs = [(n, 0) for n in a.scenes.split(",")] + [("fig3c_1e-6", int(x)) for x in a.seeds.split(",") if x]
+    rows = []
+    for i, (name, seed) in enumerate(jobs):
+        for scheme in (schemes if i % 2 == 0 else schemes[::-1]):
+            r = run(name, sc[name], scheme, seed)
+            rows.append(r)
+            print("  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()),
+                  file=sys.stderr, flush=True)
+            with open(a.out / "schemes.csv", "w", newline="") as fh:
+                wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                wr.writeheader()
+                wr.writerows(rows)
+    write_md(a.out, rows, "python validation/reduced_schemes.py " + " ".join(argv or sys.argv[1:]), schemes)
+    plot(a.out, rows, schemes)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,182 @@
+"""Preconditioned L-BFGS on the reduced energy, with the stepper's operator A(k) as preconditioner.
+
+Minimises E[w] over the masked Fourier coefficients (docs/physics.md, 'Reduced model') with the
+limited-memory BFGS method (Nocedal, Math. Comp. 35 (1980) 773; Liu & Nocedal, Math. Program. 45
+(1989) 503; Nocedal & Wright, Numerical Optimization, 2nd ed. 2006, Alg. 7.4 and 7.5)::
+
+    w^{n+1} = w^n + alpha_n d^n,     d^n = -H^n G^n,
+
+with H^n the two-loop product of the last ``memory`` pairs (s = w^{n+1} - w^n, y = G^{n+1} - G^n)
+on the initial inverse Hessian H0 = gamma_n / A(k), A(k) = L_stiff(k) + s N0 k^2 the diagonal
+Fourier operator of the semi-implicit scheme (:mod:`.stepping`), gamma_n = s.y / y.(y / A) of the
+newest pair (preconditioned L-BFGS: the diagonal spectral operator takes the stiffness spread of
+bending and substrate, k^4 over k^2 at the dealiasing limit; the pairs learn the soft directions
+of the wrinkled state, the amplitude/phase modes of growth and defect motion).  Without pairs
+d = -G / A: the semi-implicit step at dt -> infinity.
+
+Inner product: the one in which G is the gradient, <a, b> = sum weight Re(conj(a) b) over the
+masked half-plane (:meth:`Grid.mean_product`); the iteration runs on packed vectors
+z = sqrt(weight) w^[mask] (real and imaginary parts), where it is the plain dot product (serial Numba loops: deterministic, no BLAS threads).
+
+Line search: backtracking from alpha = 1 with the Armijo condition E(w + alpha d) <= E(w) +
+c1 alpha <G, d> (plus the stepper's round-off allowance 1e-12 |E|), quadratic interpolation of
+the energy along d clamped to [0.1, 0.5] of the previous alpha; after two failed trials the
+memory is dropped and the search restarts along -G / A.  So every accepted step lowers the
+energy (non-increasing beyond round-off, as the semi-implicit scheme).  A pair is stored only if
+s.y > 0 (curvature condition; skipped in the negative-curvature growth from the flat state), which
+keeps H positive definite.  The fixed points are the steady states G = 0 (d = 0 exactly there).
+Per accepted step one energy/gradient evaluation (10 FFTs, 12 with the cubic term), as the
+semi-implicit scheme, plus 4 ``memory`` passes over the packed vectors.
+
+Stop rules and hooks: those of :func:`.stepping.relax` (the same residual ||G|| / ||A w||);
+``info.time`` counts accepted steps x dt_max (the semi-implicit pseudo-time per step at its cap;
+L-BFGS has no physical time).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from numba import njit
+
+from ..errors import SolverError
+from .stepping import Scheme, StepInfo, register
+
+
+@njit(cache=True)
+def dot(a, b):
+    """Serial dot product of two float64 vectors (deterministic order; no BLAS threads)."""
+    s = 0.0
+    for i in range(a.size):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True)
+def axpy(x, y, a):
+    """y += a x in place."""
+    for i in range(y.size):
+        y[i] += a * x[i]
+
+
+@njit(cache=True)
+def scaled_dot(a, b, c):
+    """sum a_i b_i c_i."""
+    s = 0.0
+    for i in range(a.size):
+        s += a[i] * b[i] * c[i]
+    return s
+
+
+class _Packed:
+    """Packing w^ (masked half-plane, complex) <-> z = sqrt(weight) w^[mask] viewed as float64."""
+
+    def __init__(self, grid, A):
+        self.grid = grid
+        self.mask = grid.mask
+        self.sw = np.sqrt(grid.weight[self.mask])
+        a = A[self.mask]
+        self.inv_A = np.repeat(1.0 / a, 2)  # real and imaginary part of each mode
+        self.A2 = np.repeat(a * a, 2)
+
+    def pack(self, fh: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(fh[self.mask] * self.sw).view(np.float64)
+
+    def unpack(self, z: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.grid.K.shape, complex)
+        out[self.mask] = z.view(np.complex128) / self.sw
+        return self.grid.hermitian(out)
+
+
+def two_loop(gz, pairs, inv_A, gamma):
+    """H gz by the L-BFGS two-loop recursion (Nocedal & Wright, Alg. 7.4), H0 = gamma diag(inv_A)."""
+    q = gz.copy()
+    alphas = []
+    for s, y, rho in reversed(pairs):
+        a = rho * dot(s, q)
+        axpy(y, q, -a)
+        alphas.append(a)
+    r = q * inv_A
+    r *= gamma
+    for (s, y, rho), a in zip(pairs, reversed(alphas)):
+        b = rho * dot(y, r)
+        axpy(s, r, a - b)
+    return r
+
+
+@register
+class LBFGS(Scheme):
+    """Preconditioned L-BFGS with Armijo backtracking (module docstring)."""
+
+    name = "lbfgs"
+
+    def __init__(self, memory: int = 8, c1: float = 1e-4, **common):
+        super().__init__(**common)
+        self.memory = int(memory)
+        self.c1 = float(c1)
+
+    def run(self, energy, wh):
+        g = energy.grid
+        A, rate = self.operator(energy)
+        pk = _Packed(g, A)
+        info = StepInfo()
+        flat_stable = self.flat_stable(energy)
+        wh = g.hermitian(np.where(g.mask, wh, 0.0))
+        E, G = energy.energy_gradient(wh)
+        z, gz = pk.pack(wh), pk.pack(G)
+        pairs = deque(maxlen=self.memory)
+        gamma = 1.0
+        dt_max = self.dt_max if self.dt_max is not None else 2000.0 / rate
+        while info.steps < self.max_steps:
+            if self.stop_before_step(info, math.sqrt(dot(z, z)), flat_stable):
+                break
+            new, E1, G1, z1, gz1 = self._line_search(energy, pk, z, gz, E, pairs, gamma, info)
+            s = z1 - z
+            y = gz1 - gz
+            sy = dot(s, y)
+            if sy > 1e-12 * math.sqrt(dot(s, s) * dot(y, y)):
+                pairs.append((s, y, 1.0 / sy))
+                gamma = sy / scaled_dot(y, y, pk.inv_A)
+            dE = E - E1
+            wh, E, G, z, gz = new, E1, G1, z1, gz1
+            info.steps += 1
+            info.time += dt_max
+            res = math.sqrt(dot(gz, gz)) / math.sqrt(max(scaled_dot(z, z, pk.A2), 1e-300))
+            if self.after_step(info, wh, E, res, dE, math.sqrt(dot(z, z))):
+                break
+        else:
+            info.reason = "max_steps"
+        info.energy, info.dt = E, dt_max
+        return wh, info
+
+    def _line_search(self, energy, pk, z, gz, E, pairs, gamma, info):
+        """Backtracking Armijo search along the L-BFGS direction; drops the memory (in place) and
+        searches along -G / A after two failed trials.  Returns (w^, E, G, z, gz) of the new point."""
+        d = -two_loop(gz, pairs, pk.inv_A, gamma) if pairs else -(gz * pk.inv_A)
+        gd = dot(gz, d)
+        if not gd < 0.0:  # not a descent direction (round-off at convergence): precondition only
+            pairs.clear()
+            d = -(gz * pk.inv_A)
+            gd = dot(gz, d)
+        alpha, fails = 1.0, 0
+        for _ in range(60):
+            z1 = z + alpha * d
+            new = pk.unpack(z1)
+            E1, G1 = energy.energy_gradient(new)
+            if np.isfinite(E1) and E1 <= E + self.c1 * alpha * gd + 1e-12 * abs(E) + 1e-30:
+                return new, E1, G1, pk.pack(new), pk.pack(G1)
+            info.rejected += 1
+            fails += 1
+            if fails == 2 and pairs:
+                pairs.clear()
+                d = -(gz * pk.inv_A)
+                gd = dot(gz, d)
+                alpha = 1.0
+                continue
+            curv = (E1 - E - gd * alpha) if np.isfinite(E1) else math.inf
+            a_q = -gd * alpha * alpha / (2.0 * curv) if curv > 0 else 0.1 * alpha
+            alpha = min(max(a_q, 0.1 * alpha), 0.5 * alpha)
+        raise SolverError(f"L-BFGS line search failed (alpha = {alpha:.3g}) at eps_p = {energy.eps_p:g}: "
+                          "energy could not be decreased")
