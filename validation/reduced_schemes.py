@@ -3,8 +3,8 @@
 Runs the scenes below with every scheme of ``--schemes`` (default: semi_implicit = the stepper before
 issue 18, and lbfgs) in ONE invocation, alternating the order per scene so that a drift of the
 machine's load hits both, and reports per run: coarse + fine steps, wall and CPU seconds, load
-average, CPU ms per coarse step against the FFT floor (the FFTs of one step on the same grid, timed
-separately with the energy's own plans), and the answer (energy, pattern, defects, psi6, wavelength).
+average, wall ms per coarse step against the FFT floor (the FFTs the run did on the coarse grid per step,
+line-search trials included, times one transform of the energy's own plans timed separately), and the answer (energy, pattern, defects, psi6, wavelength).
 
 Scenes (Fig. 3c box, 800 x 800 h, mu_ratio 10, K/mu 20, seed 0, 1 % h noise, the screen defaults:
 16 points per wavelength, coarse start at 8):
@@ -39,6 +39,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reduced_bench import fft_time  # noqa: E402
 
 
+def fft_floor(energy, reps=5):
+    """Time of one transform of the energy's plans: the fastest of ``reps`` timings (the least
+    disturbed by the other jobs on the shared cores)."""
+    return min(fft_time(energy) for _ in range(reps))
+
+
 def scenes(box):
     base = ["material.mu_ratio=10", f"geometry.Lx={box}", f"geometry.Ly={box}"]
     eps_ref, _, _ = onset_link.onset(10.0, 20.0, math.inf, "reference")
@@ -64,7 +70,7 @@ def run(name, overrides, scheme, seed):
     c = snap.info.get("coarse") or {"steps": 0, "wall_s": 0.0}
     gc, ec = m.coarse if m.coarse else (m.grid, m.energy)
     nfft_c = gc.n_fft - n0[-1]
-    floor = fft_time(ec) * nfft_c / max(c["steps"], 1)
+    floor = fft_floor(ec) * nfft_c / max(c["steps"], 1)
     return {"scene": name, "scheme": scheme, "seed": seed, "eps_p": float(s.loading.eps_p[-1]),
             "eps_over_eps_c": float(s.loading.eps_p[-1]) / m.eps_c, "rtol": float(s.reduced.rtol),
             "grid": f"{m.grid.nx}x{m.grid.ny}", "coarse_grid": f"{gc.nx}x{gc.ny}",
@@ -77,6 +83,8 @@ def run(name, overrides, scheme, seed):
 
 def spread(rows, scheme):
     v = [r["defects"] for r in rows if r["scheme"] == scheme and r["scene"] == "fig3c_1e-6"]
+    if not v:
+        return (0, 0, math.nan, math.nan, 0)
     return (min(v), max(v), float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else math.nan, len(v))
 
 

@@ -1,4 +1,4 @@
-"""Preconditioned L-BFGS on the reduced energy, with the stepper's operator A(k) as preconditioner.
+"""Preconditioned L-BFGS on the reduced energy, a shifted spectral operator P(k) as preconditioner.
 
 Minimises E[w] over the masked Fourier coefficients (docs/physics.md, 'Reduced model') with the
 limited-memory BFGS method (Nocedal, Math. Comp. 35 (1980) 773; Liu & Nocedal, Math. Program. 45
@@ -7,26 +7,39 @@ limited-memory BFGS method (Nocedal, Math. Comp. 35 (1980) 773; Liu & Nocedal, M
     w^{n+1} = w^n + alpha_n d^n,     d^n = -H^n G^n,
 
 with H^n the two-loop product of the last ``memory`` pairs (s = w^{n+1} - w^n, y = G^{n+1} - G^n)
-on the initial inverse Hessian H0 = gamma_n / A(k), A(k) = L_stiff(k) + s N0 k^2 the diagonal
-Fourier operator of the semi-implicit scheme (:mod:`.stepping`), gamma_n = s.y / y.(y / A) of the
-newest pair (preconditioned L-BFGS: the diagonal spectral operator takes the stiffness spread of
-bending and substrate, k^4 over k^2 at the dealiasing limit; the pairs learn the soft directions
-of the wrinkled state, the amplitude/phase modes of growth and defect motion).  Without pairs
-d = -G / A: the semi-implicit step at dt -> infinity.
+on the initial inverse Hessian H0 = gamma_n / P(k), gamma_n = s.y / y.(y / P) of the newest pair,
+and the diagonal Fourier preconditioner
+
+    P(k) = L_stiff(k) - theta N_min k^2,      N_min = min_k L_stiff(k) / k^2 (= N_n(k_c) on the grid),
+
+the stiff operator of the semi-implicit scheme (:mod:`.stepping`) shifted down towards the neutral
+prestress (0 <= theta < 1 keeps P > 0).  It is the linear operator about the flat state with the
+prestress replaced by theta times the neutral one: at high k it is the bending + substrate stiffness
+the Hessian of the wrinkled state has there (so the stiff harmonics settle in a step, where a
+uniform gamma / A over-relaxes them), and near k_c it is (1 - theta) N_n k_c^2, small as the
+Hessian's soft amplitude/phase modes, which the pairs resolve (growth and defect motion); theta =
+0.8 by default (the choice: validation/report/reduced/schemes.md).  Without pairs d = -G / P.
 
 Inner product: the one in which G is the gradient, <a, b> = sum weight Re(conj(a) b) over the
 masked half-plane (:meth:`Grid.mean_product`); the iteration runs on packed vectors
-z = sqrt(weight) w^[mask] (real and imaginary parts), where it is the plain dot product (serial Numba loops: deterministic, no BLAS threads).
+z = sqrt(weight) w^[mask] (real and imaginary parts), where it is the plain dot product (serial
+Numba loops: deterministic, no BLAS threads).
 
 Line search: backtracking from alpha = 1 with the Armijo condition E(w + alpha d) <= E(w) +
 c1 alpha <G, d> (plus the stepper's round-off allowance 1e-12 |E|), quadratic interpolation of
 the energy along d clamped to [0.1, 0.5] of the previous alpha; after two failed trials the
-memory is dropped and the search restarts along -G / A.  So every accepted step lowers the
+memory is dropped and the search restarts along -G / P.  So every accepted step lowers the
 energy (non-increasing beyond round-off, as the semi-implicit scheme).  A pair is stored only if
 s.y > 0 (curvature condition; skipped in the negative-curvature growth from the flat state), which
 keeps H positive definite.  The fixed points are the steady states G = 0 (d = 0 exactly there).
 Per accepted step one energy/gradient evaluation (10 FFTs, 12 with the cubic term), as the
 semi-implicit scheme, plus 4 ``memory`` passes over the packed vectors.
+
+Fine finish of the coarse-to-fine start (``finish``): the semi-implicit scheme.  On the prolonged
+field only the stiff modes of the fine grid are out of equilibrium; the flow's first steps (small
+dt) settle them without moving the soft modes, while an L-BFGS restart (no pairs, full step along
+-G / P) kicks the soft modes and restarts the annealing on the 4x dearer grid
+(validation/report/reduced/schemes.md).
 
 Stop rules and hooks: those of :func:`.stepping.relax` (the same residual ||G|| / ||A w||);
 ``info.time`` counts accepted steps x dt_max (the semi-implicit pseudo-time per step at its cap;
@@ -45,7 +58,7 @@ from ..errors import SolverError
 from .stepping import Scheme, StepInfo, register
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def dot(a, b):
     """Serial dot product of two float64 vectors (deterministic order; no BLAS threads)."""
     s = 0.0
@@ -61,7 +74,7 @@ def axpy(x, y, a):
         y[i] += a * x[i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def scaled_dot(a, b, c):
     """sum a_i b_i c_i."""
     s = 0.0
@@ -79,7 +92,6 @@ class _Packed:
         self.sw = np.sqrt(grid.weight[self.mask])
         a = A[self.mask]
         self.inv_A = np.repeat(1.0 / a, 2)  # real and imaginary part of each mode
-        self.A2 = np.repeat(a * a, 2)
 
     def pack(self, fh: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(fh[self.mask] * self.sw).view(np.float64)
@@ -111,16 +123,20 @@ class LBFGS(Scheme):
     """Preconditioned L-BFGS with Armijo backtracking (module docstring)."""
 
     name = "lbfgs"
+    finish = "semi_implicit"
 
-    def __init__(self, memory: int = 8, c1: float = 1e-4, **common):
+    def __init__(self, memory: int = 8, c1: float = 1e-4, scale: bool = True, theta: float = 0.8, **common):
         super().__init__(**common)
+        self.theta = float(theta)
         self.memory = int(memory)
         self.c1 = float(c1)
+        self.scale = bool(scale)
 
     def run(self, energy, wh):
         g = energy.grid
         A, rate = self.operator(energy)
-        pk = _Packed(g, A)
+        pk = _Packed(g, self.preconditioner(energy, A))
+        A2 = np.repeat(A[g.mask] ** 2, 2)
         info = StepInfo()
         flat_stable = self.flat_stable(energy)
         wh = g.hermitian(np.where(g.mask, wh, 0.0))
@@ -138,18 +154,28 @@ class LBFGS(Scheme):
             sy = dot(s, y)
             if sy > 1e-12 * math.sqrt(dot(s, s) * dot(y, y)):
                 pairs.append((s, y, 1.0 / sy))
-                gamma = sy / scaled_dot(y, y, pk.inv_A)
+                if self.scale:
+                    gamma = sy / scaled_dot(y, y, pk.inv_A)
             dE = E - E1
             wh, E, G, z, gz = new, E1, G1, z1, gz1
             info.steps += 1
             info.time += dt_max
-            res = math.sqrt(dot(gz, gz)) / math.sqrt(max(scaled_dot(z, z, pk.A2), 1e-300))
+            res = math.sqrt(dot(gz, gz)) / math.sqrt(max(scaled_dot(z, z, A2), 1e-300))
             if self.after_step(info, wh, E, res, dE, math.sqrt(dot(z, z))):
                 break
         else:
             info.reason = "max_steps"
         info.energy, info.dt = E, dt_max
         return wh, info
+
+    def preconditioner(self, energy, A):
+        """P(k) = L_stiff(k) - theta N_min k^2 on the mask (module docstring); theta = 0: the flow's A."""
+        if self.theta == 0.0:
+            return A
+        g = energy.grid
+        Ls = energy.L_stiff
+        n_min = float(np.min(Ls[g.mask] / g.K2[g.mask]))
+        return np.where(g.mask, Ls - self.theta * n_min * g.K2, 0.0)
 
     def _line_search(self, energy, pk, z, gz, E, pairs, gamma, info):
         """Backtracking Armijo search along the L-BFGS direction; drops the memory (in place) and

@@ -64,7 +64,7 @@ from . import cubic
 from . import onset as onset_link
 from .energy import Material, ReducedEnergy
 from .grid import Grid, resample, size_for
-from .stepping import StepInfo, relax
+from .stepping import StepInfo, finish_scheme, relax
 
 NOISE_PPW = 6.0  # resolution of the reference noise grid (points per theory wavelength)
 
@@ -230,6 +230,8 @@ class ReducedModel:
             coarse = {"steps": ic.steps, "wall_s": time.perf_counter() - t0, "stop": ic.reason,
                       "grid": [gc.nx, gc.ny]}
             wh = resample(whc, gc, self.grid)
+        if coarse is not None:
+            kw["scheme"] = finish_scheme(kw["scheme"])
         wh, info = relax(self.energy, wh, callback=cb_for(label), **kw)
         info.coarse = coarse
         return wh, info

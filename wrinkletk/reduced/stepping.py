@@ -88,10 +88,13 @@ class Scheme:
     path is safe), (b) stop by the common rule: :meth:`stop_before_step` before each step and
     :meth:`after_step` after each accepted one (residual ||G|| / ||A w|| with A from
     :meth:`operator`), so that every scheme's ``rtol`` means the same, and (c) never write into an
-    array it has handed to ``monitor``.
+    array it has handed to ``monitor``.  ``finish`` names the scheme that finishes a stage on the
+    model grid after the coarse-grid relaxation (:meth:`wrinkletk.reduced.model.ReducedModel._relax`);
+    empty: the scheme itself.
     """
 
     name = ""
+    finish = ""  # the scheme of the warm-started fine-grid finish (coarse-to-fine start); "" = this one
 
     def __init__(self, rtol: float = 1e-6, max_steps: int = 20000, dt: float | None = None,
                  dt_max: float | None = None, stab: float = 0.5, grow: float = 1.3, flat_tol: float = 1e-7,
@@ -145,6 +148,11 @@ class Scheme:
 
     def run(self, energy, wh):  # pragma: no cover - the contract
         raise NotImplementedError
+
+
+def finish_scheme(scheme: str) -> str:
+    """The scheme that finishes a stage of ``scheme`` on the model grid (:attr:`Scheme.finish`)."""
+    return SCHEMES[scheme].finish or scheme
 
 
 def relax(energy, wh: np.ndarray, scheme: str = "semi_implicit", **options) -> tuple[np.ndarray, StepInfo]:
