@@ -10,7 +10,7 @@ import pytest
 from wrinkletk.reduced import onset as onset_link
 from wrinkletk.reduced.lbfgs import two_loop
 from wrinkletk.reduced.model import ReducedModel
-from wrinkletk.reduced.stepping import SCHEMES, Scheme, relax
+from wrinkletk.reduced.stepping import SCHEMES, Scheme, finish_scheme, relax
 from wrinkletk.results import describe
 from wrinkletk.scene import SCHEMA, Scene, SceneError
 
@@ -38,6 +38,8 @@ def test_registry_and_scene_key_agree():
     assert key.default == "semi_implicit"
     assert all(issubclass(c, Scheme) and c.name == n for n, c in SCHEMES.items())
     assert Scene.default().with_overrides(["reduced.scheme=lbfgs"]).reduced.scheme == "lbfgs"
+    # the fine finish of the coarse-to-fine start: the semi-implicit flow for both
+    assert finish_scheme("lbfgs") == finish_scheme("semi_implicit") == "semi_implicit"
 
 
 def test_bad_scheme_name_is_refused():

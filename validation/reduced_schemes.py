@@ -15,9 +15,11 @@ Scenes (Fig. 3c box, 800 x 800 h, mu_ratio 10, K/mu 20, seed 0, 1 % h noise, the
 
 ``--seeds`` adds runs of the rtol-1e-6 scene with other noise seeds (all schemes) for the
 seed-to-seed spread of the defect count.  ``--box`` shrinks the box (development).  Writes
-schemes.csv, schemes.md (tables, command, load averages) and schemes.png in --out.
+<name>.csv, <name>_table.md (table, command, load averages) and <name>.png in --out (--name,
+default "schemes"); the discussion is in validation/report/reduced/schemes.md.
 
     python validation/reduced_schemes.py --seeds 1,2 --out validation/report/reduced
+    python validation/reduced_schemes.py --box 240 --seeds 1,2,3,4,5 --name schemes_box240 --out validation/report/reduced
 """
 
 import argparse
@@ -88,7 +90,7 @@ def spread(rows, scheme):
     return (min(v), max(v), float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else math.nan, len(v))
 
 
-def write_md(out, rows, command, schemes):
+def write_md(path, rows, command, schemes):
     hdr = ["scene", "scheme", "seed", "eps/eps_c", "rtol", "coarse + fine steps", "wall s", "CPU s",
            "ms/coarse step (FFT floor)", "stop", "energy", "pattern", "defects", "psi6", "wavelength h", "load"]
     lines = ["# Reduced model: steady-state schemes side by side (issue 18 item 3)", "",
@@ -107,30 +109,49 @@ def write_md(out, rows, command, schemes):
     for s in schemes:
         lo, hi, mu, sd, n = spread(rows, s)
         lines.append(f"- {s}: {lo}..{hi}, mean {mu:.1f}, sd {sd:.1f} ({n} runs)")
-    (out / "schemes_table.md").write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n")
 
 
-def plot(out, rows, schemes):
+def plot(path, rows, schemes):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = list(dict.fromkeys(r["scene"] for r in rows if r["seed"] == rows[0]["seed"]))
+    first = [r for r in rows if int(r["seed"]) == 0]
+    names = list(dict.fromkeys(r["scene"] for r in first))
     fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
     w = 0.8 / len(schemes)
     for i, s in enumerate(schemes):
-        t = [next((r["wall_s"] for r in rows if r["scene"] == n and r["scheme"] == s and r["seed"] == rows[0]["seed"]),
-                  0) for n in names]
+        t = [next((float(r["cpu_s"]) for r in first if r["scene"] == n and r["scheme"] == s), 0.0) for n in names]
         axs[0].bar(np.arange(len(names)) + i * w, t, w, label=s)
-        d = [r["defects"] for r in rows if r["scheme"] == s and r["scene"] == "fig3c_1e-6"]
-        axs[1].plot([i] * len(d), d, "o", label=s)
+        d = [(int(r["seed"]), int(r["defects"])) for r in rows if r["scheme"] == s and r["scene"] == "fig3c_1e-6"]
+        axs[1].plot([i + 0.04 * sd for sd, _ in d], [v for _, v in d], "o", label=s)
     axs[0].set_xticks(np.arange(len(names)) + 0.4 - w / 2, names)
-    axs[0].set_ylabel("wall s")
+    axs[0].set_yscale("log")
+    axs[0].set_ylabel("CPU s (seed 0; wall s in the table)")
     axs[0].legend()
     axs[1].set_xticks(range(len(schemes)), schemes)
-    axs[1].set_ylabel("defects at rtol 1e-6 (seeds)")
+    axs[1].set_ylabel("defects at rtol 1e-6 (one point per seed)")
     fig.tight_layout()
-    fig.savefig(out / "schemes.png", dpi=110)
+    fig.savefig(path, dpi=110)
+
+
+def replot(out, name, schemes, command):
+    """Redraw <name>.png and <name>_table.md from <name>.csv (e.g. of an interrupted run)."""
+    def num(v):
+        try:
+            return int(v)
+        except ValueError:
+            try:
+                return float(v)
+            except ValueError:
+                return v
+
+    with open(out / f"{name}.csv") as fh:
+        rows = [{k: (v if k in ("scene", "scheme", "grid", "coarse_grid", "stop", "pattern") else num(v))
+                 for k, v in r.items()} for r in csv.DictReader(fh)]
+    write_md(out / f"{name}_table.md", rows, command, schemes)
+    plot(out / f"{name}.png", rows, schemes)
 
 
 def main(argv=None):
@@ -140,9 +161,14 @@ def main(argv=None):
     ap.add_argument("--seeds", default="", help="extra noise seeds of the rtol-1e-6 scene (spread)")
     ap.add_argument("--box", type=float, default=800.0)
     ap.add_argument("--out", type=Path, default=Path("validation/report/reduced"))
+    ap.add_argument("--name", default="schemes", help="file name stem of the outputs")
+    ap.add_argument("--replot", default="", help="only redraw <name>.png and <name>_table.md from <name>.csv, "
+                                                 "stating this command as the one that produced the CSV")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     schemes = a.schemes.split(",")
+    if a.replot:
+        return replot(a.out, a.name, schemes, a.replot)
     sc = scenes(a.box)
     jobs = [(n, 0) for n in a.scenes.split(",")] + [("fig3c_1e-6", int(x)) for x in a.seeds.split(",") if x]
     rows = []
@@ -152,12 +178,13 @@ def main(argv=None):
             rows.append(r)
             print("  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()),
                   file=sys.stderr, flush=True)
-            with open(a.out / "schemes.csv", "w", newline="") as fh:
+            with open(a.out / f"{a.name}.csv", "w", newline="") as fh:
                 wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
                 wr.writeheader()
                 wr.writerows(rows)
-    write_md(a.out, rows, "python validation/reduced_schemes.py " + " ".join(argv or sys.argv[1:]), schemes)
-    plot(a.out, rows, schemes)
+    write_md(a.out / f"{a.name}_table.md", rows, "python validation/reduced_schemes.py " + " ".join(argv or sys.argv[1:]),
+             schemes)
+    plot(a.out / f"{a.name}.png", rows, schemes)
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ dt) settle them without moving the soft modes, while an L-BFGS restart (no pairs
 -G / P) kicks the soft modes and restarts the annealing on the 4x dearer grid
 (validation/report/reduced/schemes.md).
 
-Stop rules and hooks: those of :func:`.stepping.relax` (the same residual ||G|| / ||A w||);
+Stop rules and hooks: those of :class:`.scheme.Scheme` (the same residual ||G|| / ||A w||);
 ``info.time`` counts accepted steps x dt_max (the semi-implicit pseudo-time per step at its cap;
 L-BFGS has no physical time).
 """
@@ -55,7 +55,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SolverError
-from .stepping import Scheme, StepInfo, register
+from .scheme import Scheme, StepInfo, register
 
 
 @njit(cache=True, fastmath=True)
