@@ -170,7 +170,7 @@ def main(argv=None):
     if a.replot:
         return replot(a.out, a.name, schemes, a.replot)
     sc = scenes(a.box)
-    jobs = [(n, 0) for n in a.scenes.split(",")] + [("fig3c_1e-6", int(x)) for x in a.seeds.split(",") if x]
+    jobs = [(n, 0) for n in a.scenes.split(",") if n] + [("fig3c_1e-6", int(x)) for x in a.seeds.split(",") if x]
     rows = []
     for i, (name, seed) in enumerate(jobs):
         for scheme in (schemes if i % 2 == 0 else schemes[::-1]):
