@@ -2,7 +2,8 @@
 and the linear solver (docs/architecture.md, "FE model").
 
 - :func:`solver_kind`: ``fe.solver`` ("auto": sparse LU below DIRECT_BELOW DOF, else p-multigrid
-  for Hex20 and smoothed-aggregation AMG for Hex8; ``fe.backend = "petsc"``: CG + GAMG) and the
+  for Hex20 and smoothed-aggregation AMG for Hex8; ``fe.backend = "petsc"``: PETSc CG with the
+  preconditioner ``fe.petsc_pc``, GAMG or the p-multigrid as a shell) and the
   checks of the combinations a scene may ask for;
 - :func:`build_geometry`: mesh, element rule, periodic node map, constrained DOFs;
 - :func:`make_assembler`, :func:`make_model_solver`: the assembler (with the periodic jump of an
@@ -29,14 +30,14 @@ DIRECT_BELOW = 12_000  # fe.solver = "auto": sparse LU below this many DOF (else
 
 
 def _petsc_solver_kind(fe) -> str:
-    """Solver kind for ``fe.backend = "petsc"``: "petsc" (CG + GAMG, :mod:`.petsc_solver`) if
+    """Solver kind for ``fe.backend = "petsc"``: "petsc" (PETSc CG + ``fe.petsc_pc``, :mod:`.petsc_solver`) if
     petsc4py/mpi4py import and ``fe.solver`` is "auto" or "amg"; InputError otherwise."""
     from .petsc_solver import petsc_available
 
     if fe.solver not in ("auto", "amg"):
-        raise InputError(f"fe.solver = {fe.solver!r} with fe.backend = 'petsc': the PETSc backend solves with CG + "
-                         "GAMG; allowed: fe.solver = 'auto' or 'amg' (or fe.backend = 'pyamg' for "
-                         f"{fe.solver!r})")
+        raise InputError(f"fe.solver = {fe.solver!r} with fe.backend = 'petsc': the PETSc backend solves with CG and "
+                         "the preconditioner of fe.petsc_pc ('gamg' or 'pmg'); allowed: fe.solver = 'auto' or 'amg' "
+                         f"(or fe.backend = 'pyamg' for {fe.solver!r})")
     if fe.inertia:
         raise InputError("fe.inertia = true with fe.backend = 'petsc': the inertia count needs the direct solver "
                          "of fe.backend = 'pyamg'")
@@ -55,7 +56,7 @@ def solver_kind(fe, n_dof: int) -> str:
     if kind == "pmg" and not el.supports_pmg:
         raise InputError(f"fe.solver = 'pmg' with fe.element = {fe.element!r}: p-multigrid needs "
                          f"{', '.join(map(repr, pmg_names()))} (allowed for {fe.element}: 'auto', 'direct', 'amg')")
-    if fe.backend == "petsc":  # PETSc CG + GAMG replaces the scipy / pyamg solvers (docs/petsc.md)
+    if fe.backend == "petsc":  # PETSc CG (GAMG or the p-MG shell) replaces the scipy / pyamg solvers (docs/petsc.md)
         kind = _petsc_solver_kind(fe)
     if fe.inertia and kind != "direct":
         raise InputError("fe.inertia = true needs the direct solver (fe.solver = 'direct' or a small scene)")
