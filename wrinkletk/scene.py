@@ -192,7 +192,8 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                              "default 2e-4); 0 = off", lo=0.0, hi=0.1),
             "max_dissipation_ratio": Key("float", 0.05, "largest allowed dissipated/strain energy ratio "
                                          "(c is halved above it)", lo=0.0, lo_open=True, hi=1.0),
-            "max_increment": Key("float", 0.1, "largest load increment as a fraction of the theory eps_c",
+            "max_increment": Key("float", 0.1, "largest load increment as a fraction of the theory eps_c, from 0.8 "
+                                 "eps_c on (below it easy increments grow freely: the flat branch is unique there)",
                                  lo=1e-4, hi=10.0),
             "smoother": Key("str", "line", "fine-level smoother of the p-multigrid (fe.solver 'pmg'): 'line' "
                             "(Chebyshev of the blocks of whole vertical node lines: iteration counts flat in "
