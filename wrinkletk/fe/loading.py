@@ -318,8 +318,8 @@ def march(
     lets the next grow by ``grow``, up to ``d_max``; a failed one is cut by ``cut``.  Below
     ``free_below`` (the FE model passes its sub-critical load, :data:`.model.SUBCRITICAL_FRACTION`
     x eps_c) the growth is not capped by ``d_max``: there the equilibrium branch is unique and
-    stable, so the equilibrium reached does not depend on the increments (docs/physics.md, 'FE
-    model').
+    stable, so the equilibrium reached does not depend on the increments (docs/physics.md, 'Loading
+    protocols').
     """
     opts = {"rtol": 1e-10, "atol": 1e-12, "max_iter": 12} | (newton_options or {})
     targets = [float(x) for x in t_targets]

@@ -168,7 +168,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       builds the new one while the old one is alive) + the vectors:
         pmg: P, R and the line smoother (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
         Kc (27 blocks of 76 B per corner node) and either its LU, (LU_BYTES_PER_NNZ_COARSE +
-        LU_KEPT_BYTES_PER_NNZ_COARSE) x :func:`lu_fill` (coarse DOF, Hex8) (the factor being
+        LU_KEPT_BYTES_PER_NNZ_COARSE) x :func:`lu_fill` (coarse DOF, Hex8, the COLAMD law: an upper
+        bound of the symmetric-mode factor the p-MG now computes, which fills 0.55-0.8 x of it) (the factor being
         built + the previous one; coarse DOF below ``coarse_direct_below``, default
         :func:`coarse_lu_threshold`), or 2 x its SA
         hierarchy (AMG_HIERARCHY x Kc + the dense

@@ -61,7 +61,7 @@ NEWTON_ATOL_PER_MU = 1e-11
 # (:func:`.loading.march` ``free_below``): the homogeneous branch is unique and stable there (the
 # imperfection's response is amplified at most 1 / (1 - 0.8) = 5 times), so the equilibrium does
 # not depend on the increments; the cap is kept where the path-following matters, near and past the
-# onset (docs/physics.md, 'FE model').
+# onset (docs/physics.md, 'Loading protocols').
 SUBCRITICAL_FRACTION = 0.8
 
 

@@ -14,7 +14,7 @@ with the inertia readable from diag U (Sylvester's law; ``diag_pivot_thresh = 0`
 pivots).  On the structurally symmetric tangent of a box mesh this fills less than COLAMD (scipy's
 default): on the periodic Hex8 coarse operator of the default 2-wavelength cell (14.4k DOF) the
 fill nnz(L + U) / nnz(A) is 17 against 30, the factorisation 2.7x faster
-(validation/fe_coarse_threshold.py, docs/architecture.md 'Linear solvers').
+(validation/fe_coarse_threshold.py; docs/architecture.md, 'Extension points').
 """
 
 from __future__ import annotations
