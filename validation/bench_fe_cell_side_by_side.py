@@ -94,12 +94,13 @@ def main(argv=None) -> int:
     new = worktree(a.candidate, work / "new")  # worktree.last: the candidate's short hash
     trees = [(f"baseline {a.baseline}", base, "base"), (f"this tree {worktree.last}", new, "new")]
     command = "python validation/bench_fe_cell_side_by_side.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    def launch(tree, w):
+        return start(tree, overrides, work / f"out_{w}", work / f"{w}.log")
+
+    procs = [launch(tree, w) for _, tree, w in trees] if a.parallel else [None] * len(trees)
     rows = []
-    runs = [(code, start(tree, overrides, work / f"out_{w}", work / f"{w}.log"), work / f"out_{w}") for code, tree, w in
-            trees] if a.parallel else None
-    for i, (code, tree, w) in enumerate(trees):
-        proc = runs[i][1] if runs else start(tree, overrides, work / f"out_{w}", work / f"{w}.log")
-        rows.append(finish(code, proc, work / f"out_{w}"))
+    for (code, tree, w), proc in zip(trees, procs):
+        rows.append(finish(code, proc or launch(tree, w), work / f"out_{w}"))
         print(rows[-1], flush=True)
         write_report(rows, report, a.tag, command)
     for _, tree, _ in trees:

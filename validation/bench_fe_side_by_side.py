@@ -97,20 +97,16 @@ def main(argv=None) -> int:
     runs = [("baseline " + a.baseline, base, "base", []), (f"this tree {cand} {a.new_args}".strip(), new, "new", extra)]
     if a.order == "new-first":
         runs.reverse()
-    rows = []
-    if a.parallel:  # both at once, one process each: the same machine state for both
-        procs = [(code, f"{a.tag}_{which}", start_bench(root, bench + more, work / f"{a.tag}_{which}", work,
-                                                         f"{a.tag}_{which}", work / f"{a.tag}_{which}.log"))
-                 for code, root, which, more in runs]
-        for code, t, p in procs:
-            if p.wait() != 0:
-                raise SystemExit(f"{code}: bench_fe_fig4.py failed (log {work / (t + '.log')})")
-            rows.append({"code": code} | read_bench(work, t))
-            print(rows[-1], flush=True)
-            write_report(rows, report, a, bench)
-    for code, root, which, more in ([] if a.parallel else runs):
+    def launch(root, which, more):
         t = f"{a.tag}_{which}"
-        if start_bench(root, bench + more, work / t, work, t, work / f"{t}.log").wait() != 0:
+        return start_bench(root, bench + more, work / t, work, t, work / f"{t}.log")
+
+    # --parallel: both at once, one process each (the same machine state for both); else each when its turn comes
+    procs = [launch(root, which, more) for _, root, which, more in runs] if a.parallel else [None] * len(runs)
+    rows = []
+    for (code, root, which, more), proc in zip(runs, procs):
+        t = f"{a.tag}_{which}"
+        if (proc or launch(root, which, more)).wait() != 0:
             raise SystemExit(f"{code}: bench_fe_fig4.py failed (log {work / (t + '.log')})")
         rows.append({"code": code} | read_bench(work, t))
         print(rows[-1], flush=True)

@@ -27,13 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
+from bench_common import write_table_md
 from wrinkletk import theory
 from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
 from wrinkletk.fe.linsolve import AMGSolver, DirectSolver, PMGSolver
-from wrinkletk.fe.output import atomic_write_text, write_csv
+from wrinkletk.fe.output import write_csv
 from wrinkletk.fe.states import homogeneous_displacement
 
 
@@ -54,14 +55,10 @@ def tangent(n: int, mu_ratio: float, dx: float = 2.0, depth: float = 12.0):
 def write_report(rows: list[dict], out: Path, argv) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "fe_linear_solvers.csv", rows)
-    keys = list(rows[0])
-    md = ["# Linear solvers on Hex20 bilayer tangents", "",
-          "Homogeneous state at 0.9 eps_c, graded Hex20 bilayer, dx = 2 h, depth 12 h, rollers, CG rtol 1e-8.",
-          "Command: `.venv/bin/python validation/fe_linear_solvers.py " + " ".join(argv or []) + "`.",
-          "Wall-clock on 2 shared cores (upper bounds); 1-min load average per row.", "",
-          "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    atomic_write_text(out / "fe_linear_solvers.md", "\n".join(md) + "\n")
+    write_table_md(out / "fe_linear_solvers.md", "Linear solvers on Hex20 bilayer tangents",
+                   ".venv/bin/python validation/fe_linear_solvers.py " + " ".join(argv or []),
+                   "Homogeneous state at 0.9 eps_c, graded Hex20 bilayer, dx = 2 h, depth 12 h, rollers, CG rtol "
+                   "1e-8.  Wall-clock on 2 shared cores (upper bounds); 1-min load average per row.", rows)
 
 
 def main(argv=None) -> int:

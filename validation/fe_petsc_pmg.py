@@ -32,10 +32,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_common import write_table_md  # noqa: E402
 from fe_linear_solvers import tangent  # noqa: E402  (the Hex20 bilayer tangent of the solver benchmark)
 
 from wrinkletk.fe.linsolve import PMGSolver  # noqa: E402
-from wrinkletk.fe.output import atomic_write_text, write_csv  # noqa: E402
+from wrinkletk.fe.output import write_csv  # noqa: E402
 from wrinkletk.fe.petsc_solver import PETScSolver  # noqa: E402
 
 RTOL = 1e-10
@@ -78,14 +79,10 @@ def run(name: str, m, A, b) -> tuple[dict, np.ndarray]:
 def write_report(rows: list[dict], out: Path, argv) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "fe_petsc_pmg.csv", rows)
-    keys = list(rows[0])
-    md = ["# PETSc GAMG vs PETSc + p-multigrid shell PC vs library PMGSolver", "",
-          "Hex20 bilayer tangent at 0.9 eps_c (validation/fe_linear_solvers.py `tangent`), rollers, CG rtol 1e-10.",
-          "Command: `NUMBA_NUM_THREADS=1 python validation/fe_petsc_pmg.py " + " ".join(argv or []) + "`.",
-          "CPU times of the process (2 shared cores); 1-min load average per row.", "",
-          "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    atomic_write_text(out / "fe_petsc_pmg.md", "\n".join(md) + "\n")
+    write_table_md(out / "fe_petsc_pmg.md", "PETSc GAMG vs PETSc + p-multigrid shell PC vs library PMGSolver",
+                   "NUMBA_NUM_THREADS=1 python validation/fe_petsc_pmg.py " + " ".join(argv or []),
+                   "Hex20 bilayer tangent at 0.9 eps_c (validation/fe_linear_solvers.py `tangent`), rollers, CG rtol "
+                   "1e-10.  CPU times of the process (2 shared cores); 1-min load average per row.", rows)
 
 
 def main(argv=None) -> int:

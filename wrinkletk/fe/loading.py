@@ -114,7 +114,6 @@ class _March:
         self.t, self.d = float(t0), float(d0)
         self.lp_t = load(self.t)
         self.out = RampResult()
-        self.last_shift = 0.0
         self.res = None
         self.failed_work = {}
 
@@ -236,7 +235,6 @@ class _March:
                 self.stab.dissipated += diss
             self.out.history.append(row)
             self.u_prev, self.d_prev, self.u, self.t, self.lp_t = self.u, step, self.res.u, to, lp
-            self.last_shift = shift
             if self.stab is not None:
                 self.stab.last_shift = shift  # checkpointed: a run resumed at a target settles from it
             cap = d_max if to >= free_below else np.inf
@@ -251,8 +249,7 @@ class _March:
         stab = self.stab
         if stab is not None and stab.c and settle_steps > 0:
             self.res = _settle(self.asm, self.fixed_dofs, self.solver, stab, self.lp_t, self.u, self.t,
-                               self.last_shift or stab.last_shift or stab.shift(self.d), settle_steps,
-                               settle_factor, self.opts,
+                               stab.last_shift or stab.shift(self.d), settle_steps, settle_factor, self.opts,
                                self.account, self.out.history, self.res, self.on_attempt, on_relax,
                                on_settle_step=on_settle_step, relaxer=relaxer)
             self.u = self.res.u
