@@ -89,7 +89,7 @@ def stabilised_past_onset(factor=1.3, n=5):
     m, asm, fixed, mask, A0 = hex20_bilayer(mu_f=10.0, n=n)
     u = homogeneous_displacement(m, homogeneous_state(eps, 10.0)[0])
     m, asm, fixed, mask, K = hex20_bilayer(mu_f=10.0, eps_p=eps, n=n, u=u)
-    M = asm.bsr(asm.mass_data())
+    M = asm.bsr(asm.mass_data()).tobsr()  # scipy BSR (the tests' algebra); the solvers read its m I3 blocks
     return m, asm, fixed, mask, K, M
 
 

@@ -75,13 +75,13 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
     assert s.sigma > 0 and s.info["negative_curvature"]  # the shifted path was taken
     check_common(model, est, M)
     K = asm.data.nbytes
-    shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op.data), skip=(asm, M))
-    assert shifted >= 2 * K  # M_f and A + sigma M_f: two more tangent-sized arrays ...
-    assert shifted <= est["shifted"]  # ... counted by the estimate
+    shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op), skip=(asm, M, s.A))
+    assert shifted <= est["shifted"]  # the shifted operator's own arrays (the free mask of M_f) ...
+    assert shifted < 0.05 * K  # ... and no copy of the tangent's blocks (a view of A and M*)
     p = s.pmg
     Kc = p.Ac.data.nbytes
     assert p.Ac.indices.size <= 27 * p.Ac.shape[0] // 3
-    fine, _ = fe_memory.held_bytes((p.P, p.R, p.smoother), skip=(p.A,))
+    fine, _ = fe_memory.held_bytes((p.P, p.R, p.smoother), skip=(p.A, s._metric_free))
     assert fine <= fm.PMG_FINE_BYTES_PER_NODE * model.size["nodes"]
     held, extra = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op))
     if coarse == "sa":
@@ -99,7 +99,7 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
         lu = (fm.LU_BYTES_PER_NNZ_COARSE + fm.LU_KEPT_BYTES_PER_NNZ_COARSE) * extra["superlu_nnz"]
         assert 2 * held + lu <= est["solver"]  # the factor being built + the previous one
     # the Galerkin temporaries (A P and R A P, BSR: no CSR copy of the fine tangent) are inside the transient part
-    AP = p.A.A @ p.Pb
+    AP = s.A.A @ p.Pb
     RAP = p.Rb @ AP
     assert AP.format == RAP.format == "bsr"
     tmp = sum(x.nbytes for x in (AP.data, AP.indices, RAP.data, RAP.indices))
@@ -112,13 +112,14 @@ def test_amg_estimate_counts_the_shifted_path_and_the_hierarchy():
     assert s.sigma > 0 and s.info["negative_curvature"]
     check_common(model, est, M)
     K = asm.data.nbytes
-    shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op.data), skip=(asm, M))
-    assert 2 * K <= shifted <= est["shifted"]
-    ml, _ = fe_memory.held_bytes(s.ml, skip=(s.P_op, s.A, asm))
+    B = s.ml.levels[0].A  # pyamg's copy of the values of A + sigma M_f
+    shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op, B), skip=(asm, M, s.A))
+    assert K <= shifted <= est["shifted"]
+    ml, _ = fe_memory.held_bytes(s.ml, skip=(s.P_op, s.A, asm, B))
     n_cs = min(6 * fm.PYAMG_MAX_COARSE, fm.PYAMG_COARSEST_FRACTION * asm.n_dof)
     assert s.ml.levels[-1].A.shape[0] <= n_cs  # the coarsest level (dense pseudo-inverse)
     assert ml <= fm.AMG_HIERARCHY * K + 8 * n_cs**2
-    held, _ = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op))
+    held, _ = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op, B))
     assert 2 * held <= est["solver"]
 
 

@@ -339,6 +339,7 @@ DESCENT = textwrap.dedent('''
     import scipy.linalg as sl
     from mpi4py import MPI
     from wrinkletk.fe import assembly as fa, bcs, elements as el, mesh as fm
+    from wrinkletk.fe.bsr import add_scaled
     from wrinkletk.fe.distributed import DistributedAssembler
     from wrinkletk.fe.petsc_solver import PETScSolver
     rule = el.element_rule("hex20")
@@ -355,7 +356,7 @@ DESCENT = textwrap.dedent('''
     M = asm.bsr(asm.mass_data()).toarray()[np.ix_(free, free)]
     c = 1.5 * sl.eigh(K, M, eigvals_only=True)[2]  # K - c M: two negative eigenvalues of the pencil
     for a in (asm, dist):
-        a.data -= c * a.mass_data()
+        add_scaled(a.data, -c, a.mass_data())  # K - c M* (M*: scalar blocks m I3)
         bcs.apply_dirichlet(a.indptr, a.indices, a.data, mask)
     b = np.random.default_rng(6).standard_normal(asm.n_dof); b[fixed] = 0.0
     s = PETScSolver(rtol=1e-10, descent_rtol=1e-8)

@@ -31,6 +31,7 @@ import scipy.sparse as sp
 from numba import njit, prange
 
 from .. import material
+from .bsr import ScalarBSR
 from .elements import ElementRule
 from .elements.kernels import _gradients, element_energy, element_kernel
 from .mesh import FILM, Mesh
@@ -223,12 +224,11 @@ def _volumes(X, conn, dN, w):
 
 @njit(cache=True, parallel=True)
 def _mass(X, conn, N, dN, w, cptr, corder, scat, data):
-    """Consistent unit-density mass M_ab = sum_q w_q det(dX/dxi) N_a N_b into data[p] = M_ab I_3."""
+    """Consistent unit-density mass M_ab = sum_q w_q det(dX/dxi) N_a N_b into data[p] = M_ab (the
+    scalar of the block M_ab I_3)."""
     npe = conn.shape[1]
     for p in prange(data.shape[0]):
-        for i in range(3):
-            for k in range(3):
-                data[p, i, k] = 0.0
+        data[p] = 0.0
     for c in range(cptr.shape[0] - 1):
         for t in prange(cptr[c], cptr[c + 1]):
             e = corder[t]
@@ -245,9 +245,7 @@ def _mass(X, conn, N, dN, w, cptr, corder, scat, data):
                         Me[a, b] += wq * N[q, a] * N[q, b]
             for a in range(npe):
                 for b in range(npe):
-                    p = scat[e, a, b]
-                    for i in range(3):
-                        data[p, i, i] += Me[a, b]
+                    data[scat[e, a, b]] += Me[a, b]
 
 
 class _threads:
@@ -343,18 +341,22 @@ class Assembler:
             return _energy(self.X, u, self.conn, self.dconn, self.mu, self.K, self.g, r.dN, r.w, r.mean_dilatation)
 
     def mass_data(self) -> np.ndarray:
-        """BSR values (nnzb, 3, 3) of the consistent unit-density mass matrix M* (same pattern as
-        the tangent): M*_aibk = delta_ik int N_a N_b dV over the reference volume (ABAQUS's
-        artificial mass for viscous stabilisation).  Consistent, not lumped: the row-sum lumped
-        Hex20 mass has negative corner entries (Zienkiewicz, Taylor & Zhu, Vol. 1, Sec. 16.2.4)."""
+        """Scalar block values m (nnzb,) of the consistent unit-density mass matrix M* (same pattern
+        as the tangent, blocks m_ab I3): M*_aibk = delta_ik m_ab, m_ab = int N_a N_b dV over the
+        reference volume (ABAQUS's artificial mass for viscous stabilisation); 8 bytes a block, 1/9
+        of the full blocks.  Consistent, not lumped: the row-sum lumped Hex20 mass has negative corner
+        entries (Zienkiewicz, Taylor & Zhu, Vol. 1, Sec. 16.2.4)."""
         r = self.rule
-        out = np.empty_like(self.data)
+        out = np.empty(self.data.shape[0])
         _mass(self.X, self.conn, r.N, r.dN, r.w, self.cptr, self.corder, self.scat, out)
         return out
 
-    def bsr(self, data: np.ndarray) -> sp.bsr_matrix:
-        """scipy BSR on this pattern with the given values (no copy)."""
+    def bsr(self, data: np.ndarray):
+        """The matrix on this pattern with the given values (no copy): (nnzb, 3, 3) blocks as scipy
+        BSR; (nnzb,) scalar blocks (``mass_data``) as a :class:`.bsr.ScalarBSR`."""
         n = self.n_dof
+        if data.ndim == 1:
+            return ScalarBSR(self.indptr, self.indices, data, (n, n))
         return sp.bsr_matrix((data, self.indices, self.indptr), shape=(n, n), copy=False)
 
     def matrix(self) -> sp.bsr_matrix:

@@ -6,7 +6,11 @@ maps the free subspace to itself and is the identity on the constraints.
 
 - :class:`BSROperator`: y = A x, a Numba kernel over block rows (``prange`` for large matrices;
   scipy's BSR product is single-threaded), and the 3x3 block diagonal.
-- :func:`add_scaled`: data += a other in place (the shift K + s M* on the shared pattern).
+- :class:`ScalarBSR`: a matrix whose 3x3 blocks are m_p I3 (the unit-density mass M*, and the
+  metric M_f of the shifted operators): 8 bytes a block instead of 72; y = M x by a Numba kernel,
+  optionally restricted to the free DOFs (M_f = D_f M D_f, D_f the 0/1 diagonal of the free DOFs).
+- :func:`add_scaled`: data += a other in place (the shift K + s M* on the shared pattern; ``other``
+  full blocks or the scalar blocks of a :class:`ScalarBSR`).
 - :func:`dirichlet_mask`: the constrained DOFs, read from the identity rows of the blocks.
 - :func:`free_metric_blocks`: the metric M_f of the shifted operators A + sigma M_f
   (docs/architecture.md, 'Extension points': linear solvers).
@@ -50,13 +54,127 @@ def _add_scaled_kernel(y, a, x):
         y[i] += a * x[i]
 
 
+@njit(cache=True)
+def _add_identity_kernel(data, a, m):
+    for p in range(data.shape[0]):
+        for c in range(3):
+            data[p, c, c] += a * m[p]
+
+
+@njit(cache=True)
+def _add_masked_identity_kernel(data, a, indptr, indices, m, f):
+    for i in range(indptr.shape[0] - 1):
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            for c in range(3):
+                data[p, c, c] += a * m[p] * f[3 * i + c] * f[3 * j + c]
+
+
 def add_scaled(data: np.ndarray, a: float, other: np.ndarray) -> None:
     """data += a * other in place, without the temporary ``a * other`` (the BSR values of the
     tangent and of M*: ~80 MB each on a 56k-DOF box, whose temporary costs a page fault per page at
-    every Newton iteration).  Both arrays C-contiguous float64 of the same shape."""
-    if data.shape != other.shape or not (data.flags.c_contiguous and other.flags.c_contiguous):
-        raise ValueError("add_scaled: two C-contiguous arrays of the same shape")
-    _add_scaled_kernel(data.reshape(-1), float(a), other.reshape(-1))
+    every Newton iteration).  ``other``: blocks of the shape of ``data``, or (nnzb,) scalar blocks
+    (``other[p] I3``, :class:`ScalarBSR`); C-contiguous float64."""
+    if not (data.flags.c_contiguous and other.flags.c_contiguous):
+        raise ValueError("add_scaled: C-contiguous arrays")
+    if other.ndim == 1 and data.ndim == 3 and other.shape[0] == data.shape[0]:
+        _add_identity_kernel(data, float(a), other)
+    elif data.shape == other.shape:
+        _add_scaled_kernel(data.reshape(-1), float(a), other.reshape(-1))
+    else:
+        raise ValueError(f"add_scaled: shapes {data.shape} and {other.shape}: must be the same shape, or (nnzb, 3, 3) and (nnzb,)")
+
+
+def _scalar_matvec_kernel(indptr, indices, m, x, y):
+    """y = M x for the blocks m_p I3 of a BSR(3) pattern."""
+    nb = indptr.shape[0] - 1
+    for i in prange(nb):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = 3 * indices[p]
+            mp = m[p]
+            s0 += mp * x[j]
+            s1 += mp * x[j + 1]
+            s2 += mp * x[j + 2]
+        y[3 * i] = s0
+        y[3 * i + 1] = s1
+        y[3 * i + 2] = s2
+
+
+_scalar_matvec = njit(cache=True)(_scalar_matvec_kernel)
+_scalar_matvec_par = njit(parallel=True)(_scalar_matvec_kernel)
+
+
+class ScalarBSR:
+    """M with the 3x3 blocks m_p I3 on a BSR(3) pattern (``indptr``, ``indices``), e.g. the
+    unit-density mass M*_aibk = delta_ik m_ab; ``free`` (mask of the DOFs, or None): the metric
+    M_f = D_f M D_f of the shifted operators (rows and columns of the constrained DOFs zeroed,
+    applied as f * (M (f * x)): still diagonal blocks, m_p diag(f_i f_j)).  Shares ``m``."""
+
+    format = "scalar-bsr"
+
+    def __init__(self, indptr, indices, m: np.ndarray, shape: tuple, free: np.ndarray | None = None):
+        self.indptr = np.asarray(indptr)
+        self.indices = np.asarray(indices)
+        self.m = np.ascontiguousarray(m, dtype=np.float64)
+        if self.m.shape != (self.indices.shape[0],):
+            raise ValueError(f"ScalarBSR: {self.m.shape} values for {self.indices.shape[0]} blocks")
+        self.shape = tuple(shape)
+        self.f = None if free is None else np.asarray(free, dtype=np.float64)
+        self.parallel = self.shape[0] >= PARALLEL_MATVEC_DOF
+        self.nnz = 3 * self.m.shape[0]
+
+    @classmethod
+    def identity(cls, indptr, indices, shape) -> "ScalarBSR":
+        """The identity on a BSR(3) pattern (m = 1 on the diagonal blocks)."""
+        rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+        return cls(indptr, indices, (np.asarray(indices) == rows).astype(np.float64), shape)
+
+    def masked(self, free: np.ndarray) -> "ScalarBSR":
+        """M_f = D_f M D_f (the same values m, no copy)."""
+        return ScalarBSR(self.indptr, self.indices, self.m, self.shape, free)
+
+    def matvec(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        if self.f is not None:
+            x = x * self.f
+        y = np.empty(self.shape[0]) if out is None else out
+        (_scalar_matvec_par if self.parallel else _scalar_matvec)(self.indptr, self.indices, self.m, x, y)
+        if self.f is not None:
+            y *= self.f
+        return y
+
+    __matmul__ = matvec
+
+    def add_to(self, data: np.ndarray, a: float) -> None:
+        """data += a M (or a M_f) in place, ``data`` the (nnzb, 3, 3) blocks of the same pattern."""
+        if data.shape != (self.m.shape[0], 3, 3) or not data.flags.c_contiguous:
+            raise ValueError(f"ScalarBSR.add_to: C-contiguous ({self.m.shape[0]}, 3, 3) blocks, got {data.shape}")
+        if self.f is None:
+            _add_identity_kernel(data, float(a), self.m)
+        else:
+            _add_masked_identity_kernel(data, float(a), self.indptr, self.indices, self.m, self.f)
+
+    def diagonal(self) -> np.ndarray:
+        rows = np.repeat(np.arange(self.shape[0] // 3), np.diff(self.indptr))
+        d = np.zeros(self.shape[0])
+        pos = np.flatnonzero(self.indices == rows)
+        d.reshape(-1, 3)[rows[pos]] = self.m[pos, None]
+        return d if self.f is None else d * self.f * self.f
+
+    def blocks(self) -> np.ndarray:
+        """The (nnzb, 3, 3) block values (a new array, 9x the memory of ``m``)."""
+        data = np.zeros((self.m.shape[0], 3, 3))
+        self.add_to(data, 1.0)
+        return data
+
+    def tobsr(self) -> sp.bsr_matrix:
+        return sp.bsr_matrix((self.blocks(), self.indices, self.indptr), shape=self.shape)
+
+    def toarray(self) -> np.ndarray:
+        return self.tobsr().toarray()
 
 
 class BSROperator:
@@ -113,7 +231,9 @@ def _bsr_diag_and_abs_row_sums(indptr, indices, data):
 def dirichlet_mask(A: BSROperator, tol: float = 0.0) -> np.ndarray:
     """DOFs whose row is the identity row (diag 1, no off-diagonal entry): the constraints.
 
-    Read from the BSR blocks directly (no CSR copy of A and of its absolute values)."""
+    Read from the BSR blocks directly (no CSR copy of A and of its absolute values); of a
+    :class:`ShiftedView`, those of its base (M_f vanishes on the constrained rows and columns)."""
+    A = shift_parts(A)[0]
     diag, absrow = _bsr_diag_and_abs_row_sums(A.indptr, A.indices, A.data)
     return (diag == 1.0) & (np.abs(absrow - 1.0) <= tol)
 
@@ -133,3 +253,48 @@ def free_metric_blocks(indptr, indices, data, free: np.ndarray) -> np.ndarray:
     del rows
     data *= fr[indices][:, None, :]
     return data
+
+
+
+class ShiftedView:
+    """B = A + sigma M_f without a second copy of A's blocks: ``base`` the BSROperator of A,
+    ``metric`` M_f a :class:`ScalarBSR`; y = A x + sigma M_f x, the block diagonal and
+    :meth:`assembled` (a new BSR, for consumers that need B's values, e.g. pyamg).  Builders that
+    read a matrix's values (line blocks, Galerkin products) take the parts from :func:`shift_parts`
+    (docs/architecture.md, 'Extension points': linear solvers)."""
+
+    def __init__(self, base: BSROperator, sigma: float, metric: ScalarBSR):
+        self.base, self.sigma, self.metric = base, float(sigma), metric
+        self.shape, self.indptr, self.indices, self.parallel = base.shape, base.indptr, base.indices, base.parallel
+
+    @property
+    def n_matvec(self) -> int:
+        return self.base.n_matvec
+
+    def matvec(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        y = self.base.matvec(x, out)
+        y += self.sigma * (self.metric @ x)
+        return y
+
+    __matmul__ = matvec
+
+    def diagonal(self) -> np.ndarray:
+        return self.base.A.diagonal() + self.sigma * self.metric.diagonal()
+
+    def block_diagonal(self) -> np.ndarray:
+        D = self.base.block_diagonal()
+        D += self.sigma * self.metric.diagonal().reshape(-1, 3)[:, :, None] * np.eye(3)
+        return D
+
+    def assembled(self) -> sp.bsr_matrix:
+        """B as a new scipy BSR (72 bytes a block more)."""
+        data = np.array(self.base.data, dtype=np.float64)
+        self.metric.add_to(data, self.sigma)
+        return sp.bsr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+
+def shift_parts(A) -> tuple:
+    """(BSROperator of A, sigma, M_f) of a :class:`ShiftedView`; (A, 0.0, None) of a plain operator."""
+    if isinstance(A, ShiftedView):
+        return A.base, A.sigma, A.metric
+    return A, 0.0, None

@@ -261,6 +261,10 @@ class DistributedAssembler:
             self.local.data[...] = value
 
     def bsr(self, data: np.ndarray) -> "DistributedOperator":
+        """The summed operator of this rank's blocks ``data``: (nnzb, 3, 3), or (nnzb,) scalar blocks
+        (``mass_data``: expanded to full blocks, the layout PETSc's shifted copies read)."""
+        if data.ndim == 1:
+            data = self.local.bsr(data).blocks()
         return DistributedOperator(self, data)
 
     def matrix(self) -> "DistributedOperator":

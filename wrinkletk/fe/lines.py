@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .bsr import shift_parts
+
 PARALLEL_LINE_DOF = 2_000_000  # as bsr.PARALLEL_MATVEC_DOF: threads only for large matrices
 
 
@@ -86,6 +88,28 @@ def _gather_bands(indptr, indices, data, line_of, pos_of, Ab):
                     col = 3 * pj + c
                     if col <= k and k - col < w:
                         Ab[li, k, k - col] = data[p, a, c]
+
+
+@njit(cache=True)
+def _add_scalar_bands(indptr, indices, m, f, sigma, line_of, pos_of, Ab):
+    """Ab += the lower bands of sigma M_f over the lines, M_f the blocks m_p diag(f_i f_j)
+    (:class:`.bsr.ScalarBSR`)."""
+    w = Ab.shape[2]
+    for i in range(indptr.shape[0] - 1):
+        li = line_of[i]
+        if li < 0:
+            continue
+        pi = pos_of[i]
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            if line_of[j] != li or pos_of[j] > pi:
+                continue
+            pj = pos_of[j]
+            for a in range(3):
+                k = 3 * pi + a
+                col = 3 * pj + a
+                if col <= k and k - col < w:
+                    Ab[li, k, k - col] += sigma * m[p] * f[3 * i + a] * f[3 * j + a]
 
 
 def _band_cholesky_kernel(Ab, bad):
@@ -178,6 +202,8 @@ class LineBlocks:
     """
 
     def __init__(self, A, structure: LineStructure):
+        """``A``: a BSROperator, or a :class:`.bsr.ShiftedView` A + sigma M_f (its line blocks are
+        those of A plus sigma those of M_f)."""
         if not structure.covers(A.shape[0]):
             raise ValueError(f"line structure of {3 * structure.n_node} DOF does not match a matrix of {A.shape[0]}")
         parallel = A.shape[0] >= PARALLEL_LINE_DOF
@@ -190,7 +216,11 @@ class LineBlocks:
                 g["width"] = 3 * int(_line_bandwidth(A.indptr, A.indices, g["line_of"], g["pos_of"])) + 3
             nl, n = g["dofs"].shape
             Ab = np.zeros((nl, n, g["width"]))
-            _gather_bands(A.indptr, A.indices, A.data, g["line_of"], g["pos_of"], Ab)
+            base, sigma, Mf = shift_parts(A)
+            _gather_bands(base.indptr, base.indices, base.data, g["line_of"], g["pos_of"], Ab)
+            if sigma != 0.0:
+                f = np.ones(A.shape[0]) if Mf.f is None else Mf.f
+                _add_scalar_bands(base.indptr, base.indices, Mf.m, f, sigma, g["line_of"], g["pos_of"], Ab)
             bad = np.zeros(nl, np.int64)
             chol(Ab, bad)
             self.bad += int(bad.sum())

@@ -33,7 +33,7 @@ import scipy.sparse.linalg as spla
 
 from ..errors import InputError, SolverError
 from . import petsc_solver  # noqa: F401  (registers the "petsc" backend)
-from .bsr import BSROperator, dirichlet_mask, free_metric_blocks
+from .bsr import BSROperator, ScalarBSR, ShiftedView, dirichlet_mask
 from .krylov import KRYLOV, krylov_solve, pcg, pminres
 from .memory import coarse_lu_threshold
 from .multigrid import PMultigrid, rigid_body_modes
@@ -100,7 +100,8 @@ class DirectSolver(SolverBase):
         A = self._A
         free = ~dirichlet_mask(BSROperator(sp.bsr_matrix(A, blocksize=(3, 3))))
         D = sp.diags(free.astype(np.float64))
-        M = sp.identity(A.shape[0], format="csc") if self.shift_metric is None else sp.csc_matrix(self.shift_metric)
+        M = self.shift_metric
+        M = sp.identity(A.shape[0], format="csc") if M is None else sp.csc_matrix(M.tobsr() if isinstance(M, ScalarBSR) else M)
         Mf = (D @ M @ D).tocsc()
         dA, dM = A.diagonal(), Mf.diagonal()
         ok = free & (dM > 0)
@@ -180,6 +181,11 @@ class _IterativeSolver(SolverBase):
     Newton it is an inexact step with forcing term eta = that residual < 1, which keeps the
     local convergence (Dembo, Eisenstat & Steihaug, SIAM J. Numer. Anal. 19 (1982) 400);
     Newton's own test on the nonlinear residual decides convergence.
+
+    Storage: B_sigma is not a second matrix.  M_f has scalar blocks (M* = m_ab I3,
+    :class:`.bsr.ScalarBSR`: 8 bytes a block) and B_sigma is the view A x + sigma M_f x
+    (:class:`.bsr.ShiftedView`); the smoothers and the coarse Galerkin operator are built from
+    the parts (A, sigma, M_f) (:func:`.bsr.shift_parts`).
     """
 
     name = "iterative"
@@ -206,69 +212,45 @@ class _IterativeSolver(SolverBase):
         self.sigma = 0.0  # shift of the operator the preconditioner is built from (0: A itself)
         self._built_sigma = None
         self._next_sigma = None
-        self._metric_free = None  # (id of shift_metric, M_f block values, free mask)
+        self._metric_free = None  # (id of shift_metric, M_f as a ScalarBSR)
         self.direction = None
         self.info.update(solves=0, krylov_iterations=0)
 
     # ------------------------------------------------------------ shifted operator
-    def _metric_data(self) -> np.ndarray:
-        """BSR values of M_f (M with the constrained rows/columns zeroed) on the pattern of A."""
+    def _metric(self) -> ScalarBSR:
+        """M_f on the pattern of A: the scalar blocks of ``shift_metric`` (M = m_ab I3, e.g. M*; None:
+        the identity) restricted to the free DOFs (M_f = D_f M D_f, applied as f * (M (f * x)))."""
         key = id(self.shift_metric)
         if self._metric_free is not None and self._metric_free[0] == key:
             return self._metric_free[1]
-        A = self.A
-        free = ~dirichlet_mask(A)
-        if self.shift_metric is None:
-            data = None
+        op = self.A
+        free = ~dirichlet_mask(op)
+        M = self.shift_metric
+        if M is None:
+            Ms = ScalarBSR.identity(op.indptr, op.indices, op.shape)
+        elif isinstance(M, ScalarBSR):
+            if not (np.array_equal(M.indptr, op.indptr) and np.array_equal(M.indices, op.indices)):
+                raise ValueError("shift_metric: its block pattern differs from that of the matrix")
+            Ms = M
         else:
-            Mb = self.shift_metric
-            if not (sp.issparse(Mb) and Mb.format == "bsr" and Mb.blocksize == (3, 3)):
-                Mb = sp.bsr_matrix(Mb, blocksize=(3, 3))
-            Mb.sort_indices()
-            if Mb.indptr.shape == A.indptr.shape and np.array_equal(Mb.indptr, A.indptr) \
-                    and np.array_equal(Mb.indices, A.indices):
-                data = np.array(Mb.data, dtype=np.float64)
-            else:  # gather M on the pattern of A (M's pattern must be contained in it)
-                fr = free.reshape(-1, 3).astype(np.float64)
-                rows = np.repeat(np.arange(A.shape[0] // 3), np.diff(A.indptr))
-                Mc = sp.csr_matrix(Mb)
-                cols = A.indices.astype(np.int64)
-                data = np.zeros_like(A.data)
-                for a in range(3):
-                    for c in range(3):
-                        data[:, a, c] = np.asarray(Mc[3 * rows + a, 3 * cols + c]).ravel()
-                Df = sp.diags(free.astype(np.float64))
-                if not np.isclose((data * fr[rows][:, :, None] * fr[cols][:, None, :]).sum(),
-                                  (Df @ Mc @ Df).sum(), rtol=1e-12, atol=1e-300):
-                    raise ValueError("shift_metric: its free-free pattern is not contained in that of the matrix")
-        data = free_metric_blocks(A.indptr, A.indices, data, free)
-        self._metric_free = (key, data, free)
-        return data
+            Ms = ScalarBSR(op.indptr, op.indices, _scalar_blocks_on(M, op, free), op.shape)
+        Mf = Ms.masked(free)
+        self._metric_free = (key, Mf)
+        return Mf
 
     def _metric_apply(self, x: np.ndarray) -> np.ndarray:
-        data = self._metric_data()
-        return BSROperator(sp.bsr_matrix((data, self.A.indices, self.A.indptr), shape=self.A.shape)) @ x
+        return self._metric() @ x
 
     def _shift_scale(self) -> float:
         """Mean over the free DOFs of diag(A) / diag(M_f): the scale of the pencil's spectrum."""
-        data = self._metric_data()
-        free = self._metric_free[2]
-        rows = np.repeat(np.arange(self.A.shape[0] // 3), np.diff(self.A.indptr))
-        pos = np.flatnonzero(self.A.indices == rows)
-        dA = np.zeros(self.A.shape[0])
-        dM = np.zeros(self.A.shape[0])
-        dA.reshape(-1, 3)[rows[pos]] = np.diagonal(self.A.data[pos], axis1=1, axis2=2)
-        dM.reshape(-1, 3)[rows[pos]] = np.diagonal(data[pos], axis1=1, axis2=2)
-        ok = free & (dM > 0)
+        dM = self._metric().diagonal()
+        dA = self.A.A.diagonal()
+        ok = self._metric().f.astype(bool) & (dM > 0)
         return float(np.mean(dA[ok] / dM[ok])) if ok.any() else 1.0
 
     def _set_operator(self) -> None:
-        """P_op = A + sigma M_f (a BSROperator on the pattern of A)."""
-        if self.sigma > 0.0:
-            data = self.A.data + self.sigma * self._metric_data()
-            self.P_op = BSROperator(sp.bsr_matrix((data, self.A.indices, self.A.indptr), shape=self.A.shape))
-        else:
-            self.P_op = self.A
+        """P_op = A + sigma M_f (a :class:`.bsr.ShiftedView` of A: no second copy of the blocks)."""
+        self.P_op = ShiftedView(self.A, self.sigma, self._metric()) if self.sigma > 0.0 else self.A
 
     # ------------------------------------------------------------ interface
     def setup(self, A: sp.spmatrix) -> None:
@@ -522,6 +504,33 @@ class _IterativeSolver(SolverBase):
 
 
 
+def _scalar_blocks_on(M, op: BSROperator, free: np.ndarray) -> np.ndarray:
+    """The scalars m of a sparse metric M whose 3x3 blocks are m I3 (on the free DOFs), gathered on
+    the block pattern of ``op`` (M's free-free pattern must be contained in it)."""
+    Mb = M if (sp.issparse(M) and M.format == "bsr" and M.blocksize == (3, 3)) else sp.bsr_matrix(M, blocksize=(3, 3))
+    Mb.sort_indices()
+    if np.array_equal(Mb.indptr, op.indptr) and np.array_equal(Mb.indices, op.indices):
+        data = np.array(Mb.data, dtype=np.float64)
+    else:
+        rows = np.repeat(np.arange(op.shape[0] // 3), np.diff(op.indptr))
+        Mc = sp.csr_matrix(Mb)
+        cols = op.indices.astype(np.int64)
+        data = np.zeros((len(cols), 3, 3))
+        for a in range(3):
+            for c in range(3):
+                data[:, a, c] = np.asarray(Mc[3 * rows + a, 3 * cols + c]).ravel()
+        fr = free.astype(np.float64)
+        Df = sp.diags(fr)
+        fr3 = fr.reshape(-1, 3)
+        if not np.isclose((data * fr3[rows][:, :, None] * fr3[cols][:, None, :]).sum(), (Df @ Mc @ Df).sum(),
+                          rtol=1e-12, atol=1e-300):
+            raise ValueError("shift_metric: its free-free pattern is not contained in that of the matrix")
+    m = data[:, 0, 0].copy()
+    if not np.allclose(data, m[:, None, None] * np.eye(3), rtol=1e-12, atol=1e-14 * max(np.abs(m).max(), 1e-300)):
+        raise ValueError("shift_metric: its 3x3 blocks must be m I3 (a mass matrix of unit density, or the identity)")
+    return m
+
+
 @register_solver
 class AMGSolver(_IterativeSolver):
     """Krylov + pyamg smoothed-aggregation AMG (BSR 3x3, rigid-body modes, symmetric strength theta).
@@ -553,8 +562,9 @@ class AMGSolver(_IterativeSolver):
         import pyamg
 
         self.ml = self.prec = None  # the old hierarchy is not kept alive during the rebuild
+        A = self.P_op.assembled() if isinstance(self.P_op, ShiftedView) else self.P_op.A  # pyamg needs B's values
         self.ml = pyamg.smoothed_aggregation_solver(
-            self.P_op.A, B=self.B, strength=("symmetric", {"theta": self.theta}), max_coarse=self.max_coarse)
+            A, B=self.B, strength=("symmetric", {"theta": self.theta}), max_coarse=self.max_coarse)
         self.prec = self.ml.aspreconditioner(cycle="V")
         self.info["levels"] = len(self.ml.levels)
         self.info["operator_complexity"] = float(self.ml.operator_complexity())

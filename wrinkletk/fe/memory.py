@@ -49,12 +49,15 @@ HEAP_FACTOR = 0.15  # a whole run holds more than the arrays counted: freed temp
 FIELD_BYTES_PER_NODE = 1024  # mesh, pattern pointers, per-element data, u / Newton / march copies (measured
 #                              0.7 - 1.1 kB per node in the build stage)
 VECTOR_BYTES_PER_DOF = 40 * 8  # ~40 float64 vectors of n: Newton, MINRES / CG, Chebyshev, the line search
-SHIFTED_BYTES_PER_BLOCK = 2 * 72  # iterative kinds: M_f on the pattern (_metric_data) + the values of
-#                                   A + sigma M_f (_set_operator), held once an indefinite tangent was met
+SHIFTED_BYTES_PER_DOF = 8  # iterative kinds: the shifted operator A + sigma M_f is a view (bsr.ShiftedView): it holds
+#                            the free mask of M_f (float64 per DOF); M_f shares the scalars of M*
+AMG_SHIFTED_BYTES_PER_BLOCK = 72  # amg: pyamg builds its hierarchy from the values of A + sigma M_f (a copy)
 DIRICHLET_MASK_BYTES_PER_BLOCK = 1  # krylov.dirichlet_mask: two float64 vectors (read from the BSR blocks)
 GALERKIN_BYTES_PER_BLOCK = 60  # pmg build_coarse in BSR: A P (0.39 x the blocks of A, 76 B each) + R A P and its
-#                                symmetrisation (measured peak 57 B/blk at 31k DOF)
-METRIC_TRANSIENT_BYTES_PER_BLOCK = 72 + 8 + 24  # _metric_data: the copy of M, rows, one mask (products in place)
+#                                symmetrisation (measured peak 57 B/blk at 31k DOF); the metric's P^T M_f P after it
+#                                (three scalar products, ~24 B/blk) is smaller
+METRIC_TRANSIENT_BYTES_PER_BLOCK = 16  # _metric of the identity metric: its scalars and the block rows (int64)
+MASS_BYTES_PER_BLOCK = 8  # M* = m_ab I3: one float64 a block (Assembler.mass_data)
 LINE_FACTOR_BYTES_PER_NODE = 3 * 9 * 8  # line relaxation (fe/lines.py): band Cholesky factors, 3 DOF x (half
 #                                         bandwidth 8 + 1) doubles on the Hex20 corner lines (6 on the mid-edge lines)
 LINE_INDEX_BYTES_PER_NODE = 3 * 8 + 2 * 2 * 8  # the lines' DOF ids (int64) and the line / position of every node
@@ -152,7 +155,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     27 for Hex8; K = 72 nnzb, the bytes of the tangent's values.  Parts:
 
     - base: BASE_BYTES (the Python process, its libraries, the compiled kernels, matplotlib);
-    - tangent: K + 4 B index per block; mass (stabilised): K; scatter: the int32 map 4 npe^2 B
+    - tangent: K + 4 B index per block; mass (stabilised): 8 B per block (M* = m_ab I3, scalar
+      blocks); scatter: the int32 map 4 npe^2 B
       per element; mesh_fields: FIELD_BYTES_PER_NODE; jump (periodic box with a mean strain): one
       more mesh-level tangent;
     - direct: solver = the LU factor, ``symmetric`` (DirectSolver's default symmetric mode):
@@ -161,10 +165,10 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       and the scipy copies of L and U); + the vectors; ``shape`` = (nx, ny, nz) elements selects
       the shape-aware COLAMD fill law of :func:`lu_fill` (tighter), else the envelope over shapes;
     - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
-      shifted = 2 K (M_f on the pattern of A and the values of A + sigma M_f); transient = the
+      shifted = the free mask of M_f, 8 B per DOF (A + sigma M_f is a view of A and the scalars of
+      M*, :class:`.bsr.ShiftedView`; amg: + K, pyamg's copy of its values); transient = the
       largest temporary, max(Galerkin product (pmg: A P and R A P in BSR, 60 B/blk), dirichlet
-      mask (1 B/blk) - shifted, _metric_data (104 B/blk) - shifted) (the last two happen
-      before the shifted arrays exist); solver = the hierarchies, counted twice (a rebuild
+      mask (1 B/blk), the metric's set-up (16 B/blk)); solver = the hierarchies, counted twice (a rebuild
       builds the new one while the old one is alive) + the vectors:
         pmg: P, R and the line smoother (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
         Kc (27 blocks of 76 B per corner node) and either its LU, (LU_BYTES_PER_NNZ_COARSE +
@@ -195,13 +199,13 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     nnzb = nodes * bpr
     n = 3 * nodes
     K = 72 * nnzb
-    parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": K if stabilized else 0,
+    parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": MASS_BYTES_PER_BLOCK * nnzb if stabilized else 0,
              "scatter": 4 * npe * npe * elements, "mesh_fields": FIELD_BYTES_PER_NODE * nodes}
     if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
         parts["jump"] = K + 4 * nnzb + 4 * npe * npe * elements
     vectors = VECTOR_BYTES_PER_DOF * n
-    shifted = SHIFTED_BYTES_PER_BLOCK * nnzb
-    before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb - shifted
+    shifted = SHIFTED_BYTES_PER_DOF * n
+    before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb
     if solver == "direct":
         per_nnz = LU_BYTES_PER_NNZ_SYM if symmetric else LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ
         parts["solver"] = per_nnz * lu_fill(n, periodic, npe, shape, symmetric) + vectors
@@ -220,7 +224,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + coarse + vectors
     elif solver == "amg":
         n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * n)
-        parts["shifted"] = shifted
+        parts["shifted"] = shifted + AMG_SHIFTED_BYTES_PER_BLOCK * nnzb
         parts["transient"] = max(K, before_shift, PINV_TRANSIENT * 8 * n_cs**2)
         parts["solver"] = 2 * (AMG_HIERARCHY * K + 8 * n_cs**2) + 6 * n * 8 + vectors
     else:  # "petsc": replaced by distributed.petsc_solver_bytes (the earlier single-hierarchy count)

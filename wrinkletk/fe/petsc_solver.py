@@ -54,7 +54,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
-from .bsr import BSROperator, dirichlet_mask, free_metric_blocks
+from .bsr import BSROperator, ScalarBSR, dirichlet_mask, free_metric_blocks
 from .krylov import KRYLOV
 from .memory import coarse_lu_threshold
 from .petsc_pmg import PMGShell, check_pc, release_at_exit
@@ -121,6 +121,8 @@ class Layout:
 
 
 def _as_bsr3(A) -> sp.bsr_matrix:
+    if isinstance(A, ScalarBSR):  # scalar blocks m I3 (the mass M*): PETSc's shifted copies take full blocks
+        return A.tobsr()
     if sp.isspmatrix_bsr(A) and A.blocksize == (3, 3):
         if not A.has_sorted_indices:
             A = A.sorted_indices()
