@@ -90,20 +90,23 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
         n_cs = min(6 * fm.PYAMG_MAX_COARSE, fm.PYAMG_COARSEST_FRACTION * p.Ac.shape[0])
         assert p.ml.levels[-1].A.shape[0] <= n_cs  # the coarsest level (dense pseudo-inverse)
         assert ml <= fm.AMG_HIERARCHY * Kc + 8 * n_cs**2
-        assert 2 * held <= est["solver"]  # held once, counted twice (the rebuild holds the old hierarchy)
+        # the coarse level once (build_coarse releases the old one first), the fine smoother twice (the
+        # new one is built while the old one is alive)
+        assert held + p.smoother.nbytes <= est["solver"] + est["coarse"]
     else:
         assert p.ml is None and extra["superlu_nnz"] > 0
         nc = p.Ac.shape[0]
-        sz = model.size
-        assert extra["superlu_nnz"] <= fm.lu_fill(nc, npe=8, shape=(sz["nx"], sz["ny"], sz["nz"]))
-        lu = (fm.LU_BYTES_PER_NNZ_COARSE + fm.LU_KEPT_BYTES_PER_NNZ_COARSE) * extra["superlu_nnz"]
-        assert 2 * held + lu <= est["solver"]  # the factor being built + the previous one
-    # the Galerkin temporaries (A P and R A P, BSR: no CSR copy of the fine tangent) are inside the transient part
+        assert extra["superlu_nnz"] <= fm.coarse_lu_fill(nc, periodic=False)  # the symmetric-mode law bounds it
+        lu = fm.LU_BYTES_PER_NNZ_COARSE * extra["superlu_nnz"]
+        assert lu <= est["coarse"]  # one coarse factor at a time
+        assert held + p.smoother.nbytes + lu <= est["solver"] + est["coarse"]
+    # the Galerkin temporaries (A P and R A P, BSR: no CSR copy of the fine tangent) exist while the coarse
+    # level is released (build_coarse): inside the transient part and the coarse level's
     AP = s.A.A @ p.Pb
     RAP = p.Rb @ AP
     assert AP.format == RAP.format == "bsr"
     tmp = sum(x.nbytes for x in (AP.data, AP.indices, RAP.data, RAP.indices))
-    assert tmp <= est["transient"]
+    assert tmp <= est["transient"] + est["coarse"]
 
 
 def test_amg_estimate_counts_the_shifted_path_and_the_hierarchy():
@@ -150,7 +153,7 @@ def test_estimate_keys_and_total():
     assert set(p) == {"base", "tangent", "mass", "scatter", "mesh_fields", "solver", "total"}
     # the SA branch of pmg above coarse_direct_below, the LU below it
     sa = fm.memory_estimate(10_000, 2_000, 20, "pmg", True, corner_nodes=2_600, coarse_direct_below=0)
-    assert sa["solver"] != e["solver"]
+    assert sa["coarse"] != e["coarse"] and sa["solver"] == e["solver"]
 
 
 @pytest.mark.slow

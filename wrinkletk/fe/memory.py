@@ -83,8 +83,13 @@ LU_BYTES_PER_NNZ_SYM = 28.0  # the symmetric-mode LU (DirectSolver's default) pe
 #                              the scipy copies of L and U that the nnz count builds, one factor alive
 #                              (DirectSolver.setup drops the previous one before the next factorisation); measured
 #                              (peak RSS of two set-ups - 0.2 GB) / nnz = 24.2 - 27.1 B at 20k - 55k DOF
-LU_BYTES_PER_NNZ_COARSE = 15.0  # the same for the Hex8 coarse operator of pmg (14.9 at 20k coarse DOF)
-LU_KEPT_BYTES_PER_NNZ_COARSE = 10.0  # the previous coarse factor during a rebuild (2/3 as for the fine LU)
+LU_BYTES_PER_NNZ_COARSE = 10.0  # the symmetric-mode factor of the p-MG's Hex8 coarse operator, per nonzero (SuperLU's
+#   count): measured 10.0 kept and at the peak of the factorisation (15.6k periodic, 30.6k rollers coarse DOF;
+#   validation/fe_coarse_lu_fill.py); one factor at a time (PMultigrid.build_coarse releases the old level first)
+LU_FILL_SYM_COARSE = {False: (3.71, 1.590), True: (2.96, 1.663)}  # nnz(L + U) = c n^p of the p-MG's Hex8 coarse operator
+#   in symmetric mode (n coarse DOF; rollers, periodic): the envelope of the fills measured on the default meshes,
+#   mu 10 and 1000, L 15 - 40 h (validation/fe_coarse_lu_fill.py, validation/report/fe/fe_coarse_lu_fill.md):
+#   the measured fills are 0.76 - 1.00 of the law on rollers (1.3k - 53k coarse DOF), 0.64 - 1.00 periodic (0.8k - 51k)
 LU_FILL = {20: (0.102, 2.0), 8: (1.9, 5.0 / 3.0)}  # nnz(L + U) = c n^p, n = DOF, COLAMD on a box mesh on
 #   rollers, the upper envelope of the measured fills over the box shapes (validation/report/fe/fe_memory.md):
 #   Hex20 tangents 1.14e6 at 3.7k DOF ... 16.0e6 at 12.6k (0.81 - 0.99 of the law), 39.8e6 at 24.8k, 120.8e6
@@ -106,6 +111,12 @@ LU_FILL_SYM_HEX8 = 1.2  # Hex8 in symmetric mode (not measured): 1.2 x the COLAM
 FILL_SYM_SLACK = 2.0  # the law is at most this factor above a measured symmetric-mode fill in 4.6k - 55k DOF
 LU_FILL_PERIODIC = 2.0  # periodic identification closes the graph into a torus: larger separators
 #                         (Hex8, 19.4k DOF periodic: 1.40 GB peak RSS, ~ 1.9 x the old roller law)
+
+
+def coarse_lu_fill(n_coarse: float, periodic: bool) -> float:
+    """nnz(L + U) of the p-multigrid's coarse LU (symmetric mode) with ``n_coarse`` DOF (LU_FILL_SYM_COARSE)."""
+    c, p = LU_FILL_SYM_COARSE[bool(periodic)]
+    return c * float(n_coarse) ** p
 
 
 def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | None = None,
@@ -167,19 +178,18 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
       shifted = the free mask of M_f, 8 B per DOF (A + sigma M_f is a view of A and the scalars of
       M*, :class:`.bsr.ShiftedView`; amg: + K, pyamg's copy of its values); transient = the
-      largest temporary, max(Galerkin product (pmg: A P and R A P in BSR, 60 B/blk), dirichlet
-      mask (1 B/blk), the metric's set-up (16 B/blk)); solver = the hierarchies, counted twice (a rebuild
-      builds the new one while the old one is alive) + the vectors:
-        pmg: P, R and the line smoother (PMG_FINE_BYTES_PER_NODE), the coarse Galerkin operator
-        Kc (27 blocks of 76 B per corner node) and either its LU, (LU_BYTES_PER_NNZ_COARSE +
-        LU_KEPT_BYTES_PER_NNZ_COARSE) x :func:`lu_fill` (coarse DOF, Hex8, the COLAMD law: an upper
-        bound of the symmetric-mode factor the p-MG now computes, which fills 0.55-0.8 x of it) (the factor being
-        built + the previous one; coarse DOF below ``coarse_direct_below``, default
-        :func:`coarse_lu_threshold`), or 2 x its SA
-        hierarchy (AMG_HIERARCHY x Kc + the dense
-        pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs = min(6 PYAMG_MAX_COARSE,
-        PYAMG_COARSEST_FRACTION x coarse DOF); + Kc for the pyamg set-up temporaries; the
-        pseudo-inverse's SVD, PINV_TRANSIENT x 8 n_cs^2 B, is one more candidate of transient);
+      largest temporary, max(Galerkin product (pmg: A P and R A P in BSR, 60 B/blk, less the coarse
+      level's memory, released while they exist), dirichlet mask (1 B/blk), the metric's set-up
+      (16 B/blk)); solver = the hierarchies + the vectors:
+        pmg: P, R and the line smoother (PMG_FINE_BYTES_PER_NODE: the new smoother is built while the
+        old one is alive), the coarse Galerkin operator Kc (27 blocks of 76 B per corner node) and
+        either its LU, LU_BYTES_PER_NNZ_COARSE x :func:`coarse_lu_fill` (symmetric mode; coarse DOF
+        below ``coarse_direct_below``, default :func:`coarse_lu_threshold`), or its SA hierarchy
+        (AMG_HIERARCHY x Kc + the dense pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs =
+        min(6 PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION x coarse DOF); + Kc for the pyamg set-up
+        temporaries; the pseudo-inverse's SVD, PINV_TRANSIENT x 8 n_cs^2 B, is one more candidate of
+        transient): the coarse level once (:meth:`.multigrid.PMultigrid.build_coarse` releases the old
+        one before it builds the new one);
         amg: 2 x (the SA hierarchy of the fine operator, AMG_HIERARCHY x K, + the coarsest
         level's pseudo-inverse, n_cs from n) + the rigid-body modes (6 n float64), transient
         max(dirichlet mask - shifted, the pyamg set-up ~ K, the SVD of the coarsest level).
@@ -190,7 +200,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       heap keeps of the freed temporaries over a whole run).
 
     Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, for pmg / amg also shifted
-    and transient, for direct / pmg / amg heap; total = their sum.  Checked against peak RSS in
+    and transient, for pmg coarse (its coarse level, LU or SA hierarchy; the rest of the solver in solver), for direct / pmg / amg heap; total = their sum.  Checked against peak RSS in
     validation/report/fe/fe_memory.md (estimate / measured peak 1.02 - 1.44 on the past-onset
     cases and runs there; 1.5 - 2.6 on processes that only set up and solve once before the onset)
     and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
@@ -214,14 +224,16 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         Kc = 72 * 27 * nc // 3
         pinv = 0.0
         if nc < (coarse_direct_below if coarse_direct_below is not None else coarse_lu_threshold(periodic)):
-            coarse = (LU_BYTES_PER_NNZ_COARSE + LU_KEPT_BYTES_PER_NNZ_COARSE) * lu_fill(nc, periodic, 8, shape)
+            coarse = LU_BYTES_PER_NNZ_COARSE * coarse_lu_fill(nc, periodic)
         else:
             n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * nc)
-            coarse = (2 * AMG_HIERARCHY + 1) * Kc + 2 * 8 * n_cs**2
+            coarse = (AMG_HIERARCHY + 1) * Kc + 8 * n_cs**2
             pinv = PINV_TRANSIENT * 8 * n_cs**2
         parts["shifted"] = shifted
-        parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb, before_shift, pinv)
-        parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + coarse + vectors
+        # the Galerkin temporaries of a rebuild exist while the old coarse level is released (build_coarse)
+        parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb - coarse, before_shift, pinv, 0.0)
+        parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + vectors
+        parts["coarse"] = coarse
     elif solver == "amg":
         n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * n)
         parts["shifted"] = shifted + AMG_SHIFTED_BYTES_PER_BLOCK * nnzb

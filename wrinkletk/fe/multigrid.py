@@ -87,6 +87,7 @@ class PMultigrid:
         self.P = None
         self.ml = None
         self._lu = None
+        self.coarse_nnz_lu = 0  # nnz of the coarse LU factor (SuperLU's count), 0 without one
         self._fixed = False
         self.coarse_iterations = 0  # inner CG iterations of the Krylov coarse solves so far
         self.times = {"fine_setup": 0.0, "coarse_setup": 0.0}
@@ -118,7 +119,8 @@ class PMultigrid:
         self.Ac = Ac
         if Ac.shape[0] < self.coarse_direct_below:  # exact coarse solve (sparse LU of the Hex8 operator)
             with factor_threads():
-                self._lu = symmetric_lu(Ac).solve
+                lu = symmetric_lu(Ac)
+            self._lu, self.coarse_nnz_lu = lu.solve, int(lu.nnz)
         else:
             self._build_sa(Ac)
         self.times["coarse_setup"] = time.perf_counter() - t0
@@ -188,6 +190,7 @@ class PMultigrid:
         return {"levels": 1 + (len(self.ml.levels) if self.ml is not None else 1), "coarse_dof": int(self.Ac.shape[0]),
                 "coarse": kind, "operator_complexity": float(1.0 + oc * self.Ac.nnz / (9 * self.A.indices.size)),
                 "lambda_max": self.smoother.lmax, "smoother": self.relaxation.name,
+                "coarse_nnz_LU": self.coarse_nnz_lu if self._lu is not None else 0,
                 "smoother_bytes": self.smoother.nbytes}
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
