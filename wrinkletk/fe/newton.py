@@ -56,8 +56,11 @@ far from the solution, get a few Krylov iterations instead of a solve to 1e-10. 
 1e-2, not the customary 0.1-0.9: the relative 2-norm residual of a multigrid-preconditioned CG
 drops by 10 in one iteration by removing the stiff components, leaving the soft (wrinkling)
 components, which are what Newton needs, unresolved.  ``forcing = None`` solves every step to
-the solver's ``rtol``; so does the step after a modified-Newton direction (``solve_descent``
-with a shift: linear, not Newton, convergence, for which the choice-2 ratio does not hold).
+the solver's ``rtol``.  The step after a modified-Newton direction (``solve_descent`` with a
+shift: linear, not Newton, convergence, for which the choice-2 ratio does not hold) gets eta_max:
+any CG iterate of the SPD shifted system is a descent direction, and the outer iteration's own
+linear rate (sigma / (lambda + sigma) along the soft modes) dwarfs the eta_max a loose solve adds
+(Dembo, Eisenstat & Steihaug 1982); the choice-2 ratios restart at the next exact step.
 
 Curvature: for every Newton direction (once the constraints hold) the Rayleigh quotient of
 the static tangent, q = du^T K du / du^T M du (M: ``curvature_metric``, default M* if
@@ -254,9 +257,12 @@ def newton(
             A, rhs = _linear_system(asm, fixed, d, R, visc)
             solver.setup(A)
             modified, eta = solver.modified_newton, None
-            if inexact and r0 is not None and not d.any() and not shifted_last:
-                eta = forcing_term(res, res_prev, eta_prev, max(atol, rtol * r0), eta_min)
-                res_prev, eta_prev = res, eta
+            if inexact and r0 is not None and not d.any():
+                if shifted_last:  # after a modified-Newton direction: eta_max (see the module docstring)
+                    eta = max(EW_ETA_MAX, eta_min)
+                else:
+                    eta = forcing_term(res, res_prev, eta_prev, max(atol, rtol * r0), eta_min)
+                    res_prev, eta_prev = res, eta
             try:
                 du = _solve(solver, rhs, eta, modified)
             finally:
