@@ -225,8 +225,8 @@ def newton(
 ) -> NewtonResult:
     """Solve R(u) = 0 with u = target on ``fixed_dofs`` (target: full-size array or None = 0).
 
-    ``stab = (s, M_data, u_n)``: solve R(u) + s M*(u - u_n) = 0 instead (M_data: BSR values of
-    M* on the assembler's pattern, :meth:`Assembler.mass_data`).  ``energy`` is then E + viscous term.
+    ``stab = (s, M_data, u_n)``: solve R(u) + s M*(u - u_n) = 0 instead (M_data: the scalar
+    block values m_ab of M* = m_ab I3 on the assembler's pattern, :meth:`Assembler.mass_data`).  ``energy`` is then E + viscous term.
     ``forcing``: "ew" (inexact Newton, module docstring) or None.  A SolverError raised inside
     carries the work done so far (``iterations``, ``krylov_iterations``, ``krylov_negative``).
     """

@@ -43,7 +43,7 @@ import numpy as np
 class Stabilization:
     """State of the stabilisation of one analysis step (c calibrated at its first increment)."""
 
-    M_data: np.ndarray  # BSR values of M* (Assembler.mass_data())
+    M_data: np.ndarray  # scalar block values m_ab of M* = m_ab I3 (Assembler.mass_data())
     fraction: float = 2e-4
     max_ratio: float = 0.05
     max_reductions: int = 6
