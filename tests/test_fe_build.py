@@ -26,7 +26,7 @@ def geometry():
 def test_each_backend_gets_what_the_model_gave_it(geometry):
     geo, asm, sc = geometry
     d = make_model_solver("direct", asm, geo, sc.fe)
-    assert type(d) is DirectSolver and not d.modified_newton
+    assert type(d) is DirectSolver and d.modified_newton is sc.fe.modified_newton
     p = make_model_solver("pmg", asm, geo, sc.fe)
     assert type(p) is PMGSolver and p.rtol == 1e-10
     assert p.pmg.coarse_direct_below == coarse_lu_threshold(periodic=True)  # the geometry is periodic
@@ -37,18 +37,18 @@ def test_each_backend_gets_what_the_model_gave_it(geometry):
 
 
 def test_scene_key_modified_newton_reaches_the_solver(geometry):
-    """fe.modified_newton (default false) is the solver's modified_newton option (Newton then steps
+    """fe.modified_newton (default true) is the solver's modified_newton option (Newton then steps
     along solve_descent's direction on an indefinite tangent: tests/test_fe_indefinite.py)."""
     from wrinkletk.fe.model import FEModel
 
     geo, asm, sc = geometry
-    assert not make_model_solver("pmg", asm, geo, sc.fe).modified_newton
+    assert not make_model_solver("pmg", asm, geo, sc.with_overrides(["fe.modified_newton=false"]).fe).modified_newton
     assert make_model_solver("pmg", asm, geo, sc.with_overrides(["fe.modified_newton=true"]).fe).modified_newton
-    sc = Scene.default().with_overrides(SMALL[1::2] + ["fe.modified_newton=true"])
+    sc = Scene.default().with_overrides(SMALL[1::2] + ["fe.modified_newton=false"])
     m = FEModel(sc, progress=lambda msg: None)
     m.build()
-    assert m.solver.modified_newton is True
-    assert Scene.default().fe.modified_newton is False
+    assert m.solver.modified_newton is False
+    assert Scene.default().fe.modified_newton is True
 
 
 def test_scene_key_smoother_reaches_the_pmg_relaxation(geometry):

@@ -55,7 +55,7 @@ def scene_for(a) -> Scene:
         "imperfection": {"amplitude": 0.01, "seed": a.seed},
         "fe": {"element": "hex20", "boundary": "rollers", "elements_per_wavelength": a.epw, "film_layers": 3,
                "max_aspect": a.max_aspect, "grading": a.grading, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol,
-               "modified_newton": a.modified_newton, "smoother": a.smoother},
+               "modified_newton": not getattr(a, "exact_newton", False), "smoother": a.smoother},
         "output": {"fields": True, "plots": True, "von_mises": a.von_mises, "vtu": False},
     }, source="bench_fe_fig4")
 
@@ -142,7 +142,10 @@ def main(argv=None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="delete a non-empty --out first (else refused)")
     ap.add_argument("--modified-newton", action="store_true",
                     help="on an indefinite tangent the modified-Newton direction (A + sigma M*)^-1 (-R) "
-                         "(fe.modified_newton = true) instead of the exact step by shifted MINRES")
+                         "(fe.modified_newton = true: the scene default; kept for the "
+                         "commands of the reports)")
+    ap.add_argument("--exact-newton", action="store_true",
+                    help="fe.modified_newton = false: the exact Newton step by shifted MINRES")
     a = ap.parse_args(argv)
     sc = scene_for(a)
     model = (LoggedFE if a.log_solves else FEModel)(sc, on_settle_step=print_settle_step if a.log_solves else None)

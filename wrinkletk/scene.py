@@ -199,9 +199,10 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                             "(Chebyshev of the blocks of whole vertical node lines: iteration counts flat in "
                             "size and modulus ratio) or 'node' (Chebyshev of the 3x3 nodal blocks)",
                             choices=("line", "node")),
-            "modified_newton": Key("bool", False, "on an indefinite tangent (past the onset) Newton steps along "
-                                   "the modified direction (K + sigma M*)^-1 (-R) with an SPD shift instead of "
-                                   "the exact Newton step by shifted MINRES (iterative solvers)"),
+            "modified_newton": Key("bool", True, "on an indefinite tangent (past the onset) Newton steps along "
+                                   "the modified direction (K + sigma M*)^-1 (-R) with an SPD shift (a descent "
+                                   "direction: the iteration goes to a minimum); false: the exact Newton step "
+                                   "by shifted MINRES (validation/report/fe/fe_at_scale.md, section 12)"),
             "settle_steps": Key("int", 100, "at most this many pseudo-transient relaxation steps (one linear "
                                 "solve each) to a static equilibrium at every snapshot; a snapshot that "
                                 "is not static by then is flagged static = false", lo=0, hi=10**6),
