@@ -223,7 +223,9 @@ class ReducedEnergy:
         kk = np.where(self._kpos, k, 1.0)
         base = self.D * g.K2 ** 2 + kern.Kzz - np.where(self._kpos, kern.Kxz ** 2 / self.Au_L, 0.0)
         if self.target.exact:
-            uk, inv = np.unique(kk.ravel(), return_inverse=True)
+            if getattr(self, "_k_unique", None) is None:  # depends on the grid only: once per energy
+                self._k_unique = np.unique(kk.ravel(), return_inverse=True)
+            uk, inv = self._k_unique
             Nn = self.target.N_n(uk, eps_p)[inv].reshape(kk.shape)
             self.Delta = np.where(self._kpos, kk ** 2 * Nn - base, 0.0)
         else:

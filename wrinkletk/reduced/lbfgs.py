@@ -83,22 +83,46 @@ def scaled_dot(a, b, c):
     return s
 
 
+@njit(cache=True)
+def pack_modes(fh, idx, sw, out):
+    """out[2m], out[2m + 1] = sw[m] (Re, Im) fh.flat[idx[m]]: the packed vector of the masked modes."""
+    f = fh.ravel()
+    for m in range(idx.size):
+        v = f[idx[m]]
+        out[2 * m] = v.real * sw[m]
+        out[2 * m + 1] = v.imag * sw[m]
+
+
+@njit(cache=True)
+def unpack_modes(z, idx, inv_sw, out):
+    """out.flat[idx[m]] = (z[2m] + i z[2m + 1]) inv_sw[m], zero elsewhere (the inverse of pack_modes)."""
+    o = out.ravel()
+    o[:] = 0.0
+    for m in range(idx.size):
+        o[idx[m]] = complex(z[2 * m] * inv_sw[m], z[2 * m + 1] * inv_sw[m])
+
+
 class _Packed:
-    """Packing w^ (masked half-plane, complex) <-> z = sqrt(weight) w^[mask] viewed as float64."""
+    """Packing w^ (masked half-plane, complex) <-> z = sqrt(weight) w^[mask] viewed as float64
+    (Numba loops over the flat indices of the mask: no boolean-index temporaries)."""
 
     def __init__(self, grid, A):
         self.grid = grid
         self.mask = grid.mask
+        self.idx = np.flatnonzero(self.mask)
         self.sw = np.sqrt(grid.weight[self.mask])
+        self.inv_sw = 1.0 / self.sw
         a = A[self.mask]
         self.inv_A = np.repeat(1.0 / a, 2)  # real and imaginary part of each mode
 
     def pack(self, fh: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(fh[self.mask] * self.sw).view(np.float64)
+        out = np.empty(2 * self.idx.size)
+        pack_modes(np.ascontiguousarray(fh), self.idx, self.sw, out)
+        return out
 
     def unpack(self, z: np.ndarray) -> np.ndarray:
-        out = np.zeros(self.grid.K.shape, complex)
-        out[self.mask] = z.view(np.complex128) / self.sw
+        out = np.empty(self.grid.K.shape, complex)
+        unpack_modes(z, self.idx, self.inv_sw, out)
         return self.grid.hermitian(out)
 
 
