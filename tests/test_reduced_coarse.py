@@ -40,10 +40,12 @@ def scene(extra):
 
 
 def test_coarse_to_fine_reaches_the_direct_steady_state():
-    """Same noise, mu_ratio 10, 1.05 eps_c, 8 x 8 wavelengths at 16 points: 8 -> 16 vs 16 directly."""
+    """Same noise, mu_ratio 10, 1.05 eps_c, 8 x 8 wavelengths at 16 points: 8 -> 16 vs 16 directly.
+    Pointwise comparison: the semi-implicit flow (the L-BFGS default reaches the same lattice at a
+    shifted position: test_coarse_to_fine_with_lbfgs_reaches_the_direct_state_up_to_a_translation)."""
     runs = {}
     for cp in (0, 8):
-        m = ReducedModel(scene([f"reduced.coarse_ppw={cp}", "reduced.rtol=1e-5"]))
+        m = ReducedModel(scene([f"reduced.coarse_ppw={cp}", "reduced.rtol=1e-5", "reduced.scheme=semi_implicit"]))
         assert (m.coarse is None) == (cp == 0)
         labels = []
         m.progress = lambda label, info, E, res: labels.append(label)
@@ -57,3 +59,21 @@ def test_coarse_to_fine_reaches_the_direct_steady_state():
     assert da["pattern"] == db["pattern"] and da["defects"] == db["defects"]
     amp = float(np.sqrt(np.mean((a.w - a.w.mean()) ** 2)))
     assert float(np.abs(a.w - b.w).max()) < 1e-2 * amp
+
+
+def test_coarse_to_fine_with_lbfgs_reaches_the_direct_state_up_to_a_translation():
+    """The default L-BFGS scheme, same scene: 8 -> 16 and 16 directly end in the same hexagon lattice
+    (energy, pattern, defects, power spectrum), at positions that differ by a translation (an exact
+    zero mode of the periodic box, which the L-BFGS pairs of the two grids do not carry alike:
+    2.7 % of the RMS pointwise, 0.6 % after the best shift; validation/report/reduced/schemes.md)."""
+    runs = {}
+    for cp in (0, 8):
+        snap = ReducedModel(scene([f"reduced.coarse_ppw={cp}", "reduced.rtol=1e-5", "reduced.scheme=lbfgs"])).run().snapshots[0]
+        assert snap.info["stop"] == "steady"
+        runs[cp] = (snap, describe(snap.w, snap.x, snap.y, True))
+    (a, da), (b, db) = runs[0], runs[8]
+    assert b.info["coarse"]["steps"] > 5 * b.info["steps"]
+    assert b.energy == pytest.approx(a.energy, rel=1e-5)
+    assert da["pattern"] == db["pattern"] and da["defects"] == db["defects"]
+    sa, sb = (np.abs(np.fft.rfft2(s.w - s.w.mean())) ** 2 for s in (a, b))
+    assert float(np.abs(sa - sb).max()) < 1e-3 * float(sa.max())  # translation invariant

@@ -131,7 +131,9 @@ def test_above_onset_the_pattern_grows_from_the_permanent_imperfection():
 
 
 def test_given_imperfection_replaces_the_seeded_noise():
-    s, _, _ = scene_at(1.05, kind="initial", amp=0.01)
+    # the semi-implicit flow: its path carries the 1e-15 difference of the two initial fields through
+    # unamplified (the L-BFGS default: test_given_imperfection_with_lbfgs_gives_the_same_state)
+    s, _, _ = scene_at(1.05, kind="initial", amp=0.01, extra=("reduced.scheme=semi_implicit",))
     m1 = ReducedModel(s)
     w_noise = m1.grid.inverse(m1.initial_state())
     assert grid_shape(s) == w_noise.shape
@@ -173,3 +175,16 @@ def test_sequential_protocol_with_permanent_imperfection():
     assert [d["stretch_y"] for d in snaps] == [0.008, 0.0]
     assert all(d["stop"] == "steady" and d["amplitude_rms"] > 0.05 for d in snaps)
     assert snaps[1]["coarse"]["steps"] >= int(s.reduced.release_steps)
+
+
+def test_given_imperfection_with_lbfgs_gives_the_same_state():
+    """The default L-BFGS scheme from the given field equal to the seeded noise (to 1e-15): the same run
+    (steps, stop) and the same state up to round-off, which the L-BFGS path (line search, pairs)
+    amplifies more than the flow (measured 1.2e-7 max |dw| on this scene; validation/report/reduced/schemes.md)."""
+    s, _, _ = scene_at(1.05, kind="initial", amp=0.01, extra=("reduced.scheme=lbfgs",))
+    m1 = ReducedModel(s)
+    m2 = ReducedModel(s, imperfection=m1.grid.inverse(m1.initial_state()))
+    a, b = m1.run().snapshots[0], m2.run().snapshots[0]
+    assert a.info["stop"] == b.info["stop"] == "steady" and a.info["steps"] == b.info["steps"]
+    assert np.allclose(a.w, b.w, rtol=0, atol=1e-5)
+    assert b.energy == pytest.approx(a.energy, rel=1e-8)
