@@ -84,12 +84,15 @@ def timed_run(overrides):
 FIG3C = ["material.mu_ratio=10", "geometry.Lx=800", "geometry.Ly=800", "loading.eps_p=[0.08]"]
 
 
-def part_a(out, ppws, accelerate, coarse=None):
+def part_a(out, ppws, accelerate, coarse=None, scheme=""):
+    """Fig. 3c runs at the resolutions ``ppws``; ``scheme`` "" = the scene default (reduced.accelerate only
+    steers the semi-implicit flow: without momentum, part A runs that scheme, see main)."""
     rows = []
     for ppw in ppws:
         m, snap, d, t = timed_run(FIG3C + [f"reduced.points_per_wavelength={ppw}",
                                            f"reduced.accelerate={'true' if accelerate else 'false'}"]
-                                  + ([f"reduced.coarse_ppw={coarse}"] if coarse is not None else []))
+                                  + ([f"reduced.coarse_ppw={coarse}"] if coarse is not None else [])
+                                  + ([f"reduced.scheme={scheme}"] if scheme else []))
         row = {"ppw_requested": ppw, "ppw": m.wavelength / m.grid.dx, "nx": m.grid.nx, "ny": m.grid.ny,
                "accelerate": accelerate, **t, "total_s": t["setup_s"] + t["relax_s"], "stop": snap.info["stop"],
                "pattern": d["pattern"], "defects": d["defects"], "psi6": d["psi6"],
@@ -248,7 +251,9 @@ def main(argv=None):
     ap.add_argument("--out", default="validation/report-full/reduced/bench")
     ap.add_argument("--ppw", default="16", help="part A resolutions (default: the scene default, 16)")
     ap.add_argument("--coarse", type=float, default=None, help="part A reduced.coarse_ppw (default: the scene's, 8)")
-    ap.add_argument("--no-accelerate", action="store_true", help="part A with the plain gradient flow")
+    ap.add_argument("--no-accelerate", action="store_true",
+                    help="part A with the plain gradient flow (reduced.scheme = semi_implicit without momentum)")
+    ap.add_argument("--scheme", default="", help="part A reduced.scheme (default: the scene's)")
     ap.add_argument("--limit", type=float, default=60.0, help="run-time limit of the default-resolution Fig. 3c run (s)")
     ap.add_argument("--ppw-b", default="6,8,10,12,16,24", help="part B resolutions (the finest is the reference)")
     ap.add_argument("--skip-a", action="store_true")
@@ -262,7 +267,8 @@ def main(argv=None):
     default_ppw = float(Scene.default().reduced.points_per_wavelength)
     print(f"load average {os.getloadavg()} on {os.cpu_count()} cores", file=sys.stderr, flush=True)
     if not a.skip_a:
-        rows_a = part_a(out, [float(x) for x in a.ppw.split(",")], not a.no_accelerate, a.coarse)
+        scheme = "semi_implicit" if a.no_accelerate else a.scheme
+        rows_a = part_a(out, [float(x) for x in a.ppw.split(",")], not a.no_accelerate, a.coarse, scheme)
         for r in rows_a:
             c = (f"coarse start {r['coarse_nx']}^2: {r['coarse_steps']} steps ({r['coarse_s_per_step'] * 1e3:.1f} ms/step), "
                  if r["coarse_steps"] else "")
