@@ -32,10 +32,9 @@ after 11,869, 238 at 18,125); defect counts are reported at rtol 1e-6 (the paper
 
 Schemes (extension point, ``reduced.scheme``): a :class:`~.scheme.Scheme` subclass registered in
 :data:`~.scheme.SCHEMES` by its ``name`` (:mod:`.scheme`: the contract); :func:`relax` builds it with
-the common options and runs it.  ``semi_implicit`` is the scheme above (:class:`SemiImplicit`; the
-default of :func:`relax` and the fine-grid finish of both schemes); ``lbfgs`` (:mod:`.lbfgs`, the
-scene's default ``reduced.scheme``) is L-BFGS preconditioned by a shifted spectral operator, with
-the same stop rule and fixed points and a non-increasing energy.
+the common options and runs it.  ``semi_implicit`` is the scheme above (:class:`SemiImplicit`, the
+default and the fine-grid finish of both schemes); ``lbfgs`` (:mod:`.lbfgs`) is L-BFGS preconditioned
+by a shifted spectral operator, with the same stop rule and fixed points and a non-increasing energy.
 
 Observing a run: ``callback(info, E, res)`` after every accepted step (progress); ``monitor(info, wh,
 E, res)`` likewise but with the current field w^ (the stepper never writes into an array it has handed
