@@ -11,10 +11,13 @@ Scenes (Fig. 3c box, 800 x 800 h, mu_ratio 10, K/mu 20, seed 0, 1 % h noise, the
 
 * ``fig3c``: eps_p 0.08, energy per expanded volume (1.045 eps_c), reduced.rtol 1e-4;
 * ``above``: 1.1 eps_c with energy_per = reference, rtol 1e-4;
-* ``fig3c_1e-6``: the fig3c scene at rtol 1e-6 (the defect-count protocol, stopping_rule.md).
+* ``fig3c_1e-6``: the fig3c scene at rtol 1e-6 (the defect-count protocol, stopping_rule.md);
+* ``fig5_one_step``, ``fig5_seq`` (rtol 1e-4) and ``fig5_seq_1e-6``: the Fig. 5 box of
+  validation/reduced_paper.py (22 x 19 (2/sqrt 3) onset wavelengths, commensurate with a hexagon
+  lattice, mu_ratio 10, eps_p 0.08), one-step and sequential (stretch_y 0.008 held, then released).
 
-``--seeds`` adds runs of the rtol-1e-6 scene with other noise seeds (all schemes) for the
-seed-to-seed spread of the defect count.  ``--box`` shrinks the box (development).  Writes
+``--seeds`` adds runs of the ``--seed-scene`` (default fig3c_1e-6) with other noise seeds (all
+schemes) for the seed-to-seed spread of the defect count.  ``--box`` shrinks the box (development).  Writes
 <name>.csv, <name>_table.md (table, command, load averages) and <name>.png in --out (--name,
 default "schemes"); the discussion is in validation/report/reduced/schemes.md.
 
@@ -50,7 +53,15 @@ def fft_floor(energy, reps=5):
 def scenes(box):
     base = ["material.mu_ratio=10", f"geometry.Lx={box}", f"geometry.Ly={box}"]
     eps_ref, _, _ = onset_link.onset(10.0, 20.0, math.inf, "reference")
+    _, k_c, _ = onset_link.onset(10.0, 20.0, math.inf, "expanded")
+    lam = 2 * math.pi / k_c
+    fig5 = ["material.mu_ratio=10", f"geometry.Lx={22 * lam}", f"geometry.Ly={19 * 2 * lam / math.sqrt(3)}",
+            "loading.eps_p=[0.08]"]
+    seq = ["loading.protocol='sequential'", "loading.stretch_y=0.008"]
     return {
+        "fig5_one_step": fig5 + ["reduced.rtol=1e-4"],
+        "fig5_seq": fig5 + seq + ["reduced.rtol=1e-4"],
+        "fig5_seq_1e-6": fig5 + seq + ["reduced.rtol=1e-6"],
         "fig3c": base + ["loading.eps_p=[0.08]", "reduced.rtol=1e-4"],
         "above": base + ["material.energy_per=reference", f"loading.eps_p=[{1.1 * eps_ref}]", "reduced.rtol=1e-4"],
         "fig3c_1e-6": base + ["loading.eps_p=[0.08]", "reduced.rtol=1e-6"],
@@ -69,28 +80,30 @@ def run(name, overrides, scheme, seed):
     la1 = os.getloadavg()[0]
     snap = r.snapshots[-1]
     d = describe(snap.w, snap.x, snap.y, True)
-    c = snap.info.get("coarse") or {"steps": 0, "wall_s": 0.0}
+    cs = [x.info.get("coarse") or {"steps": 0, "wall_s": 0.0} for x in r.snapshots]  # totals over the stages
+    c = {"steps": sum(x["steps"] for x in cs), "wall_s": sum(x["wall_s"] for x in cs)}
     gc, ec = m.coarse if m.coarse else (m.grid, m.energy)
     nfft_c = gc.n_fft - n0[-1]
     floor = fft_floor(ec) * nfft_c / max(c["steps"], 1)
     return {"scene": name, "scheme": scheme, "seed": seed, "eps_p": float(s.loading.eps_p[-1]),
             "eps_over_eps_c": float(s.loading.eps_p[-1]) / m.eps_c, "rtol": float(s.reduced.rtol),
             "grid": f"{m.grid.nx}x{m.grid.ny}", "coarse_grid": f"{gc.nx}x{gc.ny}",
-            "coarse_steps": c["steps"], "fine_steps": snap.info["steps"], "rejected": snap.info["rejected_steps"],
+            "coarse_steps": c["steps"], "fine_steps": sum(x.info["steps"] for x in r.snapshots),
+            "rejected": sum(x.info["rejected_steps"] for x in r.snapshots),
             "wall_s": wall, "cpu_s": cpu, "coarse_wall_s": c["wall_s"],
             "coarse_ms_per_step": 1e3 * c["wall_s"] / max(c["steps"], 1), "fft_floor_ms_per_step": 1e3 * floor,
             "stop": snap.info["stop"], "energy": snap.energy, "pattern": d["pattern"], "defects": d["defects"],
             "psi6": d["psi6"], "wavelength": d["wavelength"], "load_before": la0, "load_after": la1}
 
 
-def spread(rows, scheme):
-    v = [r["defects"] for r in rows if r["scheme"] == scheme and r["scene"] == "fig3c_1e-6"]
+def spread(rows, scheme, scene="fig3c_1e-6"):
+    v = [r["defects"] for r in rows if r["scheme"] == scheme and r["scene"] == scene]
     if not v:
         return (0, 0, math.nan, math.nan, 0)
     return (min(v), max(v), float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else math.nan, len(v))
 
 
-def write_md(path, rows, command, schemes):
+def write_md(path, rows, command, schemes, seed_scene="fig3c_1e-6"):
     hdr = ["scene", "scheme", "seed", "eps/eps_c", "rtol", "coarse + fine steps", "wall s", "CPU s",
            "ms/coarse step (FFT floor)", "stop", "energy", "pattern", "defects", "psi6", "wavelength h", "load"]
     lines = ["# Reduced model: steady-state schemes side by side (issue 18 item 3)", "",
@@ -105,14 +118,14 @@ def write_md(path, rows, command, schemes):
             f"{r['coarse_ms_per_step']:.1f} ({r['fft_floor_ms_per_step']:.1f})", r["stop"], f"{r['energy']:.7g}",
             r["pattern"], str(r["defects"]), f"{r['psi6']:.3f}", f"{r['wavelength']:.3f}",
             f"{r['load_before']:.1f}/{r['load_after']:.1f}"]) + " |")
-    lines += ["", "Defect count at rtol 1e-6 over seeds (min, max, mean, sd, runs):", ""]
+    lines += ["", f"Defect count of {seed_scene} over seeds (min, max, mean, sd, runs):", ""]
     for s in schemes:
-        lo, hi, mu, sd, n = spread(rows, s)
+        lo, hi, mu, sd, n = spread(rows, s, seed_scene)
         lines.append(f"- {s}: {lo}..{hi}, mean {mu:.1f}, sd {sd:.1f} ({n} runs)")
     path.write_text("\n".join(lines) + "\n")
 
 
-def plot(path, rows, schemes):
+def plot(path, rows, schemes, seed_scene="fig3c_1e-6"):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -124,19 +137,19 @@ def plot(path, rows, schemes):
     for i, s in enumerate(schemes):
         t = [next((float(r["cpu_s"]) for r in first if r["scene"] == n and r["scheme"] == s), 0.0) for n in names]
         axs[0].bar(np.arange(len(names)) + i * w, t, w, label=s)
-        d = [(int(r["seed"]), int(r["defects"])) for r in rows if r["scheme"] == s and r["scene"] == "fig3c_1e-6"]
+        d = [(int(r["seed"]), int(r["defects"])) for r in rows if r["scheme"] == s and r["scene"] == seed_scene]
         axs[1].plot([i + 0.04 * sd for sd, _ in d], [v for _, v in d], "o", label=s)
     axs[0].set_xticks(np.arange(len(names)) + 0.4 - w / 2, names)
     axs[0].set_yscale("log")
     axs[0].set_ylabel("CPU s (seed 0; wall s in the table)")
     axs[0].legend()
     axs[1].set_xticks(range(len(schemes)), schemes)
-    axs[1].set_ylabel("defects at rtol 1e-6 (one point per seed)")
+    axs[1].set_ylabel(f"defects, {seed_scene} (one point per seed)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
 
-def replot(out, name, schemes, command):
+def replot(out, name, schemes, command, seed_scene="fig3c_1e-6"):
     """Redraw <name>.png and <name>_table.md from <name>.csv (e.g. of an interrupted run)."""
     def num(v):
         try:
@@ -150,15 +163,16 @@ def replot(out, name, schemes, command):
     with open(out / f"{name}.csv") as fh:
         rows = [{k: (v if k in ("scene", "scheme", "grid", "coarse_grid", "stop", "pattern") else num(v))
                  for k, v in r.items()} for r in csv.DictReader(fh)]
-    write_md(out / f"{name}_table.md", rows, command, schemes)
-    plot(out / f"{name}.png", rows, schemes)
+    write_md(out / f"{name}_table.md", rows, command, schemes, seed_scene)
+    plot(out / f"{name}.png", rows, schemes, seed_scene)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--schemes", default="semi_implicit,lbfgs")
     ap.add_argument("--scenes", default="fig3c,above,fig3c_1e-6")
-    ap.add_argument("--seeds", default="", help="extra noise seeds of the rtol-1e-6 scene (spread)")
+    ap.add_argument("--seeds", default="", help="extra noise seeds of the --seed-scene (spread)")
+    ap.add_argument("--seed-scene", default="fig3c_1e-6", help="the scene of the --seeds runs")
     ap.add_argument("--box", type=float, default=800.0)
     ap.add_argument("--out", type=Path, default=Path("validation/report/reduced"))
     ap.add_argument("--name", default="schemes", help="file name stem of the outputs")
@@ -168,9 +182,9 @@ def main(argv=None):
     a.out.mkdir(parents=True, exist_ok=True)
     schemes = a.schemes.split(",")
     if a.replot:
-        return replot(a.out, a.name, schemes, a.replot)
+        return replot(a.out, a.name, schemes, a.replot, a.seed_scene)
     sc = scenes(a.box)
-    jobs = [(n, 0) for n in a.scenes.split(",") if n] + [("fig3c_1e-6", int(x)) for x in a.seeds.split(",") if x]
+    jobs = [(n, 0) for n in a.scenes.split(",") if n] + [(a.seed_scene, int(x)) for x in a.seeds.split(",") if x]
     rows = []
     for i, (name, seed) in enumerate(jobs):
         for scheme in (schemes if i % 2 == 0 else schemes[::-1]):
@@ -183,8 +197,8 @@ def main(argv=None):
                 wr.writeheader()
                 wr.writerows(rows)
     write_md(a.out / f"{a.name}_table.md", rows, "python validation/reduced_schemes.py " + " ".join(argv or sys.argv[1:]),
-             schemes)
-    plot(a.out / f"{a.name}.png", rows, schemes)
+             schemes, a.seed_scene)
+    plot(a.out / f"{a.name}.png", rows, schemes, a.seed_scene)
 
 
 if __name__ == "__main__":
