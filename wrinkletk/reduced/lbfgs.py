@@ -142,6 +142,42 @@ def two_loop(gz, pairs, inv_A, gamma):
     return r
 
 
+def lowest_curvature(energy, pk, z, gz, iterations=12, seed=0):
+    """(theta, d): the lowest Ritz value of the preconditioned Hessian S = D H D (D = P^-1/2, packed
+    variables) after ``iterations`` Lanczos steps with full reorthogonalisation (Golub & Van Loan,
+    Matrix Computations, 4th ed. 2013, Sec. 10.1), and its direction d = D y in the packed variables.
+    H v by a forward difference of the exact gradient, (G(z + h v) - G(z)) / h, one gradient
+    evaluation per step; a fixed seed for the start vector keeps runs deterministic."""
+    from scipy.linalg import eigh_tridiagonal
+
+    D = np.sqrt(pk.inv_A)
+    v = np.random.default_rng(seed).standard_normal(z.size)
+    v /= math.sqrt(dot(v, v))
+    h = 1e-6 * max(math.sqrt(dot(z, z)), 1e-12)
+    V, alphas, betas = [], [], []
+    for _ in range(iterations):
+        V.append(v)
+        u = D * v
+        step = h / math.sqrt(dot(u, u))
+        g1 = pk.pack(energy.energy_gradient(pk.unpack(z + step * u))[1])
+        w = D * ((g1 - gz) / step)
+        alphas.append(dot(w, v))
+        for q in V:  # full reorthogonalisation (twice is enough)
+            axpy(q, w, -dot(w, q))
+        for q in V:
+            axpy(q, w, -dot(w, q))
+        b = math.sqrt(dot(w, w))
+        if b < 1e-14 or len(V) == iterations:
+            break
+        betas.append(b)
+        v = w / b
+    vals, vecs = eigh_tridiagonal(np.array(alphas), np.array(betas[:len(alphas) - 1]))
+    y = np.zeros(z.size)
+    for c, q in zip(vecs[:, 0], V):
+        axpy(q, y, c)
+    return float(vals[0]), D * y
+
+
 @register
 class LBFGS(Scheme):
     """Preconditioned L-BFGS with Armijo backtracking (module docstring)."""
@@ -149,8 +185,11 @@ class LBFGS(Scheme):
     name = "lbfgs"
     finish = "semi_implicit"
 
-    def __init__(self, memory: int = 8, c1: float = 1e-4, scale: bool = True, theta: float = 0.8, **common):
+    def __init__(self, memory: int = 8, c1: float = 1e-4, scale: bool = True, theta: float = 0.8,
+                 saddle_tol: float = 5e-3, saddle_iterations: int = 12, max_escapes: int = 50, **common):
         super().__init__(**common)
+        self.saddle_tol, self.saddle_iterations = float(saddle_tol), int(saddle_iterations)
+        self.max_escapes = int(max_escapes)
         self.theta = float(theta)
         self.memory = int(memory)
         self.c1 = float(c1)
@@ -169,6 +208,7 @@ class LBFGS(Scheme):
         pairs = deque(maxlen=self.memory)
         gamma = 1.0
         dt_max = self.dt_max if self.dt_max is not None else 2000.0 / rate
+        escapes = 0
         while info.steps < self.max_steps:
             if self.stop_before_step(info, math.sqrt(dot(z, z)), flat_stable):
                 break
@@ -186,11 +226,43 @@ class LBFGS(Scheme):
             info.time += dt_max
             res = math.sqrt(dot(gz, gz)) / math.sqrt(max(scaled_dot(z, z, A2), 1e-300))
             if self.after_step(info, wh, E, res, dE, math.sqrt(dot(z, z))):
-                break
+                esc = self._escape(energy, pk, z, gz, E) if (info.reason == "steady"
+                                                              and escapes < self.max_escapes) else None
+                if esc is None:
+                    break
+                wh, E, G, z, gz = esc
+                pairs.clear()
+                escapes += 1
+                info.steps += 1
+                info.time += dt_max
+                info.reason = ""
         else:
             info.reason = "max_steps"
         info.energy, info.dt = E, dt_max
         return wh, info
+
+    def _escape(self, energy, pk, z, gz, E):
+        """At a first-order steady state: if the lowest Ritz value of the preconditioned Hessian
+        (:func:`lowest_curvature`) is below -saddle_tol, a step along its direction (descent sign
+        first, 1 % of |z|, halved up to 4 times, the other sign next) that lowers the energy;
+        (w^, E, G, z, gz) of the new point, or None (a minimum to this test, or no lower point)."""
+        if self.saddle_tol <= 0.0:
+            return None
+        th, d = lowest_curvature(energy, pk, z, gz, self.saddle_iterations)
+        if not th < -self.saddle_tol:
+            return None
+        nd = math.sqrt(dot(d, d))
+        a0 = 0.01 * math.sqrt(dot(z, z)) / max(nd, 1e-300)
+        sign = -1.0 if dot(gz, d) > 0.0 else 1.0
+        for sg in (sign, -sign):
+            a = a0
+            for _ in range(5):
+                new = pk.unpack(z + (sg * a) * d)
+                E1, G1 = energy.energy_gradient(new)
+                if np.isfinite(E1) and E1 < E - 1e-12 * abs(E):
+                    return new, E1, G1, pk.pack(new), pk.pack(G1)
+                a *= 0.5
+        return None
 
     def preconditioner(self, energy, A):
         """P(k) = L_stiff(k) - theta N_min k^2 on the mask (module docstring); theta = 0: the flow's A."""
