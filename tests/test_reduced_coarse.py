@@ -40,12 +40,10 @@ def scene(extra):
 
 
 def test_coarse_to_fine_reaches_the_direct_steady_state():
-    """Same noise, mu_ratio 10, 1.05 eps_c, 8 x 8 wavelengths at 16 points: 8 -> 16 vs 16 directly.
-    Pointwise comparison: the semi-implicit flow (the L-BFGS default reaches the same lattice at a
-    shifted position: test_coarse_to_fine_with_lbfgs_reaches_the_direct_state_up_to_a_translation)."""
+    """Same noise, mu_ratio 10, 1.05 eps_c, 8 x 8 wavelengths at 16 points: 8 -> 16 vs 16 directly."""
     runs = {}
     for cp in (0, 8):
-        m = ReducedModel(scene([f"reduced.coarse_ppw={cp}", "reduced.rtol=1e-5", "reduced.scheme=semi_implicit"]))
+        m = ReducedModel(scene([f"reduced.coarse_ppw={cp}", "reduced.rtol=1e-5"]))
         assert (m.coarse is None) == (cp == 0)
         labels = []
         m.progress = lambda label, info, E, res: labels.append(label)
@@ -62,7 +60,7 @@ def test_coarse_to_fine_reaches_the_direct_steady_state():
 
 
 def test_coarse_to_fine_with_lbfgs_reaches_the_direct_state_up_to_a_translation():
-    """The default L-BFGS scheme, same scene: 8 -> 16 and 16 directly end in the same hexagon lattice
+    """The L-BFGS scheme, same scene: 8 -> 16 and 16 directly end in the same hexagon lattice
     (energy, pattern, defects, power spectrum), at positions that differ by a translation (an exact
     zero mode of the periodic box, which the L-BFGS pairs of the two grids do not carry alike:
     2.7 % of the RMS pointwise, 0.6 % after the best shift; validation/report/reduced/schemes.md)."""

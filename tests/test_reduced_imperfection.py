@@ -131,9 +131,7 @@ def test_above_onset_the_pattern_grows_from_the_permanent_imperfection():
 
 
 def test_given_imperfection_replaces_the_seeded_noise():
-    # the semi-implicit flow: its path carries the 1e-15 difference of the two initial fields through
-    # unamplified (the L-BFGS default: test_given_imperfection_with_lbfgs_gives_the_same_state)
-    s, _, _ = scene_at(1.05, kind="initial", amp=0.01, extra=("reduced.scheme=semi_implicit",))
+    s, _, _ = scene_at(1.05, kind="initial", amp=0.01)
     m1 = ReducedModel(s)
     w_noise = m1.grid.inverse(m1.initial_state())
     assert grid_shape(s) == w_noise.shape
@@ -178,7 +176,7 @@ def test_sequential_protocol_with_permanent_imperfection():
 
 
 def test_given_imperfection_with_lbfgs_gives_the_same_state():
-    """The default L-BFGS scheme from the given field equal to the seeded noise (to 1e-15): the same run
+    """The L-BFGS scheme from the given field equal to the seeded noise (to 1e-15): the same run
     (steps, stop) and the same state up to round-off, which the L-BFGS path (line search, pairs)
     amplifies more than the flow (measured 1.2e-7 max |dw| on this scene; validation/report/reduced/schemes.md)."""
     s, _, _ = scene_at(1.05, kind="initial", amp=0.01, extra=("reduced.scheme=lbfgs",))

@@ -124,3 +124,26 @@ def test_model_runs_with_the_lbfgs_scheme():
     assert snap.info["stop"] == "steady" and snap.info["coarse"]["stop"] == "steady"
     d = describe(snap.w, snap.x, snap.y, True)
     assert d["pattern"] == "hexagons"
+
+
+def test_lbfgs_does_not_stop_on_a_saddle(hex_model):
+    """The flat state above onset is a stationary point (G = 0) with negative curvature: the
+    first-order rule alone stops there at once (as the flow does, which cannot leave w = 0); the
+    second-order check (lowest Ritz value of the preconditioned Hessian) finds the unstable
+    direction and L-BFGS relaxes to the wrinkled state; at that state the check finds no direction
+    below its tolerance."""
+    from wrinkletk.reduced.lbfgs import LBFGS, _Packed, lowest_curvature
+
+    m = hex_model
+    zero = np.zeros_like(m.w0h)
+    w_first, i_first = relax(m.energy, zero.copy(), scheme="lbfgs", rtol=1e-6, saddle_tol=0.0)
+    assert i_first.reason == "steady" and np.abs(w_first).max() == 0.0
+    wh, info = relax(m.energy, zero.copy(), scheme="lbfgs", rtol=1e-6)
+    g = m.grid
+    assert info.reason == "steady" and float(np.std(g.inverse(wh))) > 0.1
+    sch = LBFGS()
+    A, _ = sch.operator(m.energy)
+    pk = _Packed(g, sch.preconditioner(m.energy, A))
+    th0, _ = lowest_curvature(m.energy, pk, pk.pack(zero), pk.pack(m.energy.energy_gradient(zero)[1]))
+    th1, _ = lowest_curvature(m.energy, pk, pk.pack(wh), pk.pack(m.energy.energy_gradient(wh)[1]))
+    assert th0 < -sch.saddle_tol < th1

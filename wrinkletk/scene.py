@@ -151,9 +151,10 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "scheme": Key("str", "semi_implicit",
                           "steady-state solver of each load stage: 'semi_implicit' (the stabilised semi-implicit "
                           "gradient flow, momentum per reduced.accelerate) or 'lbfgs' (L-BFGS preconditioned by a "
-                          "shifted spectral operator: same stop rule and fixed points, energy non-increasing, 2x fewer "
-                          "CPU seconds at rtol 1e-4 and 6x at 1e-6; at 1e-4 it can stop on the stripe state after a "
-                          "sequential release; see wrinkletk.reduced.stepping and validation/report/reduced/schemes.md)",
+                          "shifted spectral operator, with a second-order check at the stop so that it does not stop "
+                          "on a saddle: same stop rule and fixed points, energy non-increasing, 2x fewer CPU seconds "
+                          "at rtol 1e-4 and 6x at 1e-6; see wrinkletk.reduced.stepping and "
+                          "validation/report/reduced/schemes.md)",
                           choices=("semi_implicit", "lbfgs")),
             "release_steps": Key("int", 4, "sequential only: steps in which stretch_y is released", lo=1, hi=10**6),
             "threads": Key("int", 0, "FFT threads (0 = auto: 1, fastest on the shared 2-core machine; set 2 on an idle one)", lo=0, hi=1024),

@@ -41,9 +41,18 @@ dt) settle them without moving the soft modes, while an L-BFGS restart (no pairs
 -G / P) kicks the soft modes and restarts the annealing on the 4x dearer grid
 (validation/report/reduced/schemes.md).
 
-Stop rules and hooks: those of :class:`.scheme.Scheme` (the same residual ||G|| / ||A w||);
-``info.time`` counts accepted steps x dt_max (the semi-implicit pseudo-time per step at its cap;
-L-BFGS has no physical time).
+Stop rules and hooks: those of :class:`.scheme.Scheme` (the same residual ||G|| / ||A w||), plus a
+second-order check when the rule says 'steady' (:meth:`LBFGS._escape`): the lowest Ritz value of
+the preconditioned Hessian D H D (D = P^-1/2) after ``saddle_iterations`` (12) Lanczos steps from a
+fixed random start, H v by a forward difference of the exact gradient; below -``saddle_tol``
+(5e-3) the point is a saddle, a step along the Ritz direction that lowers the energy is taken and
+L-BFGS resumes without pairs (at most ``max_escapes`` times per run).  Why: a quasi-Newton method
+converges the stable modes of a saddle in a few steps, before its unstable mode has grown (the
+stripe state after a sequential release at zero stretch); the gradient flow's slow start gives the
+instability that time.  The scale: the stripe saddles measured -0.014 to -0.11, wrinkled minima
+and the annealing plateau +4e-3 to -6e-4 (validation/report/reduced/schemes.md).  Cost: 12 gradient
+evaluations per stop.  ``info.time`` counts accepted steps x dt_max (the semi-implicit pseudo-time
+per step at its cap; L-BFGS has no physical time).
 """
 
 from __future__ import annotations
@@ -244,7 +253,7 @@ class LBFGS(Scheme):
     def _escape(self, energy, pk, z, gz, E):
         """At a first-order steady state: if the lowest Ritz value of the preconditioned Hessian
         (:func:`lowest_curvature`) is below -saddle_tol, a step along its direction (descent sign
-        first, 1 % of |z|, halved up to 4 times, the other sign next) that lowers the energy;
+        first, 1 % of |z| = RMS w but at least 1e-4 h, halved up to 4 times, the other sign next) that lowers the energy;
         (w^, E, G, z, gz) of the new point, or None (a minimum to this test, or no lower point)."""
         if self.saddle_tol <= 0.0:
             return None
@@ -252,7 +261,7 @@ class LBFGS(Scheme):
         if not th < -self.saddle_tol:
             return None
         nd = math.sqrt(dot(d, d))
-        a0 = 0.01 * math.sqrt(dot(z, z)) / max(nd, 1e-300)
+        a0 = 0.01 * max(math.sqrt(dot(z, z)), 1e-2) / max(nd, 1e-300)  # 1 % of RMS w (h), at least 1e-4 h
         sign = -1.0 if dot(gz, d) > 0.0 else 1.0
         for sg in (sign, -sign):
             a = a0

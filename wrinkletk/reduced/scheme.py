@@ -49,7 +49,8 @@ class Scheme:
     steps that do not raise the energy beyond round-off (or say in its docstring why a non-monotone
     path is safe), (b) stop by the common rule: :meth:`stop_before_step` before each step and
     :meth:`after_step` after each accepted one (residual ||G|| / ||A w|| with A from
-    :meth:`operator`), so that every scheme's ``rtol`` means the same, and (c) never write into an
+    :meth:`operator`), so that every scheme's ``rtol`` means the same (it may go on past a 'steady'
+    verdict at a point it finds to be a saddle, as :class:`.lbfgs.LBFGS` does, never stop before it), and (c) never write into an
     array it has handed to ``monitor``.  ``finish`` names the scheme that finishes a stage on the
     model grid after the coarse-grid relaxation (:meth:`wrinkletk.reduced.model.ReducedModel._relax`);
     empty: the scheme itself.
