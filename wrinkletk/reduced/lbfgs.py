@@ -41,9 +41,18 @@ dt) settle them without moving the soft modes, while an L-BFGS restart (no pairs
 -G / P) kicks the soft modes and restarts the annealing on the 4x dearer grid
 (validation/report/reduced/schemes.md).
 
-Stop rules and hooks: those of :class:`.scheme.Scheme` (the same residual ||G|| / ||A w||);
-``info.time`` counts accepted steps x dt_max (the semi-implicit pseudo-time per step at its cap;
-L-BFGS has no physical time).
+Stop rules and hooks: those of :class:`.scheme.Scheme` (the same residual ||G|| / ||A w||), plus a
+second-order check when the rule says 'steady' (:meth:`LBFGS._escape`): the lowest Ritz value of
+the preconditioned Hessian D H D (D = P^-1/2) after ``saddle_iterations`` (12) Lanczos steps from a
+fixed random start, H v by a forward difference of the exact gradient; below -``saddle_tol``
+(5e-3) the point is a saddle, a step along the Ritz direction that lowers the energy is taken and
+L-BFGS resumes without pairs (at most ``max_escapes`` times per run).  Why: a quasi-Newton method
+converges the stable modes of a saddle in a few steps, before its unstable mode has grown (the
+stripe state after a sequential release at zero stretch); the gradient flow's slow start gives the
+instability that time.  The scale: the stripe saddles measured -0.014 to -0.11, wrinkled minima
+and the annealing plateau +4e-3 to -6e-4 (validation/report/reduced/schemes.md).  Cost: 12 gradient
+evaluations per stop.  ``info.time`` counts accepted steps x dt_max (the semi-implicit pseudo-time
+per step at its cap; L-BFGS has no physical time).
 """
 
 from __future__ import annotations
@@ -83,22 +92,46 @@ def scaled_dot(a, b, c):
     return s
 
 
+@njit(cache=True)
+def pack_modes(fh, idx, sw, out):
+    """out[2m], out[2m + 1] = sw[m] (Re, Im) fh.flat[idx[m]]: the packed vector of the masked modes."""
+    f = fh.ravel()
+    for m in range(idx.size):
+        v = f[idx[m]]
+        out[2 * m] = v.real * sw[m]
+        out[2 * m + 1] = v.imag * sw[m]
+
+
+@njit(cache=True)
+def unpack_modes(z, idx, inv_sw, out):
+    """out.flat[idx[m]] = (z[2m] + i z[2m + 1]) inv_sw[m], zero elsewhere (the inverse of pack_modes)."""
+    o = out.ravel()
+    o[:] = 0.0
+    for m in range(idx.size):
+        o[idx[m]] = complex(z[2 * m] * inv_sw[m], z[2 * m + 1] * inv_sw[m])
+
+
 class _Packed:
-    """Packing w^ (masked half-plane, complex) <-> z = sqrt(weight) w^[mask] viewed as float64."""
+    """Packing w^ (masked half-plane, complex) <-> z = sqrt(weight) w^[mask] viewed as float64
+    (Numba loops over the flat indices of the mask: no boolean-index temporaries)."""
 
     def __init__(self, grid, A):
         self.grid = grid
         self.mask = grid.mask
+        self.idx = np.flatnonzero(self.mask)
         self.sw = np.sqrt(grid.weight[self.mask])
+        self.inv_sw = 1.0 / self.sw
         a = A[self.mask]
         self.inv_A = np.repeat(1.0 / a, 2)  # real and imaginary part of each mode
 
     def pack(self, fh: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(fh[self.mask] * self.sw).view(np.float64)
+        out = np.empty(2 * self.idx.size)
+        pack_modes(np.ascontiguousarray(fh), self.idx, self.sw, out)
+        return out
 
     def unpack(self, z: np.ndarray) -> np.ndarray:
-        out = np.zeros(self.grid.K.shape, complex)
-        out[self.mask] = z.view(np.complex128) / self.sw
+        out = np.empty(self.grid.K.shape, complex)
+        unpack_modes(z, self.idx, self.inv_sw, out)
         return self.grid.hermitian(out)
 
 
@@ -118,6 +151,42 @@ def two_loop(gz, pairs, inv_A, gamma):
     return r
 
 
+def lowest_curvature(energy, pk, z, gz, iterations=12, seed=0):
+    """(theta, d): the lowest Ritz value of the preconditioned Hessian S = D H D (D = P^-1/2, packed
+    variables) after ``iterations`` Lanczos steps with full reorthogonalisation (Golub & Van Loan,
+    Matrix Computations, 4th ed. 2013, Sec. 10.1), and its direction d = D y in the packed variables.
+    H v by a forward difference of the exact gradient, (G(z + h v) - G(z)) / h, one gradient
+    evaluation per step; a fixed seed for the start vector keeps runs deterministic."""
+    from scipy.linalg import eigh_tridiagonal
+
+    D = np.sqrt(pk.inv_A)
+    v = np.random.default_rng(seed).standard_normal(z.size)
+    v /= math.sqrt(dot(v, v))
+    h = 1e-6 * max(math.sqrt(dot(z, z)), 1e-12)
+    V, alphas, betas = [], [], []
+    for _ in range(iterations):
+        V.append(v)
+        u = D * v
+        step = h / math.sqrt(dot(u, u))
+        g1 = pk.pack(energy.energy_gradient(pk.unpack(z + step * u))[1])
+        w = D * ((g1 - gz) / step)
+        alphas.append(dot(w, v))
+        for q in V:  # full reorthogonalisation (twice is enough)
+            axpy(q, w, -dot(w, q))
+        for q in V:
+            axpy(q, w, -dot(w, q))
+        b = math.sqrt(dot(w, w))
+        if b < 1e-14 or len(V) == iterations:
+            break
+        betas.append(b)
+        v = w / b
+    vals, vecs = eigh_tridiagonal(np.array(alphas), np.array(betas[:len(alphas) - 1]))
+    y = np.zeros(z.size)
+    for c, q in zip(vecs[:, 0], V):
+        axpy(q, y, c)
+    return float(vals[0]), D * y
+
+
 @register
 class LBFGS(Scheme):
     """Preconditioned L-BFGS with Armijo backtracking (module docstring)."""
@@ -125,8 +194,11 @@ class LBFGS(Scheme):
     name = "lbfgs"
     finish = "semi_implicit"
 
-    def __init__(self, memory: int = 8, c1: float = 1e-4, scale: bool = True, theta: float = 0.8, **common):
+    def __init__(self, memory: int = 8, c1: float = 1e-4, scale: bool = True, theta: float = 0.8,
+                 saddle_tol: float = 5e-3, saddle_iterations: int = 12, max_escapes: int = 50, **common):
         super().__init__(**common)
+        self.saddle_tol, self.saddle_iterations = float(saddle_tol), int(saddle_iterations)
+        self.max_escapes = int(max_escapes)
         self.theta = float(theta)
         self.memory = int(memory)
         self.c1 = float(c1)
@@ -145,6 +217,7 @@ class LBFGS(Scheme):
         pairs = deque(maxlen=self.memory)
         gamma = 1.0
         dt_max = self.dt_max if self.dt_max is not None else 2000.0 / rate
+        escapes = 0
         while info.steps < self.max_steps:
             if self.stop_before_step(info, math.sqrt(dot(z, z)), flat_stable):
                 break
@@ -162,11 +235,43 @@ class LBFGS(Scheme):
             info.time += dt_max
             res = math.sqrt(dot(gz, gz)) / math.sqrt(max(scaled_dot(z, z, A2), 1e-300))
             if self.after_step(info, wh, E, res, dE, math.sqrt(dot(z, z))):
-                break
+                esc = self._escape(energy, pk, z, gz, E) if (info.reason == "steady"
+                                                              and escapes < self.max_escapes) else None
+                if esc is None:
+                    break
+                wh, E, G, z, gz = esc
+                pairs.clear()
+                escapes += 1
+                info.steps += 1
+                info.time += dt_max
+                info.reason = ""
         else:
             info.reason = "max_steps"
         info.energy, info.dt = E, dt_max
         return wh, info
+
+    def _escape(self, energy, pk, z, gz, E):
+        """At a first-order steady state: if the lowest Ritz value of the preconditioned Hessian
+        (:func:`lowest_curvature`) is below -saddle_tol, a step along its direction (descent sign
+        first, 1 % of |z| = RMS w but at least 1e-4 h, halved up to 4 times, the other sign next) that lowers the energy;
+        (w^, E, G, z, gz) of the new point, or None (a minimum to this test, or no lower point)."""
+        if self.saddle_tol <= 0.0:
+            return None
+        th, d = lowest_curvature(energy, pk, z, gz, self.saddle_iterations)
+        if not th < -self.saddle_tol:
+            return None
+        nd = math.sqrt(dot(d, d))
+        a0 = 0.01 * max(math.sqrt(dot(z, z)), 1e-2) / max(nd, 1e-300)  # 1 % of RMS w (h), at least 1e-4 h
+        sign = -1.0 if dot(gz, d) > 0.0 else 1.0
+        for sg in (sign, -sign):
+            a = a0
+            for _ in range(5):
+                new = pk.unpack(z + (sg * a) * d)
+                E1, G1 = energy.energy_gradient(new)
+                if np.isfinite(E1) and E1 < E - 1e-12 * abs(E):
+                    return new, E1, G1, pk.pack(new), pk.pack(G1)
+                a *= 0.5
+        return None
 
     def preconditioner(self, energy, A):
         """P(k) = L_stiff(k) - theta N_min k^2 on the mask (module docstring); theta = 0: the flow's A."""
