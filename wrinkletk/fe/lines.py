@@ -69,8 +69,9 @@ def _line_bandwidth(indptr, indices, line_of, pos_of):
 
 
 @njit(cache=True)
-def _gather_bands(indptr, indices, data, line_of, pos_of, Ab):
-    """Lower band of every line block: Ab[l, k, d] = A_l[k, k - d] (Ab zeroed on entry)."""
+def _gather_bands(indptr, indices, data, line_of, pos_of, Ab, sigma, m, f):
+    """Lower band of every line block: Ab[l, k, d] = A_l[k, k - d] (Ab zeroed on entry), plus
+    sigma M_f's when sigma != 0 (M_f the blocks m_p diag(f_i f_j), :class:`.bsr.ScalarBSR`)."""
     w = Ab.shape[2]
     for i in range(indptr.shape[0] - 1):
         li = line_of[i]
@@ -88,28 +89,8 @@ def _gather_bands(indptr, indices, data, line_of, pos_of, Ab):
                     col = 3 * pj + c
                     if col <= k and k - col < w:
                         Ab[li, k, k - col] = data[p, a, c]
-
-
-@njit(cache=True)
-def _add_scalar_bands(indptr, indices, m, f, sigma, line_of, pos_of, Ab):
-    """Ab += the lower bands of sigma M_f over the lines, M_f the blocks m_p diag(f_i f_j)
-    (:class:`.bsr.ScalarBSR`)."""
-    w = Ab.shape[2]
-    for i in range(indptr.shape[0] - 1):
-        li = line_of[i]
-        if li < 0:
-            continue
-        pi = pos_of[i]
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            if line_of[j] != li or pos_of[j] > pi:
-                continue
-            pj = pos_of[j]
-            for a in range(3):
-                k = 3 * pi + a
-                col = 3 * pj + a
-                if col <= k and k - col < w:
-                    Ab[li, k, k - col] += sigma * m[p] * f[3 * i + a] * f[3 * j + a]
+                        if sigma != 0.0 and c == a:
+                            Ab[li, k, k - col] += sigma * m[p] * f[3 * i + a] * f[3 * j + a]
 
 
 def _band_cholesky_kernel(Ab, bad):
@@ -217,10 +198,9 @@ class LineBlocks:
             nl, n = g["dofs"].shape
             Ab = np.zeros((nl, n, g["width"]))
             base, sigma, Mf = shift_parts(A)
-            _gather_bands(base.indptr, base.indices, base.data, g["line_of"], g["pos_of"], Ab)
-            if sigma != 0.0:
-                f = np.ones(A.shape[0]) if Mf.f is None else Mf.f
-                _add_scalar_bands(base.indptr, base.indices, Mf.m, f, sigma, g["line_of"], g["pos_of"], Ab)
+            m = Mf.m if sigma != 0.0 else np.zeros(0)
+            f = Mf.f if sigma != 0.0 and Mf.f is not None else np.ones(A.shape[0] if sigma != 0.0 else 0)
+            _gather_bands(base.indptr, base.indices, base.data, g["line_of"], g["pos_of"], Ab, sigma, m, f)
             bad = np.zeros(nl, np.int64)
             chol(Ab, bad)
             self.bad += int(bad.sum())
