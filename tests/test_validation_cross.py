@@ -145,7 +145,9 @@ def test_fe_cache_key_tolerates_the_last_digits_of_the_box(tmp_path):
 
 def test_fe_cache_entry_written_before_a_scene_key_was_added_still_hits(tmp_path):
     """An entry whose stored scene lacks keys added to the schema since (here fe.settle_steps and
-    fe.modified_newton, at their defaults) is the same run: cache.scene_key fills today's defaults."""
+    fe.modified_newton) is the same run as the scene with those keys at the values it ran with:
+    cache.scene_key fills today's defaults, and for a key whose default changed since
+    (fe.modified_newton: false then, true now) the value of then."""
     import json
 
     sc = cm.box_scene(10.0)[0]
@@ -156,8 +158,8 @@ def test_fe_cache_entry_written_before_a_scene_key_was_added_still_hits(tmp_path
     folder.mkdir()
     (folder / "summary.json").write_text(json.dumps({"scene": old, "settle_steps": cm.SETTLE_STEPS,
                                                      "settle_method": cm.SETTLE_METHOD}))
-    assert cm.cached_fe(sc, folder) is not None
-    assert cm.cached_fe(sc.with_overrides(["fe.modified_newton=true"]), folder) is None
+    assert cm.cached_fe(sc.with_overrides(["fe.modified_newton=false"]), folder) is not None
+    assert cm.cached_fe(sc, folder) is None  # today's default (modified Newton) is another run
 
 
 def test_stress_wavelength_criterion_is_the_unstable_band():

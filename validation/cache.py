@@ -45,15 +45,25 @@ def canonical(obj):
     return json.loads(json.dumps(obj, default=float))
 
 
+# keys whose default changed after they were added to the schema: a stored scene without the key ran
+# with this value, not with today's default
+CHANGED_DEFAULTS = {("fe", "modified_newton"): False}
+
+
 def scene_key(scene_dict) -> dict | None:
     """A scene dict stored with a cache entry, completed with today's defaults for the keys added to
-    the schema since it was written (as a resumed FE checkpoint is), in canonical form; None if it is
-    no longer a valid scene (the entry is then rebuilt)."""
+    the schema since it was written (as a resumed FE checkpoint is; a key of CHANGED_DEFAULTS with the
+    value it had then), in canonical form; None if it is no longer a valid scene (the entry is then
+    rebuilt)."""
     from wrinkletk.errors import InputError
     from wrinkletk.scene import Scene
 
     try:
-        return canonical(Scene.from_dict(scene_dict, source="cache entry").to_dict())
+        d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scene_dict.items()}
+        for (section, key), value in CHANGED_DEFAULTS.items():
+            if isinstance(d.get(section), dict):
+                d[section].setdefault(key, value)
+        return canonical(Scene.from_dict(d, source="cache entry").to_dict())
     except (InputError, TypeError, AttributeError):
         return None
 
