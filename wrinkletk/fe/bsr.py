@@ -113,8 +113,6 @@ class ScalarBSR:
     M_f = D_f M D_f of the shifted operators (rows and columns of the constrained DOFs zeroed,
     applied as f * (M (f * x)): still diagonal blocks, m_p diag(f_i f_j)).  Shares ``m``."""
 
-    format = "scalar-bsr"
-
     def __init__(self, indptr, indices, m: np.ndarray, shape: tuple, free: np.ndarray | None = None):
         self.indptr = np.asarray(indptr)
         self.indices = np.asarray(indices)
@@ -124,7 +122,6 @@ class ScalarBSR:
         self.shape = tuple(shape)
         self.f = None if free is None else np.asarray(free, dtype=np.float64)
         self.parallel = self.shape[0] >= PARALLEL_MATVEC_DOF
-        self.nnz = 3 * self.m.shape[0]
 
     @classmethod
     def identity(cls, indptr, indices, shape) -> "ScalarBSR":
@@ -266,10 +263,6 @@ class ShiftedView:
     def __init__(self, base: BSROperator, sigma: float, metric: ScalarBSR):
         self.base, self.sigma, self.metric = base, float(sigma), metric
         self.shape, self.indptr, self.indices, self.parallel = base.shape, base.indptr, base.indices, base.parallel
-
-    @property
-    def n_matvec(self) -> int:
-        return self.base.n_matvec
 
     def matvec(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         y = self.base.matvec(x, out)
