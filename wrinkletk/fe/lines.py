@@ -192,14 +192,15 @@ class LineBlocks:
         chol = _band_cholesky_par if parallel else _band_cholesky
         self.factors = []
         self.bad = 0
+        base, sigma, Mf = shift_parts(A)
+        m, f = np.zeros(0), np.zeros(0)  # unread when sigma = 0
+        if sigma != 0.0:
+            m, f = Mf.m, (Mf.f if Mf.f is not None else np.ones(A.shape[0]))
         for g in structure.groups:
             if g["width"] is None:
                 g["width"] = 3 * int(_line_bandwidth(A.indptr, A.indices, g["line_of"], g["pos_of"])) + 3
             nl, n = g["dofs"].shape
             Ab = np.zeros((nl, n, g["width"]))
-            base, sigma, Mf = shift_parts(A)
-            m = Mf.m if sigma != 0.0 else np.zeros(0)
-            f = Mf.f if sigma != 0.0 and Mf.f is not None else np.ones(A.shape[0] if sigma != 0.0 else 0)
             _gather_bands(base.indptr, base.indices, base.data, g["line_of"], g["pos_of"], Ab, sigma, m, f)
             bad = np.zeros(nl, np.int64)
             chol(Ab, bad)

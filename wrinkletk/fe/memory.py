@@ -192,7 +192,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         one before it builds the new one);
         amg: 2 x (the SA hierarchy of the fine operator, AMG_HIERARCHY x K, + the coarsest
         level's pseudo-inverse, n_cs from n) + the rigid-body modes (6 n float64), transient
-        max(dirichlet mask - shifted, the pyamg set-up ~ K, the SVD of the coarsest level).
+        max(dirichlet mask, the metric's set-up, the pyamg set-up ~ K, the SVD of the coarsest level).
     "petsc" (its solver part is replaced by :func:`.distributed.petsc_solver_bytes`): the SA
     hierarchy once, 1.5 K + the CSR copy + the vectors (no shifted path: CG + GAMG).
 
@@ -200,7 +200,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       heap keeps of the freed temporaries over a whole run).
 
     Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, for pmg / amg also shifted
-    and transient, for pmg coarse (its coarse level, LU or SA hierarchy; the rest of the solver in solver), for direct / pmg / amg heap; total = their sum.  Checked against peak RSS in
+    and transient, for pmg coarse (its coarse level, LU or SA hierarchy; the rest of the solver in
+    solver), for direct / pmg / amg heap; total = their sum.  Checked against peak RSS in
     validation/report/fe/fe_memory.md (estimate / measured peak 1.02 - 1.44 on the past-onset
     cases and runs there; 1.5 - 2.6 on processes that only set up and solve once before the onset)
     and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
