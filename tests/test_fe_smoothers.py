@@ -76,6 +76,28 @@ def test_line_blocks_solve_the_block_diagonal_of_the_lines_exactly(periodic):
     assert np.allclose(lb.solve(r), np.linalg.solve(D, r), rtol=1e-10, atol=1e-12 * np.abs(np.linalg.solve(D, r)).max())
 
 
+@pytest.mark.parametrize("periodic", [False, True])
+def test_threaded_kernels_give_the_serial_bits(periodic, monkeypatch):
+    """The BSR product, the scalar-block product, the line Cholesky and the line solves on Numba's
+    threads (bsr.threaded) give the serial kernels' results bit for bit (one thread per output row / line)."""
+    from wrinkletk.fe import bsr, lines
+    m, nmap, fixed, A = bilayer_tangent(n=3, periodic=periodic)
+    st = LineStructure(m.lattice, nmap)
+    x = np.random.default_rng(1).standard_normal(A.shape[0])
+    M = bsr.ScalarBSR(A.indptr, A.indices, np.abs(np.random.default_rng(2).standard_normal(A.indices.size)), A.shape)
+    out = {}
+    for par in (False, True):
+        monkeypatch.setattr(bsr, "threaded", lambda n, par=par: par)
+        monkeypatch.setattr(lines, "threaded", lambda n, par=par: par)
+        op, Ms = BSROperator(A), bsr.ScalarBSR(M.indptr, M.indices, M.m, M.shape)
+        assert op.parallel is par and Ms.parallel is par
+        view = bsr.ShiftedView(op, 0.3, Ms)
+        lb = LineBlocks(view, st)
+        out[par] = (op @ x, Ms @ x, lb.solve(x), np.concatenate([Ab.ravel() for Ab, _ in lb.factors]))
+    for a, b in zip(out[False], out[True]):
+        assert np.array_equal(a, b)
+
+
 def test_relaxation_registry_and_chebyshev_with_a_given_relaxation():
     assert set(RELAXATIONS) >= {"node", "line"}
     with pytest.raises(ValueError, match="allowed"):

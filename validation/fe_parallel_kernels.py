@@ -1,9 +1,8 @@
 """Threads in the fine-level kernels of the p-multigrid: BSR product and line solves, serial vs parallel.
 
 The BSR(3) product (``bsr.BSROperator``) and the line solves of the line smoother (``lines.LineBlocks``)
-use Numba's parallel kernels only above ``bsr.PARALLEL_MATVEC_DOF`` / ``lines.PARALLEL_LINE_DOF``
-unknowns.  This benchmark times both kernels of the default scene's tangent (mu 10, rollers, box
-side ``--L`` h) with the serial and the parallel kernel (``--threads`` Numba threads), best of
+use Numba's parallel kernels from ``bsr.PARALLEL_MATVEC_DOF`` unknowns up (``bsr.threaded``).
+This benchmark times both kernels of the default scene's tangent (mu 10, rollers, box side ``--L`` h) with the serial and the parallel kernel (``--threads`` Numba threads), best of
 ``--repeat`` batches of ``--batch`` calls, and records the load average: the threshold is a
 trade-off between an idle machine (threads pay) and an oversubscribed one (a descheduled thread
 stalls every parallel region), so run it on an idle machine and once under load.

@@ -18,11 +18,34 @@ maps the free subspace to itself and is the identity on the constraints.
 
 from __future__ import annotations
 
+import types
+
+import numba
 import numpy as np
 import scipy.sparse as sp
 from numba import njit, prange
 
-PARALLEL_MATVEC_DOF = 2_000_000  # threads pay off only on large matrices (and hurt on an oversubscribed machine)
+PARALLEL_MATVEC_DOF = 10_000  # the measured crossover (validation/report/fe/fe_parallel_kernels_small.md)
+
+
+def threaded(n_dof: int) -> bool:
+    """Whether the kernels of an operator with ``n_dof`` unknowns run on Numba's threads: from
+    ``PARALLEL_MATVEC_DOF`` up (on an idle 2-core machine 2 threads are 1.6-2.3x faster from
+    7k to 459k unknowns; on an oversubscribed one 0.84-1.1x) and when more than one thread is
+    allowed (``NUMBA_NUM_THREADS`` / ``numba.set_num_threads``; 1 gives the serial kernels).
+    Serial and threaded kernels give the same bits: every output row is summed by one thread."""
+    return n_dof >= PARALLEL_MATVEC_DOF and numba.get_num_threads() > 1
+
+
+def serial_and_threaded(kernel):
+    """(serial, threaded) compiled versions of one ``prange`` kernel, both cached on disk.  The
+    threaded one compiles a copy of the function under the name ``<name>_par``: Numba's cache key
+    (signature, machine, bytecode) does not hold the ``parallel`` flag, so two versions of one
+    function would share, and overwrite, one cache entry."""
+    twin = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + "_par",
+                              kernel.__defaults__, kernel.__closure__)
+    twin.__qualname__ = kernel.__qualname__ + "_par"
+    return njit(cache=True)(kernel), njit(cache=True, parallel=True)(twin)
 
 
 def _bsr_matvec_kernel(indptr, indices, data, x, y):
@@ -44,8 +67,7 @@ def _bsr_matvec_kernel(indptr, indices, data, x, y):
         y[3 * i + 2] = s2
 
 
-_bsr_matvec = njit(cache=True)(_bsr_matvec_kernel)  # prange = range without parallel=True
-_bsr_matvec_par = njit(parallel=True)(_bsr_matvec_kernel)
+_bsr_matvec, _bsr_matvec_par = serial_and_threaded(_bsr_matvec_kernel)  # prange = range when serial
 
 
 @njit(cache=True)
@@ -103,8 +125,7 @@ def _scalar_matvec_kernel(indptr, indices, m, x, y):
         y[3 * i + 2] = s2
 
 
-_scalar_matvec = njit(cache=True)(_scalar_matvec_kernel)
-_scalar_matvec_par = njit(parallel=True)(_scalar_matvec_kernel)
+_scalar_matvec, _scalar_matvec_par = serial_and_threaded(_scalar_matvec_kernel)
 
 
 class ScalarBSR:
@@ -121,7 +142,7 @@ class ScalarBSR:
             raise ValueError(f"ScalarBSR: {self.m.shape} values for {self.indices.shape[0]} blocks")
         self.shape = tuple(shape)
         self.f = None if free is None else np.asarray(free, dtype=np.float64)
-        self.parallel = self.shape[0] >= PARALLEL_MATVEC_DOF
+        self.parallel = threaded(self.shape[0])
 
     @classmethod
     def identity(cls, indptr, indices, shape) -> "ScalarBSR":
@@ -187,7 +208,7 @@ class BSROperator:
         self.data = np.ascontiguousarray(A.data)
         self.shape = A.shape
         self.n_matvec = 0
-        self.parallel = self.shape[0] >= PARALLEL_MATVEC_DOF
+        self.parallel = threaded(self.shape[0])
 
     def matvec(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         y = np.empty(self.shape[0]) if out is None else out

@@ -25,9 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .bsr import shift_parts
+from .bsr import serial_and_threaded, shift_parts, threaded
 
-PARALLEL_LINE_DOF = 2_000_000  # as bsr.PARALLEL_MATVEC_DOF: threads only for large matrices
 
 
 def vertical_lines(lattice: np.ndarray, node_map: np.ndarray | None = None) -> list[np.ndarray]:
@@ -146,10 +145,8 @@ def _line_solve_kernel(Lb, dofs, r, y):
             y[dofs[l, k]] = v[k]
 
 
-_band_cholesky = njit(cache=True)(_band_cholesky_kernel)
-_band_cholesky_par = njit(parallel=True)(_band_cholesky_kernel)
-_line_solve = njit(cache=True)(_line_solve_kernel)
-_line_solve_par = njit(parallel=True)(_line_solve_kernel)
+_band_cholesky, _band_cholesky_par = serial_and_threaded(_band_cholesky_kernel)
+_line_solve, _line_solve_par = serial_and_threaded(_line_solve_kernel)
 
 
 class LineStructure:
@@ -187,7 +184,7 @@ class LineBlocks:
         those of A plus sigma those of M_f)."""
         if not structure.covers(A.shape[0]):
             raise ValueError(f"line structure of {3 * structure.n_node} DOF does not match a matrix of {A.shape[0]}")
-        parallel = A.shape[0] >= PARALLEL_LINE_DOF
+        parallel = threaded(A.shape[0])
         self._solve = _line_solve_par if parallel else _line_solve
         chol = _band_cholesky_par if parallel else _band_cholesky
         self.factors = []
