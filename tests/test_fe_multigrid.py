@@ -69,22 +69,30 @@ def test_krylov_coarse_solve_past_the_onset_minres_gets_the_fixed_cycle():
 
 
 def test_a_slow_solve_with_a_reused_hierarchy_schedules_a_rebuild():
-    """Reuse rule on the rate: iterations per decade of residual above rebuild_ratio (2) x those of the
-    last solve with a fresh hierarchy -> the next setup rebuilds; otherwise the hierarchy is kept."""
+    """Reuse rule (rent or buy): the reused hierarchy's extra iterations (against the iterations per
+    decade of the last fresh solve) are charged at their measured time; once the charge exceeds the
+    measured time of a rebuild the next setup rebuilds; otherwise the hierarchy is kept."""
     m, nmap, fixed, A = bilayer_tangent(mu_f=100.0, n=3)
     s = PMGSolver(m, rtol=1e-10)
     s.setup(A)
-    s._track_rate(True, 20, 1e-10)  # fresh: 2 iterations per decade
-    s._track_rate(False, 30, 1e-10)  # 3 per decade: keep
+    assert s._build_s > 0.0  # the first build was timed
+    s._build_s = 1.0
+    s._track_rate(True, 20, 1e-10, 0.2)  # fresh: 2 iterations per decade
+    s._track_rate(False, 30, 1e-10, 0.6)  # 10 extra iterations at 0.02 s: 0.2 s charged
+    s._track_rate(False, 20, 1e-10, 5.0)  # as fast as the fresh one: nothing charged
+    assert not s._rebuild_next and abs(s._excess_s - 0.2) < 1e-12
+    for _ in range(4):  # 4 x 0.2 s more: 1.0 s, not yet above the rebuild's 1 s
+        s._track_rate(False, 30, 1e-10, 0.6)
     assert not s._rebuild_next
-    s._track_rate(False, 50, 1e-10)  # 5 per decade > 2 x 2: rebuild
+    s._track_rate(False, 30, 1e-10, 0.6)  # 1.2 s > 1 s: rebuild
     assert s._rebuild_next
     setups = s.info["setups"]
     s.setup(A)
     assert s.info["setups"] == setups + 1 and not s._rebuild_next
-    s.setup(A)  # no flag: reused
-    assert s.info["setups"] == setups + 1
     b = np.random.default_rng(0).standard_normal(A.shape[0])
     b[fixed] = 0.0
-    s.solve(b)  # a stale solve as fast as the fresh one does not schedule a rebuild
-    assert not s._rebuild_next
+    s.solve(b)  # fresh: the reference rate, the account emptied
+    s.setup(A)  # no flag: reused
+    assert s.info["setups"] == setups + 1
+    s.solve(b)  # a stale solve as fast as the fresh one charges nothing
+    assert not s._rebuild_next and s._excess_s == 0.0

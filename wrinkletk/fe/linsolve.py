@@ -17,9 +17,10 @@ MINRES path when a direction of non-positive curvature shows the matrix indefini
 :class:`_IterativeSolver`).  Hierarchy reuse across Newton iterations: the (expensive) AMG
 hierarchy is kept while solves converge within ``rebuild_iterations`` iterations; otherwise it
 is rebuilt from the current matrix and the solve continued from the iterate (the total stays
-within ``maxiter``); a converged CG solve whose iterations per decade of residual exceed
-``rebuild_ratio`` times those of the last solve with a fresh hierarchy schedules a rebuild at the
-next set-up (:meth:`_IterativeSolver._track_rate`).  How to add a backend: docs/architecture.md, 'How to add a linear solver'.
+within ``maxiter``); and a rebuild is scheduled for the next set-up once the time that the
+reused hierarchy's extra iterations have cost (against the last fresh solve's iterations per
+decade of residual) exceeds the measured time of a rebuild: the rent-or-buy rule, within twice
+the best cost in hindsight (:meth:`_IterativeSolver._track_rate`).  How to add a backend: docs/architecture.md, 'How to add a linear solver'.
 """
 
 from __future__ import annotations
@@ -193,7 +194,7 @@ class _IterativeSolver(SolverBase):
     def __init__(self, rtol: float = 1e-8, maxiter: int = 2000, rebuild_iterations: int = 200,
                  reuse: bool = True, krylov: str = "auto", shift_floor: float = 1e-4, shift_growth: float = 4.0,
                  shift_attempts: int = 6, stagnation_rtol: float = 1e-6, shift_maxiter: int = 500,
-                 descent_rtol: float = 1e-6, modified_newton: bool = False, rebuild_ratio: float = 2.0):
+                 descent_rtol: float = 1e-6, modified_newton: bool = False):
         super().__init__(modified_newton)
         if krylov not in KRYLOV:
             raise InputError(f"krylov = {krylov!r}: must be one of {', '.join(KRYLOV)}")
@@ -203,8 +204,9 @@ class _IterativeSolver(SolverBase):
         self.stagnation_rtol = float(stagnation_rtol)
         self.shift_maxiter = int(shift_maxiter)
         self.descent_rtol = float(descent_rtol)
-        self.rebuild_ratio = float(rebuild_ratio)
         self._fresh_rate = None  # CG iterations per decade of residual with the hierarchy of its own matrix
+        self._excess_s = 0.0  # seconds of the extra iterations of the reused hierarchy since its build
+        self._build_s = 0.0  # seconds of the last rebuild
         self._rebuild_next = False
         self.built = False
         self.A = None
@@ -264,17 +266,23 @@ class _IterativeSolver(SolverBase):
             self._rebuild()
         self.info["setup_time"] = time.perf_counter() - t0
 
-    def _track_rate(self, fresh: bool, its: int, residual: float) -> None:
-        """Reuse rule on the convergence rate: a CG solve with a reused (stale) hierarchy that needs
-        more than ``rebuild_ratio`` times the iterations per decade of residual reduction of the
-        last solve with a fresh one schedules a rebuild at the next ``setup`` (a hierarchy built
-        far from the current matrix, e.g. the flat state's on the way to the onset, costs more
-        iterations than its rebuild)."""
-        rate = its / max(-np.log10(min(max(residual, 1e-16), 0.5)), 0.3)
+    def _track_rate(self, fresh: bool, its: int, residual: float, seconds: float) -> None:
+        """Reuse rule (rent or buy): a converged CG solve of ``its`` iterations in ``seconds`` to
+        the relative ``residual``.  A fresh hierarchy's solve sets the reference rate r_0
+        (iterations per decade of residual reduction); each solve with the reused (stale)
+        hierarchy adds the time of its extra iterations, max(0, its - r_0 d) seconds / its (d
+        its decades), to an account, and once the account exceeds the measured time of the last
+        rebuild the next ``setup`` rebuilds.  Paying a rebuild only after its price has been
+        spent on slow solves costs at most twice the best choice made in hindsight (the ski-rental
+        argument: Karlin, Manasse, Rudolph & Sleator, Algorithmica 3 (1988) 79), and it adapts
+        to where the time goes: a cheap SA hierarchy is rebuilt sooner than a large coarse LU."""
+        decades = max(-np.log10(min(max(residual, 1e-16), 0.5)), 0.3)
         if fresh:
-            self._fresh_rate = rate
-        elif self._fresh_rate is not None and its >= 10 and rate > self.rebuild_ratio * self._fresh_rate:
-            self._rebuild_next = True
+            self._fresh_rate, self._excess_s = its / decades, 0.0
+        elif self._fresh_rate is not None and its > 0:
+            self._excess_s += max(0.0, its - self._fresh_rate * decades) * seconds / its
+            if self._excess_s > self._build_s:
+                self._rebuild_next = True
 
     def _rebuild(self, sigma: float | None = None) -> None:
         """New hierarchy from A + sigma M_f (sigma None: the pending re-estimate, else unchanged)."""
@@ -286,7 +294,9 @@ class _IterativeSolver(SolverBase):
             self.sigma = float(sigma)
             self._set_operator()
             self._refresh()
+        tb = time.perf_counter()
         self._build()
+        self._build_s = time.perf_counter() - tb
         self._rebuild_next = False
         self.built = self._fresh = True
         self._built_sigma = self.sigma
@@ -388,7 +398,7 @@ class _IterativeSolver(SolverBase):
                 self._next_sigma = 0.0
             ki["lambda_min_estimate"] = lam
         if ki.get("method") == "cg" and not rebuilt and ki["converged"]:
-            self._track_rate(fresh, ki["iterations"], ki["residual"])
+            self._track_rate(fresh, ki["iterations"], ki["residual"], time.perf_counter() - t0)
         self.direction = ki.pop("direction", None)
         self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0, sigma=self.sigma)
         self.info["solves"] += 1
@@ -457,7 +467,7 @@ class _IterativeSolver(SolverBase):
             rebuilt = rebuilt or rebuilt_b
             shift_used = self.sigma
         if method == "cg" and not rebuilt and ki["converged"]:
-            self._track_rate(fresh, its, ki["residual"])
+            self._track_rate(fresh, its, ki["residual"], time.perf_counter() - t0)
         self.direction = None
         self.info.update(method=method, iterations=its, residual=ki["residual"], converged=ki["converged"],
                          negative_curvature=neg, min_curvature=mc, rebuilt=rebuilt, sigma=shift_used,
