@@ -194,6 +194,13 @@ def test_a_small_box_is_recorded_and_never_labelled(Ly, n_notes, tmp_path, capsy
         assert snap["pattern"] not in (None, "flat") and "pattern_note" not in snap
 
 
+def test_a_side_of_two_wavelengths_rounded_counts_as_two():
+    from wrinkletk.results import small_box
+    lam = 11.180692793508227  # mu 10: 2 lambda = 22.36139 h
+    assert small_box(22.3613, 22.3613, lam) == ([], None)
+    notes, reason = small_box(22.35, 22.35, lam)  # 1.9990 wavelengths: fewer than two
+    assert len(notes) == 2 and "1.998 onset wavelengths" in notes[0] and reason
+
 def test_fe_summary_records_a_small_box(fe_run):
     s = json.loads((fe_run / "summary.json").read_text())
     assert len(s["warnings"]) == 2 and all(x["pattern"] in (None, "flat") for x in s["snapshots"])

@@ -176,17 +176,22 @@ def _count(x: float) -> str:
     return f"{math.floor(x * 1000) / 1000:g}" if x < 2.0 <= float(text) else text
 
 
+SIDE_RTOL = 1e-4  # relative tolerance of "two wavelengths" in small_box (a side of 2 lambda rounded)
+
+
 def small_box(Lx: float, Ly: float, wavelength: float) -> tuple[list[str], str | None]:
     """(notes, reason): a note for each side shorter than two onset wavelengths, and the reason why
     no pattern label is given when both sides are (the Voronoi cells of fewer than two periods each
-    way do not tell a lattice; "flat", an amplitude verdict, stays).  docs/architecture.md, "File
-    contracts", summary.json ``warnings``."""
-    both = max(Lx, Ly) < 2 * wavelength
+    way do not tell a lattice; "flat", an amplitude verdict, stays).  A side of at least
+    2 lambda (1 - ``SIDE_RTOL``) counts as two (22.3613 h for the 2 x 11.18069 h of mu 10).
+    docs/architecture.md, "File contracts", summary.json ``warnings``."""
+    two = 2 * wavelength * (1.0 - SIDE_RTOL)  # a side typed as 2 lambda to 4-5 digits holds two
+    both = max(Lx, Ly) < two
     notes = [f"geometry.{name} = {L:g} h holds {_count(L / wavelength)} onset wavelengths ({wavelength:.6g} h): "
              + ("no wrinkle fits along it (a strip: only ridges across it)" if L < wavelength else
                 "fewer than two" + ("" if both else "; the pattern label rests on one period"))
              + ("; no pattern label is given (fewer than two along both sides)" if both else "")
-             for name, L in (("Lx", Lx), ("Ly", Ly)) if L < 2 * wavelength]
+             for name, L in (("Lx", Lx), ("Ly", Ly)) if L < two]
     reason = (f"no pattern label: the box ({Lx:g} h x {Ly:g} h) holds fewer than two onset wavelengths "
               f"({wavelength:.4g} h) along both sides" if len(notes) == 2 else None)
     return notes, reason
