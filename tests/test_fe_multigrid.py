@@ -70,21 +70,24 @@ def test_krylov_coarse_solve_past_the_onset_minres_gets_the_fixed_cycle():
 
 def test_a_slow_solve_with_a_reused_hierarchy_schedules_a_rebuild():
     """Reuse rule (rent or buy): the reused hierarchy's extra iterations (against the iterations per
-    decade of the last fresh solve) are charged at their measured time; once the charge exceeds the
-    measured time of a rebuild the next setup rebuilds; otherwise the hierarchy is kept."""
+    decade of the last fresh solve) add up; once they exceed the rebuild's price in iterations the
+    next setup rebuilds; otherwise the hierarchy is kept."""
     m, nmap, fixed, A = bilayer_tangent(mu_f=100.0, n=3)
-    s = PMGSolver(m, rtol=1e-10)
+    lu = PMGSolver(m, rtol=1e-10, coarse_direct_below=10**9)
+    lu.setup(A)
+    assert lu.pmg.coarse_nnz_lu > 0 and lu.rebuild_price() == lu.REBUILD_PRICE_LU > lu.REBUILD_PRICE
+    s = PMGSolver(m, rtol=1e-10)  # SA coarse solve
     s.setup(A)
-    assert s._build_s > 0.0  # the first build was timed
-    s._build_s = 1.0
-    s._track_rate(True, 20, 1e-10, 0.2)  # fresh: 2 iterations per decade
-    s._track_rate(False, 30, 1e-10, 0.6)  # 10 extra iterations at 0.02 s: 0.2 s charged
-    s._track_rate(False, 20, 1e-10, 5.0)  # as fast as the fresh one: nothing charged
-    assert not s._rebuild_next and abs(s._excess_s - 0.2) < 1e-12
-    for _ in range(4):  # 4 x 0.2 s more: 1.0 s, not yet above the rebuild's 1 s
-        s._track_rate(False, 30, 1e-10, 0.6)
+    assert s.rebuild_price() == s.REBUILD_PRICE
+    s.rebuild_price = lambda: 20.0
+    s._track_rate(True, 20, 1e-10)  # fresh: 2 iterations per decade
+    s._track_rate(False, 25, 1e-10)  # 5 extra
+    s._track_rate(False, 20, 1e-10)  # as fast as the fresh one: nothing added
+    assert not s._rebuild_next and s._excess == 5.0
+    for _ in range(3):  # 15 more: 20, not above the price
+        s._track_rate(False, 25, 1e-10)
     assert not s._rebuild_next
-    s._track_rate(False, 30, 1e-10, 0.6)  # 1.2 s > 1 s: rebuild
+    s._track_rate(False, 21, 1e-10)  # 21 > 20: rebuild
     assert s._rebuild_next
     setups = s.info["setups"]
     s.setup(A)
@@ -95,4 +98,4 @@ def test_a_slow_solve_with_a_reused_hierarchy_schedules_a_rebuild():
     s.setup(A)  # no flag: reused
     assert s.info["setups"] == setups + 1
     s.solve(b)  # a stale solve as fast as the fresh one charges nothing
-    assert not s._rebuild_next and s._excess_s == 0.0
+    assert not s._rebuild_next and s._excess == 0.0

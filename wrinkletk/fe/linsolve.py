@@ -17,10 +17,10 @@ MINRES path when a direction of non-positive curvature shows the matrix indefini
 :class:`_IterativeSolver`).  Hierarchy reuse across Newton iterations: the (expensive) AMG
 hierarchy is kept while solves converge within ``rebuild_iterations`` iterations; otherwise it
 is rebuilt from the current matrix and the solve continued from the iterate (the total stays
-within ``maxiter``); and a rebuild is scheduled for the next set-up once the time that the
-reused hierarchy's extra iterations have cost (against the last fresh solve's iterations per
-decade of residual) exceeds the measured time of a rebuild: the rent-or-buy rule, within twice
-the best cost in hindsight (:meth:`_IterativeSolver._track_rate`).  How to add a backend: docs/architecture.md, 'How to add a linear solver'.
+within ``maxiter``); and a rebuild is scheduled for the next set-up once the reused
+hierarchy's extra iterations (against the last fresh solve's iterations per decade of residual)
+add up to the price of a rebuild in iterations (``rebuild_price``): the rent-or-buy rule, within
+twice the best cost in hindsight (:meth:`_IterativeSolver._track_rate`).  How to add a backend: docs/architecture.md, 'How to add a linear solver'.
 """
 
 from __future__ import annotations
@@ -205,8 +205,7 @@ class _IterativeSolver(SolverBase):
         self.shift_maxiter = int(shift_maxiter)
         self.descent_rtol = float(descent_rtol)
         self._fresh_rate = None  # CG iterations per decade of residual with the hierarchy of its own matrix
-        self._excess_s = 0.0  # seconds of the extra iterations of the reused hierarchy since its build
-        self._build_s = 0.0  # seconds of the last rebuild
+        self._excess = 0.0  # extra iterations of the reused hierarchy since its build
         self._rebuild_next = False
         self.built = False
         self.A = None
@@ -266,22 +265,31 @@ class _IterativeSolver(SolverBase):
             self._rebuild()
         self.info["setup_time"] = time.perf_counter() - t0
 
-    def _track_rate(self, fresh: bool, its: int, residual: float, seconds: float) -> None:
-        """Reuse rule (rent or buy): a converged CG solve of ``its`` iterations in ``seconds`` to
-        the relative ``residual``.  A fresh hierarchy's solve sets the reference rate r_0
-        (iterations per decade of residual reduction); each solve with the reused (stale)
-        hierarchy adds the time of its extra iterations, max(0, its - r_0 d) seconds / its (d
-        its decades), to an account, and once the account exceeds the measured time of the last
-        rebuild the next ``setup`` rebuilds.  Paying a rebuild only after its price has been
-        spent on slow solves costs at most twice the best choice made in hindsight (the ski-rental
-        argument: Karlin, Manasse, Rudolph & Sleator, Algorithmica 3 (1988) 79), and it adapts
-        to where the time goes: a cheap SA hierarchy is rebuilt sooner than a large coarse LU."""
+    #: the price of a rebuild in CG iterations (:meth:`_track_rate`): the measured ratio of a
+    #: rebuild's time to an iteration's, for an SA hierarchy 4.5-7.6 (validation/report/fe/fe_at_scale.md,
+    #: section 13); a subclass whose rebuild differs gives its own (:meth:`rebuild_price`)
+    REBUILD_PRICE = 6.0
+
+    def rebuild_price(self) -> float:
+        """The cost of a rebuild in CG iterations of the current hierarchy (a model, not a clock:
+        the same scene gives the same solver path on every machine and after a resume)."""
+        return self.REBUILD_PRICE
+
+    def _track_rate(self, fresh: bool, its: int, residual: float) -> None:
+        """Reuse rule (rent or buy): a converged CG solve of ``its`` iterations to the relative
+        ``residual``.  A fresh hierarchy's solve sets the reference rate r_0 (iterations per
+        decade of residual reduction); each solve with the reused (stale) hierarchy adds its
+        extra iterations, max(0, its - r_0 d) (d its decades), to an account, and once the
+        account exceeds :meth:`rebuild_price` the next ``setup`` rebuilds.  Paying for a rebuild
+        only after its price has been spent on slow solves costs at most twice the best choice
+        made in hindsight (the ski-rental argument: Karlin, Manasse, Rudolph & Sleator,
+        Algorithmica 3 (1988) 79); a cheap SA hierarchy is rebuilt sooner than a large coarse LU."""
         decades = max(-np.log10(min(max(residual, 1e-16), 0.5)), 0.3)
         if fresh:
-            self._fresh_rate, self._excess_s = its / decades, 0.0
-        elif self._fresh_rate is not None and its > 0:
-            self._excess_s += max(0.0, its - self._fresh_rate * decades) * seconds / its
-            if self._excess_s > self._build_s:
+            self._fresh_rate, self._excess = its / decades, 0.0
+        elif self._fresh_rate is not None:
+            self._excess += max(0.0, its - self._fresh_rate * decades)
+            if self._excess > self.rebuild_price():
                 self._rebuild_next = True
 
     def _rebuild(self, sigma: float | None = None) -> None:
@@ -294,9 +302,7 @@ class _IterativeSolver(SolverBase):
             self.sigma = float(sigma)
             self._set_operator()
             self._refresh()
-        tb = time.perf_counter()
         self._build()
-        self._build_s = time.perf_counter() - tb
         self._rebuild_next = False
         self.built = self._fresh = True
         self._built_sigma = self.sigma
@@ -398,7 +404,7 @@ class _IterativeSolver(SolverBase):
                 self._next_sigma = 0.0
             ki["lambda_min_estimate"] = lam
         if ki.get("method") == "cg" and not rebuilt and ki["converged"]:
-            self._track_rate(fresh, ki["iterations"], ki["residual"], time.perf_counter() - t0)
+            self._track_rate(fresh, ki["iterations"], ki["residual"])
         self.direction = ki.pop("direction", None)
         self.info.update(ki, rebuilt=rebuilt, solve_time=time.perf_counter() - t0, sigma=self.sigma)
         self.info["solves"] += 1
@@ -467,7 +473,7 @@ class _IterativeSolver(SolverBase):
             rebuilt = rebuilt or rebuilt_b
             shift_used = self.sigma
         if method == "cg" and not rebuilt and ki["converged"]:
-            self._track_rate(fresh, its, ki["residual"], time.perf_counter() - t0)
+            self._track_rate(fresh, its, ki["residual"])
         self.direction = None
         self.info.update(method=method, iterations=its, residual=ki["residual"], converged=ki["converged"],
                          negative_curvature=neg, min_curvature=mc, rebuilt=rebuilt, sigma=shift_used,
@@ -617,6 +623,13 @@ class PMGSolver(_IterativeSolver):
     def scene_options(cls, fe) -> dict:
         """``fe.modified_newton`` and the fine-level smoother ``fe.smoother``."""
         return super().scene_options(fe) | {"smoother": fe.smoother}
+
+    #: rebuild price with an exact coarse LU (a rebuild refactorises): measured 34-75 iterations
+    #: from 8k to 49k coarse DOF (fe_at_scale.md, section 13)
+    REBUILD_PRICE_LU = 50.0
+
+    def rebuild_price(self) -> float:
+        return self.REBUILD_PRICE_LU if self.pmg.coarse_nnz_lu else self.REBUILD_PRICE
 
     def _refresh(self) -> None:
         self.pmg.update(self.P_op)
