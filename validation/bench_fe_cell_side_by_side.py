@@ -5,7 +5,8 @@ The scene is the default scene with ``--set`` overrides (default: the issue's "d
 (``FEModel(scene).run(out)``, the library call behind ``wrinkletk fe``) from a detached git worktree
 of ``--baseline`` and of ``--candidate`` (default HEAD), each imported through PYTHONPATH in its own
 process, one after the other (``--parallel``: both at once).  Per run: wall and CPU seconds of the
-process (Numba compilation included: both trees compile their kernels afresh), peak RSS, the run's
+process (Numba compilation included: both trees compile their kernels afresh, unless ``--warm``
+runs each once before), peak RSS, the run's
 Newton, relaxation and Krylov iterations and set-ups (summary.json) and the snapshots' pattern and
 amplitudes, which must agree.  Writes bench_cell_<tag>.csv / .md / .png into ``--report``.
 
@@ -84,6 +85,9 @@ def main(argv=None) -> int:
     ap.add_argument("--set", dest="overrides", action="append", default=None, metavar="KEY=VALUE",
                     help="scene overrides (default: the 2-wavelength periodic cell at mu 10, 0.95 and 1.08 eps_c)")
     ap.add_argument("--parallel", action="store_true")
+    ap.add_argument("--warm", action="store_true",
+                    help="run each tree once untimed first, so that the timed runs load Numba's cache (a user's "
+                         "second run) instead of compiling (the first run after an install)")
     ap.add_argument("--report", default="validation/report/fe")
     a = ap.parse_args(argv)
     overrides = a.overrides if a.overrides is not None else CELL
@@ -97,6 +101,8 @@ def main(argv=None) -> int:
     def launch(tree, w):
         return start(tree, overrides, work / f"out_{w}", work / f"{w}.log")
 
+    for _, tree, w in trees if a.warm else ():
+        finish(f"warm-up {w}", launch(tree, f"warm_{w}"), work / f"out_warm_{w}")
     procs = [launch(tree, w) for _, tree, w in trees] if a.parallel else [None] * len(trees)
     rows = []
     for (code, tree, w), proc in zip(trees, procs):
