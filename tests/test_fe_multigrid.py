@@ -6,6 +6,7 @@ import pytest
 from wrinkletk.fe.bsr import BSROperator
 from wrinkletk.fe.krylov import pcg
 from wrinkletk.fe.linsolve import PMGSolver
+from wrinkletk.fe.multigrid import PMultigrid
 
 from test_fe_smoothers import bilayer_tangent, direct_reference
 
@@ -99,3 +100,17 @@ def test_a_slow_solve_with_a_reused_hierarchy_schedules_a_rebuild():
     assert s.info["setups"] == setups + 1
     s.solve(b)  # a stale solve as fast as the fresh one charges nothing
     assert not s._rebuild_next and s._excess == 0.0
+
+
+@pytest.mark.parametrize("n, max_coarse, levels", [(4, 2000, 1), (4, 100, 2), (6, 20, 3)])
+def test_the_sa_v_cycle_is_pyamgs_preconditioner(n, max_coarse, levels):
+    """PMultigrid._v_cycle (no residual norms, threaded level-0 residual) applies the cycle of
+    pyamg's aspreconditioner("V"), on one, two and three levels."""
+    m, nmap, fixed, A = bilayer_tangent(mu_f=100.0, n=n)
+    pm = PMultigrid(m, nmap, max_coarse=max_coarse)
+    pm.update(BSROperator(A))
+    pm.build_coarse()
+    assert pm._lu is None and len(pm.ml.levels) == levels
+    b = np.random.default_rng(4).standard_normal(pm.Ac.shape[0])
+    ref = pm.ml.aspreconditioner(cycle="V") @ b
+    assert np.linalg.norm(pm._v_cycle(b) - ref) <= 1e-12 * np.linalg.norm(ref)

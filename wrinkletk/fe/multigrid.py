@@ -158,7 +158,24 @@ class PMultigrid:
             x[:] = cheb.smooth(b, x if x.any() else None)
 
         self.ml.levels[0].presmoother = self.ml.levels[0].postsmoother = smooth
-        self._sa = self.ml.aspreconditioner(cycle=self.coarse_cycle)
+        self._sa = self._v_cycle if self.coarse_cycle == "V" else self.ml.aspreconditioner(cycle=self.coarse_cycle)
+
+    def _v_cycle(self, b: np.ndarray, lvl: int = 0) -> np.ndarray:
+        """One SA V-cycle from x = 0 on level ``lvl`` of pyamg's hierarchy: the cycle of
+        ``ml.aspreconditioner("V")`` (pyamg ``MultilevelSolver.solve`` with maxiter 1) without
+        its two residual norms, and with the level-0 residual by the threaded BSR kernel (the
+        rest of a pyamg level runs in scipy's serial products)."""
+        lv = self.ml.levels
+        if len(lv) == 1:
+            return self.ml.coarse_solver(lv[0].A, b)
+        x = np.zeros_like(b)
+        lv[lvl].presmoother(lv[lvl].A, x, b)
+        r = b - (self.Ac_op @ x if lvl == 0 else lv[lvl].A @ x)
+        bc = lv[lvl].R @ r
+        xc = self.ml.coarse_solver(lv[-1].A, bc) if lvl == len(lv) - 2 else self._v_cycle(bc, lvl + 1)
+        x += lv[lvl].P @ xc
+        lv[lvl].postsmoother(lv[lvl].A, x, b)
+        return x
 
     @property
     def variable(self) -> bool:
