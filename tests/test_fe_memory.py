@@ -87,7 +87,7 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
     if coarse == "sa":
         assert p.ml is not None
         ml, _ = fe_memory.held_bytes(p.ml, skip=(p.Ac,))
-        n_cs = min(6 * fm.PYAMG_MAX_COARSE, fm.PYAMG_COARSEST_FRACTION * p.Ac.shape[0])
+        n_cs = fm.sa_coarsest_dof(p.Ac.shape[0])
         assert p.ml.levels[-1].A.shape[0] <= n_cs  # the coarsest level (dense pseudo-inverse)
         assert ml <= fm.AMG_HIERARCHY * Kc + 8 * n_cs**2
         # the coarse level once (build_coarse releases the old one first), the fine smoother twice (the
@@ -119,7 +119,7 @@ def test_amg_estimate_counts_the_shifted_path_and_the_hierarchy():
     shifted, _ = fe_memory.held_bytes((s._metric_free, s.P_op, B), skip=(asm, M, s.A))
     assert K <= shifted <= est["shifted"]
     ml, _ = fe_memory.held_bytes(s.ml, skip=(s.P_op, s.A, asm, B))
-    n_cs = min(6 * fm.PYAMG_MAX_COARSE, fm.PYAMG_COARSEST_FRACTION * asm.n_dof)
+    n_cs = fm.sa_coarsest_dof(asm.n_dof)
     assert s.ml.levels[-1].A.shape[0] <= n_cs  # the coarsest level (dense pseudo-inverse)
     assert ml <= fm.AMG_HIERARCHY * K + 8 * n_cs**2
     held, _ = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op, B))
@@ -172,3 +172,12 @@ def test_estimate_bounds_the_measured_peak_of_a_past_onset_case():
     d = json.loads(r.stdout.strip().splitlines()[-1])
     assert d["solver_info"]["sigma"] > 0  # the shifted path was taken
     assert 1.0 <= d["estimate"] / d["peak"] <= 1.6, d
+
+
+@pytest.mark.parametrize("n, coarsest", [(1764, 240), (7056, 606), (12996, 930), (24336, 1950), (54756, 378)])
+def test_the_sa_coarsest_level_bound_holds_on_measured_hierarchies(n, coarsest):
+    """fm.sa_coarsest_dof bounds pyamg's coarsest level, measured on p-MG coarse operators (rollers and
+    periodic, L 6-60 h; validation/report/fe/fe_at_scale.md, section 13), and never exceeds pyamg's
+    6 x max_coarse; a problem of at most max_coarse nodes is its own coarsest level."""
+    assert coarsest <= fm.sa_coarsest_dof(n) <= max(6 * fm.PYAMG_MAX_COARSE, coarsest)
+    assert fm.sa_coarsest_dof(1200) == 1200

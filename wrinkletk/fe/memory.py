@@ -70,9 +70,30 @@ AMG_HIERARCHY = 1.5  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data
 #                      1.3 on the p-MG Hex8 coarse operator)
 PYAMG_MAX_COARSE = 500  # max_coarse of AMGSolver / PMultigrid: pyamg stops at <= 500 aggregates of 6 rigid-body
 #                         modes, i.e. a coarsest level of up to 3000 DOF, solved by a dense pseudo-inverse
-PYAMG_COARSEST_FRACTION = 0.11  # coarse DOF / fine DOF of one aggregation (6 modes per ~27-node aggregate,
-#                                 more on small boxes (boundary aggregates): measured 0.086 on a 28k-DOF Hex8
-#                                 tangent, 0.092 on an 8.2k-DOF p-MG coarse operator, 0.103 - 0.105 at 2.7k - 4.6k)
+PYAMG_COARSEST_FRACTION = 0.14  # coarse DOF / fine DOF of one aggregation, at most (6 modes per ~27-node
+#                                 aggregate, more on small boxes (boundary aggregates): measured 0.086 on a 28k-DOF
+#                                 Hex8 tangent, 0.092 on an 8.2k-DOF p-MG coarse operator, 0.103 - 0.105 at 2.7k -
+#                                 4.6k, 0.136 at 1.8k (1,764 -> 240 DOF))
+PYAMG_FRACTION_LOW = 0.07  # the smallest measured: 0.072 - 0.089 on the p-MG coarse operators of L = 20 - 60 h,
+#                            both aggregation steps (54,756 -> 4,236 -> 378 DOF at L = 60 h), rollers and periodic
+
+
+def sa_coarsest_dof(n: int, block: int = 3) -> float:
+    """An upper bound of the DOF of the coarsest level of pyamg's SA hierarchy of an n-DOF operator
+    (``block`` DOF a node; 6, the rigid-body modes, on the levels below).  pyamg coarsens while a
+    level has more than PYAMG_MAX_COARSE block rows, so the coarsest has at most 6 PYAMG_MAX_COARSE
+    DOF.  Each aggregation keeps a fraction in [PYAMG_FRACTION_LOW, PYAMG_COARSEST_FRACTION] of the
+    DOF; the coarsest is one of the levels that can hold at most PYAMG_MAX_COARSE blocks (on the
+    low chain) before the first that surely does (on the high chain): the largest of those, on the
+    high chain."""
+    hi = lo = float(n)
+    bs, worst = block, 0.0
+    while True:
+        if lo / bs <= PYAMG_MAX_COARSE:  # pyamg may stop here
+            worst = max(worst, min(hi, 6.0 * PYAMG_MAX_COARSE if bs == 6 else hi))
+        if hi / bs <= PYAMG_MAX_COARSE:  # it stops here at the latest
+            return worst
+        hi, lo, bs = PYAMG_COARSEST_FRACTION * hi, PYAMG_FRACTION_LOW * lo, 6
 PINV_TRANSIENT = 6.0  # scipy.linalg.pinv of the dense coarsest level: SVD copies and work, in n_cs^2 float64
 #                       (measured 5.5: +260 MB for 2430 DOF; its result, n_cs^2 float64, is kept)
 LU_BYTES_PER_NNZ = 26.0  # SuperLU (scipy splu) of the Hex20 tangent during its factorisation, per nonzero of
@@ -186,7 +207,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         either its LU, LU_BYTES_PER_NNZ_COARSE x :func:`coarse_lu_fill` (symmetric mode; coarse DOF
         below ``coarse_direct_below``, default :func:`coarse_lu_threshold`), or its SA hierarchy
         (AMG_HIERARCHY x Kc + the dense pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs =
-        min(6 PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION x coarse DOF); + Kc for the pyamg set-up
+        :func:`sa_coarsest_dof` of the coarse DOF); + Kc for the pyamg set-up
         temporaries; the pseudo-inverse's SVD, PINV_TRANSIENT x 8 n_cs^2 B, is one more candidate of
         transient): the coarse level once (:meth:`.multigrid.PMultigrid.build_coarse` releases the old
         one before it builds the new one);
@@ -227,7 +248,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         if nc < (coarse_direct_below if coarse_direct_below is not None else coarse_lu_threshold(periodic)):
             coarse = LU_BYTES_PER_NNZ_COARSE * coarse_lu_fill(nc, periodic)
         else:
-            n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * nc)
+            n_cs = sa_coarsest_dof(nc)
             coarse = (AMG_HIERARCHY + 1) * Kc + 8 * n_cs**2
             pinv = PINV_TRANSIENT * 8 * n_cs**2
         parts["shifted"] = shifted
@@ -236,7 +257,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + vectors
         parts["coarse"] = coarse
     elif solver == "amg":
-        n_cs = min(6 * PYAMG_MAX_COARSE, PYAMG_COARSEST_FRACTION * n)
+        n_cs = sa_coarsest_dof(n)
         parts["shifted"] = shifted + AMG_SHIFTED_BYTES_PER_BLOCK * nnzb
         parts["transient"] = max(K, before_shift, PINV_TRANSIENT * 8 * n_cs**2)
         parts["solver"] = 2 * (AMG_HIERARCHY * K + 8 * n_cs**2) + 6 * n * 8 + vectors
