@@ -28,7 +28,6 @@ from numba import njit, prange
 from .bsr import serial_and_threaded, shift_parts, threaded
 
 
-
 def vertical_lines(lattice: np.ndarray, node_map: np.ndarray | None = None) -> list[np.ndarray]:
     """Unknown-node ids of the vertical lines, one (n_lines, n_nodes) array per line length.
 

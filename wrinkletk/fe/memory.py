@@ -90,10 +90,12 @@ def sa_coarsest_dof(n: int, block: int = 3) -> float:
     bs, worst = block, 0.0
     while True:
         if lo / bs <= PYAMG_MAX_COARSE:  # pyamg may stop here
-            worst = max(worst, min(hi, 6.0 * PYAMG_MAX_COARSE if bs == 6 else hi))
+            worst = max(worst, min(hi, bs * PYAMG_MAX_COARSE))
         if hi / bs <= PYAMG_MAX_COARSE:  # it stops here at the latest
             return worst
         hi, lo, bs = PYAMG_COARSEST_FRACTION * hi, PYAMG_FRACTION_LOW * lo, 6
+
+
 PINV_TRANSIENT = 6.0  # scipy.linalg.pinv of the dense coarsest level: SVD copies and work, in n_cs^2 float64
 #                       (measured 5.5: +260 MB for 2430 DOF; its result, n_cs^2 float64, is kept)
 LU_BYTES_PER_NNZ = 26.0  # SuperLU (scipy splu) of the Hex20 tangent during its factorisation, per nonzero of
