@@ -22,7 +22,7 @@ outer iteration, set-up and solve CPU seconds (one thread; BLAS on one thread), 
 load.  Writes fe_coarse_solvers.csv / .md / .png into ``--out``.
 
     NUMBA_NUM_THREADS=1 python validation/fe_coarse_solvers.py [--sizes 8 13 19 29 41] [--mu 5 100 1000]
-        [--coarse lu sa sa-cg] [--smoothers line] [--grading 1.3] [--max-aspect 1] [--shifted] [--out DIR]
+        [--coarse lu sa sa-cg] [--smoothers line] [--degrees 3] [--grading 1.3] [--max-aspect 1] [--shifted] [--out DIR]
 """
 
 from __future__ import annotations
@@ -63,17 +63,17 @@ def tangent(n: int, mu_ratio: float, factor: float, grading: float, max_aspect: 
     return m, asm.matrix(), fixed
 
 
-def run_case(m, A, fixed, coarse: str, smoother: str) -> dict:
+def run_case(m, A, fixed, coarse: str, smoother: str, degree: int = 3) -> dict:
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     b[fixed] = 0.0
-    s = PMGSolver(m, None, rtol=1e-10, maxiter=3000, smoother=smoother, **COARSE[coarse])
+    s = PMGSolver(m, None, rtol=1e-10, maxiter=3000, smoother=smoother, degree=degree, **COARSE[coarse])
     c0 = time.process_time()
     s.setup(A)
     c1 = time.process_time()
     s.solve(b)
     c2 = time.process_time()
     its = s.info["iterations"]
-    return {"coarse": coarse, "smoother": smoother, "coarse_dof": s.info["coarse_dof"], "method": s.info["method"],
+    return {"coarse": coarse, "smoother": smoother, "degree": degree, "coarse_dof": s.info["coarse_dof"], "method": s.info["method"],
             "iterations": its, "inner_per_outer": round(s.pmg.coarse_iterations / max(its, 1), 1),
             "sigma": round(float(s.sigma), 4), "setup_cpu_s": round(c1 - c0, 2), "solve_cpu_s": round(c2 - c1, 2),
             "load": round(os.getloadavg()[0], 2)}
@@ -107,6 +107,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-aspect", type=float, default=1.0)
     ap.add_argument("--lu-max", type=int, default=40_000, help="skip the exact coarse solve above this many coarse DOF")
     ap.add_argument("--out", default="validation/report/fe")
+    ap.add_argument("--degrees", type=int, nargs="+", default=[3], help="Chebyshev degrees of the fine smoother")
     ap.add_argument("--tag", default="")
     a = ap.parse_args(argv)
     rows = []
@@ -124,11 +125,12 @@ def main(argv=None) -> int:
                         for c in a.coarse:
                             if c == "lu" and 3 * int(np.count_nonzero((m.lattice % 2 == 0).all(axis=1))) > a.lu_max:
                                 continue
-                            r = {"dof": A.shape[0], "mu": mu, "eps": eps, "grading": a.grading,
-                                 "max_aspect": a.max_aspect, "tangent_s": round(ta, 1)} | run_case(m, A, fixed, c, sm)
-                            rows.append(r)
-                            print(r, flush=True)
-                            write_csv(out / f"{stem}.csv", rows)
+                            for deg in a.degrees:
+                                r = {"dof": A.shape[0], "mu": mu, "eps": eps, "grading": a.grading,
+                                     "max_aspect": a.max_aspect, "tangent_s": round(ta, 1)} | run_case(m, A, fixed, c, sm, deg)
+                                rows.append(r)
+                                print(r, flush=True)
+                                write_csv(out / f"{stem}.csv", rows)
     cmd = "NUMBA_NUM_THREADS=1 python validation/fe_coarse_solvers.py " + " ".join(sys.argv[1:] if argv is None else argv)
     write_table_md(out / f"{stem}.md", "p-multigrid coarse level: Krylov iterations vs size and modulus ratio", cmd,
                    "Script docstring: matrices, preconditioners.  CPU seconds of one thread on a shared "
