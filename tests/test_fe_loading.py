@@ -80,3 +80,47 @@ def test_increments_below_free_below_are_not_capped():
     assert max(h["t_to"] - h["t_from"] for h in below) > 0.004  # grew past the cap
     assert any(abs(h["t_to"] - 0.045) < 1e-15 for h in ok)  # the crossing increment stops at free_below
     assert all(h["t_to"] - h["t_from"] <= 0.004 + 1e-15 for h in ok if h["t_from"] >= 0.045 - 1e-15)
+
+
+class _Killed(Exception):
+    pass
+
+
+def test_a_run_killed_after_a_failed_attempt_resumes_with_the_cut_increment(tmp_path):
+    """FEModel.run past the onset with one large increment (to 1.44 eps_c of mu 10 in one step from
+    just below the onset): it fails in 15 Newton iterations and is cut back.  A run killed right after that
+    failure resumes from the checkpoint written then: it does not repeat the failed attempt (one
+    failed row in the history, with its work counted once), starts with the cut-back increment and
+    ends in the uninterrupted run's equilibrium."""
+    import csv
+
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    from test_fe_cli import WARM
+
+    sc = Scene.default().with_overrides(WARM[1::2] + ["loading.eps_p=[0.11]", "fe.max_increment=1.0"])
+    full = FEModel(sc, progress=lambda m: None).run(tmp_path / "full")
+
+    def rows(out):
+        with open(out / "history.csv") as f:
+            return [h for h in csv.DictReader(f) if h["kind"] == "increment"]
+
+    ref = rows(tmp_path / "full")
+    assert [h["ok"] for h in ref][:3] == ["True", "False", "True"]  # the scene has the failure it tests
+
+    def die_after_the_failure(msg):
+        if "failed" in msg and "checkpoint written" in msg:
+            raise _Killed
+
+    out = tmp_path / "cut"
+    with pytest.raises(_Killed):
+        FEModel(sc, progress=die_after_the_failure).run(out)
+    res = FEModel(sc, progress=lambda m: None).run(out, resume=True)
+    got = rows(out)
+    assert [h["ok"] for h in got] == [h["ok"] for h in ref]  # the failed attempt once, not repeated
+    assert [float(h["t_to"]) for h in got] == pytest.approx([float(h["t_to"]) for h in ref], rel=1e-12)
+    assert res["failed_attempts"] == full["failed_attempts"] == 1
+    assert res["newton_iterations"] == full["newton_iterations"]
+    e_full, e_res = full["snapshots"][-1]["energy"], res["snapshots"][-1]["energy"]
+    assert abs(e_res - e_full) <= 1e-9 * abs(e_full)

@@ -5,8 +5,8 @@ the other with checkpoints, snapshots and progress (docs/architecture.md, "Data 
 checkpoint (resume) or starts from the homogeneous state (or the relaxed warm start), then for
 every analysis step (:meth:`wrinkletk.loadpath.LoadPath.steps`) calibrates the viscous
 stabilisation and marches to its pseudo-time targets (:func:`.loading.march`).  A checkpoint is
-written after every converged increment, every snapshot and every few steps of a long settle
-(:mod:`.checkpoint`); snapshots are written as they are reached (:meth:`.model.FEModel.snapshot`,
+written after every converged increment, every failed attempt (with the cut-back increment to try
+next), every snapshot and every few steps of a long settle (:mod:`.checkpoint`); snapshots are written as they are reached (:meth:`.model.FEModel.snapshot`,
 the shared writer of :mod:`wrinkletk.results`); history.csv and summary.json at the end.
 """
 
@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+
+import numpy as np
 
 from ..results import Result, Snapshot, write_summary
 from . import output as fo
@@ -59,6 +61,7 @@ class ProtocolDriver:
         row = dict(row, step=self.k)
         self.history.append(row)
         self.d_next = row.get("d_next", self.st.d_max)
+        self.t_now, self.u_now = t, u
         self.checkpoint(t, u, self.d_next)
         eps, s = self.model._stretch(t)
         msg = f"fe: step {self.k + 1} t {t:.6g} eps_p {eps:.6g} stretch_y {s:.4g}: {row.get('iterations')} Newton its"
@@ -90,7 +93,19 @@ class ProtocolDriver:
                             f"residual {row['residual_after']:.3g} (shift {row['shift']:.3g}), checkpoint written")
 
     def on_attempt(self, row) -> None:
+        """A row that is not a converged increment (failed attempt, relaxation).  After a failed
+        increment: checkpoint of the state it started from with the next increment to try
+        (``d_next``, cut back; the stabilisation with a halved c), so that a run killed in the next
+        attempt resumes there instead of repeating the failed one; progress line."""
         self.history.append(dict(row, step=self.k))
+        if row.get("kind") != "increment" or row.get("ok") or "d_next" not in row:
+            return
+        self.d_next = row["d_next"]
+        u = self.u_now if self.u_now is not None else np.zeros((self.model.asm.n_nodes, 3))  # march's start at t = 0
+        self.checkpoint(self.t_now, u, self.d_next)
+        self.model.progress(f"fe: step {self.k + 1} increment t {row['t_from']:.6g} -> {row['t_to']:.6g} failed "
+                            f"({row.get('reason', 'no convergence')}, {row.get('iterations', 0)} Newton its); "
+                            f"next increment {self.d_next:.3g}, checkpoint written")
 
     # ------------------------------------------------------------------ steps
     def _stabilization(self, st, M_data, resuming: bool):
@@ -127,6 +142,7 @@ class ProtocolDriver:
             if not targets:
                 return
         base = len(self.history)
+        self.t_now, self.u_now = t0, self.u
         res = m.march_to(targets, t0=t0, u0=self.u, stab=self.stab, d0=d0, d_max=st.d_max, d_min=1e-6 * st.d_max,
                       inertia=sc.fe.inertia, on_increment=self.on_increment, on_snapshot=self.on_snapshot,
                       on_attempt=self.on_attempt, on_relax=self.on_relax)

@@ -204,6 +204,7 @@ class _March:
                 stab.history.append("reduced")
                 row["ok"] = False
                 row["reason"] = "ALLSD/ALLIE above max_ratio: c halved"
+                row["d_next"] = self.d  # the same increment again (with the halved c)
                 self.attempt_row(row)
                 return None, row, shift, diss
             row["ratio_exceeded"] = True
@@ -226,8 +227,8 @@ class _March:
             if ok is None:
                 continue
             if not ok:
+                self.d = row["d_next"] = cut * step
                 self.attempt_row(row)
-                self.d = cut * step
                 if self.d < d_min:
                     raise SolverError(f"load stepping: increment below d_min = {d_min:g} at t = {self.t:.6g}")
                 continue
@@ -299,8 +300,9 @@ def march(
     equilibria (rows kind "settle"/"static"; a snapshot whose relaxation did not reach a static
     equilibrium keeps the relaxed state and is flagged ``static = False`` in its last row).
     ``on_attempt(row)`` is called for every other row (failed attempts with the Newton and
-    Krylov iterations they spent, relaxation rows), so that a checkpoint written at the next
-    increment counts all the work; ``on_relax(u, t, row)`` every 5 accepted relaxation steps with
+    Krylov iterations they spent and ``d_next``, the increment the march tries next from the same
+    state; relaxation rows), so that a checkpoint written then or at the next increment counts all
+    the work and a resumed run does not repeat a failed attempt; ``on_relax(u, t, row)`` every 5 accepted relaxation steps with
     the partly relaxed state at the snapshot load t and the step's row (checkpoints and progress
     of a long settle); ``on_settle_step(row)`` after every pseudo-time step of a settle, rejected
     ones included, with the step's row of :func:`.relax.relax` (shift, residuals, Krylov
