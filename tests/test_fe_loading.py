@@ -124,3 +124,22 @@ def test_a_run_killed_after_a_failed_attempt_resumes_with_the_cut_increment(tmp_
     assert res["newton_iterations"] == full["newton_iterations"]
     e_full, e_res = full["snapshots"][-1]["energy"], res["snapshots"][-1]["energy"]
     assert abs(e_res - e_full) <= 1e-9 * abs(e_full)
+
+
+def test_a_checkpoint_is_compared_on_the_sections_the_fe_model_reads(tmp_path):
+    """load_checkpoint accepts a scene that differs from the checkpoint's in a reduced-model key only
+    (the FE model does not read it, wrinkletk.scene.MODEL_SECTIONS) and refuses one that differs in an
+    FE key, naming it."""
+    from wrinkletk.errors import InputError
+    from wrinkletk.fe.checkpoint import load_checkpoint, save_checkpoint
+    from wrinkletk.scene import Scene
+
+    sc = Scene.default()
+    other = "semi_implicit" if sc.reduced.scheme != "semi_implicit" else "lbfgs"
+    u = np.zeros((4, 3))
+    save_checkpoint(tmp_path, sc.with_overrides([f"reduced.scheme={other}"]).to_dict(), 0, 0.01, u, None, 0.005,
+                    [], [], 1.0)
+    meta = load_checkpoint(tmp_path, sc, 4)
+    assert meta["t"] == 0.01 and meta["d_next"] == 0.005
+    with pytest.raises(InputError, match="fe.rtol"):
+        load_checkpoint(tmp_path, sc.with_overrides([f"fe.rtol={sc.fe.rtol * 10}"]), 4)

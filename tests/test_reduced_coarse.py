@@ -40,10 +40,12 @@ def scene(extra):
 
 
 def test_coarse_to_fine_reaches_the_direct_steady_state():
-    """Same noise, mu_ratio 10, 1.05 eps_c, 8 x 8 wavelengths at 16 points: 8 -> 16 vs 16 directly."""
+    """Same noise, mu_ratio 10, 1.05 eps_c, 8 x 8 wavelengths at 16 points: 8 -> 16 vs 16 directly,
+    with the semi-implicit flow, whose two paths end in the same field (the L-BFGS scheme: the test
+    below, up to a translation)."""
     runs = {}
     for cp in (0, 8):
-        m = ReducedModel(scene([f"reduced.coarse_ppw={cp}", "reduced.rtol=1e-5"]))
+        m = ReducedModel(scene([f"reduced.coarse_ppw={cp}", "reduced.rtol=1e-5", "reduced.scheme=semi_implicit"]))
         assert (m.coarse is None) == (cp == 0)
         labels = []
         m.progress = lambda label, info, E, res: labels.append(label)

@@ -14,6 +14,7 @@ from wrinkletk.reduced import onset as onset_link
 from wrinkletk.reduced.energy import Material, ReducedEnergy
 from wrinkletk.reduced.grid import Grid
 from wrinkletk.reduced.model import ReducedModel, grid_shape
+from wrinkletk.results import describe
 from wrinkletk.scene import Scene
 
 from test_reduced_energy import CASES, real_random
@@ -105,22 +106,30 @@ def test_below_onset_each_mode_is_the_amplified_imperfection(factor):
 
 
 def test_above_onset_the_pattern_grows_from_the_permanent_imperfection():
-    """A single permanent mode near k_c at 1.05 eps_c grows into stripes along it, in its phase."""
-    s, eps_c, k_c = scene_at(1.05, extra=["reduced.cubic='off'"])
-    ny, nx = grid_shape(s)
-    L = float(s.geometry.Lx)
-    x = np.arange(nx) * L / nx
-    w0 = 1e-3 * np.cos(2 * math.pi * 8 * x / L)[None, :] * np.ones((ny, 1))  # 8 wavelengths in the box
-    w0 = w0 + 1e-5 * np.random.default_rng(0).standard_normal((ny, nx))
-    m = ReducedModel(s, imperfection=w0)
-    r = m.run()
-    snap = r.snapshots[0]
-    assert snap.info["stop"] == "steady"
-    w = snap.w - snap.w.mean()
-    rms = float(np.sqrt(np.mean(w ** 2)))
-    assert rms > 30 * 1e-3 / math.sqrt(2)
-    corr = float(np.mean(w * w0)) / (rms * float(np.sqrt(np.mean(w0 ** 2))))
-    assert corr > 0.95
+    """A single permanent stripe mode near k_c at 1.05 eps_c (cubic term off: the up-down symmetric
+    energy) grows, in its phase, into the checkerboard: under equibiaxial compression straight
+    stripes are never stable and the square pattern is selected (Audoly & Boudaoud, J. Mech. Phys.
+    Solids 56 (2008) 2401, Part I).  Both schemes at the defect-count tolerance reach the same
+    squares, the imperfection's mode their largest part.  (The stripes grown first are a saddle:
+    the semi-implicit flow can stop on them at rtol 1e-4, 3 % higher in energy; docs/physics.md.)"""
+    energies = {}
+    for scheme in ("lbfgs", "semi_implicit"):
+        s, eps_c, k_c = scene_at(1.05, extra=["reduced.cubic='off'", "reduced.rtol=1e-6", f"reduced.scheme={scheme}"])
+        ny, nx = grid_shape(s)
+        L = float(s.geometry.Lx)
+        x = np.arange(nx) * L / nx
+        w0 = 1e-3 * np.cos(2 * math.pi * 8 * x / L)[None, :] * np.ones((ny, 1))  # 8 wavelengths in the box
+        w0 = w0 + 1e-5 * np.random.default_rng(0).standard_normal((ny, nx))
+        snap = ReducedModel(s, imperfection=w0).run().snapshots[0]
+        assert snap.info["stop"] == "steady"
+        assert describe(snap.w, snap.x, snap.y, True)["pattern"] == "squares"
+        w = snap.w - snap.w.mean()
+        rms = float(np.sqrt(np.mean(w ** 2)))
+        assert rms > 30 * 1e-3 / math.sqrt(2)
+        corr = float(np.mean(w * w0)) / (rms * float(np.sqrt(np.mean(w0 ** 2))))
+        assert 0.75 < corr < 0.95  # in phase, and not the stripes alone (corr 1)
+        energies[scheme] = snap.energy
+    assert energies["lbfgs"] == pytest.approx(energies["semi_implicit"], rel=1e-6)
     # the same load with kind = "initial" and no imperfection in the energy also wrinkles, but the
     # permanent one leaves a memory: at 0.9 eps_c 'initial' decays to flat, 'permanent' does not
     s2, _, _ = scene_at(0.9, kind="initial", amp=1e-3)
@@ -131,7 +140,9 @@ def test_above_onset_the_pattern_grows_from_the_permanent_imperfection():
 
 
 def test_given_imperfection_replaces_the_seeded_noise():
-    s, _, _ = scene_at(1.05, kind="initial", amp=0.01)
+    """The seeded noise given as an imperfection array is the same run (the semi-implicit flow repeats a
+    run to round-off; L-BFGS amplifies a 1e-15 input difference to ~1e-7, docs/physics.md)."""
+    s, _, _ = scene_at(1.05, kind="initial", amp=0.01, extra=["reduced.scheme=semi_implicit"])
     m1 = ReducedModel(s)
     w_noise = m1.grid.inverse(m1.initial_state())
     assert grid_shape(s) == w_noise.shape

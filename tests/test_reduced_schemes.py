@@ -35,7 +35,7 @@ def hex_model():
 def test_registry_and_scene_key_agree():
     key = SCHEMA["reduced"][1]["scheme"]
     assert set(key.choices) == set(SCHEMES)
-    assert key.default == "semi_implicit"
+    assert key.default == "lbfgs"
     assert all(issubclass(c, Scheme) and c.name == n for n, c in SCHEMES.items())
     assert Scene.default().with_overrides(["reduced.scheme=lbfgs"]).reduced.scheme == "lbfgs"
     # the fine finish of the coarse-to-fine start: the semi-implicit flow for both

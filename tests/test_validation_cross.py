@@ -176,3 +176,19 @@ def test_stress_wavelength_criterion_is_the_unstable_band():
     assert not stress.neutral_eps(1.17 * lam, 5.0, 20.0, "expanded") < 1.005 * ec  # outside the band near onset
     assert not stress.neutral_eps(0.2 * lam, 5.0, 20.0, "expanded") < 2.0 * ec  # a grid-scale wavelength fails
     assert math.isnan(stress.neutral_eps(None, 5.0, 20.0, "expanded"))
+
+
+def test_fe_cache_entry_outlives_a_change_of_a_reduced_model_key(tmp_path):
+    """The FE run does not read the reduced section (wrinkletk.scene.model_inputs): an entry made when
+    reduced.scheme was 'semi_implicit' is the same FE run with today's default; an FE key still counts."""
+    import json
+
+    sc = cm.box_scene(10.0)[0]
+    old = sc.to_dict()
+    old["reduced"]["scheme"] = "semi_implicit" if sc.reduced.scheme != "semi_implicit" else "lbfgs"
+    folder = tmp_path / "fe_mu10"
+    folder.mkdir()
+    (folder / "summary.json").write_text(json.dumps({"scene": old, "settle_steps": cm.SETTLE_STEPS,
+                                                     "settle_method": cm.SETTLE_METHOD}))
+    assert cm.cached_fe(sc, folder) is not None
+    assert cm.cached_fe(sc.with_overrides([f"fe.rtol={sc.fe.rtol * 10}"]), folder) is None

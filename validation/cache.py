@@ -47,14 +47,15 @@ def canonical(obj):
 
 # keys whose default changed after they were added to the schema: a stored scene without the key ran
 # with this value, not with today's default
-CHANGED_DEFAULTS = {("fe", "modified_newton"): False}
+CHANGED_DEFAULTS = {("fe", "modified_newton"): False, ("reduced", "scheme"): "semi_implicit"}
 
 
-def scene_key(scene_dict) -> dict | None:
+def scene_key(scene_dict, model: str | None = None) -> dict | None:
     """A scene dict stored with a cache entry, completed with today's defaults for the keys added to
     the schema since it was written (as a resumed FE checkpoint is; a key of CHANGED_DEFAULTS with the
-    value it had then), in canonical form; None if it is no longer a valid scene (the entry is then
-    rebuilt)."""
+    value it had then), in canonical form; with ``model``, only the sections that model reads
+    (wrinkletk.scene.model_inputs: an FE entry outlives a change of a reduced-model key); None if it
+    is no longer a valid scene (the entry is then rebuilt)."""
     from wrinkletk.errors import InputError
     from wrinkletk.scene import Scene
 
@@ -63,7 +64,8 @@ def scene_key(scene_dict) -> dict | None:
         for (section, key), value in CHANGED_DEFAULTS.items():
             if isinstance(d.get(section), dict):
                 d[section].setdefault(key, value)
-        return canonical(Scene.from_dict(d, source="cache entry").to_dict())
+        sc = Scene.from_dict(d, source="cache entry")
+        return canonical(sc.inputs(model) if model else sc.to_dict())
     except (InputError, TypeError, AttributeError):
         return None
 

@@ -196,7 +196,7 @@ def cached_fe(scene, folder: Path) -> dict | None:
         s = json.loads(p.read_text())
     except ValueError:
         return None
-    if (cache.same_inputs(cache.scene_key(s.get("scene")), cache.canonical(fe_scene(scene).to_dict()))
+    if (cache.same_inputs(cache.scene_key(s.get("scene"), "fe"), cache.canonical(fe_scene(scene).inputs("fe")))
             and s.get("settle_steps", 6) == SETTLE_STEPS
             and s.get("settle_method") == SETTLE_METHOD):
         s["cached"] = True

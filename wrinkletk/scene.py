@@ -148,13 +148,13 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "accelerate": Key("bool", True,
                               "heavy-ball momentum with adaptive restart (same steady states, energy still "
                               "non-increasing, fewer steps; the path is no longer the gradient flow)"),
-            "scheme": Key("str", "semi_implicit",
-                          "steady-state solver of each load stage: 'semi_implicit' (the stabilised semi-implicit "
-                          "gradient flow, momentum per reduced.accelerate) or 'lbfgs' (L-BFGS preconditioned by a "
-                          "shifted spectral operator, with a second-order check at the stop so that it does not stop "
-                          "on a saddle: same stop rule and fixed points, energy non-increasing, 2x fewer CPU seconds "
-                          "at rtol 1e-4 and 6x at 1e-6; see wrinkletk.reduced.stepping and "
-                          "validation/report/reduced/schemes.md)",
+            "scheme": Key("str", "lbfgs",
+                          "steady-state solver of each load stage: 'lbfgs' (L-BFGS preconditioned by a shifted "
+                          "spectral operator, with a second-order check at the stop so that it does not stop on a "
+                          "saddle) or 'semi_implicit' (the stabilised semi-implicit gradient flow, momentum per "
+                          "reduced.accelerate; it can stop on a saddle at rtol 1e-4).  Same stop rule and fixed "
+                          "points, energy non-increasing; lbfgs takes 2x fewer CPU seconds at rtol 1e-4 and 6x at "
+                          "1e-6 (wrinkletk.reduced.stepping, validation/report/reduced/schemes.md)",
                           choices=("semi_implicit", "lbfgs")),
             "release_steps": Key("int", 4, "sequential only: steps in which stretch_y is released", lo=1, hi=10**6),
             "threads": Key("int", 0, "FFT threads (0 = auto: 1, fastest on the shared 2-core machine; set 2 on an idle one)", lo=0, hi=1024),
@@ -436,6 +436,10 @@ class Scene:
         """Plain nested dict (JSON-safe except for inf, which json writes as Infinity)."""
         return copy.deepcopy(self.data)
 
+    def inputs(self, model: str) -> dict[str, dict[str, Any]]:
+        """:meth:`to_dict` restricted to the sections ``model`` reads (:func:`model_inputs`)."""
+        return model_inputs(self.to_dict(), model)
+
     def to_toml(self, comments: bool = True) -> str:
         """The scene as TOML; loads back to an identical scene."""
         lines = []
@@ -469,6 +473,20 @@ class Scene:
         msg = LOAD_PATHS[lo["protocol"]].check(lo["eps_p"], lo["stretch_y"], fmt=_fmt)
         if msg is not None:
             raise SceneError(msg)
+
+
+# the sections each model reads; the other model's own section is not among them
+MODEL_SECTIONS = {"fe": tuple(sec for sec in SCHEMA if sec != "reduced"),
+                  "reduced": tuple(sec for sec in SCHEMA if sec != "fe")}
+
+
+def model_inputs(scene_dict: Mapping[str, Any], model: str) -> dict[str, Any]:
+    """The sections of a scene dict that ``model`` ("fe" or "reduced") reads (:data:`MODEL_SECTIONS`).
+    A resumed run and a cached result are compared on these only, so that a key of the other model
+    (e.g. a changed default of ``reduced.scheme``) does not make an FE checkpoint unusable."""
+    if model not in MODEL_SECTIONS:
+        raise ValueError(f"model {model!r}: must be one of {', '.join(MODEL_SECTIONS)}")
+    return {sec: v for sec, v in scene_dict.items() if sec in MODEL_SECTIONS[model]}
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:

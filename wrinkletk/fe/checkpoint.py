@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..scene import Scene
+from ..scene import Scene, model_inputs
 from . import output as fo
 
 CHECKPOINT = "checkpoint.npz"
@@ -88,15 +88,16 @@ def check_state(out: Path, meta: dict, u: np.ndarray) -> None:
 
 
 def load_checkpoint(out: Path, scene, n_nodes: int) -> dict:
-    """The checkpoint's meta with ``u``, after checking that it belongs to ``scene`` (keys added to
-    the scene since it was written take today's defaults) and to a mesh of ``n_nodes`` unknown nodes."""
+    """The checkpoint's meta with ``u``, after checking that it belongs to ``scene`` (the sections the FE
+    model reads, :func:`wrinkletk.scene.model_inputs`; keys added to the scene since it was written take
+    today's defaults) and to a mesh of ``n_nodes`` unknown nodes."""
     p = Path(out) / CHECKPOINT
     meta, u = read_checkpoint(p)
-    ours = json.loads(fo.dumps(scene.to_dict()))
+    ours = json.loads(fo.dumps(scene.inputs("fe")))
     try:
-        theirs = json.loads(fo.dumps(Scene.from_dict(meta["scene"], source=str(p)).to_dict()))
+        theirs = json.loads(fo.dumps(Scene.from_dict(meta["scene"], source=str(p)).inputs("fe")))
     except InputError:
-        theirs = meta["scene"]
+        theirs = model_inputs(meta["scene"], "fe")
     if ours != theirs:
         raise InputError(f"--resume: the scene differs from the one of the checkpoint in {str(out)!r} "
                          f"(keys: {', '.join(_scene_difference(ours, theirs))})")
