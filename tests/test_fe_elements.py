@@ -238,6 +238,10 @@ def test_registered_element_meets_the_contract(name):
     # node layout: the mesh keeps the lattice points is_node says, node_count counts them
     mesh = fm.box_mesh(3.0, 2.0, 2.0, 3, 2, element=name, film_layers=2, grading=1.5)
     assert mesh.element_type is e and mesh.n_nodes == e.node_count(*mesh.shape)
+    from wrinkletk.fe.bcs import periodic_node_map
+
+    node_map = periodic_node_map(mesh)  # a box periodic in x and y: the unknown nodes
+    assert int(node_map.max()) + 1 == np.unique(node_map).size == e.node_count(*mesh.shape, periodic=True)
     lev = np.array([-2.0, -0.5, 0.0, 1.0])
     assert np.array_equal(e.lattice_levels(lev)[::m_], lev) and e.lattice_levels(lev).size == 3 * m_ + 1
     # top face: points on xi_3 = +1 interpolate a field linear in the reference coordinates exactly
@@ -262,6 +266,8 @@ def test_registered_element_meets_the_contract(name):
         P, coarse, Xc = e.coarse_prolongation(mesh)
         assert P.shape == (mesh.n_nodes, coarse.size) and np.allclose(P @ np.ones(coarse.size), 1.0)
         assert coarse.size == e.coarse_node_count(*mesh.shape) and np.array_equal(Xc, mesh.X[coarse])
+        _, coarse_p, _ = e.coarse_prolongation(mesh, node_map)
+        assert coarse_p.size == e.coarse_node_count(*mesh.shape, periodic=True)
     else:
         with pytest.raises(InputError, match="pmg"):
             e.coarse_prolongation(mesh)

@@ -180,9 +180,14 @@ def lu_fill(n_dof: float, periodic: bool = False, npe: int = 20, shape: tuple | 
 def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized: bool, jump: bool = False,
                     corner_nodes: int | None = None, periodic: bool = False,
                     coarse_direct_below: int | None = None, shape: tuple | None = None,
-                    symmetric: bool = True) -> dict:
+                    symmetric: bool = True, mesh_nodes: int | None = None) -> dict:
     """Peak memory in bytes, from the counts of the mesh (before building anything): an upper
     bound of the peak resident set size of a run, past the onset included.
+
+    ``nodes``: the unknown nodes (the assembler's; on a periodic box the images share their node's,
+    :meth:`.elements.base.Element.node_count` with ``periodic``), ``corner_nodes`` those of the
+    p-multigrid's coarse level, likewise; ``mesh_nodes``: the mesh's nodes (default ``nodes``), for
+    the per-node mesh arrays and the mesh-level tangent of a periodic jump.
 
     Counts (measured and derived in validation/report/fe/fe_memory.md, validation/fe_memory.py):
     n = 3 nodes DOF; nnzb = BSR blocks ~ 51 per node for Hex20 (measured 51.8 on 10.4k nodes),
@@ -233,10 +238,11 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     nnzb = nodes * bpr
     n = 3 * nodes
     K = 72 * nnzb
+    mesh_nodes = nodes if mesh_nodes is None else mesh_nodes
     parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": MASS_BYTES_PER_BLOCK * nnzb if stabilized else 0,
-             "scatter": 4 * npe * npe * elements, "mesh_fields": FIELD_BYTES_PER_NODE * nodes}
+             "scatter": 4 * npe * npe * elements, "mesh_fields": FIELD_BYTES_PER_NODE * mesh_nodes}
     if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
-        parts["jump"] = K + 4 * nnzb + 4 * npe * npe * elements
+        parts["jump"] = 76 * mesh_nodes * bpr + 4 * npe * npe * elements
     vectors = VECTOR_BYTES_PER_DOF * n
     shifted = SHIFTED_BYTES_PER_DOF * n
     before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb

@@ -284,7 +284,8 @@ def scene_mesh(scene, wavelength: float) -> Mesh:
 
 
 def scene_mesh_size(scene, wavelength: float) -> dict:
-    """Element/node counts of :func:`scene_mesh` without building it (for the memory estimate)."""
+    """Element/node counts of :func:`scene_mesh` without building it (for the memory estimate):
+    ``nodes`` the mesh's, ``unknown_nodes`` the assembler's (a periodic box's images share a node)."""
     g, fe = scene.geometry, scene.fe
     depth = g.depth if math.isfinite(g.depth) else fe.depth_wavelengths * wavelength
     nx = in_plane_divisions(g.Lx, wavelength, fe.elements_per_wavelength)
@@ -293,4 +294,4 @@ def scene_mesh_size(scene, wavelength: float) -> dict:
     nz = len(t_sub) + int(fe.film_layers)
     el = get_element(fe.element)
     return {"nx": nx, "ny": ny, "nz": nz, "elements": nx * ny * nz, "nodes": int(el.node_count(nx, ny, nz)),
-            "npe": el.npe}
+            "unknown_nodes": int(el.node_count(nx, ny, nz, periodic=fe.boundary == "periodic")), "npe": el.npe}

@@ -94,9 +94,12 @@ class FEModel:
         n_dof = 3 * self.size["nodes"]
         self.solver_kind = solver_kind(fe, n_dof)  # .build: fe.solver, fe.backend, fe.element, fe.inertia
         sz = self.size
-        self.memory = memory_estimate(sz["nodes"], sz["elements"], sz["npe"], self.solver_kind, fe.stabilize > 0,
-                                      jump=self.jump, corner_nodes=get_element(fe.element).coarse_node_count(sz["nx"], sz["ny"], sz["nz"]),
-                                      periodic=fe.boundary == "periodic", shape=(sz["nx"], sz["ny"], sz["nz"]))
+        periodic = fe.boundary == "periodic"
+        self.memory = memory_estimate(sz["unknown_nodes"], sz["elements"], sz["npe"], self.solver_kind, fe.stabilize > 0,
+                                      jump=self.jump, periodic=periodic, shape=(sz["nx"], sz["ny"], sz["nz"]),
+                                      corner_nodes=get_element(fe.element).coarse_node_count(sz["nx"], sz["ny"], sz["nz"],
+                                                                                             periodic=periodic),
+                                      mesh_nodes=sz["nodes"])
         self.memory["available"] = available_memory()
         self.warm = None
         if from_reduced is not None:

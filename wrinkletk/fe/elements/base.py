@@ -94,9 +94,11 @@ class Element:
         ``levels`` (n + 1,): (m n + 1,).  Default (m = 1): the interfaces themselves."""
         return np.asarray(levels)
 
-    def node_count(self, nx: int, ny: int, nz: int) -> int:
-        """Nodes of a structured mesh of nx x ny x nz elements (without building it)."""
-        return (nx + 1) * (ny + 1) * (nz + 1)
+    def node_count(self, nx: int, ny: int, nz: int, periodic: bool = False) -> int:
+        """Nodes of a structured mesh of nx x ny x nz elements (without building it); ``periodic``
+        (in x and y): its unknown nodes, the images on x = Lx and y = Ly sharing their node's."""
+        px, py = (nx, ny) if periodic else (nx + 1, ny + 1)
+        return px * py * (nz + 1)
 
     def top_face(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points of the top face (xi_3 = +1) on which surface fields are evaluated: their
@@ -112,8 +114,9 @@ class Element:
         """Re-place the nodes that are not corners after the corners of ``mesh`` moved (in place),
         so that the geometry stays that of straight-edged cells.  Default: nothing to do."""
 
-    def coarse_node_count(self, nx: int, ny: int, nz: int) -> int | None:
-        """Nodes of the coarse level of :meth:`coarse_prolongation` (memory model); None: no pmg."""
+    def coarse_node_count(self, nx: int, ny: int, nz: int, periodic: bool = False) -> int | None:
+        """Nodes of the coarse level of :meth:`coarse_prolongation` (memory model; ``periodic``: on
+        the unknown nodes of a box periodic in x and y, as :meth:`node_count`); None: no pmg."""
         return None
 
     def coarse_prolongation(self, mesh, node_map=None):

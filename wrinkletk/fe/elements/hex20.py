@@ -158,15 +158,15 @@ class Hex20(Element):
         zl[1::2] = 0.5 * (levels[:-1] + levels[1:])
         return zl
 
-    def node_count(self, nx, ny, nz):
-        return ((nx + 1) * (ny + 1) * (nz + 1) + nx * (ny + 1) * (nz + 1) + (nx + 1) * ny * (nz + 1)
-                + (nx + 1) * (ny + 1) * nz)  # corners + mid-edge nodes
+    def node_count(self, nx, ny, nz, periodic=False):
+        px, py = (nx, ny) if periodic else (nx + 1, ny + 1)  # node columns along x and y
+        return px * py * (nz + 1) + nx * py * (nz + 1) + px * ny * (nz + 1) + px * py * nz  # corners + mid-edges
 
     def straighten_edges(self, mesh):
         recentre_midside(mesh)
 
-    def coarse_node_count(self, nx, ny, nz):
-        return (nx + 1) * (ny + 1) * (nz + 1)
+    def coarse_node_count(self, nx, ny, nz, periodic=False):
+        return (nx if periodic else nx + 1) * (ny if periodic else ny + 1) * (nz + 1)
 
     def coarse_prolongation(self, mesh, node_map=None):
         return corner_prolongation(mesh, node_map)
