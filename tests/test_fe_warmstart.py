@@ -138,6 +138,28 @@ def test_roller_box_walls_and_grid_values():
     assert np.allclose(u[top, 2], w[j, i] - w.mean(), atol=1e-12)
 
 
+def test_a_mirror_doubled_field_maps_as_the_even_extension_of_its_quarter():
+    """A roller box warm-started from the field of its doubled box (even about the walls, as a reduced run
+    of the mirror-doubled box gives) maps exactly as the even extension of the quarter field does; the
+    symmetry is what load_reduced checks (mirror_asymmetry 0 for the doubled field, O(1) otherwise)."""
+    rng = np.random.default_rng(3)
+    n = 24
+    c = np.zeros((n, n), complex)
+    c[:5, :5] = rng.standard_normal((5, 5)) + 1j * rng.standard_normal((5, 5))
+    w = np.real(np.fft.ifft2(c)) * n
+    wd = ws.even_extension(w)
+    assert ws.mirror_asymmetry(wd) < 1e-14 and ws.mirror_asymmetry(w) > 0.1
+    m = fm.box_mesh(L, L, 6.0, 6, 6, element="hex20")
+    mem = {"mu_ratio": 10.0, "K_over_mu": 20.0, "eps_p": 0.08, "energy_per": "expanded"}
+    u_even = ws.mapped_displacement(m, w, 20.0, periodic=False, membrane=mem)
+    u_mirror = ws.mapped_displacement(m, wd, 20.0, periodic=False, membrane=mem, mirrored=True)
+    assert np.allclose(u_mirror, u_even, rtol=0, atol=1e-12 * np.abs(u_even).max())
+    sc = {"geometry": {"Lx": L, "Ly": L}, "fe": {"boundary": "rollers"}}
+    assert ws.is_mirror_box({"geometry": {"Lx": 2 * L, "Ly": 2 * L}}, sc)
+    assert not ws.is_mirror_box({"geometry": {"Lx": L, "Ly": L}}, sc)
+    assert not ws.is_mirror_box({"geometry": {"Lx": 2 * L, "Ly": 2 * L}}, {**sc, "fe": {"boundary": "periodic"}})
+
+
 def test_periodic_images_agree_and_constraints_are_set():
     m = fm.box_mesh(L, L, 6.0, 6, 6, element="hex8", periodic=(0, 1))
     w = one_mode(16, 1, 1)

@@ -25,6 +25,14 @@ lattice, and the reduced field's mirror asymmetry.  Writes <tag>.csv, <tag>.md a
 
 ``--fe`` is a bench_fe_fig4 output folder: its summary.json, or, for a run still under way, its
 checkpoint (the snapshots written so far).
+
+``--warm DIR`` (issue 16 item 3): the reduced result is written to DIR/reduced and the FE scene is run
+again, warm-started at its first snapshot load from that doubled-box field (``FEModel(from_reduced=)``:
+the mirrored field maps exactly, wrinkletk.fe.warmstart), into DIR/fe; the report gets a second table,
+the warm FE run beside the FE run from flat (pattern, defects, psi6, energy, relaxation steps, Krylov
+iterations, wall and CPU seconds).  The run from flat's time is its summary's runtime_s.
+
+    python validation/fe_fig4_reduced.py --fe <L60 run> --warm /tmp/warm60 --tag fig4_L60_reduced
 """
 
 from __future__ import annotations
@@ -43,6 +51,7 @@ import numpy as np
 from wrinkletk import theory
 from wrinkletk.fe.checkpoint import CHECKPOINT, read_checkpoint
 from wrinkletk.fe.mesh import scene_mesh
+from wrinkletk.fe.warmstart import mirror_asymmetry as asymmetry
 from wrinkletk.fieldfile import load_field
 from wrinkletk.reduced.model import ReducedModel, grid_shape
 from wrinkletk.results import describe
@@ -118,15 +127,29 @@ def quarter(w: np.ndarray, Lx: float, Ly: float, shape: tuple[int, int]) -> np.n
     return full[:ny, :nx]
 
 
-def asymmetry(w: np.ndarray) -> float:
-    """max |w - its mirror image about x = 0 and about y = 0| / max |w - mean| on the doubled box (0: symmetric)."""
-    d = w - w.mean()
-    mx = np.roll(d[:, ::-1], 1, axis=1)
-    my = np.roll(d[::-1, :], 1, axis=0)
-    return float(max(np.abs(d - mx).max(), np.abs(d - my).max()) / max(np.abs(d).max(), 1e-300))
+def warm_run(sc, red, folder: Path, flat: dict) -> list[dict]:
+    """The FE scene warm-started from the reduced doubled-box result ``red`` (written to folder/reduced),
+    run into folder/fe; rows of the warm run and the run from flat (``flat``: its summary)."""
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.results import write_result
+
+    write_result(red, folder / "reduced", fields=True, plots=False)
+    t0, c0 = time.perf_counter(), time.process_time()
+    warm = FEModel(sc, progress=lambda m: print(m, file=sys.stderr, flush=True),
+                   from_reduced=folder / "reduced").run(folder / "fe")
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    rows = []
+    for name, s, w, c in (("FE from flat", flat, flat.get("runtime_s"), None), ("FE warm from reduced", warm, wall, cpu)):
+        sn = s["snapshots"][-1]
+        rows.append({"run": name, "eps_p": round(float(sn["eps_p"]), 6), "pattern": sn["pattern"], "defects": sn["defects"],
+                     "psi6": round(sn["psi6"], 3) if sn["psi6"] is not None else None, "energy": round(sn["energy"], 3),
+                     "static": sn.get("static"), "increments": s.get("increments"), "newton": s.get("newton_iterations"),
+                     "relax_steps": s.get("relax_steps"), "krylov": s.get("krylov_iterations"),
+                     "wall_s": round(w, 1) if w is not None else None, "cpu_s": round(c, 1) if c is not None else None})
+    return rows
 
 
-def compare(fe_dir: Path, out: Path, tag: str) -> list[dict]:
+def compare(fe_dir: Path, out: Path, tag: str, warm: Path | None = None) -> list[dict]:
     sc, snaps, source = fe_run(fe_dir)
     if sc.fe.boundary != "rollers" or sc.fe.element != "hex20":
         raise SystemExit(f"--fe {fe_dir}: a Hex20 roller box is needed (boundary {sc.fe.boundary}, element {sc.fe.element})")
@@ -170,6 +193,19 @@ def compare(fe_dir: Path, out: Path, tag: str) -> list[dict]:
             f"{wall:.1f} s wall, {cpu:.1f} s CPU, load {os.getloadavg()[0]:.2f}; analysed on its quarter, the FE box.")
     write_table_md(out / f"{tag}.md", "FE beside the reduced model, same scene and imperfection", cmd, note, rows)
     plot(pics, out / f"{tag}.png")
+    if warm is not None:
+        if source != "summary.json":
+            raise SystemExit(f"--warm needs a finished FE run (summary.json in {fe_dir})")
+        flat = json.loads((fe_dir / "summary.json").read_text())
+        wrows = warm_run(sc, red, warm, flat)
+        with open(out / f"{tag}_warm.csv", "w", newline="") as fh:
+            wr = csv.DictWriter(fh, fieldnames=list(wrows[0]))
+            wr.writeheader()
+            wr.writerows(wrows)
+        write_table_md(out / f"{tag}_warm.md", "FE warm-started from the mirror-doubled reduced run vs FE from flat",
+                       cmd, f"Warm run in {warm / 'fe'}, load {os.getloadavg()[0]:.2f}; the run from flat's wall time "
+                       f"is its summary's runtime_s (another process, another load).", wrows)
+        rows = rows + wrows
     return rows
 
 
@@ -199,8 +235,12 @@ def main(argv=None) -> int:
     ap.add_argument("--fe", required=True, help="a bench_fe_fig4 output folder (summary.json or checkpoint.npz)")
     ap.add_argument("--out", default="validation/report/fe", help="report folder")
     ap.add_argument("--tag", default="fig4_reduced", help="file stem of the report files")
+    ap.add_argument("--warm", default=None, metavar="DIR", help="also run the FE warm-started from the reduced "
+                    "result (written to DIR/reduced; the FE run to DIR/fe; DIR must not exist)")
     a = ap.parse_args(argv)
-    rows = compare(Path(a.fe), Path(a.out), a.tag)
+    if a.warm is not None and Path(a.warm).exists():
+        ap.error(f"--warm {a.warm}: exists; give a new folder")
+    rows = compare(Path(a.fe), Path(a.out), a.tag, Path(a.warm) if a.warm else None)
     for r in rows:
         print(json.dumps(r))
     return 0

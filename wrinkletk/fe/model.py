@@ -181,7 +181,8 @@ class FEModel:
         uh = self.homogeneous(t)
         m = self.scene.material
         membrane = {"mu_ratio": m.mu_ratio, "K_over_mu": m.K_over_mu, "eps_p": t, "energy_per": m.energy_per}
-        uw = mapped_displacement(self.mesh, self.warm.w, m.K_over_mu, self.periodic, membrane=membrane)
+        uw = mapped_displacement(self.mesh, self.warm.w, m.K_over_mu, self.periodic, membrane=membrane,
+                                 mirrored=self.warm.mirrored)
         return apply_constraints(reduce_field(self.node_map, uh + uw), self.fixed, reduce_field(self.node_map, uh))
 
     def steps(self) -> list:

@@ -52,7 +52,11 @@ periodic on it; the images at x = Lx, y = Ly get the same values).  Roller boxes
 even extension of w over 2 Lx x 2 Ly (cosine series): the grid values are reproduced and
 u_x = 0 on x = 0, Lx, u_y = 0 on y = 0, Ly hold exactly (odd derivatives of an even field);
 the reduced pattern is periodic, so next to the walls the mapped state is not an
-equilibrium and Newton corrects it.  The bottom rollers (u_z = 0 at Z = -H; the profile is
+equilibrium and Newton corrects it.  Exact alternative: a reduced run of the doubled box
+2 Lx x 2 Ly from an imperfection even about the walls keeps that symmetry (the walls of a
+roller box are mirror planes), so its field is the even extension of a roller-box solution;
+such a result (box sides twice the scene's, field even to MIRROR_RTOL) is taken as it is
+(``WarmStart.mirrored``; validation/fe_fig4_reduced.py makes one from the FE's own imperfection).  The bottom rollers (u_z = 0 at Z = -H; the profile is
 e^{-kappa H} there) and all other constrained DOFs are set to their prescribed values by
 :func:`apply_constraints`.
 
@@ -172,9 +176,11 @@ def mode_profiles(kappa: np.ndarray, Z: float, h: float, nu: float) -> tuple[np.
 
 
 def mapped_displacement(mesh, w: np.ndarray, K_over_mu: float, periodic: bool,
-                        membrane: dict | None = None) -> np.ndarray:
+                        membrane: dict | None = None, mirrored: bool = False) -> np.ndarray:
     """(nnode, 3) displacement of the mesh nodes carrying the surface field w (ny, nx) of the box
     [0, Lx) x [0, Ly) (module docstring); ``periodic`` False = roller box (even extension);
+    ``mirrored``: w is already the field of the doubled box [0, 2 Lx) x [0, 2 Ly) of a roller box,
+    even about x = 0 and y = 0 (a reduced run of the mirror-doubled box), used as it is;
     ``membrane`` (mu_ratio, K_over_mu, eps_p, energy_per): add the film's mid-plane in-plane
     displacement of :func:`membrane_displacement` (else zero).
 
@@ -182,7 +188,10 @@ def mapped_displacement(mesh, w: np.ndarray, K_over_mu: float, periodic: bool,
     interface values u0_a = u_mid_a + (h/2) w_,a, w0 = w.  Evaluated per lattice level of Z
     (the nominal height of the level: the mean Z of its nodes, so the top-surface noise of the
     mesh does not enter the profile)."""
-    modes = surface_modes(w, mesh.Lx, mesh.Ly, even=not periodic, membrane=membrane)
+    if mirrored:
+        modes = surface_modes(w, 2.0 * mesh.Lx, 2.0 * mesh.Ly, even=False, membrane=membrane)
+    else:
+        modes = surface_modes(w, mesh.Lx, mesh.Ly, even=not periodic, membrane=membrane)
     nu = material.poisson_ratio(K_over_mu)
     kap = modes.kappa()
     kh = np.where(kap > 0, kap, 1.0)
@@ -234,20 +243,48 @@ class WarmStart:
     y: np.ndarray
     field: str  # path of the npz
     pattern: str | None = None
+    mirrored: bool = False  # w is on the doubled box 2 Lx x 2 Ly of a roller box (load_reduced)
 
     def info(self) -> dict:
         return {"eps_p": self.eps_p, "stretch_y": self.stretch_y, "field": self.field, "pattern": self.pattern,
-                "grid": [int(self.w.shape[1]), int(self.w.shape[0])]}
+                "grid": [int(self.w.shape[1]), int(self.w.shape[0])], "mirrored": self.mirrored}
 
 
-def check_same_physics(reduced_scene: dict, scene_dict: dict, source: str = "--from-reduced") -> None:
-    """InputError naming the first key in PHYSICS_KEYS whose values differ."""
+MIRROR_RTOL = 1e-8  # largest asymmetry (relative to max |w - mean|) of a mirror-doubled reduced field
+
+
+def mirror_asymmetry(w: np.ndarray) -> float:
+    """max |w - its mirror image about x = 0|, |w - about y = 0| / max |w - mean| of a periodic grid field
+    (0 for a field even about both: the doubled box of a roller box)."""
+    d = np.asarray(w, dtype=float) - float(np.mean(w))
+    mx = np.roll(d[:, ::-1], 1, axis=1)
+    my = np.roll(d[::-1, :], 1, axis=0)
+    return float(max(np.abs(d - mx).max(), np.abs(d - my).max()) / max(np.abs(d).max(), 1e-300))
+
+
+def is_mirror_box(reduced_scene: dict, scene_dict: dict) -> bool:
+    """True if the reduced box is the doubled box (2 Lx, 2 Ly, to 1e-12) of a roller FE scene."""
+    try:
+        a = (float(reduced_scene["geometry"]["Lx"]), float(reduced_scene["geometry"]["Ly"]))
+    except (KeyError, TypeError, ValueError):
+        return False
+    b = (float(scene_dict["geometry"]["Lx"]), float(scene_dict["geometry"]["Ly"]))
+    return scene_dict["fe"]["boundary"] == "rollers" and all(
+        math.isclose(p, 2.0 * q, rel_tol=1e-12, abs_tol=0.0) for p, q in zip(a, b))
+
+
+def check_same_physics(reduced_scene: dict, scene_dict: dict, source: str = "--from-reduced",
+                       mirrored: bool = False) -> None:
+    """InputError naming the first key in PHYSICS_KEYS whose values differ (``mirrored``: the reduced
+    box sides are twice this scene's, :func:`is_mirror_box`)."""
     for sec, key in PHYSICS_KEYS:
         try:
             a = reduced_scene[sec][key]
         except (KeyError, TypeError):
             raise InputError(f"{source}: the reduced result has no {sec}.{key} in its scene") from None
         b = scene_dict[sec][key]
+        if mirrored and sec == "geometry":
+            b = 2.0 * float(b)
         same = (a == b) if isinstance(b, str) or isinstance(a, str) else \
             math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=0.0)
         if not same:
@@ -284,7 +321,8 @@ def load_reduced(folder: str | Path, scene, eps_start: float) -> WarmStart:
         raise InputError(f"{src}: summary.json is unreadable ({exc})") from None
     if summary.get("model") != "reduced":
         raise InputError(f"{src}: summary.json has model = {summary.get('model')!r}; allowed: 'reduced'")
-    check_same_physics(summary.get("scene", {}), scene.to_dict(), src)
+    mirrored = is_mirror_box(summary.get("scene", {}), scene.to_dict())
+    check_same_physics(summary.get("scene", {}), scene.to_dict(), src, mirrored)
     snaps = summary.get("snapshots") or []
     k = choose_snapshot(snaps, eps_start, src)
     s = snaps[k]
@@ -296,10 +334,17 @@ def load_reduced(folder: str | Path, scene, eps_start: float) -> WarmStart:
     if not f.periodic:
         raise InputError(f"{src}: field {str(fp)!r} is not periodic; a reduced-model field is")
     Lx, Ly = float(scene.geometry.Lx), float(scene.geometry.Ly)
+    if mirrored:
+        Lx, Ly = 2.0 * Lx, 2.0 * Ly
+        asym = mirror_asymmetry(f.w)
+        if asym > MIRROR_RTOL:
+            raise InputError(f"{src}: the reduced box is the doubled box of this roller box, but its field is not "
+                             f"even about x = 0 and y = 0 (asymmetry {asym:.2g} > {MIRROR_RTOL:g}); run the reduced "
+                             "model from a mirror-symmetric imperfection (validation/fe_fig4_reduced.py)")
     nx, ny = f.x.size, f.y.size
     if not (math.isclose(f.x[1] - f.x[0], Lx / nx, rel_tol=1e-9) and math.isclose(f.y[1] - f.y[0], Ly / ny,
                                                                                      rel_tol=1e-9)):
         raise InputError(f"{src}: field grid spacing ({f.x[1] - f.x[0]:g}, {f.y[1] - f.y[0]:g}) does not "
                          f"cover the box {Lx:g} x {Ly:g} with {nx} x {ny} points")
     return WarmStart(eps_p=float(f.eps_p), stretch_y=float(s.get("stretch_y", 0.0) or 0.0), w=f.w, x=f.x, y=f.y,
-                     field=str(fp), pattern=s.get("pattern"))
+                     field=str(fp), pattern=s.get("pattern"), mirrored=mirrored)
