@@ -209,3 +209,29 @@ def test_membrane_displacement_relieves_the_film_stretch():
     e = dux + f
     assert np.std(e) < 1e-2 * np.std(f)
     assert np.abs(uy).max() < 1e-14
+
+
+def test_load_reduced_takes_a_mirror_doubled_result_for_a_roller_box_and_refuses_an_asymmetric_one(tmp_path):
+    """A reduced result on 2 Lx x 2 Ly for a roller scene is a mirror-doubled box: taken (mirrored) when its
+    field is even about x = 0 and y = 0, refused with the asymmetry named when it is not; a periodic
+    scene of the same box is another physics (geometry.Lx differs)."""
+    from wrinkletk.errors import InputError
+    from wrinkletk.results import Result, Snapshot, write_result
+    from wrinkletk.scene import Scene
+
+    fe = Scene.default().with_overrides(["geometry.Lx=11.0", "geometry.Ly=11.0", "fe.boundary='rollers'",
+                                         "loading.eps_p=[0.084]"])
+    n = 16
+    x = np.arange(n) * 22.0 / n
+    X, Y = np.meshgrid(x, x)
+    red = fe.with_overrides(["geometry.Lx=22.0", "geometry.Ly=22.0"])
+    for name, w in (("even", 0.3 * np.cos(2 * np.pi * X / 22.0) * np.cos(4 * np.pi * Y / 22.0)),
+                    ("odd", 0.3 * np.sin(2 * np.pi * X / 22.0))):
+        snaps = [Snapshot(eps_p=0.084, stretch_y=0.0, x=x, y=x.copy(), w=w, energy=0.0)]
+        write_result(Result(model="reduced", scene=red.to_dict(), snapshots=snaps), tmp_path / name, plots=False)
+    got = ws.load_reduced(tmp_path / "even", fe, 0.084)
+    assert got.mirrored and got.info()["mirrored"]
+    with pytest.raises(InputError, match="not even about x = 0 and y = 0"):
+        ws.load_reduced(tmp_path / "odd", fe, 0.084)
+    with pytest.raises(InputError, match="geometry[.]Lx"):
+        ws.load_reduced(tmp_path / "even", fe.with_overrides(["fe.boundary='periodic'"]), 0.084)
