@@ -108,15 +108,19 @@ def fourier_resample(f: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.real(np.fft.ifft2(G)) * G.size
 
 
-def reduced_scene(fe_scene, points: int) -> Scene:
+def reduced_scene(fe_scene, points: int, scheme: str | None = None) -> Scene:
     """The reduced model of the FE scene on the doubled box, ``points`` grid points per side wanted
-    (fft_friendly may round up), the imperfection permanent, the FE snapshot loads."""
+    (fft_friendly may round up), the imperfection permanent, the FE snapshot loads.  The reduced
+    section is today's defaults (the FE run's stored one is not read by the FE and may be older),
+    ``scheme`` if given."""
     g = fe_scene.geometry
     on = theory.onset_for_scene(fe_scene)
     ppw = points * on.wavelength / (2.0 * float(g.Lx))
-    return fe_scene.with_overrides([f"geometry.Lx={2 * float(g.Lx)}", f"geometry.Ly={2 * float(g.Ly)}",
-                                    f"reduced.points_per_wavelength={ppw:.12g}", 'imperfection.kind="permanent"',
-                                    "output.plots=false"])
+    d = fe_scene.to_dict()
+    d["reduced"] = {} if scheme is None else {"scheme": scheme}
+    return Scene.from_dict(d, source="fe_fig4_reduced").with_overrides([
+        f"geometry.Lx={2 * float(g.Lx)}", f"geometry.Ly={2 * float(g.Ly)}",
+        f"reduced.points_per_wavelength={ppw:.12g}", 'imperfection.kind="permanent"', "output.plots=false"])
 
 
 def quarter(w: np.ndarray, Lx: float, Ly: float, shape: tuple[int, int]) -> np.ndarray:
@@ -149,7 +153,7 @@ def warm_run(sc, red, folder: Path, flat: dict) -> list[dict]:
     return rows
 
 
-def compare(fe_dir: Path, out: Path, tag: str, warm: Path | None = None) -> list[dict]:
+def compare(fe_dir: Path, out: Path, tag: str, warm: Path | None = None, scheme: str | None = None) -> list[dict]:
     sc, snaps, source = fe_run(fe_dir)
     if sc.fe.boundary != "rollers" or sc.fe.element != "hex20":
         raise SystemExit(f"--fe {fe_dir}: a Hex20 roller box is needed (boundary {sc.fe.boundary}, element {sc.fe.element})")
@@ -158,7 +162,7 @@ def compare(fe_dir: Path, out: Path, tag: str, warm: Path | None = None) -> list
     dz = top_noise(sc)
     lat = dz.shape
     eps = [float(s["eps_p"]) for s in snaps]
-    rs = reduced_scene(sc, 2 * (lat[1] - 1)).with_overrides([f"loading.eps_p={eps}"])
+    rs = reduced_scene(sc, 2 * (lat[1] - 1), scheme).with_overrides([f"loading.eps_p={eps}"])
     shape = grid_shape(rs)
     noise = fourier_resample(mirror(dz), shape)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -237,10 +241,12 @@ def main(argv=None) -> int:
     ap.add_argument("--tag", default="fig4_reduced", help="file stem of the report files")
     ap.add_argument("--warm", default=None, metavar="DIR", help="also run the FE warm-started from the reduced "
                     "result (written to DIR/reduced; the FE run to DIR/fe; DIR must not exist)")
+    ap.add_argument("--scheme", default=None, choices=("lbfgs", "semi_implicit"),
+                    help="reduced.scheme of the reduced run (default: the scene default)")
     a = ap.parse_args(argv)
     if a.warm is not None and Path(a.warm).exists():
         ap.error(f"--warm {a.warm}: exists; give a new folder")
-    rows = compare(Path(a.fe), Path(a.out), a.tag, Path(a.warm) if a.warm else None)
+    rows = compare(Path(a.fe), Path(a.out), a.tag, Path(a.warm) if a.warm else None, a.scheme)
     for r in rows:
         print(json.dumps(r))
     return 0
