@@ -143,3 +143,4 @@ def test_a_checkpoint_is_compared_on_the_sections_the_fe_model_reads(tmp_path):
     assert meta["t"] == 0.01 and meta["d_next"] == 0.005
     with pytest.raises(InputError, match="fe.rtol"):
         load_checkpoint(tmp_path, sc.with_overrides([f"fe.rtol={sc.fe.rtol * 10}"]), 4)
+

@@ -140,3 +140,17 @@ def test_example_scene_is_the_hexagon_cell_pair_it_says():
     assert sc.geometry.Lx == pytest.approx(2 * on.wavelength / math.sqrt(3), rel=1e-3)
     assert sc.geometry.Ly == pytest.approx(2 * on.wavelength, rel=1e-3)
     assert sc.loading.eps_p[-1] / on.eps_c == pytest.approx(1.1, rel=1e-3)
+
+
+def test_a_scene_section_back_at_todays_defaults():
+    """Scene.with_section_defaults: the stored reduced section of an FE run replaced by today's
+    defaults, the other sections kept; an unknown section is a SceneError naming it."""
+    from wrinkletk.scene import Scene, SceneError
+
+    d = Scene.default().to_dict()
+    old = Scene.from_dict({**d, "reduced": {**d["reduced"], "rtol": 1e-7},
+                           "material": {**d["material"], "mu_ratio": 7.0}})
+    new = old.with_section_defaults("reduced")
+    assert new.reduced.rtol == Scene.default().reduced.rtol and new.material.mu_ratio == 7.0
+    with pytest.raises(SceneError, match="reducd"):
+        old.with_section_defaults("reducd")

@@ -116,9 +116,8 @@ def reduced_scene(fe_scene, points: int, scheme: str | None = None) -> Scene:
     g = fe_scene.geometry
     on = theory.onset_for_scene(fe_scene)
     ppw = points * on.wavelength / (2.0 * float(g.Lx))
-    d = fe_scene.to_dict()
-    d["reduced"] = {} if scheme is None else {"scheme": scheme}
-    return Scene.from_dict(d, source="fe_fig4_reduced").with_overrides([
+    sc = fe_scene.with_section_defaults("reduced")
+    return sc.with_overrides(([f"reduced.scheme={scheme}"] if scheme else []) + [
         f"geometry.Lx={2 * float(g.Lx)}", f"geometry.Ly={2 * float(g.Ly)}",
         f"reduced.points_per_wavelength={ppw:.12g}", 'imperfection.kind="permanent"', "output.plots=false"])
 

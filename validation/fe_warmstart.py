@@ -124,7 +124,8 @@ def main(argv=None) -> int:
         else:
             with np.load(ck, allow_pickle=False) as z:
                 raw_scene = json.loads(str(z["meta"]))["scene"]
-        scene = Scene.from_dict(raw_scene, source=str(Path(a.flat)))
+        # the reduced section stored with the FE run is not the FE's and may predate a default: today's
+        scene = Scene.from_dict(raw_scene, source=str(Path(a.flat))).with_section_defaults("reduced")
     elif a.cross_mu is not None:
         sys.path.insert(0, str(HERE))
         import cross_models as cm

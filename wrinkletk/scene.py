@@ -436,6 +436,15 @@ class Scene:
         """Plain nested dict (JSON-safe except for inf, which json writes as Infinity)."""
         return copy.deepcopy(self.data)
 
+    def with_section_defaults(self, section: str) -> "Scene":
+        """This scene with ``section`` at today's defaults (e.g. the reduced section of a stored FE
+        run's scene, which the FE model does not read and may predate a change of a default)."""
+        if section not in SCHEMA:
+            raise SceneError(f"unknown section '{section}'{_suggest(section, SCHEMA)}")
+        d = self.to_dict()
+        d[section] = {}
+        return Scene.from_dict(d, source=self.source)
+
     def inputs(self, model: str) -> dict[str, dict[str, Any]]:
         """:meth:`to_dict` restricted to the sections ``model`` reads (:func:`model_inputs`)."""
         return model_inputs(self.to_dict(), model)
