@@ -6,8 +6,9 @@ checkpoint (resume) or starts from the homogeneous state (or the relaxed warm st
 every analysis step (:meth:`wrinkletk.loadpath.LoadPath.steps`) calibrates the viscous
 stabilisation and marches to its pseudo-time targets (:func:`.loading.march`).  A checkpoint is
 written after every converged increment, every failed attempt (with the cut-back increment to try
-next), every snapshot and every few steps of a long settle (:mod:`.checkpoint`); snapshots are written as they are reached (:meth:`.model.FEModel.snapshot`,
-the shared writer of :mod:`wrinkletk.results`); history.csv and summary.json at the end.
+next), every snapshot and every few steps of a long settle (:mod:`.checkpoint`); snapshots are
+written as they are reached (:meth:`.model.FEModel.snapshot`, the shared writer of
+:mod:`wrinkletk.results`); history.csv and summary.json at the end.
 """
 
 from __future__ import annotations

@@ -302,8 +302,8 @@ def march(
     ``on_attempt(row)`` is called for every other row (failed attempts with the Newton and
     Krylov iterations they spent and ``d_next``, the increment the march tries next from the same
     state; relaxation rows), so that a checkpoint written then or at the next increment counts all
-    the work and a resumed run does not repeat a failed attempt; ``on_relax(u, t, row)`` every 5 accepted relaxation steps with
-    the partly relaxed state at the snapshot load t and the step's row (checkpoints and progress
+    the work and a resumed run does not repeat a failed attempt; ``on_relax(u, t, row)`` every 5
+    accepted relaxation steps with the partly relaxed state at the snapshot load t and the step's row (checkpoints and progress
     of a long settle); ``on_settle_step(row)`` after every pseudo-time step of a settle, rejected
     ones included, with the step's row of :func:`.relax.relax` (shift, residuals, Krylov
     iterations, trust-region ratio: diagnostics of the settle's path).  ``relaxer``: the function

@@ -56,9 +56,9 @@ equilibrium and Newton corrects it.  Exact alternative: a reduced run of the dou
 2 Lx x 2 Ly from an imperfection even about the walls keeps that symmetry (the walls of a
 roller box are mirror planes), so its field is the even extension of a roller-box solution;
 such a result (box sides twice the scene's, field even to MIRROR_RTOL) is taken as it is
-(``WarmStart.mirrored``; validation/fe_fig4_reduced.py makes one from the FE's own imperfection).  The bottom rollers (u_z = 0 at Z = -H; the profile is
-e^{-kappa H} there) and all other constrained DOFs are set to their prescribed values by
-:func:`apply_constraints`.
+(``WarmStart.mirrored``; validation/fe_fig4_reduced.py makes one from the FE's own imperfection).
+The bottom rollers (u_z = 0 at Z = -H; the profile is e^{-kappa H} there) and all other
+constrained DOFs are set to their prescribed values by :func:`apply_constraints`.
 
 Evaluation: trigonometric interpolation (exact for the band-limited reduced field) at the
 mesh nodes, separable in x and y (``E_y C E_x^T`` per reference height level).
@@ -340,7 +340,7 @@ def load_reduced(folder: str | Path, scene, eps_start: float) -> WarmStart:
         if asym > MIRROR_RTOL:
             raise InputError(f"{src}: the reduced box is the doubled box of this roller box, but its field is not "
                              f"even about x = 0 and y = 0 (asymmetry {asym:.2g} > {MIRROR_RTOL:g}); run the reduced "
-                             "model from a mirror-symmetric imperfection (validation/fe_fig4_reduced.py)")
+                             "model of the doubled box from an imperfection even about the walls")
     nx, ny = f.x.size, f.y.size
     if not (math.isclose(f.x[1] - f.x[0], Lx / nx, rel_tol=1e-9) and math.isclose(f.y[1] - f.y[0], Ly / ny,
                                                                                      rel_tol=1e-9)):
