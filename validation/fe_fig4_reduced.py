@@ -1,20 +1,10 @@
 """An FE run on a roller box beside the reduced model of the same scene, from the same imperfection
 (issue 16 item 4: the Fig. 4 box "beside the reduced model's run of the same scene").
 
-The FE box of ``bench_fe_fig4.py`` has rollers on its sides: u_n = 0 and no shear traction on
-x = 0, Lx and y = 0, Ly.  Such a wall is a mirror plane of the solution (u_x = 0 through the whole
-thickness makes the film's slope dw/dx vanish there too), so the roller box is one quarter of a
-periodic box of 2 Lx x 2 Ly whose fields are even in w about the walls.  The reduced model is
-periodic; run on that doubled box from the FE's own imperfection mirrored about the walls, its
-solution keeps the mirror symmetry (the equations and the start are symmetric; the script reports
-the asymmetry it ends with), and its quarter [0, Lx] x [0, Ly] is the reduced model of the FE
-scene itself: the two fields can be compared point by point, not only by their statistics.
-
-The FE imperfection is geometric (the top-surface nodes moved by the seeded noise: a stress-free
-initial shape), so the reduced model takes it as ``imperfection.kind = "permanent"``
-(validation/cross_models.py does the same on periodic boxes).  The FE noise lives on the top node
-lattice (spacing dx/2); its even extension has 4 nx x 4 ny points on the doubled box and is carried
-to the reduced grid spectrally (zero padding: exact trigonometric interpolation).
+The reduced side is the FE scene's twin (:mod:`wrinkletk.twin`): the mirror-doubled periodic box
+2 Lx x 2 Ly (the roller walls are mirror planes) from the FE's own top-surface noise mirrored
+about the walls, as a permanent imperfection; the quarter of its solution is the reduced model of
+the roller box itself, so the two fields compare point by point, not only by their statistics.
 
 Per FE snapshot: pattern, defects, psi6 (wrinkletk.results.describe, non-periodic on the quarter),
 amplitude and wavelength of both models, the correlation of the two height fields on the FE
@@ -48,14 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from wrinkletk import theory
 from wrinkletk.fe.checkpoint import CHECKPOINT, read_checkpoint
-from wrinkletk.fe.mesh import scene_mesh
 from wrinkletk.fe.warmstart import mirror_asymmetry as asymmetry
 from wrinkletk.fieldfile import load_field
-from wrinkletk.reduced.model import ReducedModel, grid_shape
+from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.results import describe
 from wrinkletk.scene import Scene
+from wrinkletk.twin import quarter, reduced_twin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_common import write_table_md  # noqa: E402
@@ -71,63 +60,9 @@ def fe_run(folder: Path) -> tuple[Scene, list[dict], str]:
     return Scene.from_dict(meta["scene"], source=str(folder / CHECKPOINT)), meta["snapshots"], CHECKPOINT
 
 
-def top_noise(scene) -> np.ndarray:
-    """The FE top-surface imperfection Z - h_top on the whole top node lattice (2 ny + 1, 2 nx + 1) of a
-    Hex20 roller box (face centres, which carry no node: the mean of their 4 corners)."""
-    on = theory.onset_for_scene(scene)
-    mesh = scene_mesh(scene, on.wavelength)
-    grid = mesh.top_grid()
-    dz = np.full(grid.shape, np.nan)
-    have = grid >= 0
-    dz[have] = mesh.X[grid[have], 2] - mesh.z_levels[-1]
-    c = dz[0::2, 0::2]
-    dz[1::2, 1::2] = 0.25 * (c[:-1, :-1] + c[1:, :-1] + c[:-1, 1:] + c[1:, 1:])
-    if not np.isfinite(dz).all():
-        raise ValueError("top_noise: a top lattice point without a value (not a Hex20 box?)")
-    return dz
 
 
-def mirror(f: np.ndarray) -> np.ndarray:
-    """Even extension of a field sampled from wall to wall, f_0 .. f_N on each axis: the periodic
-    sequence f_0 .. f_N, f_(N-1) .. f_1 of 2N points per axis."""
-    f = np.concatenate([f, f[-2:0:-1]], axis=0)
-    return np.concatenate([f, f[:, -2:0:-1]], axis=1)
 
-
-def fourier_resample(f: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """A periodic real field carried to ``shape`` points by zero padding (or truncation) of its
-    Fourier coefficients; the Nyquist rows/columns are dropped (exact for the band-limited part)."""
-    ny, nx = f.shape
-    my, mx = shape
-    F = np.fft.fft2(f) / f.size
-    G = np.zeros(shape, complex)
-    ky, kx = min(ny, my) // 2, min(nx, mx) // 2
-    for sy in (slice(0, ky), slice(-ky + 1, None) if ky > 1 else slice(0, 0)):
-        for sx in (slice(0, kx), slice(-kx + 1, None) if kx > 1 else slice(0, 0)):
-            G[sy, sx] = F[sy, sx]
-    return np.real(np.fft.ifft2(G)) * G.size
-
-
-def reduced_scene(fe_scene, points: int, scheme: str | None = None) -> Scene:
-    """The reduced model of the FE scene on the doubled box, ``points`` grid points per side wanted
-    (fft_friendly may round up), the imperfection permanent, the FE snapshot loads.  The reduced
-    section is today's defaults (the FE run's stored one is not read by the FE and may be older),
-    ``scheme`` if given."""
-    g = fe_scene.geometry
-    on = theory.onset_for_scene(fe_scene)
-    ppw = points * on.wavelength / (2.0 * float(g.Lx))
-    sc = fe_scene.with_section_defaults("reduced")
-    return sc.with_overrides(([f"reduced.scheme={scheme}"] if scheme else []) + [
-        f"geometry.Lx={2 * float(g.Lx)}", f"geometry.Ly={2 * float(g.Ly)}",
-        f"reduced.points_per_wavelength={ppw:.12g}", 'imperfection.kind="permanent"', "output.plots=false"])
-
-
-def quarter(w: np.ndarray, Lx: float, Ly: float, shape: tuple[int, int]) -> np.ndarray:
-    """The reduced field of the doubled box on the FE's top lattice of the quarter [0, Lx] x [0, Ly]
-    (``shape`` points, wall to wall): spectral interpolation to the lattice of the doubled box."""
-    ny, nx = shape
-    full = fourier_resample(w, (2 * (ny - 1), 2 * (nx - 1)))
-    return full[:ny, :nx]
 
 
 def warm_run(sc, red, folder: Path, flat: dict) -> list[dict]:
@@ -158,19 +93,17 @@ def compare(fe_dir: Path, out: Path, tag: str, warm: Path | None = None, scheme:
         raise SystemExit(f"--fe {fe_dir}: a Hex20 roller box is needed (boundary {sc.fe.boundary}, element {sc.fe.element})")
     if not snaps:
         raise SystemExit(f"--fe {fe_dir}: no snapshot in its {source} yet")
-    dz = top_noise(sc)
-    lat = dz.shape
     eps = [float(s["eps_p"]) for s in snaps]
-    rs = reduced_scene(sc, 2 * (lat[1] - 1), scheme).with_overrides([f"loading.eps_p={eps}"])
-    shape = grid_shape(rs)
-    noise = fourier_resample(mirror(dz), shape)
+    rs, noise, _ = reduced_twin(sc.with_overrides([f"loading.eps_p={eps}"]), scheme)
+    rs = rs.with_overrides(["output.plots=false"])
+    shape = noise.shape
     t0, c0 = time.perf_counter(), time.process_time()
     red = ReducedModel(rs, imperfection=noise).run()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     rows, pics = [], []
     for s, rsn in zip(snaps, red.snapshots):
         f = load_field(fe_dir / s["field"])
-        wq = quarter(rsn.w, float(sc.geometry.Lx), float(sc.geometry.Ly), f.w.shape)
+        wq = quarter(rsn.w, f.w.shape)
         dr = describe(wq, f.x, f.y, periodic=False)
         a, b = f.w - f.w.mean(), wq - wq.mean()
         corr = float((a * b).sum() / math.sqrt((a * a).sum() * (b * b).sum()))
