@@ -8,6 +8,9 @@ stderr; ``--json`` prints the summary as one JSON object on stdout.  A non-empty
 refused unless ``--resume`` (continue from DIR/checkpoint.npz with the same scene).
 ``--from-reduced RDIR`` warm-starts from the reduced result in RDIR (:mod:`wrinkletk.fe.warmstart`:
 same mu_ratio, K_over_mu, energy_per, Lx, Ly; the snapshot at or below the first loading.eps_p).
+``--from-twin`` first runs the reduced model's twin of the scene (:mod:`wrinkletk.twin`: the same
+box and imperfection; a roller box's mirror-doubled box) to the first loading.eps_p into DIR/reduced
+and warm-starts from it (monotonic loading).
 
 Under MPI (``mpirun -n N wrinkletk fe ...`` with ``fe.backend = "petsc"``; detected from the
 launcher's environment, OMPI_COMM_WORLD_SIZE or PMI_SIZE > 1, mpi4py is imported only then)
@@ -36,7 +39,32 @@ def register(sub) -> None:
                    help="warm start from a reduced-model result of the same scene (the --out folder of "
                         "`wrinkletk screen`): its snapshot at or below the first loading.eps_p is mapped onto "
                         "the mesh and the FE march starts at that load")
+    p.add_argument("--from-twin", action="store_true",
+                   help="warm start from the reduced model's twin of this scene (same box and imperfection; on a "
+                        "roller box its mirror-doubled box), run first to the first loading.eps_p into DIR/reduced")
     p.set_defaults(func=run)
+
+
+def run_twin(scene, out, progress) -> str:
+    """The reduced twin of the FE ``scene`` (:func:`wrinkletk.twin.reduced_twin`) to its first
+    loading.eps_p, written into out/reduced; that folder."""
+    import json
+    import time
+
+    from wrinkletk.reduced.model import ReducedModel
+    from wrinkletk.results import write_result
+    from wrinkletk.twin import reduced_twin
+
+    first = float(scene.loading.eps_p[0])
+    rs, noise, mirrored = reduced_twin(scene.with_overrides([f"loading.eps_p=[{first!r}]"]))
+    t0 = time.perf_counter()
+    progress(f"fe: reduced twin ({'mirror-doubled ' if mirrored else ''}{rs.geometry.Lx:g} x {rs.geometry.Ly:g} h, "
+             f"grid {noise.shape[1]} x {noise.shape[0]}, scheme {rs.reduced.scheme}) to eps_p {first:g} ...")
+    red = ReducedModel(rs, imperfection=noise).run()
+    folder = out / "reduced"
+    summary = json.loads(write_result(red, folder, fields=True, plots=bool(scene.output.plots)).read_text())
+    progress(f"fe: reduced twin: {summary['snapshots'][-1]['pattern']} in {time.perf_counter() - t0:.1f} s -> {folder}")
+    return str(folder)
 
 
 def run(args) -> int:
@@ -50,6 +78,11 @@ def run(args) -> int:
     if args.from_reduced and args.resume:
         raise InputError(f"--from-reduced = {args.from_reduced!r} with --resume: a resumed run continues from its "
                          "checkpoint; give one of the two")
+    if args.from_twin and (args.resume or args.from_reduced):
+        other = "--resume" if args.resume else f"--from-reduced = {args.from_reduced!r}"
+        raise InputError(f"--from-twin with {other}: give one of the two")
+    if args.from_twin and scene.loading.protocol != "monotonic":
+        raise InputError(f"--from-twin: loading.protocol = {scene.loading.protocol!r}; allowed: 'monotonic'")
     out = check_out(args.out, resume=args.resume, resume_file="checkpoint.npz")
     from wrinkletk.fe.model import FEModel
 
@@ -58,6 +91,8 @@ def run(args) -> int:
         warn_box(scene, "wrinkletk fe")
     model.check_memory()  # before creating anything
     out.mkdir(parents=True, exist_ok=True)
+    if args.from_twin:
+        model = FEModel(scene, from_reduced=run_twin(scene, out, model.progress))
     summary = model.run(out, resume=args.resume)
     summary["files"] = [str(out / f) for f in summary["files"]]
     if args.json:

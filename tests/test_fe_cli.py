@@ -214,3 +214,28 @@ def test_memory_estimate_within_a_factor_of_the_measured_peak(case):
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout.strip().splitlines()[-1])
     assert 1.0 <= d["estimate"] / d["peak"] <= 3.0, d
+
+
+def test_from_twin_runs_the_reduced_twin_then_the_warm_fe(tmp_path):
+    """--from-twin on a roller box: the mirror-doubled reduced twin is written into DIR/reduced, the FE
+    warm-starts from it (mirrored) at the first load and ends static there; refusals with --resume,
+    --from-reduced and a sequential protocol exit 2 before anything is created."""
+    out = tmp_path / "twin"
+    scene = ["--set", "geometry.Lx=11.181", "--set", "geometry.Ly=11.181", "--set", "material.mu_ratio=10.0",
+             "--set", "loading.eps_p=[0.084]", "--set", "fe.element='hex8'", "--set", "fe.elements_per_wavelength=8",
+             "--set", "fe.depth_wavelengths=1.0", "--set", "fe.solver='direct'", "--set", "output.plots=false"]
+    r = fe([*scene, "--from-twin", "--out", str(out), "--json"])
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    red = json.loads((out / "reduced" / "summary.json").read_text())
+    assert red["model"] == "reduced" and red["scene"]["geometry"]["Lx"] == pytest.approx(2 * 11.181, rel=1e-12)
+    assert red["scene"]["imperfection"]["kind"] == "permanent"
+    assert s["warm_start"]["mirrored"] is True and s["snapshots"][-1]["static"] is True
+    assert s["increments"] == 0 and "reduced twin" in r.stderr
+    for extra, msg in ((["--resume"], "--from-twin with --resume"),
+                       (["--from-reduced", str(out / "reduced")], "--from-twin with --from-reduced"),
+                       (["--set", "loading.protocol='sequential'", "--set", "loading.stretch_y=0.05"],
+                        "loading.protocol = 'sequential'")):
+        bad = tmp_path / "bad"
+        r = fe([*scene, "--from-twin", *extra, "--out", str(bad)])
+        assert r.returncode == 2 and msg in r.stderr and not bad.exists(), r.stderr
