@@ -114,3 +114,17 @@ def test_the_sa_v_cycle_is_pyamgs_preconditioner(n, max_coarse, levels):
     b = np.random.default_rng(4).standard_normal(pm.Ac.shape[0])
     ref = pm.ml.aspreconditioner(cycle="V") @ b
     assert np.linalg.norm(pm._v_cycle(b) - ref) <= 1e-12 * np.linalg.norm(ref)
+
+
+def test_the_fine_smoother_degree_follows_the_coarse_solve():
+    """Chebyshev degree 3 with the exact coarse LU (or a fixed SA cycle), 4 with the SA-Krylov coarse
+    solve (multigrid.DEGREE_LU / DEGREE_SA); an explicit degree wins."""
+    from wrinkletk.fe.multigrid import DEGREE_LU, DEGREE_SA, PMultigrid
+
+    from wrinkletk.fe import mesh as fm
+
+    m = fm.box_mesh(6.0, 6.0, 4.0, 4, 4, element="hex20", film_layers=1)
+    assert PMultigrid(m, coarse_direct_below=10**6).degree == DEGREE_LU == 3
+    assert PMultigrid(m, coarse_direct_below=0).degree == DEGREE_SA == 4
+    assert PMultigrid(m, coarse_direct_below=0, coarse_krylov=False).degree == DEGREE_LU
+    assert PMultigrid(m, coarse_direct_below=0, degree=2).degree == 2

@@ -602,7 +602,7 @@ class PMGSolver(_IterativeSolver):
 
     name = "pmg"
 
-    def __init__(self, mesh, node_map=None, rtol: float = 1e-8, maxiter: int = 2000, degree: int = 3,
+    def __init__(self, mesh, node_map=None, rtol: float = 1e-8, maxiter: int = 2000, degree: int | None = None,
                  theta: float = 0.05, max_coarse: int = 500, rebuild_iterations: int = 200, reuse: bool = True,
                  krylov: str = "auto", coarse_direct_below: int = 0, smoother: str = "line",
                  coarse_krylov: bool = True, coarse_rtol: float = 0.1, **shift_options):

@@ -47,6 +47,9 @@ def rigid_body_modes(X: np.ndarray) -> np.ndarray:
     return B
 
 
+DEGREE_LU, DEGREE_SA = 3, 4  # fine Chebyshev degree with the exact coarse LU / the SA-Krylov coarse solve
+
+
 class PMultigrid:
     """Two-level p-multigrid preconditioner Hex20 -> Hex8; the Hex8 level solved exactly (sparse LU)
     or by a Krylov-accelerated smoothed-aggregation cycle.
@@ -71,10 +74,19 @@ class PMultigrid:
       methods that need a fixed preconditioner (MINRES, GMRES, Lanczos) use :meth:`fixed`;
     - ``coarse_krylov = False`` or inside :meth:`fixed`: one SA V-cycle (linear, symmetric).
 
+    Fine smoother: Chebyshev of degree ``degree``; None (default) follows the coarse solve,
+    :data:`DEGREE_LU` with the exact coarse LU (or a fixed SA cycle), :data:`DEGREE_SA` with the
+    SA-Krylov coarse solve.
+    With the exact coarse solve the outer iterations are cheap and degree 4's 10 % fewer of them do
+    not pay for its extra smoothing (default cell, whole run: 101.5 s at 3, 111.6 s at 4); with the
+    K-cycle every outer iteration costs a coarse Krylov solve, and degree 4 pays (L = 60 h, whole run,
+    one invocation: 634.7 s / 1,461 Krylov iterations at 3, 593.2 s / 1,260 at 4; at rtol 1e-10 26-31
+    CG iterations against 30-34; fe_at_scale.md, sections 13-14).
+
     Measurements: validation/report/fe/fe_coarse_solvers_a.md, fe_at_scale.md.
     """
 
-    def __init__(self, mesh, node_map=None, degree: int = 3, theta: float = 0.05, max_coarse: int = 500,
+    def __init__(self, mesh, node_map=None, degree: int | None = None, theta: float = 0.05, max_coarse: int = 500,
                  coarse_cycle: str = "V", coarse_direct_below: int = 0, smoother: str = "line",
                  coarse_krylov: bool = True, coarse_rtol: float = 0.1, coarse_maxiter: int = 60):
         self.P_s, self.corner_nodes, self.Xc = mesh.element_type.coarse_prolongation(mesh, node_map)
@@ -82,7 +94,10 @@ class PMultigrid:
         self.structure = self.relaxation.structure(mesh, node_map)  # once per mesh (the lines)
         self.coarse_structure = self.relaxation.structure(_CoarseLattice(mesh, node_map, self.corner_nodes), None)
         self.coarse_direct_below = int(coarse_direct_below)
-        self.degree, self.theta, self.max_coarse, self.coarse_cycle = degree, theta, max_coarse, coarse_cycle
+        if degree is None:  # the coarse operator has 3 DOF per corner node (build_coarse's choice, below)
+            krylov_coarse = coarse_krylov and 3 * self.corner_nodes.size >= self.coarse_direct_below
+            degree = DEGREE_SA if krylov_coarse else DEGREE_LU
+        self.degree, self.theta, self.max_coarse, self.coarse_cycle = int(degree), theta, max_coarse, coarse_cycle
         self.coarse_krylov, self.coarse_rtol, self.coarse_maxiter = bool(coarse_krylov), float(coarse_rtol), int(coarse_maxiter)
         self.P = None
         self.ml = None
