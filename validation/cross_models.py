@@ -61,12 +61,12 @@ import scipy.sparse as sp
 from wrinkletk import theory
 from wrinkletk.analysis import analyze, load_field, triad_cell
 from wrinkletk.fe.linsolve import DirectSolver
-from wrinkletk.fe.mesh import scene_mesh
 from wrinkletk.fe.model import FEModel
 from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.fe.output import write_csv
 from wrinkletk.results import write_json
 from wrinkletk.scene import Scene
+from wrinkletk.twin import top_imperfection
 
 import cache
 
@@ -163,20 +163,9 @@ def box_scene(mu: float, factors=FACTORS, noise: float = 0.01, epw: float = 5.0,
 
 
 def fe_noise_on_lattice(scene) -> np.ndarray:
-    """The FE top-surface imperfection (Z - h_top) on the top node lattice, periodic copy dropped: (ny_l, nx_l).
-
-    hex20: corners and mid-edge nodes from the mesh; face centres (no node) = mean of the 4 corners."""
-    on = theory.onset_for_scene(scene)
-    mesh = scene_mesh(scene, on.wavelength)
-    grid = mesh.top_grid()
-    ztop = mesh.z_levels[-1]
-    dz = np.full(grid.shape, np.nan)
-    have = grid >= 0
-    dz[have] = mesh.X[grid[have], 2] - ztop
-    if mesh.element == "hex20":
-        c = dz[0::2, 0::2]
-        dz[1::2, 1::2] = 0.25 * (c[:-1, :-1] + c[1:, :-1] + c[:-1, 1:] + c[1:, 1:])
-    return dz[:-1, :-1]  # periodic: the max faces repeat the min faces
+    """The FE top-surface imperfection (Z - h_top) on the top node lattice, periodic copy dropped: (ny_l, nx_l)
+    (:func:`wrinkletk.twin.top_imperfection`: hex20 face centres, which carry no node, the mean of their corners)."""
+    return top_imperfection(scene)[:-1, :-1]  # periodic: the max faces repeat the min faces
 
 
 def reduced_model(scene, noise):

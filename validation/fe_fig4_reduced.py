@@ -28,7 +28,6 @@ iterations, wall and CPU seconds).  The run from flat's time is its summary's ru
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -39,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from wrinkletk.fe.checkpoint import CHECKPOINT, read_checkpoint
+from wrinkletk.fe.output import write_csv
 from wrinkletk.fe.warmstart import mirror_asymmetry as asymmetry
 from wrinkletk.fieldfile import load_field
 from wrinkletk.reduced.model import ReducedModel
@@ -58,11 +58,6 @@ def fe_run(folder: Path) -> tuple[Scene, list[dict], str]:
         return Scene.from_dict(s["scene"], source=str(p)), s["snapshots"], "summary.json"
     meta, _ = read_checkpoint(folder / CHECKPOINT)
     return Scene.from_dict(meta["scene"], source=str(folder / CHECKPOINT)), meta["snapshots"], CHECKPOINT
-
-
-
-
-
 
 
 def warm_run(sc, red, folder: Path, flat: dict) -> list[dict]:
@@ -118,10 +113,7 @@ def compare(fe_dir: Path, out: Path, tag: str, warm: Path | None = None, scheme:
         rows.append(row)
         pics.append((f.x, f.y, f.w, wq, row))
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{tag}.csv", "w", newline="") as fh:
-        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        wr.writeheader()
-        wr.writerows(rows)
+    write_csv(out / f"{tag}.csv", rows)
     cmd = "python validation/fe_fig4_reduced.py " + " ".join(sys.argv[1:])
     note = (f"FE: {fe_dir} ({source}; {sc.geometry.Lx:g} x {sc.geometry.Ly:g} h, mu {sc.material.mu_ratio:g}, rollers). "
             f"Reduced: the doubled {2 * sc.geometry.Lx:g} x {2 * sc.geometry.Ly:g} h periodic box on a {shape[1]} x "
@@ -134,10 +126,7 @@ def compare(fe_dir: Path, out: Path, tag: str, warm: Path | None = None, scheme:
             raise SystemExit(f"--warm needs a finished FE run (summary.json in {fe_dir})")
         flat = json.loads((fe_dir / "summary.json").read_text())
         wrows = warm_run(sc, red, warm, flat)
-        with open(out / f"{tag}_warm.csv", "w", newline="") as fh:
-            wr = csv.DictWriter(fh, fieldnames=list(wrows[0]))
-            wr.writeheader()
-            wr.writerows(wrows)
+        write_csv(out / f"{tag}_warm.csv", wrows)
         write_table_md(out / f"{tag}_warm.md", "FE warm-started from the mirror-doubled reduced run vs FE from flat",
                        cmd, f"Warm run in {warm / 'fe'}, load {os.getloadavg()[0]:.2f}; the run from flat's wall time "
                        f"is its summary's runtime_s (another process, another load).", wrows)

@@ -242,7 +242,8 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": MASS_BYTES_PER_BLOCK * nnzb if stabilized else 0,
              "scatter": 4 * npe * npe * elements, "mesh_fields": FIELD_BYTES_PER_NODE * mesh_nodes}
     if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
-        parts["jump"] = 76 * mesh_nodes * bpr + 4 * npe * npe * elements
+        mesh_nnzb = mesh_nodes * bpr
+        parts["jump"] = 72 * mesh_nnzb + 4 * mesh_nnzb + 4 * npe * npe * elements
     vectors = VECTOR_BYTES_PER_DOF * n
     shifted = SHIFTED_BYTES_PER_DOF * n
     before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb
