@@ -144,3 +144,37 @@ def test_a_checkpoint_is_compared_on_the_sections_the_fe_model_reads(tmp_path):
     with pytest.raises(InputError, match="fe.rtol"):
         load_checkpoint(tmp_path, sc.with_overrides([f"fe.rtol={sc.fe.rtol * 10}"]), 4)
 
+
+
+def test_an_ill_posed_increment_is_cut_after_one_solve(tmp_path):
+    """fe.well_posed: the scene above (one increment from below the onset to 1.44 eps_c, mu 10) is
+    ill posed at its predictor, K + (c/dt) M* indefinite (the direct solver's LDL^T inertia proves
+    it).  With the rule every such attempt stops after that one solve (not after 15 Newton
+    iterations), is cut back, and the run ends in the same equilibrium.  (On this cell the rule
+    costs Newton iterations: the increments that follow the flow are smaller, fe_at_scale.md
+    section 15; the test asserts the rule, not a saving.)"""
+    import csv
+
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    from test_fe_cli import WARM
+
+    base = WARM[1::2] + ["loading.eps_p=[0.11]", "fe.max_increment=1.0"]
+    runs = {}
+    for flag in ("false", "true"):
+        sc = Scene.default().with_overrides(base + [f"fe.well_posed={flag}"])
+        runs[flag] = FEModel(sc, progress=lambda m: None).run(tmp_path / flag)
+    rows = {}
+    for flag in runs:
+        with open(tmp_path / flag / "history.csv") as f:
+            rows[flag] = [h for h in csv.DictReader(f) if h["kind"] == "increment"]
+    failed_off = [h for h in rows["false"] if h["ok"] == "False"]
+    failed_on = [h for h in rows["true"] if h["ok"] == "False"]
+    assert len(failed_off) == 1 and int(failed_off[0]["iterations"]) == 15  # the rule off: Newton's limit
+    assert failed_on and all(h["ill_posed"] == "True" and int(h["iterations"]) == 1 for h in failed_on)
+    assert float(failed_on[0]["t_to"]) == float(failed_off[0]["t_to"])  # the same first attempt
+    off, on = runs["false"], runs["true"]
+    e_off, e_on = off["snapshots"][-1]["energy"], on["snapshots"][-1]["energy"]
+    assert abs(e_on - e_off) <= 1e-6 * abs(e_off)
+    assert on["snapshots"][-1]["pattern"] == off["snapshots"][-1]["pattern"]

@@ -55,7 +55,8 @@ def scene_for(a) -> Scene:
         "imperfection": {"amplitude": 0.01, "seed": a.seed},
         "fe": {"element": "hex20", "boundary": "rollers", "elements_per_wavelength": a.epw, "film_layers": 3,
                "max_aspect": a.max_aspect, "grading": a.grading, "solver": a.solver, "max_increment": a.max_increment, "rtol": a.rtol,
-               "modified_newton": not getattr(a, "exact_newton", False), "smoother": a.smoother},
+               "modified_newton": not getattr(a, "exact_newton", False), "smoother": a.smoother,
+               **({} if getattr(a, "well_posed", None) is None else {"well_posed": bool(a.well_posed)})},
         "output": {"fields": True, "plots": True, "von_mises": a.von_mises, "vtu": False},
     }, source="bench_fe_fig4")
 
@@ -123,6 +124,8 @@ def main(argv=None) -> int:
                     "the scene default is 1.5)")
     ap.add_argument("--eps", type=float, nargs="+", default=[0.13, 0.15, 0.17])
     ap.add_argument("--solver", default="pmg")
+    ap.add_argument("--well-posed", type=int, choices=(0, 1), default=None, help="fe.well_posed 1 / 0 "
+                    "(default: the scene's default)")
     ap.add_argument("--smoother", default="line", help="fe.smoother of pmg: 'line' (default) or 'node' (the "
                     "nodal-block smoother before the line smoother)")
     ap.add_argument("--max-increment", type=float, default=0.1)

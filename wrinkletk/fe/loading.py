@@ -101,8 +101,9 @@ class _March:
     on the (stabilised) tangent, which then also sets ``negative``).
     """
 
-    def __init__(self, asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0):
+    def __init__(self, asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0, well_posed=False):
         self.asm, self.fixed_dofs, self.solver, self.load, self.stab = asm, fixed_dofs, solver, load, stab
+        self.well_posed = bool(well_posed)  # cut ill-posed stabilised increments after one solve (.stabilize)
         self.opts, self.inertia, self.on_attempt = opts, inertia, on_attempt
         self.n = n = asm.n_dof
         self.fixed = np.zeros(n, dtype=bool)
@@ -122,12 +123,13 @@ class _March:
         self.asm.set_layers(**lp.layer)
         st = (shift, self.stab.M_data, u_ref) if shift > 0.0 else None
         try:
-            r = newton(self.asm, pred, self.fixed_dofs, self.solver, target=lp.target, stab=st, **self.opts)
+            r = newton(self.asm, pred, self.fixed_dofs, self.solver, target=lp.target, stab=st,
+                       reject_indefinite_start=self.well_posed and st is not None, **self.opts)
             return r, r.converged
         except SolverError as exc:
             neg = bool(exc.krylov_negative)
             self.failed_work.update(iterations=exc.iterations, krylov_iterations=exc.krylov_iterations,
-                                    reason=str(exc),
+                                    reason=str(exc), ill_posed=bool(getattr(exc, "ill_posed", False)),
                                     krylov_negative=neg, negative=neg)
             return None, False
 
@@ -288,6 +290,7 @@ def march(
     on_settle_step: Callable[[dict], None] | None = None,
     relaxer: Callable | None = None,
     free_below: float = 0.0,
+    well_posed: bool = False,
 ) -> RampResult:
     """Advance t from ``t0`` through the increasing ``t_targets`` with adaptive increments.
 
@@ -314,7 +317,10 @@ def march(
     ``on_increment(row, u, t)`` is called after every converged increment.
 
     Increments: the first is ``d0``; an easy one (at most ``easy_iterations`` Newton iterations)
-    lets the next grow by ``grow``, up to ``d_max``; a failed one is cut by ``cut``.  Below
+    lets the next grow by ``grow``, up to ``d_max``; a failed one is cut by ``cut``.  ``well_posed``: a
+    stabilised increment whose first Newton solve proves K + (c/dt) M* indefinite at the predictor
+    is ill posed (:mod:`.stabilize`, equation (3)) and is cut after that one solve (its row:
+    ``ill_posed`` True).  Below
     ``free_below`` (the FE model passes its sub-critical load, :data:`.model.SUBCRITICAL_FRACTION`
     x eps_c) the growth is not capped by ``d_max``: there the equilibrium branch is unique and
     stable, so the equilibrium reached does not depend on the increments (docs/physics.md, 'Loading
@@ -324,7 +330,7 @@ def march(
     targets = [float(x) for x in t_targets]
     if targets[0] < t0 or any(b <= a for a, b in zip(targets, targets[1:])):
         raise ValueError("t_targets must be increasing and not before t0")
-    m = _March(asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0)
+    m = _March(asm, fixed_dofs, solver, load, stab, opts, inertia, on_attempt, t0, u0, d0, well_posed)
     for target in targets:
         m.advance(target, d_min, d_max, cut, grow, easy_iterations, on_increment, free_below)
         m.finish(settle_steps, settle_factor, on_relax, on_settle_step, relaxer)

@@ -267,7 +267,7 @@ class FEModel:
                      newton_options={"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio,
                                      "max_iter": 15},
                      settle_steps=sc.fe.settle_steps, on_settle_step=self.on_settle_step,
-                     relaxer=self.relaxer, free_below=self.subcritical_t(), **options)
+                     relaxer=self.relaxer, free_below=self.subcritical_t(), well_posed=sc.fe.well_posed, **options)
 
     def subcritical_t(self) -> float:
         """The pseudo time below which the load is sub-critical: SUBCRITICAL_FRACTION x eps_c of

@@ -62,6 +62,13 @@ any CG iterate of the SPD shifted system is a descent direction, and the outer i
 linear rate (sigma / (lambda + sigma) along the soft modes) dwarfs the eta_max a loose solve adds
 (Dembo, Eisenstat & Steihaug 1982); the choice-2 ratios restart at the next exact step.
 
+Ill-posed increments (``reject_indefinite_start``, stabilised increments of :mod:`.loading`): if the
+first linear solve proves the stabilised tangent K + s M* at the predictor indefinite (a Krylov
+direction with p^T A p <= 0), c/dt is below -lambda_min(K) there and the viscous step does not
+follow the flow (:mod:`.stabilize`, equation (3)); Newton stops after that one solve with a
+SolverError whose ``ill_posed`` is True, so that the increment is cut at once instead of
+after ``max_iter`` iterations.
+
 Curvature: for every Newton direction (once the constraints hold) the Rayleigh quotient of
 the static tangent, q = du^T K du / du^T M du (M: ``curvature_metric``, default M* if
 stabilised, else the identity), is recorded; q < 0 is negative curvature of E (the
@@ -222,13 +229,16 @@ def newton(
     stab: tuple | None = None,
     curvature_metric=None,
     forcing: str | None = "ew",
+    reject_indefinite_start: bool = False,
 ) -> NewtonResult:
     """Solve R(u) = 0 with u = target on ``fixed_dofs`` (target: full-size array or None = 0).
 
     ``stab = (s, M_data, u_n)``: solve R(u) + s M*(u - u_n) = 0 instead (M_data: the scalar
     block values m_ab of M* = m_ab I3 on the assembler's pattern, :meth:`Assembler.mass_data`).  ``energy`` is then E + viscous term.
     ``forcing``: "ew" (inexact Newton, module docstring) or None.  A SolverError raised inside
-    carries the work done so far (``iterations``, ``krylov_iterations``, ``krylov_negative``).
+    carries the work done so far (``iterations``, ``krylov_iterations``, ``krylov_negative``, ``ill_posed``).
+    ``reject_indefinite_start``: stop with ``ill_posed`` after the first solve if it proves the
+    (stabilised) tangent at ``u0`` indefinite (module docstring).
     """
     if forcing not in ("ew", None):
         raise ValueError(f"forcing = {forcing!r}: must be 'ew' or None")
@@ -268,6 +278,11 @@ def newton(
             finally:
                 kits += int(solver.info["iterations"])  # also the work of a failed solve
             kneg = kneg or bool(solver.info["negative_curvature"])
+            if reject_indefinite_start and it == 0 and kneg:
+                err = SolverError("ill-posed increment: the stabilised tangent at the predictor is indefinite "
+                                  "(c/dt below -lambda_min)")
+                err.ill_posed, it = True, 1
+                raise err
             # a modified-Newton direction (shifted operator) converges linearly, not as Newton: the
             # forcing terms do not apply; the next solves use the solver's rtol until an exact step
             shifted_last = modified and float(solver.info["sigma"]) > 0.0
@@ -285,6 +300,7 @@ def newton(
                          "krylov_negative": bool(solver.info["negative_curvature"])})
             u += alpha * du
     except SolverError as exc:
+        exc.ill_posed = getattr(exc, "ill_posed", False)
         exc.iterations, exc.krylov_iterations = it, kits
         exc.krylov_negative = kneg or bool(solver.info["negative_curvature"])
         raise
