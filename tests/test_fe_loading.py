@@ -99,7 +99,9 @@ def test_a_run_killed_after_a_failed_attempt_resumes_with_the_cut_increment(tmp_
 
     from test_fe_cli import WARM
 
-    sc = Scene.default().with_overrides(WARM[1::2] + ["loading.eps_p=[0.11]", "fe.max_increment=1.0"])
+    # fe.well_posed off: the attempt runs to Newton's limit (with it, it stops after one solve: next test)
+    sc = Scene.default().with_overrides(WARM[1::2] + ["loading.eps_p=[0.11]", "fe.max_increment=1.0",
+                                                      "fe.well_posed=false"])
     full = FEModel(sc, progress=lambda m: None).run(tmp_path / "full")
 
     def rows(out):

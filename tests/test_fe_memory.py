@@ -58,8 +58,9 @@ def indefinite_solve(kind: str, L: float, epw: float = 6.0, coarse_direct_below=
 def check_common(model, est, M):
     asm = model.asm
     sz = model.size
-    bpr = 51 if sz["npe"] == 20 else 27
-    assert asm.indices.size <= bpr * sz["nodes"]  # the estimate's block count is an upper bound
+    from wrinkletk.fe.elements import by_nodes
+
+    assert asm.indices.size == by_nodes(sz["npe"]).block_count(sz["nx"], sz["ny"], sz["nz"])  # exact count
     pattern, _ = fe_memory.held_bytes((asm.data, asm.indices, asm.indptr))
     assert pattern <= est["tangent"]
     assert asm.scat.nbytes <= est["scatter"]
@@ -145,9 +146,18 @@ def test_direct_estimate_counts_the_lu_factors(kind, L):
 def test_estimate_keys_and_total():
     e = fm.memory_estimate(10_000, 2_000, 20, "pmg", True, corner_nodes=2_600)
     assert {"base", "tangent", "mass", "scatter", "mesh_fields", "solver", "shifted", "transient", "heap"} <= set(e)
-    assert e["heap"] == pytest.approx(fm.HEAP_FACTOR * sum(v for k, v in e.items() if k not in ("base", "heap",
-                                                                                            "total")), abs=10)
     assert e["total"] == sum(v for k, v in e.items() if k != "total")
+    # the heap share: every part of a small box (all its arrays below the mmap threshold) ...
+    small = fm.memory_estimate(1_000, 200, 20, "pmg", True, corner_nodes=260)
+    assert small["heap"] == pytest.approx(fm.HEAP_FACTOR * sum(v for k, v in small.items()
+                                                               if k not in ("base", "heap", "total")), abs=10)
+    # ... and on a large one only the node-sized arrays: mesh fields, the shifted mask, the vectors (8 n B
+    # each, below 32 MiB at 3M DOF); the tangent-sized parts, the line factors and Kc are mmapped
+    nodes = 1_000_000
+    big = fm.memory_estimate(nodes, 200_000, 20, "pmg", True, corner_nodes=260_000)
+    assert 8 * 3 * nodes < fm.MMAP_MAX_BYTES < 72 * 27 * 260_000
+    small_parts = big["mesh_fields"] + big["shifted"] + fm.VECTOR_BYTES_PER_DOF * 3 * nodes
+    assert big["heap"] == pytest.approx(fm.HEAP_FACTOR * small_parts, abs=10)
     # petsc keeps the earlier shape (distributed.distributed_memory_estimate splits these parts)
     p = fm.memory_estimate(10_000, 2_000, 20, "petsc", True)
     assert set(p) == {"base", "tangent", "mass", "scatter", "mesh_fields", "solver", "total"}
@@ -181,3 +191,22 @@ def test_the_sa_coarsest_level_bound_holds_on_measured_hierarchies(n, coarsest):
     6 x max_coarse; a problem of at most max_coarse nodes is its own coarsest level."""
     assert coarsest <= fm.sa_coarsest_dof(n) <= max(6 * fm.PYAMG_MAX_COARSE, coarsest)
     assert fm.sa_coarsest_dof(1200) == 1200
+
+
+@pytest.mark.parametrize("element", ["hex20", "hex8"])
+@pytest.mark.parametrize("boundary", ["rollers", "periodic"])
+def test_the_block_count_is_that_of_the_assembled_pattern(element, boundary):
+    """Element.block_count (the tangent's 3x3 blocks on a structured box, without building it) equals
+    the assembler's pattern, on rollers and on the unknown nodes of a periodic box."""
+    from wrinkletk.fe.elements import get
+    from wrinkletk.scene import Scene
+
+    sc = Scene.default().with_overrides(["geometry.Lx=11.0", "geometry.Ly=8.0", f"fe.element={element!r}",
+                                         f"fe.boundary={boundary!r}", "fe.elements_per_wavelength=4",
+                                         "fe.depth_wavelengths=0.6", "fe.solver='direct'"])
+    model = FEModel(sc, progress=lambda s: None)
+    model.build()
+    sz = model.size
+    assert min(sz["nx"], sz["ny"]) >= 3
+    count = get(element).block_count(sz["nx"], sz["ny"], sz["nz"], periodic=boundary == "periodic")
+    assert model.asm.indices.size == count

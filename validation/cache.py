@@ -47,7 +47,8 @@ def canonical(obj):
 
 # keys whose default changed after they were added to the schema: a stored scene without the key ran
 # with this value, not with today's default
-CHANGED_DEFAULTS = {("fe", "modified_newton"): False, ("reduced", "scheme"): "semi_implicit"}
+CHANGED_DEFAULTS = {("fe", "modified_newton"): False, ("reduced", "scheme"): "semi_implicit",
+                    ("fe", "well_posed"): False}
 
 
 def scene_key(scene_dict, model: str | None = None) -> dict | None:

@@ -197,10 +197,10 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
             "max_increment": Key("float", 0.1, "largest load increment as a fraction of the theory eps_c, from 0.8 "
                                  "eps_c on (below it easy increments grow freely: the flat branch is unique there)",
                                  lo=1e-4, hi=10.0),
-            "well_posed": Key("bool", False, "cut a stabilised increment after its first linear solve when that "
+            "well_posed": Key("bool", True, "cut a stabilised increment after its first linear solve when that "
                               "solve proves K + (c/dt) M* indefinite at the predictor (c/dt below -lambda_min: the "
                               "viscous step is ill posed, docs/physics.md, 'FE model'), instead of after "
-                              "Newton's last iteration"),
+                              "Newton's last iteration (validation/report/fe/fe_at_scale.md, section 15)"),
             "smoother": Key("str", "line", "fine-level smoother of the p-multigrid (fe.solver 'pmg'): 'line' "
                             "(Chebyshev of the blocks of whole vertical node lines: iteration counts flat in "
                             "size and modulus ratio) or 'node' (Chebyshev of the 3x3 nodal blocks)",

@@ -45,7 +45,11 @@ BASE_BYTES = 280e6  # interpreter, numpy/scipy/numba/pyamg, the compiled kernels
 HEAP_FACTOR = 0.15  # a whole run holds more than the arrays counted: freed temporaries stay in the malloc heap
 #                     (fragmentation over thousands of set-ups and solves); measured: the non-base peak of the
 #                     full L = 10 h / 20 h Fig. 4-like runs is 1.14 / 1.10 x that of the two-solve case of
-#                     validation/fe_memory.py on the same mesh
+#                     validation/fe_memory.py on the same mesh.  Only arrays below MMAP_MAX_BYTES stay there:
+MMAP_MAX_BYTES = 32 * 2**20  # glibc malloc serves larger requests by mmap and returns them to the system when
+#                              they are freed (M_MMAP_THRESHOLD rises with freed chunks up to 32 MiB on 64-bit,
+#                              mallopt(3)); at 3.7M DOF the tangent-sized parts stay out of the heap and the
+#                              peak of the 240 h run is the sum of the other parts (fe_at_scale.md, section 15)
 FIELD_BYTES_PER_NODE = 1024  # mesh, pattern pointers, per-element data, u / Newton / march copies (measured
 #                              0.7 - 1.1 kB per node in the build stage)
 VECTOR_BYTES_PER_DOF = 40 * 8  # ~40 float64 vectors of n: Newton, MINRES / CG, Chebyshev, the line search
@@ -190,11 +194,13 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     the per-node mesh arrays and the mesh-level tangent of a periodic jump.
 
     Counts (measured and derived in validation/report/fe/fe_memory.md, validation/fe_memory.py):
-    n = 3 nodes DOF; nnzb = BSR blocks ~ 51 per node for Hex20 (measured 51.8 on 10.4k nodes),
-    27 for Hex8; K = 72 nnzb, the bytes of the tangent's values.  Parts:
+    n = 3 nodes DOF; nnzb = BSR blocks of the tangent, :meth:`.elements.base.Element.block_count` of
+    ``shape`` (exact; Hex20 54.6 per node on the 38 x 38 x 13 box, 55.8 on 149 x 149 x 13, 58.5 in
+    the interior), without ``shape`` ``blocks_per_node`` x nodes (Hex20 51, Hex8 27); K = 72 nnzb,
+    the bytes of the tangent's values.  Parts:
 
     - base: BASE_BYTES (the Python process, its libraries, the compiled kernels, matplotlib);
-    - tangent: K + 4 B index per block; mass (stabilised): 8 B per block (M* = m_ab I3, scalar
+    - tangent: K + 4 B index per block + the int64 row pointers; mass (stabilised): 8 B per block (M* = m_ab I3, scalar
       blocks); scatter: the int32 map 4 npe^2 B
       per element; mesh_fields: FIELD_BYTES_PER_NODE; jump (periodic box with a mean strain): one
       more mesh-level tangent;
@@ -224,8 +230,10 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     "petsc" (its solver part is replaced by :func:`.distributed.petsc_solver_bytes`): the SA
     hierarchy once, 1.5 K + the CSR copy + the vectors (no shifted path: CG + GAMG).
 
-    - heap (direct, pmg, amg): HEAP_FACTOR x the sum of the parts above but base (what the malloc
-      heap keeps of the freed temporaries over a whole run).
+    - heap (direct, pmg, amg): HEAP_FACTOR x the sum of the parts above but base whose largest array
+      is below MMAP_MAX_BYTES (what the malloc heap keeps of the freed temporaries over a whole run;
+      larger arrays are mmapped and returned when freed).
+
 
     Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, for pmg / amg also shifted
     and transient, for pmg coarse (its coarse level, LU or SA hierarchy; the rest of the solver in
@@ -234,16 +242,22 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     cases and runs there; 1.5 - 2.6 on processes that only set up and solve once before the onset)
     and by tests/test_fe_memory.py (the parts >= the arrays a built solver holds).
     """
-    bpr = by_nodes(npe).blocks_per_node
-    nnzb = nodes * bpr
+    element = by_nodes(npe)
+    mesh_nodes = nodes if mesh_nodes is None else mesh_nodes
+    if shape is not None:  # the exact pattern of the structured box
+        nnzb, mesh_nnzb = element.block_count(*shape, periodic=periodic), element.block_count(*shape)
+    else:
+        nnzb, mesh_nnzb = nodes * element.blocks_per_node, mesh_nodes * element.blocks_per_node
     n = 3 * nodes
     K = 72 * nnzb
-    mesh_nodes = nodes if mesh_nodes is None else mesh_nodes
-    parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb, "mass": MASS_BYTES_PER_BLOCK * nnzb if stabilized else 0,
+    parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb + 8 * (nodes + 1), "mass": MASS_BYTES_PER_BLOCK * nnzb if stabilized else 0,
              "scatter": 4 * npe * npe * elements, "mesh_fields": FIELD_BYTES_PER_NODE * mesh_nodes}
+    # the largest array of each part: the parts whose arrays exceed MMAP_MAX_BYTES take no heap share
+    largest = {"tangent": K, "mass": parts["mass"], "scatter": parts["scatter"], "mesh_fields": 24 * mesh_nodes,
+               "shifted": 8 * n, "transient": K, "coarse": K}
     if jump:  # periodic box with a mean strain: a mesh-level tangent + residual besides the folded one
-        mesh_nnzb = mesh_nodes * bpr
         parts["jump"] = 72 * mesh_nnzb + 4 * mesh_nnzb + 4 * npe * npe * elements
+        largest["jump"] = 72 * mesh_nnzb
     vectors = VECTOR_BYTES_PER_DOF * n
     shifted = SHIFTED_BYTES_PER_DOF * n
     before_shift = max(DIRICHLET_MASK_BYTES_PER_BLOCK, METRIC_TRANSIENT_BYTES_PER_BLOCK) * nnzb
@@ -253,6 +267,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     elif solver == "pmg":
         nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
         Kc = 72 * 27 * nc // 3
+        largest["coarse"] = Kc
         pinv = 0.0
         if nc < (coarse_direct_below if coarse_direct_below is not None else coarse_lu_threshold(periodic)):
             coarse = LU_BYTES_PER_NNZ_COARSE * coarse_lu_fill(nc, periodic)
@@ -264,6 +279,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         # the Galerkin temporaries of a rebuild exist while the old coarse level is released (build_coarse)
         parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb - coarse, before_shift, pinv, 0.0)
         parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + vectors
+        pieces = [(PMG_FINE_BYTES_PER_NODE * nodes, LINE_FACTOR_BYTES_PER_NODE * nodes), (76 * Kc / 72, 76 * Kc / 72)]
         parts["coarse"] = coarse
     elif solver == "amg":
         n_cs = sa_coarsest_dof(n)
@@ -273,7 +289,11 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     else:  # "petsc": replaced by distributed.petsc_solver_bytes (the earlier single-hierarchy count)
         parts["solver"] = 1.5 * K + 108 * nnzb + vectors
     if solver in ("direct", "pmg", "amg"):
-        parts["heap"] = HEAP_FACTOR * sum(v for k, v in parts.items() if k != "base")
+        # the solver part in pieces: the vectors (8 n B each) and, for pmg, the fine smoother and Kc; the
+        # LU factor (direct) and the hierarchies of the fine operator (amg) are tangent-sized
+        pieces = [(vectors, 8 * n)] + (pieces if solver == "pmg" else [(parts["solver"] - vectors, K)])
+        held = [(v, largest.get(k, 0)) for k, v in parts.items() if k not in ("base", "solver")] + pieces
+        parts["heap"] = HEAP_FACTOR * sum(v for v, big in held if big < MMAP_MAX_BYTES)
     parts = {k: int(v) for k, v in parts.items()}
     parts["total"] = int(sum(parts.values()))
     return parts

@@ -54,7 +54,8 @@ class Element:
     supports_pmg : bool
         Whether :meth:`coarse_prolongation` exists (``fe.solver = "pmg"`` allowed).
     blocks_per_node : int
-        3x3 blocks per block row of the tangent on a box mesh (memory model, fe/model.py).
+        3x3 blocks per block row of the tangent on a box mesh (memory model, fe/model.py), where
+        :meth:`block_count` has no exact count.
     bench_elements : int
         Default mesh size of ``bench assembly`` (about equal time per element type).
 
@@ -99,6 +100,12 @@ class Element:
         (in x and y): its unknown nodes, the images on x = Lx and y = Ly sharing their node's."""
         px, py = (nx, ny) if periodic else (nx + 1, ny + 1)
         return px * py * (nz + 1)
+
+    def block_count(self, nx: int, ny: int, nz: int, periodic: bool = False) -> int:
+        """3x3 blocks of the tangent's pattern on a structured mesh of nx x ny x nz elements (pairs of
+        nodes that share an element; ``periodic``: on the unknown nodes, as :meth:`node_count`).
+        Default: ``blocks_per_node`` x :meth:`node_count` (an estimate)."""
+        return self.blocks_per_node * self.node_count(nx, ny, nz, periodic)
 
     def top_face(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points of the top face (xi_3 = +1) on which surface fields are evaluated: their

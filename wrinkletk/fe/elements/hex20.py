@@ -162,6 +162,26 @@ class Hex20(Element):
         px, py = (nx, ny) if periodic else (nx + 1, ny + 1)  # node columns along x and y
         return px * py * (nz + 1) + nx * py * (nz + 1) + px * ny * (nz + 1) + px * py * nz  # corners + mid-edges
 
+    def block_count(self, nx, ny, nz, periodic=False):
+        """Exact: two nodes couple when they share an element, which factorises over the axes.  Along an
+        axis of n elements the node coordinates are the ends (even, e) and midpoints (odd, o) of the
+        elements; ordered pairs in a common element: ee = 3n + 1 (periodic 3n), oo = n, eo = oe = 2n.
+        The nodes are corners (e, e, e) and mid-edge nodes with one odd coordinate, so
+
+            blocks = E_x E_y E_z + sum_i (2 X_i + O_i) prod_{j != i} E_j + 2 sum_{i<j} X_i X_j E_k
+
+        (E = ee, O = oo, X = eo; 58.5 blocks per node in the interior).  Checked against the
+        assembled pattern (tests/test_fe_memory.py) and the 68,763,456 blocks of the 149 x 149 x 13
+        box (fe_at_scale.md, section 15)."""
+        E = [3 * nx + (0 if periodic else 1), 3 * ny + (0 if periodic else 1), 3 * nz + 1]
+        O = [nx, ny, nz]
+        X = [2 * nx, 2 * ny, 2 * nz]
+        total = E[0] * E[1] * E[2]
+        for i in range(3):
+            j, k = [a for a in range(3) if a != i]
+            total += (2 * X[i] + O[i]) * E[j] * E[k] + 2 * X[j] * X[k] * E[i]
+        return int(total)
+
     def straighten_edges(self, mesh):
         recentre_midside(mesh)
 

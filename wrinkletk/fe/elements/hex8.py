@@ -54,3 +54,9 @@ class Hex8(Element):
 
     def shape(self, xi):
         return shape_hex8(xi)
+
+    def block_count(self, nx, ny, nz, periodic=False):
+        """Exact: nodes couple when they share an element; along an axis of n elements 3n + 1 ordered
+        pairs (periodic 3n), so (3 nx + 1)(3 ny + 1)(3 nz + 1) blocks (27 per interior node)."""
+        ex, ey = (3 * nx, 3 * ny) if periodic else (3 * nx + 1, 3 * ny + 1)
+        return int(ex * ey * (3 * nz + 1))
