@@ -244,10 +244,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     """
     element = by_nodes(npe)
     mesh_nodes = nodes if mesh_nodes is None else mesh_nodes
-    if shape is not None:  # the exact pattern of the structured box
-        nnzb, mesh_nnzb = element.block_count(*shape, periodic=periodic), element.block_count(*shape)
-    else:
-        nnzb, mesh_nnzb = nodes * element.blocks_per_node, mesh_nodes * element.blocks_per_node
+    nnzb, mesh_nnzb = _blocks(element, nodes, mesh_nodes, shape, periodic)
     n = 3 * nodes
     K = 72 * nnzb
     parts = {"base": BASE_BYTES, "tangent": K + 4 * nnzb + 8 * (nodes + 1), "mass": MASS_BYTES_PER_BLOCK * nnzb if stabilized else 0,
@@ -265,22 +262,10 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         per_nnz = LU_BYTES_PER_NNZ_SYM if symmetric else LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ
         parts["solver"] = per_nnz * lu_fill(n, periodic, npe, shape, symmetric) + vectors
     elif solver == "pmg":
-        nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
-        Kc = 72 * 27 * nc // 3
-        largest["coarse"] = Kc
-        pinv = 0.0
-        if nc < (coarse_direct_below if coarse_direct_below is not None else coarse_lu_threshold(periodic)):
-            coarse = LU_BYTES_PER_NNZ_COARSE * coarse_lu_fill(nc, periodic)
-        else:
-            n_cs = sa_coarsest_dof(nc)
-            coarse = (AMG_HIERARCHY + 1) * Kc + 8 * n_cs**2
-            pinv = PINV_TRANSIENT * 8 * n_cs**2
-        parts["shifted"] = shifted
-        # the Galerkin temporaries of a rebuild exist while the old coarse level is released (build_coarse)
-        parts["transient"] = max(GALERKIN_BYTES_PER_BLOCK * nnzb - coarse, before_shift, pinv, 0.0)
-        parts["solver"] = PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72 + vectors
-        pieces = [(PMG_FINE_BYTES_PER_NODE * nodes, LINE_FACTOR_BYTES_PER_NODE * nodes), (76 * Kc / 72, 76 * Kc / 72)]
-        parts["coarse"] = coarse
+        pmg, pieces = _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift)
+        parts.update(pmg, shifted=shifted)
+        parts["solver"] += vectors
+        largest["coarse"] = pieces[-1][1]
     elif solver == "amg":
         n_cs = sa_coarsest_dof(n)
         parts["shifted"] = shifted + AMG_SHIFTED_BYTES_PER_BLOCK * nnzb
@@ -292,8 +277,40 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         # the solver part in pieces: the vectors (8 n B each) and, for pmg, the fine smoother and Kc; the
         # LU factor (direct) and the hierarchies of the fine operator (amg) are tangent-sized
         pieces = [(vectors, 8 * n)] + (pieces if solver == "pmg" else [(parts["solver"] - vectors, K)])
-        held = [(v, largest.get(k, 0)) for k, v in parts.items() if k not in ("base", "solver")] + pieces
-        parts["heap"] = HEAP_FACTOR * sum(v for v, big in held if big < MMAP_MAX_BYTES)
+        parts["heap"] = _heap_share(parts, largest, pieces)
     parts = {k: int(v) for k, v in parts.items()}
     parts["total"] = int(sum(parts.values()))
     return parts
+
+
+def _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift) -> tuple[dict, list]:
+    """The pmg parts of :func:`memory_estimate` (solver without the vectors, coarse, transient) and the
+    solver's pieces as (bytes, largest array) for the heap share: the fine smoother and Kc."""
+    nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
+    Kc = 72 * 27 * nc // 3
+    pinv = 0.0
+    if nc < (coarse_direct_below if coarse_direct_below is not None else coarse_lu_threshold(periodic)):
+        coarse = LU_BYTES_PER_NNZ_COARSE * coarse_lu_fill(nc, periodic)
+    else:
+        n_cs = sa_coarsest_dof(nc)
+        coarse = (AMG_HIERARCHY + 1) * Kc + 8 * n_cs**2
+        pinv = PINV_TRANSIENT * 8 * n_cs**2
+    # the Galerkin temporaries of a rebuild exist while the old coarse level is released (build_coarse)
+    parts = {"transient": max(GALERKIN_BYTES_PER_BLOCK * nnzb - coarse, before_shift, pinv, 0.0),
+             "solver": PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72, "coarse": coarse}
+    return parts, [(PMG_FINE_BYTES_PER_NODE * nodes, LINE_FACTOR_BYTES_PER_NODE * nodes), (76 * Kc / 72, Kc)]
+
+
+def _heap_share(parts: dict, largest: dict, pieces: list) -> float:
+    """HEAP_FACTOR x the parts (but base and solver) and the solver's ``pieces`` (bytes, largest array)
+    whose largest array is below MMAP_MAX_BYTES: what the malloc heap keeps over a run."""
+    held = [(v, largest.get(k, 0)) for k, v in parts.items() if k not in ("base", "solver")] + pieces
+    return HEAP_FACTOR * sum(v for v, big in held if big < MMAP_MAX_BYTES)
+
+
+def _blocks(element, nodes: int, mesh_nodes: int, shape, periodic: bool) -> tuple[int, int]:
+    """(blocks of the assembled tangent, of a mesh-level one): exact for a structured ``shape``
+    (:meth:`.elements.base.Element.block_count`), else ``blocks_per_node`` x nodes."""
+    if shape is not None:
+        return element.block_count(*shape, periodic=periodic), element.block_count(*shape)
+    return nodes * element.blocks_per_node, mesh_nodes * element.blocks_per_node
