@@ -126,6 +126,8 @@ def main(argv=None) -> int:
     ap.add_argument("--solver", default="pmg")
     ap.add_argument("--well-posed", type=int, choices=(0, 1), default=None, help="fe.well_posed 1 / 0 "
                     "(default: the scene's default)")
+    ap.add_argument("--coarse-lu-below", type=int, default=None, help="p-multigrid: coarse LU below this many coarse "
+                    "DOF on rollers, SA-CG above (default: wrinkletk.fe.memory.PMG_COARSE_DIRECT_BELOW)")
     ap.add_argument("--smoother", default="line", help="fe.smoother of pmg: 'line' (default) or 'node' (the "
                     "nodal-block smoother before the line smoother)")
     ap.add_argument("--max-increment", type=float, default=0.1)
@@ -150,6 +152,10 @@ def main(argv=None) -> int:
     ap.add_argument("--exact-newton", action="store_true",
                     help="fe.modified_newton = false: the exact Newton step by shifted MINRES")
     a = ap.parse_args(argv)
+    if a.coarse_lu_below is not None:  # the library's rollers threshold, read when the solver is built
+        from wrinkletk.fe import memory
+
+        memory.PMG_COARSE_DIRECT_BELOW = a.coarse_lu_below
     sc = scene_for(a)
     model = (LoggedFE if a.log_solves else FEModel)(sc, on_settle_step=print_settle_step if a.log_solves else None)
     size, mem = model.size, model.memory
