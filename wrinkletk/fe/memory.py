@@ -14,8 +14,11 @@ from .elements import by_nodes
 # break-even of LU set-up against the cheaper LU solves (validation/fe_coarse_threshold.py, ~5 solves per
 # hierarchy in the FE runs): on rollers the LU still wins at 49k coarse DOF (set-up 14.8 s, solve 10.7 s
 # against 3.3 s and 32.3 s, mu 10); on a periodic box the torus fills more and SA-CG wins by 47k (LU set-up
-# 48 s, solve 24 s against 1.7 s and 14 s), while at 26k the two tie
-PMG_COARSE_DIRECT_BELOW = 60_000
+# 48 s, solve 24 s against 1.7 s and 14 s), while at 26k the two tie.  At 54.8k on rollers (the L = 60 h Fig. 4
+# box on the default mesh, aspect 3) SA-CG is faster over a whole run (379 s against the LU's 432 s, each against
+# the same issue-mesh run of its invocation: 0.76 vs 1.02) and holds 1.05 GiB against 1.67 (fe_at_scale.md,
+# section 15): the rollers threshold sits between the measured 49k (LU) and 54.8k (SA)
+PMG_COARSE_DIRECT_BELOW = 50_000
 PMG_COARSE_DIRECT_BELOW_PERIODIC = 30_000
 
 
