@@ -30,10 +30,8 @@ linearised flow c M* dw/dt = -K w gives c dw/dt = -lambda w, and one implicit-Eu
 singular at dt = c / (-lambda) and of the wrong sign beyond it.  Past the onset of wrinkling
 (lambda_min < 0 on the flat branch, falling linearly with the load) an increment with
 c/dt < -lambda_min no longer follows the flow: K + (c/dt) M* is indefinite, Pi is not convex
-about the predictor, and Newton searches for a distant minimum.  Measured (L = 20 h Fig. 4 box,
-mu 5, validation/report/fe/fe_at_scale.md, section 15): from eps_c to 0.13, c/dt = 0.030 and
-lambda_min = -0.069 at the predictor (-lambda_min dt / c = 2.3): 15 Newton iterations, no
-convergence; to 0.1252, c/dt = 0.059, lambda_min = -0.031 (0.53): 6 iterations.  The first
+about the predictor, and Newton searches for a distant minimum (measured values of -lambda_min dt / c
+on the Fig. 4 box: docs/physics.md, 'Well-posed increments').  The first
 Krylov solve of Newton proves K + (c/dt) M* indefinite at no extra cost (a CG direction of
 negative curvature), so :func:`.loading.march` (``well_posed``) cuts such an increment after
 that one solve (:func:`.newton.newton`, ``reject_indefinite_start``).
