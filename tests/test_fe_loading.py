@@ -147,7 +147,6 @@ def test_a_checkpoint_is_compared_on_the_sections_the_fe_model_reads(tmp_path):
         load_checkpoint(tmp_path, sc.with_overrides([f"fe.rtol={sc.fe.rtol * 10}"]), 4)
 
 
-
 def test_an_ill_posed_increment_is_cut_after_one_solve(tmp_path):
     """fe.well_posed: the scene above (one increment from below the onset to 1.44 eps_c, mu 10) is
     ill posed at its predictor, K + (c/dt) M* indefinite (the direct solver's LDL^T inertia proves
