@@ -237,7 +237,6 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
       is below MMAP_MAX_BYTES (what the malloc heap keeps of the freed temporaries over a whole run;
       larger arrays are mmapped and returned when freed).
 
-
     Keys: base, tangent, mass, scatter, mesh_fields, (jump), solver, for pmg / amg also shifted
     and transient, for pmg coarse (its coarse level, LU or SA hierarchy; the rest of the solver in
     solver), for direct / pmg / amg heap; total = their sum.  Checked against peak RSS in
