@@ -129,7 +129,7 @@ class _March:
         except SolverError as exc:
             neg = bool(exc.krylov_negative)
             self.failed_work.update(iterations=exc.iterations, krylov_iterations=exc.krylov_iterations,
-                                    reason=str(exc), ill_posed=bool(getattr(exc, "ill_posed", False)),
+                                    reason=str(exc), ill_posed=exc.ill_posed,
                                     krylov_negative=neg, negative=neg)
             return None, False
 

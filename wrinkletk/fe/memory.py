@@ -264,10 +264,10 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         per_nnz = LU_BYTES_PER_NNZ_SYM if symmetric else LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ
         parts["solver"] = per_nnz * lu_fill(n, periodic, npe, shape, symmetric) + vectors
     elif solver == "pmg":
-        pmg, pieces = _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift)
+        pmg, pieces, Kc = _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift)
         parts.update(pmg, shifted=shifted)
         parts["solver"] += vectors
-        largest["coarse"] = pieces[-1][1]
+        largest["coarse"] = Kc  # the coarse operator's values (the LU factor's pieces are at least as large)
     elif solver == "amg":
         n_cs = sa_coarsest_dof(n)
         parts["shifted"] = shifted + AMG_SHIFTED_BYTES_PER_BLOCK * nnzb
@@ -285,9 +285,10 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     return parts
 
 
-def _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift) -> tuple[dict, list]:
-    """The pmg parts of :func:`memory_estimate` (solver without the vectors, coarse, transient) and the
-    solver's pieces as (bytes, largest array) for the heap share: the fine smoother and Kc."""
+def _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift) -> tuple[dict, list, int]:
+    """The pmg parts of :func:`memory_estimate` (solver without the vectors, coarse, transient), the
+    solver's pieces as (bytes, largest array) for the heap share (the fine smoother and Kc), and the
+    bytes of Kc's values."""
     nc = 3 * (corner_nodes if corner_nodes is not None else nodes // 4)
     Kc = 72 * 27 * nc // 3
     pinv = 0.0
@@ -300,7 +301,7 @@ def _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_
     # the Galerkin temporaries of a rebuild exist while the old coarse level is released (build_coarse)
     parts = {"transient": max(GALERKIN_BYTES_PER_BLOCK * nnzb - coarse, before_shift, pinv, 0.0),
              "solver": PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72, "coarse": coarse}
-    return parts, [(PMG_FINE_BYTES_PER_NODE * nodes, LINE_FACTOR_BYTES_PER_NODE * nodes), (76 * Kc / 72, Kc)]
+    return parts, [(PMG_FINE_BYTES_PER_NODE * nodes, LINE_FACTOR_BYTES_PER_NODE * nodes), (76 * Kc / 72, Kc)], Kc
 
 
 def _heap_share(parts: dict, largest: dict, pieces: list) -> float:
