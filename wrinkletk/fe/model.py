@@ -36,7 +36,7 @@ from .. import material, theory
 from ..errors import InputError, SolverError
 from ..loadpath import load_path
 from ..results import Layout, Result, Snapshot, plot_pattern, write_snapshot
-from ..threads import blas_threads
+from ..threads import blas_threads, cap_malloc_arenas
 from . import output as fo
 from .bcs import expand_field, reduce_field
 from .build import DIRECT_BELOW, build_geometry, make_assembler, make_model_solver, solver_kind  # noqa: F401
@@ -277,7 +277,9 @@ class FEModel:
 
     def solve(self, out: str | Path, resume: bool = False) -> Result:
         """Solve the scene, write the outputs into ``out`` (:class:`.driver.ProtocolDriver`); the Result.
-        BLAS runs on :data:`wrinkletk.threads.BLAS_THREADS` threads meanwhile (:mod:`wrinkletk.threads`)."""
+        BLAS runs on :data:`wrinkletk.threads.BLAS_THREADS` threads meanwhile, and malloc on
+        :data:`wrinkletk.threads.MALLOC_ARENAS` arenas from here on (:mod:`wrinkletk.threads`)."""
+        cap_malloc_arenas()
         with blas_threads():
             return ProtocolDriver(self, out).run(resume)
 
