@@ -10,6 +10,7 @@ A + sigma M* -> MINRES).  Then the .nbytes of every distinct array the solver ho
 """
 
 import importlib.util
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ from wrinkletk.errors import SolverError
 from wrinkletk.fe import memory as fm
 from wrinkletk.fe.model import FEModel
 from wrinkletk.fe.bcs import apply_dirichlet, fixed_mask
+from wrinkletk.fe.bsr import shift_parts
 
 _spec = importlib.util.spec_from_file_location(
     "fe_memory", Path(__file__).resolve().parents[1] / "validation" / "fe_memory.py")
@@ -82,7 +84,7 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
     p = s.pmg
     Kc = p.Ac.data.nbytes
     assert p.Ac.indices.size <= 27 * p.Ac.shape[0] // 3
-    fine, _ = fe_memory.held_bytes((p.P, p.R, p.smoother), skip=(p.A, s._metric_free))
+    fine, _ = fe_memory.held_bytes((p.P, p.R, p.galerkin, p.smoother), skip=(p.A, s._metric_free))
     assert fine <= fm.PMG_FINE_BYTES_PER_NODE * model.size["nodes"]
     held, extra = fe_memory.held_bytes(s, skip=(asm, M, s._metric_free, s.P_op))
     if coarse == "sa":
@@ -101,13 +103,15 @@ def test_pmg_estimate_counts_the_shifted_path_and_the_coarse_level(coarse):
         lu = fm.LU_BYTES_PER_NNZ_COARSE * extra["superlu_nnz"]
         assert lu <= est["coarse"]  # one coarse factor at a time
         assert held + p.smoother.nbytes + lu <= est["solver"] + est["coarse"]
-    # the Galerkin temporaries (A P and R A P, BSR: no CSR copy of the fine tangent) exist while the coarse
-    # level is released (build_coarse): inside the transient part and the coarse level's
-    AP = s.A.A @ p.Pb
-    RAP = p.Rb @ AP
-    assert AP.format == RAP.format == "bsr"
-    tmp = sum(x.nbytes for x in (AP.data, AP.indices, RAP.data, RAP.indices))
-    assert tmp <= est["transient"] + est["coarse"]
+    # the fused Galerkin product allocates the new coarse operator and nothing else (no A P, R A P)
+    base, sigma, Mf = shift_parts(p.A)
+    tracemalloc.start()
+    Ac = p.galerkin(base.data, sigma, Mf)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    own = Ac.data.nbytes + Ac.indices.nbytes + Ac.indptr.nbytes
+    assert own <= peak <= own + 64 * 1024
+    assert Ac.data.nbytes <= Kc  # counted as Kc in the solver part
 
 
 def test_amg_estimate_counts_the_shifted_path_and_the_hierarchy():

@@ -225,7 +225,7 @@ class SemiCoarseningMG:
 
         self.gamma, self.smooth_p = int(gamma), bool(smooth_p)
         self.levels = [(A, fine_smoother, pmg.P, pmg.R)]
-        Ac = pmg.Rb @ (A.A @ pmg.Pb)
+        Ac = pmg.galerkin(A.data)
         lat = mesh.lattice[pmg.corner_nodes] // 2
         cfix = pmg.fixed_dofs.reshape(-1, 3)[pmg.corner_nodes].reshape(-1)
         while True:

@@ -60,18 +60,21 @@ SHIFTED_BYTES_PER_DOF = 8  # iterative kinds: the shifted operator A + sigma M_f
 #                            the free mask of M_f (float64 per DOF); M_f shares the scalars of M*
 AMG_SHIFTED_BYTES_PER_BLOCK = 72  # amg: pyamg builds its hierarchy from the values of A + sigma M_f (a copy)
 DIRICHLET_MASK_BYTES_PER_BLOCK = 1  # krylov.dirichlet_mask: two float64 vectors (read from the BSR blocks)
-GALERKIN_BYTES_PER_BLOCK = 60  # pmg build_coarse in BSR: A P (0.39 x the blocks of A, 76 B each) + R A P and its
-#                                symmetrisation (measured peak 57 B/blk at 31k DOF); the metric's P^T M_f P after it
-#                                (three scalar products, ~24 B/blk) is smaller
+GALERKIN_BYTES_PER_NODE = 2 * 1.75 * (3 * 8 + 8)  # pmg's fused Galerkin product (fe/galerkin.py): the weights (3
+#                                                    float64) and int64 index of every entry of P_s and of its
+#                                                    transpose (1.75 corner entries per node); it forms no A P or
+#                                                    R A P, only the new coarse operator (counted as Kc)
 METRIC_TRANSIENT_BYTES_PER_BLOCK = 16  # _metric of the identity metric: its scalars and the block rows (int64)
 MASS_BYTES_PER_BLOCK = 8  # M* = m_ab I3: one float64 a block (Assembler.mass_data)
 LINE_FACTOR_BYTES_PER_NODE = 3 * 9 * 8  # line relaxation (fe/lines.py): band Cholesky factors, 3 DOF x (half
 #                                         bandwidth 8 + 1) doubles on the Hex20 corner lines (6 on the mid-edge lines)
 LINE_INDEX_BYTES_PER_NODE = 3 * 8 + 2 * 2 * 8  # the lines' DOF ids (int64) and the line / position of every node
 #                                                 for each of the two line lengths (LineStructure)
-PMG_FINE_BYTES_PER_NODE = 2 * 12 * 3 * 1.75 + 2 * LINE_FACTOR_BYTES_PER_NODE + LINE_INDEX_BYTES_PER_NODE
-#   P and R (1.75 corner entries per node and DOF) + the line factors of this matrix and of the previous one
-#   (alive while the new smoother is built) + the line indices; the nodal-block smoother ("node": 2 x 72 B) needs less
+PMG_FINE_BYTES_PER_NODE = (2 * 12 * 3 * 1.75 + GALERKIN_BYTES_PER_NODE + 2 * LINE_FACTOR_BYTES_PER_NODE
+                           + LINE_INDEX_BYTES_PER_NODE)
+#   P and R (1.75 corner entries per node and DOF) + the Galerkin product's weights + the line factors of this
+#   matrix and of the previous one (alive while the new smoother is built) + the line indices; the nodal-block
+#   smoother ("node": 2 x 72 B) needs less
 AMG_HIERARCHY = 1.5  # pyamg SA hierarchy (P, R, coarse levels, B, smoother data) / values of its finest
 #                      operator, without the coarsest level's dense solve (measured 1.0 on a Hex8 tangent,
 #                      1.3 on the p-MG Hex8 coarse operator)
@@ -215,11 +218,10 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     - iterative (pmg, amg), past the onset (the tangent indefinite, :class:`.linsolve._IterativeSolver`):
       shifted = the free mask of M_f, 8 B per DOF (A + sigma M_f is a view of A and the scalars of
       M*, :class:`.bsr.ShiftedView`; amg: + K, pyamg's copy of its values); transient = the
-      largest temporary, max(Galerkin product (pmg: A P and R A P in BSR, 60 B/blk, less the coarse
-      level's memory, released while they exist), dirichlet mask (1 B/blk), the metric's set-up
-      (16 B/blk)); solver = the hierarchies + the vectors:
-        pmg: P, R and the line smoother (PMG_FINE_BYTES_PER_NODE: the new smoother is built while the
-        old one is alive), the coarse Galerkin operator Kc (27 blocks of 76 B per corner node) and
+      largest temporary, max(dirichlet mask (1 B/blk), the metric's set-up (16 B/blk), pmg: the SVD of
+      the SA coarsest level); solver = the hierarchies + the vectors:
+        pmg: P, R, the fused Galerkin product's weights and the line smoother (PMG_FINE_BYTES_PER_NODE: the
+        new smoother is built while the old one is alive), the coarse Galerkin operator Kc (27 blocks of 76 B per corner node) and
         either its LU, LU_BYTES_PER_NNZ_COARSE x :func:`coarse_lu_fill` (symmetric mode; coarse DOF
         below ``coarse_direct_below``, default :func:`coarse_lu_threshold`), or its SA hierarchy
         (AMG_HIERARCHY x Kc + the dense pseudo-inverse of the coarsest level, 8 n_cs^2 B, n_cs =
@@ -264,7 +266,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
         per_nnz = LU_BYTES_PER_NNZ_SYM if symmetric else LU_BYTES_PER_NNZ + LU_KEPT_BYTES_PER_NNZ
         parts["solver"] = per_nnz * lu_fill(n, periodic, npe, shape, symmetric) + vectors
     elif solver == "pmg":
-        pmg, pieces, Kc = _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift)
+        pmg, pieces, Kc = _pmg_parts(nodes, corner_nodes, periodic, coarse_direct_below, before_shift)
         parts.update(pmg, shifted=shifted)
         parts["solver"] += vectors
         largest["coarse"] = Kc  # the coarse operator's values (the LU factor's pieces are at least as large)
@@ -285,7 +287,7 @@ def memory_estimate(nodes: int, elements: int, npe: int, solver: str, stabilized
     return parts
 
 
-def _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_shift) -> tuple[dict, list, int]:
+def _pmg_parts(nodes, corner_nodes, periodic, coarse_direct_below, before_shift) -> tuple[dict, list, int]:
     """The pmg parts of :func:`memory_estimate` (solver without the vectors, coarse, transient), the
     solver's pieces as (bytes, largest array) for the heap share (the fine smoother and Kc), and the
     bytes of Kc's values."""
@@ -298,8 +300,9 @@ def _pmg_parts(nodes, nnzb, corner_nodes, periodic, coarse_direct_below, before_
         n_cs = sa_coarsest_dof(nc)
         coarse = (AMG_HIERARCHY + 1) * Kc + 8 * n_cs**2
         pinv = PINV_TRANSIENT * 8 * n_cs**2
-    # the Galerkin temporaries of a rebuild exist while the old coarse level is released (build_coarse)
-    parts = {"transient": max(GALERKIN_BYTES_PER_BLOCK * nnzb - coarse, before_shift, pinv, 0.0),
+    # the fused Galerkin product (.galerkin) holds no temporaries beyond the new Kc (build_coarse releases the
+    # old coarse level first)
+    parts = {"transient": max(before_shift, pinv, 0.0),
              "solver": PMG_FINE_BYTES_PER_NODE * nodes + 76 * Kc / 72, "coarse": coarse}
     return parts, [(PMG_FINE_BYTES_PER_NODE * nodes, LINE_FACTOR_BYTES_PER_NODE * nodes), (76 * Kc / 72, Kc)], Kc
 

@@ -28,6 +28,7 @@ import scipy.sparse as sp
 
 from ..threads import factor_threads
 from .bsr import BSROperator, dirichlet_mask, shift_parts
+from .galerkin import GalerkinProduct
 from .krylov import dof_prolongation, pcg
 from .smoothers import Chebyshev, get_relaxation
 from .sparse_lu import symmetric_lu
@@ -116,22 +117,16 @@ class PMultigrid:
             self.fixed_dofs = fixed
             self.P = dof_prolongation(self.P_s, fixed, self.corner_nodes)
             self.R = self.P.T.tocsr()
-            # BSR(3) copies for the Galerkin product: BSR x BSR stays in BSR (sparsetools bsr_matmat), no
-            # CSR copy of the fine tangent
-            self.Pb = self.P.tobsr(blocksize=(3, 3))
-            self.Rb = self.Pb.T.tobsr(blocksize=(3, 3))
+            base = shift_parts(A)[0]  # the pattern of the tangent (a shifted view shares it)
+            self.galerkin = GalerkinProduct(self.P_s, fixed, self.corner_nodes, base.indptr, base.indices)
         self.times["fine_setup"] = time.perf_counter() - t0
 
     def build_coarse(self) -> None:
         t0 = time.perf_counter()
         self.ml = self._lu = self._sa = self.Ac = None  # the old hierarchy is not kept alive during the rebuild
         base, sigma, Mf = shift_parts(self.A)
-        Ac = (self.Rb @ (base.A @ self.Pb)).tobsr(blocksize=(3, 3))
-        if sigma != 0.0:  # A + sigma M_f (a ShiftedView): P^T (A + sigma M_f) P = A_c + sigma P^T M_f P
-            Ac = (Ac + sigma * self._metric_galerkin(Mf)).tobsr(blocksize=(3, 3))
-        Ac = 0.5 * (Ac + Ac.T)  # round-off symmetry of the triple product
-        Ac = Ac.tobsr(blocksize=(3, 3))
-        self.Ac = Ac
+        # P^T (A + sigma M_f) P in one fused pass, symmetric to round-off (.galerkin)
+        self.Ac = Ac = self.galerkin(base.data, sigma, Mf)
         if Ac.shape[0] < self.coarse_direct_below:  # exact coarse solve (sparse LU of the Hex8 operator)
             with factor_threads():
                 lu = symmetric_lu(Ac)
@@ -139,25 +134,6 @@ class PMultigrid:
         else:
             self._build_sa(Ac)
         self.times["coarse_setup"] = time.perf_counter() - t0
-
-    def _metric_galerkin(self, Mf) -> sp.bsr_matrix:
-        """P^T M_f P for M_f = D_f (M (x) I3) D_f (:class:`.bsr.ScalarBSR`): P = kron(P_s, I3) minus
-        the (free, constrained) entries does not mix components, so it is three scalar Galerkin
-        products P_c^T (D_fc M D_fc) P_c on the node level (M shares the scalars m; no 3x3 blocks)."""
-        nb = Mf.shape[0] // 3
-        M = sp.csr_matrix((Mf.m, Mf.indices, Mf.indptr), shape=(nb, nb))
-        f = np.ones((nb, 3)) if Mf.f is None else Mf.f.reshape(-1, 3)
-        rows, cols, vals = [], [], []
-        for c in range(3):
-            Pc = self.P[c::3, c::3]
-            Dc = sp.diags(f[:, c])
-            Gc = (Pc.T @ (Dc @ M @ Dc) @ Pc).tocoo()
-            rows.append(3 * Gc.row + c)
-            cols.append(3 * Gc.col + c)
-            vals.append(Gc.data)
-        n = self.P.shape[1]
-        G = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-        return G.tobsr(blocksize=(3, 3))
 
     def _build_sa(self, Ac) -> None:
         """SA hierarchy of A_c with the relaxation's Chebyshev smoother on its finest level."""
