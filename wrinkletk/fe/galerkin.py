@@ -32,35 +32,37 @@ from .bsr import serial_and_threaded, threaded
 
 
 @njit(cache=True)
+def _row_columns(i, mark, r_indptr, r_indices, a_indptr, a_indices, p_indptr, p_indices, out, q):
+    """Write the distinct block columns of row i of R A P into out[q:] (order of discovery); their count.
+    ``mark[j] == i`` marks a column seen in this row."""
+    n = 0
+    for t in range(r_indptr[i], r_indptr[i + 1]):
+        a = r_indices[t]
+        for k in range(a_indptr[a], a_indptr[a + 1]):
+            b = a_indices[k]
+            for s in range(p_indptr[b], p_indptr[b + 1]):
+                j = p_indices[s]
+                if mark[j] != i:
+                    mark[j] = i
+                    out[q + n] = j
+                    n += 1
+    return n
+
+
+@njit(cache=True)
 def _pattern(nc, r_indptr, r_indices, a_indptr, a_indices, p_indptr, p_indices):
-    """Block pattern (indptr, sorted indices) of R A P from the patterns of R = P^T, A and P."""
+    """Block pattern (indptr, sorted indices) of R A P from the patterns of R = P^T, A and P: one pass to
+    count the columns of each row, one to write them."""
     mark = np.full(nc, -1, np.int64)
-    counts = np.zeros(nc + 1, np.int64)
+    scratch = np.empty(nc, np.int32)
+    indptr = np.zeros(nc + 1, np.int64)
     for i in range(nc):
-        for t in range(r_indptr[i], r_indptr[i + 1]):
-            a = r_indices[t]
-            for k in range(a_indptr[a], a_indptr[a + 1]):
-                b = a_indices[k]
-                for s in range(p_indptr[b], p_indptr[b + 1]):
-                    j = p_indices[s]
-                    if mark[j] != i:
-                        mark[j] = i
-                        counts[i + 1] += 1
-    indptr = np.cumsum(counts)
+        indptr[i + 1] = indptr[i] + _row_columns(i, mark, r_indptr, r_indices, a_indptr, a_indices, p_indptr,
+                                                 p_indices, scratch, 0)
     indices = np.empty(indptr[nc], np.int32)
     mark[:] = -1
     for i in range(nc):
-        q = indptr[i]
-        for t in range(r_indptr[i], r_indptr[i + 1]):
-            a = r_indices[t]
-            for k in range(a_indptr[a], a_indptr[a + 1]):
-                b = a_indices[k]
-                for s in range(p_indptr[b], p_indptr[b + 1]):
-                    j = p_indices[s]
-                    if mark[j] != i:
-                        mark[j] = i
-                        indices[q] = j
-                        q += 1
+        _row_columns(i, mark, r_indptr, r_indices, a_indptr, a_indices, p_indptr, p_indices, indices, indptr[i])
         indices[indptr[i]:indptr[i + 1]] = np.sort(indices[indptr[i]:indptr[i + 1]])
     return indptr, indices
 
