@@ -97,7 +97,8 @@ def case(L: float, epw: float, sigma_rel: float, repeat: int) -> dict:
     new, t_new, m_new = measure(lambda: pmg.galerkin(base.data, sigma, Mf), repeat)
     err = abs(old.tocsr() - new.tocsr()).max() / abs(old).max()
     return {"L_h": L, "dof": asm.n_dof, "fine_blocks": asm.indices.size, "coarse_dof": new.shape[0],
-            "coarse_blocks": new.indices.size, "sigma": f"{sigma:.3g}", "threads": int(os.environ.get("NUMBA_NUM_THREADS", "0") or 0),
+            "coarse_blocks": new.indices.size, "sigma": f"{sigma:.3g}",
+            "threads": int(os.environ.get("NUMBA_NUM_THREADS", "0") or 0),
             "scipy_s": round(t_old, 3), "fused_s": round(t_new, 3), "speed-up": round(t_old / t_new, 1),
             "scipy_peak_MiB": round(m_old / 2**20, 1), "fused_peak_MiB": round(m_new / 2**20, 1),
             "fused_Ac_MiB": round((new.data.nbytes + new.indices.nbytes + new.indptr.nbytes) / 2**20, 1),
@@ -128,8 +129,9 @@ def main(argv=None) -> int:
         w.writerows(rows)
     keys = list(rows[0])
     md = [f"# Galerkin coarse operator: scipy's sparse products vs the fused pass ({a.tag})", "",
-          "    NUMBA_NUM_THREADS=" + os.environ.get("NUMBA_NUM_THREADS", "") + " python validation/fe_galerkin_bench.py "
-          + " ".join(sys.argv[1:]), "", f"load average at the end: {os.getloadavg()[0]:.2f}", "",
+          "    NUMBA_NUM_THREADS=" + os.environ.get("NUMBA_NUM_THREADS", "")
+          + " python validation/fe_galerkin_bench.py " + " ".join(sys.argv[1:]), "",
+          f"load average at the end: {os.getloadavg()[0]:.2f}", "",
           "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
     (rep / f"fe_galerkin_{a.tag}.md").write_text("\n".join(md) + "\n")

@@ -13,13 +13,15 @@ factorisation (:func:`factor_threads`: all cores), whose supernodal dense kernel
 compute-bound (31k DOF: 47 s on 2 threads, 67 s on one, same load).
 
 The Numba worker threads allocate their kernels' temporaries themselves, and glibc gives every
-thread that allocates an arena of its own (up to 8 per core), whose freed memory stays mapped.  On an FE run of 211k DOF with 2 threads this held ~0.17 GiB more
-than the same run on one thread (1.05 against 0.88 GiB); with one arena the peak is that of one
-thread (validation/report/fe/fe_at_scale.md, section 15).  :func:`cap_malloc_arenas` therefore
+thread that allocates an arena of its own (up to 8 per core), whose freed memory stays mapped.
+On an FE run of 211k DOF with 2 threads this held ~0.17 GiB more than the same run on one thread
+(1.05 against 0.88 GiB); with one arena the peak is that of one thread (0.87 GiB;
+validation/report/fe/fe_at_scale.md, sections 15-16).  :func:`cap_malloc_arenas` therefore
 limits the arenas to :data:`MALLOC_ARENAS` before an FE run starts its kernels (mallopt(3),
 M_ARENA_MAX; glibc only).  The setting holds for the rest of the process: once glibc has fixed
-its arena limit it does not read it again, and arenas made before stay.  A ``MALLOC_ARENA_MAX`` in the environment is the
-user's choice and is left alone.  docs/architecture.md, 'FE model'.
+its arena limit it does not read it again, and arenas made before stay.  A
+``MALLOC_ARENA_MAX`` in the environment is the user's choice and is left alone.
+docs/architecture.md, 'FE model'.
 """
 
 from __future__ import annotations

@@ -144,9 +144,11 @@ class GalerkinProduct:
         ff = np.asarray(fine_fixed, bool).reshape(-1, 3)
         cfix = ff[corner_nodes]  # a coarse DOF is constrained iff its corner's fine DOF is
         rows = np.repeat(np.arange(P_s.shape[0]), np.diff(P_s.indptr))
-        w = P_s.data[:, None] * (ff[rows] | ~cfix[P_s.indices]).astype(np.float64)  # (nnz, 3), (free fine, fixed coarse) -> 0
+        # (nnz, 3): the weight of each component, 0 on the (free fine, constrained coarse) entries
+        w = P_s.data[:, None] * (ff[rows] | ~cfix[P_s.indices]).astype(np.float64)
         self.p_indptr, self.p_indices, self.p_w = P_s.indptr.astype(np.int64), P_s.indices.astype(np.int64), w
-        R = sp.csr_matrix((np.arange(P_s.nnz, dtype=np.float64) + 1.0, P_s.indices, P_s.indptr), shape=P_s.shape).T.tocsr()
+        tagged = sp.csr_matrix((np.arange(P_s.nnz, dtype=np.float64) + 1.0, P_s.indices, P_s.indptr), shape=P_s.shape)
+        R = tagged.T.tocsr()
         R.sort_indices()
         order = np.rint(R.data).astype(np.int64) - 1  # the entry of P_s behind each entry of R = P_s^T
         self.r_indptr, self.r_indices, self.r_w = R.indptr.astype(np.int64), R.indices.astype(np.int64), w[order]

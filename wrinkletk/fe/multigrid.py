@@ -24,7 +24,6 @@ import time
 from contextlib import contextmanager
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..threads import factor_threads
 from .bsr import BSROperator, dirichlet_mask, shift_parts
