@@ -43,8 +43,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cross-mu", type=float, help="the cross_models.py box at this mu_ratio instead")
     ap.add_argument("--cells", type=int, default=2, choices=(2, 4))
     ap.add_argument("--regrow", default="none,2",
-                    help="comma-separated variants REGROW[:FORCING]: regrow value ('none' = the old rule), forcing "
-                         "'best' (default) or 'choice1' (Eisenstat-Walker choice 1)")
+                    help="comma-separated variants REGROW[:FORCING[:SHRINK]]: regrow value ('none' = the old rule), "
+                         "forcing 'best' (default) or 'choice1' (Eisenstat-Walker choice 1), shrink factor of the "
+                         "shift after a good step (default: the settle's, 10)")
     ap.add_argument("--stop-after", type=int, default=0, help="stop after this many snapshots (0: all)")
     ap.add_argument("--report", default=str(HERE / "report" / "fe"))
     ap.add_argument("--tag", default="")
@@ -60,14 +61,13 @@ def main(argv=None) -> int:
         sc = cm.box_scene(a.cross_mu, factors=tuple(a.eps), epw=a.epw, cells=a.cells)[0]
         what = f"cross_models box, mu {a.cross_mu:g}, {a.cells} cells, {a.epw:g} Hex20/wavelength, eps/eps_c {a.eps}"
     else:
-        ns = argparse.Namespace(L=a.L, epw=a.epw, depth_wavelengths=1.5, max_aspect=2.0, eps=a.eps, solver="pmg",
-                                max_increment=0.2, rtol=1e-8, seed=0, von_mises=False,
-                                modified_newton=False)
+        ns = argparse.Namespace(L=a.L, epw=a.epw, depth_wavelengths=1.5, max_aspect=2.0, grading=1.3, eps=a.eps,
+                                solver="pmg", smoother="line", max_increment=0.2, rtol=1e-8, seed=0, von_mises=False)
         sc = bench.scene_for(ns)
         what = f"bench_fe_fig4 scene, L {a.L:g} h, {a.epw:g} Hex20/wavelength, eps_p {a.eps}"
-    def variant(v):
-        rg, _, fc = v.strip().partition(":")
-        return (None if rg.lower() == "none" else float(rg)), (fc or "best")
+    def variant(v):  # "regrow[:forcing[:shrink]]"
+        rg, fc, sh = (v.strip().split(":") + ["", ""])[:3]
+        return (None if rg.lower() == "none" else float(rg)), (fc or "best"), (float(sh) if sh else None)
 
     variants = [variant(v) for v in a.regrow.split(",")]
     inner = relax
@@ -76,14 +76,15 @@ def main(argv=None) -> int:
     def relax_variants(asm, u0, fixed, solver, M_data, *rest, **kw):
         calls[0] += 1
         results = []
-        for rg, fc in variants:
+        for rg, fc, sh in variants:
             t0 = time.process_time()
             r = inner(asm, np.array(u0, copy=True), fixed, solver, M_data, *rest,
-                      **dict(kw, on_state=None, regrow=rg, forcing=fc))
+                      **dict(kw, on_state=None, regrow=rg, forcing=fc, **({} if sh is None else {"shrink": sh})))
             cpu = time.process_time() - t0
             results.append(r)
             acc = [h for h in r.history if h.get("ok")]
-            row = {"snapshot": calls[0], "regrow": "none" if rg is None else rg, "forcing": fc, "steps": r.steps,
+            row = {"snapshot": calls[0], "regrow": "none" if rg is None else rg, "forcing": fc,
+                   "shrink": kw.get("shrink", 10.0) if sh is None else sh, "steps": r.steps,
                    "cut_steps": sum(1 for h in acc if h.get("alpha", 1.0) < 1.0),
                    "rejected_steps": r.steps - len(acc), "krylov_iterations": r.krylov_iterations,
                    "converged": r.converged, "cpu_s": round(cpu, 1), "energy": r.energy, "residual": r.residual,
@@ -123,10 +124,10 @@ def main(argv=None) -> int:
              f"Command: `{cmd}`", "", f"Scene: {what}; {model.asm.n_dof} DOF, solver {model.solver_kind}.  "
              f"Load average at the end {load[0]:.1f} (2 shared cores: steps, cut steps and Krylov iterations are the "
              "measure; the process CPU time also counts the assembly threads spinning on a loaded machine).", "",
-             "| snapshot | regrow | forcing | steps | cut (alpha < 1) | rejected | Krylov its | CPU s | converged | max |du| vs first |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| snapshot | regrow | forcing | shrink | steps | cut (alpha < 1) | rejected | Krylov its | CPU s | converged | max |du| vs first |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['snapshot']} | {r['regrow']} | {r['forcing']} | {r['steps']} | {r['cut_steps']} | {r['rejected_steps']} | "
+        lines.append(f"| {r['snapshot']} | {r['regrow']} | {r['forcing']} | {r['shrink']} | {r['steps']} | {r['cut_steps']} | {r['rejected_steps']} | "
                      f"{r['krylov_iterations']} | {r['cpu_s']} | {r['converged']} | {r['du_max_vs_first']:.1e} |")
     lines += ["", "Shift sequences (s of each step):", ""]
     lines += [f"- snapshot {r['snapshot']}, regrow {r['regrow']}, forcing {r['forcing']}: {r['shifts']}" for r in rows]
