@@ -114,7 +114,9 @@ def summary_from_checkpoint(out: Path) -> dict:
             **run_statistics(hist), "solver_setups": -1}
 
 
-def main(argv=None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The arguments of this benchmark; other validation scripts build its scene from
+    ``scene_for(parser().parse_args([...]))`` so that they share its defaults."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--L", type=float, default=60.0)
     ap.add_argument("--epw", type=float, default=10.0)
@@ -151,7 +153,11 @@ def main(argv=None) -> int:
                          "commands of the reports)")
     ap.add_argument("--exact-newton", action="store_true",
                     help="fe.modified_newton = false: the exact Newton step by shifted MINRES")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    a = parser().parse_args(argv)
     if a.coarse_lu_below is not None:  # the library's rollers threshold, read when the solver is built
         from wrinkletk.fe import memory
 

@@ -27,6 +27,7 @@ import scipy.sparse as sp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "validation"))
 
+from bench_fe_fig4 import parser as bench_parser  # noqa: E402
 from bench_fe_fig4 import scene_for  # noqa: E402
 
 from wrinkletk.fe.bcs import apply_dirichlet, fixed_mask  # noqa: E402
@@ -76,8 +77,7 @@ def measure(fn, repeat: int):
 
 def case(L: float, epw: float, sigma_rel: float, repeat: int) -> dict:
     # the Fig. 4-like scene of bench_fe_fig4.py with its defaults (the mesh: grading 1.3, aspect 2)
-    a = argparse.Namespace(L=L, epw=epw, depth_wavelengths=1.5, max_aspect=2.0, grading=1.3, eps=[0.13], solver="pmg",
-                           max_increment=0.2, rtol=1e-8, seed=0, smoother="line", von_mises=False)
+    a = bench_parser().parse_args(["--L", str(L), "--epw", str(epw), "--eps", "0.13", "--max-increment", "0.2"])
     model = FEModel(scene_for(a), progress=lambda s: None)
     model.build()
     asm, s = model.asm, model.solver

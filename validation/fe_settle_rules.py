@@ -61,8 +61,8 @@ def main(argv=None) -> int:
         sc = cm.box_scene(a.cross_mu, factors=tuple(a.eps), epw=a.epw, cells=a.cells)[0]
         what = f"cross_models box, mu {a.cross_mu:g}, {a.cells} cells, {a.epw:g} Hex20/wavelength, eps/eps_c {a.eps}"
     else:
-        ns = argparse.Namespace(L=a.L, epw=a.epw, depth_wavelengths=1.5, max_aspect=2.0, grading=1.3, eps=a.eps,
-                                solver="pmg", smoother="line", max_increment=0.2, rtol=1e-8, seed=0, von_mises=False)
+        ns = bench.parser().parse_args(["--L", str(a.L), "--epw", str(a.epw), "--max-increment", "0.2",
+                                        "--eps", *map(str, a.eps)])
         sc = bench.scene_for(ns)
         what = f"bench_fe_fig4 scene, L {a.L:g} h, {a.epw:g} Hex20/wavelength, eps_p {a.eps}"
     def variant(v):  # "regrow[:forcing[:shrink]]"

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse.linalg as sla
 
 from bench_common import write_table_md
+from bench_fe_fig4 import parser as bench_parser
 from bench_fe_fig4 import scene_for
 from wrinkletk.fe.checkpoint import read_checkpoint
 from wrinkletk.fe.model import FEModel
@@ -71,9 +72,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="validation/report/fe")
     ap.add_argument("--tag", default="")
     a = ap.parse_args(argv)
-    bench = argparse.Namespace(L=a.L, epw=a.epw, depth_wavelengths=1.5, eps=[0.13], seed=0, max_aspect=2.0,
-                               grading=1.3, solver="pmg", max_increment=a.max_increment, rtol=1e-8,
-                               smoother="line", von_mises=False, well_posed=0)
+    bench = bench_parser().parse_args(["--L", str(a.L), "--epw", str(a.epw), "--eps", "0.13",
+                                       "--max-increment", str(a.max_increment), "--well-posed", "0"])
     scene = scene_for(bench).with_overrides(["output.plots=false", "output.fields=false"])
     with tempfile.TemporaryDirectory() as tmp:
         meta, u = failed_start(scene, Path(tmp) / "run")
