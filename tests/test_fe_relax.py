@@ -227,7 +227,9 @@ def test_a_resumed_settle_counts_the_work_done_before_the_kill(tmp_path):
     with pytest.raises(_Killed):
         FEModel(sc, progress=die_at_relax_checkpoint).run(out)
     with np.load(out / "checkpoint.npz") as z:
-        hist = json.loads(str(z["meta"]))["history"]
+        meta = json.loads(str(z["meta"]))
+    hist = meta["history"]
+    assert meta["stab"]["settle"]["t"] == meta["t"] and meta["stab"]["settle"]["relax"]["s"] >= 0
     partial = [h for h in hist if h.get("partial")]
     assert len(partial) == 1 and partial[0]["kind"] == "settle" and not partial[0]["ok"]
     assert partial[0]["iterations"] >= 5 and partial[0]["krylov_iterations"] >= partial[0]["iterations"]
@@ -235,6 +237,11 @@ def test_a_resumed_settle_counts_the_work_done_before_the_kill(tmp_path):
     settles = [h for h in res_hist(out) if h["kind"] == "settle"]
     assert [bool(h.get("partial")) for h in settles] == [True, False]
     assert res["relax_steps"] == sum(h["iterations"] for h in settles) > settles[-1]["iterations"]
+    # the checkpoint carried the settle's shift and stop test: the resumed settle took the
+    # uninterrupted path (same number of steps), not a restarted one
+    st = json.loads(str(np.load(out / "checkpoint.npz")["meta"]))["stab"]
+    assert st["settle"] is None  # cleared once the settle finished
+    assert res["relax_steps"] == full["relax_steps"]
     assert abs(res["snapshots"][-1]["energy"] - full["snapshots"][-1]["energy"]) <= 1e-9 * abs(full["snapshots"][-1]["energy"])
 
 
@@ -264,3 +271,40 @@ def test_relax_with_forcing_choice_1_reaches_the_same_minimum():
     assert np.abs(runs["choice1"].u - runs["best"].u).max() <= 1e-5 * np.abs(runs["best"].u).max()
     with pytest.raises(ValueError, match="forcing"):
         relax(asm, u0, fixed, DirectSolver(), M, forcing="choice3")
+
+
+def test_relax_resumed_from_a_saved_state_takes_the_uninterrupted_path():
+    """relax(resume=) from the state and record handed out after accepted step k goes on with the
+    shifts, residuals and stop test of the uninterrupted iteration (direct solver: the same
+    arithmetic), and ends in the same minimum with the same number of steps.  Without the record
+    the shift restarts at s0 (the path of a resume before the record existed), which differs."""
+    import json
+
+    th, m, nm, asm, fixed, u0 = unstable_flat_state(1.3)
+    M = asm.mass_data()
+    saved = []
+    full = relax(asm, u0, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12,
+                 on_state=lambda u, row: saved.append((u.copy(), json.loads(json.dumps(row["resume"])))))
+    assert full.converged
+    acc = [h for h in full.history if h["ok"]]
+    assert len(acc) >= 8 and len(saved) == len(acc)
+    k = 4  # resume after the 5th accepted step, as a settle checkpoint does
+    u_k, rec = saved[k]
+    cut = full.history.index(acc[k]) + 1  # the steps the resumed run has still to take
+    res = relax(asm, u_k, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12, resume=rec)
+    assert res.converged and res.steps == full.steps - cut
+    rest = full.history[cut:]
+    assert [h["ok"] for h in res.history] == [h["ok"] for h in rest]
+    assert np.allclose([h["shift"] for h in res.history], [h["shift"] for h in rest], rtol=1e-9, atol=0)
+    assert np.allclose([h["residual"] for h in res.history], [h["residual"] for h in rest], rtol=1e-6, atol=1e-14)
+    assert abs(res.energy - full.energy) <= 1e-12 * abs(full.energy)
+    assert np.abs(res.u - full.u).max() <= 1e-9 * np.abs(full.u).max()
+    # the record matters: from the same state with the first shift instead, the path differs
+    fresh = relax(asm, u_k, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12, s0=full.history[0]["shift"])
+    assert fresh.history[0]["shift"] != res.history[0]["shift"]
+
+
+def test_relax_refuses_a_resume_record_it_did_not_write():
+    th, m, nm, asm, fixed, u0 = unstable_flat_state()
+    with pytest.raises(ValueError, match="resume"):
+        relax(asm, u0, fixed, DirectSolver(), asm.mass_data(), resume={"s": 1.0})

@@ -5,7 +5,8 @@ contracts", checkpoint).
 ``checkpoint.npz`` (atomic write): ``u`` (n_unknown_nodes, 3) float64, the unknown-node
 displacement; ``meta`` a strict JSON string with ``scene`` (the resolved scene), ``step`` (index
 of the analysis step), ``t`` (pseudo time of u), ``d_next`` (next increment), ``stab`` (viscous
-stabilisation: c, dissipated, period, reductions; null without), ``history`` (the rows of
+stabilisation: c, dissipated, period, reductions, last_shift, ``settle``: the relax state of an
+unfinished settle, :func:`wrinkletk.fe.relax.relax` ``resume``, with its ``t``; null without), ``history`` (the rows of
 history.csv so far), ``snapshots`` (the snapshot records, :meth:`wrinkletk.results.Snapshot.record`:
 summary entry + ``t`` + ``files``), ``runtime_s``.
 """
@@ -30,7 +31,7 @@ def stab_state(stab) -> dict | None:
     if stab is None:
         return None
     return {"c": stab.c, "dissipated": stab.dissipated, "period": stab.period, "reductions": len(stab.history),
-            "last_shift": stab.last_shift}
+            "last_shift": stab.last_shift, "settle": stab.settle_state}
 
 
 def restore_stab(stab, state: dict | None) -> None:
@@ -41,6 +42,7 @@ def restore_stab(stab, state: dict | None) -> None:
     stab.period = state["period"]
     stab.history = ["reduced"] * state.get("reductions", 0)
     stab.last_shift = float(state.get("last_shift", 0.0))  # absent in older checkpoints
+    stab.settle_state = state.get("settle")  # absent in older checkpoints: the settle restarts its shift
 
 
 def save_checkpoint(out: Path, scene_dict: dict, step: int, t: float, u, stab, d_next, history: list,

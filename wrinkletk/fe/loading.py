@@ -351,7 +351,10 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     ``relax_every`` accepted steps (a checkpoint of the partly relaxed state at the target load:
     a resumed run relaxes on from it); ``row`` carries ``settle_steps`` / ``settle_krylov``, the
     work of this settle so far (rejected steps included), for the checkpoint's accounting;
-    ``on_settle_step(row)`` after every step (the row of :func:`.relax.relax`)."""
+    ``on_settle_step(row)`` after every step (the row of :func:`.relax.relax`).  With each
+    ``on_relax`` the relax state goes into ``stab.settle_state`` (checkpointed with the
+    stabilisation); a settle at the same t that finds it there continues from it (``relax(resume=)``:
+    the shift, the stop test and the forcing memory of the uninterrupted path)."""
     asm.set_layers(**lp.layer)
     rows = []
     accepted = [0]
@@ -366,12 +369,17 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     def on_state(uu, row):
         accepted[0] += 1
         if on_relax is not None and accepted[0] % relax_every == 0:
+            stab.settle_state = {"t": t, "relax": row["resume"]}  # checkpointed with stab: a resume goes on from it
             on_relax(uu, t, dict(row, step=accepted[0], settle_steps=work["steps"], settle_krylov=work["krylov"]))
 
+    saved = stab.settle_state
+    resume = {"resume": saved["relax"]} if saved and saved.get("t") == t else {}
     try:
         r = (relaxer or relax)(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
-                  atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_step=on_step, on_state=on_state)
+                  atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_step=on_step, on_state=on_state,
+                  **resume)
     except SolverError as exc:
+        stab.settle_state = None
         row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),
                "iterations": exc.iterations, "shift": shift}
         history.append(row)
@@ -380,6 +388,7 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
         if res is None:
             raise SolverError(f"no relaxed state at the snapshot t = {t:.6g}") from exc
         return res
+    stab.settle_state = None
     rejected = sum(1 for h in r.history if not h.get("ok"))
     settle = {"kind": "settle", "t_from": t, "t_to": t, "ok": r.converged, "iterations": r.steps, "shift": shift,
               "krylov_iterations": r.krylov_iterations, "krylov_negative": r.negative_curvature,

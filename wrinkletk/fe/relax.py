@@ -64,6 +64,11 @@ and do not halve the best residual, with the best residual <= ``floor_rtol`` ||R
 grows with mu_f / mu_s and K/mu).  History rows (one per step): kind, shift s, alpha, residual,
 energy, eta, krylov_iterations, descent, curvature (delta^T K delta / delta^T M* delta), rho,
 sigma (the solver's extra shift, 0 if none).
+
+Resume: every accepted step hands out the iteration's state (the next shift and its re-growth
+count, r0 of the stop test, the best residual, the forcing terms' memory); ``relax(resume=)``
+continues from a saved state and that record on the uninterrupted path (same shifts, same stop
+test), which a killed settle needs (:func:`.loading.march`, the FE checkpoint).
 """
 
 from __future__ import annotations
@@ -116,7 +121,7 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
           s0: float | None = None, target: np.ndarray | None = None, rtol: float = 1e-8, atol: float = 1e-14,
           max_steps: int = 200, s0_fraction: float = 1e-2, max_cuts: int = 12, shrink: float = 10.0,
           floor_patience: int = 5, floor_rtol: float = 1e-6, on_step=None, on_state=None,
-          regrow: float | None = 2.0, forcing: str = "best") -> RelaxResult:
+          regrow: float | None = 2.0, forcing: str = "best", resume: dict | None = None) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
     ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
@@ -124,7 +129,12 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
     displacements (full size; None = 0), imposed on u0.  ``shrink``, ``regrow``: F and r of (2)
     (``regrow`` None: f = F always).  ``forcing``: "best" (3) or "choice1".
     ``on_step(row)`` after every step, ``on_state(u, row)`` after every accepted step (u: the
-    current state, a view: copy to keep; e.g. a checkpoint of a long relaxation).  Returns a
+    current state, a view: copy to keep; e.g. a checkpoint of a long relaxation; ``row["resume"]``
+    the iteration's state after the step, :meth:`_Iteration.record`: the next shift, the re-growth
+    count, the reference residual r0 of the stop test, the best residual, the forcing terms' memory).
+    ``resume``: such a record; the iteration continues from it at ``u0`` (the state the record
+    came with) on the path it would have taken uninterrupted, instead of restarting the shift at
+    ``s0`` and the stop test at the residual of ``u0``.  Returns a
     :class:`RelaxResult`; ``converged`` False after ``max_steps`` steps (the last state is
     returned, not raised; failed linear solves and rejected steps raise the shift).
     SolverError only if the energy of the initial state is not finite (an inverted element).
@@ -137,17 +147,18 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
     Mv = asm.bsr(M_data)
     solver.set_shift_metric(Mv, key=id(M_data))
     eta_min, e_floor = solver.rtol, 64.0 * np.finfo(float).eps * asm.energy_scale
-    r0 = best = res
-    tol = max(atol, rtol * r0)
     scale = spectral_scale(asm, M_data, free)
     sh = _Shift(float(s0) if s0 is not None and s0 > 0 else s0_fraction * scale, 1e-10 * scale, 1e-6 * scale,
                 shrink, regrow)
+    it = _Iteration(r0=res, best=res)
+    if resume is not None:
+        it.restore(resume, sh, res)
+    tol = max(atol, rtol * it.r0)
     out = RelaxResult(u.reshape(-1, 3), False, 0, E, res)
-    res_ref = eta_prev = eta1 = None  # eta1: forcing "choice1", the next forcing term
-    steps = floor_steps = 0
+    steps = 0
     while steps < max_steps and res > tol:  # res <= tol: converged (set below)
         steps += 1
-        eta = _forcing(forcing, eta_min, eta1, eta_prev, res, res_ref, tol)
+        eta = _forcing(forcing, eta_min, it.eta1, it.eta_prev, res, it.res_ref, tol)
         row = {"kind": "relax", "shift": sh.s, "residual": res, "energy": E, "eta": eta}
         A, du = _shifted_solve(asm, solver, fixed, R, sh.s, M_data, eta, row)
         out.krylov_iterations += row["krylov_iterations"]
@@ -167,25 +178,27 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
             continue
         u += alpha * du
         R_old, (E, R, res_new) = R, _assemble(asm, u, free)
-        eta1 = _choice1_eta(R_old, R, alpha * Kdu, free) if forcing == "choice1" else eta1
+        if forcing == "choice1":
+            it.eta1 = _choice1_eta(R_old, R, alpha * Kdu, free)
         row.update(ok=True, alpha=alpha, rho=rho, residual_after=res_new)
         out.history.append(row)
         if on_step is not None:
             on_step(row)
-        if on_state is not None:
-            on_state(u.reshape(-1, 3), row)
-        res_ref, eta_prev = (res if res_ref is None else min(res_ref, res)), eta
+        it.res_ref, it.eta_prev = (res if it.res_ref is None else min(it.res_ref, res)), eta
         # round-off floor: full Newton steps (s = 0, alpha = 1) that change E by less than its
         # round-off and no longer halve the best residual
-        at_floor = sh.s == 0.0 and alpha == 1.0 and abs(E - row["energy"]) <= e_floor and res_new > 0.5 * best
-        floor_steps = floor_steps + 1 if at_floor else 0
-        best = min(best, res_new)
-        if floor_steps >= floor_patience and best <= floor_rtol * r0:
-            res = res_new
+        at_floor = sh.s == 0.0 and alpha == 1.0 and abs(E - row["energy"]) <= e_floor and res_new > 0.5 * it.best
+        it.floor_steps = it.floor_steps + 1 if at_floor else 0
+        it.best = min(it.best, res_new)
+        done = it.floor_steps >= floor_patience and it.best <= floor_rtol * it.r0
+        if not done:
+            sh.update(s_eff, alpha, rho)
+        res = res_new
+        if on_state is not None:
+            on_state(u.reshape(-1, 3), dict(row, resume=it.record(sh)))
+        if done:
             out.converged = out.at_floor = True
             break
-        sh.update(s_eff, alpha, rho)
-        res = res_new
     # on return asm.R / asm.data hold the static residual and tangent at u (as after newton())
     out.u, out.steps, out.energy, out.residual = u.reshape(-1, 3), steps, E, res
     if not out.converged and res <= tol:
@@ -243,6 +256,36 @@ class _Shift:
             self.s = s_eff / f if s_eff / f > self.s_zero else 0.0
         else:
             self.s = s_eff
+
+
+@dataclass
+class _Iteration:
+    """What the iteration remembers between steps besides u and the shift: the reference residual
+    r0 of the stop test, the best residual (the round-off floor test), the forcing terms' memory
+    (res_ref, eta_prev of (3); eta1 of choice 1) and the count of full steps at the floor."""
+
+    r0: float
+    best: float
+    res_ref: float | None = None
+    eta_prev: float | None = None
+    eta1: float | None = None
+    floor_steps: int = 0
+
+    def record(self, sh: _Shift) -> dict:
+        """A JSON-safe record of this and of the shift state, from which ``relax(resume=)`` goes on."""
+        return {"s": sh.s, "raised": sh.raised, "good": sh.good, "r0": self.r0, "best": self.best,
+                "res_ref": self.res_ref, "eta_prev": self.eta_prev, "eta1": self.eta1,
+                "floor_steps": self.floor_steps}
+
+    def restore(self, rec: dict, sh: _Shift, res: float) -> None:
+        """Take the state of :meth:`record` (``res``: the residual at the state it came with)."""
+        try:
+            sh.s, sh.raised, sh.good = float(rec["s"]), bool(rec["raised"]), int(rec["good"])
+            self.r0, self.best = float(rec["r0"]), min(float(rec["best"]), res)
+            self.res_ref, self.eta_prev, self.eta1 = rec["res_ref"], rec["eta_prev"], rec["eta1"]
+            self.floor_steps = int(rec["floor_steps"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"relax: resume = {rec!r} is not a record of _Iteration.record ({exc})") from None
 
 
 def _forcing(forcing: str, eta_min, eta1, eta_prev, res: float, res_ref, tol: float):

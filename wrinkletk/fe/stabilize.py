@@ -67,6 +67,7 @@ class Stabilization:
     dissipated: float = 0.0  # ALLSD, accumulated over the analysis
     history: list = field(default_factory=list)
     last_shift: float = 0.0  # c/dt of the last accepted increment: the start of the settle at a target
+    settle_state: dict | None = None  # an unfinished settle's relax state (relax(resume=)) and its t; None: none
 
     def calibrate(self, strain_energy: float, du1: np.ndarray, Mv) -> float:
         """Equation (2); returns c (0 if the first increment did not move: nothing to scale by)."""
