@@ -299,6 +299,11 @@ def test_relax_resumed_from_a_saved_state_takes_the_uninterrupted_path():
     assert np.allclose([h["residual"] for h in res.history], [h["residual"] for h in rest], rtol=1e-6, atol=1e-14)
     assert abs(res.energy - full.energy) <= 1e-12 * abs(full.energy)
     assert np.abs(res.u - full.u).max() <= 1e-9 * np.abs(full.u).max()
+    # the step budget counts the steps before the resume: as uninterrupted with max_steps = full.steps - 2
+    short = relax(asm, u0, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12, max_steps=full.steps - 2)
+    short_res = relax(asm, u_k, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12, max_steps=full.steps - 2, resume=rec)
+    assert not short.converged and not short_res.converged
+    assert short_res.steps == short.steps - cut and np.abs(short_res.u - short.u).max() <= 1e-9 * np.abs(short.u).max()
     # the record matters: from the same state with the first shift instead, the path differs
     fresh = relax(asm, u_k, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12, s0=full.history[0]["shift"])
     assert fresh.history[0]["shift"] != res.history[0]["shift"]

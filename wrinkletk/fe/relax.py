@@ -131,10 +131,12 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
     ``on_step(row)`` after every step, ``on_state(u, row)`` after every accepted step (u: the
     current state, a view: copy to keep; e.g. a checkpoint of a long relaxation; ``row["resume"]``
     the iteration's state after the step, :meth:`_Iteration.record`: the next shift, the re-growth
-    count, the reference residual r0 of the stop test, the best residual, the forcing terms' memory).
+    count, the reference residual r0 of the stop test, the best residual, the forcing terms' memory,
+    the steps so far).
     ``resume``: such a record; the iteration continues from it at ``u0`` (the state the record
     came with) on the path it would have taken uninterrupted, instead of restarting the shift at
-    ``s0`` and the stop test at the residual of ``u0``.  Returns a
+    ``s0`` and the stop test at the residual of ``u0``; ``max_steps`` counts the steps taken before
+    (``RelaxResult.steps`` only this call's).  Returns a
     :class:`RelaxResult`; ``converged`` False after ``max_steps`` steps (the last state is
     returned, not raised; failed linear solves and rejected steps raise the shift).
     SolverError only if the energy of the initial state is not finite (an inverted element).
@@ -156,7 +158,7 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
     tol = max(atol, rtol * it.r0)
     out = RelaxResult(u.reshape(-1, 3), False, 0, E, res)
     steps = 0
-    while steps < max_steps and res > tol:  # res <= tol: converged (set below)
+    while it.steps_before + steps < max_steps and res > tol:  # res <= tol: converged (set below)
         steps += 1
         eta = _forcing(forcing, eta_min, it.eta1, it.eta_prev, res, it.res_ref, tol)
         row = {"kind": "relax", "shift": sh.s, "residual": res, "energy": E, "eta": eta}
@@ -195,7 +197,7 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
             sh.update(s_eff, alpha, rho)
         res = res_new
         if on_state is not None:
-            on_state(u.reshape(-1, 3), dict(row, resume=it.record(sh)))
+            on_state(u.reshape(-1, 3), dict(row, resume=it.record(sh, steps)))
         if done:
             out.converged = out.at_floor = True
             break
@@ -262,7 +264,8 @@ class _Shift:
 class _Iteration:
     """What the iteration remembers between steps besides u and the shift: the reference residual
     r0 of the stop test, the best residual (the round-off floor test), the forcing terms' memory
-    (res_ref, eta_prev of (3); eta1 of choice 1) and the count of full steps at the floor."""
+    (res_ref, eta_prev of (3); eta1 of choice 1), the count of full steps at the floor and the
+    steps taken before a resume (``max_steps`` counts them)."""
 
     r0: float
     best: float
@@ -270,12 +273,13 @@ class _Iteration:
     eta_prev: float | None = None
     eta1: float | None = None
     floor_steps: int = 0
+    steps_before: int = 0
 
-    def record(self, sh: _Shift) -> dict:
+    def record(self, sh: _Shift, steps: int) -> dict:
         """A JSON-safe record of this and of the shift state, from which ``relax(resume=)`` goes on."""
         return {"s": sh.s, "raised": sh.raised, "good": sh.good, "r0": self.r0, "best": self.best,
                 "res_ref": self.res_ref, "eta_prev": self.eta_prev, "eta1": self.eta1,
-                "floor_steps": self.floor_steps}
+                "floor_steps": self.floor_steps, "steps": self.steps_before + steps}
 
     def restore(self, rec: dict, sh: _Shift, res: float) -> None:
         """Take the state of :meth:`record` (``res``: the residual at the state it came with)."""
@@ -283,7 +287,7 @@ class _Iteration:
             sh.s, sh.raised, sh.good = float(rec["s"]), bool(rec["raised"]), int(rec["good"])
             self.r0, self.best = float(rec["r0"]), min(float(rec["best"]), res)
             self.res_ref, self.eta_prev, self.eta1 = rec["res_ref"], rec["eta_prev"], rec["eta1"]
-            self.floor_steps = int(rec["floor_steps"])
+            self.floor_steps, self.steps_before = int(rec["floor_steps"]), int(rec["steps"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"relax: resume = {rec!r} is not a record of _Iteration.record ({exc})") from None
 
