@@ -74,3 +74,27 @@ def test_a_metric_on_another_pattern_is_refused():
     Mbad.indices = Mbad.indices[:-1]
     with pytest.raises(ValueError, match="pattern"):
         g(asm.data, 1.0, Mbad)
+
+
+def test_a_coarse_rebuild_frees_the_old_hierarchy_before_it_builds_the_new():
+    """build_coarse drops the old A_c, its SA hierarchy and the operator on it before the product and
+    pyamg's set-up run (the peak of a large run sits in that set-up: fe_at_scale.md, section 16)."""
+    import gc
+    import weakref
+
+    m, nmap, asm, mask = tangent(False)
+    pmg = PMultigrid(m, nmap, coarse_direct_below=0)  # the SA path
+    pmg.update(BSROperator(asm.matrix()))
+    pmg.build_coarse()
+    old = [weakref.ref(x) for x in (pmg.Ac, pmg.ml, pmg.Ac_op)]
+    alive = []
+    build_sa = pmg._build_sa
+
+    def spy(Ac):
+        gc.collect()
+        alive.append([r() is not None for r in old])
+        build_sa(Ac)
+
+    pmg._build_sa = spy
+    pmg.build_coarse()
+    assert alive == [[False, False, False]]

@@ -100,7 +100,7 @@ class PMultigrid:
         self.degree, self.theta, self.max_coarse, self.coarse_cycle = int(degree), theta, max_coarse, coarse_cycle
         self.coarse_krylov, self.coarse_rtol, self.coarse_maxiter = bool(coarse_krylov), float(coarse_rtol), int(coarse_maxiter)
         self.P = None
-        self.ml = None
+        self.ml = self.Ac_op = None
         self._lu = None
         self.coarse_nnz_lu = 0  # nnz of the coarse LU factor (SuperLU's count), 0 without one
         self._fixed = False
@@ -122,7 +122,8 @@ class PMultigrid:
 
     def build_coarse(self) -> None:
         t0 = time.perf_counter()
-        self.ml = self._lu = self._sa = self.Ac = None  # the old hierarchy is not kept alive during the rebuild
+        # the old hierarchy (and the operator on its A_c) is not kept alive during the rebuild
+        self.ml = self._lu = self._sa = self.Ac = self.Ac_op = None
         base, sigma, Mf = shift_parts(self.A)
         # P^T (A + sigma M_f) P in one fused pass, symmetric to round-off (.galerkin)
         self.Ac = Ac = self.galerkin(base.data, sigma, Mf)
