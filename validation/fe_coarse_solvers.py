@@ -17,7 +17,8 @@ Chebyshev(3) of the relaxation ``--smoothers``: "line" (default) or "node"):
 - ``sa-cg``: CG on the Hex8 level with that SA cycle to rtol 0.1 (the library default above the
   LU threshold; the outer CG flexible).
 
-Recorded: DOF, coarse DOF, outer Krylov iterations and method, inner (coarse CG) iterations per
+Recorded: DOF, coarse DOF, outer Krylov iterations and method (" (no convergence)" if the solve
+stopped at its iteration limit: the row is kept, the benchmark goes on), inner (coarse CG) iterations per
 outer iteration, set-up and solve CPU seconds (one thread; BLAS on one thread), the machine's
 load.  Writes fe_coarse_solvers.csv / .md / .png into ``--out``.
 
@@ -42,6 +43,7 @@ from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
+from wrinkletk.errors import SolverError
 from wrinkletk.fe.linsolve import PMGSolver
 from wrinkletk.fe.output import write_csv
 from wrinkletk.fe.states import homogeneous_displacement
@@ -70,10 +72,15 @@ def run_case(m, A, fixed, coarse: str, smoother: str, degree: int = 3) -> dict:
     c0 = time.process_time()
     s.setup(A)
     c1 = time.process_time()
-    s.solve(b)
+    failed = ""
+    try:
+        s.solve(b)
+    except SolverError as exc:  # a case that does not converge is a result, not the end of the benchmark
+        failed = str(exc)
     c2 = time.process_time()
     its = s.info["iterations"]
-    return {"coarse": coarse, "smoother": smoother, "degree": degree, "coarse_dof": s.info["coarse_dof"], "method": s.info["method"],
+    return {"coarse": coarse, "smoother": smoother, "degree": degree, "coarse_dof": s.info["coarse_dof"],
+            "method": s.info["method"] + (" (no convergence)" if failed else ""),
             "iterations": its, "inner_per_outer": round(s.pmg.coarse_iterations / max(its, 1), 1),
             "sigma": round(float(s.sigma), 4), "setup_cpu_s": round(c1 - c0, 2), "solve_cpu_s": round(c2 - c1, 2),
             "load": round(os.getloadavg()[0], 2)}
