@@ -39,11 +39,11 @@ from threadpoolctl import threadpool_limits
 
 from bench_common import write_table_md
 from wrinkletk import theory
+from wrinkletk.errors import SolverError
 from wrinkletk.fe import assembly as fa
 from wrinkletk.fe import bcs
 from wrinkletk.fe import elements as el
 from wrinkletk.fe import mesh as fm
-from wrinkletk.errors import SolverError
 from wrinkletk.fe.linsolve import PMGSolver
 from wrinkletk.fe.output import write_csv
 from wrinkletk.fe.states import homogeneous_displacement
@@ -72,15 +72,15 @@ def run_case(m, A, fixed, coarse: str, smoother: str, degree: int = 3) -> dict:
     c0 = time.process_time()
     s.setup(A)
     c1 = time.process_time()
-    failed = ""
+    converged = True
     try:
         s.solve(b)
-    except SolverError as exc:  # a case that does not converge is a result, not the end of the benchmark
-        failed = str(exc)
+    except SolverError:  # a case that does not converge is a result, not the end of the benchmark
+        converged = False
     c2 = time.process_time()
     its = s.info["iterations"]
     return {"coarse": coarse, "smoother": smoother, "degree": degree, "coarse_dof": s.info["coarse_dof"],
-            "method": s.info["method"] + (" (no convergence)" if failed else ""),
+            "method": s.info["method"] + ("" if converged else " (no convergence)"),
             "iterations": its, "inner_per_outer": round(s.pmg.coarse_iterations / max(its, 1), 1),
             "sigma": round(float(s.sigma), 4), "setup_cpu_s": round(c1 - c0, 2), "solve_cpu_s": round(c2 - c1, 2),
             "load": round(os.getloadavg()[0], 2)}

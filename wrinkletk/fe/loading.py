@@ -373,11 +373,11 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
             on_relax(uu, t, dict(row, step=accepted[0], settle_steps=work["steps"], settle_krylov=work["krylov"]))
 
     saved = stab.settle_state
-    resume = {"resume": saved["relax"]} if saved and saved.get("t") == t else {}
+    resume = saved["relax"] if saved and saved.get("t") == t else None
     try:
         r = (relaxer or relax)(asm, u, fixed_dofs, solver, stab.M_data, s0=shift, target=lp.target, rtol=opts["rtol"],
                   atol=opts["atol"], max_steps=max_steps, shrink=shrink, on_step=on_step, on_state=on_state,
-                  **resume)
+                  resume=resume)
     except SolverError as exc:
         stab.settle_state = None
         row = {"kind": "settle", "t_from": t, "t_to": t, "ok": False, "static": False, "reason": str(exc),
