@@ -68,8 +68,10 @@ def scenes(box):
     }
 
 
-def run(name, overrides, scheme, seed):
-    s = Scene.default().with_overrides(overrides + [f"reduced.scheme={scheme}", f"imperfection.seed={seed}"])
+def run(name, overrides, scheme, seed, extra=()):
+    """One run of scene ``name`` (its ``overrides``, then the scheme, the noise seed and ``extra``
+    overrides, e.g. ``["reduced.coarse_ppw=6"]``): the row of the tables (steps, times, load, answer)."""
+    s = Scene.default().with_overrides(overrides + [f"reduced.scheme={scheme}", f"imperfection.seed={seed}", *extra])
     la0 = os.getloadavg()[0]
     t0, c0 = time.perf_counter(), time.process_time()
     m = ReducedModel(s)
@@ -85,7 +87,8 @@ def run(name, overrides, scheme, seed):
     gc, ec = m.coarse if m.coarse else (m.grid, m.energy)
     nfft_c = gc.n_fft - n0[-1]
     floor = fft_floor(ec) * nfft_c / max(c["steps"], 1)
-    return {"scene": name, "scheme": scheme, "seed": seed, "eps_p": float(s.loading.eps_p[-1]),
+    return {"scene": name, "scheme": scheme, "coarse_ppw": float(s.reduced.coarse_ppw), "seed": seed,
+            "eps_p": float(s.loading.eps_p[-1]),
             "eps_over_eps_c": float(s.loading.eps_p[-1]) / m.eps_c, "rtol": float(s.reduced.rtol),
             "grid": f"{m.grid.nx}x{m.grid.ny}", "coarse_grid": f"{gc.nx}x{gc.ny}",
             "coarse_steps": c["steps"], "fine_steps": sum(x.info["steps"] for x in r.snapshots),
