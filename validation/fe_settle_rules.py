@@ -43,9 +43,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cross-mu", type=float, help="the cross_models.py box at this mu_ratio instead")
     ap.add_argument("--cells", type=int, default=2, choices=(2, 4))
     ap.add_argument("--regrow", default="none,2",
-                    help="comma-separated variants REGROW[:FORCING[:SHRINK]]: regrow value ('none' = the old rule), "
+                    help="comma-separated variants REGROW[:FORCING[:SHRINK[:ETA_MAX]]]: regrow value ('none' = the old rule), "
                          "forcing 'best' (default) or 'choice1' (Eisenstat-Walker choice 1), shrink factor of the "
-                         "shift after a good step (default: the settle's, 10)")
+                         "shift after a good step (default: the settle's, 10), cap of the Krylov tolerance "
+                         "(default: relax's, 1e-2)")
     ap.add_argument("--stop-after", type=int, default=0, help="stop after this many snapshots (0: all)")
     ap.add_argument("--report", default=str(HERE / "report" / "fe"))
     ap.add_argument("--tag", default="")
@@ -65,9 +66,10 @@ def main(argv=None) -> int:
                                         "--eps", *map(str, a.eps)])
         sc = bench.scene_for(ns)
         what = f"bench_fe_fig4 scene, L {a.L:g} h, {a.epw:g} Hex20/wavelength, eps_p {a.eps}"
-    def variant(v):  # "regrow[:forcing[:shrink]]"
-        rg, fc, sh = (v.strip().split(":") + ["", ""])[:3]
-        return (None if rg.lower() == "none" else float(rg)), (fc or "best"), (float(sh) if sh else None)
+    def variant(v):  # "regrow[:forcing[:shrink[:eta_max]]]"
+        rg, fc, sh, em = (v.strip().split(":") + ["", "", ""])[:4]
+        return ((None if rg.lower() == "none" else float(rg)), (fc or "best"), (float(sh) if sh else None),
+                (float(em) if em else None))
 
     variants = [variant(v) for v in a.regrow.split(",")]
     inner = relax
@@ -76,22 +78,24 @@ def main(argv=None) -> int:
     def relax_variants(asm, u0, fixed, solver, M_data, *rest, **kw):
         calls[0] += 1
         results = []
-        for rg, fc, sh in variants:
+        for rg, fc, sh, em in variants:
             t0 = time.process_time()
             r = inner(asm, np.array(u0, copy=True), fixed, solver, M_data, *rest,
-                      **dict(kw, on_state=None, regrow=rg, forcing=fc, **({} if sh is None else {"shrink": sh})))
+                      **dict(kw, on_state=None, regrow=rg, forcing=fc, **({} if sh is None else {"shrink": sh}),
+                             **({} if em is None else {"eta_max": em})))
             cpu = time.process_time() - t0
             results.append(r)
             acc = [h for h in r.history if h.get("ok")]
             row = {"snapshot": calls[0], "regrow": "none" if rg is None else rg, "forcing": fc,
-                   "shrink": kw.get("shrink", 10.0) if sh is None else sh, "steps": r.steps,
+                   "shrink": kw.get("shrink", 10.0) if sh is None else sh, "eta_max": em or "default", "steps": r.steps,
                    "cut_steps": sum(1 for h in acc if h.get("alpha", 1.0) < 1.0),
                    "rejected_steps": r.steps - len(acc), "krylov_iterations": r.krylov_iterations,
                    "converged": r.converged, "cpu_s": round(cpu, 1), "energy": r.energy, "residual": r.residual,
                    "du_max_vs_first": float(np.abs(np.asarray(r.u) - np.asarray(results[0].u)).max()),
                    "shifts": " ".join(f"{h['shift']:.3g}" for h in r.history),
                    "alphas": " ".join(f"{h.get('alpha', 0.0):.3g}" for h in r.history),
-                   "krylov_per_step": " ".join(str(h["krylov_iterations"]) for h in r.history)}
+                   "krylov_per_step": " ".join(str(h["krylov_iterations"]) for h in r.history),
+                   "residuals": " ".join(f"{h.get('residual_after', h['residual']):.3g}" for h in r.history)}
             rows.append(row)
             print(json.dumps(row), flush=True)
         ref = results[0]
@@ -124,13 +128,16 @@ def main(argv=None) -> int:
              f"Command: `{cmd}`", "", f"Scene: {what}; {model.asm.n_dof} DOF, solver {model.solver_kind}.  "
              f"Load average at the end {load[0]:.1f} (2 shared cores: steps, cut steps and Krylov iterations are the "
              "measure; the process CPU time also counts the assembly threads spinning on a loaded machine).", "",
-             "| snapshot | regrow | forcing | shrink | steps | cut (alpha < 1) | rejected | Krylov its | CPU s | converged | max |du| vs first |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| snapshot | regrow | forcing | shrink | eta_max | steps | cut (alpha < 1) | rejected | Krylov its | CPU s | converged | max |du| vs first |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['snapshot']} | {r['regrow']} | {r['forcing']} | {r['shrink']} | {r['steps']} | {r['cut_steps']} | {r['rejected_steps']} | "
+        lines.append(f"| {r['snapshot']} | {r['regrow']} | {r['forcing']} | {r['shrink']} | {r['eta_max']} | {r['steps']} | {r['cut_steps']} | {r['rejected_steps']} | "
                      f"{r['krylov_iterations']} | {r['cpu_s']} | {r['converged']} | {r['du_max_vs_first']:.1e} |")
     lines += ["", "Shift sequences (s of each step):", ""]
-    lines += [f"- snapshot {r['snapshot']}, regrow {r['regrow']}, forcing {r['forcing']}: {r['shifts']}" for r in rows]
+    lines += [f"- snapshot {r['snapshot']}, regrow {r['regrow']}, forcing {r['forcing']}, eta_max {r['eta_max']}: {r['shifts']}"
+              for r in rows]
+    lines += ["", "Krylov iterations of each step:", ""]
+    lines += [f"- snapshot {r['snapshot']}, eta_max {r['eta_max']}: {r['krylov_per_step']}" for r in rows]
     (rep / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {rep / (stem + '.md')}")
     return 0

@@ -46,6 +46,12 @@ Inexact solves: the Krylov tolerance of each step is the Eisenstat-Walker forcin
 
     eta_k = min(eta_max, gamma (||R_k|| / min_{j<k} ||R_j||)^2)  (+ the safeguards of fe.newton),     (3)
 
+(eta_max = ``eta_max``, default :data:`RELAX_ETA_MAX` = 0.1, ten times Newton's: a truncated CG
+iterate of an SPD system is a descent direction, so a loose solve only shortens the pseudo-time
+step, and the step count grows less than the Krylov count falls: from the same unsettled state of
+the L = 20 h / 60 h Fig. 4 boxes, 24 / 46 steps and 224 / 463 Krylov iterations against 22 / 35 and
+309 / 753 at 1e-2; validation/report/fe/fe_at_scale.md, section 18)
+
 not against ||R_{k-1}||: the max-norm residual of an energy-descent iteration is not monotone,
 and a step that only recovers from a rise would get the choice-2 ratio of a quadratic convergence
 (a tolerance far tighter than the step deserves).  ``forcing="choice1"``: Eisenstat & Walker's
@@ -81,10 +87,11 @@ from ..errors import SolverError
 from .assembly import Assembler
 from .bcs import apply_dirichlet, fixed_mask
 from .bsr import add_scaled
-from .newton import EW_ETA_MAX, forcing_term, linear_tolerance
+from .newton import forcing_term, linear_tolerance
 from .solver_protocol import LinearSolver
 
 EW1_ALPHA = 0.5 * (1.0 + 5.0 ** 0.5)  # safeguard exponent of Eisenstat-Walker choice 1
+RELAX_ETA_MAX = 0.1  # the cap of (3): a pseudo-time step is a descent step at any tolerance (module docstring)
 
 
 @dataclass
@@ -121,13 +128,14 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
           s0: float | None = None, target: np.ndarray | None = None, rtol: float = 1e-8, atol: float = 1e-14,
           max_steps: int = 200, s0_fraction: float = 1e-2, max_cuts: int = 12, shrink: float = 10.0,
           floor_patience: int = 5, floor_rtol: float = 1e-6, on_step=None, on_state=None,
-          regrow: float | None = 2.0, forcing: str = "best", resume: dict | None = None) -> RelaxResult:
+          regrow: float | None = 2.0, forcing: str = "best", resume: dict | None = None,
+          eta_max: float = RELAX_ETA_MAX) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
     ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
     x the spectral scale of K at u0 (:func:`spectral_scale`).  ``target``: the prescribed
     displacements (full size; None = 0), imposed on u0.  ``shrink``, ``regrow``: F and r of (2)
-    (``regrow`` None: f = F always).  ``forcing``: "best" (3) or "choice1".
+    (``regrow`` None: f = F always).  ``forcing``: "best" (3) or "choice1"; ``eta_max`` its cap.
     ``on_step(row)`` after every step, ``on_state(u, row)`` after every accepted step (u: the
     current state, a view: copy to keep; e.g. a checkpoint of a long relaxation; ``row["resume"]``
     the iteration's state after the step, :meth:`_Iteration.record`: the next shift, the re-growth
@@ -160,7 +168,7 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
     steps = 0
     while it.steps_before + steps < max_steps and res > tol:  # res <= tol: converged (set below)
         steps += 1
-        eta = _forcing(forcing, eta_min, it.eta1, it.eta_prev, res, it.res_ref, tol)
+        eta = _forcing(forcing, eta_min, it.eta1, it.eta_prev, res, it.res_ref, tol, eta_max)
         row = {"kind": "relax", "shift": sh.s, "residual": res, "energy": E, "eta": eta}
         A, du = _shifted_solve(asm, solver, fixed, R, sh.s, M_data, eta, row)
         out.krylov_iterations += row["krylov_iterations"]
@@ -292,7 +300,7 @@ class _Iteration:
             raise ValueError(f"relax: resume = {rec!r} is not a record of _Iteration.record ({exc})") from None
 
 
-def _forcing(forcing: str, eta_min, eta1, eta_prev, res: float, res_ref, tol: float):
+def _forcing(forcing: str, eta_min, eta1, eta_prev, res: float, res_ref, tol: float, eta_max: float):
     """The Krylov tolerance of the next step: None (direct solver), Eisenstat-Walker choice 1
     (``forcing = "choice1"`` once eta1 is known) or (3)."""
     if eta_min is None:
@@ -301,8 +309,8 @@ def _forcing(forcing: str, eta_min, eta1, eta_prev, res: float, res_ref, tol: fl
         eta = eta1
         if eta_prev is not None and eta_prev ** EW1_ALPHA > 0.1:
             eta = max(eta, eta_prev ** EW1_ALPHA)
-        return max(min(eta, EW_ETA_MAX), min(EW_ETA_MAX, 0.5 * tol / res) if res > 0 else 0.0, eta_min)
-    return forcing_term(res, res_ref, eta_prev, tol, eta_min)  # (3): not fooled by a recovery
+        return max(min(eta, eta_max), min(eta_max, 0.5 * tol / res) if res > 0 else 0.0, eta_min)
+    return forcing_term(res, res_ref, eta_prev, tol, eta_min, eta_max)  # (3): not fooled by a recovery
 
 
 def _choice1_eta(R_old: np.ndarray, R: np.ndarray, step_KR: np.ndarray, free: np.ndarray):
