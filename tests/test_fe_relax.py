@@ -17,7 +17,7 @@ from wrinkletk import theory
 from wrinkletk.fe.linsolve import AMGSolver, DirectSolver, PMGSolver
 from wrinkletk.fe.loading import _factor_negative, ramp
 from wrinkletk.fe.newton import EW_ETA_MAX, EW_GAMMA, forcing_term, newton
-from wrinkletk.fe.relax import RELAX_ETA_MAX, relax
+from wrinkletk.fe.relax import relax
 from wrinkletk.fe.states import homogeneous_displacement
 
 from test_fe_stabilize import MU, strip_problem, top_ptp
@@ -190,7 +190,7 @@ def test_relax_forcing_ratio_is_taken_against_the_best_earlier_residual():
     runs = {}
     for rg in (2.0, None):
         s = PMGSolver(m, nm, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
-        runs[rg] = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12, regrow=rg, eta_max=EW_ETA_MAX)
+        runs[rg] = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12, regrow=rg)
         assert runs[rg].converged
     r = runs[2.0]
     acc = [h for h in r.history if h["ok"]]
@@ -316,17 +316,17 @@ def test_relax_refuses_a_resume_record_it_did_not_write():
 
 
 def test_relax_with_a_looser_krylov_cap_reaches_the_same_minimum():
-    """relax's default cap of the forcing terms (3), RELAX_ETA_MAX = 0.1 (Newton's: 1e-2; inexact p-MG
-    solves, every truncated CG iterate of an SPD system a descent direction): the iteration ends in
+    """relax(eta_max=0.1): the forcing terms (3) capped at 0.1 instead of Newton's 1e-2 (inexact p-MG
+    solves, every truncated CG iterate of an SPD system a descent direction); the iteration ends in
     the minimum of the direct solver, and every accepted step lowers the energy."""
     th, m, nm, asm, fixed, u0 = unstable_flat_state(1.15)
     M = asm.mass_data()
     ref = relax(asm, u0, fixed, DirectSolver(), M, rtol=1e-9, atol=1e-12)
     s = PMGSolver(m, nm, rtol=1e-10, maxiter=3000, coarse_direct_below=10**6)
-    r = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12)
+    r = relax(asm, u0, fixed, s, M, rtol=1e-9, atol=1e-12, eta_max=0.1)
     assert r.converged
     etas = [h["eta"] for h in r.history]
-    assert RELAX_ETA_MAX == 0.1 and max(etas) == RELAX_ETA_MAX and all(e <= RELAX_ETA_MAX for e in etas)
+    assert max(etas) == 0.1 and all(e <= 0.1 for e in etas)
     assert abs(r.energy - ref.energy) <= 1e-10 * abs(ref.energy)
     assert np.abs(r.u - ref.u).max() <= 1e-5 * np.abs(ref.u).max()
     acc = [h for h in r.history if h["ok"]]

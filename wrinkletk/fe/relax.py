@@ -46,11 +46,11 @@ Inexact solves: the Krylov tolerance of each step is the Eisenstat-Walker forcin
 
     eta_k = min(eta_max, gamma (||R_k|| / min_{j<k} ||R_j||)^2)  (+ the safeguards of fe.newton),     (3)
 
-(eta_max = ``eta_max``, default :data:`RELAX_ETA_MAX` = 0.1, ten times Newton's: a truncated CG
-iterate of an SPD system is a descent direction, so a loose solve only shortens the pseudo-time
-step, and the step count grows less than the Krylov count falls: from the same unsettled state of
-the L = 20 h / 60 h Fig. 4 boxes, 24 / 46 steps and 224 / 463 Krylov iterations against 22 / 35 and
-309 / 753 at 1e-2; validation/report/fe/fe_at_scale.md, section 18)
+(eta_max = ``eta_max``, default Newton's 1e-2.  A truncated CG iterate of an SPD system is a
+descent direction, so a looser cap is safe; it trades Krylov iterations for steps: from the same
+unsettled state of the L = 20 h / 60 h Fig. 4 boxes, 0.1 gives 24 / 46 steps and 224 / 463 Krylov
+iterations against 22 / 35 and 309 / 753, but in whole L = 60 h runs the extra steps and set-ups
+cost more wall time than the iterations save; validation/report/fe/fe_at_scale.md, section 18)
 
 not against ||R_{k-1}||: the max-norm residual of an energy-descent iteration is not monotone,
 and a step that only recovers from a rise would get the choice-2 ratio of a quadratic convergence
@@ -87,11 +87,10 @@ from ..errors import SolverError
 from .assembly import Assembler
 from .bcs import apply_dirichlet, fixed_mask
 from .bsr import add_scaled
-from .newton import forcing_term, linear_tolerance
+from .newton import EW_ETA_MAX, forcing_term, linear_tolerance
 from .solver_protocol import LinearSolver
 
 EW1_ALPHA = 0.5 * (1.0 + 5.0 ** 0.5)  # safeguard exponent of Eisenstat-Walker choice 1
-RELAX_ETA_MAX = 0.1  # the cap of (3): a pseudo-time step is a descent step at any tolerance (module docstring)
 
 
 @dataclass
@@ -129,7 +128,7 @@ def relax(asm: Assembler, u0: np.ndarray, fixed_dofs: np.ndarray, solver: Linear
           max_steps: int = 200, s0_fraction: float = 1e-2, max_cuts: int = 12, shrink: float = 10.0,
           floor_patience: int = 5, floor_rtol: float = 1e-6, on_step=None, on_state=None,
           regrow: float | None = 2.0, forcing: str = "best", resume: dict | None = None,
-          eta_max: float = RELAX_ETA_MAX) -> RelaxResult:
+          eta_max: float = EW_ETA_MAX) -> RelaxResult:
     """Psi-tc iteration (1)-(2) from ``u0`` at the load currently set on ``asm``.
 
     ``s0``: the initial shift (e.g. the last c/dt of a stabilised ramp); None: ``s0_fraction``
