@@ -46,18 +46,16 @@ Inexact solves: the Krylov tolerance of each step is the Eisenstat-Walker forcin
 
     eta_k = min(eta_max, gamma (||R_k|| / min_{j<k} ||R_j||)^2)  (+ the safeguards of fe.newton),     (3)
 
-(eta_max = ``eta_max``, default Newton's 1e-2.  A truncated CG iterate of an SPD system is a
-descent direction, so a looser cap is safe; it trades Krylov iterations for steps: from the same
-unsettled state of the L = 20 h / 60 h Fig. 4 boxes, 0.1 gives 24 / 46 steps and 224 / 463 Krylov
-iterations against 22 / 35 and 309 / 753, but in whole L = 60 h runs the extra steps and set-ups
-cost more wall time than the iterations save; validation/report/fe/fe_at_scale.md, section 18)
-
 not against ||R_{k-1}||: the max-norm residual of an energy-descent iteration is not monotone,
 and a step that only recovers from a rise would get the choice-2 ratio of a quadratic convergence
 (a tolerance far tighter than the step deserves).  ``forcing="choice1"``: Eisenstat & Walker's
 choice 1, which measures how well the linear model predicted the new residual,
 eta_{k+1} = | ||R_{k+1}|| - ||R_k + alpha_k K_k delta_k|| | / ||R_k|| (2-norms, safeguard
 eta_k^((1+sqrt 5)/2) when above 0.1; Eisenstat & Walker 1996, choice 1); the default is (3).
+The cap eta_max (``eta_max``) is Newton's 1e-2 by default.  A looser cap trades Krylov iterations
+for steps: from the same unsettled state of the L = 20 h / 60 h Fig. 4 boxes, 0.1 gives 24 / 46 steps and 224 / 463
+Krylov iterations against 22 / 35 and 309 / 753, but in whole L = 60 h runs the extra steps and
+set-ups cost more wall time than the iterations save (validation/report/fe/fe_at_scale.md, section 18).
 A truncated CG iterate of an SPD system is a descent direction, so loose solves are safe while s
 is large.
 
