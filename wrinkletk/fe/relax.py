@@ -53,9 +53,10 @@ choice 1, which measures how well the linear model predicted the new residual,
 eta_{k+1} = | ||R_{k+1}|| - ||R_k + alpha_k K_k delta_k|| | / ||R_k|| (2-norms, safeguard
 eta_k^((1+sqrt 5)/2) when above 0.1; Eisenstat & Walker 1996, choice 1); the default is (3).
 The cap eta_max (``eta_max``) is Newton's 1e-2 by default.  A looser cap trades Krylov iterations
-for steps: from the same unsettled state of the L = 20 h / 60 h Fig. 4 boxes, 0.1 gives 24 / 46 steps and 224 / 463
-Krylov iterations against 22 / 35 and 309 / 753, but in whole L = 60 h runs the extra steps and
-set-ups cost more wall time than the iterations save (validation/report/fe/fe_at_scale.md, section 18).
+for steps: from the same unsettled state of the L = 20 h / 60 h Fig. 4 boxes, 0.1 gives 24 / 46
+steps and 224 / 463 Krylov iterations against 22 / 35 and 309 / 753, but in whole L = 60 h runs the
+extra steps and set-ups cost more wall time than the iterations save (validation/report/fe/
+fe_at_scale.md, section 18).
 A truncated CG iterate of an SPD system is a descent direction, so loose solves are safe while s
 is large.
 
