@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wrinkletk.reduced import grid as _grid
 from wrinkletk.reduced import onset as onset_link
 from wrinkletk.reduced.model import ReducedModel
 from wrinkletk.results import describe
@@ -111,7 +112,8 @@ def write_md(path, rows, command, schemes, seed_scene="fig3c_1e-6"):
            "ms/coarse step (FFT floor)", "stop", "energy", "pattern", "defects", "psi6", "wavelength h", "load"]
     lines = ["# Reduced model: steady-state schemes side by side (issue 18 item 3)", "",
              "Command (one invocation, schemes alternating per scene):", "", "```bash", command, "```", "",
-             f"Machine: {os.cpu_count()} cores shared with other jobs; NUMBA_NUM_THREADS=1, 1 FFTW thread; "
+             f"Machine: {os.cpu_count()} cores shared with other jobs; NUMBA_NUM_THREADS="
+             f"{os.environ.get('NUMBA_NUM_THREADS', 'unset')}, {_grid._THREADS} FFTW threads; "
              "wall and process CPU seconds and the 1-min load average before/after each run are given.", "",
              "| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
     for r in rows:
