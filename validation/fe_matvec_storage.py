@@ -9,8 +9,11 @@ blocks (i, j >= i); "scatter" applies each block to row i and its transpose to r
 output per chunk of rows (summed after); "gather" reads the transposed blocks of row j through an
 index.  Results: validation/report/fe/fe_at_scale.md, section 18.
 """
-import sys, time
-import numpy as np, numba
+import sys
+import time
+
+import numba
+import numpy as np
 from numba import njit, prange
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
 import bench_fe_fig4 as bench
@@ -71,44 +74,63 @@ def sym_gather(uptr, ucol, U, tptr, tp, trow, x, y):
             s2 += b[0,2]*x0 + b[1,2]*x1 + b[2,2]*x2
         y[3*i] = s0; y[3*i+1] = s1; y[3*i+2] = s2
 
+def upper_storage(indptr, indices, data):
+    """The blocks (i, j >= i) of a BSR(3) matrix: (uptr, ucol, U) and the transposed index of the
+    off-diagonal ones, (tptr, tp, trow): row j's transposed blocks are U[tp[q]] from rows trow[q]."""
+    nb = indptr.shape[0] - 1
+    rows = np.repeat(np.arange(nb), np.diff(indptr))
+    up = indices >= rows
+    uptr = np.zeros(nb + 1, np.int64)
+    uptr[1:] = np.cumsum(np.bincount(rows[up], minlength=nb))
+    ucol, urow = indices[up].astype(np.int32), rows[up]
+    U = np.ascontiguousarray(data[up])
+    off = ucol != urow
+    order = np.argsort(ucol[off], kind="stable")
+    tp, trow = np.flatnonzero(off)[order].astype(np.int32), urow[off][order].astype(np.int32)
+    tptr = np.zeros(nb + 1, np.int64)
+    tptr[1:] = np.cumsum(np.bincount(ucol[off], minlength=nb))
+    return (uptr, ucol, U), (tptr, tp, trow)
+
+
+def _median_ms(fn, repeats: int = 15) -> tuple[float, float]:
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(ts)), 1e3 * min(ts)
+
+
 def main():
-    from wrinkletk.fe.model import FEModel
+    from wrinkletk import theory
+    from wrinkletk.fe.build import build_geometry, make_assembler
+
     L = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
     ns = bench.parser().parse_args(["--L", str(L), "--epw", "6", "--max-increment", "0.2", "--eps", "0.13"])
     sc = bench.scene_for(ns)
-    from wrinkletk.fe.build import make_assembler
-    m = FEModel(sc)
-    m._build_geometry()
-    asm = make_assembler(m._geometry, m.jump)
+    asm = make_assembler(build_geometry(sc, theory.onset_for_scene(sc).wavelength), jump=False)  # rollers
     asm.set_layers(mu_f=5.0)
     rng = np.random.default_rng(0)
-    u = 1e-3 * rng.standard_normal((asm.n_nodes, 3))
-    asm.assemble(u)
+    asm.assemble(1e-3 * rng.standard_normal((asm.n_nodes, 3)))
     ip, ind, A = asm.indptr, asm.indices, asm.data
+    (uptr, ucol, U), (tptr, tp, trow) = upper_storage(ip, ind, A)
     n = asm.n_dof
-    rows = np.repeat(np.arange(n // 3), np.diff(ip))
-    up = ind >= rows
-    uptr = np.zeros(n // 3 + 1, np.int64); uptr[1:] = np.cumsum(np.bincount(rows[up], minlength=n // 3))
-    ucol = ind[up].astype(np.int32); U = np.ascontiguousarray(A[up]); urow = rows[up]
-    off = ucol != urow
-    order = np.argsort(ucol[off], kind="stable")
-    tp = np.flatnonzero(off)[order].astype(np.int32); trow = urow[off][order].astype(np.int32)
-    tptr = np.zeros(n // 3 + 1, np.int64); tptr[1:] = np.cumsum(np.bincount(ucol[off], minlength=n // 3))
-    print(f"n {n}, nnzb {ind.size}, upper {U.shape[0]}, full {A.nbytes/2**20:.0f} MiB, upper {U.nbytes/2**20:.0f} MiB, threads {numba.get_num_threads()}", flush=True)
+    print(f"n {n}, nnzb {ind.size}, upper {U.shape[0]}, full {A.nbytes/2**20:.0f} MiB, upper {U.nbytes/2**20:.0f} MiB, "
+          f"threads {numba.get_num_threads()}", flush=True)
     x = rng.standard_normal(n)
-    y0 = np.empty(n); y1 = np.empty(n); y2 = np.empty(n)
+    y0, y1, y2 = np.empty(n), np.empty(n), np.empty(n)
     nch = 2
     ybuf = np.zeros((nch, n))
-    f = _bsr_matvec_par
-    f(ip, ind, A, x, y0); sym_scatter(uptr, ucol, U, x, ybuf, nch); sum_rows(ybuf, y1); sym_gather(uptr, ucol, U, tptr, tp, trow, x, y2)
+    kernels = [("full", lambda: _bsr_matvec_par(ip, ind, A, x, y0)),
+               ("full serial", lambda: _bsr_matvec(ip, ind, A, x, y0)),
+               ("sym scatter", lambda: (sym_scatter(uptr, ucol, U, x, ybuf, nch), sum_rows(ybuf, y1))),
+               ("sym gather", lambda: sym_gather(uptr, ucol, U, tptr, tp, trow, x, y2))]
+    for _, fn in (kernels[0], kernels[2], kernels[3]):  # compile, and the products to compare
+        fn()
     print("rel diff scatter", np.abs(y1 - y0).max() / np.abs(y0).max(), "gather", np.abs(y2 - y0).max() / np.abs(y0).max())
-    for name, fn in [("full", lambda: f(ip, ind, A, x, y0)), ("full serial", lambda: _bsr_matvec(ip, ind, A, x, y0)),
-                     ("sym scatter", lambda: (sym_scatter(uptr, ucol, U, x, ybuf, nch), sum_rows(ybuf, y1))),
-                     ("sym gather", lambda: sym_gather(uptr, ucol, U, tptr, tp, trow, x, y2))]:
-        ts = []
-        for _ in range(15):
-            t0 = time.perf_counter(); fn(); ts.append(time.perf_counter() - t0)
-        print(f"{name:12s} median {1e3*np.median(ts):.1f} ms min {1e3*min(ts):.1f} ms", flush=True)
+    for name, fn in kernels:
+        med, low = _median_ms(fn)
+        print(f"{name:12s} median {med:.1f} ms min {low:.1f} ms", flush=True)
 
 
 if __name__ == "__main__":
