@@ -45,28 +45,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run_twin(scene, out, progress) -> str:
-    """The reduced twin of the FE ``scene`` (:func:`wrinkletk.twin.reduced_twin`) to its first
-    loading.eps_p, written into out/reduced; that folder."""
-    import json
-    import time
-
-    from wrinkletk.reduced.model import ReducedModel
-    from wrinkletk.results import write_result
-    from wrinkletk.twin import reduced_twin
-
-    first = float(scene.loading.eps_p[0])
-    rs, noise, mirrored = reduced_twin(scene.with_overrides([f"loading.eps_p=[{first!r}]"]))
-    t0 = time.perf_counter()
-    progress(f"fe: reduced twin ({'mirror-doubled ' if mirrored else ''}{rs.geometry.Lx:g} x {rs.geometry.Ly:g} h, "
-             f"grid {noise.shape[1]} x {noise.shape[0]}, scheme {rs.reduced.scheme}) to eps_p {first:g} ...")
-    red = ReducedModel(rs, imperfection=noise).run()
-    folder = out / "reduced"
-    summary = json.loads(write_result(red, folder, fields=True, plots=bool(scene.output.plots)).read_text())
-    progress(f"fe: reduced twin: {summary['snapshots'][-1]['pattern']} in {time.perf_counter() - t0:.1f} s -> {folder}")
-    return str(folder)
-
-
 def run(args) -> int:
     from wrinkletk.fe.distributed import mpi_world_size
 
@@ -92,7 +70,9 @@ def run(args) -> int:
     model.check_memory()  # before creating anything
     out.mkdir(parents=True, exist_ok=True)
     if args.from_twin:
-        model = FEModel(scene, from_reduced=run_twin(scene, out, model.progress))
+        from wrinkletk.twin import run_twin
+
+        model = FEModel(scene, from_reduced=run_twin(scene, out / "reduced", model.progress))
     summary = model.run(out, resume=args.resume)
     summary["files"] = [str(out / f) for f in summary["files"]]
     if args.json:

@@ -332,3 +332,45 @@ def test_relax_with_a_looser_krylov_cap_reaches_the_same_minimum():
     acc = [h for h in r.history if h["ok"]]
     E = [h["energy"] for h in acc] + [r.energy]
     assert all(b <= a + 64 * np.finfo(float).eps * abs(a) for a, b in zip(E, E[1:]))
+
+
+def test_a_warm_start_killed_in_its_relaxation_resumes_there(tmp_path):
+    """FEModel.run warm-started from a reduced field, killed right after a checkpoint of the warm-start
+    relaxation, then resumed without the reduced source (as `wrinkletk fe --resume` does): the checkpoint
+    carries the partly relaxed state, the relax state and the warm start's record, so the resumed run
+    goes on in the relaxation on its uninterrupted path (same total of relaxation steps, same
+    equilibrium), with no increment, and its summary still names the warm start."""
+    import json
+
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    from test_fe_cli import WARM, fake_reduced
+
+    red = tmp_path / "red"
+    fake_reduced(red, WARM[1::2])
+    sc = Scene.default().with_overrides(WARM[1::2])
+    full = FEModel(sc, progress=lambda m: None, from_reduced=red).run(tmp_path / "full")
+    assert full["relax_steps"] > 5  # long enough to be checkpointed midway
+
+    def die_at_warm_checkpoint(msg):
+        if msg.startswith("fe: warm-start relaxation at") and "checkpoint written" in msg:
+            raise _Killed
+
+    out = tmp_path / "cut"
+    with pytest.raises(_Killed):
+        FEModel(sc, progress=die_at_warm_checkpoint, from_reduced=red).run(out)
+    with np.load(out / "checkpoint.npz") as z:
+        meta = json.loads(str(z["meta"]))
+    assert meta["warm_relax"]["t"] == meta["t"] == 0.084 and meta["warm_relax"]["relax"]["steps"] >= 5
+    assert meta["warm_start"]["eps_p"] == 0.084 and meta["snapshots"] == []
+    partial = [h for h in meta["history"] if h.get("partial")]
+    assert len(partial) == 1 and partial[0]["kind"] == "warm" and partial[0]["iterations"] >= 5
+    res = FEModel(sc, progress=lambda m: None).run(out, resume=True)
+    assert res["increments"] == 0 and res["warm_start"] == full["warm_start"]
+    assert res["relax_steps"] == full["relax_steps"]
+    assert res["krylov_iterations"] == full["krylov_iterations"]
+    e_res, e_full = res["snapshots"][-1]["energy"], full["snapshots"][-1]["energy"]
+    assert res["snapshots"][-1]["static"] and abs(e_res - e_full) <= 1e-9 * abs(e_full)
+    meta = json.loads(str(np.load(out / "checkpoint.npz")["meta"]))
+    assert meta["warm_relax"] is None  # cleared once the relaxation finished

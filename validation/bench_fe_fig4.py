@@ -111,7 +111,7 @@ def summary_from_checkpoint(out: Path) -> dict:
     hist = meta["history"]
     return {"runtime_s": meta["runtime_s"], "t": meta["t"], "snapshots": meta["snapshots"],
             "mesh": {"dof": dof, "solver": meta["scene"]["fe"]["solver"]},
-            **run_statistics(hist), "solver_setups": -1}
+            **run_statistics(hist), "solver_setups": -1, "warm_start": meta.get("warm_start")}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -151,13 +151,20 @@ def parser() -> argparse.ArgumentParser:
                     help="on an indefinite tangent the modified-Newton direction (A + sigma M*)^-1 (-R) "
                          "(fe.modified_newton = true: the scene default; kept for the "
                          "commands of the reports)")
+    ap.add_argument("--from-twin", action="store_true",
+                    help="warm start at the first --eps from the reduced model's twin of the scene (its "
+                         "mirror-doubled box, the FE's own imperfection; wrinkletk.twin.run_twin, into "
+                         "--out/reduced), as `wrinkletk fe --from-twin`; a --resume of such a run needs no flag")
     ap.add_argument("--exact-newton", action="store_true",
                     help="fe.modified_newton = false: the exact Newton step by shifted MINRES")
     return ap
 
 
 def main(argv=None) -> int:
-    a = parser().parse_args(argv)
+    ap = parser()
+    a = ap.parse_args(argv)
+    if a.from_twin and (a.resume or a.from_checkpoint):
+        ap.error("--from-twin starts a run; a --resume (or --from-checkpoint) of a twin-started run needs no flag")
     if a.coarse_lu_below is not None:  # the library's rollers threshold, read when the solver is built
         from wrinkletk.fe import memory
 
@@ -185,6 +192,12 @@ def main(argv=None) -> int:
                     return 2
                 shutil.rmtree(out)
             out.mkdir(parents=True, exist_ok=True)
+            if a.from_twin:
+                from wrinkletk.twin import run_twin
+
+                twin = run_twin(sc, out / "reduced", lambda m: print(m, file=sys.stderr, flush=True))
+                model = (LoggedFE if a.log_solves else FEModel)(
+                    sc, on_settle_step=print_settle_step if a.log_solves else None, from_reduced=twin)
         summary = model.run(out, resume=a.resume)
         ru = resource.getrusage(resource.RUSAGE_SELF)
         peak, cpu = ru.ru_maxrss * 1024, ru.ru_utime + ru.ru_stime  # CPU: all threads, this process only
@@ -193,6 +206,7 @@ def main(argv=None) -> int:
     wall = summary["runtime_s"]  # includes the time before a resume
     row = {"L": a.L, "epw": a.epw, "smoother": a.smoother, "depth": sc.geometry.depth, "mesh": f"{size['nx']}x{size['ny']}x{size['nz']}",
            "elements": size["elements"], "dof": summary["mesh"]["dof"], "solver": summary["mesh"]["solver"],
+           "start": "reduced twin" if summary.get("warm_start") else "flat",
            "complete": not partial, "eps_p_reached": round(summary.get("t", summary["snapshots"][-1]["eps_p"]
                                                                if summary["snapshots"] else float("nan")), 5),
            "wall_s": round(wall, 1), "cpu_s_this_process": round(cpu, 1), "increments": summary["increments"],

@@ -94,3 +94,26 @@ def reduced_twin(scene, scheme: str | None = None) -> tuple[Scene, np.ndarray, b
         + [f"geometry.Lx={Lx!r}", f"geometry.Ly={Ly!r}", f"reduced.points_per_wavelength={ppw:.12g}",
            'imperfection.kind="permanent"'])
     return twin, fourier_resample(noise, grid_shape(twin)), mirrored
+
+
+def run_twin(scene, folder, progress=print) -> str:
+    """Run the reduced twin of the FE ``scene`` (:func:`reduced_twin`) to its first loading.eps_p and
+    write it (fields included) into ``folder``, the source of an FE warm start
+    (``FEModel(from_reduced=folder)``); ``progress(msg)`` gets a line before and after; the folder."""
+    import json
+    import time
+    from pathlib import Path
+
+    from .reduced.model import ReducedModel
+    from .results import write_result
+
+    first = float(scene.loading.eps_p[0])
+    rs, noise, mirrored = reduced_twin(scene.with_overrides([f"loading.eps_p=[{first!r}]"]))
+    t0 = time.perf_counter()
+    progress(f"fe: reduced twin ({'mirror-doubled ' if mirrored else ''}{rs.geometry.Lx:g} x {rs.geometry.Ly:g} h, "
+             f"grid {noise.shape[1]} x {noise.shape[0]}, scheme {rs.reduced.scheme}) to eps_p {first:g} ...")
+    red = ReducedModel(rs, imperfection=noise).run()
+    folder = Path(folder)
+    summary = json.loads(write_result(red, folder, fields=True, plots=bool(scene.output.plots)).read_text())
+    progress(f"fe: reduced twin: {summary['snapshots'][-1]['pattern']} in {time.perf_counter() - t0:.1f} s -> {folder}")
+    return str(folder)

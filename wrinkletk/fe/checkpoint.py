@@ -8,7 +8,10 @@ of the analysis step), ``t`` (pseudo time of u), ``d_next`` (next increment), ``
 stabilisation: c, dissipated, period, reductions, last_shift, ``settle``: the relax state of an
 unfinished settle, :func:`wrinkletk.fe.relax.relax` ``resume``, with its ``t``; null without), ``history`` (the rows of
 history.csv so far), ``snapshots`` (the snapshot records, :meth:`wrinkletk.results.Snapshot.record`:
-summary entry + ``t`` + ``files``), ``runtime_s``.
+summary entry + ``t`` + ``files``), ``runtime_s``; ``warm_start``: the warm start's record
+(:meth:`.warmstart.WarmStart.info`) of a run that started from a reduced field, null without; ``warm_relax``:
+the state of an unfinished warm-start relaxation (``t``, ``relax``: :func:`wrinkletk.fe.relax.relax`
+``resume``), null once it has finished, so that a run killed in a long relaxation resumes in it.
 """
 
 from __future__ import annotations
@@ -46,9 +49,11 @@ def restore_stab(stab, state: dict | None) -> None:
 
 
 def save_checkpoint(out: Path, scene_dict: dict, step: int, t: float, u, stab, d_next, history: list,
-                    snapshots: list, runtime: float) -> None:
+                    snapshots: list, runtime: float, warm_start: dict | None = None,
+                    warm_relax: dict | None = None) -> None:
     meta = {"scene": scene_dict, "step": step, "t": t, "d_next": d_next, "stab": stab_state(stab),
-            "history": history, "snapshots": [s.record() for s in snapshots], "runtime_s": runtime}
+            "history": history, "snapshots": [s.record() for s in snapshots], "runtime_s": runtime,
+            "warm_start": warm_start, "warm_relax": warm_relax}
     fo.atomic_savez(Path(out) / CHECKPOINT, u=np.asarray(u, dtype=np.float64), meta=np.str_(fo.dumps(meta)))
 
 

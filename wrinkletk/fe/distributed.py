@@ -389,9 +389,9 @@ def _fe_model_class():
             summary["mpi_ranks"] = self.comm.Get_size()
             return summary
 
-        def _save_checkpoint(self, out, *args) -> None:
+        def _save_checkpoint(self, out, *args, **kw) -> None:
             if self.root:
-                super()._save_checkpoint(out, *args)
+                super()._save_checkpoint(out, *args, **kw)
 
         def _load_checkpoint(self, out: Path) -> dict:
             state, err = None, None

@@ -43,18 +43,30 @@ class ProtocolDriver:
         self.t, self.u, self.d_next = (state["t"], state["u"], state["d_next"]) if state else (0.0, None, None)
         self.runtime0 = state.get("runtime_s", 0.0) if state else 0.0
         self.warm_t = None
+        self.warm_info = state.get("warm_start") if state else (m.warm.info() if m.warm is not None else None)
+        self.warm_relax = None
+        unfinished = state.get("warm_relax") if state else None
         if state is None and m.warm is not None:
-            self.t = self.warm_t = m.warm.eps_p
+            self.t = m.warm.eps_p
             m.progress(f"fe: warm start from the reduced snapshot at eps_p {self.t:.6g} ({m.warm.pattern}, "
                        f"{Path(m.warm.field).name})")
-            self.u = m.relax_warm_start(m.warm_field(), self.t, self.history)
+            u0, resume_relax = m.warm_field(), None
+        elif unfinished is not None:  # killed in the warm-start relaxation: go on with it
+            m.progress(f"fe: resuming the warm-start relaxation at eps_p {self.t:.6g}")
+            u0, resume_relax = self.u, unfinished["relax"]
+        else:
+            return
+        self.k, self.stab, self.warm_t = 0, None, self.t
+        self.u = m.relax_warm_start(u0, self.t, self.history, on_relax=self.on_warm_relax, resume=resume_relax)
+        self.warm_relax = None
 
     def runtime(self) -> float:
         return self.runtime0 + time.perf_counter() - self.t_start
 
     def checkpoint(self, t, u, d_next, history=None) -> None:
         self.model._save_checkpoint(self.out, self.k, t, u, self.stab, d_next,
-                                    self.history if history is None else history, self.snaps, self.runtime())
+                                    self.history if history is None else history, self.snaps, self.runtime(),
+                                    warm_start=self.warm_info, warm_relax=self.warm_relax)
 
     # ------------------------------------------------------------------ march callbacks
     def on_increment(self, row, u, t) -> None:
@@ -92,6 +104,20 @@ class ProtocolDriver:
         self.checkpoint(t, u, self.d_next, self.history + [partial])
         self.model.progress(f"fe: relaxing at eps_p {self.model._stretch(t)[0]:.6g}: step {row['step']}, static "
                             f"residual {row['residual_after']:.3g} (shift {row['shift']:.3g}), checkpoint written")
+
+    def on_warm_relax(self, u, t, row) -> None:
+        """During the warm-start relaxation: checkpoint of the partly relaxed state with the relax
+        state (``warm_relax``), so that a killed run resumes in the relaxation on its uninterrupted
+        path; its work so far goes into the checkpoint's history as a partial "warm" row (as
+        :meth:`on_relax` does for a settle)."""
+        self.warm_relax = {"t": t, "relax": row["resume"]}
+        partial = {"kind": "warm", "t_from": t, "t_to": t, "ok": False, "partial": True, "step": 0,
+                   "shift": row["shift"], "iterations": row["warm_steps"], "krylov_iterations": row["warm_krylov"],
+                   "reason": "unfinished warm-start relaxation at the checkpoint (its work so far; a resumed run "
+                             "relaxes on from its state)"}
+        self.checkpoint(t, u, None, self.history + [partial])
+        self.model.progress(f"fe: warm-start relaxation at eps_p {t:.6g}: static residual {row['residual_after']:.3g}"
+                            f" (shift {row['shift']:.3g}), checkpoint written")
 
     def on_attempt(self, row) -> None:
         """A row that is not a converged increment (failed attempt, relaxation).  After a failed
@@ -165,6 +191,7 @@ class ProtocolDriver:
         fo.write_csv(self.out / "history.csv", self.history)
         result = Result(model="fe", scene=m.scene.to_dict(), snapshots=self.snaps, runtime_s=self.runtime(),
                         files=["history.csv"], info=m.run_info(self.history))
+        result.info["warm_start"] = self.warm_info  # a resumed run's model has no reduced source: the checkpoint's
         # mesh.dof counts the unknowns (periodic images share their node's); node_dof every mesh node's three
         result.info["mesh"] = {**result.info["mesh"], "node_dof": 3 * m.size["nodes"]}
         write_summary(result, self.out, m.layout)

@@ -72,8 +72,8 @@ class FEModel:
     (:meth:`load`, from the load path), the warm start, the snapshots (:meth:`snapshot`); the run
     itself is :class:`.driver.ProtocolDriver`, checkpoints :mod:`.checkpoint`, the memory model
     :mod:`.memory`.  ``progress(line)`` receives the run's progress lines; ``on_settle_step(row)``
-    (optional) every pseudo-time step of a snapshot settle with its :func:`.relax.relax` row (the
-    settle's diagnostics; ``fe.settle_steps`` caps the steps); ``relaxer`` (optional) replaces
+    (optional) every pseudo-time step of a snapshot settle or of the warm-start relaxation with its
+    :func:`.relax.relax` row (diagnostics; ``fe.settle_steps`` caps a settle's steps); ``relaxer`` (optional) replaces
     :func:`.relax.relax` in the settle (same signature and result: experiments with relaxation
     rules)."""
 
@@ -83,7 +83,7 @@ class FEModel:
                  on_settle_step: Callable[[dict], None] | None = None, relaxer: Callable | None = None):
         self.scene = scene
         self.progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
-        self.on_settle_step = on_settle_step  # every Psi-tc step of a snapshot settle (.loading.march)
+        self.on_settle_step = on_settle_step  # every Psi-tc step of a settle (.loading.march) or warm start
         self.relaxer = relaxer  # the settle's relaxation (None: .relax.relax)
         fe, ld, mat = scene.fe, scene.loading, scene.material
         self.path = load_path(ld)  # pseudo time -> (eps_p, stretch_y): wrinkletk.loadpath
@@ -190,7 +190,9 @@ class FEModel:
         increment of the expansion ``fe.max_increment`` x eps_c."""
         return self.path.steps(self.scene.fe.max_increment * self.onset.eps_c)
 
-    def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 200) -> np.ndarray:
+    def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 200,
+                         on_relax: Callable[[np.ndarray, float, dict], None] | None = None,
+                         resume: dict | None = None, relax_every: int = 5) -> np.ndarray:
         """Bring the mapped field to a stable equilibrium at the fixed load t.
 
         Pseudo-transient continuation (:func:`.relax.relax`, the relaxation of the snapshots: one
@@ -200,6 +202,12 @@ class FEModel:
         tried first (the mapped state is often outside Newton's basin: its tangent can be
         indefinite).  SolverError if no static equilibrium is reached: the returned field is an
         equilibrium at t.  History rows: kind "warm" (step 0).
+
+        ``on_relax(u, t, row)`` every ``relax_every`` accepted steps: the partly relaxed state
+        (``row["resume"]``: the relax state, ``row["warm_steps"]`` / ``row["warm_krylov"]``: the
+        work of this call so far, rejected steps included), for a checkpoint of a long relaxation;
+        ``resume``: such a relax state, with ``u`` the state it came with: the relaxation goes on
+        from it on the uninterrupted path (:func:`.relax.relax` ``resume``).
         """
         from .relax import relax
 
@@ -208,15 +216,25 @@ class FEModel:
         opts = {"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio}
         self.asm.set_layers(**lp.layer)
         steps = [0]
+        work = {"steps": 0, "krylov": 0, "accepted": 0}
 
         def report(row):
             steps[0] += 1
+            work["steps"] += 1
+            work["krylov"] += int(row.get("krylov_iterations", 0) or 0)
+            if self.on_settle_step is not None:
+                self.on_settle_step(row)
             if steps[0] % 10 == 0 or not row.get("ok"):
                 self.progress(f"fe: warm-start relaxation s = {row['shift']:.3g}: residual {row['residual']:.3g}"
                               f"{'' if row.get('ok') else ' (step rejected)'}")
 
+        def on_state(uu, row):
+            work["accepted"] += 1
+            if on_relax is not None and work["accepted"] % relax_every == 0:
+                on_relax(uu, t, dict(row, warm_steps=work["steps"], warm_krylov=work["krylov"]))
+
         rr = relax(self.asm, u, self.fixed, self.solver, self.asm.mass_data(), target=lp.target,
-                   max_steps=max_steps, on_step=report, **opts)
+                   max_steps=max_steps, on_step=report, on_state=on_state, resume=resume, **opts)
         history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": rr.converged, "shift": rr.history[0]["shift"]
                         if rr.history else 0.0, "step": 0, "iterations": rr.steps,
                         "krylov_iterations": rr.krylov_iterations, "residual": rr.residual, "static": rr.converged,
@@ -288,8 +306,9 @@ class FEModel:
         return self.solve(out, resume=resume).summary()
 
     # ------------------------------------------------------------------ checkpoints
-    def _save_checkpoint(self, out, step, t, u, stab, d_next, history, snaps, runtime) -> None:
-        save_checkpoint(Path(out), self.scene.to_dict(), step, t, u, stab, d_next, history, snaps, runtime)
+    def _save_checkpoint(self, out, step, t, u, stab, d_next, history, snaps, runtime, **warm) -> None:
+        """:func:`.checkpoint.save_checkpoint` (``warm``: its warm_start / warm_relax)."""
+        save_checkpoint(Path(out), self.scene.to_dict(), step, t, u, stab, d_next, history, snaps, runtime, **warm)
 
     def _load_checkpoint(self, out: Path) -> dict:
         return load_checkpoint(Path(out), self.scene, self.asm.n_nodes)
