@@ -225,13 +225,19 @@ def test_load_reduced_takes_a_mirror_doubled_result_for_a_roller_box_and_refuses
     x = np.arange(n) * 22.0 / n
     X, Y = np.meshgrid(x, x)
     red = fe.with_overrides(["geometry.Lx=22.0", "geometry.Ly=22.0"])
-    for name, w in (("even", 0.3 * np.cos(2 * np.pi * X / 22.0) * np.cos(4 * np.pi * Y / 22.0)),
-                    ("odd", 0.3 * np.sin(2 * np.pi * X / 22.0))):
+    even = 0.3 * np.cos(2 * np.pi * X / 22.0) * np.cos(4 * np.pi * Y / 22.0)
+    odd = 0.3 * np.sin(2 * np.pi * X / 22.0) * np.cos(2 * np.pi * Y / 22.0)
+    for name, w in (("even", even), ("odd", odd), ("round-off", even + 1e-8 * odd), ("slightly odd", even + 1e-5 * odd)):
         snaps = [Snapshot(eps_p=0.084, stretch_y=0.0, x=x, y=x.copy(), w=w, energy=0.0)]
         write_result(Result(model="reduced", scene=red.to_dict(), snapshots=snaps), tmp_path / name, plots=False)
     got = ws.load_reduced(tmp_path / "even", fe, 0.084)
     assert got.mirrored and got.info()["mirrored"]
-    with pytest.raises(InputError, match="not even about x = 0 and y = 0"):
-        ws.load_reduced(tmp_path / "odd", fe, 0.084)
+    # a round-off asymmetry (as a large doubled box's run amplifies it) is taken and removed
+    rnd = ws.load_reduced(tmp_path / "round-off", fe, 0.084)
+    assert ws.mirror_asymmetry(rnd.w) < 1e-14 and np.abs(rnd.w - even).max() < 1e-14
+    assert np.array_equal(ws.mirror_symmetrize(even), got.w)
+    for name in ("odd", "slightly odd"):
+        with pytest.raises(InputError, match="not even about x = 0 and y = 0"):
+            ws.load_reduced(tmp_path / name, fe, 0.084)
     with pytest.raises(InputError, match="geometry[.]Lx"):
         ws.load_reduced(tmp_path / "even", fe.with_overrides(["fe.boundary='periodic'"]), 0.084)

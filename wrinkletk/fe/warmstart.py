@@ -55,7 +55,8 @@ the reduced pattern is periodic, so next to the walls the mapped state is not an
 equilibrium and Newton corrects it.  Exact alternative: a reduced run of the doubled box
 2 Lx x 2 Ly from an imperfection even about the walls keeps that symmetry (the walls of a
 roller box are mirror planes), so its field is the even extension of a roller-box solution;
-such a result (box sides twice the scene's, field even to MIRROR_RTOL) is taken as it is
+such a result (box sides twice the scene's, field even to MIRROR_RTOL) is taken with its round-off
+asymmetry removed (:func:`mirror_symmetrize`)
 (``WarmStart.mirrored``; validation/fe_fig4_reduced.py makes one from the FE's own imperfection).
 The bottom rollers (u_z = 0 at Z = -H; the profile is e^{-kappa H} there) and all other
 constrained DOFs are set to their prescribed values by :func:`apply_constraints`.
@@ -250,7 +251,21 @@ class WarmStart:
                 "grid": [int(self.w.shape[1]), int(self.w.shape[0])], "mirrored": self.mirrored}
 
 
-MIRROR_RTOL = 1e-8  # largest asymmetry (relative to max |w - mean|) of a mirror-doubled reduced field
+# Largest asymmetry (relative to max |w - mean|) of a mirror-doubled reduced field.  A reduced run
+# from an imperfection even about the walls keeps the symmetry up to round-off, which the iteration
+# amplifies where the doubled box has unstable odd modes: 1e-14 on the 120 h doubled box, 1.7e-8 on
+# the 480 h one (Fig. 4 at full size, 600^2 grid); a field from an imperfection that is not even is
+# O(0.1-1) (validation/report/fe/fe_at_scale.md, section 19).  The part that is left is removed
+# before mapping (:func:`mirror_symmetrize`).
+MIRROR_RTOL = 1e-6
+
+
+def mirror_symmetrize(w: np.ndarray) -> np.ndarray:
+    """The even part of a periodic grid field about x = 0 and about y = 0: the mean of its four
+    mirror images (the field itself if it is even about both)."""
+    w = np.asarray(w, dtype=float)
+    w = 0.5 * (w + np.roll(w[:, ::-1], 1, axis=1))
+    return 0.5 * (w + np.roll(w[::-1, :], 1, axis=0))
 
 
 def mirror_asymmetry(w: np.ndarray) -> float:
@@ -341,10 +356,13 @@ def load_reduced(folder: str | Path, scene, eps_start: float) -> WarmStart:
             raise InputError(f"{src}: the reduced box is the doubled box of this roller box, but its field is not "
                              f"even about x = 0 and y = 0 (asymmetry {asym:.2g} > {MIRROR_RTOL:g}); run the reduced "
                              "model of the doubled box from an imperfection even about the walls")
+        w = mirror_symmetrize(f.w)
+    else:
+        w = f.w
     nx, ny = f.x.size, f.y.size
     if not (math.isclose(f.x[1] - f.x[0], Lx / nx, rel_tol=1e-9) and math.isclose(f.y[1] - f.y[0], Ly / ny,
                                                                                      rel_tol=1e-9)):
         raise InputError(f"{src}: field grid spacing ({f.x[1] - f.x[0]:g}, {f.y[1] - f.y[0]:g}) does not "
                          f"cover the box {Lx:g} x {Ly:g} with {nx} x {ny} points")
-    return WarmStart(eps_p=float(f.eps_p), stretch_y=float(s.get("stretch_y", 0.0) or 0.0), w=f.w, x=f.x, y=f.y,
+    return WarmStart(eps_p=float(f.eps_p), stretch_y=float(s.get("stretch_y", 0.0) or 0.0), w=w, x=f.x, y=f.y,
                      field=str(fp), pattern=s.get("pattern"), mirrored=mirrored)
