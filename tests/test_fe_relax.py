@@ -374,3 +374,26 @@ def test_a_warm_start_killed_in_its_relaxation_resumes_there(tmp_path):
     assert res["snapshots"][-1]["static"] and abs(e_res - e_full) <= 1e-9 * abs(e_full)
     meta = json.loads(str(np.load(out / "checkpoint.npz")["meta"]))
     assert meta["warm_relax"] is None  # cleared once the relaxation finished
+
+
+def test_a_long_relaxation_is_checkpointed_by_steps_or_by_time():
+    """RelaxCheckpoints: due after every 5th accepted step, and after a step that ends more than the
+    given seconds after the last checkpoint (the clock restarts at each); fast steps follow the step
+    rule alone."""
+    from wrinkletk.fe.checkpoint import RelaxCheckpoints
+
+    now = [0.0]
+    fast = RelaxCheckpoints(5, 300.0, clock=lambda: now[0])
+    got = []
+    for _ in range(12):
+        now[0] += 0.1
+        got.append(fast.due())
+    assert [i + 1 for i, d in enumerate(got) if d] == [5, 10]
+    now[0] = 0.0
+    slow = RelaxCheckpoints(5, 300.0, clock=lambda: now[0])
+    got = []
+    for dt in (200.0, 200.0, 50.0, 260.0, 10.0, 400.0):  # steps 1-6
+        now[0] += dt
+        got.append(slow.due())
+    # step 2 ends 400 s after the start, step 4 310 s after step 2, step 5 is the 5th, step 6 400 s after it
+    assert got == [False, True, False, True, True, True]

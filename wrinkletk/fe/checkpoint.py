@@ -17,6 +17,7 @@ the state of an unfinished warm-start relaxation (``t``, ``relax``: :func:`wrink
 from __future__ import annotations
 
 import json
+import time
 import zipfile
 from pathlib import Path
 
@@ -27,6 +28,27 @@ from ..scene import Scene, model_inputs
 from . import output as fo
 
 CHECKPOINT = "checkpoint.npz"
+
+
+class RelaxCheckpoints:
+    """When a long relaxation (snapshot settle, warm-start relaxation) writes a checkpoint: after
+    every ``steps``-th accepted step, or after an accepted step that ends more than ``seconds``
+    after the last checkpoint (of this relaxation) or its start, whichever comes first.  On small
+    meshes a step takes well under a second and the step rule decides; on the 240 h box (3.7 M DOF)
+    a step takes 2-6 min, and the time rule bounds the work a kill loses."""
+
+    def __init__(self, steps: int = 5, seconds: float = 300.0, clock=time.perf_counter):
+        self.steps, self.seconds, self._clock = int(steps), float(seconds), clock
+        self.accepted, self._last = 0, clock()
+
+    def due(self) -> bool:
+        """Count one accepted step; True if a checkpoint is due after it (then the clock restarts)."""
+        self.accepted += 1
+        now = self._clock()
+        if self.accepted % self.steps == 0 or now - self._last > self.seconds:
+            self._last = now
+            return True
+        return False
 
 
 def stab_state(stab) -> dict | None:

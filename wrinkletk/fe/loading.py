@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import SolverError
 from .assembly import Assembler
+from .checkpoint import RelaxCheckpoints
 from .linsolve import LinearSolver
 from .newton import newton
 from .relax import relax
@@ -357,7 +358,7 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
     the shift, the stop test and the forcing memory of the uninterrupted path)."""
     asm.set_layers(**lp.layer)
     rows = []
-    accepted = [0]
+    due = RelaxCheckpoints(relax_every)
     work = {"steps": 0, "krylov": 0}  # all steps so far (rejected included): the work of a killed settle
 
     def on_step(row):
@@ -367,10 +368,9 @@ def _settle(asm, fixed_dofs, solver, stab, lp, u, t, shift, max_steps, shrink, o
             on_settle_step(row)
 
     def on_state(uu, row):
-        accepted[0] += 1
-        if on_relax is not None and accepted[0] % relax_every == 0:
+        if due.due() and on_relax is not None:
             stab.settle_state = {"t": t, "relax": row["resume"]}  # checkpointed with stab: a resume goes on from it
-            on_relax(uu, t, dict(row, step=accepted[0], settle_steps=work["steps"], settle_krylov=work["krylov"]))
+            on_relax(uu, t, dict(row, step=due.accepted, settle_steps=work["steps"], settle_krylov=work["krylov"]))
 
     saved = stab.settle_state
     resume = saved["relax"] if saved and saved.get("t") == t else None

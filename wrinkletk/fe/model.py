@@ -40,7 +40,7 @@ from ..threads import blas_threads, cap_malloc_arenas
 from . import output as fo
 from .bcs import expand_field, reduce_field
 from .build import DIRECT_BELOW, build_geometry, make_assembler, make_model_solver, solver_kind  # noqa: F401
-from .checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint  # noqa: F401  (CHECKPOINT: the file name)
+from .checkpoint import CHECKPOINT, RelaxCheckpoints, load_checkpoint, save_checkpoint  # noqa: F401  (CHECKPOINT: the file name)
 from .driver import ProtocolDriver
 from .elements import get as get_element
 from .loading import LoadPoint, march, run_statistics
@@ -203,7 +203,8 @@ class FEModel:
         indefinite).  SolverError if no static equilibrium is reached: the returned field is an
         equilibrium at t.  History rows: kind "warm" (step 0).
 
-        ``on_relax(u, t, row)`` every ``relax_every`` accepted steps: the partly relaxed state
+        ``on_relax(u, t, row)`` every ``relax_every`` accepted steps or 5 min
+        (:class:`.checkpoint.RelaxCheckpoints`): the partly relaxed state
         (``row["resume"]``: the relax state, ``row["warm_steps"]`` / ``row["warm_krylov"]``: the
         work of this call so far, rejected steps included), for a checkpoint of a long relaxation;
         ``resume``: such a relax state, with ``u`` the state it came with: the relaxation goes on
@@ -216,7 +217,8 @@ class FEModel:
         opts = {"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio}
         self.asm.set_layers(**lp.layer)
         steps = [0]
-        work = {"steps": 0, "krylov": 0, "accepted": 0}
+        work = {"steps": 0, "krylov": 0}
+        due = RelaxCheckpoints(relax_every)
 
         def report(row):
             steps[0] += 1
@@ -229,8 +231,7 @@ class FEModel:
                               f"{'' if row.get('ok') else ' (step rejected)'}")
 
         def on_state(uu, row):
-            work["accepted"] += 1
-            if on_relax is not None and work["accepted"] % relax_every == 0:
+            if due.due() and on_relax is not None:
                 on_relax(uu, t, dict(row, warm_steps=work["steps"], warm_krylov=work["krylov"]))
 
         rr = relax(self.asm, u, self.fixed, self.solver, self.asm.mass_data(), target=lp.target,
