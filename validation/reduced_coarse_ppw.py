@@ -15,11 +15,19 @@ that rtol) and the rtol gap (the energy the tolerance leaves: the scene's rtol a
 ``--tight-rtol`` run of the same seed and coarse_ppw, the largest over the ``--tight-seeds`` and
 ``--tight-ppw``); the defect count within the reference runs' range over the seeds.
 
+With ``--dist-gap scene=g,...`` the table adds the distribution rule of coarse_ppw.md ("Distributions
+over 10 seeds", :func:`judge_dist`): per scene and coarse_ppw, over the seeds it shares with the
+reference, the same labels, the mean wavelength within 0.5 %, the mean energy not higher than
+max(2 standard errors of the reference mean, g), the mean defect count within 2 Welch standard errors;
+and the CPU ratio to coarse_ppw 8 per seed (mean, range); it is also written to <name>_dist.csv.
+
 Writes <name>.csv (one row per run), <name>_table.md (runs, per-coarse_ppw summary and verdict,
 the command, load) and <name>.png (CPU s against energy error and defects) in ``--out``; the
 discussion is in validation/report/reduced/coarse_ppw.md.
 
     NUMBA_NUM_THREADS=1 python validation/reduced_coarse_ppw.py --out validation/report/reduced
+    NUMBA_NUM_THREADS=1 python validation/reduced_coarse_ppw.py --scenes fig3c,above --seeds 0,1,2,3,4,5,6,7,8,9 \
+        --coarse-ppw 0,6,8 --dist-gap fig3c=0.0084,above=0.0032 --name coarse_ppw_dist --out /work/runs/ppw2
 """
 
 import argparse
@@ -107,7 +115,98 @@ def judge(rows, rtols):
     return out
 
 
-def write_md(path, rows, verdict, command, fftw_threads):
+
+def welch(a, b):
+    """(mean(a) - mean(b), sqrt(var(a)/n_a + var(b)/n_b)) with sample variances (ddof 1)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    va = float(np.var(a, ddof=1)) if len(a) > 1 else 0.0
+    vb = float(np.var(b, ddof=1)) if len(b) > 1 else 0.0
+    return float(a.mean() - b.mean()), math.sqrt(va / len(a) + vb / len(b))
+
+
+def judge_dist(rows, rtols, gaps, base_ppw=8.0):
+    """The distribution rule (coarse_ppw.md, "Distributions over 10 seeds"), per scene and coarse_ppw
+    against coarse_ppw 0 over the seeds both have: (1) every run has the label of the reference run of
+    its seed; (2) |mean lambda - mean lambda_ref| <= 0.5 % of mean lambda_ref; (3) mean E - mean E_ref
+    <= max(2 SE_ref, g) |mean E_ref|, SE_ref = sd(E_ref)/sqrt(n)/|mean E_ref| and g = ``gaps[scene]``
+    (the reference path's rtol gap, fixed before the runs); (4) |mean d - mean d_ref| <= 2 x the Welch
+    standard error sqrt(s^2/n + s_ref^2/n) (if that is 0: equal means).  Also the per-seed CPU ratio to
+    ``base_ppw`` (the present default) of the same seed."""
+    out = {}
+    for scene in dict.fromkeys(r["scene"] for r in rows):
+        at = [r for r in rows if r["scene"] == scene and r["rtol"] == rtols[scene]]
+        ref = {r["seed"]: r for r in at if r["coarse_ppw"] == 0}
+        if not ref or scene not in gaps:
+            continue
+        base = {r["seed"]: r for r in at if r["coarse_ppw"] == base_ppw}
+        res = {}
+        for cp in sorted(dict.fromkeys(r["coarse_ppw"] for r in at)):
+            runs = {r["seed"]: r for r in at if r["coarse_ppw"] == cp and r["seed"] in ref}
+            sd = sorted(runs)
+            n = len(sd)
+            R = [ref[k] for k in sd]
+            L = [runs[k] for k in sd]
+            e0 = np.array([r["energy"] for r in R])
+            e = np.array([r["energy"] for r in L])
+            lam0 = float(np.mean([r["wavelength"] for r in R]))
+            lam = float(np.mean([r["wavelength"] for r in L]))
+            se_ref = (float(np.std(e0, ddof=1)) / math.sqrt(n) if n > 1 else 0.0) / abs(float(e0.mean()))
+            allow = max(2 * se_ref, gaps[scene])
+            de = (float(e.mean()) - float(e0.mean())) / abs(float(e0.mean()))
+            de_diff, de_se = welch(e, e0)
+            dd, dd_se = welch([r["defects"] for r in L], [r["defects"] for r in R])
+            dlam = lam / lam0 - 1
+            labels = [r["pattern"] == ref[r["seed"]]["pattern"] for r in L]
+            ok = {"pattern": all(labels), "wavelength": abs(dlam) <= 5e-3, "energy": de <= allow,
+                  "defects": abs(dd) <= 2 * dd_se if dd_se > 0 else dd == 0}
+            ratios = [runs[k]["cpu_s"] / base[k]["cpu_s"] for k in sd if k in base]
+            res[cp] = {"seeds": sd, "n": n, "labels": sum(labels), "lam": lam, "lam0": lam0, "dlam": dlam,
+                       "E": float(e.mean()), "E0": float(e0.mean()), "dE": de, "se_ref": se_ref, "allow": allow,
+                       "dE_z": de_diff / de_se if de_se > 0 else math.nan,
+                       "d": float(np.mean([r["defects"] for r in L])),
+                       "d_sd": float(np.std([r["defects"] for r in L], ddof=1)) if n > 1 else math.nan,
+                       "d0": float(np.mean([r["defects"] for r in R])), "dd": dd, "dd_se": dd_se,
+                       "cpu": float(np.mean([r["cpu_s"] for r in L])),
+                       "cpu_min": min(r["cpu_s"] for r in L), "cpu_max": max(r["cpu_s"] for r in L),
+                       "ratio": float(np.mean(ratios)) if ratios else math.nan,
+                       "ratio_min": min(ratios, default=math.nan), "ratio_max": max(ratios, default=math.nan),
+                       "steps": float(np.mean([r["coarse_steps"] for r in L])),
+                       "fine": float(np.mean([r["fine_steps"] for r in L])),
+                       "load": (min(min(r["load_before"], r["load_after"]) for r in L),
+                                max(max(r["load_before"], r["load_after"]) for r in L)),
+                       "ok": ok, "pass": all(ok.values()), "fails": [k for k, v in ok.items() if not v]}
+        out[scene] = res
+    return out
+
+
+def dist_md(dist, gaps):
+    """The distribution table (markdown lines)."""
+    lines = ["Distributions over the seeds against coarse_ppw 0 (the rule of coarse_ppw.md, \"Distributions "
+             "over 10 seeds\"): labels = runs with the reference label of their seed; dlam = mean lambda / mean "
+             "lambda_ref - 1 (<= 0.5 %); dE = (mean E - mean E_ref)/|mean E_ref| <= allowance = max(2 SE_ref, g); "
+             "defects mean (sd), d - d_ref against 2 Welch SE; CPU ratio = mean over seeds of CPU / CPU at 8 "
+             "of the same seed (min..max); z_E = (mean E - mean E_ref) / Welch SE of the energies (not part of "
+             "the rule).", "",
+             "| scene | coarse_ppw | n | labels | mean lambda h (dlam) | mean E (dE) | allowance (2 SE_ref / g) "
+             "| z_E | defects mean (sd) | d - d_ref (2 SE) | CPU s mean (min..max) | CPU ratio to 8 (min..max) "
+             "| coarse + fine steps | load | passes |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for scene, res in dist.items():
+        for cp, p in res.items():
+            lines.append("| " + " | ".join([
+                scene, f"{cp:g}", str(p["n"]), f"{p['labels']}/{p['n']}", f"{p['lam']:.4f} ({100 * p['dlam']:+.3f} %)",
+                f"{p['E']:.7g} ({100 * p['dE']:+.3f} %)",
+                f"{100 * p['allow']:.3f} % ({100 * 2 * p['se_ref']:.3f} / {100 * gaps[scene]:.2f} %)",
+                f"{p['dE_z']:+.2f}" if cp else "-",
+                f"{p['d']:.1f} ({p['d_sd']:.1f})", f"{p['dd']:+.1f} ({2 * p['dd_se']:.1f})" if cp else "-",
+                f"{p['cpu']:.1f} ({p['cpu_min']:.1f}..{p['cpu_max']:.1f})",
+                f"{p['ratio']:.2f} ({p['ratio_min']:.2f}..{p['ratio_max']:.2f})",
+                f"{p['steps']:.0f} + {p['fine']:.0f}", f"{p['load'][0]:.1f}-{p['load'][1]:.1f}",
+                ("yes" if p["pass"] else "no: " + ", ".join(p["fails"])) if cp else "(reference)"]) + " |")
+    return lines
+
+
+def write_md(path, rows, verdict, command, fftw_threads, dist=None, gaps=None):
     hdr = ["scene", "coarse_ppw", "seed", "rtol", "grid (coarse)", "coarse + fine steps", "CPU s", "wall s",
            "energy", "pattern", "defects", "psi6", "wavelength h", "load"]
     lines = ["# Reduced model: coarse_ppw run time against error (issue 18 item 3)", "",
@@ -147,7 +246,28 @@ def write_md(path, rows, verdict, command, fftw_threads):
         for t, g in s["gaps"]:
             lines.append(f"- {scene}, seed {t['seed']}, coarse_ppw {t['coarse_ppw']:g}, rtol {t['rtol']:g}: "
                          f"{100 * g:.4f} % of |E| (E {t['energy']:.8g}, {t['pattern']}, {t['defects']} defects)")
+    if dist:
+        lines += [""] + dist_md(dist, gaps)
     path.write_text("\n".join(lines) + "\n")
+
+
+
+def write_dist_csv(path, dist):
+    rows = []
+    for scene, res in dist.items():
+        for cp, p in res.items():
+            rows.append({"scene": scene, "coarse_ppw": cp, "n": p["n"], "seeds": " ".join(map(str, p["seeds"])),
+                         "labels_same": p["labels"], "lambda_mean": p["lam"], "lambda_ref_mean": p["lam0"],
+                         "dlambda": p["dlam"], "E_mean": p["E"], "E_ref_mean": p["E0"], "dE": p["dE"],
+                         "se_ref": p["se_ref"], "allowance": p["allow"], "z_E": p["dE_z"],
+                         "defects_mean": p["d"], "defects_sd": p["d_sd"], "defects_ref_mean": p["d0"],
+                         "d_minus_ref": p["dd"], "welch_se": p["dd_se"], "cpu_mean": p["cpu"],
+                         "cpu_min": p["cpu_min"], "cpu_max": p["cpu_max"], "cpu_ratio_to_8": p["ratio"],
+                         "cpu_ratio_min": p["ratio_min"], "cpu_ratio_max": p["ratio_max"],
+                         "coarse_steps_mean": p["steps"], "fine_steps_mean": p["fine"],
+                         "load_min": p["load"][0], "load_max": p["load"][1],
+                         **{f"ok_{k}": v for k, v in p["ok"].items()}, "passes": p["pass"] if cp else ""})
+    write_csv(path, rows)
 
 
 def plot(path, verdict):
@@ -197,6 +317,9 @@ def main(argv=None):
     ap.add_argument("--append", action="store_true",
                     help="keep the rows of an existing <name>.csv and skip the runs it already has "
                          "(resume, extra values)")
+    ap.add_argument("--dist-gap", default="",
+                    help="scene=g,...: the rtol gap g (fraction of |E|) of the distribution rule per scene; "
+                         "with it the table adds the distribution verdict (judge_dist), e.g. fig3c=0.0084,above=0.0032")
     ap.add_argument("--replot", default="", help="only redraw the table and figure from <name>.csv, stating this "
                                                  "command as the one that produced it")
     a = ap.parse_args(argv)
@@ -234,7 +357,11 @@ def main(argv=None):
     rows.sort(key=lambda r: (names.index(r["scene"]) if r["scene"] in names else len(names),
                              r["rtol"] != rtols[r["scene"]], r["coarse_ppw"], r["seed"]))
     verdict = judge(rows, rtols)
-    write_md(a.out / f"{a.name}_table.md", rows, verdict, command, a.fftw_threads)
+    gaps = {k: float(v) for k, v in (kv.split("=") for kv in a.dist_gap.split(",") if kv)}
+    dist = judge_dist(rows, rtols, gaps) if gaps else None
+    write_md(a.out / f"{a.name}_table.md", rows, verdict, command, a.fftw_threads, dist, gaps)
+    if dist:
+        write_dist_csv(a.out / f"{a.name}_dist.csv", dist)
     plot(a.out / f"{a.name}.png", verdict)
     return verdict
 
