@@ -19,7 +19,7 @@ With ``--dist-gap scene=g,...`` the table adds the distribution rule of coarse_p
 over 10 seeds", :func:`judge_dist`): per scene and coarse_ppw, over the seeds it shares with the
 reference, the same labels, the mean wavelength within 0.5 %, the mean energy not higher than
 max(2 standard errors of the reference mean, g), the mean defect count within 2 Welch standard errors;
-and the CPU ratio to coarse_ppw 8 per seed (mean, range); it is also written to <name>_dist.csv.
+and the CPU ratio to coarse_ppw 8 per seed (mean, range); it is also written to <name>_summary.csv.
 
 Writes <name>.csv (one row per run), <name>_table.md (runs, per-coarse_ppw summary and verdict,
 the command, load) and <name>.png (CPU s against energy error and defects) in ``--out``; the
@@ -361,7 +361,7 @@ def main(argv=None):
     dist = judge_dist(rows, rtols, gaps) if gaps else None
     write_md(a.out / f"{a.name}_table.md", rows, verdict, command, a.fftw_threads, dist, gaps)
     if dist:
-        write_dist_csv(a.out / f"{a.name}_dist.csv", dist)
+        write_dist_csv(a.out / f"{a.name}_summary.csv", dist)
     plot(a.out / f"{a.name}.png", verdict)
     return verdict
 
