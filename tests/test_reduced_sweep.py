@@ -47,7 +47,7 @@ def test_failing_point_is_a_row_with_its_error_and_the_others_run(tmp_path):
 
 
 def test_row_counts_the_coarse_start_steps_apart_from_the_model_grid_steps(tmp_path):
-    """With the default coarse-to-fine start (8 -> 16 points per wavelength) the relaxation runs
+    """With a coarse-to-fine start (here 8 -> 16 points per wavelength) the relaxation runs
     mostly on the coarse grid: the row reports both step counts."""
     coarse = Scene.default().with_overrides(SMALL + ["reduced.points_per_wavelength=16", "reduced.coarse_ppw=8"])
     direct = Scene.default().with_overrides(SMALL + ["reduced.points_per_wavelength=16", "reduced.coarse_ppw=0"])

@@ -121,7 +121,7 @@ SCHEMA: dict[str, tuple[str, dict[str, Key]]] = {
                                          "grid points per theory wavelength (FFT-friendly sizes are chosen "
                                          "at or above this; default 16 (issue 3), reached fast by the coarse-to-fine "
                                          "start of reduced.coarse_ppw; see wrinkletk.reduced.model)", lo=2.0, hi=256.0),
-            "coarse_ppw": Key("float", 8.0,
+            "coarse_ppw": Key("float", 6.0,
                               "coarse-to-fine start: every load stage is first relaxed on a grid of this many "
                               "points per wavelength, prolonged spectrally and finished on the model grid "
                               "(0 or >= points_per_wavelength: off; see wrinkletk.reduced.model)",
