@@ -189,8 +189,11 @@ def test_sequential_protocol_with_permanent_imperfection():
 def test_given_imperfection_with_lbfgs_gives_the_same_state():
     """The L-BFGS scheme from the given field equal to the seeded noise (to 1e-15): the same run
     (steps, stop) and the same state up to round-off, which the L-BFGS path (line search, pairs)
-    amplifies more than the flow (measured 1.2e-7 max |dw| on this scene; validation/report/reduced/schemes.md)."""
-    s, _, _ = scene_at(1.05, kind="initial", amp=0.01, extra=("reduced.scheme=lbfgs",))
+    amplifies more than the flow (measured 1.2e-7 max |dw| on this scene; validation/report/reduced/schemes.md).
+    On the one-grid path (coarse_ppw 0): with the default coarse start (6 points per wavelength on
+    this 8-point scene) the same two runs take the same steps and differ by 1.4e-5 (coarse_ppw 4:
+    9e-12), the round-off amplified on another path (validation/report/reduced/coarse_ppw.md)."""
+    s, _, _ = scene_at(1.05, kind="initial", amp=0.01, extra=("reduced.scheme=lbfgs", "reduced.coarse_ppw=0"))
     m1 = ReducedModel(s)
     m2 = ReducedModel(s, imperfection=m1.grid.inverse(m1.initial_state()))
     a, b = m1.run().snapshots[0], m2.run().snapshots[0]

@@ -6,8 +6,8 @@ sessions, so wall time measures the others' load; the wall time and the load ave
 
 A. Reduced model, post-buckled field: mu_ratio 10, 12 x 12 theory wavelengths, eps_p = 1.1 eps_c, the same
    seeded noise at every resolution (``ReducedModel.initial_state`` is resolution independent);
-   reduced.points_per_wavelength x reduced.rtol with the default coarse-to-fine start (reduced.coarse_ppw
-   8; off at ppw <= 8), and direct runs (coarse_ppw 0) at the default rtol; reference = a direct run on the
+   reduced.points_per_wavelength x reduced.rtol with the default coarse-to-fine start (reduced.coarse_ppw,
+   the scene default; off at ppw <= coarse_ppw), and direct runs (coarse_ppw 0) at the default rtol; reference = a direct run on the
    finest grid at the tightest tolerance.  One untimed run first (imports, FFTW plans, Numba cache).
    Errors: relative L2 difference of the relaxed field w from the reference (the reference's Fourier
    series truncated to the coarse grid's modes and evaluated on it), |E / E_ref - 1|, |rms / rms_ref - 1|.
@@ -25,8 +25,8 @@ C. FE post-buckled field: a periodic strip Lx = lambda_c, 2 (hex20) or 4 (hex8) 
    interpolated linearly onto the coarse nodes, minimised over translations: the strip's wrinkle phase is
    arbitrary).
 
-The defaults of both models are marked (reduced.points_per_wavelength 16 with reduced.coarse_ppw 8,
-reduced.rtol 1e-4; fe.element hex20, fe.elements_per_wavelength 10, fe.rtol 1e-8) and the Pareto front
+The defaults of both models are marked (the scene's reduced.points_per_wavelength, reduced.coarse_ppw and
+reduced.rtol: 16, 6, 1e-4; fe.element, fe.elements_per_wavelength, fe.rtol: hex20, 10, 1e-8) and the Pareto front
 (no other point both faster and more accurate) is drawn.  The FE rows are written to ``pareto_fe.csv``
 in --out and cached in validation/.cache/pareto/pareto_fe.csv (validation/cache.py; ``--fe-only`` fills
 it); quick mode runs a smaller reduced sweep and reuses the cached rows when they are there (else it runs
@@ -59,7 +59,10 @@ from wrinkletk.scene import Scene
 
 import cache
 
-DEFAULTS = {"reduced": {"ppw": 16.0, "coarse": 8.0, "rtol": 1e-4}, "fe": {"epw": 10.0, "element": "hex20", "rtol": 1e-8}}
+_D = Scene.default()
+DEFAULTS = {"reduced": {"ppw": float(_D.reduced.points_per_wavelength), "coarse": float(_D.reduced.coarse_ppw),
+                        "rtol": float(_D.reduced.rtol)},
+            "fe": {"epw": float(_D.fe.elements_per_wavelength), "element": str(_D.fe.element), "rtol": float(_D.fe.rtol)}}
 
 
 def spectral_on(w_ref: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

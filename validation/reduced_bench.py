@@ -196,10 +196,11 @@ The issue asks for >= 16 points per wavelength.  Table B (direct runs, same nois
 resolution) shows that the energy error at 8 points is already far below the stopping tolerance
 (2.7e-6 vs 2.8e-2 at 1.05 eps_c), so the slow part of a run -- growth from noise, coarsening, defect
 motion: hundreds of steps -- can run on the 8-point grid and only the last steps on the 16-point
-grid (reduced.coarse_ppw = 8: restrict, relax, prolong spectrally, finish).  Table C compares that
+grid (reduced.coarse_ppw, default 6: restrict, relax, prolong spectrally, finish).  Table C compares that
 with the direct 16-point run on the Fig. 3c scene (same steady state?), table A gives the run time
 (limit 60 s; the script exits 1 when the default-resolution run exceeds it).  A 6-point coarse grid
-relaxed to a different metastable state (376 vs 391 defects), so 8 is the coarse level.
+relaxed to a different metastable state (376 vs 391 defects) in one run; over 10 seeds both 6 and 8
+match the one-grid path and 6 costs 0.7x (validation/report/reduced/coarse_ppw.md), so 6 is the default.
 """
 
 
@@ -250,7 +251,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="validation/report-full/reduced/bench")
     ap.add_argument("--ppw", default="16", help="part A resolutions (default: the scene default, 16)")
-    ap.add_argument("--coarse", type=float, default=None, help="part A reduced.coarse_ppw (default: the scene's, 8)")
+    ap.add_argument("--coarse", type=float, default=None, help="part A reduced.coarse_ppw (default: the scene's)")
     ap.add_argument("--no-accelerate", action="store_true",
                     help="part A with the plain gradient flow (reduced.scheme = semi_implicit without momentum)")
     ap.add_argument("--scheme", default="", help="part A reduced.scheme (default: the scene's)")
