@@ -397,3 +397,22 @@ def test_a_long_relaxation_is_checkpointed_by_steps_or_by_time():
         got.append(slow.due())
     # step 2 ends 400 s after the start, step 4 310 s after step 2, step 5 is the 5th, step 6 400 s after it
     assert got == [False, True, False, True, True, True]
+
+
+def test_a_warm_start_that_is_not_static_within_the_settle_budget_goes_on_flagged(tmp_path):
+    """The warm-start relaxation has the snapshot settle's budget (fe.settle_steps): a mapped field that
+    is not relaxed within it gives the snapshot flagged static = false and the run ends normally (as
+    an unfinished settle does), instead of an error after hours of a large box."""
+    from wrinkletk.fe.model import FEModel
+    from wrinkletk.scene import Scene
+
+    from test_fe_cli import WARM, fake_reduced
+
+    red = tmp_path / "red"
+    fake_reduced(red, WARM[1::2])
+    sc = Scene.default().with_overrides(WARM[1::2] + ["fe.settle_steps=2"])
+    lines = []
+    res = FEModel(sc, progress=lines.append, from_reduced=red).run(tmp_path / "o")
+    assert res["relax_steps"] == 2 and res["increments"] == 0
+    assert res["snapshots"][-1]["static"] is False
+    assert any("flagged static = false" in m for m in lines)

@@ -57,7 +57,8 @@ class ProtocolDriver:
         else:
             return
         self.k, self.stab, self.warm_t = 0, None, self.t
-        self.u = m.relax_warm_start(u0, self.t, self.history, on_relax=self.on_warm_relax, resume=resume_relax)
+        self.u, self.warm_static = m.relax_warm_start(u0, self.t, self.history, on_relax=self.on_warm_relax,
+                                                      resume=resume_relax)
         self.warm_relax = None
 
     def runtime(self) -> float:
@@ -164,7 +165,7 @@ class ProtocolDriver:
         d0 = self.d_next if (self.d_next and resuming) else st.d_max
         self.d_next = d0
         if self.warm_t is not None and k == 0 and targets[0] == self.warm_t:  # warm start at a snapshot load
-            self.on_snapshot(self.warm_t, self.u, {"static": True})  # relax_warm_start ended with a static solve
+            self.on_snapshot(self.warm_t, self.u, {"static": self.warm_static})  # as a snapshot settle's
             targets = targets[1:]
             if not targets:
                 return

@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 
 from .. import material, theory
-from ..errors import InputError, SolverError
+from ..errors import InputError
 from ..loadpath import load_path
 from ..results import Layout, Result, Snapshot, plot_pattern, write_snapshot
 from ..threads import blas_threads, cap_malloc_arenas
@@ -190,18 +190,21 @@ class FEModel:
         increment of the expansion ``fe.max_increment`` x eps_c."""
         return self.path.steps(self.scene.fe.max_increment * self.onset.eps_c)
 
-    def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int = 200,
+    def relax_warm_start(self, u: np.ndarray, t: float, history: list, max_steps: int | None = None,
                          on_relax: Callable[[np.ndarray, float, dict], None] | None = None,
-                         resume: dict | None = None, relax_every: int = 5) -> np.ndarray:
+                         resume: dict | None = None, relax_every: int = 5) -> tuple[np.ndarray, bool]:
         """Bring the mapped field to a stable equilibrium at the fixed load t.
 
         Pseudo-transient continuation (:func:`.relax.relax`, the relaxation of the snapshots: one
         linear solve per pseudo-time step of M* du/dtau = -R(u), shift s from 1e-2 x the median of
         diag(K)/diag(M*) at the mapped state, trust-region update of the shift, energy line
-        search), at most ``max_steps`` steps; a static Newton solve from the mapped field is not
-        tried first (the mapped state is often outside Newton's basin: its tangent can be
-        indefinite).  SolverError if no static equilibrium is reached: the returned field is an
-        equilibrium at t.  History rows: kind "warm" (step 0).
+        search), at most ``max_steps`` steps (None: ``fe.settle_steps``, the budget of a snapshot
+        settle; a resumed relaxation counts the steps before); a static Newton solve from the mapped
+        field is not tried first (the mapped state is often outside Newton's basin: its tangent can
+        be indefinite).  Returns (u, static): as a snapshot settle, a relaxation that has not reached
+        a static equilibrium within the budget returns its last state with static False (the
+        snapshot is flagged so and the run goes on from it), not an error.  History rows: kind
+        "warm" (step 0).
 
         ``on_relax(u, t, row)`` every ``relax_every`` accepted steps or 5 min
         (:class:`.checkpoint.RelaxCheckpoints`): the partly relaxed state
@@ -235,15 +238,17 @@ class FEModel:
                 on_relax(uu, t, dict(row, warm_steps=work["steps"], warm_krylov=work["krylov"]))
 
         rr = relax(self.asm, u, self.fixed, self.solver, self.asm.mass_data(), target=lp.target,
-                   max_steps=max_steps, on_step=report, on_state=on_state, resume=resume, **opts)
+                   max_steps=sc.fe.settle_steps if max_steps is None else max_steps, on_step=report,
+                   on_state=on_state, resume=resume, **opts)
         history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": rr.converged, "shift": rr.history[0]["shift"]
                         if rr.history else 0.0, "step": 0, "iterations": rr.steps,
                         "krylov_iterations": rr.krylov_iterations, "residual": rr.residual, "static": rr.converged,
                         "rejected_steps": sum(1 for h in rr.history if not h.get("ok"))})
         if not rr.converged:
-            raise SolverError(f"warm start: no static equilibrium at eps_p = {t:.6g} after {rr.steps} relaxation "
-                              f"steps (residual {rr.residual:.3g})")
-        return rr.u
+            self.progress(f"fe: warm-start relaxation: no static equilibrium at eps_p {t:.6g} within the "
+                          f"{sc.fe.settle_steps if max_steps is None else max_steps} steps of its budget (residual "
+                          f"{rr.residual:.3g}); the snapshot is flagged static = false and the run goes on from it")
+        return rr.u, bool(rr.converged)
 
     # ------------------------------------------------------------------ snapshots
     def snapshot(self, out: Path, t: float, u: np.ndarray, index: int, static: bool = True) -> Snapshot:
