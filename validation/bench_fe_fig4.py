@@ -94,12 +94,14 @@ class LoggedFE(FEModel):
 def print_settle_step(row: dict) -> None:
     """One stderr line per Psi-tc pseudo-time step of a snapshot settle (the fe.relax.relax row:
     shift, static residual before/after, forcing term eta, Krylov iterations, extra shift sigma,
-    step length alpha, trust-region ratio rho): FEModel's ``on_settle_step`` callback."""
+    step length alpha, trust-region ratio rho, the energy E before the step): FEModel's ``on_settle_step``
+    callback."""
     nan = float("nan")
     print(f"  relax: s {row['shift']:.3g} res {row['residual']:.3e} -> {row.get('residual_after', nan):.3e} "
           f"eta {row['eta'] if row['eta'] is not None else nan:.2e} its {row['krylov_iterations']} "
           f"sigma {row['sigma']:.3g} alpha {row.get('alpha', nan):.3g} rho {row.get('rho', nan):.3g} "
-          f"curv {row.get('curvature', nan):.3g} ok {row.get('ok')}", file=sys.stderr, flush=True)
+          f"curv {row.get('curvature', nan):.3g} E {row.get('energy', nan):.12g} ok {row.get('ok')}",
+          file=sys.stderr, flush=True)
 
 
 def summary_from_checkpoint(out: Path) -> dict:
