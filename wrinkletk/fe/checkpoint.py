@@ -35,7 +35,7 @@ class RelaxCheckpoints:
     every ``steps``-th accepted step, or after an accepted step that ends more than ``seconds``
     after the last checkpoint (of this relaxation) or its start, whichever comes first.  On small
     meshes a step takes well under a second and the step rule decides; on the 240 h box (3.7 M DOF)
-    a step takes 2-6 min, and the time rule bounds the work a kill loses."""
+    a step takes 2-8 min, and the time rule bounds the work a kill loses."""
 
     def __init__(self, steps: int = 5, seconds: float = 300.0, clock=time.perf_counter):
         self.steps, self.seconds, self._clock = int(steps), float(seconds), clock
