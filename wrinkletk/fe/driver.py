@@ -192,7 +192,8 @@ class ProtocolDriver:
         fo.write_csv(self.out / "history.csv", self.history)
         result = Result(model="fe", scene=m.scene.to_dict(), snapshots=self.snaps, runtime_s=self.runtime(),
                         files=["history.csv"], info=m.run_info(self.history))
-        result.info["warm_start"] = self.warm_info  # a resumed run's model has no reduced source: the checkpoint's
+        # the warm start's record: the model's source, or the checkpoint's on a resume (no source read then)
+        result.info["warm_start"] = self.warm_info
         # mesh.dof counts the unknowns (periodic images share their node's); node_dof every mesh node's three
         result.info["mesh"] = {**result.info["mesh"], "node_dof": 3 * m.size["nodes"]}
         write_summary(result, self.out, m.layout)

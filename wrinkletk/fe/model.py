@@ -40,7 +40,8 @@ from ..threads import blas_threads, cap_malloc_arenas
 from . import output as fo
 from .bcs import expand_field, reduce_field
 from .build import DIRECT_BELOW, build_geometry, make_assembler, make_model_solver, solver_kind  # noqa: F401
-from .checkpoint import CHECKPOINT, RelaxCheckpoints, load_checkpoint, save_checkpoint  # noqa: F401  (CHECKPOINT: the file name)
+from .checkpoint import (CHECKPOINT, RelaxCheckpoints, load_checkpoint,  # noqa: F401  (CHECKPOINT: the file name)
+                         save_checkpoint)
 from .driver import ProtocolDriver
 from .elements import get as get_element
 from .loading import LoadPoint, march, run_statistics
@@ -219,17 +220,16 @@ class FEModel:
         lp = self.load(t)
         opts = {"rtol": sc.fe.rtol, "atol": NEWTON_ATOL_PER_MU * sc.material.mu_ratio}
         self.asm.set_layers(**lp.layer)
-        steps = [0]
-        work = {"steps": 0, "krylov": 0}
+        budget = sc.fe.settle_steps if max_steps is None else max_steps
+        work = {"steps": 0, "krylov": 0}  # this call's steps (rejected included) and Krylov iterations
         due = RelaxCheckpoints(relax_every)
 
         def report(row):
-            steps[0] += 1
             work["steps"] += 1
             work["krylov"] += int(row.get("krylov_iterations", 0) or 0)
             if self.on_settle_step is not None:
                 self.on_settle_step(row)
-            if steps[0] % 10 == 0 or not row.get("ok"):
+            if work["steps"] % 10 == 0 or not row.get("ok"):
                 self.progress(f"fe: warm-start relaxation s = {row['shift']:.3g}: residual {row['residual']:.3g}"
                               f"{'' if row.get('ok') else ' (step rejected)'}")
 
@@ -238,15 +238,14 @@ class FEModel:
                 on_relax(uu, t, dict(row, warm_steps=work["steps"], warm_krylov=work["krylov"]))
 
         rr = relax(self.asm, u, self.fixed, self.solver, self.asm.mass_data(), target=lp.target,
-                   max_steps=sc.fe.settle_steps if max_steps is None else max_steps, on_step=report,
-                   on_state=on_state, resume=resume, **opts)
+                   max_steps=budget, on_step=report, on_state=on_state, resume=resume, **opts)
         history.append({"kind": "warm", "t_from": t, "t_to": t, "ok": rr.converged, "shift": rr.history[0]["shift"]
                         if rr.history else 0.0, "step": 0, "iterations": rr.steps,
                         "krylov_iterations": rr.krylov_iterations, "residual": rr.residual, "static": rr.converged,
                         "rejected_steps": sum(1 for h in rr.history if not h.get("ok"))})
         if not rr.converged:
             self.progress(f"fe: warm-start relaxation: no static equilibrium at eps_p {t:.6g} within the "
-                          f"{sc.fe.settle_steps if max_steps is None else max_steps} steps of its budget (residual "
+                          f"{budget} steps of its budget (residual "
                           f"{rr.residual:.3g}); the snapshot is flagged static = false and the run goes on from it")
         return rr.u, bool(rr.converged)
 
@@ -279,8 +278,7 @@ class FEModel:
                 "mesh": {**self.size, "dof": self.asm.n_dof, "solver": self.solver_kind},
                 "memory_estimate_bytes": self.memory["total"],
                 **run_statistics(history),
-                "solver_setups": int(getattr(self.solver, "info", {}).get("setups", 0)),
-                "warm_start": self.warm.info() if self.warm is not None else None}
+                "solver_setups": int(getattr(self.solver, "info", {}).get("setups", 0))}
 
     # ------------------------------------------------------------------ run
     def march_to(self, targets, **options):

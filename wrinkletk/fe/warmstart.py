@@ -260,21 +260,30 @@ class WarmStart:
 MIRROR_RTOL = 1e-6
 
 
+def _mirror_x(w: np.ndarray) -> np.ndarray:
+    """A periodic grid field's mirror image about x = 0 (w[:, -i])."""
+    return np.roll(w[:, ::-1], 1, axis=1)
+
+
+def _mirror_y(w: np.ndarray) -> np.ndarray:
+    """A periodic grid field's mirror image about y = 0 (w[-j, :])."""
+    return np.roll(w[::-1, :], 1, axis=0)
+
+
 def mirror_symmetrize(w: np.ndarray) -> np.ndarray:
     """The even part of a periodic grid field about x = 0 and about y = 0: the mean of its four
     mirror images (the field itself if it is even about both)."""
     w = np.asarray(w, dtype=float)
-    w = 0.5 * (w + np.roll(w[:, ::-1], 1, axis=1))
-    return 0.5 * (w + np.roll(w[::-1, :], 1, axis=0))
+    w = 0.5 * (w + _mirror_x(w))
+    return 0.5 * (w + _mirror_y(w))
 
 
 def mirror_asymmetry(w: np.ndarray) -> float:
     """max |w - its mirror image about x = 0|, |w - about y = 0| / max |w - mean| of a periodic grid field
     (0 for a field even about both: the doubled box of a roller box)."""
     d = np.asarray(w, dtype=float) - float(np.mean(w))
-    mx = np.roll(d[:, ::-1], 1, axis=1)
-    my = np.roll(d[::-1, :], 1, axis=0)
-    return float(max(np.abs(d - mx).max(), np.abs(d - my).max()) / max(np.abs(d).max(), 1e-300))
+    worst = max(np.abs(d - _mirror_x(d)).max(), np.abs(d - _mirror_y(d)).max())
+    return float(worst / max(np.abs(d).max(), 1e-300))
 
 
 def is_mirror_box(reduced_scene: dict, scene_dict: dict) -> bool:
